@@ -1,0 +1,34 @@
+# The two commands a newcomer needs: `make demo` (train, evaluate, report on the quickstart
+# recipe) and `make test`. Both create .venv if it is missing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+STAMP := $(VENV)/.installed
+
+.PHONY: venv test test-slow demo clean-venv
+
+venv: $(STAMP)
+
+# torch first, from the CPU build on this machine's disk, so pip never pulls a CUDA build.
+$(STAMP): pyproject.toml plugins/taskspace-ur/pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet torch==2.13.0
+	$(PIP) install --quiet -e '.[test]'
+	$(PIP) install --quiet -e plugins/taskspace-ur
+	touch $(STAMP)
+
+test: venv
+	$(PY) -m pytest -q
+
+test-slow: venv
+	$(PY) -m pytest -q -m slow
+
+demo: venv
+	$(VENV)/bin/taskspace train recipes/quickstart.toml --name demo
+	$(VENV)/bin/taskspace eval --robot all --episodes 200
+	$(VENV)/bin/taskspace report
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,62 @@
+"""The `taskspace` typer application: registers every command module and maps errors to exits."""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+from rich.console import Console
+
+from tscli.errors import TaskspaceError
+
+app = typer.Typer(
+    name="taskspace",
+    help="Train one task-space RL policy and run it on many industrial robots.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+err_console = Console(stderr=True)
+
+
+def _register_commands() -> None:
+    # Each module adds its commands; imported here so `taskspace --help` lists them all.
+    from tscli.cli import robots_cmd
+
+    for module in (robots_cmd,):
+        module.register(app)
+    for name in ("add_robot_cmd", "ik_cmd", "bench_cmd", "train_cmd", "eval_cmd", "report_cmd", "render_cmd"):
+        try:
+            module = __import__(f"tscli.cli.{name}", fromlist=["register"])
+        except ModuleNotFoundError as exc:
+            if exc.name != f"tscli.cli.{name}":
+                raise
+            continue
+        module.register(app)
+
+
+_register_commands()
+
+
+def main() -> None:
+    """Console-script entry: run the app, turning TaskspaceError into one red line and exit 2."""
+    try:
+        app(standalone_mode=False)
+    except TaskspaceError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        err_console.print("[yellow]interrupted[/]")
+        sys.exit(130)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except typer.Abort:
+        err_console.print("[yellow]aborted[/]")
+        sys.exit(1)
+    except Exception as exc:  # click usage errors carry their own exit code
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise

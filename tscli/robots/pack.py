@@ -1,0 +1,303 @@
+"""The robot pack: one folder with `robot.toml`, a URDF and collision meshes.
+
+`load_pack(folder)` reads and validates the folder and returns a `RobotPack`. Every problem
+raises `PackError` with a message that names the file, the field and what is wrong. The format
+is documented in `docs/robot-packs.md`; keep the two in step.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tscli.errors import PackError
+
+PACK_FILE = "robot.toml"
+FORMAT_VERSION = 1
+MOVABLE_JOINT_TYPES = ("revolute", "continuous", "prismatic")
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A capsule in a link frame: all points within `radius` of the segment p0–p1 (metres)."""
+
+    p0: tuple[float, float, float]
+    p1: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class LinkCollision:
+    """Collision geometry of one link.
+
+    Attributes:
+        link: URDF link name.
+        mesh: absolute path of the exact collision mesh (the reference for FCL), in the link frame.
+        capsules: capsules that together enclose the mesh (never smaller than it).
+    """
+
+    link: str
+    mesh: Path
+    capsules: tuple[Capsule, ...]
+
+
+@dataclass(frozen=True)
+class Datasheet:
+    """Vendor data-sheet figures, plus the reach measured on the model by sampling."""
+
+    reach_m: float
+    payload_kg: float
+    repeatability_mm: float
+    reach_measured_m: float | None = None
+
+
+@dataclass(frozen=True)
+class RobotPack:
+    """One robot, as loaded from its pack folder.
+
+    Attributes:
+        id: short unique id used on the command line (`crx10ia`).
+        vendor, model: human names.
+        dof: number of movable joints in the serial chain base_link → tool_link.
+        root: the pack folder (absolute).
+        urdf: absolute path of the URDF.
+        base_link, flange_link, tool_link: frame names in the URDF; tool_link is the default IK frame.
+        joint_names: movable joints of the chain, URDF order.
+        lower, upper: position limits (rad), never wrapped to ±pi.
+        velocity: velocity limits (rad/s).
+        home: a collision-free home configuration (rad).
+        datasheet: vendor figures.
+        links: collision geometry per link, chain order.
+        allowed_pairs: link pairs that self-collision checks skip (sorted name pairs).
+        source: where the pack was found (entry point or folder); set by the registry.
+    """
+
+    id: str
+    vendor: str
+    model: str
+    dof: int
+    root: Path
+    urdf: Path
+    base_link: str
+    flange_link: str
+    tool_link: str
+    joint_names: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    velocity: tuple[float, ...]
+    home: tuple[float, ...]
+    datasheet: Datasheet
+    links: tuple[LinkCollision, ...]
+    allowed_pairs: frozenset[tuple[str, str]] = field(default_factory=frozenset)
+    source: str = ""
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """Names of the links that carry collision geometry, chain order."""
+        return tuple(link.link for link in self.links)
+
+    def checked_pairs(self) -> list[tuple[str, str]]:
+        """Link pairs that self-collision checks test: all pairs minus the allowed ones."""
+        names = self.link_names
+        pairs = []
+        for i, a in enumerate(names):
+            for b in names[i + 1 :]:
+                if pair_key(a, b) not in self.allowed_pairs:
+                    pairs.append((a, b))
+        return pairs
+
+
+def pair_key(a: str, b: str) -> tuple[str, str]:
+    """The canonical (sorted) form of a link pair."""
+    return (a, b) if a <= b else (b, a)
+
+
+class _Reader:
+    """Typed access to a parsed TOML document that raises PackError naming file and field."""
+
+    def __init__(self, path: Path, data: dict[str, Any]):
+        self.path = path
+        self.data = data
+
+    def fail(self, key: str, problem: str) -> PackError:
+        return PackError(f"{self.path}: field '{key}': {problem}")
+
+    def get(self, key: str, kind: type | tuple[type, ...], default: Any = ...) -> Any:
+        node: Any = self.data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                if default is not ...:
+                    return default
+                raise self.fail(key, "missing; add it (see docs/robot-packs.md)")
+            node = node[part]
+        if kind is float and isinstance(node, int) and not isinstance(node, bool):
+            node = float(node)
+        if not isinstance(node, kind) or (kind is not bool and isinstance(node, bool)):
+            want = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            raise self.fail(key, f"expected {want}, got {type(node).__name__} {node!r}")
+        return node
+
+    def floats(self, key: str, n: int | None = None, node: Any = ...) -> tuple[float, ...]:
+        values = self.get(key, list) if node is ... else node
+        if n is not None and len(values) != n:
+            raise self.fail(key, f"expected {n} numbers, got {len(values)}")
+        out = []
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise self.fail(key, f"expected finite numbers, got {v!r}")
+            out.append(float(v))
+        return tuple(out)
+
+    def strings(self, key: str, n: int | None = None) -> tuple[str, ...]:
+        values = self.get(key, list)
+        if n is not None and len(values) != n:
+            raise self.fail(key, f"expected {n} names, got {len(values)}")
+        if not all(isinstance(v, str) and v for v in values):
+            raise self.fail(key, "expected a list of non-empty strings")
+        return tuple(values)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, turning I/O and syntax errors into PackError."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise PackError(f"{path}: not found; a pack folder must contain {PACK_FILE}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise PackError(f"{path}: not valid TOML: {exc}") from None
+
+
+def urdf_structure(urdf: Path) -> tuple[set[str], dict[str, str]]:
+    """Links and joints (name → type) of a URDF, or PackError if it does not parse."""
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise PackError(f"{urdf}: not valid XML: {exc}") from None
+    if root.tag != "robot":
+        raise PackError(f"{urdf}: root element is <{root.tag}>, expected <robot>")
+    links = {e.get("name", "") for e in root.findall("link")}
+    joints = {e.get("name", ""): e.get("type", "") for e in root.findall("joint")}
+    return links, joints
+
+
+def load_pack(folder: str | Path, source: str = "") -> RobotPack:
+    """Read and validate a pack folder; raise PackError naming file and field on any problem."""
+    root = Path(folder).resolve()
+    path = root / PACK_FILE
+    r = _Reader(path, read_toml(path))
+
+    version = r.get("format_version", int)
+    if version != FORMAT_VERSION:
+        raise r.fail("format_version", f"this taskspace reads version {FORMAT_VERSION}, got {version}")
+
+    robot_id = r.get("robot.id", str)
+    if not robot_id or not all(c.isalnum() or c in "_-" for c in robot_id):
+        raise r.fail("robot.id", f"{robot_id!r} must be non-empty letters, digits, '_' or '-'")
+    dof = r.get("robot.dof", int)
+    if dof < 1:
+        raise r.fail("robot.dof", f"must be at least 1, got {dof}")
+
+    urdf = (root / r.get("robot.urdf", str)).resolve()
+    if not urdf.is_file():
+        raise r.fail("robot.urdf", f"file {urdf} does not exist")
+    urdf_links, urdf_joints = urdf_structure(urdf)
+    frames = {}
+    for key in ("base_link", "flange_link", "tool_link"):
+        name = r.get(f"robot.{key}", str)
+        if name not in urdf_links:
+            raise r.fail(f"robot.{key}", f"link {name!r} is not in {urdf.name}")
+        frames[key] = name
+
+    names = r.strings("joints.names", dof)
+    for name in names:
+        if urdf_joints.get(name) not in MOVABLE_JOINT_TYPES:
+            raise r.fail("joints.names", f"{name!r} is not a movable joint of {urdf.name}")
+    lower = r.floats("joints.lower_rad", dof)
+    upper = r.floats("joints.upper_rad", dof)
+    for i, (lo, hi) in enumerate(zip(lower, upper)):
+        if not lo < hi:
+            raise r.fail("joints.lower_rad", f"joint {names[i]}: lower {lo} is not below upper {hi}")
+    velocity = r.floats("joints.velocity_rad_s", dof)
+    if any(v <= 0 for v in velocity):
+        raise r.fail("joints.velocity_rad_s", "every velocity limit must be > 0")
+    home = r.floats("joints.home_rad", dof)
+    for i, q in enumerate(home):
+        if not lower[i] <= q <= upper[i]:
+            raise r.fail("joints.home_rad", f"joint {names[i]}: {q} is outside [{lower[i]}, {upper[i]}]")
+
+    datasheet = Datasheet(
+        reach_m=r.get("datasheet.reach_m", float),
+        payload_kg=r.get("datasheet.payload_kg", float),
+        repeatability_mm=r.get("datasheet.repeatability_mm", float),
+        reach_measured_m=r.get("datasheet.reach_measured_m", float, None),
+    )
+
+    links = []
+    entries = r.get("collision.links", list)
+    if not entries:
+        raise r.fail("collision.links", "at least one link with collision geometry is needed")
+    for i, entry in enumerate(entries):
+        key = f"collision.links[{i}]"
+        if not isinstance(entry, dict):
+            raise r.fail(key, "expected a table with name, mesh and capsules")
+        sub = _Reader(path, entry)
+        name = sub.get("name", str)
+        if name not in urdf_links:
+            raise r.fail(f"{key}.name", f"link {name!r} is not in {urdf.name}")
+        mesh = (root / sub.get("mesh", str)).resolve()
+        if not mesh.is_file():
+            raise r.fail(f"{key}.mesh", f"file {mesh} does not exist")
+        capsules = []
+        for j, cap in enumerate(sub.get("capsules", list)):
+            ckey = f"{key}.capsules[{j}]"
+            if not isinstance(cap, dict):
+                raise r.fail(ckey, "expected a table {p0, p1, radius}")
+            radius = cap.get("radius")
+            if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
+                raise r.fail(f"{ckey}.radius", f"expected a number > 0, got {radius!r}")
+            capsules.append(
+                Capsule(
+                    p0=r.floats(f"{ckey}.p0", 3, cap.get("p0", [])),
+                    p1=r.floats(f"{ckey}.p1", 3, cap.get("p1", [])),
+                    radius=float(radius),
+                )
+            )
+        if not capsules:
+            raise r.fail(f"{key}.capsules", f"link {name!r} needs at least one capsule")
+        links.append(LinkCollision(link=name, mesh=mesh, capsules=tuple(capsules)))
+
+    collision_names = {link.link for link in links}
+    allowed = set()
+    for i, pair in enumerate(r.get("collision.allowed_pairs", list, [])):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
+            raise r.fail(f"collision.allowed_pairs[{i}]", f"expected [link, link], got {pair!r}")
+        for name in pair:
+            if name not in collision_names:
+                raise r.fail(f"collision.allowed_pairs[{i}]", f"{name!r} has no collision geometry")
+        allowed.add(pair_key(*pair))
+
+    return RobotPack(
+        id=robot_id,
+        vendor=r.get("robot.vendor", str),
+        model=r.get("robot.model", str),
+        dof=dof,
+        root=root,
+        urdf=urdf,
+        base_link=frames["base_link"],
+        flange_link=frames["flange_link"],
+        tool_link=frames["tool_link"],
+        joint_names=names,
+        lower=lower,
+        upper=upper,
+        velocity=velocity,
+        home=home,
+        datasheet=datasheet,
+        links=tuple(links),
+        allowed_pairs=frozenset(allowed),
+        source=source,
+    )

@@ -1,0 +1,173 @@
+"""Turn a staged folder (URDF + link-frame meshes) into a validated pack, written atomically.
+
+Both the built-in generator and `taskspace add-robot` end here: they stage `robot.urdf` and
+`meshes/<link>.stl` in a temporary folder beside the destination, then `finish_pack` measures
+what a pack needs (enclosing capsules, allowed-collision pairs, reach, home pose), writes
+`robot.toml`, loads the result with the normal validator and only then renames it into place.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tscli.collision.capsule_fit import fit_capsule
+from tscli.errors import PackError
+from tscli.robots.analysis import (
+    AllowedPairs,
+    allowed_collision_pairs,
+    choose_home,
+    load_chain_model,
+    load_link_meshes,
+    measured_reach,
+)
+from tscli.robots.pack import FORMAT_VERSION, PACK_FILE, RobotPack, load_pack
+
+
+@dataclass(frozen=True)
+class PackSpec:
+    """What the caller knows about the robot before measurement.
+
+    Attributes:
+        id, vendor, model: names (see RobotPack).
+        base_link, flange_link, tool_link: URDF frames.
+        joint_names: movable joints of the chain, URDF order.
+        lower, upper, velocity: limits (rad, rad/s).
+        mesh_paths: link → mesh path relative to the pack folder (link frame, metres).
+        reach_m, payload_kg, repeatability_mm: data sheet (reach 0 → the measured reach is used).
+        home: preferred home configuration, used if collision-free.
+        acm_samples: random samples for the allowed-collision matrix.
+        notes: free-text lines written as comments at the top of robot.toml.
+    """
+
+    id: str
+    vendor: str
+    model: str
+    base_link: str
+    flange_link: str
+    tool_link: str
+    joint_names: tuple[str, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    velocity: tuple[float, ...]
+    mesh_paths: dict[str, str]
+    reach_m: float = 0.0
+    payload_kg: float = 0.0
+    repeatability_mm: float = 0.0
+    home: tuple[float, ...] | None = None
+    acm_samples: int = 5000
+    notes: tuple[str, ...] = ()
+
+
+def _num(x: float) -> str:
+    return repr(round(float(x), 9))
+
+
+def _list(values) -> str:
+    return "[" + ", ".join(_num(v) for v in values) + "]"
+
+
+def _strs(values) -> str:
+    return "[" + ", ".join(f'"{v}"' for v in values) + "]"
+
+
+def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
+               capsules: dict[str, list], allowed: AllowedPairs) -> str:
+    """The robot.toml text for a measured pack."""
+    lines = [f"# {line}" for line in spec.notes]
+    lines += [
+        f"format_version = {FORMAT_VERSION}",
+        "",
+        "[robot]",
+        f'id = "{spec.id}"',
+        f'vendor = "{spec.vendor}"',
+        f'model = "{spec.model}"',
+        f"dof = {len(spec.joint_names)}",
+        'urdf = "robot.urdf"',
+        f'base_link = "{spec.base_link}"',
+        f'flange_link = "{spec.flange_link}"',
+        f'tool_link = "{spec.tool_link}"',
+        "",
+        "[joints]",
+        f"names = {_strs(spec.joint_names)}",
+        f"lower_rad = {_list(spec.lower)}",
+        f"upper_rad = {_list(spec.upper)}",
+        f"velocity_rad_s = {_list(spec.velocity)}",
+        f"home_rad = {_list(home)}",
+        "",
+        "[datasheet]",
+        f"reach_m = {_num(spec.reach_m or reach_measured)}",
+        f"payload_kg = {_num(spec.payload_kg)}",
+        f"repeatability_mm = {_num(spec.repeatability_mm)}",
+        "# max distance shoulder (origin of the 2nd joint) -> tool link over 20 000 random configurations",
+        f"reach_measured_m = {_num(reach_measured)}",
+        "",
+        "[collision]",
+        f"# allowed pairs sampled over {spec.acm_samples} random configurations (FCL on the meshes)",
+        "allowed_pairs = [",
+    ]
+    for (a, b), why in sorted(allowed.reasons.items()):
+        lines.append(f'  ["{a}", "{b}"],  # {why}')
+    lines.append("]")
+    for link, caps in capsules.items():
+        lines += ["", "[[collision.links]]", f'name = "{link}"', f'mesh = "{spec.mesh_paths[link]}"', "capsules = ["]
+        for cap in caps:
+            lines.append(f"  {{ p0 = {_list(cap.p0)}, p1 = {_list(cap.p1)}, radius = {_num(cap.radius)} }},")
+        lines.append("]")
+    return "\n".join(lines) + "\n"
+
+
+def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
+    """Measure the staged robot, write robot.toml into `staging` and validate it."""
+    urdf_text = (staging / "robot.urdf").read_text()
+    meshes = load_link_meshes(staging, spec.mesh_paths)
+    lower, upper = np.array(spec.lower), np.array(spec.upper)
+    model = load_chain_model(urdf_text, spec.base_link, spec.tool_link, meshes, lower, upper)
+    missing = set(spec.mesh_paths) - set(model.meshes)
+    if missing:
+        raise PackError(f"{staging / 'robot.urdf'}: links {sorted(missing)} have meshes but are not on the "
+                        f"chain {spec.base_link} -> {spec.tool_link}")
+    home_guess = np.clip(np.array(spec.home if spec.home is not None else np.zeros(len(lower))), lower, upper)
+    allowed = allowed_collision_pairs(model, home_guess, samples=spec.acm_samples)
+    try:
+        home = choose_home(model, allowed.pairs, candidates=[home_guess])
+    except ValueError as exc:
+        raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
+    reach = measured_reach(model)
+    capsules = {link: [fit_capsule(np.asarray(mesh.vertices))] for link, mesh in model.meshes.items()}
+    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
+    return load_pack(staging)
+
+
+def staging_folder(destination: Path) -> Path:
+    """A fresh temporary folder beside `destination` (same file system, so rename is atomic)."""
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    return Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+
+
+def commit_folder(staging: Path, destination: Path, force: bool = False) -> None:
+    """Move the staged folder to `destination`; an existing one is replaced only with force.
+
+    The old folder is first renamed aside, so a crash leaves either the old or the new pack.
+    """
+    if destination.exists():
+        if not force:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise PackError(f"{destination}: already exists; choose another --out or --id, or pass --force")
+        aside = destination.with_name(f".{destination.name}.old-{os.getpid()}")
+        os.rename(destination, aside)
+        os.rename(staging, destination)
+        shutil.rmtree(aside, ignore_errors=True)
+    else:
+        os.rename(staging, destination)
+
+
+def deg(values) -> tuple[float, ...]:
+    """Degrees → radians (a tuple), for specs written in degrees."""
+    return tuple(math.radians(v) for v in values)
