@@ -15,3 +15,15 @@ class PackError(TaskspaceError):
 
 class RegistryError(TaskspaceError):
     """Packs cannot be listed or found (duplicate ids, unknown id)."""
+
+
+class RecipeError(TaskspaceError):
+    """A training recipe is invalid; the message lists every problem, one line each.
+
+    Attributes:
+        problems: the problem lines (file, key, what is wrong, fix), in the order found.
+    """
+
+    def __init__(self, message: str, problems: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.problems = list(problems) if problems is not None else [message]

@@ -1,0 +1,59 @@
+"""Action scaling: the policy's (dx, dy, dz, droll, dpitch, dyaw) in [-1, 1] → a commanded tool pose.
+
+Frame (documented in docs/environment.md): translation is along the axes of the robot's base
+frame; the rotation (droll, dpitch, dyaw) is a rotation vector in the base frame applied about
+the tool origin, i.e. R_cmd = exp([ω]×) · R_tool. Commands are relative to the pose the tool
+actually has (not to the last command), so IK shortfalls never accumulate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from tscli.env.config import PhaseConfig
+
+
+def so3_exp(omega: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (B, 3, 3) of rotation vectors (B, 3) (Rodrigues, stable near zero)."""
+    theta = torch.linalg.norm(omega, dim=-1, keepdim=True).clamp_min(1e-12)
+    k = omega / theta
+    K = torch.zeros(omega.shape[0], 3, 3, dtype=omega.dtype, device=omega.device)
+    K[:, 0, 1], K[:, 0, 2] = -k[:, 2], k[:, 1]
+    K[:, 1, 0], K[:, 1, 2] = k[:, 2], -k[:, 0]
+    K[:, 2, 0], K[:, 2, 1] = -k[:, 1], k[:, 0]
+    s, c = torch.sin(theta)[..., None], torch.cos(theta)[..., None]
+    eye = torch.eye(3, dtype=omega.dtype, device=omega.device).expand_as(K)
+    return eye + s * K + (1 - c) * (K @ K)
+
+
+def phase_at(phases: list[PhaseConfig], step: int) -> int:
+    """Index of the phase in force at global env step `step` (the last one after the end)."""
+    for i, phase in enumerate(phases):
+        if step < phase.until_step:
+            return i
+    return len(phases) - 1
+
+
+def action_scales(phase: PhaseConfig, reach: torch.Tensor, scale_by_reach: bool) -> tuple[torch.Tensor, float]:
+    """Per-env max translation (B,) in metres and the max rotation in radians for a phase."""
+    translation = torch.full_like(reach, phase.max_translation_m)
+    if scale_by_reach:
+        translation = translation * reach
+    return translation, math.radians(phase.max_rotation_deg)
+
+
+def commanded_pose(tool_pose: torch.Tensor, action: torch.Tensor, max_translation: torch.Tensor,
+                   max_rotation: float) -> torch.Tensor:
+    """The commanded tool pose (B, 4, 4) for actions (B, 6) from the current tool pose (B, 4, 4).
+
+    Args:
+        max_translation: (B,) metres at action ±1.
+        max_rotation: radians at action ±1.
+    """
+    a = action.clamp(-1.0, 1.0)
+    out = tool_pose.clone()
+    out[:, :3, 3] += a[:, :3] * max_translation[:, None]
+    out[:, :3, :3] = so3_exp(a[:, 3:] * max_rotation) @ tool_pose[:, :3, :3]
+    return out

@@ -1,0 +1,192 @@
+"""Configuration of the task-space reach environment, one dataclass per recipe table.
+
+Every field here maps one-to-one onto a key of the recipe (`docs/recipes.md`); the defaults
+are the defaults of a recipe that leaves the key out. Units are in the field names or stated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+EVENT_KINDS = ("self_collision", "obstacle_collision", "tool_collision", "workspace_violation",
+               "joint_limit", "ik_failure")
+"""Feasibility events, in the order used by flags, penalties and metrics."""
+
+
+@dataclass
+class PhaseConfig:
+    """One stage of the coarse → fine action scaling.
+
+    Attributes:
+        name: label shown in logs ("coarse", "fine").
+        max_translation_m: translation per step at action ±1, per axis (m).
+        max_rotation_deg: rotation per step at action ±1, per axis (deg).
+        until_step: total env steps (all envs together) at which this phase ends; the last
+            phase's value is the training length.
+    """
+
+    name: str
+    max_translation_m: float
+    max_rotation_deg: float
+    until_step: int
+
+
+@dataclass
+class ObstacleConfig:
+    """Random obstacles per episode.
+
+    Attributes:
+        max_count: obstacle slots per env (K); observations carry K entries, padded.
+        min_count: fewest obstacles in a scene.
+        kinds: obstacle kinds drawn uniformly: any of "box", "sphere", "cylinder".
+        size_min_m, size_max_m: half-extent / radius / half-length range, in units of the
+            robot's reach when `scale_by_reach` (default), else metres.
+        clearance_m: minimum distance from the start configuration and the target's IK solution.
+        scale_by_reach: sizes and placement scale with the robot's reach.
+    """
+
+    max_count: int = 3
+    min_count: int = 0
+    kinds: tuple[str, ...] = ("box", "sphere", "cylinder")
+    size_min_m: float = 0.04
+    size_max_m: float = 0.10
+    clearance_m: float = 0.03
+    scale_by_reach: bool = True
+
+
+@dataclass
+class WorkspaceConfig:
+    """The box the tool must stay in, centred on the robot base, in units of the robot's reach.
+
+    Attributes:
+        half_extent_xy: half size of the box along x and y (× reach).
+        z_min_m: bottom of the box (m, above the floor).
+        z_max: top of the box (× reach, above the floor).
+        floor_z_m: floor height; no moving link may go below it.
+    """
+
+    half_extent_xy: float = 1.1
+    z_min_m: float = 0.02
+    z_max: float = 1.6
+    floor_z_m: float = 0.0
+
+
+@dataclass
+class ToolConfig:
+    """Tool geometry attached to the tool link: a capsule along the tool z axis."""
+
+    length_m: float = 0.05
+    radius_m: float = 0.025
+
+
+@dataclass
+class TargetConfig:
+    """How target poses and start configurations are drawn.
+
+    Attributes:
+        min_distance: minimum start-to-target tool distance (× reach).
+        min_angle_deg: minimum start-to-target orientation difference.
+        pool_size: reachable, collision-free targets and starts pre-sampled per robot.
+    """
+
+    min_distance: float = 0.15
+    min_angle_deg: float = 10.0
+    pool_size: int = 2048
+
+
+@dataclass
+class RewardConfig:
+    """Weights of the reward terms (paper Fig. 4c), each logged separately.
+
+    Attributes:
+        position_progress: per unit of (previous − current distance) / reach.
+        orientation_progress: per radian of (previous − current angle error).
+        self_collision, obstacle_collision, tool_collision, workspace_violation,
+        joint_limit, ik_failure: penalties (positive numbers, subtracted) per step with the event.
+        success_bonus: once, on reaching the target.
+        fine_shaping: weight of exp(−d/fine_distance_m − θ/fine_angle_deg) near the target.
+        fine_distance_m, fine_angle_deg: length scales of the fine term.
+        step_cost: subtracted every step.
+    """
+
+    position_progress: float = 10.0
+    orientation_progress: float = 2.0
+    self_collision: float = 1.0
+    obstacle_collision: float = 1.0
+    tool_collision: float = 1.0
+    workspace_violation: float = 0.5
+    joint_limit: float = 0.5
+    ik_failure: float = 0.1
+    success_bonus: float = 10.0
+    fine_shaping: float = 0.1
+    fine_distance_m: float = 0.02
+    fine_angle_deg: float = 5.0
+    step_cost: float = 0.01
+
+
+@dataclass
+class Sim2RealConfig:
+    """Sim-to-real options (the paper's future work), all off by default.
+
+    Attributes:
+        observation_noise: std of Gaussian noise added to every observation feature.
+        action_delay_steps: actions take effect this many steps late.
+        limit_joint_velocity: IK steps are clamped to velocity limit × control period.
+    """
+
+    observation_noise: float = 0.0
+    action_delay_steps: int = 0
+    limit_joint_velocity: bool = False
+
+
+@dataclass
+class EnvConfig:
+    """The reach environment.
+
+    Attributes:
+        num_envs: parallel environments, all robots together.
+        robots: robot ids; `robot_weights` splits `num_envs` over them (equal if empty).
+        episode_length: steps before time-out.
+        pos_tolerance_m, angle_tolerance_deg: success tolerances.
+        control_period_s: time per step (used by velocity limits and cycle-time estimates).
+        ik_iterations: damped-least-squares iterations per step.
+        ik_tolerance_m, ik_tolerance_deg: a step whose IK misses the commanded pose by more
+            than these counts as an IK failure (the command was not reachable).
+        obs_fine_distance_m, obs_fine_angle_deg: length scales of the "fine" observation
+            features, tanh(error / scale), that resolve the last millimetres and degrees.
+        terminate_on: event kinds that end the episode ("self_collision", "obstacle_collision",
+            "tool_collision", "workspace_violation", "joint_limit", "ik_failure").
+        reject_infeasible: a step whose IK result is infeasible leaves the robot where it was.
+        mode: "kinematic" (robot takes the IK solution) or "dynamic" (PyBullet position control).
+        verify_with_pybullet: number of envs whose verdicts are cross-checked in PyBullet each step.
+        scale_actions_by_reach: translation per step scales with reach / 1 m.
+        obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
+    """
+
+    num_envs: int = 64
+    robots: list[str] = field(default_factory=lambda: ["lrmate200id4s", "crx10ia", "gofa5"])
+    robot_weights: list[float] = field(default_factory=list)
+    episode_length: int = 150
+    pos_tolerance_m: float = 0.01
+    angle_tolerance_deg: float = 5.0
+    control_period_s: float = 0.1
+    ik_iterations: int = 3
+    ik_tolerance_m: float = 0.005
+    ik_tolerance_deg: float = 2.0
+    obs_fine_distance_m: float = 0.02
+    obs_fine_angle_deg: float = 5.0
+    terminate_on: list[str] = field(default_factory=lambda: ["self_collision", "obstacle_collision", "tool_collision"])
+    reject_infeasible: bool = True
+    mode: str = "kinematic"
+    verify_with_pybullet: int = 0
+    scale_actions_by_reach: bool = False
+    obstacle_observations: int = 3
+    phases: list[PhaseConfig] = field(default_factory=lambda: [
+        PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
+    obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    tool: ToolConfig = field(default_factory=ToolConfig)
+    targets: TargetConfig = field(default_factory=TargetConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    sim2real: Sim2RealConfig = field(default_factory=Sim2RealConfig)
+    seed: int = 0

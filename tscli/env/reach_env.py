@@ -1,0 +1,240 @@
+"""The task-space reach environment (the paper's MDP), batched in torch, rsl-rl `VecEnv`.
+
+One step, for all envs at once (one batched call per robot on its slice of envs):
+
+    action (B, 6) → scale by the current phase → commanded tool pose
+    → incremental IK from the current joints → feasibility of the whole body
+    → (infeasible moves are rejected) → reward terms → termination → reset of finished envs
+    → observation (no joint angles).
+
+PyBullet is not in this loop: it is synced on demand (`tscli.sim`) for rendering, the dynamic
+mode and cross-checks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from tscli.collision.obstacles import Obstacles
+from tscli.env.actions import action_scales, commanded_pose, phase_at
+from tscli.env.config import EVENT_KINDS, EnvConfig
+from tscli.env.metrics import EpisodeMetrics, episode_record
+from tscli.env.observations import ObservationInputs, compute_observations
+from tscli.env.rewards import StepOutcome, compute_reward
+from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
+from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations import pose_error
+from tscli.robots.pack import RobotPack
+
+NUM_ACTIONS = 6
+
+
+def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
+    """Envs per robot: proportional to weights (equal if empty), each at least one."""
+    w = torch.tensor(weights or [1.0] * count, dtype=torch.float64)
+    if len(w) != count or (w <= 0).any():
+        raise TaskspaceError(f"env.robot_weights: need {count} positive weights, got {weights}")
+    share = (w / w.sum() * num_envs).floor().long().clamp_min(1)
+    share[torch.argmax(w)] += num_envs - int(share.sum())
+    if (share < 1).any():
+        raise TaskspaceError(f"env.num_envs = {num_envs} is too small for {count} robots")
+    return share.tolist()
+
+
+def _slice_obstacles(o: Obstacles, sl: slice) -> Obstacles:
+    return Obstacles(kind=o.kind[sl], pose=o.pose[sl], size=o.size[sl], valid=o.valid[sl])
+
+
+class ReachEnv(VecEnv):
+    """N envs over several robots, one shared task-space policy.
+
+    Attributes:
+        cfg: the EnvConfig.
+        robots: one RobotRuntime per robot, in slice order.
+        pools: pre-sampled scenes per robot.
+        robot_index: (B,) index into robots of each env.
+        q: (B, n_max) joints, padded with zeros past each robot's dof.
+        tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
+        obstacles: (B, K) obstacle slots.
+        total_steps: env steps taken by all envs together (drives the phase schedule).
+        metrics: finished-episode statistics per robot.
+    """
+
+    def __init__(self, cfg: EnvConfig, packs: list[RobotPack], device: str = "cpu"):
+        if len(packs) != len(cfg.robots):
+            raise TaskspaceError("ReachEnv: one pack per entry of env.robots is needed")
+        self.cfg = cfg
+        self.device = device
+        self.num_envs = cfg.num_envs
+        self.num_actions = NUM_ACTIONS
+        self.max_episode_length = cfg.episode_length
+        self.generator = torch.Generator().manual_seed(cfg.seed)
+        counts = split_envs(cfg.num_envs, len(packs), cfg.robot_weights)
+        self.robots: list[RobotRuntime] = []
+        start = 0
+        for pack, n in zip(packs, counts):
+            self.robots.append(RobotRuntime.build(pack, slice(start, start + n), cfg))
+            start += n
+        self.pools: list[ScenePool] = [build_pool(r, cfg.targets, self.generator) for r in self.robots]
+        B = self.num_envs
+        self.n_max = max(r.kinematics.dof for r in self.robots)
+        self.robot_index = torch.cat([torch.full((r.count,), i) for i, r in enumerate(self.robots)])
+        self.reach = torch.cat([torch.full((r.count,), r.reach) for r in self.robots])
+        self.workspace_lo = torch.cat([r.workspace_lo.expand(r.count, 3) for r in self.robots])
+        self.workspace_hi = torch.cat([r.workspace_hi.expand(r.count, 3) for r in self.robots])
+        eye = torch.eye(4).repeat(B, 1, 1)
+        self.q = torch.zeros(B, self.n_max)
+        self.target_q = torch.zeros(B, self.n_max)
+        self.tool, self.target, self.commanded = eye.clone(), eye.clone(), eye.clone()
+        K = cfg.obstacles.max_count
+        self.obstacles = Obstacles(kind=torch.zeros(B, K, dtype=torch.long), pose=eye[:, None].repeat(1, K, 1, 1),
+                                   size=torch.zeros(B, K, 3), valid=torch.zeros(B, K, dtype=torch.bool))
+        self.previous_action = torch.zeros(B, NUM_ACTIONS)
+        self.events = torch.zeros(B, len(EVENT_KINDS))
+        self.clearances = torch.ones(B, 3)
+        self.episode_length_buf = torch.zeros(B, dtype=torch.long)
+        self.episode_return = torch.zeros(B)
+        self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
+        self.path_length = torch.zeros(B)
+        self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
+        self.total_steps = 0
+        self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
+        self.last_reward_terms: dict[str, torch.Tensor] = {}
+        self._reset_envs(torch.ones(B, dtype=torch.bool))
+        self._obs = self._observe()
+
+    # ------------------------------------------------------------------ phase
+    @property
+    def phase_index(self) -> int:
+        return phase_at(self.cfg.phases, self.total_steps)
+
+    def _scales(self) -> tuple[torch.Tensor, float]:
+        return action_scales(self.cfg.phases[self.phase_index], self.reach, self.cfg.scale_actions_by_reach)
+
+    # ------------------------------------------------------------------ resets
+    def _reset_envs(self, mask: torch.Tensor) -> None:
+        """Draw new scenes for the envs where mask (B,) is True."""
+        for i, robot in enumerate(self.robots):
+            local = mask[robot.envs].nonzero().flatten()
+            if local.numel() == 0:
+                continue
+            ids = local + robot.envs.start
+            n = robot.kinematics.dof
+            start_q, target_pose, target_q = draw_episodes(self.pools[i], ids.numel(), self.cfg.targets,
+                                                           robot.reach, self.generator)
+            _, start_tool = robot.check(start_q, None)
+            obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
+                                         self.cfg.obstacles, self.generator)
+            self.q[ids, :n] = start_q
+            self.target_q[ids, :n] = target_q
+            self.tool[ids] = start_tool
+            self.commanded[ids] = start_tool
+            self.target[ids] = target_pose
+            for name in ("kind", "pose", "size", "valid"):
+                getattr(self.obstacles, name)[ids] = getattr(obstacles, name)
+        self.previous_action[mask] = 0.0
+        self.events[mask] = 0.0
+        self.clearances[mask] = 1.0
+        self.episode_length_buf[mask] = 0
+        self.episode_return[mask] = 0.0
+        self.events_seen[mask] = False
+        self.path_length[mask] = 0.0
+        if self.action_queue.shape[0]:
+            self.action_queue[:, mask] = 0.0
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self) -> TensorDict:
+        max_translation, max_rotation = self._scales()
+        inputs = ObservationInputs(
+            tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
+            workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
+            previous_action=self.previous_action, events=self.events, clearances=self.clearances,
+            max_translation=max_translation, max_rotation=max_rotation,
+            time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
+        )
+        obs = compute_observations(inputs, self.cfg)
+        noise = self.cfg.sim2real.observation_noise
+        if noise > 0:
+            obs = obs + noise * torch.randn(obs.shape, generator=self.generator)
+        return TensorDict({"policy": obs}, batch_size=[self.num_envs])
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Advance every env by one step; see the module docstring for the pipeline."""
+        cfg = self.cfg
+        actions = actions.detach().to(torch.float32).clamp(-1.0, 1.0)
+        if self.action_queue.shape[0]:
+            applied = self.action_queue[0].clone()
+            self.action_queue = torch.cat([self.action_queue[1:], actions[None]])
+        else:
+            applied = actions
+        max_translation, max_rotation = self._scales()
+        _, distance_before, angle_before = pose_error(self.tool, self.target)
+        self.commanded = commanded_pose(self.tool, applied, max_translation, max_rotation)
+        events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
+        previous_tool = self.tool.clone()
+        for robot in self.robots:
+            sl, n = robot.envs, robot.kinematics.dof
+            result = robot.ik.solve(self.q[sl, :n], self.commanded[sl])
+            report, tool = robot.check(result.q, _slice_obstacles(self.obstacles, sl),
+                                       result.position_error, result.angle_error)
+            ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
+                              report.workspace_violation | report.floor_violation,
+                              report.joint_limit_violation, report.ik_failure], dim=1)
+            events[sl] = ev
+            move = ~ev[:, :5].any(dim=1) if cfg.reject_infeasible else torch.ones_like(ev[:, 0])
+            self.q[sl, :n] = torch.where(move[:, None], result.q, self.q[sl, :n])
+            self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
+            self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
+                                               report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
+        self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
+        _, distance, angle = pose_error(self.tool, self.target)
+        success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
+        event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
+        outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success)
+        reward, terms = compute_reward(outcome, cfg.reward)
+        self.last_reward_terms = terms
+
+        self.episode_length_buf += 1
+        self.episode_return += reward
+        self.events_seen |= events
+        self.previous_action = applied
+        self.events = events.float()
+        self.total_steps += self.num_envs
+
+        terminated = success.clone()
+        for kind in cfg.terminate_on:
+            terminated |= event_map[kind]
+        time_out = (self.episode_length_buf >= self.max_episode_length) & ~terminated
+        done = terminated | time_out
+        extras: dict = {"time_outs": time_out, "log": {}}
+        if done.any():
+            self._record(done, success, distance, angle, extras["log"])
+            self._reset_envs(done)
+        for name, value in terms.items():
+            extras["log"][f"/reward/{name}"] = value.mean()
+        extras["log"]["/env/phase"] = float(self.phase_index)
+        self._obs = self._observe()
+        return self._obs, reward, done, extras
+
+    def _record(self, done, success, distance, angle, log: dict) -> None:
+        """Store the finished episodes' metrics and add their per-robot means to the log."""
+        for robot in self.robots:
+            sl = robot.envs
+            d = done[sl]
+            if not d.any():
+                continue
+            record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
+                                    self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d])
+            self.metrics.add(robot.pack.id, record)
+            for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
+                        "self_collision", "ik_failure", "workspace_violation"):
+                log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()

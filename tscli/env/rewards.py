@@ -1,0 +1,89 @@
+"""Reward terms (paper Fig. 4c), each a small pure function with its weight in `RewardConfig`.
+
+The reward of a step is Σ weight_k · term_k(step); penalties are terms with negative sign so
+that every weight in a recipe is a positive number. Each weighted term is also logged on its
+own (`Episode_Reward/<name>` in TensorBoard).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+
+from tscli.env.config import EVENT_KINDS, RewardConfig
+
+
+@dataclass
+class StepOutcome:
+    """What one step did, per env (all (B,)).
+
+    Attributes:
+        distance_before, distance: tool-to-target distance before and after the step (m).
+        angle_before, angle: orientation error before and after (rad).
+        reach: the env robot's reach (m), to make position progress robot-independent.
+        events: event kind → bool, the step's feasibility events (see config.EVENT_KINDS).
+        success: reached the target within the tolerances this step.
+    """
+
+    distance_before: torch.Tensor
+    distance: torch.Tensor
+    angle_before: torch.Tensor
+    angle: torch.Tensor
+    reach: torch.Tensor
+    events: dict[str, torch.Tensor]
+    success: torch.Tensor
+
+
+def position_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """Distance gained this step, in units of the robot's reach."""
+    return (s.distance_before - s.distance) / s.reach
+
+
+def orientation_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """Orientation error removed this step (rad)."""
+    return s.angle_before - s.angle
+
+
+def success_bonus(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """1 on the step that reaches the target."""
+    return s.success.float()
+
+
+def fine_shaping(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """Dense reward that peaks at the target pose: exp(−d/d0 − θ/θ0)."""
+    return torch.exp(-s.distance / cfg.fine_distance_m - s.angle / math.radians(cfg.fine_angle_deg))
+
+
+def step_cost(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """−1 every step (shorter episodes are better)."""
+    return -torch.ones_like(s.distance)
+
+
+def _event_penalty(kind: str) -> Callable[[StepOutcome, RewardConfig], torch.Tensor]:
+    def penalty(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+        return -s.events[kind].float()
+
+    penalty.__name__ = kind
+    penalty.__doc__ = f"−1 on a step with a {kind.replace('_', ' ')} event."
+    return penalty
+
+
+REWARD_TERMS: dict[str, Callable[[StepOutcome, RewardConfig], torch.Tensor]] = {
+    "position_progress": position_progress,
+    "orientation_progress": orientation_progress,
+    **{kind: _event_penalty(kind) for kind in EVENT_KINDS},
+    "success_bonus": success_bonus,
+    "fine_shaping": fine_shaping,
+    "step_cost": step_cost,
+}
+"""Term name → function; the name is also the RewardConfig field holding its weight."""
+
+
+def compute_reward(s: StepOutcome, cfg: RewardConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Total reward (B,) and each weighted term (B,) by name."""
+    terms = {name: getattr(cfg, name) * fn(s, cfg) for name, fn in REWARD_TERMS.items()}
+    total = torch.stack(list(terms.values())).sum(dim=0)
+    return total, terms

@@ -1,0 +1,76 @@
+"""Everything the env needs about one robot: kinematics, IK, collision model, workspace, reach.
+
+The env keeps the envs of one robot in one contiguous slice, so each batched call below runs
+once per robot on a slice of the env tensors (a loop over robots, never over envs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from tscli.collision.config import FeasibilityConfig
+from tscli.collision.model import CollisionModel
+from tscli.collision.obstacles import Obstacles
+from tscli.collision.report import FeasibilityReport
+from tscli.collision.tool import ToolGeometry
+from tscli.env.config import EnvConfig
+from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
+from tscli.kinematics.kinematics import Kinematics
+from tscli.robots.pack import RobotPack
+
+
+@dataclass
+class RobotRuntime:
+    """One robot of the env.
+
+    Attributes:
+        pack: the robot pack.
+        envs: slice of env indices that run this robot.
+        kinematics: float32 chain base_link → tool link.
+        ik: incremental IK solver for the env step.
+        collision: batched feasibility model (workspace and floor of this robot).
+        reach: reach (m) used to scale observations, obstacles and the workspace.
+        workspace_lo, workspace_hi: (3,) workspace box in the base frame (m).
+    """
+
+    pack: RobotPack
+    envs: slice
+    kinematics: Kinematics
+    ik: IncrementalIK
+    collision: CollisionModel
+    reach: float
+    workspace_lo: torch.Tensor
+    workspace_hi: torch.Tensor
+
+    @staticmethod
+    def build(pack: RobotPack, envs: slice, cfg: EnvConfig) -> "RobotRuntime":
+        kin = Kinematics.from_pack(pack, dtype=torch.float32)
+        reach = pack.datasheet.reach_measured_m or pack.datasheet.reach_m
+        ws = cfg.workspace
+        lo = (-ws.half_extent_xy * reach, -ws.half_extent_xy * reach, ws.floor_z_m + ws.z_min_m)
+        hi = (ws.half_extent_xy * reach, ws.half_extent_xy * reach, ws.floor_z_m + ws.z_max * reach)
+        feas = FeasibilityConfig(workspace_lo=lo, workspace_hi=hi, floor_z=ws.floor_z_m,
+                                 ik_position_tol=cfg.ik_tolerance_m,
+                                 ik_angle_tol=math.radians(cfg.ik_tolerance_deg))
+        tool = ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
+        collision = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=feas)
+        velocity_limit = kin.velocity * cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
+        ik = IncrementalIK(kin, IncrementalIKConfig(iterations=cfg.ik_iterations), max_joint_step=velocity_limit)
+        return RobotRuntime(pack, envs, kin, ik, collision, float(reach),
+                            torch.tensor(lo), torch.tensor(hi))
+
+    @property
+    def count(self) -> int:
+        return self.envs.stop - self.envs.start
+
+    def check(self, q: torch.Tensor, obstacles: Obstacles | None,
+              position_error: torch.Tensor | None = None, angle_error: torch.Tensor | None = None
+              ) -> tuple[FeasibilityReport, torch.Tensor]:
+        """Feasibility report and tool poses (B, 4, 4) of configurations q (B, n)."""
+        poses = self.kinematics.link_poses(q)
+        report = self.collision.check(poses, q=q, obstacles=obstacles,
+                                      position_error=position_error, angle_error=angle_error)
+        return report, poses[:, self.collision.tool_link_index]

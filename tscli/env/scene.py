@@ -1,0 +1,142 @@
+"""Scene randomization: pre-sampled start/target pools per robot, and obstacles per episode.
+
+Global IK and rejection sampling are too slow to run inside a step, so each robot gets pools
+at construction: collision-free start configurations, and reachable, collision-free target
+poses with a collision-free IK solution each. A reset then only draws indices and places
+obstacles, batched over the envs being reset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
+from tscli.env.config import ObstacleConfig, TargetConfig
+from tscli.env.robot_runtime import RobotRuntime
+from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations import quat_to_matrix, rotation_log
+
+KIND_CODES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER}
+
+
+class SceneError(TaskspaceError):
+    """A scene cannot be sampled (e.g. no collision-free configuration found)."""
+
+
+@dataclass
+class ScenePool:
+    """Pre-sampled scenes of one robot.
+
+    Attributes:
+        start_q: (P, n) collision-free start configurations, tool inside the workspace.
+        start_pose: (P, 4, 4) their tool poses.
+        target_q: (P, n) collision-free IK solutions of the targets.
+        target_pose: (P, 4, 4) reachable target tool poses.
+    """
+
+    start_q: torch.Tensor
+    start_pose: torch.Tensor
+    target_q: torch.Tensor
+    target_pose: torch.Tensor
+
+
+def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Generator,
+                            max_rounds: int = 50) -> tuple[torch.Tensor, torch.Tensor]:
+    """`count` random in-limit configurations with no self/floor/workspace violation.
+
+    Returns q (count, n) and tool poses (count, 4, 4).
+    """
+    kept_q, kept_pose, have = [], [], 0
+    for _ in range(max_rounds):
+        q = robot.kinematics.random_q(max(2 * count, 256), generator=generator)
+        report, tool = robot.check(q, None)
+        ok = report.feasible
+        kept_q.append(q[ok])
+        kept_pose.append(tool[ok])
+        have += int(ok.sum())
+        if have >= count:
+            return torch.cat(kept_q)[:count], torch.cat(kept_pose)[:count]
+    raise SceneError(f"robot {robot.pack.id}: only {have} of {count} random configurations were collision-free "
+                     f"inside the workspace; enlarge env.workspace or check the pack's collision model")
+
+
+def build_pool(robot: RobotRuntime, cfg: TargetConfig, generator: torch.Generator) -> ScenePool:
+    """Start and target pools for one robot (targets: tool poses of collision-free configurations)."""
+    start_q, start_pose = feasible_configurations(robot, cfg.pool_size, generator)
+    target_q, target_pose = feasible_configurations(robot, cfg.pool_size, generator)
+    return ScenePool(start_q, start_pose, target_q, target_pose)
+
+
+def draw_episodes(pool: ScenePool, count: int, cfg: TargetConfig, reach: float, generator: torch.Generator,
+                  tries: int = 16) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Start q (count, n), target pose (count, 4, 4) and target q for `count` new episodes.
+
+    Start/target pairs closer than `cfg.min_distance` × reach or `cfg.min_angle_deg` are
+    redrawn (up to `tries` candidates per episode, batched; the farthest candidate otherwise).
+    """
+    P = pool.start_q.shape[0]
+    si = torch.randint(P, (count, tries), generator=generator)
+    ti = torch.randint(P, (count, tries), generator=generator)
+    d = torch.linalg.norm(pool.start_pose[si, :3, 3] - pool.target_pose[ti, :3, 3], dim=-1)
+    rel = pool.start_pose[si, :3, :3].transpose(-1, -2) @ pool.target_pose[ti, :3, :3]
+    angle = torch.linalg.norm(rotation_log(rel.reshape(-1, 3, 3)), dim=-1).reshape(count, tries)
+    ok = (d >= cfg.min_distance * reach) & (angle >= math.radians(cfg.min_angle_deg))
+    score = torch.where(ok, torch.arange(tries, 0, -1, dtype=d.dtype)[None] + 1e3, d)
+    pick = score.argmax(dim=1)
+    rows = torch.arange(count)
+    s, t = si[rows, pick], ti[rows, pick]
+    return pool.start_q[s], pool.target_pose[t], pool.target_q[t]
+
+
+def _random_rotations(count: int, generator: torch.Generator) -> torch.Tensor:
+    """Uniformly random rotation matrices (count, 3, 3): normalised Gaussian quaternions."""
+    return quat_to_matrix(torch.randn(count, 4, generator=generator))
+
+
+def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, start_tool: torch.Tensor,
+                     target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator,
+                     tries: int = 8) -> Obstacles:
+    """Obstacles for `B` episodes: K slots, `min_count..max_count` used, clear of start and target.
+
+    Candidates are placed near the straight tool path start → target (where they matter), with
+    a random lateral offset; a candidate closer than `cfg.clearance_m` to the robot or tool at
+    the start or target configuration is rejected; a slot with no valid candidate stays empty.
+
+    Args:
+        start_q, target_q: (B, n). start_tool, target_tool: (B, 3) tool positions.
+    """
+    B, K = start_q.shape[0], cfg.max_count
+    if K == 0:
+        return Obstacles.empty(B)
+    scale = robot.reach if cfg.scale_by_reach else 1.0
+    kinds = torch.tensor([KIND_CODES[k] for k in cfg.kinds])
+    M = B * K * tries
+    kind = kinds[torch.randint(len(kinds), (M,), generator=generator)]
+    size = (cfg.size_min_m + (cfg.size_max_m - cfg.size_min_m) * torch.rand(M, 3, generator=generator)) * scale
+    size[kind == SPHERE, 1:] = 0.0
+    size[kind == CYLINDER, 2] = 0.0
+    u = torch.rand(M, 1, generator=generator)
+    a = start_tool.repeat_interleave(K * tries, 0)
+    b = target_tool.repeat_interleave(K * tries, 0)
+    centre = a + u * (b - a) + 0.25 * robot.reach * torch.randn(M, 3, generator=generator)
+    centre[:, 2] = centre[:, 2].clamp_min(robot.workspace_lo[2] + size[:, 0])
+    pose = torch.eye(4).repeat(M, 1, 1)
+    pose[:, :3, :3] = _random_rotations(M, generator)
+    pose[:, :3, 3] = centre
+    candidates = Obstacles(kind=kind[:, None], pose=pose[:, None], size=size[:, None],
+                           valid=torch.ones(M, 1, dtype=torch.bool))
+    clear = torch.ones(M, dtype=torch.bool)
+    for q in (start_q, target_q):
+        report, _ = robot.check(q.repeat_interleave(K * tries, 0), candidates)
+        clear &= ~(report.obstacle_collision | report.tool_collision)
+        clear &= torch.minimum(report.min_obstacle_distance, report.min_tool_distance) >= cfg.clearance_m
+    clear = clear.reshape(B, K, tries)
+    first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
+    pick = (torch.arange(B * K) * tries + first.reshape(-1))
+    count = torch.randint(cfg.min_count, K + 1, (B, 1), generator=generator)
+    used = (torch.arange(K)[None] < count) & clear.any(-1)
+    return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
+                     size=size[pick].reshape(B, K, 3), valid=used)

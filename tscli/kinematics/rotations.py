@@ -1,0 +1,95 @@
+"""Batched rotation helpers: quaternions (x, y, z, w), rotation logarithm, pose errors.
+
+All functions work in float32 or float64 and keep the batch dimension first.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def quat_to_matrix(quat_xyzw: torch.Tensor) -> torch.Tensor:
+    """(B, 4) quaternions (x, y, z, w), normalised here, → (B, 3, 3) rotation matrices."""
+    q = quat_xyzw / quat_xyzw.norm(dim=-1, keepdim=True)
+    x, y, z, w = q.unbind(-1)
+    return torch.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+        ],
+        dim=-1,
+    ).reshape(q.shape[:-1] + (3, 3))
+
+
+def matrix_to_quat(R: torch.Tensor) -> torch.Tensor:
+    """(B, 3, 3) rotation matrices → (B, 4) unit quaternions (x, y, z, w) with w ≥ 0.
+
+    Shepperd's method: the largest of the four candidate denominators is used per element.
+    """
+    m = R
+    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cand = torch.stack(
+        [
+            torch.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1], 1 + tr], -1),
+            torch.stack([1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 2, 1] - m[..., 1, 2]], -1),
+            torch.stack([m[..., 0, 1] + m[..., 1, 0], 1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], m[..., 1, 2] + m[..., 2, 1], m[..., 0, 2] - m[..., 2, 0]], -1),
+            torch.stack([m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2], m[..., 1, 0] - m[..., 0, 1]], -1),
+        ],
+        dim=-2,
+    )  # (..., 4 candidates, 4 components xyzw)
+    diag = torch.stack([1 + tr, 1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
+                        1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2]], -1)
+    best = diag.argmax(-1)
+    q = torch.gather(cand, -2, best[..., None, None].expand(best.shape + (1, 4))).squeeze(-2)
+    q = q / q.norm(dim=-1, keepdim=True)
+    return torch.where(q[..., 3:4] < 0, -q, q)
+
+
+def rotation_log(R: torch.Tensor) -> torch.Tensor:
+    """(B, 3, 3) rotations → (B, 3) rotation vectors (axis · angle, angle in [0, π]).
+
+    Uses the skew part where the angle is below 120° and the symmetric part (axis from the
+    largest column of R + Rᵀ − 2 cos θ I) above, so it stays accurate up to π.
+    """
+    v = 0.5 * torch.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], dim=-1)
+    cos = ((R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1) * 0.5).clamp(-1.0, 1.0)
+    sin = v.norm(dim=-1)
+    angle = torch.atan2(sin, cos)
+    tiny = torch.finfo(R.dtype).tiny ** 0.5
+    scale = torch.where(sin > tiny, angle / sin.clamp_min(tiny), torch.ones_like(sin))
+    small_branch = v * scale[:, None]
+    # symmetric branch: S = (R + Rᵀ)/2 − cos·I = (1 − cos) a aᵀ
+    S = 0.5 * (R + R.transpose(1, 2)) - cos[:, None, None] * torch.eye(3, dtype=R.dtype, device=R.device)
+    d = torch.diagonal(S, dim1=1, dim2=2)
+    col = torch.gather(S, 2, d.argmax(-1)[:, None, None].expand(-1, 3, 1)).squeeze(-1)
+    axis = col / col.norm(dim=-1, keepdim=True).clamp_min(tiny)
+    sign = torch.where((axis * v).sum(-1, keepdim=True) < 0, -1.0, 1.0).to(R.dtype)
+    large_branch = axis * sign * angle[:, None]
+    return torch.where((cos < -0.5)[:, None], large_branch, small_branch)
+
+
+def pose_error(current: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Error that moves `current` onto `target`, in the base frame.
+
+    Args:
+        current, target: (B, 4, 4) poses.
+
+    Returns:
+        e: (B, 6) [target position − current position; log(R_target · R_currentᵀ)].
+        position_error: (B,) metres.
+        angle_error: (B,) radians.
+    """
+    dp = target[:, :3, 3] - current[:, :3, 3]
+    Re = torch.matmul(target[:, :3, :3], current[:, :3, :3].transpose(1, 2))
+    w = rotation_log(Re)
+    return torch.cat([dp, w], dim=-1), dp.norm(dim=-1), w.norm(dim=-1)
+
+
+def pose_matrix(position: torch.Tensor, quat_xyzw: torch.Tensor) -> torch.Tensor:
+    """(B, 3) positions and (B, 4) quaternions (x, y, z, w) → (B, 4, 4) poses."""
+    T = torch.zeros(position.shape[:-1] + (4, 4), dtype=position.dtype, device=position.device)
+    T[..., :3, :3] = quat_to_matrix(quat_xyzw.to(position.dtype))
+    T[..., :3, 3] = position
+    T[..., 3, 3] = 1
+    return T

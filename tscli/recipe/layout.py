@@ -1,0 +1,141 @@
+"""Where each recipe table lives in `Recipe`, and every key with its type and default.
+
+Recipe layout (TOML):
+
+    [run]            → Recipe.run            (RunConfig)
+    [env]            → Recipe.env            (EnvConfig, scalar and list fields)
+    [env.obstacles]  → Recipe.env.obstacles  (ObstacleConfig), likewise workspace, tool,
+                       targets, sim2real
+    [reward]         → Recipe.env.reward     (RewardConfig)
+    [[phases]]       → Recipe.env.phases     (list of PhaseConfig, in order)
+    [ppo]            → Recipe.ppo            (PPOConfig)
+
+Key paths in messages and `--set` use the recipe's spelling: "reward.success_bonus",
+"phases[1].until_step" (0-based), "env.obstacles.max_count".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+from tscli.env.config import EnvConfig, PhaseConfig, RewardConfig
+from tscli.recipe.schema import PPOConfig, Recipe, RunConfig
+
+TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
+    "run": (RunConfig, ("run",)),
+    "env": (EnvConfig, ("env",)),
+    "reward": (RewardConfig, ("env", "reward")),
+    "phases": (PhaseConfig, ("env", "phases")),
+    "ppo": (PPOConfig, ("ppo",)),
+}
+"""Top-level recipe table → (dataclass, attribute path in `Recipe`). `phases` is an array of tables."""
+
+MOVED_KEYS: dict[str, str] = {
+    "env.reward": "write the weights in a top-level [reward] table",
+    "env.phases": "write the phases as top-level [[phases]] tables",
+    "env.seed": "the seed is set once, as run.seed",
+}
+"""EnvConfig fields that the recipe spells elsewhere, with the fix shown when found under [env]."""
+
+
+@dataclass(frozen=True)
+class KeySpec:
+    """One leaf key of the recipe.
+
+    Attributes:
+        path: recipe key path; phase keys are written "phases[].name".
+        table: the table that holds it ("env.obstacles", "phases").
+        name: the key inside its table.
+        hint: its Python type (int, float, str, bool, list[str], ...).
+        default: the value used when the key is left out (`dataclasses.MISSING` if required).
+        owner: the dataclass that has the field.
+    """
+
+    path: str
+    table: str
+    name: str
+    hint: Any
+    default: Any
+    owner: type
+
+
+def field_hints(cls: type) -> dict[str, Any]:
+    """Resolved type hints of a dataclass's fields."""
+    return typing.get_type_hints(cls)
+
+
+def field_default(f: dataclasses.Field) -> Any:
+    """A field's default value (a fresh one for factories), or `dataclasses.MISSING`."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return dataclasses.MISSING
+
+
+def table_fields(table: str, cls: type) -> list[tuple[dataclasses.Field, Any]]:
+    """Fields that a recipe table may set: (field, hint), without moved keys and sub-tables' own."""
+    hints = field_hints(cls)
+    return [(f, hints[f.name]) for f in dataclasses.fields(cls) if f"{table}.{f.name}" not in MOVED_KEYS]
+
+
+def is_table_type(hint: Any) -> bool:
+    """Whether a field type is written as a TOML table (a nested dataclass)."""
+    return isinstance(hint, type) and dataclasses.is_dataclass(hint)
+
+
+@lru_cache(maxsize=1)
+def all_keys() -> tuple[KeySpec, ...]:
+    """Every leaf key of the recipe, table by table, in dataclass field order."""
+    specs: list[KeySpec] = []
+
+    def walk(table: str, cls: type, prefix: str) -> None:
+        nested = []
+        for f, hint in table_fields(table, cls):
+            if is_table_type(hint):
+                nested.append((f"{table}.{f.name}", hint))
+                continue
+            specs.append(KeySpec(f"{prefix}.{f.name}", table, f.name, hint, field_default(f), cls))
+        for sub, sub_cls in nested:
+            walk(sub, sub_cls, sub)
+
+    for table, (cls, _) in TOP_TABLES.items():
+        walk(table, cls, "phases[]" if table == "phases" else table)
+    return tuple(specs)
+
+
+def table_names() -> list[str]:
+    """Every recipe table, top-level and nested ("run", "env", "env.obstacles", ...)."""
+    names: list[str] = []
+    for spec in all_keys():
+        if spec.table not in names:
+            names.append(spec.table)
+    return names
+
+
+def type_name(hint: Any) -> str:
+    """How a type is written in messages and docs: "int", "float", "list of strings", ..."""
+    simple = {int: "integer", float: "number", str: "string", bool: "boolean"}
+    if hint in simple:
+        return simple[hint]
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (list, tuple):
+        item = args[0]
+        if is_table_type(item):
+            return "array of tables"
+        return f"list of {simple.get(item, str(item))}s"
+    if is_table_type(hint):
+        return "table"
+    return str(hint)
+
+
+def get_path(recipe: Recipe, attrs: tuple[str, ...]) -> Any:
+    """The object at an attribute path of a Recipe, e.g. ("env", "reward")."""
+    obj: Any = recipe
+    for attr in attrs:
+        obj = getattr(obj, attr)
+    return obj

@@ -1,0 +1,135 @@
+"""Pick the serial chain of an imported URDF: base link, tip (tool) link and the joints between.
+
+Rules (documented in docs/robot-packs.md, "Importing a URDF"):
+- base: `--base-link`, else the root link, descending through fixed joints while the link has
+  no geometry and exactly one child joint (so `world -> base_link` gives `base_link`).
+- tip: `--tip-link`, else the end of the unique longest chain of movable joints below the base.
+  Joints in a mimic group (a joint that follows another, or one that is followed: gripper
+  fingers) end the automatic search, so a gripper does not become part of the arm. Chains
+  are told apart by their last movable joint; more than one longest chain is refused with the
+  candidates listed. From the child of the last movable joint the tip goes on to `tool0` when
+  it is fixed below it, else down the fixed joints while there is exactly one.
+- the chain may contain fixed, revolute, continuous and prismatic joints; floating, planar and
+  mimic joints on it are refused.
+- flange: a link named `flange` on the chain, else the tip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tscli.errors import PackError
+from tscli.robots.import_urdf import MOVABLE_TYPES, UrdfJoint, UrdfModel
+
+
+@dataclass(frozen=True)
+class ChainChoice:
+    """The chosen chain.
+
+    Attributes:
+        base, tip, flange: link names (tip is the pack's tool link).
+        joints: every joint from base to tip, base first (fixed ones included).
+        movable: the movable joints of `joints` (the pack's joint_names, in order).
+        links: base, then the child link of each joint in `joints`.
+        auto: True when the tip was chosen automatically.
+    """
+
+    base: str
+    tip: str
+    flange: str
+    joints: tuple[UrdfJoint, ...]
+    movable: tuple[UrdfJoint, ...]
+    links: tuple[str, ...]
+    auto: bool
+
+
+def has_geometry(model: UrdfModel, link: str) -> bool:
+    """True when the link has a visual or collision element."""
+    element = model.links[link]
+    return element.find("collision") is not None or element.find("visual") is not None
+
+
+def default_base(model: UrdfModel) -> str:
+    """The root, or below it while the link is a bare frame with one fixed child joint."""
+    link = model.root_link
+    while True:
+        children = model.child_joints[link]
+        if has_geometry(model, link) or len(children) != 1 or children[0].kind != "fixed":
+            return link
+        link = children[0].child
+
+
+def _longest_tip(model: UrdfModel, base: str) -> str:
+    """The tip of the unique longest movable chain below `base` (see module docstring)."""
+    group = model.mimic_group()
+    # (link, movable count, last movable joint) for every link reachable outside mimic groups.
+    best: dict[str | None, int] = {}
+    stack: list[tuple[str, int, str | None]] = [(base, 0, None)]
+    while stack:
+        link, count, last = stack.pop()
+        best[last] = max(best.get(last, 0), count)
+        for joint in model.child_joints[link]:
+            if joint.name in group:
+                continue
+            if joint.movable:
+                stack.append((joint.child, count + 1, joint.name))
+            else:
+                stack.append((joint.child, count, last))
+    longest = max(best.values())
+    if longest == 0:
+        raise PackError(f"{model.path}: no movable joint below base link {base!r} "
+                        f"(mimic-group joints are not counted); choose --base-link or --tip-link")
+    ends = sorted(name for name, count in best.items() if count == longest and name is not None)
+    if len(ends) > 1:
+        tips = ", ".join(model.joints[name].child for name in ends)
+        raise PackError(f"{model.path}: {len(ends)} chains of {longest} movable joints start at {base!r}, "
+                        f"ending at links {tips}; pick one with --tip-link")
+    tip = model.joints[ends[0]].child
+    fixed_below = _fixed_descendants(model, tip)
+    if "tool0" in fixed_below:
+        return "tool0"
+    while True:
+        fixed = [j for j in model.child_joints[tip] if j.kind == "fixed"]
+        if len(fixed) != 1:
+            return tip
+        tip = fixed[0].child
+
+
+def _fixed_descendants(model: UrdfModel, link: str) -> set[str]:
+    out: set[str] = set()
+    stack = [link]
+    while stack:
+        for joint in model.child_joints[stack.pop()]:
+            if joint.kind == "fixed":
+                out.add(joint.child)
+                stack.append(joint.child)
+    return out
+
+
+def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str | None = None) -> ChainChoice:
+    """Base, tip and joints of the chain to import (PackError, one line, when there is none)."""
+    for option, name in (("--base-link", base_link), ("--tip-link", tip_link)):
+        if name is not None and name not in model.links:
+            known = ", ".join(list(model.links)[:12])
+            raise PackError(f"{model.path}: {option} {name!r} is not a link of the URDF (links: {known})")
+    base = base_link or default_base(model)
+    tip = tip_link or _longest_tip(model, base)
+    joints = model.path_joints(base, tip)
+    if joints is None:
+        raise PackError(f"{model.path}: tip link {tip!r} is not below base link {base!r}")
+    for joint in joints:
+        if joint.kind not in MOVABLE_TYPES + ("fixed",):
+            raise PackError(f"{model.path}: joint {joint.name!r} on the chain {base} -> {tip} is {joint.kind}; "
+                            f"only revolute, continuous, prismatic and fixed joints are supported "
+                            f"(choose a --base-link below it)")
+        if joint.mimic is not None:
+            raise PackError(f"{model.path}: joint {joint.name!r} on the chain {base} -> {tip} mimics "
+                            f"{joint.mimic!r}; mimic joints on the chain are not supported "
+                            f"(choose a --tip-link above it)")
+    movable = tuple(j for j in joints if j.movable)
+    if not movable:
+        raise PackError(f"{model.path}: the chain {base} -> {tip} has no movable joint")
+    links = (base,) + tuple(j.child for j in joints)
+    flange = "flange" if "flange" in links else tip
+    return ChainChoice(base=base, tip=tip, flange=flange, joints=tuple(joints), movable=movable,
+                       links=links, auto=tip_link is None)

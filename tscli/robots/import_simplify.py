@@ -1,0 +1,100 @@
+"""Simplify a link's collision geometry into one small mesh that still encloses it.
+
+Each collision part (one `<collision>` element, or a part baked in from a link fixed below) is
+replaced by its convex hull. When a hull has more faces than its share of the link's budget, it
+is replaced by a coarser convex polytope that still encloses it: the hull of a farthest-point
+subset of the hull's vertices gives the face directions, and each face plane is pushed out to
+the support plane of the original hull in that direction (the intersection of those half-spaces
+contains every original vertex). The parts are concatenated into one mesh per link.
+
+trimesh's quadric decimation needs the extra package `fast_simplification`; the hulls need
+only scipy (qhull), which trimesh already uses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.spatial import HalfspaceIntersection, QhullError
+
+DEFAULT_MAX_FACES = 2000
+"""Face budget per link mesh (FCL mesh checks stay in the tens of microseconds)."""
+MIN_PART_FACES = 64
+"""No part's budget is cut below this; a link with many parts is hulled as a whole instead."""
+FLAT_THICKNESS = 1e-3
+"""Thickness (m) given to flat or degenerate geometry so it has a volume."""
+
+
+def _hull(points: np.ndarray) -> trimesh.Trimesh:
+    """Convex hull of (N, 3) points; flat or degenerate sets become a thin oriented box."""
+    try:
+        hull = trimesh.convex.convex_hull(points)
+        if hull.volume > 1e-12 and len(hull.faces) >= 4:
+            return hull
+    except QhullError:
+        pass
+    transform, extents = trimesh.bounds.oriented_bounds(points)
+    box = trimesh.creation.box(extents=np.maximum(extents, FLAT_THICKNESS))
+    box.apply_transform(np.linalg.inv(transform))
+    return box
+
+
+def _farthest_points(points: np.ndarray, k: int) -> np.ndarray:
+    """Indices of k points of (N, 3) chosen by farthest-point sampling (deterministic)."""
+    chosen = [int(np.argmax(np.linalg.norm(points - points.mean(axis=0), axis=1)))]
+    dist = np.linalg.norm(points - points[chosen[0]], axis=1)
+    for _ in range(min(k, len(points)) - 1):
+        nxt = int(np.argmax(dist))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(points - points[nxt], axis=1))
+    return np.array(chosen)
+
+
+def _pushed_out(hull: trimesh.Trimesh, k: int) -> trimesh.Trimesh | None:
+    """A convex polytope enclosing `hull` whose face directions come from k of its vertices."""
+    coarse = _hull(hull.vertices[_farthest_points(hull.vertices, k)])
+    normals = np.unique(np.round(coarse.face_normals, 9), axis=0)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    support = (hull.vertices @ normals.T).max(axis=0)
+    interior = hull.vertices.mean(axis=0)
+    try:
+        corners = HalfspaceIntersection(np.hstack([normals, -support[:, None]]), interior).intersections
+    except QhullError:
+        return None
+    if not np.isfinite(corners).all():
+        return None
+    return _hull(corners)
+
+
+def enclosing_convex(points: np.ndarray, max_faces: int) -> trimesh.Trimesh:
+    """A convex mesh with at most `max_faces` faces that contains every point of (N, 3)."""
+    hull = _hull(np.asarray(points, dtype=float))
+    if len(hull.faces) <= max_faces:
+        return hull
+    k = max(8, max_faces // 8)
+    while k >= 8:
+        polytope = _pushed_out(hull, k)
+        if polytope is not None and len(polytope.faces) <= max_faces:
+            return polytope
+        k //= 2
+    transform, extents = trimesh.bounds.oriented_bounds(hull.vertices)
+    box = trimesh.creation.box(extents=np.maximum(extents, FLAT_THICKNESS))
+    box.apply_transform(np.linalg.inv(transform))
+    return box
+
+
+def simplify_parts(parts: list[trimesh.Trimesh], max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
+    """One mesh (at most `max_faces` faces) that encloses every part: a convex piece per part.
+
+    With more parts than `max_faces / MIN_PART_FACES`, the link becomes one convex piece.
+    """
+    if not parts:
+        raise ValueError("simplify_parts needs at least one part")
+    if len(parts) * MIN_PART_FACES > max_faces:
+        return enclosing_convex(np.vstack([p.vertices for p in parts]), max_faces)
+    share = max_faces // len(parts)
+    pieces = [enclosing_convex(part.vertices, share) for part in parts]
+    mesh = trimesh.util.concatenate(pieces)
+    if len(mesh.faces) > max_faces:  # cannot happen with per-part budgets; kept as a guard
+        return enclosing_convex(mesh.vertices, max_faces)
+    return mesh

@@ -1,0 +1,6 @@
+"""Headless PyBullet side of taskspace: a world of robots, obstacles and markers.
+
+Used for the optional dynamic mode, to cross-check the batched torch feasibility verdicts
+(`tscli.sim.verify`), for rendered snapshots and GIFs (`tscli.sim.render`), and as the naive
+per-env baseline of `taskspace bench env` (`tscli.sim.naive_baseline`).
+"""

@@ -1,0 +1,88 @@
+"""Small numpy helpers between 4x4 homogeneous transforms and PyBullet's (position, quaternion).
+
+PyBullet quaternions are (x, y, z, w). Everything here is per pose (set-up and per-slot code,
+not a batched hot path).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+def matrix_to_quat(rot: np.ndarray) -> Quat:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (3, 3) (Shepperd's method)."""
+    m = np.asarray(rot, dtype=np.float64)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
+    qa = np.asarray(q)
+    qa /= np.linalg.norm(qa)
+    return (float(qa[0]), float(qa[1]), float(qa[2]), float(qa[3]))
+
+
+def quat_to_matrix(quat: Sequence[float]) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion (x, y, z, w), normalised first."""
+    x, y, z, w = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def pose_to_matrix(position: Sequence[float], quat: Sequence[float]) -> np.ndarray:
+    """4x4 transform of a PyBullet (position, quaternion) pair."""
+    out = np.eye(4)
+    out[:3, :3] = quat_to_matrix(quat)
+    out[:3, 3] = position
+    return out
+
+
+def matrix_to_pose(matrix: np.ndarray) -> tuple[Vec3, Quat]:
+    """PyBullet (position, quaternion) of a 4x4 transform."""
+    m = np.asarray(matrix, dtype=np.float64)
+    p = m[:3, 3]
+    return (float(p[0]), float(p[1]), float(p[2])), matrix_to_quat(m[:3, :3])
+
+
+def translation(offset: Sequence[float]) -> np.ndarray:
+    """4x4 pure translation."""
+    out = np.eye(4)
+    out[:3, 3] = offset
+    return out
+
+
+def segment_frame(p0: Sequence[float], p1: Sequence[float]) -> tuple[np.ndarray, float]:
+    """Frame (4, 4) at the middle of segment p0–p1 with z along it, and the segment length.
+
+    A zero-length segment gives the identity rotation (the shape is then a sphere).
+    """
+    a, b = np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)
+    d = b - a
+    length = float(np.linalg.norm(d))
+    out = np.eye(4)
+    out[:3, 3] = 0.5 * (a + b)
+    if length > 1e-12:
+        z = d / length
+        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = np.cross(helper, z)
+        x /= np.linalg.norm(x)
+        out[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    return out, length
