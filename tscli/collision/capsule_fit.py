@@ -8,11 +8,12 @@ triangle is still a convex combination of points its capsule contains.
 
 Method (one capsule): for a few candidate axes (the principal axes of the vertices and the
 coordinate axes) the line through the axis is placed at the centre of the smallest circle that
-encloses the vertices projected on the plane normal to the axis; radius R = that circle's radius
-plus a safety margin; the segment ends are t0 = min_i(t_i + sqrt(R^2 - r_i^2)) and
-t1 = max_i(t_i - sqrt(R^2 - r_i^2)) (t_i: position of vertex i along the axis, r_i: its distance
-from the line), which is the shortest segment whose R-capsule still holds every vertex. If
-t0 > t1 the capsule degenerates to a sphere. The candidate with the smallest volume wins.
+encloses the vertices projected on the plane normal to the axis, of radius R; the segment ends
+are t0 = min_i(t_i + sqrt(R^2 - r_i^2)) and t1 = max_i(t_i - sqrt(R^2 - r_i^2)) (t_i: position
+of vertex i along the axis, r_i: its distance from the line), the shortest segment whose
+R-capsule still holds every vertex (if t0 > t1 it degenerates to a sphere). The radius is then
+inflated to R + margin, so every vertex is at least `margin` inside. The candidate with the
+smallest volume wins.
 """
 
 from __future__ import annotations
@@ -133,15 +134,16 @@ def _fit_along(pts: np.ndarray, axis: np.ndarray, margin: float) -> Capsule:
     plane = np.stack([pts @ u, pts @ v], axis=1)
     centre2, _ = min_enclosing_circle(plane)
     radial = np.linalg.norm(plane - centre2, axis=1)
-    radius = float(radial.max()) + margin
-    half = np.sqrt(np.maximum(radius**2 - radial**2, 0.0))
+    tight = float(radial.max())
+    radius = tight + margin  # inflating the tight capsule keeps `margin` clearance everywhere
+    half = np.sqrt(np.maximum(tight**2 - radial**2, 0.0))
     t0 = float((t + half).min())
     t1 = float((t - half).max())
     origin = centre2[0] * u + centre2[1] * v
     if t0 <= t1:
         return Capsule(p0=_tup(origin + t0 * axis), p1=_tup(origin + t1 * axis), radius=radius)
     centre = origin + 0.5 * (t0 + t1) * axis
-    sphere_r = min(radius, float(np.linalg.norm(pts - centre, axis=1).max()) + margin)
+    sphere_r = min(tight, float(np.linalg.norm(pts - centre, axis=1).max())) + margin
     return Capsule(p0=_tup(centre), p1=_tup(centre), radius=sphere_r)
 
 

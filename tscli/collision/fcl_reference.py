@@ -17,7 +17,7 @@ import trimesh
 from tscli.collision.model import CollisionModel
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.errors import PackError
-from tscli.robots.pack import Capsule, RobotPack
+from tscli.robots.pack import RobotPack
 
 FLOOR_SIZE = 100.0
 """Edge length (m) of the box that stands for the floor half-space."""
@@ -36,19 +36,6 @@ class FclResult:
     CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation", "workspace_violation")
 
 
-def capsule_object(cap: Capsule) -> tuple[fcl.CollisionGeometry, np.ndarray]:
-    """An FCL capsule (or sphere, for a zero-length segment) and its pose in the capsule's frame."""
-    p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
-    axis = p1 - p0
-    length = float(np.linalg.norm(axis))
-    offset = np.eye(4)
-    offset[:3, 3] = 0.5 * (p0 + p1)
-    if length < 1e-12:
-        return fcl.Sphere(cap.radius), offset
-    offset[:3, :3] = rotation_z_to(axis / length)
-    return fcl.Capsule(cap.radius, length), offset
-
-
 def rotation_z_to(direction: np.ndarray) -> np.ndarray:
     """A rotation (3, 3) that maps +z onto the unit vector `direction`."""
     z = np.array([0.0, 0.0, 1.0])
@@ -60,21 +47,109 @@ def rotation_z_to(direction: np.ndarray) -> np.ndarray:
     return np.eye(3) + vx + vx @ vx * (1.0 / (1.0 + c))
 
 
-def mesh_object(path) -> fcl.BVHModel:
-    """An FCL BVH model of a mesh file (link frame)."""
+def _transform(pose: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(pose[:3, :3], pose[:3, 3])
+
+
+def winding_number(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Generalised winding number (N,) of points (N, 3) w.r.t. a closed mesh's triangles (F, 3, 3).
+
+    About 1 inside, 0 outside (Van Oosterom–Strackee solid angles summed over the faces).
+    """
+    rel = triangles[None, :, :, :] - points[:, None, None, :]  # (N, F, 3, 3)
+    a, b, c = rel[:, :, 0], rel[:, :, 1], rel[:, :, 2]
+    la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+    num = np.einsum("nfi,nfi->nf", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("nfi,nfi->nf", a, b) * lc + np.einsum("nfi,nfi->nf", b, c) * la
+    den += np.einsum("nfi,nfi->nf", c, a) * lb
+    return np.arctan2(num, den).sum(axis=1) / (2.0 * np.pi)
+
+
+class Body:
+    """A solid for the reference: an FCL object plus an exact point-in-solid test.
+
+    FCL's mesh tests only find intersecting surfaces, so a body wholly inside another is not
+    reported by `fcl.collide`; `touches` adds the containment case (one point of either body
+    inside the other), which makes the reference decide on volumes, like the capsule check.
+
+    Attributes:
+        obj: the FCL collision object (its transform is the body's pose).
+        kind: "mesh", "box", "sphere", "cylinder" or "capsule".
+        params: shape data in the body frame (triangles for meshes, sizes for primitives).
+        lo, hi: bounding box in the body frame, a cheap pre-test for containment.
+        anchor: a point of the body, body frame.
+    """
+
+    def __init__(self, geom, kind: str, params, lo: np.ndarray, hi: np.ndarray, anchor: np.ndarray):
+        self.obj = fcl.CollisionObject(geom, fcl.Transform())
+        self.kind, self.params, self.lo, self.hi, self.anchor = kind, params, lo, hi, anchor
+        self.pose = np.eye(4)
+
+    def set_pose(self, pose: np.ndarray) -> None:
+        self.pose = pose
+        self.obj.setTransform(_transform(pose))
+
+    def point(self) -> np.ndarray:
+        """A point of the body in the world frame."""
+        return self.pose[:3, :3] @ self.anchor + self.pose[:3, 3]
+
+    def contains(self, world: np.ndarray) -> bool:
+        """Exact: is the world point inside (or on) the body?"""
+        p = self.pose[:3, :3].T @ (world - self.pose[:3, 3])
+        if (p < self.lo).any() or (p > self.hi).any():
+            return False
+        if self.kind == "mesh":
+            return bool(abs(winding_number(p[None], self.params)[0]) > 0.5)
+        if self.kind == "box":
+            return bool((np.abs(p) <= self.params).all())
+        if self.kind == "sphere":
+            return bool(np.linalg.norm(p) <= self.params)
+        if self.kind == "cylinder":
+            r, half = self.params
+            return bool(np.hypot(p[0], p[1]) <= r and abs(p[2]) <= half)
+        r, half = self.params  # capsule along z, centred
+        return bool(np.linalg.norm([p[0], p[1], max(abs(p[2]) - half, 0.0)]) <= r)
+
+
+def mesh_body(path) -> Body:
+    """A body of a closed mesh file (link frame)."""
     try:
         mesh = trimesh.load(path, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise PackError(f"{path}: cannot load collision mesh: {exc}") from None
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
     bvh = fcl.BVHModel()
-    bvh.beginModel(len(mesh.vertices), len(mesh.faces))
-    bvh.addSubModel(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32))
+    bvh.beginModel(len(v), len(f))
+    bvh.addSubModel(v, f.astype(np.int32))
     bvh.endModel()
-    return bvh
+    return Body(bvh, "mesh", v[f], v.min(axis=0), v.max(axis=0), v[0])
 
 
-def _transform(pose: np.ndarray) -> fcl.Transform:
-    return fcl.Transform(pose[:3, :3], pose[:3, 3])
+def primitive_body(kind: int | str, size: np.ndarray) -> Body:
+    """A body of an obstacle primitive (sizes as in `tscli.collision.obstacles`) or a capsule."""
+    if kind == BOX:
+        h = np.asarray(size[:3], dtype=float)
+        return Body(fcl.Box(*(2 * h)), "box", h, -h, h, np.zeros(3))
+    if kind == SPHERE:
+        r = float(size[0])
+        return Body(fcl.Sphere(r), "sphere", r, -np.full(3, r), np.full(3, r), np.zeros(3))
+    if kind == CYLINDER:
+        r, half = float(size[0]), float(size[1])
+        ext = np.array([r, r, half])
+        return Body(fcl.Cylinder(r, 2 * half), "cylinder", (r, half), -ext, ext, np.zeros(3))
+    if kind == "capsule":
+        r, half = float(size[0]), float(size[1])
+        ext = np.array([r, r, half + r])
+        return Body(fcl.Capsule(r, 2 * half), "capsule", (r, half), -ext, ext, np.zeros(3))
+    raise ValueError(f"unknown primitive kind {kind!r}")
+
+
+def touches(a: Body, b: Body, request: fcl.CollisionRequest) -> bool:
+    """Exact solid-vs-solid overlap: surfaces intersect, or one body lies inside the other."""
+    if fcl.collide(a.obj, b.obj, request, fcl.CollisionResult()) > 0:
+        return True
+    return b.contains(a.point()) or a.contains(b.point())
 
 
 class FclReference:
@@ -82,52 +157,59 @@ class FclReference:
 
     Attributes:
         model: the torch model whose pair lists, tool, floor and workspace settings it mirrors.
-        links: link name → FCL collision object of its mesh.
-        tool: (FCL object, offset in the tool link frame) per tool capsule.
+        links: link name → body of its mesh.
+        tool: (body, offset in the tool link frame) per tool capsule.
+        floor: a box below the floor plane (None without a floor check).
     """
 
     def __init__(self, pack: RobotPack, model: CollisionModel):
         self.model = model
-        self.links = {link.link: fcl.CollisionObject(mesh_object(link.mesh), fcl.Transform()) for link in pack.links}
+        self.links = {link.link: mesh_body(link.mesh) for link in pack.links}
         self.tool = []
         for cap in model.tool.capsules:
-            geom, offset = capsule_object(cap)
-            self.tool.append((fcl.CollisionObject(geom, fcl.Transform()), offset))
+            p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
+            half = 0.5 * float(np.linalg.norm(p1 - p0))
+            offset = np.eye(4)
+            offset[:3, 3] = 0.5 * (p0 + p1)
+            if half > 1e-12:
+                offset[:3, :3] = rotation_z_to((p1 - p0) / (2 * half))
+                body = primitive_body("capsule", np.array([cap.radius, half]))
+            else:
+                body = primitive_body(SPHERE, np.array([cap.radius]))
+            self.tool.append((body, offset))
         self.index = {name: i for i, name in enumerate(model.link_names)}
         self.tool_index = model.tool_link_index
         cfg = model.config
         self.floor = None
         if cfg.floor_z is not None:
-            self.floor = fcl.CollisionObject(
-                fcl.Box(FLOOR_SIZE, FLOOR_SIZE, FLOOR_SIZE),
-                fcl.Transform(np.eye(3), np.array([0.0, 0.0, cfg.floor_z - FLOOR_SIZE / 2])),
-            )
+            self.floor = primitive_body(BOX, np.full(3, FLOOR_SIZE / 2))
+            pose = np.eye(4)
+            pose[2, 3] = cfg.floor_z - FLOOR_SIZE / 2
+            self.floor.set_pose(pose)
         self.request = fcl.CollisionRequest(num_max_contacts=1)
-
-    def _hit(self, a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
-        return fcl.collide(a, b, self.request, fcl.CollisionResult()) > 0
 
     def check(self, link_poses: np.ndarray, obstacles: Obstacles | None = None) -> FclResult:
         """Booleans per configuration for link poses (B, L, 4, 4) over `model.link_names`."""
         poses = np.asarray(link_poses, dtype=np.float64)
         batch = poses.shape[0]
-        obs = _obstacle_objects(obstacles, batch)
+        obs = _obstacle_bodies(obstacles, batch)
         out = {name: np.zeros(batch, dtype=bool) for name in FclResult.CATEGORIES}
-        m, cfg = self.model, self.model.config
+        m, cfg, req = self.model, self.model.config, self.request
         for b in range(batch):
-            for name, obj in self.links.items():
-                obj.setTransform(_transform(poses[b, self.index[name]]))
+            for name, body in self.links.items():
+                body.set_pose(poses[b, self.index[name]])
             tool_pose = poses[b, self.tool_index]
-            for obj, offset in self.tool:
-                obj.setTransform(_transform(tool_pose @ offset))
-            tools = [obj for obj, _ in self.tool]
-            out["self_collision"][b] = any(self._hit(self.links[x], self.links[y]) for x, y in m.self_link_pairs)
-            out["obstacle_collision"][b] = any(self._hit(link, o) for link in self.links.values() for o in obs[b])
-            targets = obs[b] + [self.links[name] for name in m.tool_links]
-            out["tool_collision"][b] = any(self._hit(t, o) for t in tools for o in targets)
+            for body, offset in self.tool:
+                body.set_pose(tool_pose @ offset)
+            tools = [body for body, _ in self.tool]
+            links = self.links
+            out["self_collision"][b] = any(touches(links[x], links[y], req) for x, y in m.self_link_pairs)
+            out["obstacle_collision"][b] = any(touches(link, o, req) for link in links.values() for o in obs[b])
+            targets = obs[b] + [links[name] for name in m.tool_links]
+            out["tool_collision"][b] = any(touches(t, o, req) for t in tools for o in targets)
             if self.floor is not None:
-                movers = [self.links[name] for name in m.floor_links] + tools
-                out["floor_violation"][b] = any(self._hit(x, self.floor) for x in movers)
+                movers = [links[name] for name in m.floor_links] + tools
+                out["floor_violation"][b] = any(touches(x, self.floor, req) for x in movers)
             if cfg.workspace_lo is not None and cfg.workspace_hi is not None:
                 pos = tool_pose[:3, 3]
                 out["workspace_violation"][b] = bool(
@@ -136,8 +218,8 @@ class FclReference:
         return FclResult(**out)
 
 
-def _obstacle_objects(obstacles: Obstacles | None, batch: int) -> list[list[fcl.CollisionObject]]:
-    """FCL objects of the valid obstacles of every env (a list per configuration)."""
+def _obstacle_bodies(obstacles: Obstacles | None, batch: int) -> list[list[Body]]:
+    """Bodies of the valid obstacles of every env (a list per configuration)."""
     if obstacles is None or obstacles.count == 0:
         return [[] for _ in range(batch)]
     obstacles = obstacles.expand(batch)
@@ -147,17 +229,10 @@ def _obstacle_objects(obstacles: Obstacles | None, batch: int) -> list[list[fcl.
     valid = obstacles.valid.cpu().numpy()
     out = []
     for b in range(batch):
-        objs = []
+        bodies = []
         for k in np.flatnonzero(valid[b]):
-            s = size[b, k]
-            if kind[b, k] == BOX:
-                geom = fcl.Box(2 * s[0], 2 * s[1], 2 * s[2])
-            elif kind[b, k] == SPHERE:
-                geom = fcl.Sphere(s[0])
-            elif kind[b, k] == CYLINDER:
-                geom = fcl.Cylinder(s[0], 2 * s[1])
-            else:
-                continue
-            objs.append(fcl.CollisionObject(geom, _transform(pose[b, k])))
-        out.append(objs)
+            body = primitive_body(int(kind[b, k]), size[b, k])
+            body.set_pose(pose[b, k])
+            bodies.append(body)
+        out.append(bodies)
     return out

@@ -76,19 +76,22 @@ def convex_sdf(p: torch.Tensor, core: torch.Tensor, is_cylinder: torch.Tensor) -
 
     Args:
         p: points in the shape's own frame (..., 3).
-        core: box half-extents (hx, hy, hz), or for a cylinder (radius, unused, half_length)
-            along local z (..., 3).
-        is_cylinder: float 1.0 for cylinders, 0.0 for boxes (...,).
+        core: box half-extents (hx, hy, hz), or for a cylinder (radius, NO_AXIS, half_length)
+            along local z (..., 3); see `cylinder_core`.
+        is_cylinder: bool (..., 1): cylinder (True) or box (False).
+
+    A cylinder point is first folded to (radial distance, 0, z), after which the box formula
+    with the cylinder's core gives the cylinder's SDF (the huge second half-extent makes the
+    y term vanish).
     """
-    ap = p.abs()
-    radial = torch.linalg.vector_norm(p[..., :2], dim=-1)
-    q0 = ap[..., 0] + is_cylinder * (radial - ap[..., 0]) - core[..., 0]
-    q1 = ap[..., 1] - core[..., 1] - is_cylinder * _NO_AXIS
-    q2 = ap[..., 2] - core[..., 2]
-    q = torch.stack((q0, q1, q2), dim=-1)
-    outside = torch.linalg.vector_norm(q.clamp_min(0.0), dim=-1)
-    inside = q.amax(dim=-1).clamp_max(0.0)
-    return outside + inside
+    folded = torch.cat((torch.linalg.vector_norm(p[..., :2], dim=-1, keepdim=True), torch.zeros_like(p[..., :1]), p[..., 2:]), -1)
+    q = torch.where(is_cylinder, folded, p).abs_().sub_(core)
+    return torch.linalg.vector_norm(q.clamp_min(0.0), dim=-1) + q.amax(dim=-1).clamp_max_(0.0)
+
+
+def cylinder_core(radius: torch.Tensor, half_length: torch.Tensor) -> torch.Tensor:
+    """The `core` (..., 3) of a cylinder for `convex_sdf` from radius and half-length (...,)."""
+    return torch.stack((radius, torch.full_like(radius, _NO_AXIS), half_length), dim=-1)
 
 
 def segment_sdf_lower_bound(
@@ -99,32 +102,26 @@ def segment_sdf_lower_bound(
     a, b: segment ends in the shape frame (..., 3); core, is_cylinder as in `convex_sdf`.
     Golden-section search over t in [0, 1] with `iterations` new evaluations after the first
     two; the result is the best value found minus |b - a| times the final bracket width, so it
-    is never above the true minimum (and within that bound of it).
+    is never above the true minimum (and within that bound of it). The bracket width is the
+    same for every element, so only its left end and the two interior values are tracked.
     """
     d = b - a
     length = torch.linalg.vector_norm(d, dim=-1)
 
     def f(t: torch.Tensor) -> torch.Tensor:
-        return convex_sdf(a + t.unsqueeze(-1) * d, core, is_cylinder)
+        return convex_sdf(torch.addcmul(a, t.unsqueeze(-1), d), core, is_cylinder)
 
+    inner = 1.0 - GOLDEN  # interior points sit at lo + inner * w and lo + GOLDEN * w
     lo = torch.zeros_like(length)
-    hi = torch.ones_like(length)
-    c = hi - GOLDEN
-    x = lo + GOLDEN
-    fc, fx = f(c), f(x)
+    fc = f(lo + inner)
+    fx = f(lo + GOLDEN)
     width = 1.0
     for _ in range(iterations):
-        left = fc < fx  # a minimiser lies in [lo, x]
-        lo = torch.where(left, lo, c)
-        hi = torch.where(left, x, hi)
+        right = fc >= fx  # a minimiser lies in [lo + inner * w, lo + w]: move lo up
+        lo = lo.add(right, alpha=inner * width)
         width *= GOLDEN
-        keep = torch.where(left, c, x)
-        fkeep = torch.where(left, fc, fx)
-        new = torch.where(left, hi - GOLDEN * width, lo + GOLDEN * width)
-        fnew = f(new)
-        c = torch.where(left, new, keep)
-        fc = torch.where(left, fnew, fkeep)
-        x = torch.where(left, keep, new)
-        fx = torch.where(left, fkeep, fnew)
+        # New point: lower interior point if the bracket kept its left part, else the upper one.
+        fnew = f(lo.add(right, alpha=(GOLDEN - inner) * width).add_(inner * width))
+        fc, fx = torch.where(right, fx, fnew), torch.where(right, fnew, fc)
     best = torch.minimum(fc, fx)
     return best - length * width

@@ -86,11 +86,14 @@ class TargetConfig:
     Attributes:
         min_distance: minimum start-to-target tool distance (× reach).
         min_angle_deg: minimum start-to-target orientation difference.
-        pool_size: reachable, collision-free targets and starts pre-sampled per robot.
+        joint_offset_deg: the target configuration is drawn within ± this of the start's
+            joints (180 or more: anywhere in the limits), so target and start share an IK branch.
+        pool_size: collision-free start configurations pre-sampled per robot.
     """
 
     min_distance: float = 0.15
     min_angle_deg: float = 10.0
+    joint_offset_deg: float = 45.0
     pool_size: int = 2048
 
 

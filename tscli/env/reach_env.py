@@ -125,9 +125,8 @@ class ReachEnv(VecEnv):
                 continue
             ids = local + robot.envs.start
             n = robot.kinematics.dof
-            start_q, target_pose, target_q = draw_episodes(self.pools[i], ids.numel(), self.cfg.targets,
-                                                           robot.reach, self.generator)
-            _, start_tool = robot.check(start_q, None)
+            start_q, start_tool, target_pose, target_q = draw_episodes(robot, self.pools[i], ids.numel(),
+                                                                       self.cfg.targets, self.generator)
             obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
                                          self.cfg.obstacles, self.generator)
             self.q[ids, :n] = start_q
@@ -183,15 +182,15 @@ class ReachEnv(VecEnv):
         previous_tool = self.tool.clone()
         for robot in self.robots:
             sl, n = robot.envs, robot.kinematics.dof
-            result = robot.ik.solve(self.q[sl, :n], self.commanded[sl])
-            report, tool = robot.check(result.q, _slice_obstacles(self.obstacles, sl),
+            result = robot.move(self.q[sl, :n], self.commanded[sl])
+            report, tool = robot.check(result.joints, _slice_obstacles(self.obstacles, sl),
                                        result.position_error, result.angle_error)
             ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                               report.workspace_violation | report.floor_violation,
                               report.joint_limit_violation, report.ik_failure], dim=1)
             events[sl] = ev
             move = ~ev[:, :5].any(dim=1) if cfg.reject_infeasible else torch.ones_like(ev[:, 0])
-            self.q[sl, :n] = torch.where(move[:, None], result.q, self.q[sl, :n])
+            self.q[sl, :n] = torch.where(move[:, None], result.joints, self.q[sl, :n])
             self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
             self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                                report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
@@ -238,3 +237,29 @@ class ReachEnv(VecEnv):
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
                 log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()
+
+    # ------------------------------------------------------------------ checkpointing
+    STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
+                     "episode_length_buf", "episode_return", "events_seen", "path_length", "action_queue")
+
+    def state_dict(self) -> dict:
+        """Everything that changes while stepping (pools are rebuilt from the seed)."""
+        state = {name: getattr(self, name).clone() for name in self.STATE_TENSORS}
+        state["obstacles"] = {k: getattr(self.obstacles, k).clone() for k in ("kind", "pose", "size", "valid")}
+        state["generator"] = self.generator.get_state()
+        state["total_steps"] = self.total_steps
+        state["observations"] = self._obs["policy"].clone()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore a `state_dict()` of an env built from the same config."""
+        for name in self.STATE_TENSORS:
+            if getattr(self, name).shape != state[name].shape:
+                raise TaskspaceError(f"checkpoint env state {name!r} has shape {tuple(state[name].shape)}, "
+                                     f"this env has {tuple(getattr(self, name).shape)}: was the recipe changed?")
+            setattr(self, name, state[name].clone())
+        for k, v in state["obstacles"].items():
+            setattr(self.obstacles, k, v.clone())
+        self.generator.set_state(state["generator"])
+        self.total_steps = int(state["total_steps"])
+        self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])

@@ -34,6 +34,7 @@ class RobotRuntime:
         collision: batched feasibility model (workspace and floor of this robot).
         reach: reach (m) used to scale observations, obstacles and the workspace.
         workspace_lo, workspace_hi: (3,) workspace box in the base frame (m).
+        ik_dt: control period for the IK's joint-velocity box, None when velocities are not limited.
     """
 
     pack: RobotPack
@@ -44,6 +45,7 @@ class RobotRuntime:
     reach: float
     workspace_lo: torch.Tensor
     workspace_hi: torch.Tensor
+    ik_dt: float | None = None
 
     @staticmethod
     def build(pack: RobotPack, envs: slice, cfg: EnvConfig) -> "RobotRuntime":
@@ -57,10 +59,13 @@ class RobotRuntime:
                                  ik_angle_tol=math.radians(cfg.ik_tolerance_deg))
         tool = ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
         collision = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=feas)
-        velocity_limit = kin.velocity * cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
-        ik = IncrementalIK(kin, IncrementalIKConfig(iterations=cfg.ik_iterations), max_joint_step=velocity_limit)
-        return RobotRuntime(pack, envs, kin, ik, collision, float(reach),
-                            torch.tensor(lo), torch.tensor(hi))
+        ik = IncrementalIK(kin, IncrementalIKConfig(max_iterations=cfg.ik_iterations))
+        dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
+        return RobotRuntime(pack, envs, kin, ik, collision, float(reach), torch.tensor(lo), torch.tensor(hi), dt)
+
+    def move(self, q: torch.Tensor, target: torch.Tensor):
+        """Incremental IK from q (B, n) towards target tool poses (B, 4, 4): an IKResult."""
+        return self.ik.solve(q, target, dt=self.ik_dt)
 
     @property
     def count(self) -> int:

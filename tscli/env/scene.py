@@ -28,19 +28,15 @@ class SceneError(TaskspaceError):
 
 @dataclass
 class ScenePool:
-    """Pre-sampled scenes of one robot.
+    """Pre-sampled start configurations of one robot.
 
     Attributes:
-        start_q: (P, n) collision-free start configurations, tool inside the workspace.
+        start_q: (P, n) collision-free configurations with the tool inside the workspace.
         start_pose: (P, 4, 4) their tool poses.
-        target_q: (P, n) collision-free IK solutions of the targets.
-        target_pose: (P, 4, 4) reachable target tool poses.
     """
 
     start_q: torch.Tensor
     start_pose: torch.Tensor
-    target_q: torch.Tensor
-    target_pose: torch.Tensor
 
 
 def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Generator,
@@ -64,31 +60,49 @@ def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Ge
 
 
 def build_pool(robot: RobotRuntime, cfg: TargetConfig, generator: torch.Generator) -> ScenePool:
-    """Start and target pools for one robot (targets: tool poses of collision-free configurations)."""
-    start_q, start_pose = feasible_configurations(robot, cfg.pool_size, generator)
-    target_q, target_pose = feasible_configurations(robot, cfg.pool_size, generator)
-    return ScenePool(start_q, start_pose, target_q, target_pose)
+    """The start pool of one robot."""
+    return ScenePool(*feasible_configurations(robot, cfg.pool_size, generator))
 
 
-def draw_episodes(pool: ScenePool, count: int, cfg: TargetConfig, reach: float, generator: torch.Generator,
-                  tries: int = 16) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Start q (count, n), target pose (count, 4, 4) and target q for `count` new episodes.
+def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetConfig, generator: torch.Generator,
+                  tries: int = 16) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Start q (count, n), start tool pose, target pose (count, 4, 4) and target q for new episodes.
 
-    Start/target pairs closer than `cfg.min_distance` × reach or `cfg.min_angle_deg` are
-    redrawn (up to `tries` candidates per episode, batched; the farthest candidate otherwise).
+    The target is the tool pose of a configuration drawn uniformly within ±`joint_offset_deg`
+    of the start (clamped to the limits): reachable by construction, with a known IK solution.
+    Candidates that are infeasible (self collision, floor, workspace) or closer to the start than
+    `min_distance` × reach or `min_angle_deg` are rejected; `tries` candidates per episode are
+    tested in one batch, and an episode whose candidates all fail draws another start.
     """
-    P = pool.start_q.shape[0]
-    si = torch.randint(P, (count, tries), generator=generator)
-    ti = torch.randint(P, (count, tries), generator=generator)
-    d = torch.linalg.norm(pool.start_pose[si, :3, 3] - pool.target_pose[ti, :3, 3], dim=-1)
-    rel = pool.start_pose[si, :3, :3].transpose(-1, -2) @ pool.target_pose[ti, :3, :3]
-    angle = torch.linalg.norm(rotation_log(rel.reshape(-1, 3, 3)), dim=-1).reshape(count, tries)
-    ok = (d >= cfg.min_distance * reach) & (angle >= math.radians(cfg.min_angle_deg))
-    score = torch.where(ok, torch.arange(tries, 0, -1, dtype=d.dtype)[None] + 1e3, d)
-    pick = score.argmax(dim=1)
-    rows = torch.arange(count)
-    s, t = si[rows, pick], ti[rows, pick]
-    return pool.start_q[s], pool.target_pose[t], pool.target_q[t]
+    n = robot.kinematics.dof
+    start_q = torch.empty(count, n)
+    start_pose = torch.empty(count, 4, 4)
+    target_q = torch.empty(count, n)
+    target_pose = torch.empty(count, 4, 4)
+    todo = torch.arange(count)
+    offset = math.radians(cfg.joint_offset_deg)
+    for _ in range(64):
+        m = todo.numel()
+        pick = torch.randint(pool.start_q.shape[0], (m,), generator=generator)
+        q0, p0 = pool.start_q[pick], pool.start_pose[pick]
+        cand = q0.repeat_interleave(tries, 0) + offset * (2 * torch.rand(m * tries, n, generator=generator) - 1)
+        cand = robot.kinematics.clamp(cand)
+        report, tool = robot.check(cand, None)
+        d = torch.linalg.norm(tool[:, :3, 3] - p0.repeat_interleave(tries, 0)[:, :3, 3], dim=-1)
+        rel = p0.repeat_interleave(tries, 0)[:, :3, :3].transpose(-1, -2) @ tool[:, :3, :3]
+        angle = torch.linalg.norm(rotation_log(rel), dim=-1)
+        ok = report.feasible & (d >= cfg.min_distance * robot.reach) & (angle >= math.radians(cfg.min_angle_deg))
+        ok = ok.reshape(m, tries)
+        found = ok.any(dim=1)
+        first = ok.float().argmax(dim=1) + torch.arange(m) * tries
+        ids = todo[found]
+        start_q[ids], start_pose[ids] = q0[found], p0[found]
+        target_q[ids], target_pose[ids] = cand[first[found]], tool[first[found]]
+        todo = todo[~found]
+        if todo.numel() == 0:
+            return start_q, start_pose, target_pose, target_q
+    raise SceneError(f"robot {robot.pack.id}: no feasible target within ±{cfg.joint_offset_deg}° of the start "
+                     f"configurations satisfies env.targets.min_distance / min_angle_deg; relax them")
 
 
 def _random_rotations(count: int, generator: torch.Generator) -> torch.Tensor:

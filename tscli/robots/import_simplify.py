@@ -71,12 +71,23 @@ def enclosing_convex(points: np.ndarray, max_faces: int) -> trimesh.Trimesh:
     hull = _hull(np.asarray(points, dtype=float))
     if len(hull.faces) <= max_faces:
         return hull
-    k = max(8, max_faces // 8)
-    while k >= 8:
+    # Faces grow about linearly with k (2k for elongated shapes, 8k for round ones): start at the
+    # round case, then scale k up towards the budget while the result still fits.
+    best, k = None, max(8, max_faces // 8)
+    for _ in range(6):
         polytope = _pushed_out(hull, k)
         if polytope is not None and len(polytope.faces) <= max_faces:
-            return polytope
-        k //= 2
+            best = polytope
+            grown = int(k * 0.95 * max_faces / len(polytope.faces))
+            if grown <= k * 1.1 or grown >= len(hull.vertices):
+                break
+            k = grown
+        elif best is not None or k <= 8:
+            break
+        else:
+            k = max(8, int(k * 0.7))
+    if best is not None:
+        return best
     transform, extents = trimesh.bounds.oriented_bounds(hull.vertices)
     box = trimesh.creation.box(extents=np.maximum(extents, FLAT_THICKNESS))
     box.apply_transform(np.linalg.inv(transform))

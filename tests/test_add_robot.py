@@ -1,0 +1,449 @@
+"""`taskspace add-robot`: import URDFs that these tests write themselves (arms with STL/OBJ meshes,
+package:// paths, parser-breaking tags, mimic grippers) and reject each kind of bad input with a
+one-line error, a non-zero exit code and nothing left on disk.
+
+The CLI runs in-process through `tscli.cli.app.main` (the console script's entry), with HOME and
+XDG_DATA_HOME pointed at tmp_path so the user's real pack folder is never touched.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import tomllib
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+import pytorch_kinematics as pk
+from tscli.cli.app import main
+from tscli.robots.analysis import colliding_pairs, load_chain_model, load_link_meshes
+from tscli.robots.import_mesh import resolve_mesh
+from tscli.robots.import_simplify import enclosing_convex, simplify_parts
+from tscli.robots.pack import load_pack
+from tscli.robots.registry import discover, user_pack_dir
+
+SAMPLES = "300"
+ARM6 = {  # axis, link length (m), radius (m) per movable joint
+    "axes": ["0 0 1", "0 1 0", "0 1 0", "0 0 1", "0 1 0", "0 0 1"],
+    "lengths": [0.15, 0.40, 0.35, 0.12, 0.10, 0.08],
+}
+ARM7 = {
+    "axes": ["0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1"],
+    "lengths": [0.15, 0.25, 0.25, 0.22, 0.20, 0.10, 0.08],
+}
+
+
+# ---------------------------------------------------------------- URDF factory
+
+
+def link_mesh(length: float, radius: float, dense: bool = False) -> trimesh.Trimesh:
+    """A cylinder along +z from 0 to `length` in the link frame; `dense` adds a 20k-face ball."""
+    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=48)
+    mesh.apply_translation([0, 0, length / 2])
+    if dense:
+        ball = trimesh.creation.icosphere(subdivisions=5, radius=radius * 1.2)
+        ball.apply_translation([0, 0, length / 2])
+        mesh = trimesh.util.concatenate([mesh, ball])
+    return mesh
+
+
+def write_arm(folder: Path, arm: dict, *, mesh_ref: str = "meshes/{file}", name: str = "test_arm",
+              extra_xml: str = "", world: bool = True, continuous_last: bool = False,
+              no_velocity: tuple[int, ...] = (), joint_types: dict[int, str] | None = None,
+              tool_children: str = "", mesh_dir: Path | None = None) -> Path:
+    """Write a serial arm URDF (+ STL/OBJ meshes) and return the URDF path.
+
+    Movable joint i (1-based) is `joint{i}` between `link{i-1}` and `link{i}` (`link0` is
+    `base_link`); then flange (fixed) and tool0 (fixed). Odd links use STL, even links OBJ;
+    link 2 is dense (over 20 000 faces). `mesh_ref` formats the mesh filename in the URDF.
+    """
+    mesh_dir = mesh_dir or folder / "meshes"
+    mesh_dir.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    n = len(arm["axes"])
+    links = ["base_link"] + [f"link{i}" for i in range(1, n + 1)]
+    parts = [f'<robot name="{name}">']
+    if world:
+        parts.append('<link name="world"/>')
+        parts.append('<joint name="world_joint" type="fixed"><parent link="world"/><child link="base_link"/>'
+                     '<origin xyz="0 0 0"/></joint>')
+    parts.append('<link name="base_link"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.2 0.1"/>'
+                 '</geometry></collision></link>')
+    z = 0.1
+    for i in range(1, n + 1):
+        length = arm["lengths"][i - 1]
+        radius = 0.06 - 0.005 * i
+        ext = "stl" if i % 2 else "obj"
+        file = f"link{i}.{ext}"
+        link_mesh(length, radius, dense=(i == 2)).export(mesh_dir / file)
+        ref = mesh_ref.format(file=file)
+        parts.append(f'<link name="link{i}"><inertial><mass value="2"/><inertia ixx="0.1" ixy="0" ixz="0" '
+                     f'iyy="0.1" iyz="0" izz="0.1"/></inertial>'
+                     f'<visual><geometry><mesh filename="{ref}"/></geometry><material name="m{i}">'
+                     f'<color rgba="0.2 0.3 0.8 1"/></material></visual>'
+                     f'<collision><geometry><mesh filename="{ref}"/></geometry></collision></link>')
+        kind = (joint_types or {}).get(i, "continuous" if (continuous_last and i == n) else "revolute")
+        limit = "" if kind == "continuous" else 'lower="-2.9" upper="2.9" '
+        velocity = "" if i in no_velocity else 'velocity="3.1" '
+        parts.append(f'<joint name="joint{i}" type="{kind}"><parent link="{links[i - 1]}"/><child link="link{i}"/>'
+                     f'<origin xyz="0 0 {z}" rpy="0 0 0"/><axis xyz="{arm["axes"][i - 1]}"/>'
+                     f'<limit {limit}{velocity}effort="100"/><dynamics damping="0.1"/></joint>')
+        z = length
+    parts.append('<link name="flange"/><link name="tool0"/>')
+    parts.append(f'<joint name="flange_joint" type="fixed"><parent link="link{n}"/><child link="flange"/>'
+                 f'<origin xyz="0 0 {z}" rpy="0 1.5707963 0"/></joint>')
+    parts.append('<joint name="tool0_joint" type="fixed"><parent link="flange"/><child link="tool0"/>'
+                 '<origin xyz="0 0 0" rpy="0 -1.5707963 0"/></joint>')
+    parts.append(tool_children)
+    parts.append(extra_xml)
+    parts.append("</robot>")
+    urdf = folder / f"{name}.urdf"
+    urdf.write_text("\n".join(parts))
+    return urdf
+
+
+TRANSMISSION = """
+<transmission name="trans1"><type>transmission_interface/SimpleTransmission</type>
+  <joint name="joint1"><hardwareInterface>hardware_interface/PositionJointInterface</hardwareInterface></joint>
+  <actuator name="motor1"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>
+<gazebo reference="link1"><material>Gazebo/Orange</material></gazebo>
+<ros2_control name="sys" type="system"><hardware><plugin>mock_components/GenericSystem</plugin></hardware>
+  </ros2_control>
+"""
+
+
+def gripper_xml(mimic: bool) -> str:
+    """A gripper fixed under tool0: two prismatic fingers, the second mimicking the first."""
+    finger = ('<link name="{n}"><collision><origin xyz="0 {y} 0.04"/><geometry><box size="0.01 0.01 0.08"/>'
+              '</geometry></collision></link>')
+    mimic_tag = '<mimic joint="finger_left_joint" multiplier="1" offset="0"/>' if mimic else ""
+    return "\n".join([
+        '<link name="gripper_base"><collision><origin xyz="0 0 0.02"/><geometry><cylinder radius="0.04" '
+        'length="0.04"/></geometry></collision></link>',
+        '<joint name="gripper_mount" type="fixed"><parent link="tool0"/><child link="gripper_base"/>'
+        '<origin xyz="0 0 0.01"/></joint>',
+        finger.format(n="finger_left", y="0.02"), finger.format(n="finger_right", y="-0.02"),
+        '<joint name="finger_left_joint" type="prismatic"><parent link="gripper_base"/><child link="finger_left"/>'
+        '<origin xyz="0 0 0.04"/><axis xyz="0 1 0"/><limit lower="0" upper="0.03" velocity="0.1" effort="10"/>'
+        '</joint>',
+        '<joint name="finger_right_joint" type="prismatic"><parent link="gripper_base"/>'
+        '<child link="finger_right"/><origin xyz="0 0 0.04"/><axis xyz="0 -1 0"/>'
+        f'<limit lower="0" upper="0.03" velocity="0.1" effort="10"/>{mimic_tag}</joint>',
+    ])
+
+
+# ---------------------------------------------------------------- helpers
+
+
+@pytest.fixture(autouse=True)
+def isolated_home(tmp_path, monkeypatch):
+    """HOME and XDG_DATA_HOME inside tmp_path; no robot path or ROS variables from outside."""
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    for var in ("TASKSPACE_ROBOT_PATH", "ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH"):
+        monkeypatch.delenv(var, raising=False)
+    return tmp_path
+
+
+def run_cli(capsys, monkeypatch, *args: str) -> tuple[int, str, str]:
+    """Run `taskspace ARGS` through the console-script entry; (exit code, stdout, stderr)."""
+    monkeypatch.setattr(sys, "argv", ["taskspace", *map(str, args)])
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def add(capsys, monkeypatch, urdf: Path, *args: str) -> tuple[int, str, str]:
+    return run_cli(capsys, monkeypatch, "add-robot", urdf, "--samples", SAMPLES, *args)
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Everything under `folder` (recursively), as relative paths."""
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) if folder.exists() else []
+
+
+def chain_fk(urdf_text: str, base: str, tip: str, q: np.ndarray) -> np.ndarray:
+    chain = pk.build_serial_chain_from_urdf(urdf_text, tip, base).to(dtype=torch.float64)
+    return chain.forward_kinematics(torch.as_tensor(q)).get_matrix().numpy()
+
+
+def stripped_original(urdf: Path) -> str:
+    """The original URDF minus what pytorch-kinematics cannot parse (reference for FK)."""
+    root = ET.parse(urdf).getroot()
+    for child in list(root):
+        if child.tag not in ("link", "joint", "material"):
+            root.remove(child)
+    for limit in root.iter("limit"):
+        limit.set("velocity", limit.get("velocity", "1"))
+    return ET.tostring(root, encoding="unicode")
+
+
+def assert_one_line_error(code: int, err: str, *needles: str) -> None:
+    assert code != 0
+    text = err.strip()
+    assert text.startswith("error:"), err
+    assert "\n" not in text, err
+    for needle in needles:
+        assert needle in text, f"{needle!r} not in {text!r}"
+
+
+# ---------------------------------------------------------------- good imports
+
+
+def test_six_dof_arm_with_stl_obj_meshes_and_parser_breaking_tags(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, extra_xml=TRANSMISSION, continuous_last=True, no_velocity=(3,))
+    code, out, err = add(capsys, monkeypatch, urdf)
+    assert code == 0, err
+    dest = user_pack_dir() / "test_arm"
+    assert dest.is_dir() and str(dest) in out.replace("\n", "")
+    assert [p.name for p in dest.parent.iterdir()] == ["test_arm"]  # no staging folder left
+
+    pack = load_pack(dest)
+    assert pack.dof == 6
+    assert pack.joint_names == tuple(f"joint{i}" for i in range(1, 7))
+    assert (pack.base_link, pack.flange_link, pack.tool_link) == ("base_link", "flange", "tool0")
+    assert pack.lower[5] == pytest.approx(-2 * math.pi) and pack.upper[5] == pytest.approx(2 * math.pi)
+    assert pack.lower[0] == pytest.approx(-2.9) and pack.upper[0] == pytest.approx(2.9)
+    assert pack.velocity[2] == pytest.approx(1.0) and pack.velocity[0] == pytest.approx(3.1)
+    assert pack.datasheet.reach_measured_m == pytest.approx(sum(ARM6["lengths"][1:]), rel=0.05)
+    toml_text = (dest / "robot.toml").read_text()
+    for phrase in ("continuous joints joint6", "joint3: <limit velocity> missing", "transmission", "gazebo",
+                   "ros2_control"):
+        assert phrase in toml_text
+
+    # The pack's URDF parses, has no parser-breaking tags and keeps the original kinematics.
+    pack_urdf = pack.urdf.read_text()
+    for tag in ("<transmission", "<gazebo", "<ros2_control", "world"):
+        assert tag not in pack_urdf
+    q = np.random.default_rng(0).uniform(-2.5, 2.5, size=(16, 6))
+    np.testing.assert_allclose(chain_fk(pack_urdf, "base_link", "tool0", q),
+                               chain_fk(stripped_original(urdf), "base_link", "tool0", q), atol=1e-9)
+
+    # One simplified mesh per link with geometry, small, enclosing the original geometry.
+    assert [link.link for link in pack.links] == ["base_link"] + [f"link{i}" for i in range(1, 7)]
+    dense = link_mesh(ARM6["lengths"][1], 0.05, dense=True)
+    assert len(dense.faces) > 20000
+    simplified = trimesh.load(dest / "meshes" / "link2.stl", force="mesh")
+    assert len(simplified.faces) <= 2000
+    assert_encloses(simplified, dense.vertices)
+    for link in pack.links:
+        assert len(trimesh.load(link.mesh, force="mesh").faces) <= 2000
+
+    # The home pose is collision-free for the checked pairs.
+    meshes = load_link_meshes(dest, {link.link: str(link.mesh) for link in pack.links})
+    model = load_chain_model(pack_urdf, pack.base_link, pack.tool_link, meshes,
+                             np.array(pack.lower), np.array(pack.upper))
+    touching = colliding_pairs(model, np.array(pack.home)[None])[0]
+    assert not touching - pack.allowed_pairs
+    assert ("link1", "link2") in pack.allowed_pairs  # adjacent
+
+    # It shows up in `taskspace robots`.
+    assert "test_arm" in discover().packs
+    code, out, _ = run_cli(capsys, monkeypatch, "robots", "--json")
+    assert code == 0 and "test_arm" in [r["id"] for r in json.loads(out)["robots"]]
+
+
+def assert_encloses(mesh: trimesh.Trimesh, points: np.ndarray, tol: float = 1e-7) -> None:
+    """Every point lies inside the union of the mesh's convex pieces (here: one convex piece)."""
+    normals = mesh.face_normals
+    offsets = (normals * mesh.triangles[:, 0]).sum(axis=1)
+    assert (points @ normals.T - offsets).max() <= tol
+
+
+def test_seven_dof_arm_with_package_paths_and_out_dir(tmp_path, capsys, monkeypatch):
+    # A ROS-style package whose folder name differs from its package.xml name.
+    package = tmp_path / "ws" / "src" / "arm7_desc_src"
+    package.mkdir(parents=True)
+    (package / "package.xml").write_text("<package format='3'><name>arm7_description</name></package>")
+    urdf = write_arm(package / "urdf", ARM7, name="arm7", mesh_ref="package://arm7_description/meshes/{file}",
+                     mesh_dir=package / "meshes")
+    out_dir = tmp_path / "packs"
+    code, out, err = add(capsys, monkeypatch, urdf, "--out", out_dir, "--id", "arm7")
+    assert code == 0, err
+    assert leftovers(out_dir)[0] == "arm7" and not any(".staging" in p for p in leftovers(out_dir))
+    assert not user_pack_dir().exists()
+    pack = load_pack(out_dir / "arm7")
+    assert pack.dof == 7 and pack.tool_link == "tool0"
+    assert "package://" not in pack.urdf.read_text()
+    q = np.random.default_rng(1).uniform(-2.5, 2.5, size=(8, 7))
+    np.testing.assert_allclose(chain_fk(pack.urdf.read_text(), "base_link", "tool0", q),
+                               chain_fk(stripped_original(urdf), "base_link", "tool0", q), atol=1e-9)
+    assert "arm7" not in discover().packs
+    code, out, _ = run_cli(capsys, monkeypatch, "robots", "--json", "--robot-path", out_dir)
+    assert code == 0 and "arm7" in [r["id"] for r in json.loads(out)["robots"]]
+
+
+def test_package_found_on_ros_package_path(tmp_path, monkeypatch):
+    package = tmp_path / "ws" / "src" / "group" / "my_pkg"
+    (package / "meshes").mkdir(parents=True)
+    (package / "package.xml").write_text("<package><name>my_pkg</name></package>")
+    (package / "meshes" / "a.stl").write_bytes(b"solid a\nendsolid a\n")
+    urdf = tmp_path / "elsewhere" / "r.urdf"
+    urdf.parent.mkdir()
+    with pytest.raises(Exception, match="ROS package 'my_pkg' not found"):
+        resolve_mesh("package://my_pkg/meshes/a.stl", urdf, "link 'x'")
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ws"))
+    assert resolve_mesh("package://my_pkg/meshes/a.stl", urdf, "link 'x'") == package / "meshes" / "a.stl"
+    assert resolve_mesh(f"file://{package}/meshes/a.stl", urdf, "x") == package / "meshes" / "a.stl"
+
+
+def test_mimic_gripper_off_the_chain_is_baked_into_the_tool(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, name="arm_gripper", tool_children=gripper_xml(mimic=True))
+    code, out, err = add(capsys, monkeypatch, urdf)
+    assert code == 0, err
+    pack = load_pack(user_pack_dir() / "arm_gripper")
+    assert pack.dof == 6 and pack.tool_link == "tool0"
+    assert "finger" not in " ".join(pack.joint_names)
+    pack_urdf = pack.urdf.read_text()
+    assert "finger" not in pack_urdf and "<mimic" not in pack_urdf and "gripper_base" in pack_urdf
+    tool_mesh = trimesh.load(pack.root / "meshes" / "tool0.stl", force="mesh")
+    # gripper base (z 0.01..0.05 under tool0) and fingers (to z 0.13) are in tool0's mesh
+    assert tool_mesh.bounds[1][2] == pytest.approx(0.01 + 0.04 + 0.08, abs=1e-6)
+    assert "finger_left, finger_right" in (pack.root / "robot.toml").read_text()
+
+    # A mimic joint on the chain is refused.
+    code, _, err = add(capsys, monkeypatch, urdf, "--tip-link", "finger_right", "--id", "fr")
+    assert_one_line_error(code, err, "finger_right_joint", "mimic")
+    assert not (user_pack_dir() / "fr").exists()
+
+
+def test_ambiguous_chain_lists_candidates_then_tip_link_picks_five_dof(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, name="two_fingers", tool_children=gripper_xml(mimic=False))
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "2 chains of 7 movable joints", "finger_left", "finger_right", "--tip-link")
+    assert leftovers(tmp_path / "xdg") == []
+    code, out, err = add(capsys, monkeypatch, urdf, "--tip-link", "link5", "--id", "five")
+    assert code == 0, err
+    pack = load_pack(user_pack_dir() / "five")
+    assert pack.dof == 5 and pack.tool_link == "link5" and pack.flange_link == "link5"
+    assert "link6" not in pack.urdf.read_text()
+
+
+def test_force_replaces_an_existing_pack(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, name="again")
+    assert add(capsys, monkeypatch, urdf)[0] == 0
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "already exists", "--force")
+    code, _, err = add(capsys, monkeypatch, urdf, "--force")
+    assert code == 0, err
+    assert leftovers(user_pack_dir()) == sorted(
+        ["again", "again/meshes", "again/robot.toml", "again/robot.urdf"]
+        + [f"again/meshes/{n}.stl" for n in ["base_link"] + [f"link{i}" for i in range(1, 7)]])
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def _bad(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / "src" / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+BAD_CASES = {
+    "missing file": (None, ["URDF file not found"]),
+    "not xml": ("<robot name='x'><link name='a'>", ["not valid XML"]),
+    "no robot root": ("<sdf version='1.6'><model name='m'/></sdf>", ["root element is <sdf>", "expected <robot>"]),
+    "no movable joint": ("<robot name='r'><link name='a'/><link name='b'/><joint name='j' type='fixed'>"
+                         "<parent link='a'/><child link='b'/></joint></robot>", ["no movable joint"]),
+    "xacro": ("<robot name='r' xmlns:xacro='http://www.ros.org/wiki/xacro'><xacro:macro name='m'/></robot>",
+              ["unexpanded xacro"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CASES))
+def test_bad_files_fail_with_one_line_and_write_nothing(case, tmp_path, capsys, monkeypatch):
+    text, needles = BAD_CASES[case]
+    urdf = tmp_path / "src" / "nothing.urdf" if text is None else _bad(tmp_path, "r.urdf", text)
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, str(urdf), *needles)
+    assert leftovers(tmp_path / "xdg") == []
+
+
+@pytest.mark.parametrize("kind", ["floating", "planar"])
+def test_floating_or_planar_joint_on_the_chain(kind, tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, joint_types={3: kind})
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "joint3", kind, "only revolute, continuous, prismatic and fixed")
+    assert leftovers(tmp_path / "xdg") == []
+
+
+def test_missing_mesh(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6)
+    (tmp_path / "src" / "meshes" / "link4.obj").unlink()
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "link 'link4'", "link4.obj", "does not exist")
+    assert leftovers(tmp_path / "xdg") == []
+
+
+def test_missing_package(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6, mesh_ref="package://nowhere_description/meshes/{file}")
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "ROS package 'nowhere_description' not found", "ROS_PACKAGE_PATH")
+
+
+def test_revolute_joint_without_position_limits(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6)
+    urdf.write_text(urdf.read_text().replace('lower="-2.9" upper="2.9" ', "", 1))
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "joint 'joint1'", "lower=... upper=...")
+    assert leftovers(tmp_path / "xdg") == []
+
+
+def test_id_of_a_registered_robot_is_refused(tmp_path, capsys, monkeypatch):
+    builtin = sorted(discover().packs)[0]
+    urdf = write_arm(tmp_path / "src", ARM6)
+    code, _, err = add(capsys, monkeypatch, urdf, "--id", builtin, "--force")
+    assert_one_line_error(code, err, f"robot id {builtin!r} already exists", "--id")
+    assert leftovers(tmp_path / "xdg") == []
+
+
+def test_bad_id_and_unknown_links(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6)
+    code, _, err = add(capsys, monkeypatch, urdf, "--id", "bad id!")
+    assert_one_line_error(code, err, "--id 'bad id!'")
+    code, _, err = add(capsys, monkeypatch, urdf, "--tip-link", "nope")
+    assert_one_line_error(code, err, "--tip-link 'nope' is not a link")
+    code, _, err = add(capsys, monkeypatch, urdf, "--base-link", "link3", "--tip-link", "link1")
+    assert_one_line_error(code, err, "'link1' is not below base link 'link3'")
+    assert leftovers(tmp_path / "xdg") == []
+
+
+def test_collada_without_pycollada_names_the_dependency(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    if importlib.util.find_spec("collada") is not None:
+        pytest.skip("pycollada is installed: .dae meshes are readable")
+    urdf = write_arm(tmp_path / "src", ARM6)
+    (tmp_path / "src" / "meshes" / "link3.dae").write_text("<COLLADA/>")
+    urdf.write_text(urdf.read_text().replace("link3.stl", "link3.dae"))
+    code, _, err = add(capsys, monkeypatch, urdf)
+    assert_one_line_error(code, err, "link3.dae", "pycollada")
+
+
+# ---------------------------------------------------------------- simplification
+
+
+def test_enclosing_convex_respects_the_budget_and_contains_every_vertex():
+    dense = trimesh.creation.icosphere(subdivisions=5, radius=0.1)
+    for budget, max_ratio in ((2000, 1.02), (300, 1.1), (60, 1.6)):
+        hull = enclosing_convex(dense.vertices, budget)
+        assert len(hull.faces) <= budget
+        assert_encloses(hull, dense.vertices)
+        assert dense.volume < hull.volume < max_ratio * dense.volume
+    flat = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]])
+    assert enclosing_convex(flat, 100).volume > 0
+    parts = [trimesh.creation.box(extents=[0.1, 0.1, 0.1]).apply_translation([x, 0, 0]) for x in (0, 1)]
+    two = simplify_parts(parts, 2000)
+    assert len(two.faces) == 24 and two.volume == pytest.approx(2e-3)  # two pieces, not one hull

@@ -1,0 +1,65 @@
+"""`taskspace add-robot URDF`: import a third-party URDF as a robot pack (thin CLI over importer)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from tscli.robots.import_simplify import DEFAULT_MAX_FACES
+from tscli.robots.importer import ImportOptions, import_robot
+
+console = Console()
+
+
+def add_robot(
+    urdf: Path = typer.Argument(..., help="The URDF file (expanded xacro)."),
+    robot_id: Optional[str] = typer.Option(None, "--id", help="Pack id (default: the URDF's robot name)."),
+    base_link: Optional[str] = typer.Option(None, "--base-link", help="First link of the chain (default: the root)."),
+    tip_link: Optional[str] = typer.Option(
+        None, "--tip-link", help="Tool link, end of the chain (default: end of the unique longest movable chain)."),
+    out: Optional[Path] = typer.Option(
+        None, "--out", help="Write DIR/<id> (default: the per-user pack folder); list it with --robot-path DIR."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing pack folder at the destination."),
+    samples: int = typer.Option(5000, "--samples", help="Random configurations for the allowed-collision pairs."),
+    max_faces: int = typer.Option(DEFAULT_MAX_FACES, "--max-faces", help="Face budget per link collision mesh."),
+    vendor: Optional[str] = typer.Option(None, "--vendor", help="Vendor name for robot.toml."),
+    model: Optional[str] = typer.Option(None, "--model", help="Model name for robot.toml (default: robot name)."),
+    robot_path: Optional[list[Path]] = typer.Option(
+        None, "--robot-path", help="Extra pack folder(s) searched when checking that the id is new."),
+) -> None:
+    """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
+    with console.status("importing, sampling collisions and reach..."):
+        report = import_robot(ImportOptions(
+            urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,
+            acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
+            robot_paths=tuple(robot_path or ()),
+        ))
+    pack = report.pack
+    reach = pack.datasheet.reach_measured_m
+    console.print(f"[bold green]added[/] [bold]{pack.id}[/] ({pack.model}): {pack.dof} DOF, "
+                  f"{pack.base_link} -> {pack.tool_link} (flange {pack.flange_link})", highlight=False)
+    table = Table(title="Joints")
+    for col in ("joint", "lower (deg)", "upper (deg)", "velocity (deg/s)", "home (deg)"):
+        table.add_column(col)
+    for i, name in enumerate(pack.joint_names):
+        values = (pack.lower[i], pack.upper[i], pack.velocity[i], pack.home[i])
+        table.add_row(name, *(f"{math.degrees(x):.1f}" for x in values))
+    console.print(table)
+    meshes = ", ".join(f"{link} {a}->{b}" for link, (a, b) in report.faces.items())
+    console.print(f"collision meshes (faces read -> simplified): {meshes}", highlight=False)
+    console.print(f"reach measured: {reach * 1000:.0f} mm" if reach else "reach measured: -", highlight=False)
+    console.print(f"self-collision: {len(pack.allowed_pairs)} allowed pairs, {len(pack.checked_pairs())} checked",
+                  highlight=False)
+    for note in report.notes[2:]:
+        console.print(f"[dim]note:[/] {note}", highlight=False)
+    hint = f" (list it with: taskspace robots --robot-path {out})" if out is not None else ""
+    console.print(f"written to {report.destination}{hint}", highlight=False, soft_wrap=True)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("add-robot")(add_robot)

@@ -1,0 +1,116 @@
+"""`taskspace train RECIPE [--set k=v ...] [--dry-run] [--name NAME] [--resume RUN]`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.syntax import Syntax
+from rich.table import Table
+
+from tscli.errors import TaskspaceError
+from tscli.recipe import Recipe, dump_recipe, load_recipe, to_rsl_rl_config
+
+console = Console()
+
+RUN_RECIPE_FILE = "recipe.toml"
+"""The resolved recipe inside a run folder (what `--resume` continues with)."""
+
+
+def _summary(recipe: Recipe) -> Table:
+    table = Table(title=f"{recipe.run.name}: {recipe.total_steps:,} steps on {', '.join(recipe.env.robots)}")
+    table.add_column("phase")
+    table.add_column("max translation / step", justify="right")
+    table.add_column("max rotation / step", justify="right")
+    table.add_column("steps", justify="right")
+    start = 0
+    for phase in recipe.env.phases:
+        table.add_row(phase.name, f"{phase.max_translation_m:g} m", f"{phase.max_rotation_deg:g}°",
+                      f"{start:,} → {phase.until_step:,}")
+        start = phase.until_step
+    table.caption = (f"{recipe.env.num_envs} envs × {recipe.ppo.num_steps_per_env} steps = "
+                     f"{recipe.steps_per_iteration:,} samples/iteration, {recipe.num_iterations} iterations, "
+                     f"{recipe.ppo.num_mini_batches} mini-batches of {recipe.mini_batch_size:,}, "
+                     f"{recipe.ppo.num_learning_epochs} epochs")
+    return table
+
+
+def _print_dry_run(recipe: Recipe, source: Path) -> None:
+    console.print(f"[green]valid[/] recipe {source}", highlight=False)
+    console.print(_summary(recipe))
+    console.rule("resolved recipe")
+    console.print(Syntax(dump_recipe(recipe), "toml", theme="ansi_dark", background_color="default"))
+    console.rule("rsl-rl OnPolicyRunner config")
+    console.print(Syntax(json.dumps(to_rsl_rl_config(recipe), indent=2), "json", theme="ansi_dark",
+                         background_color="default"))
+
+
+def _train_run_function():
+    """The lead's `tscli.train.trainer.train_run`, or a clear error while it does not exist."""
+    try:
+        from tscli.train.trainer import train_run
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.startswith("tscli.train"):
+            raise TaskspaceError("training is not available in this build (tscli.train.trainer is missing); "
+                                 "fix: use --dry-run to check a recipe") from None
+        raise
+    return train_run
+
+
+def train(
+    recipe_path: Optional[Path] = typer.Argument(None, metavar="RECIPE",
+                                                 help="Recipe TOML file, e.g. recipes/quickstart.toml."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
+                                             help="Override a recipe key, value in TOML (repeatable), "
+                                                  "e.g. --set ppo.learning_rate=1e-3 --set 'env.robots=[\"crx10ia\"]'."),
+    dry_run: bool = typer.Option(False, "--dry-run",
+                                 help="Validate, print the resolved recipe and its rsl-rl config, and exit."),
+    name: Optional[str] = typer.Option(None, "--name", help="Run name (same as --set run.name=NAME)."),
+    resume: Optional[Path] = typer.Option(None, "--resume", metavar="RUN",
+                                          help="Continue an interrupted run folder with its own recipe."),
+) -> None:
+    """Train a policy with rsl-rl PPO from a recipe (see docs/recipes.md)."""
+    overrides = list(set_ or [])
+    if name is not None:
+        overrides.append(f"run.name={json.dumps(name)}")
+    if resume is not None:
+        if set_:
+            raise TaskspaceError(f"--resume {resume}: a resumed run keeps its own recipe; fix: drop --set")
+        source = resume / RUN_RECIPE_FILE
+        if not source.is_file():
+            raise TaskspaceError(f"{source}: no resolved recipe there; fix: pass a run folder (runs/<name>-<time>/)")
+        recipe = load_recipe(source, [f"run.name={json.dumps(name)}"] if name else [])
+    elif recipe_path is None:
+        raise TaskspaceError("no recipe given; fix: taskspace train recipes/quickstart.toml (or --resume RUN)")
+    else:
+        source = recipe_path
+        recipe = load_recipe(recipe_path, overrides)
+
+    if dry_run:
+        _print_dry_run(recipe, source)
+        return
+
+    from tscli.cli.train_progress import TrainProgress
+
+    train_run = _train_run_function()
+    first_phase = recipe.env.phases[0].name
+    with TrainProgress(console, recipe.total_steps, first_phase) as progress:
+        result = train_run(recipe, source, name=name, resume=resume, on_progress=progress.update)
+    run_dir = getattr(result, "run_dir", None)
+    if getattr(result, "interrupted", False):
+        console.print(f"[yellow]interrupted[/]: checkpoint written; continue with "
+                      f"[bold]taskspace train --resume {run_dir}[/]", highlight=False)
+        raise typer.Exit(130)
+    metrics = progress.last
+    console.print(f"[green]done[/]: run folder {run_dir}", highlight=False)
+    if metrics:
+        console.print(f"last iteration: success {metrics.get('success_rate')}, final distance "
+                      f"{metrics.get('final_distance_m')} m, final angle {metrics.get('final_angle_deg')}°",
+                      highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("train")(train)

@@ -1,0 +1,219 @@
+"""Import a third-party URDF as a robot pack (`taskspace add-robot`).
+
+    report = import_robot(ImportOptions(urdf=Path("ur5e.urdf")))
+
+Steps: parse and clean the URDF (`import_urdf`), pick the chain (`import_chain`), read each
+chain link's collision geometry and bake off-chain links into it (`import_pack_urdf`,
+`import_mesh`), simplify it to one enclosing mesh per link (`import_simplify`), write the
+pack's URDF and meshes into a staging folder, let `finish_pack` measure capsules, allowed
+pairs, reach and home and validate the result, then rename the folder into place. Every check
+on the input runs before anything is written; a failure later removes the staging folder, so
+an error never leaves a half-written pack.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tscli.errors import PackError
+from tscli.robots.import_chain import ChainChoice, choose_chain
+from tscli.robots.import_pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
+from tscli.robots.import_simplify import DEFAULT_MAX_FACES, simplify_parts
+from tscli.robots.import_urdf import UrdfModel, parse_urdf
+from tscli.robots.pack import RobotPack, load_pack
+from tscli.robots.pack_builder import PackSpec, commit_folder, finish_pack, staging_folder
+from tscli.robots.registry import discover, user_pack_dir
+
+DEFAULT_VELOCITY = {"revolute": 1.0, "continuous": 1.0, "prismatic": 0.25}
+"""Velocity limit (rad/s, m/s for prismatic) used when `<limit velocity>` is missing or zero."""
+ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]+$")
+NAME_PATTERN = re.compile(r'^[^"\\\x00-\x1f]+$')
+"""Link and joint names that go into robot.toml must not need TOML escapes."""
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """What `taskspace add-robot` was asked to do.
+
+    Attributes:
+        urdf: the URDF file.
+        robot_id: pack id; None derives it from the robot's name (or the file name).
+        base_link, tip_link: chain ends; None picks them (see import_chain).
+        out_dir: folder that receives `<id>/`; None means the per-user pack folder.
+        force: replace an existing pack folder at the destination.
+        acm_samples: random configurations for the allowed-collision matrix.
+        max_faces: face budget of each link's simplified mesh.
+        vendor, model: names for robot.toml; None gives "unknown" and the URDF's robot name.
+        robot_paths: extra pack folders searched when checking that the id is new.
+    """
+
+    urdf: Path
+    robot_id: str | None = None
+    base_link: str | None = None
+    tip_link: str | None = None
+    out_dir: Path | None = None
+    force: bool = False
+    acm_samples: int = 5000
+    max_faces: int = DEFAULT_MAX_FACES
+    vendor: str | None = None
+    model: str | None = None
+    robot_paths: tuple[Path, ...] = ()
+
+
+@dataclass(frozen=True)
+class ImportReport:
+    """What was written.
+
+    Attributes:
+        pack: the pack as loaded from its final folder.
+        destination: the pack folder.
+        chain: the chosen chain.
+        faces: link -> (faces read from the URDF's geometry, faces of the simplified mesh).
+        notes: the lines written at the top of robot.toml (decisions a user should know).
+    """
+
+    pack: RobotPack
+    destination: Path
+    chain: ChainChoice
+    faces: dict[str, tuple[int, int]] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+
+def default_id(model: UrdfModel) -> str:
+    """Pack id from the robot's name attribute (else the file name): lower case, [a-z0-9_-]."""
+    raw = model.name or model.path.stem
+    return re.sub(r"[^a-z0-9_-]+", "_", raw.lower()).strip("_") or "robot"
+
+
+def _clean(text: str) -> str:
+    """A single line without the characters a TOML basic string would need escaped."""
+    return re.sub(r'["\\\x00-\x1f]+', " ", text).strip()
+
+
+def _check_names(model: UrdfModel, chain: ChainChoice) -> None:
+    for name in list(chain.links) + [j.name for j in chain.joints]:
+        if not NAME_PATTERN.match(name):
+            raise PackError(f"{model.path}: name {name!r} on the chain contains quotes, backslashes or "
+                            f"control characters; rename it in the URDF")
+
+
+def _limits(model: UrdfModel, chain: ChainChoice, notes: list[str]):
+    lower, upper, velocity = [], [], []
+    defaulted, continuous = [], []
+    for joint in chain.movable:
+        if joint.kind == "continuous":
+            lo, hi = continuous_limits()
+            continuous.append(joint.name)
+        else:
+            if joint.lower is None or joint.upper is None:
+                raise PackError(f"{model.path}: joint {joint.name!r} ({joint.kind}) needs <limit lower=... "
+                                f"upper=...>; add the position limits to the URDF")
+            lo, hi = joint.lower, joint.upper
+            if not lo < hi:
+                raise PackError(f"{model.path}: joint {joint.name!r}: <limit> lower {lo} is not below upper {hi}")
+        v = joint.velocity
+        if v is None or v <= 0:
+            v = DEFAULT_VELOCITY[joint.kind]
+            defaulted.append(joint.name)
+        lower.append(lo)
+        upper.append(hi)
+        velocity.append(v)
+    if continuous:
+        notes.append(f"continuous joints {', '.join(continuous)}: limits set to +-2 pi rad (one turn each way)")
+    if defaulted:
+        notes.append(f"joints {', '.join(defaulted)}: <limit velocity> missing or zero; default "
+                     f"{DEFAULT_VELOCITY['revolute']} rad/s ({DEFAULT_VELOCITY['prismatic']} m/s prismatic) used")
+    return tuple(lower), tuple(upper), tuple(velocity)
+
+
+def _check_destination(options: ImportOptions, robot_id: str, destination: Path) -> None:
+    if destination.exists() and not options.force:
+        raise PackError(f"{destination}: already exists; choose another --id or --out, or pass --force")
+    extra = list(options.robot_paths) + ([options.out_dir] if options.out_dir is not None else [])
+    registry = discover(extra)
+    existing = registry.packs.get(robot_id)
+    if existing is not None and existing.root.resolve() != destination.resolve():
+        raise PackError(f"robot id {robot_id!r} already exists ({existing.source}); choose another --id")
+
+
+def import_robot(options: ImportOptions) -> ImportReport:
+    """Import the URDF as a pack; PackError (one line) on bad input, nothing left half-written."""
+    model = parse_urdf(options.urdf)
+    chain = choose_chain(model, options.base_link, options.tip_link)
+    _check_names(model, chain)
+    robot_id = options.robot_id or default_id(model)
+    if not ID_PATTERN.match(robot_id):
+        raise PackError(f"--id {robot_id!r}: use letters, digits, '_' or '-' only")
+    if options.acm_samples < 1:
+        raise PackError(f"--samples {options.acm_samples}: must be at least 1")
+    destination = (options.out_dir or user_pack_dir()).expanduser().absolute() / robot_id
+    _check_destination(options, robot_id, destination)
+
+    notes = [f"imported by taskspace add-robot from {model.path} (sha256 "
+             f"{hashlib.sha256(model.path.read_bytes()).hexdigest()[:16]})",
+             f"chain {chain.base} -> {chain.tip}, {len(chain.movable)} movable joints"
+             + (" (chosen automatically: unique longest movable chain)" if chain.auto else "")]
+    lower, upper, velocity = _limits(model, chain, notes)
+    geometry = collect_geometry(model, chain)
+    with_parts = [link for link in chain.links if geometry[link].parts]
+    if not with_parts:
+        raise PackError(f"{model.path}: no link on the chain {chain.base} -> {chain.tip} has <collision> geometry")
+    mesh_paths = mesh_file_names(with_parts)
+    meshes, faces = {}, {}
+    for link in with_parts:
+        meshes[link] = simplify_parts(geometry[link].parts, options.max_faces)
+        faces[link] = (sum(len(p.faces) for p in geometry[link].parts), len(meshes[link].faces))
+    notes += _geometry_notes(model, chain, geometry, options.max_faces)
+    if model.stripped:
+        notes.append(f"stripped from the URDF: {', '.join(model.stripped)}")
+
+    urdf_text = pack_urdf(model, chain, mesh_paths, {j.name: v for j, v in zip(chain.movable, velocity)})
+    spec = PackSpec(
+        id=robot_id, vendor=_clean(options.vendor or "unknown"),
+        model=_clean(options.model or model.name or model.path.stem),
+        base_link=chain.base, flange_link=chain.flange, tool_link=chain.tip,
+        joint_names=tuple(j.name for j in chain.movable), lower=lower, upper=upper, velocity=velocity,
+        mesh_paths=mesh_paths, acm_samples=options.acm_samples,
+        notes=tuple(_clean(n) for n in notes + ["data sheet: payload and repeatability unknown (0); "
+                                                "reach_m is the measured reach"]),
+    )
+    staging = staging_folder(destination)
+    try:
+        (staging / "meshes").mkdir()
+        for link, mesh in meshes.items():
+            mesh.export(staging / mesh_paths[link])
+        (staging / "robot.urdf").write_text(urdf_text)
+        finish_pack(staging, spec)
+        commit_folder(staging, destination, force=options.force)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+    pack = load_pack(destination, source=f"folder {destination}")
+    return ImportReport(pack=pack, destination=destination, chain=chain, faces=faces, notes=spec.notes)
+
+
+def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: int) -> list[str]:
+    notes = [f"collision meshes: convex hull per <collision> element (enclosing, <= {max_faces} faces per "
+             f"link), baked into meshes/<link>.stl in the link frame; the pack's visuals use the same meshes"]
+    rigid = sorted(name for g in geometry.values() for name in g.rigid)
+    moving = sorted(name for g in geometry.values() for name in g.moving)
+    if rigid:
+        notes.append(f"fixed to chain links, geometry baked into them: {', '.join(rigid)}")
+    if moving:
+        notes.append(f"off-chain movable links (e.g. gripper, mimic joints) baked at rest position "
+                     f"(0 clamped to limits) into the chain link above them, not in robot.urdf: {', '.join(moving)}")
+    bare = [link for link in chain.links if not geometry[link].parts]
+    if bare:
+        notes.append(f"chain links without <collision> geometry (not collision-checked): {', '.join(bare)}")
+    large = [link for link, g in geometry.items() if g.parts and
+             float(np.ptp(np.vstack([p.vertices for p in g.parts]), axis=0).max()) > 5.0]
+    if large:
+        notes.append(f"links {', '.join(large)} are over 5 m across: check the mesh units (<mesh scale>)")
+    return notes
+

@@ -1,0 +1,159 @@
+"""One robot pack loaded into a PyBullet client, with link names mapped to PyBullet indices.
+
+PyBullet numbers links by their parent joint (0 .. numJoints-1) and the URDF root link is -1.
+`RobotBody` maps URDF link names to those indices, places the pack's `base_link` frame at a
+given world position (identity orientation), sets joints by the pack's `joint_names`, and
+reads link frames (the URDF link frames, not the inertial frames PyBullet uses internally).
+
+Collision margins of every link are set to 0: PyBullet pads convex mesh shapes with a 1 mm
+margin by default, which would make its meshes up to 1 mm larger than the mesh files (and larger
+than the enclosing capsules the torch model uses). With margin 0 the PyBullet shape is the
+convex hull of each link's collision mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import pybullet as p
+
+from tscli.robots.pack import RobotPack
+from tscli.sim.errors import SimError
+from tscli.sim.quiet import quiet_fds
+from tscli.sim.transforms import matrix_to_pose, pose_to_matrix, translation
+
+ROOT = -1
+"""PyBullet's link index of the URDF root link."""
+
+
+@dataclass
+class RobotBody:
+    """A robot in a PyBullet client.
+
+    Attributes:
+        pack: the robot pack.
+        client: PyBullet physics client id.
+        body: PyBullet body id.
+        base_position: world position of the pack's base_link frame (m); its orientation is identity.
+        joint_indices: PyBullet joint index per pack joint, in `pack.joint_names` order.
+        link_index: URDF link name → PyBullet link index (root: -1).
+        link_names: PyBullet link index → URDF link name.
+        movable_depth: link name → number of movable joints between the root and the link.
+        collision_links: the pack's links with collision geometry (`pack.link_names`), as indices.
+    """
+
+    pack: RobotPack
+    client: int
+    body: int
+    base_position: tuple[float, float, float]
+    joint_indices: list[int]
+    link_index: dict[str, int]
+    link_names: dict[int, str]
+    movable_depth: dict[str, int]
+    collision_links: list[int] = field(default_factory=list)
+
+    @staticmethod
+    def load(pack: RobotPack, client: int, base_position: Sequence[float] = (0.0, 0.0, 0.0)) -> "RobotBody":
+        """Load `pack.urdf` (fixed base) and place base_link at `base_position` (world, m).
+
+        Raises SimError when the URDF does not load or names in the pack are not in it.
+        """
+        try:
+            with quiet_fds():
+                body = p.loadURDF(str(pack.urdf), useFixedBase=True, physicsClientId=client)
+        except p.error as exc:
+            raise SimError(f"{pack.urdf}: PyBullet cannot load it ({exc}); check the URDF and its mesh paths") from None
+        root_name = p.getBodyInfo(body, physicsClientId=client)[0].decode()
+        link_index = {root_name: ROOT}
+        parent: dict[int, int] = {}
+        movable: dict[int, bool] = {}
+        joint_by_name: dict[str, tuple[int, int]] = {}
+        for j in range(p.getNumJoints(body, physicsClientId=client)):
+            info = p.getJointInfo(body, j, physicsClientId=client)
+            link_index[info[12].decode()] = j
+            joint_by_name[info[1].decode()] = (j, info[2])
+            parent[j] = info[16]
+            movable[j] = info[2] != p.JOINT_FIXED
+        link_names = {i: n for n, i in link_index.items()}
+
+        def depth(i: int) -> int:
+            d = 0
+            while i != ROOT:
+                d += int(movable[i])
+                i = parent[i]
+            return d
+
+        movable_depth = {name: depth(i) for name, i in link_index.items()}
+        joints = []
+        for name in pack.joint_names:
+            if name not in joint_by_name or joint_by_name[name][1] not in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
+                raise SimError(f"{pack.root / 'robot.toml'}: joint {name!r} is not a movable joint PyBullet loaded from {pack.urdf.name}")
+            joints.append(joint_by_name[name][0])
+        for name in [pack.base_link, pack.flange_link, pack.tool_link, *pack.link_names]:
+            if name not in link_index:
+                raise SimError(f"{pack.root / 'robot.toml'}: link {name!r} is not among the links PyBullet loaded from {pack.urdf.name}")
+        for i in link_index.values():
+            p.changeDynamics(body, i, collisionMargin=0.0, physicsClientId=client)
+        robot = RobotBody(
+            pack=pack,
+            client=client,
+            body=body,
+            base_position=(0.0, 0.0, 0.0),
+            joint_indices=joints,
+            link_index=link_index,
+            link_names=link_names,
+            movable_depth=movable_depth,
+            collision_links=[link_index[n] for n in pack.link_names],
+        )
+        robot.set_q(pack.home)
+        robot.place(base_position)
+        return robot
+
+    # ---------------------------------------------------------------- placement and joints
+    def place(self, base_position: Sequence[float]) -> None:
+        """Move the robot so that its base_link frame sits at `base_position` (world, m)."""
+        root_pos, root_orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        root_now = pose_to_matrix(root_pos, root_orn)
+        base_now = self.link_pose_world(self.pack.base_link)
+        root_new = translation(base_position) @ np.linalg.inv(base_now) @ root_now
+        pos, orn = matrix_to_pose(root_new)
+        p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)
+        self.base_position = tuple(float(v) for v in base_position)
+
+    def set_q(self, q: Sequence[float]) -> None:
+        """Set the pack's joints (rad / m, `pack.joint_names` order) kinematically, zero velocity."""
+        values = [[float(v)] for v in q]
+        if len(values) != len(self.joint_indices):
+            raise SimError(f"{self.pack.id}: expected {len(self.joint_indices)} joint values, got {len(values)}")
+        p.resetJointStatesMultiDof(self.body, self.joint_indices, values, physicsClientId=self.client)
+
+    def get_q(self) -> np.ndarray:
+        """Current joint positions (n,) in `pack.joint_names` order."""
+        states = p.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
+        return np.array([s[0] for s in states])
+
+    # ---------------------------------------------------------------- frames
+    def link_pose_world(self, name: str) -> np.ndarray:
+        """World pose (4, 4) of a URDF link frame."""
+        i = self.link_index[name]
+        if i == ROOT:
+            pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+            inertial = p.getDynamicsInfo(self.body, ROOT, physicsClientId=self.client)
+            local = pose_to_matrix(inertial[3], inertial[4])
+            return pose_to_matrix(pos, orn) @ np.linalg.inv(local)
+        state = p.getLinkState(self.body, i, computeForwardKinematics=True, physicsClientId=self.client)
+        return pose_to_matrix(state[4], state[5])
+
+    def link_pose(self, name: str) -> np.ndarray:
+        """Pose (4, 4) of a URDF link frame in the robot's base frame."""
+        out = self.link_pose_world(name)
+        out[:3, 3] -= self.base_position
+        return out
+
+    def to_world(self, pose: np.ndarray) -> np.ndarray:
+        """A base-frame pose (4, 4) in world coordinates."""
+        out = np.array(pose, dtype=np.float64)
+        out[:3, 3] += self.base_position
+        return out

@@ -1,0 +1,118 @@
+"""The run folder: what a training run leaves on disk, and atomic writes into it.
+
+    runs/<name>-<YYYYmmdd-HHMMSS>/
+        recipe.toml          the resolved recipe (after --set overrides)
+        run.json             versions, seed, git commit, machine, wall time, status
+        metrics.jsonl        one JSON line per PPO iteration (per-robot metrics)
+        tensorboard/         TensorBoard events (rsl-rl's logger)
+        checkpoints/         model_<iteration>.pt, latest.pt (atomic)
+        export/              policy.pt (TorchScript), policy.onnx (dynamic batch), policy.json
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+RECIPE_FILE = "recipe.toml"
+RUN_FILE = "run.json"
+METRICS_FILE = "metrics.jsonl"
+CHECKPOINT_DIR = "checkpoints"
+LATEST_CHECKPOINT = "latest.pt"
+EXPORT_DIR = "export"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write to a temporary file in the same folder, fsync, then rename over `path`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_torch_save(obj: Any, path: Path) -> None:
+    """torch.save through a temporary file and a rename (a crash never leaves half a checkpoint)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def git_commit(start: Path) -> str | None:
+    """The commit of the git checkout containing `start` (with '+dirty' if modified), or None."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=start, capture_output=True, text=True, timeout=5)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=start,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return head.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance(seed: int) -> dict[str, Any]:
+    """Versions, machine and commit for run.json."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def ver(name: str) -> str | None:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
+
+    return {
+        "seed": seed,
+        "versions": {"taskspace": ver("taskspace"), "torch": torch.__version__, "rsl-rl-lib": ver("rsl-rl-lib"),
+                     "pytorch-kinematics": ver("pytorch-kinematics"), "python": sys.version.split()[0]},
+        "git_commit": git_commit(Path(__file__).resolve().parent),
+        "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                    "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads()},
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def new_run_dir(output_dir: Path, name: str) -> Path:
+    """A fresh `output_dir/<name>-<time>` folder (a suffix is added if it exists)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    path = output_dir / f"{name}-{stamp}"
+    n = 1
+    while path.exists():
+        path = output_dir / f"{name}-{stamp}-{n}"
+        n += 1
+    path.mkdir(parents=True)
+    return path
+
+
+def write_json(path: Path, data: dict) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def read_json(path: Path) -> dict:
+    with open(path) as fh:
+        return json.load(fh)

@@ -1,0 +1,226 @@
+"""Train a recipe with rsl-rl's PPO: recipe → env → OnPolicyRunner → run folder.
+
+The loop is rsl-rl's `OnPolicyRunner.learn` unrolled one iteration at a time (same calls:
+`alg.act`, `env.step`, `alg.process_env_step`, `alg.compute_returns`, `alg.update`, the
+runner's logger for TensorBoard), so that we can report progress, write metrics.jsonl, switch
+phases (inside the env, by total step count, without restarting the runner), and checkpoint
+on Ctrl-C. A checkpoint holds the runner state plus the env state and every RNG state at an
+iteration boundary, so `--resume` continues exactly as an uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from tscli.env.reach_env import ReachEnv
+from tscli.errors import TaskspaceError
+from tscli.recipe.dump import dump_recipe
+from tscli.recipe.rsl_rl_config import to_rsl_rl_config
+from tscli.recipe.schema import Recipe
+from tscli.robots.registry import discover
+from tscli.train.export import export_policy
+from tscli.train.run_folder import (
+    CHECKPOINT_DIR,
+    LATEST_CHECKPOINT,
+    METRICS_FILE,
+    RECIPE_FILE,
+    RUN_FILE,
+    atomic_torch_save,
+    atomic_write_text,
+    new_run_dir,
+    provenance,
+    read_json,
+    write_json,
+)
+
+ProgressCallback = Callable[[dict], None]
+
+
+@dataclass
+class TrainResult:
+    """What a finished (or interrupted) run produced."""
+
+    run_dir: Path
+    iterations: int
+    total_steps: int
+    wall_time_s: float
+    interrupted: bool
+    final_metrics: dict
+
+
+def seed_everything(seed: int) -> None:
+    """rsl-rl seeds nothing: seed Python, numpy and torch before anything is built."""
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def build_env(recipe: Recipe, robot_path=()) -> ReachEnv:
+    """The env of a recipe, robots resolved through the registry."""
+    registry = discover(robot_path)
+    packs = [registry.get(robot_id) for robot_id in recipe.env.robots]
+    recipe.env.seed = recipe.run.seed
+    return ReachEnv(recipe.env, packs, device=recipe.run.device)
+
+
+def _rng_state() -> dict:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+
+
+def _set_rng_state(state: dict) -> None:
+    torch.set_rng_state(state["torch"])
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def _snapshot(runner: OnPolicyRunner, env: ReachEnv, iteration: int) -> dict:
+    """Runner + env + RNG state at an iteration boundary (deep copies: safe to keep)."""
+    saved = runner.alg.save()
+    saved = torch.load(_to_buffer(saved), weights_only=False)  # deep copy of nested state dicts
+    saved["iter"] = iteration
+    saved["infos"] = {"taskspace": {"env": env.state_dict(), "rng": _rng_state(), "iteration": iteration}}
+    return saved
+
+
+def _to_buffer(obj) -> io.BytesIO:
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    buf.seek(0)
+    return buf
+
+
+def _iteration_record(iteration: int, env: ReachEnv, metrics: dict, fps: float, collect_s: float,
+                      learn_s: float, losses: dict, lr: float) -> dict:
+    robots = list(metrics.values())
+    def mean(key):
+        vals = [m[key] for m in robots]
+        return float(np.mean(vals)) if vals else None
+    return {
+        "iteration": iteration, "steps": env.total_steps, "phase": env.cfg.phases[env.phase_index].name,
+        "fps": fps, "collect_s": collect_s, "learn_s": learn_s, "learning_rate": lr,
+        "reward": mean("return"), "episode_length": mean("episode_length"), "success_rate": mean("success_rate"),
+        "final_distance_m": mean("final_distance_m"), "final_angle_deg": mean("final_angle_deg"),
+        "collision_rate": mean("collision_rate"), "self_collision_rate": mean("self_collision_rate"),
+        "ik_failure_rate": mean("ik_failure_rate"), "workspace_violation_rate": mean("workspace_violation_rate"),
+        "losses": {k: float(v) for k, v in losses.items()}, "robots": metrics,
+    }
+
+
+def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None, resume: Path | None = None,
+              on_progress: ProgressCallback | None = None, robot_path=(), max_iterations: int | None = None
+              ) -> TrainResult:
+    """Train `recipe`; write the run folder; return where it is and how it ended.
+
+    Args:
+        resume: a run folder with `checkpoints/latest.pt`: continue it (the recipe is the run's own).
+        on_progress: called after each iteration with a dict (step, total_steps, fps, success_rate,
+            final_distance_m, final_angle_deg, phase, iteration, iterations).
+        max_iterations: stop after this many iterations of this call (tests; the run stays resumable).
+    """
+    if recipe.run.torch_threads > 0:
+        torch.set_num_threads(recipe.run.torch_threads)
+    seed_everything(recipe.run.seed)
+    env = build_env(recipe, robot_path)
+    if resume is not None:
+        run_dir = Path(resume)
+        checkpoint = run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT
+        if not checkpoint.is_file():
+            raise TaskspaceError(f"{checkpoint}: no checkpoint to resume from; is {run_dir} a run folder?")
+        info = read_json(run_dir / RUN_FILE)
+    else:
+        run_dir = new_run_dir(Path(recipe.run.output_dir), name or recipe.run.name or
+                              (recipe_path.stem if recipe_path else "run"))
+        atomic_write_text(run_dir / RECIPE_FILE, dump_recipe(recipe, header=f"resolved from {recipe_path}"))
+        info = provenance(recipe.run.seed)
+        info.update({"recipe": str(recipe_path) if recipe_path else None, "status": "running",
+                     "total_steps": recipe.total_steps, "num_envs": recipe.env.num_envs,
+                     "robots": list(recipe.env.robots), "wall_time_s": 0.0})
+        write_json(run_dir / RUN_FILE, info)
+
+    cfg = to_rsl_rl_config(recipe)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = OnPolicyRunner(env, cfg, log_dir=str(run_dir / "tensorboard"), device=recipe.run.device)
+        runner.logger.init_logging_writer()
+    start_iteration = 0
+    if resume is not None:
+        state = torch.load(checkpoint, weights_only=False)
+        runner.alg.load(state, None, strict=True)
+        extra = state["infos"]["taskspace"]
+        env.load_state_dict(extra["env"])
+        _set_rng_state(extra["rng"])
+        start_iteration = int(extra["iteration"])
+    total_iterations = recipe.num_iterations
+    stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
+    wall_before = float(info.get("wall_time_s", 0.0))
+    started = time.time()
+    interrupted = False
+    last_metrics: dict = {}
+    iteration = start_iteration
+    snapshot = _snapshot(runner, env, iteration)
+    obs = env.get_observations()
+    runner.alg.train_mode()
+    save_interval = max(1, recipe.ppo.save_interval)
+    try:
+        while iteration < stop_at:
+            t0 = time.time()
+            with torch.inference_mode():
+                for _ in range(recipe.ppo.num_steps_per_env):
+                    actions = runner.alg.act(obs)
+                    obs, rewards, dones, extras = env.step(actions)
+                    runner.alg.process_env_step(obs, rewards, dones, extras)
+                    runner.logger.process_env_step(rewards, dones, extras, None)
+                collect_s = time.time() - t0
+                runner.alg.compute_returns(obs)
+            t1 = time.time()
+            losses = runner.alg.update()
+            learn_s = time.time() - t1
+            runner.current_learning_iteration = iteration
+            with contextlib.redirect_stdout(io.StringIO()):
+                runner.logger.log(it=iteration, start_it=start_iteration, total_it=total_iterations,
+                                  collect_time=collect_s, learn_time=learn_s, loss_dict=losses,
+                                  learning_rate=runner.alg.learning_rate,
+                                  action_std=runner.alg.get_policy().output_std, rnd_weight=None)
+            iteration += 1
+            metrics = env.metrics.drain()
+            last_metrics = metrics or last_metrics
+            fps = recipe.steps_per_iteration / max(collect_s + learn_s, 1e-9)
+            record = _iteration_record(iteration, env, metrics, fps, collect_s, learn_s, losses,
+                                       runner.alg.learning_rate)
+            with open(run_dir / METRICS_FILE, "a") as fh:
+                fh.write(json.dumps(record) + "\n")
+            obs = env.get_observations()
+            snapshot = _snapshot(runner, env, iteration)
+            if iteration % save_interval == 0 or iteration == stop_at:
+                atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / f"model_{iteration}.pt")
+                atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
+            if on_progress:
+                on_progress({**{k: record[k] for k in ("fps", "success_rate", "final_distance_m", "final_angle_deg",
+                                                       "phase", "iteration")},
+                             "step": env.total_steps, "total_steps": recipe.total_steps,
+                             "iterations": total_iterations})
+    except KeyboardInterrupt:
+        interrupted = True
+        atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
+        iteration = snapshot["iter"]
+    wall = wall_before + time.time() - started
+    finished = iteration >= total_iterations
+    if finished:
+        runner.alg.eval_mode()
+        export_policy(runner, env, run_dir)
+    runner.logger.stop_logging_writer() if runner.logger.writer is not None else None
+    info.update({"status": "finished" if finished else ("interrupted" if interrupted else "paused"),
+                 "wall_time_s": wall, "iterations": iteration, "steps": iteration * recipe.steps_per_iteration,
+                 "final_metrics": last_metrics})
+    write_json(run_dir / RUN_FILE, info)
+    return TrainResult(run_dir, iteration, iteration * recipe.steps_per_iteration, wall, interrupted, last_metrics)
