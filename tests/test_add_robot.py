@@ -11,11 +11,11 @@ from __future__ import annotations
 import json
 import math
 import sys
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+import pybullet
 import pytest
 import torch
 import trimesh
@@ -229,6 +229,17 @@ def test_six_dof_arm_with_stl_obj_meshes_and_parser_breaking_tags(tmp_path, caps
     np.testing.assert_allclose(chain_fk(pack_urdf, "base_link", "tool0", q),
                                chain_fk(stripped_original(urdf), "base_link", "tool0", q), atol=1e-9)
 
+    # PyBullet loads it too, with the chain's joints movable and the frames fixed.
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(str(pack.urdf), physicsClientId=client)
+        infos = [pybullet.getJointInfo(body, i, physicsClientId=client)
+                 for i in range(pybullet.getNumJoints(body, physicsClientId=client))]
+    finally:
+        pybullet.disconnect(client)
+    assert [i[1].decode() for i in infos if i[2] != pybullet.JOINT_FIXED] == list(pack.joint_names)
+    assert {i[12].decode() for i in infos} == {f"link{i}" for i in range(1, 7)} | {"flange", "tool0"}
+
     # One simplified mesh per link with geometry, small, enclosing the original geometry.
     assert [link.link for link in pack.links] == ["base_link"] + [f"link{i}" for i in range(1, 7)]
     dense = link_mesh(ARM6["lengths"][1], 0.05, dense=True)
@@ -436,7 +447,7 @@ def test_collada_without_pycollada_names_the_dependency(tmp_path, capsys, monkey
 
 
 def test_enclosing_convex_respects_the_budget_and_contains_every_vertex():
-    dense = trimesh.creation.icosphere(subdivisions=5, radius=0.1)
+    dense = trimesh.creation.icosphere(subdivisions=4, radius=0.1)  # 5120 faces
     for budget, max_ratio in ((2000, 1.02), (300, 1.1), (60, 1.6)):
         hull = enclosing_convex(dense.vertices, budget)
         assert len(hull.faces) <= budget

@@ -17,6 +17,7 @@ from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 
 import numpy as np
+import pybullet
 import pytest
 import pytorch_kinematics as pk
 import torch
@@ -88,6 +89,29 @@ def test_tool0_fk_matches_dh(robot_id):
 
 
 @pytest.mark.parametrize("robot_id", UR_IDS)
+def test_tool0_pybullet_matches_dh(robot_id):
+    pack = load_pack(PACKS / robot_id)
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(str(pack.urdf), useFixedBase=True, physicsClientId=client)
+        infos = [pybullet.getJointInfo(body, j, physicsClientId=client)
+                 for j in range(pybullet.getNumJoints(body, physicsClientId=client))]
+        movable = [i for i, info in enumerate(infos) if info[1].decode() in pack.joint_names]
+        tool0 = next(i for i, info in enumerate(infos) if info[12].decode() == "tool0")
+        q = np.random.default_rng(5).uniform(pack.lower, pack.upper, size=(20, 6))
+        want = dh_fk(DH[robot_id], q)
+        for b in range(len(q)):
+            for j, value in zip(movable, q[b]):
+                pybullet.resetJointState(body, j, value, physicsClientId=client)
+            state = pybullet.getLinkState(body, tool0, computeForwardKinematics=True, physicsClientId=client)
+            assert np.abs(np.array(state[4]) - want[b, :3, 3]).max() <= 1e-4
+            rot = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+            assert np.abs(rot - want[b, :3, :3]).max() <= 1e-4
+    finally:
+        pybullet.disconnect(client)
+
+
+@pytest.mark.parametrize("robot_id", UR_IDS)
 def test_pack_limits_and_datasheet_from_dh(robot_id):
     pack, p = load_pack(PACKS / robot_id), DH[robot_id]
     assert pack.vendor == "Universal Robots" and pack.model == p["model"] and pack.dof == p["dof"]
@@ -105,6 +129,7 @@ def test_pack_limits_and_datasheet_from_dh(robot_id):
     assert pack.checked_pairs()  # some pairs stay checked
 
 
+@needs_plugin
 def test_committed_urdf_is_what_the_generator_writes():
     from taskspace_ur.dh import load_dh
     from taskspace_ur.generate import urdf_text
@@ -114,6 +139,7 @@ def test_committed_urdf_is_what_the_generator_writes():
         assert (PACKS / robot_id / "robot.urdf").read_text() == urdf_text(arms[robot_id]), robot_id
 
 
+@needs_plugin
 def test_generator_builds_a_loadable_pack(tmp_path):
     from taskspace_ur.dh import load_dh
     from taskspace_ur.generate import build

@@ -8,6 +8,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.syntax import Syntax
 from rich.table import Table
 
@@ -38,9 +39,22 @@ def _summary(recipe: Recipe) -> Table:
     return table
 
 
+def _env_split(recipe: Recipe) -> str:
+    """"id count, ..." as the env will split num_envs over the robots (empty if the env is absent)."""
+    try:
+        from tscli.env.reach_env import split_envs
+    except ImportError:
+        return ""
+    counts = split_envs(recipe.env.num_envs, len(recipe.env.robots), list(recipe.env.robot_weights))
+    return ", ".join(f"{robot} {count}" for robot, count in zip(recipe.env.robots, counts))
+
+
 def _print_dry_run(recipe: Recipe, source: Path) -> None:
-    console.print(f"[green]valid[/] recipe {source}", highlight=False)
+    console.print(f"[green]valid[/] recipe {escape(str(source))}", highlight=False)
     console.print(_summary(recipe))
+    split = _env_split(recipe)
+    if split:
+        console.print(f"envs per robot: {split}", highlight=False)
     console.rule("resolved recipe")
     console.print(Syntax(dump_recipe(recipe), "toml", theme="ansi_dark", background_color="default"))
     console.rule("rsl-rl OnPolicyRunner config")
@@ -102,10 +116,10 @@ def train(
     run_dir = getattr(result, "run_dir", None)
     if getattr(result, "interrupted", False):
         console.print(f"[yellow]interrupted[/]: checkpoint written; continue with "
-                      f"[bold]taskspace train --resume {run_dir}[/]", highlight=False)
+                      f"[bold]taskspace train --resume {escape(str(run_dir))}[/]", highlight=False)
         raise typer.Exit(130)
     metrics = progress.last
-    console.print(f"[green]done[/]: run folder {run_dir}", highlight=False)
+    console.print(f"[green]done[/]: run folder {escape(str(run_dir))}", highlight=False)
     if metrics:
         console.print(f"last iteration: success {metrics.get('success_rate')}, final distance "
                       f"{metrics.get('final_distance_m')} m, final angle {metrics.get('final_angle_deg')}°",

@@ -15,7 +15,13 @@ from __future__ import annotations
 
 import torch
 
-from tscli.collision.geometry import point_segment_distance, segment_sdf_lower_bound, segment_segment_distance
+from tscli.collision.config import FeasibilityConfig
+from tscli.collision.geometry import (
+    cylinder_core,
+    point_segment_distance,
+    segment_sdf_lower_bound,
+    segment_segment_distance,
+)
 from tscli.collision.model import CollisionModel, CollisionModelError
 from tscli.collision.obstacles import CYLINDER, SPHERE, Obstacles
 from tscli.collision.report import FeasibilityReport
@@ -117,11 +123,10 @@ def check_feasibility(
 
 def capsule_segments(model: CollisionModel, link_poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Capsule segment ends in the base frame, each (B, C, 3), from link poses (B, L, 4, 4)."""
-    frames = link_poses[:, model.capsule_link]  # (B, C, 4, 4)
-    rot, trans = frames[..., :3, :3], frames[..., :3, 3]
-    a = torch.einsum("bcij,cj->bci", rot, model.capsule_p0) + trans
-    b = torch.einsum("bcij,cj->bci", rot, model.capsule_p1) + trans
-    return a, b
+    frames = link_poses[:, model.capsule_link, :3]  # (B, C, 3, 4)
+    ends = torch.stack((model.capsule_p0, model.capsule_p1), dim=1)  # (C, 2, 3)
+    world = torch.einsum("bcij,ckj->bcki", frames[..., :3], ends) + frames[..., 3].unsqueeze(2)
+    return world[:, :, 0], world[:, :, 1]
 
 
 def pair_distances(a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
@@ -133,9 +138,9 @@ def pair_distances(a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, pairs
 
 
 def obstacle_distances(
-    a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, obstacles: Obstacles, cfg
+    a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, obstacles: Obstacles, cfg: FeasibilityConfig
 ) -> torch.Tensor:
-    """Capsule–obstacle distances (B, C, K); +inf for unused slots.
+    """Capsule–obstacle distances (B, C, K) for segments a, b (B, C, 3); +inf for unused slots.
 
     Exact (up to the golden-section slack, always from below) where the bounding-sphere lower
     bound is under max(distance_cutoff, margin); that lower bound elsewhere.
@@ -143,41 +148,48 @@ def obstacle_distances(
     batch, ncap = a.shape[:2]
     k = obstacles.count
     kind, size, valid = obstacles.kind, obstacles.size, obstacles.valid
-    o_rot, o_pos = obstacles.pose[..., :3, :3], obstacles.pose[..., :3, 3]
+    pose = obstacles.pose
+    o_pos = pose[..., :3, 3]
     is_sphere = kind == SPHERE
     is_cyl = kind == CYLINDER
-    zero = torch.zeros_like(size[..., 0])
-    # Convex core (box half-extents / cylinder radius, -, half-length) and rounding radius.
-    core = torch.where(
-        is_cyl.unsqueeze(-1),
-        torch.stack((size[..., 0], zero, size[..., 1]), dim=-1),
-        torch.where(is_sphere.unsqueeze(-1), torch.zeros_like(size), size),
-    )
-    rounding = torch.where(is_sphere, size[..., 0], zero)
-    bound = torch.linalg.vector_norm(core, dim=-1) + rounding  # (B, K) bounding-sphere radius
+    # Convex core for convex_sdf (box half-extents / cylinder core) and rounding radius.
+    core = torch.where(is_cyl.unsqueeze(-1), cylinder_core(size[..., 0], size[..., 1]), size)
+    rounding = torch.where(is_sphere, size[..., 0], 0.0)
+    # Bounding-sphere radius (B, K): |half-extents| for boxes, sqrt(r^2 + half_length^2) for
+    # cylinders (their third size entry is 0; a non-zero one only makes the bound larger).
+    bound = torch.where(is_sphere, rounding, torch.linalg.vector_norm(size, dim=-1))
 
     mid = 0.5 * (a + b)
     half = 0.5 * torch.linalg.vector_norm(b - a, dim=-1)
-    centre_gap = torch.linalg.vector_norm(mid.unsqueeze(2) - o_pos.unsqueeze(1), dim=-1)  # (B, C, K)
+    centre_gap = torch.cdist(mid, o_pos)  # (B, C, K)
     dist = centre_gap - (half + radius).unsqueeze(-1) - bound.unsqueeze(1)
     dist = torch.where(valid.unsqueeze(1), dist, INF)
 
     near = dist < max(cfg.distance_cutoff, cfg.margin)
-    # Spheres: closed form.
-    sel = (near & is_sphere.unsqueeze(1)).flatten().nonzero().squeeze(1)
-    if sel.numel():
-        bi, ci, ki = sel // (ncap * k), (sel // k) % ncap, sel % k
-        d = point_segment_distance(o_pos[bi, ki], a[bi, ci], b[bi, ci]) - radius[ci] - rounding[bi, ki]
-        dist.view(-1)[sel] = d
-    # Boxes and cylinders: golden-section lower bound in the obstacle frame.
-    sel = (near & ~is_sphere.unsqueeze(1)).flatten().nonzero().squeeze(1)
-    if sel.numel():
-        bi, ci, ki = sel // (ncap * k), (sel // k) % ncap, sel % k
-        rot, pos = o_rot[bi, ki], o_pos[bi, ki]
-        la = torch.einsum("ni,nij->nj", a[bi, ci] - pos, rot)
-        lb = torch.einsum("ni,nij->nj", b[bi, ci] - pos, rot)
-        d = segment_sdf_lower_bound(la, lb, core[bi, ki], is_cyl[bi, ki].to(a.dtype), cfg.golden_iterations)
-        dist.view(-1)[sel] = d - radius[ci]
+    flat_a, flat_b = a.reshape(-1, 3), b.reshape(-1, 3)
+    cap_radius = radius.repeat(batch)
+    for spheres in (True, False):
+        sel = (near & (is_sphere.unsqueeze(1) if spheres else ~is_sphere.unsqueeze(1))).flatten().nonzero().squeeze(1)
+        if sel.numel() == 0:
+            continue
+        cap = sel // k  # flat (b, c) index
+        obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
+        pa, pb = flat_a.index_select(0, cap), flat_b.index_select(0, cap)
+        pos = o_pos.reshape(-1, 3).index_select(0, obs)
+        if spheres:
+            d = point_segment_distance(pos, pa, pb) - rounding.reshape(-1).index_select(0, obs)
+        else:
+            rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs)
+            la = torch.einsum("ni,nij->nj", pa - pos, rot)  # R^T (x - t)
+            lb = torch.einsum("ni,nij->nj", pb - pos, rot)
+            d = segment_sdf_lower_bound(
+                la,
+                lb,
+                core.reshape(-1, 3).index_select(0, obs),
+                is_cyl.reshape(-1, 1).index_select(0, obs),
+                cfg.golden_iterations,
+            )
+        dist.view(-1)[sel] = d - cap_radius.index_select(0, cap)
     return dist
 
 

@@ -16,21 +16,26 @@ from tscli.env.config import EVENT_KINDS
 
 EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "return",
                   "collision", "self_collision", "obstacle_collision", "tool_collision",
-                  "ik_failure", "workspace_violation", "joint_limit", "path_length_m")
+                  "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s")
 """Per-episode values recorded when an episode ends."""
 
 
-def episode_record(success, distance, angle, length, ret, events_seen, path_length) -> dict[str, torch.Tensor]:
+def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time
+                   ) -> dict[str, torch.Tensor]:
     """The EPISODE_FIELDS of the finished episodes, each (E,) float.
 
     Args:
         events_seen: (E, 6) bool, whether each EVENT_KINDS event happened during the episode.
+        path_length: (E,) tool path length (m).
+        cycle_time: (E,) estimated motion time (s): per step, the largest |Δq_j| / v_j (joints
+            moving synchronously, the slowest at its velocity limit), summed over the episode.
     """
     seen = {kind: events_seen[:, i].float() for i, kind in enumerate(EVENT_KINDS)}
     collision = (events_seen[:, :3].any(dim=1)).float()
     return {
         "success": success.float(), "final_distance_m": distance, "final_angle_deg": angle * (180 / math.pi),
         "length": length.float(), "return": ret, "collision": collision, **seen, "path_length_m": path_length,
+        "cycle_time_s": cycle_time,
     }
 
 

@@ -26,6 +26,7 @@ from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations import pose_error
@@ -101,10 +102,15 @@ class ReachEnv(VecEnv):
         self.episode_return = torch.zeros(B)
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
         self.path_length = torch.zeros(B)
+        self.motion_time = torch.zeros(B)
         self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
         self.total_steps = 0
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
         self.last_reward_terms: dict[str, torch.Tensor] = {}
+        self.times = StageTimes()
+        self.verifier = None
+        self.distance = torch.zeros(B)
+        self.angle = torch.zeros(B)
         self._reset_envs(torch.ones(B, dtype=torch.bool))
         self._obs = self._observe()
 
@@ -143,8 +149,12 @@ class ReachEnv(VecEnv):
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
         self.path_length[mask] = 0.0
+        self.motion_time[mask] = 0.0
         if self.action_queue.shape[0]:
             self.action_queue[:, mask] = 0.0
+        _, distance, angle = pose_error(self.tool[mask], self.target[mask])
+        self.distance[mask] = distance
+        self.angle[mask] = angle
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
@@ -168,60 +178,73 @@ class ReachEnv(VecEnv):
     # ------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Advance every env by one step; see the module docstring for the pipeline."""
-        cfg = self.cfg
-        actions = actions.detach().to(torch.float32).clamp(-1.0, 1.0)
-        if self.action_queue.shape[0]:
-            applied = self.action_queue[0].clone()
-            self.action_queue = torch.cat([self.action_queue[1:], actions[None]])
-        else:
-            applied = actions
-        max_translation, max_rotation = self._scales()
-        _, distance_before, angle_before = pose_error(self.tool, self.target)
-        self.commanded = commanded_pose(self.tool, applied, max_translation, max_rotation)
-        events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
-        previous_tool = self.tool.clone()
+        cfg, times = self.cfg, self.times
+        with times.stage("action"):
+            actions = actions.detach().to(torch.float32).clamp(-1.0, 1.0)
+            if self.action_queue.shape[0]:
+                applied = self.action_queue[0].clone()
+                self.action_queue = torch.cat([self.action_queue[1:], actions[None]])
+            else:
+                applied = actions
+            max_translation, max_rotation = self._scales()
+            self.commanded = commanded_pose(self.tool, applied, max_translation, max_rotation)
+            events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
+            previous_tool = self.tool.clone()
+            distance_before, angle_before = self.distance, self.angle
         for robot in self.robots:
             sl, n = robot.envs, robot.kinematics.dof
-            result = robot.move(self.q[sl, :n], self.commanded[sl])
-            report, tool = robot.check(result.joints, _slice_obstacles(self.obstacles, sl),
-                                       result.position_error, result.angle_error)
-            ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
-                              report.workspace_violation | report.floor_violation,
-                              report.joint_limit_violation, report.ik_failure], dim=1)
-            events[sl] = ev
-            move = ~ev[:, :5].any(dim=1) if cfg.reject_infeasible else torch.ones_like(ev[:, 0])
-            self.q[sl, :n] = torch.where(move[:, None], result.joints, self.q[sl, :n])
-            self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
-            self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
-                                               report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
-        self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
-        _, distance, angle = pose_error(self.tool, self.target)
-        success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
-        event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
-        outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success)
-        reward, terms = compute_reward(outcome, cfg.reward)
-        self.last_reward_terms = terms
+            with times.stage("ik"):
+                result = robot.move(self.q[sl, :n], self.commanded[sl])
+            with times.stage("feasibility"):
+                report, tool = robot.check(result.joints, _slice_obstacles(self.obstacles, sl),
+                                           result.position_error, result.angle_error)
+                ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
+                                  report.workspace_violation | report.floor_violation,
+                                  report.joint_limit_violation, report.ik_failure], dim=1)
+                events[sl] = ev
+                move = ~ev[:, :5].any(dim=1) if cfg.reject_infeasible else torch.ones_like(ev[:, 0])
+                q_new = torch.where(move[:, None], result.joints, self.q[sl, :n])
+                # synchronous joint motion: the slowest joint at its velocity limit sets the step time
+                self.motion_time[sl] += ((q_new - self.q[sl, :n]).abs() / robot.kinematics.velocity).amax(dim=1)
+                self.q[sl, :n] = q_new
+                self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
+                self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
+                                                   report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
+        if self.verifier is not None:
+            with times.stage("pybullet"):
+                self.verifier.check(self, events)
+        with times.stage("reward"):
+            self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
+            _, self.distance, self.angle = pose_error(self.tool, self.target)
+            distance, angle = self.distance, self.angle
+            success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
+            event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
+            outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success)
+            reward, terms = compute_reward(outcome, cfg.reward)
+            self.last_reward_terms = terms
 
-        self.episode_length_buf += 1
-        self.episode_return += reward
-        self.events_seen |= events
-        self.previous_action = applied
-        self.events = events.float()
-        self.total_steps += self.num_envs
+            self.episode_length_buf += 1
+            self.episode_return += reward
+            self.events_seen |= events
+            self.previous_action = applied
+            self.events = events.float()
+            self.total_steps += self.num_envs
 
-        terminated = success.clone()
-        for kind in cfg.terminate_on:
-            terminated |= event_map[kind]
-        time_out = (self.episode_length_buf >= self.max_episode_length) & ~terminated
-        done = terminated | time_out
-        extras: dict = {"time_outs": time_out, "log": {}}
+            terminated = success.clone()
+            for kind in cfg.terminate_on:
+                terminated |= event_map[kind]
+            time_out = (self.episode_length_buf >= self.max_episode_length) & ~terminated
+            done = terminated | time_out
+            extras: dict = {"time_outs": time_out, "log": {}}
         if done.any():
-            self._record(done, success, distance, angle, extras["log"])
-            self._reset_envs(done)
+            with times.stage("reset"):
+                self._record(done, success, distance, angle, extras["log"])
+                self._reset_envs(done)
         for name, value in terms.items():
             extras["log"][f"/reward/{name}"] = value.mean()
         extras["log"]["/env/phase"] = float(self.phase_index)
-        self._obs = self._observe()
+        with times.stage("observation"):
+            self._obs = self._observe()
         return self._obs, reward, done, extras
 
     def _record(self, done, success, distance, angle, log: dict) -> None:
@@ -232,7 +255,8 @@ class ReachEnv(VecEnv):
             if not d.any():
                 continue
             record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
-                                    self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d])
+                                    self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d],
+                                    self.motion_time[sl][d])
             self.metrics.add(robot.pack.id, record)
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
@@ -240,7 +264,9 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ checkpointing
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
-                     "episode_length_buf", "episode_return", "events_seen", "path_length", "action_queue")
+                     "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
+                     "distance", "angle",
+                     "action_queue")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from tscli.ik.lm import LMConfig, det_spd_t, init_state, lm_iterate
+from tscli.ik.lm import LMConfig, LMProblem, det_spd_t, init_state, lm_solve
 from tscli.ik.result import IKResult
 from tscli.ik.targets import target_t
 from tscli.kinematics.fused import to_pose
@@ -67,11 +67,12 @@ class IncrementalIK:
     def _limits_t(self, B: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
         kin = self.kin
         if kin.lower.dim() == 1:
-            lower = kin.lower[:, None].expand(-1, B)
-            upper = kin.upper[:, None].expand(-1, B)
+            lower = kin.lower[:, None].expand(-1, B).contiguous()
+            upper = kin.upper[:, None].expand(-1, B).contiguous()
             velocity = kin.velocity[:, None].expand(-1, B)
             return lower, upper, velocity, None
-        return kin.lower.T, kin.upper.T, kin.velocity.T, kin.joint_mask.T
+        t = lambda x: x.T.contiguous()  # noqa: E731
+        return t(kin.lower), t(kin.upper), t(kin.velocity), t(kin.joint_mask)
 
     def solve(
         self,
@@ -101,7 +102,7 @@ class IncrementalIK:
         B = q.shape[0]
         R_tgt, p_tgt = target_t(target, position, quat_xyzw, dtype)
         lower, upper, velocity, mask = self._limits_t(B)
-        q0 = torch.minimum(torch.maximum(q.to(dtype).T, lower), upper)
+        q0 = torch.minimum(torch.maximum(q.to(dtype).T.contiguous(), lower), upper)
         if dt is None:
             lo, hi = lower, upper
             vel_lo = vel_hi = torch.zeros_like(q0, dtype=torch.bool)
@@ -112,9 +113,10 @@ class IncrementalIK:
             hi = torch.minimum(upper, q0 + reach)
             vel_lo, vel_hi = q0 - reach > lower, q0 + reach < upper  # velocity bound is the binding one
         fkj = kin.fk_jacobian_t
-        state = init_state(fkj, q0, R_tgt, p_tgt, cfg.lm)
+        prob = LMProblem(R_tgt, p_tgt, lo, hi, mask)
+        state = init_state(fkj, q0, prob, cfg.lm)
         iters = cfg.max_iterations if max_iterations is None else max_iterations
-        state = lm_iterate(fkj, state, R_tgt, p_tgt, lo, hi, cfg.lm, iters, joint_mask=mask)
+        state = lm_solve(fkj, state, prob, cfg.lm, iters)
         conv = state.converged
         by_vel = (state.blocked_lo & vel_lo) | (state.blocked_hi & vel_hi)
         by_pos = (state.blocked_lo & ~vel_lo) | (state.blocked_hi & ~vel_hi)

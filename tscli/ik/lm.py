@@ -6,33 +6,37 @@ One iteration, per batch element, with the tool error e = [Δp; log(R* Rᵀ)] (6
    `max_angle_step` rad, so a large target (0.3 m, 80°) is approached in bounded, well-linearised
    steps.
 2. Weighted damped least squares: (Jᵀ W J + λ I) dq = Jᵀ W e, W = diag(w_p I3, w_r I3),
-   with error-based damping λ = μ · (λ_min + E), E = ½ eᵀ W e (Sugihara's LM damping: large far
-   away, vanishing near the solution) and μ the LM trust factor (× `mu_up` after a rejected
-   step, ÷ `mu_down` after an accepted one, never below 1).
+   with error-based adaptive damping λ = μ · (λ_min + E), E = ½ eᵀ W e of the clamped error
+   (Sugihara's LM damping: large far from the solution and where the target is out of reach,
+   vanishing near the solution) and μ the LM trust factor (× `mu_up` after a rejected step,
+   ÷ `mu_down` after an accepted one, never below 1).
 3. Active set: a joint sitting on a bound whose gradient (Jᵀ W e) points outwards is removed
    from the solve (its row/column replaced by identity) so the other joints compensate.
-4. The step is scaled so that no joint moves more than `max_joint_step`, then q is clamped
-   to the bounds [lo, hi] (position limits ∩ velocity box for incremental IK).
-5. Accept/reject: the new pose is evaluated; if the weighted error did not decrease the
-   element keeps its previous q (and J, e) and μ grows. Converged elements are frozen.
+4. The step is scaled so that no joint moves more than `max_joint_step`, optionally shifted by
+   ±2π into the limits (global IK), then clamped to the bounds [lo, hi] (position limits, ∩ the
+   velocity box for incremental IK).
+5. Accept/reject: the new pose is evaluated; if the weighted error did not decrease, the
+   element keeps its previous q (and J, e) and μ grows. Converged elements are frozen, and the
+   iteration continues on the unconverged ones only once they are fewer than `compact_below`
+   of the working set (index_select; the work is then proportional to what is left).
 
-The 6x6 (n x n) systems are solved by a batch-last Gauss–Jordan elimination without pivoting
+The n x n systems are solved by a batch-last Gauss–Jordan elimination without pivoting
 (`solve_spd_t`): the damped matrices are symmetric positive definite, and element-wise ops over
-(n, n + 1, B) are 2-3x faster here than `torch.linalg.solve` on (B, n, n).
+(n, n + 1, B) beat `torch.linalg.solve` on (B, n, n) here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable
 
 import torch
 
 from tscli.kinematics.rotations import pose_error_t
 
-FkJacobian = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
-"""q_t (n, B) → tool R (3, 3, B), p (3, B), Jacobian (n, 6, B)."""
+FkJacobian = Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
+"""fkj(q_t (n, K), index (K,) long | None) → tool R (3, 3, K), p (3, K), Jacobian (n, 6, K)."""
 
 
 @dataclass
@@ -49,6 +53,7 @@ class LMConfig:
         max_joint_step: largest joint change per iteration (rad or m).
         mu_up, mu_down: LM trust-factor update after a rejected / accepted step.
         bound_eps: distance from a bound under which a joint counts as sitting on it.
+        compact_below: continue on the unconverged subset once it is below this fraction.
     """
 
     position_tolerance: float = 1e-4
@@ -62,6 +67,19 @@ class LMConfig:
     mu_up: float = 8.0
     mu_down: float = 4.0
     bound_eps: float = 1e-7
+    compact_below: float = 0.5
+
+
+def solve_spd_t(A: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Solve A x = b for a batch of SPD matrices, batch-last: A (n, n, B), b (n, B) → x (n, B)."""
+    n = A.shape[0]
+    M = torch.cat([A, b[:, None, :]], dim=1)  # (n, n + 1, B)
+    for k in range(n):
+        row = M[k, k:] / M[k, k]  # (n + 1 - k, B); columns < k are already eliminated
+        col = M[:, k : k + 1].clone()  # (n, 1, B)
+        M[:, k:].addcmul_(col, row[None], value=-1.0)
+        M[k, k:] = row
+    return M[:, n]
 
 
 def det_spd_t(A: torch.Tensor) -> torch.Tensor:
@@ -76,15 +94,36 @@ def det_spd_t(A: torch.Tensor) -> torch.Tensor:
     return det
 
 
-def solve_spd_t(A: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Solve A x = b for a batch of SPD matrices, batch-last: A (n, n, B), b (n, B) → x (n, B)."""
-    n = A.shape[0]
-    M = torch.cat([A, b[:, None, :]], dim=1)  # (n, n + 1, B)
-    for k in range(n):
-        row = M[k] / M[k, k]
-        M = M - M[:, k : k + 1] * row[None]
-        M[k] = row
-    return M[:, n]
+def normal_equations(J: torch.Tensor, e: torch.Tensor, w: tuple[float, ...]) -> tuple[torch.Tensor, torch.Tensor]:
+    """JᵀWJ (n, n, B) and JᵀWe (n, B) from J (n, 6, B), e (6, B) and the 6 weights."""
+    A = J[:, None, 0] * J[None, :, 0] * w[0]
+    g = J[:, 0] * e[0] * w[0]
+    for r in range(1, 6):
+        A.addcmul_(J[:, None, r], J[None, :, r], value=w[r])
+        g.addcmul_(J[:, r], e[r], value=w[r])
+    return A, g
+
+
+@dataclass
+class LMProblem:
+    """Targets and bounds, batch-last.
+
+    Attributes:
+        R_target, p_target: (3, 3, B), (3, B) target tool poses.
+        lo, hi: (n, B) joint bounds.
+        joint_mask: None or (n, B) bool, False for padded joints (never moved).
+    """
+
+    R_target: torch.Tensor
+    p_target: torch.Tensor
+    lo: torch.Tensor
+    hi: torch.Tensor
+    joint_mask: torch.Tensor | None = None
+
+    def select(self, index: torch.Tensor) -> "LMProblem":
+        """The problems of batch elements `index` ((K,) long)."""
+        return LMProblem(*(None if v is None else v[..., index] for v in
+                           (self.R_target, self.p_target, self.lo, self.hi, self.joint_mask)))
 
 
 @dataclass
@@ -99,7 +138,8 @@ class LMState:
         E: (B,) ½ eᵀ W e.
         mu: (B,) LM trust factor.
         converged: (B,) bool.
-        blocked_lo, blocked_hi: (n, B) bool, joint held by its lower / upper bound in the last step.
+        blocked_lo, blocked_hi: (n, B) bool, joint held by its lower / upper bound in the last
+            accepted step.
         iterations: iterations run.
     """
 
@@ -117,75 +157,81 @@ class LMState:
     blocked_hi: torch.Tensor
     iterations: int = 0
 
+    @property
+    def batch(self) -> int:
+        return int(self.E.shape[0])
+
+    def _tensors(self) -> list[str]:
+        return [f.name for f in fields(self) if f.name != "iterations"]
+
     def select(self, index: torch.Tensor) -> "LMState":
-        """The state of the batch elements `index` (long (K,)), batch-last indexing."""
-        out = LMState(**{k: (v[..., index] if isinstance(v, torch.Tensor) else v) for k, v in vars(self).items()})
-        return out
+        """The state of batch elements `index` ((K,) long)."""
+        return LMState(**{k: getattr(self, k)[..., index] for k in self._tensors()}, iterations=self.iterations)
+
+    def put(self, index: torch.Tensor, other: "LMState") -> None:
+        """Write `other` (K elements) into the elements `index` of this state."""
+        for k in self._tensors():
+            t = getattr(self, k)
+            t[..., index] = getattr(other, k)
+        self.iterations = max(self.iterations, other.iterations)
 
 
-def _weights(cfg: LMConfig, dtype: torch.dtype) -> torch.Tensor:
-    wp, wr = cfg.position_weight, cfg.orientation_weight
-    return torch.tensor([wp, wp, wp, wr, wr, wr], dtype=dtype)[:, None]  # (6, 1)
+def _weights(cfg: LMConfig) -> tuple[float, ...]:
+    return (cfg.position_weight,) * 3 + (cfg.orientation_weight,) * 3
 
 
-def evaluate(
-    fkj: FkJacobian, q: torch.Tensor, R_target: torch.Tensor, p_target: torch.Tensor, cfg: LMConfig
-) -> tuple[torch.Tensor, ...]:
+def evaluate(fkj: FkJacobian, q: torch.Tensor, prob: LMProblem, cfg: LMConfig, index: torch.Tensor | None = None):
     """FK, Jacobian and error at q (n, B): R, p, J, e (6, B), pos_err, ang_err, E (B,), converged."""
-    R, p, J = fkj(q)
-    e, pos_err, ang_err = pose_error_t(R, p, R_target, p_target)
-    w = _weights(cfg, q.dtype)
-    E = 0.5 * (w * e * e).sum(0)
+    R, p, J = fkj(q, index)
+    e, pos_err, ang_err = pose_error_t(R, p, prob.R_target, prob.p_target)
+    wp, wr = cfg.position_weight, cfg.orientation_weight
+    E = 0.5 * (wp * pos_err * pos_err + wr * ang_err * ang_err)
     converged = (pos_err <= cfg.position_tolerance) & (ang_err <= cfg.angle_tolerance)
     return R, p, J, e, pos_err, ang_err, E, converged
 
 
-def init_state(fkj: FkJacobian, q: torch.Tensor, R_target: torch.Tensor, p_target: torch.Tensor, cfg: LMConfig) -> LMState:
+def init_state(fkj: FkJacobian, q: torch.Tensor, prob: LMProblem, cfg: LMConfig) -> LMState:
     """Evaluate the starting joints q (n, B) and build the iteration state."""
-    R, p, J, e, pe, ae, E, conv = evaluate(fkj, q, R_target, p_target, cfg)
+    R, p, J, e, pe, ae, E, conv = evaluate(fkj, q, prob, cfg)
     blocked = torch.zeros_like(q, dtype=torch.bool)
-    return LMState(q, R, p, J, e, pe, ae, E, torch.ones_like(E), conv, blocked, blocked.clone())
+    return LMState(q.clone(), R, p, J, e, pe, ae, E, torch.ones_like(E), conv, blocked, blocked.clone())
 
 
 def lm_step(
-    s: LMState,
-    lo: torch.Tensor,
-    hi: torch.Tensor,
-    cfg: LMConfig,
-    joint_mask: torch.Tensor | None = None,
-    wrap: torch.Tensor | None = None,
+    s: LMState, prob: LMProblem, cfg: LMConfig, wrap: torch.Tensor | None = None
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Candidate joints from the state: (n, B) q_new plus (n, B) bool clamped-at-lo / clamped-at-hi.
+    """Candidate joints from the state: (n, B) q_new plus (n, B) bool held-at-lo / held-at-hi.
 
     wrap: None, or (n, 1) bool of revolute joints that may be shifted by ±2π when the step leaves
     their limits and the shifted value lies inside them (same pose; global IK only).
     """
-    e = s.e
-    dp, dw = e[:3], e[3:]
-    pn, wn = dp.norm(dim=0), dw.norm(dim=0)
-    dp = dp * (cfg.max_position_step / pn.clamp_min(cfg.max_position_step))
-    dw = dw * (cfg.max_angle_step / wn.clamp_min(cfg.max_angle_step))
-    e = torch.cat([dp, dw])
-    w = _weights(cfg, e.dtype)
-    Jw = s.J * w[None]  # (n, 6, B)
-    g = (Jw * e[None]).sum(1)  # (n, B) = Jᵀ W e
+    lo, hi = prob.lo, prob.hi
+    pe, ae = s.pos_err, s.ang_err
+    sp = cfg.max_position_step / pe.clamp_min(cfg.max_position_step)
+    sa = cfg.max_angle_step / ae.clamp_min(cfg.max_angle_step)
+    e = torch.cat([s.e[:3] * sp, s.e[3:] * sa])
+    w = _weights(cfg)
+    A, g = normal_equations(s.J, e, w)
     q = s.q
     at_lo = (q <= lo + cfg.bound_eps) & (g < 0)
     at_hi = (q >= hi - cfg.bound_eps) & (g > 0)
     free = ~(at_lo | at_hi)
-    if joint_mask is not None:
-        free = free & joint_mask
-    A = (Jw[:, None] * s.J[None]).sum(2)  # (n, n, B) = Jᵀ W J
+    if prob.joint_mask is not None:
+        free = free & prob.joint_mask
     n = q.shape[0]
-    ff = (free[:, None] & free[None]).to(A.dtype)
-    lam = s.mu * (cfg.damping_min + 0.5 * (w * e * e).sum(0))
     eye = torch.eye(n, dtype=A.dtype)[:, :, None]
-    A = A * ff + eye * (lam + (~free).to(A.dtype))[None]
-    dq = solve_spd_t(A, g * free)
+    E = 0.5 * (cfg.position_weight * (pe * sp) ** 2 + cfg.orientation_weight * (ae * sa) ** 2)
+    lam = s.mu * (cfg.damping_min + E)
+    if bool(free.all()):
+        A = A + eye * lam
+    else:
+        fm = free.to(A.dtype)
+        A = A * (fm[:, None] * fm[None]) + eye * (lam + (1 - fm))[None]
+        g = g * fm
+    dq = solve_spd_t(A, g)
     biggest = dq.abs().amax(0)
-    dq = dq * (cfg.max_joint_step / biggest.clamp_min(cfg.max_joint_step))
-    dq = dq * (~s.converged).to(dq.dtype)
-    raw = q + dq
+    scale = (cfg.max_joint_step / biggest.clamp_min(cfg.max_joint_step)) * (~s.converged).to(dq.dtype)
+    raw = q + dq * scale
     if wrap is not None:
         two_pi = 2 * math.pi
         down = wrap & (raw > hi) & (raw - two_pi >= lo)
@@ -195,35 +241,17 @@ def lm_step(
     return q_new, (raw < lo) | at_lo, (raw > hi) | at_hi
 
 
-def lm_iterate(
-    fkj: FkJacobian,
-    s: LMState,
-    R_target: torch.Tensor,
-    p_target: torch.Tensor,
-    lo: torch.Tensor,
-    hi: torch.Tensor,
-    cfg: LMConfig,
-    iterations: int,
-    joint_mask: torch.Tensor | None = None,
-    stop_when_all_converged: bool = True,
-    wrap: torch.Tensor | None = None,
-) -> LMState:
-    """Run up to `iterations` LM iterations on the state in place (see module docstring).
-
-    Args:
-        fkj: FK + Jacobian callable, batch-last.
-        s: state from `init_state` (modified and returned).
-        R_target, p_target: (3, 3, B), (3, B) target tool poses.
-        lo, hi: (n, B) joint bounds.
-        joint_mask: None or (n, B) bool, False for padded joints (never moved).
-        wrap: see `lm_step` (global IK only).
-    """
-    for _ in range(iterations):
-        if stop_when_all_converged and bool(s.converged.all()):
-            break
-        q_new, clo, chi = lm_step(s, lo, hi, cfg, joint_mask, wrap)
-        R, p, J, e, pe, ae, E, conv = evaluate(fkj, q_new, R_target, p_target, cfg)
-        accept = ((E < s.E) | conv) & ~s.converged
+def _advance(fkj: FkJacobian, s: LMState, prob: LMProblem, cfg: LMConfig, index, wrap) -> None:
+    """One LM iteration on the state, in place."""
+    q_new, clo, chi = lm_step(s, prob, cfg, wrap)
+    R, p, J, e, pe, ae, E, conv = evaluate(fkj, q_new, prob, cfg, index)
+    accept = ((E < s.E) | conv) & ~s.converged
+    if bool(accept.all()):
+        s.q, s.R, s.p, s.J, s.e, s.pos_err, s.ang_err, s.E = q_new, R, p, J, e, pe, ae, E
+        s.converged = conv
+        s.blocked_lo, s.blocked_hi = clo, chi
+        s.mu = (s.mu / cfg.mu_down).clamp_min(1.0)
+    else:
         a = accept
         s.q = torch.where(a, q_new, s.q)
         s.R = torch.where(a, R, s.R)
@@ -237,5 +265,42 @@ def lm_iterate(
         s.blocked_lo = torch.where(a, clo, s.blocked_lo)
         s.blocked_hi = torch.where(a, chi, s.blocked_hi)
         s.mu = torch.where(a, (s.mu / cfg.mu_down).clamp_min(1.0), (s.mu * cfg.mu_up).clamp_max(1e6))
-        s.iterations += 1
+    s.iterations += 1
+
+
+def lm_solve(
+    fkj: FkJacobian,
+    s: LMState,
+    prob: LMProblem,
+    cfg: LMConfig,
+    iterations: int,
+    wrap: torch.Tensor | None = None,
+    index: torch.Tensor | None = None,
+) -> LMState:
+    """Run up to `iterations` LM iterations (see the module docstring); returns the updated state.
+
+    Args:
+        fkj: FK + Jacobian callable, batch-last, taking the batch-element index of its input.
+        s: state from `init_state` (updated in place and returned).
+        prob: targets and bounds.
+        wrap: see `lm_step` (global IK only).
+        index: None, or (B,) long: the elements of the fkj batch that s and prob hold.
+    """
+    work, wprob, windex = s, prob, index
+    sub: torch.Tensor | None = None  # positions in s of the working set, None = all
+    for _ in range(iterations):
+        active = ~work.converged
+        n_active = int(active.sum())
+        if n_active == 0:
+            break
+        if n_active < cfg.compact_below * work.batch:
+            sel = active.nonzero()[:, 0]
+            if sub is not None:
+                s.put(sub, work)
+            sub = sel if sub is None else sub[sel]
+            work, wprob = work.select(sel), wprob.select(sel)
+            windex = sub if index is None else index[sub]
+        _advance(fkj, work, wprob, cfg, windex, wrap)
+    if sub is not None:
+        s.put(sub, work)
     return s

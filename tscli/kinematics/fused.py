@@ -137,22 +137,27 @@ def joint_frames(
         zero = torch.zeros_like(q_t)
         qr = torch.where(rev, q_t, zero)
         c, s, d = torch.cos(qr), torch.sin(qr), torch.where(rev, zero, q_t)
-    R = torch.eye(3, dtype=q_t.dtype, device=q_t.device)[:, :, None].expand(3, 3, B)
-    p = q_t.new_zeros(3, B)
-    Rs, ps = [R], [p]
+    Rs = q_t.new_empty(n + 1, 3, 3, B)
+    ps = q_t.new_empty(n + 1, 3, B)
+    Rs[0] = torch.eye(3, dtype=q_t.dtype, device=q_t.device)[:, :, None]
+    ps[0] = 0
     for k in range(n):
+        R = Rs[k]
         if shared:
             X = torch.matmul(M[k], R)  # (3, 10, B): X[r, j] = Σ_i R[r, i] M[i, j]
         else:
             W = M[k]  # (3, 10, B)
-            X = W[0] * R[:, 0:1] + W[1] * R[:, 1:2] + W[2] * R[:, 2:3]
-        R = c[k] * X[:, 0:3] + s[k] * X[:, 3:6] + X[:, 6:9]
-        p = p + X[:, 9]
+            X = W[0] * R[:, 0:1]
+            X.addcmul_(W[1], R[:, 1:2])
+            X.addcmul_(W[2], R[:, 2:3])
+        out = Rs[k + 1]
+        torch.mul(X[:, 0:3], c[k], out=out)
+        out.addcmul_(X[:, 3:6], s[k])
+        out.add_(X[:, 6:9])
+        torch.add(ps[k], X[:, 9], out=ps[k + 1])
         if d is not None:
-            p = p + d[k] * X[:, 8]
-        Rs.append(R)
-        ps.append(p)
-    return torch.stack(Rs), torch.stack(ps)
+            ps[k + 1].addcmul_(X[:, 8], d[k])
+    return Rs, ps
 
 
 def attach(
@@ -196,7 +201,11 @@ def point_jacobian(
         (n, 6, B): per joint, [linear; angular] velocity per unit joint velocity.
     """
     z = R[1:, :, 2]  # (n, 3, B)
-    lin = torch.linalg.cross(z, point[None] - p[1:], dim=1)
+    d = point[None] - p[1:]
+    lin = torch.stack(
+        [z[:, 1] * d[:, 2] - z[:, 2] * d[:, 1], z[:, 2] * d[:, 0] - z[:, 0] * d[:, 2], z[:, 0] * d[:, 1] - z[:, 1] * d[:, 0]],
+        dim=1,
+    )
     ang = z
     if revolute is not None:
         rev = (revolute if revolute.dim() == 2 else revolute[:, None])[:, None, :]

@@ -126,8 +126,14 @@ class Kinematics:
         Rt, pt = attach(R, p, self.fused.link_anchor[k : k + 1], self.fused.link_M_t[k : k + 1])
         return Rt[0], pt[0]
 
-    def fk_jacobian_t(self, q_t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Batch-last tool pose and Jacobian: (n, B) → R (3, 3, B), p (3, B), J (n, 6, B)."""
+    def fk_jacobian_t(
+        self, q_t: torch.Tensor, index: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Batch-last tool pose and Jacobian: (n, B) → R (3, 3, B), p (3, B), J (n, 6, B).
+
+        index: ignored (all elements share the chain); the signature matches
+        `MultiRobotKinematics.fk_jacobian_t`, whose solvers pass the batch elements of q_t.
+        """
         R, p = self.frames_t(q_t)
         Rt, pt = self.tip_t(R, p)
         return Rt, pt, point_jacobian(R, p, pt, self._revolute_arg)

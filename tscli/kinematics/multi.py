@@ -112,16 +112,28 @@ class MultiRobotKinematics:
         """(n, B) → R (n + 1, 3, 3, B), p (n + 1, 3, B) joint frames of every element."""
         return joint_frames(q_t, self.M, self.revolute_t)
 
-    def tip_t(self, R: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Tool pose of every element, batch-last: (3, 3, B), (3, B)."""
-        Rt, pt = attach(R, p, self.tip_anchor_t, self.tip_offset_t)
+    def tip_t(self, R: torch.Tensor, p: torch.Tensor, index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Tool pose of every element (or of elements `index`), batch-last: (3, 3, B), (3, B)."""
+        anchor, offset = self.tip_anchor_t, self.tip_offset_t
+        if index is not None:
+            anchor, offset = anchor[:, index], offset[..., index]
+        Rt, pt = attach(R, p, anchor, offset)
         return Rt[0], pt[0]
 
-    def fk_jacobian_t(self, q_t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(n, B) → tool R (3, 3, B), p (3, B) and Jacobian (n, 6, B), zero for padded joints."""
-        R, p = self.frames_t(q_t)
-        Rt, pt = self.tip_t(R, p)
-        return Rt, pt, point_jacobian(R, p, pt, self.revolute_t) * self._mask_t
+    def fk_jacobian_t(
+        self, q_t: torch.Tensor, index: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(n, K) → tool R (3, 3, K), p (3, K) and Jacobian (n, 6, K), zero for padded joints.
+
+        index: None (K = B, the whole batch) or (K,) long, the batch elements q_t belongs to.
+        """
+        M, rev, mask = self.M, self.revolute_t, self._mask_t
+        if index is not None:
+            M, mask = M[..., index], mask[..., index]
+            rev = rev[:, index] if rev is not None else None
+        R, p = joint_frames(q_t, M, rev)
+        Rt, pt = self.tip_t(R, p, index)
+        return Rt, pt, point_jacobian(R, p, pt, rev) * mask
 
     # ---------------------------------------------------------------- batch-first API
     def fk(self, q: torch.Tensor) -> torch.Tensor:

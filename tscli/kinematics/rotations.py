@@ -100,7 +100,7 @@ def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
     """Batch-last `rotation_log`: (3, 3, B) rotations → (3, B) rotation vectors."""
     v = 0.5 * torch.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     cos = ((R[0, 0] + R[1, 1] + R[2, 2] - 1) * 0.5).clamp(-1.0, 1.0)
-    sin = v.norm(dim=0)
+    sin = (v * v).sum(0).sqrt()
     angle = torch.atan2(sin, cos)
     tiny = torch.finfo(R.dtype).tiny ** 0.5
     scale = torch.where(sin > tiny, angle / sin.clamp_min(tiny), torch.ones_like(sin))
@@ -111,7 +111,7 @@ def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
     S = 0.5 * (R + R.transpose(0, 1)) - cos * torch.eye(3, dtype=R.dtype, device=R.device)[:, :, None]
     d = torch.stack([S[0, 0], S[1, 1], S[2, 2]])  # (3, B)
     col = torch.gather(S, 1, d.argmax(0)[None, None, :].expand(3, 1, -1)).squeeze(1)  # (3, B)
-    axis = col / col.norm(dim=0).clamp_min(tiny)
+    axis = col / (col * col).sum(0).sqrt().clamp_min(tiny)
     sign = torch.where((axis * v).sum(0) < 0, -1.0, 1.0).to(R.dtype)
     return torch.where(large, axis * (sign * angle), small_branch)
 
@@ -123,4 +123,4 @@ def pose_error_t(
     dp = p_target - p
     Re = (R_target[:, None, :, :] * R[None, :, :, :]).sum(2)  # R_target · Rᵀ
     w = rotation_log_t(Re)
-    return torch.cat([dp, w]), dp.norm(dim=0), w.norm(dim=0)
+    return torch.cat([dp, w]), (dp * dp).sum(0).sqrt(), (w * w).sum(0).sqrt()

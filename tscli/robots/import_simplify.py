@@ -28,9 +28,10 @@ FLAT_THICKNESS = 1e-3
 def _hull(points: np.ndarray) -> trimesh.Trimesh:
     """Convex hull of (N, 3) points; flat or degenerate sets become a thin oriented box."""
     try:
-        hull = trimesh.convex.convex_hull(points)
-        if hull.volume > 1e-12 and len(hull.faces) >= 4:
-            return hull
+        with np.errstate(invalid="ignore", divide="ignore"):
+            hull = trimesh.convex.convex_hull(points)
+            if hull.volume > 1e-12 and len(hull.faces) >= 4:
+                return hull
     except QhullError:
         pass
     transform, extents = trimesh.bounds.oriented_bounds(points)

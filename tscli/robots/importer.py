@@ -208,9 +208,10 @@ def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: i
     if moving:
         notes.append(f"off-chain movable links (e.g. gripper, mimic joints) baked at rest position "
                      f"(0 clamped to limits) into the chain link above them, not in robot.urdf: {', '.join(moving)}")
-    bare = [link for link in chain.links if not geometry[link].parts]
+    bare = [link for link in chain.links
+            if not geometry[link].parts and model.links[link].find("visual") is not None]
     if bare:
-        notes.append(f"chain links without <collision> geometry (not collision-checked): {', '.join(bare)}")
+        notes.append(f"chain links with a <visual> but no <collision> (not collision-checked): {', '.join(bare)}")
     large = [link for link, g in geometry.items() if g.parts and
              float(np.ptp(np.vstack([p.vertices for p in g.parts]), axis=0).max()) > 5.0]
     if large:

@@ -1,9 +1,10 @@
 """Contact queries of one slot, the PyBullet reference for the torch feasibility verdicts.
 
-PyBullet does not test a body's links against each other unless asked, and the simulation's
-contact filters are not used here: every query is an explicit `getClosestPoints` with a
-distance threshold, so the result does not depend on a prior `stepSimulation` or
-`performCollisionDetection`. Categories match `tscli.collision.report.FeasibilityReport`:
+Every query is an explicit `getClosestPoints` between two bodies with a distance threshold
+(PyBullet's collision filters do not apply to it), so the result does not depend on a prior
+`stepSimulation` or `performCollisionDetection`. Robot links are the margin-0 ghost hulls of
+`tscli.sim.robot_body`; obstacles, tool capsules and the floor plane are PyBullet primitives
+(exact distances, no padding). Categories match `tscli.collision.report.FeasibilityReport`:
 
     self_collision      two robot links of a checked pair (`pack.checked_pairs()`)
     obstacle_collision  a robot collision link (base included) and an obstacle
@@ -40,57 +41,42 @@ class Contact:
     distance: float
 
 
-def _closest(client: int, a: int, b: int, threshold: float, link_a: int | None = None, link_b: int | None = None):
-    kwargs = {}
-    if link_a is not None:
-        kwargs["linkIndexA"] = link_a
-    if link_b is not None:
-        kwargs["linkIndexB"] = link_b
-    return p.getClosestPoints(a, b, threshold, physicsClientId=client, **kwargs)
+def _min_distance(client: int, a: int, b: int, threshold: float) -> float | None:
+    """Closest distance of bodies a and b if within threshold, else None."""
+    pts = p.getClosestPoints(a, b, threshold, physicsClientId=client)
+    return min(pt[8] for pt in pts) if pts else None
 
 
 def slot_contacts(slot: Slot, floor_body: int | None, threshold: float = 0.0) -> list[Contact]:
-    """Every pair of `slot` within `threshold` (m); one entry per pair with its closest distance."""
+    """Every pair of `slot` within `threshold` (m); one entry per pair with its closest distance.
+
+    Robot links are represented by their ghost bodies (`RobotBody.ghosts`).
+    """
     robot = slot.robot
-    c, body = robot.client, robot.body
-    name = robot.link_names
+    c, ghost, name = robot.client, robot.ghosts, robot.link_names
     out: list[Contact] = []
 
+    def query(kind: str, a: int, b: int, name_a: str, name_b: str) -> None:
+        d = _min_distance(c, a, b, threshold)
+        if d is not None:
+            out.append(Contact(kind, name_a, name_b, d))
+
     for la, lb in slot.self_pairs:
-        pts = _closest(c, body, body, threshold, la, lb)
-        if pts:
-            out.append(Contact("self_collision", name[la], name[lb], min(pt[8] for pt in pts)))
-
-    collision_links = set(robot.collision_links)
-    active = [(i, ob) for i, ob in enumerate(slot.obstacles) if ob.active]
-    for i, ob in active:
-        best: dict[int, float] = {}
-        for pt in _closest(c, body, ob.body, threshold):
-            if pt[3] in collision_links:
-                best[pt[3]] = min(best.get(pt[3], float("inf")), pt[8])
-        out += [Contact("obstacle_collision", name[link], f"obstacle {i}", d) for link, d in best.items()]
-
-    floor_links = set(slot.floor_links)
+        query("self_collision", ghost[la], ghost[lb], name[la], name[lb])
+    active = [(f"obstacle {i}", ob.body) for i, ob in enumerate(slot.obstacles) if ob.active]
+    for link in robot.collision_links:
+        for ob_name, ob_body in active:
+            query("obstacle_collision", ghost[link], ob_body, name[link], ob_name)
     if floor_body is not None:
-        best = {}
-        for pt in _closest(c, body, floor_body, threshold):
-            if pt[3] in floor_links:
-                best[pt[3]] = min(best.get(pt[3], float("inf")), pt[8])
-        out += [Contact("floor_violation", name[link], FLOOR_NAME, d) for link, d in best.items()]
-
+        for link in slot.floor_links:
+            query("floor_violation", ghost[link], floor_body, name[link], FLOOR_NAME)
     for tool in slot.tools:
-        for i, ob in active:
-            pts = _closest(c, tool.body, ob.body, threshold)
-            if pts:
-                out.append(Contact("tool_collision", TOOL_NAME, f"obstacle {i}", min(pt[8] for pt in pts)))
+        for ob_name, ob_body in active:
+            query("tool_collision", tool.body, ob_body, TOOL_NAME, ob_name)
         for link in slot.tool_links:
-            pts = _closest(c, tool.body, body, threshold, link_b=link)
-            if pts:
-                out.append(Contact("tool_collision", TOOL_NAME, name[link], min(pt[8] for pt in pts)))
+            query("tool_collision", tool.body, ghost[link], TOOL_NAME, name[link])
         if floor_body is not None:
-            pts = _closest(c, tool.body, floor_body, threshold)
-            if pts:
-                out.append(Contact("floor_violation", TOOL_NAME, FLOOR_NAME, min(pt[8] for pt in pts)))
+            query("floor_violation", tool.body, floor_body, TOOL_NAME, FLOOR_NAME)
     return out
 
 

@@ -5,10 +5,14 @@ PyBullet numbers links by their parent joint (0 .. numJoints-1) and the URDF roo
 given world position (identity orientation), sets joints by the pack's `joint_names`, and
 reads link frames (the URDF link frames, not the inertial frames PyBullet uses internally).
 
-Collision margins of every link are set to 0: PyBullet pads convex mesh shapes with a 1 mm
-margin by default, which would make its meshes up to 1 mm larger than the mesh files (and larger
-than the enclosing capsules the torch model uses). With margin 0 the PyBullet shape is the
-convex hull of each link's collision mesh.
+Contact geometry: PyBullet pads convex mesh shapes with a 1 mm collision margin, and
+`changeDynamics(collisionMargin=0)` removes it only on the root link of a URDF body (measured
+with PyBullet 3.2.7: child links keep 1 mm). The contact queries therefore use "ghost" bodies:
+one static body per collision link of the pack, a convex hull of the link's reference mesh
+(`pack.links[i].mesh`, the mesh the capsules enclose) with margin 0, moved to the link frame
+whenever the joints change. Ghosts take no part in simulated contacts (collision filter group 0)
+and have no visual shape. Measured against exact point-to-hull distances, PyBullet's distances
+to these ghosts are exact to +0.05 mm (never smaller than the true distance).
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ class RobotBody:
         link_names: PyBullet link index → URDF link name.
         movable_depth: link name → number of movable joints between the root and the link.
         collision_links: the pack's links with collision geometry (`pack.link_names`), as indices.
+        ghosts: PyBullet link index → ghost body (margin-0 hull of the pack mesh) used by contact queries.
     """
 
     pack: RobotPack
@@ -53,6 +58,7 @@ class RobotBody:
     link_names: dict[int, str]
     movable_depth: dict[str, int]
     collision_links: list[int] = field(default_factory=list)
+    ghosts: dict[int, int] = field(default_factory=dict)
 
     @staticmethod
     def load(pack: RobotPack, client: int, base_position: Sequence[float] = (0.0, 0.0, 0.0)) -> "RobotBody":
@@ -94,8 +100,6 @@ class RobotBody:
         for name in [pack.base_link, pack.flange_link, pack.tool_link, *pack.link_names]:
             if name not in link_index:
                 raise SimError(f"{pack.root / 'robot.toml'}: link {name!r} is not among the links PyBullet loaded from {pack.urdf.name}")
-        for i in link_index.values():
-            p.changeDynamics(body, i, collisionMargin=0.0, physicsClientId=client)
         robot = RobotBody(
             pack=pack,
             client=client,
@@ -107,6 +111,8 @@ class RobotBody:
             movable_depth=movable_depth,
             collision_links=[link_index[n] for n in pack.link_names],
         )
+        for link in pack.links:
+            robot.ghosts[link_index[link.link]] = _ghost(client, link.mesh)
         robot.set_q(pack.home)
         robot.place(base_position)
         return robot
@@ -121,6 +127,7 @@ class RobotBody:
         pos, orn = matrix_to_pose(root_new)
         p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)
         self.base_position = tuple(float(v) for v in base_position)
+        self.sync_ghosts()
 
     def set_q(self, q: Sequence[float]) -> None:
         """Set the pack's joints (rad / m, `pack.joint_names` order) kinematically, zero velocity."""
@@ -128,6 +135,17 @@ class RobotBody:
         if len(values) != len(self.joint_indices):
             raise SimError(f"{self.pack.id}: expected {len(self.joint_indices)} joint values, got {len(values)}")
         p.resetJointStatesMultiDof(self.body, self.joint_indices, values, physicsClientId=self.client)
+        self.sync_ghosts()
+
+    def sync_ghosts(self) -> None:
+        """Move the ghost bodies to their links' current frames (after joints or placement change)."""
+        for link, ghost in self.ghosts.items():
+            if link == ROOT:
+                pos, orn = matrix_to_pose(self.link_pose_world(self.link_names[ROOT]))
+            else:
+                state = p.getLinkState(self.body, link, computeForwardKinematics=True, physicsClientId=self.client)
+                pos, orn = state[4], state[5]
+            p.resetBasePositionAndOrientation(ghost, pos, orn, physicsClientId=self.client)
 
     def get_q(self) -> np.ndarray:
         """Current joint positions (n,) in `pack.joint_names` order."""
@@ -157,3 +175,16 @@ class RobotBody:
         out = np.array(pose, dtype=np.float64)
         out[:3, 3] += self.base_position
         return out
+
+
+def _ghost(client: int, mesh) -> int:
+    """A static, margin-0, contact-free convex-hull body of `mesh` (link frame = body frame)."""
+    with quiet_fds():
+        shape = p.createCollisionShape(p.GEOM_MESH, fileName=str(mesh), physicsClientId=client)
+    if shape < 0:
+        raise SimError(f"{mesh}: PyBullet cannot read this collision mesh")
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, baseVisualShapeIndex=-1,
+                             basePosition=(0.0, 0.0, -100.0), physicsClientId=client)
+    p.changeDynamics(body, ROOT, collisionMargin=0.0, physicsClientId=client)
+    p.setCollisionFilterGroupMask(body, ROOT, 0, 0, physicsClientId=client)
+    return body

@@ -16,7 +16,7 @@ class ObstacleBody:
 
     Attributes:
         body: PyBullet body id.
-        collision: its collision shape id (removed with the body when the size changes).
+        collision: its collision shape id (PyBullet cannot free it; a new size gets a new shape).
         kind: BOX, SPHERE or CYLINDER (`tscli.collision.obstacles`).
         size: shape parameters (3,), see `tscli.sim.shapes`.
         active: in the scene (False: parked far away and ignored by the contact queries).

@@ -134,21 +134,23 @@ def cross_check(
     floor_z: float = 0.0,
     world: PyBulletWorld | None = None,
     slot: int = 0,
+    dtype: torch.dtype = torch.float32,
 ) -> CrossCheck:
-    """Torch (`CollisionModel` on the fused float64 FK) vs PyBullet verdicts for q (N, n) of one robot.
+    """Torch (`CollisionModel` on the fused FK, in `dtype`) vs PyBullet verdicts for q (N, n) of one robot.
 
-    Builds a one-robot world unless `world` (whose `slot` holds this pack, same tool and floor) is given.
+    float32 is what the env runs. Builds a one-robot world unless `world` (whose `slot` holds
+    this pack, with the same tool and floor) is given.
     """
     from tscli.kinematics.kinematics import Kinematics
 
     tool = ToolGeometry.default() if tool is None else tool
-    kin = Kinematics.from_pack(pack, dtype=torch.float64)
+    kin = Kinematics.from_pack(pack, dtype=dtype)
     model = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=FeasibilityConfig(floor_z=floor_z),
-                                     dtype=torch.float64)
+                                     dtype=dtype)
     q64 = torch.as_tensor(q, dtype=torch.float64)
     t0 = time.perf_counter()
-    link_poses = kin.link_poses(q64)
-    report = model.check(link_poses, q=q64, obstacles=obstacles)
+    link_poses = kin.link_poses(q64.to(dtype))
+    report = model.check(link_poses, q=q64.to(dtype), obstacles=None if obstacles is None else obstacles.to(dtype=dtype))
     torch_s = time.perf_counter() - t0
 
     own = world is None
@@ -161,6 +163,6 @@ def cross_check(
     finally:
         if own:
             world.close()
-    torch_tool = link_poses[:, model.tool_link_index, :3, 3].numpy()
+    torch_tool = link_poses[:, model.tool_link_index, :3, 3].double().numpy()
     fk_err = float(np.abs(pb_tool[:, :3, 3] - torch_tool).max()) if len(q64) else 0.0
     return CrossCheck(pack.id, len(q64), compare_verdicts(flags, report), pybullet_s, torch_s, fk_err)

@@ -35,7 +35,7 @@ from tscli.sim.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
 from tscli.sim.slot import ObstacleBody, Slot, ToolBody
 from tscli.sim.transforms import matrix_to_pose, pose_to_matrix, segment_frame, translation
 
-FLOOR_RGBA = (0.78, 0.76, 0.72, 1.0)
+FLOOR_RGBA = (0.50, 0.53, 0.57, 1.0)
 ISOLATE_SHIFT_M = 1000.0
 """How far `isolate` moves the other slots (along y) while one slot is rendered."""
 
@@ -105,9 +105,9 @@ class PyBulletWorld:
         c = self.client
         col = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
         vis = -1
-        x_lo, x_hi = -2.5 * reach, (count - 1) * self.spacing_m + 2.5 * reach
+        x_lo, x_hi = -8.0 * reach, (count - 1) * self.spacing_m + 8.0 * reach
         if self.visuals:
-            half = (0.5 * (x_hi - x_lo), 2.5 * reach, 0.005)
+            half = (0.5 * (x_hi - x_lo), 8.0 * reach, 0.005)
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=FLOOR_RGBA,
                                       visualFramePosition=(0.0, 0.0, -0.005), physicsClientId=c)
         pose = translation((0.5 * (x_lo + x_hi), 0.0, self.floor_z_m))
@@ -235,6 +235,7 @@ class PyBulletWorld:
         for _ in range(substeps):
             p.stepSimulation(physicsClientId=c)
         for s in self.slots:
+            s.robot.sync_ghosts()
             self._sync_tool(s)
         return np.stack([self._slot(slot).robot.get_q() for slot in slots])
 
@@ -276,8 +277,9 @@ class PyBulletWorld:
             s.obstacles.append(ObstacleBody(body=-1, collision=-1, kind=-1, size=(0.0, 0.0, 0.0)))
         ob = s.obstacles[i]
         if ob.body >= 0 and (ob.kind != kind or not np.allclose(ob.size, size, rtol=0.0, atol=1e-12)):
+            # PyBullet never frees a collision shape once a body used it ("it is used" even after
+            # removeBody), so the old shape stays allocated (a few hundred bytes per re-sized obstacle).
             p.removeBody(ob.body, physicsClientId=c)
-            p.removeCollisionShape(ob.collision, physicsClientId=c)
             ob.body = -1
         if ob.body < 0:
             ob.collision = self.shapes.collision(kind, size)
@@ -311,7 +313,7 @@ class PyBulletWorld:
         world = s.robot.to_world(_np(pose).astype(np.float64).reshape(4, 4))
         if s.target is None:
             reach = self.reach(slot)
-            s.target = self.shapes.compound_visual(frame_parts(0.15 * reach, 0.014 * reach), world)
+            s.target = self.shapes.compound_visual(frame_parts(0.22 * reach, 0.02 * reach), world)
         else:
             pos, orn = matrix_to_pose(world)
             p.resetBasePositionAndOrientation(s.target, pos, orn, physicsClientId=self.client)
@@ -333,7 +335,7 @@ class PyBulletWorld:
         s = self._slot(slot)
         self._need_visuals("add_path_point")
         if s.path is None:
-            s.path = PathTrace(self.shapes, 0.006 * self.reach(slot))
+            s.path = PathTrace(self.shapes, 0.01 * self.reach(slot))
         xyz = self.tool_pose(slot)[:3, 3] if point is None else _np(point).astype(float).reshape(3)
         s.path.add(xyz + np.asarray(s.robot.base_position))
 

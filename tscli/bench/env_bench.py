@@ -1,0 +1,76 @@
+"""`taskspace bench env`: end-to-end env steps/s and the time share of each stage.
+
+What is timed: policy inference (an rsl-rl-sized MLP actor, 256×256 by default), then
+`ReachEnv.step` (action scaling, IK, feasibility, the PyBullet cross-check of
+`verify_with_pybullet` envs when set, reward/termination, resets, observation), with resets
+drawn from the pre-sampled pools as in training. No PPO update. In the same run, the naive
+baseline of `tscli.sim.naive_baseline` (per env `calculateInverseKinematics` + `stepSimulation`
++ contact query in one PyBullet world) gives the ratio.
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from tscli.env.config import EnvConfig, PhaseConfig
+from tscli.env.reach_env import ReachEnv
+from tscli.robots.registry import discover
+
+
+def default_threads(num_envs: int) -> int:
+    """Torch threads by batch size, as measured on the 2-core machine (1 below 512 envs, else 2)."""
+    return 1 if num_envs < 512 else 2
+
+
+def _policy(obs_dim: int, hidden: int = 256) -> torch.nn.Module:
+    return torch.nn.Sequential(torch.nn.Linear(obs_dim, hidden), torch.nn.ELU(), torch.nn.Linear(hidden, hidden),
+                               torch.nn.ELU(), torch.nn.Linear(hidden, 6), torch.nn.Tanh())
+
+
+def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = None, threads: int | None = None,
+              verify: int = 0, baseline_steps: int = 50, seed: int = 0, robot_path=()) -> dict:
+    """Measure steps/s of the batched env (+ policy inference) and of the naive baseline."""
+    threads = threads or default_threads(num_envs)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        registry = discover(robot_path)
+        cfg = EnvConfig(num_envs=num_envs, seed=seed, verify_with_pybullet=verify,
+                        phases=[PhaseConfig("fine", 0.05, 10.0, 10**12)])
+        if robots:
+            cfg.robots = list(robots)
+        packs = [registry.get(r) for r in cfg.robots]
+        env = ReachEnv(cfg, packs)
+        policy = _policy(env.get_observations()["policy"].shape[1])
+        obs = env.get_observations()
+        with torch.inference_mode():
+            for _ in range(10):  # warm-up: first calls allocate
+                obs, *_ = env.step(policy(obs["policy"]))
+            env.times.enabled = True
+            env.times.reset()
+            inference = 0.0
+            start = time.perf_counter()
+            for _ in range(steps):
+                t = time.perf_counter()
+                action = policy(obs["policy"]) + 0.3 * torch.randn(num_envs, 6)
+                inference += time.perf_counter() - t
+                obs, *_ = env.step(action)
+            wall = time.perf_counter() - start
+        stage_ms = {"policy": 1000 * inference / steps}
+        stage_ms.update({name: 1000 * sec / steps for name, sec in env.times.seconds.items()})
+        accounted = sum(stage_ms.values())
+        stage_ms["other"] = max(0.0, 1000 * wall / steps - accounted)
+        from tscli.sim.naive_baseline import naive_steps_per_s
+
+        baseline = naive_steps_per_s(packs, num_envs, baseline_steps)
+        steps_per_s = num_envs * steps / wall
+        return {
+            "envs": num_envs, "steps": steps, "threads": threads, "robots": cfg.robots,
+            "steps_per_s": steps_per_s, "ms_per_step": 1000 * wall / steps,
+            "baseline_steps_per_s": baseline, "speedup_vs_baseline": steps_per_s / baseline if baseline else None,
+            "stage_ms": stage_ms, "verify_with_pybullet": verify,
+        }
+    finally:
+        torch.set_num_threads(previous)
