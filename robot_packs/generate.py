@@ -16,9 +16,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-import numpy as np
-import trimesh
-
+from tscli.robots.meshes import capsule_mesh
 from tscli.robots.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
 from tscli.robots.urdf_writer import JointSpec, LinkSpec, write_urdf
 
@@ -35,22 +33,6 @@ HOME_GUESS_DEG = {
     "crx10ia": [0, 0, 0, 0, -90, 0],
     "gofa5": [0, 0, 0, 0, 90, 0],
 }
-
-
-def capsule_mesh(p0, p1, radius: float) -> trimesh.Trimesh:
-    """A triangulated capsule (vertices on the capsule surface) from p0 to p1."""
-    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    axis = p1 - p0
-    length = float(np.linalg.norm(axis))
-    if length < 1e-9:
-        mesh = trimesh.creation.icosphere(subdivisions=2, radius=radius)
-        mesh.apply_translation(p0)
-        return mesh
-    mesh = trimesh.creation.capsule(height=length, radius=radius, count=[12, 16])
-    rotation = trimesh.geometry.align_vectors([0, 0, 1], axis / length)
-    rotation[:3, 3] = (p0 + p1) / 2
-    mesh.apply_transform(rotation)
-    return mesh
 
 
 def build(robot_id: str, facts: dict, out_root: Path) -> None:

@@ -119,13 +119,15 @@ TRANSMISSION = """
 
 
 def gripper_xml(mimic: bool) -> str:
-    """A gripper fixed under tool0: two prismatic fingers, the second mimicking the first."""
+    """A gripper fixed under tool0 (a cylinder and a sphere): two prismatic fingers, the second
+    mimicking the first when `mimic`."""
     finger = ('<link name="{n}"><collision><origin xyz="0 {y} 0.04"/><geometry><box size="0.01 0.01 0.08"/>'
               '</geometry></collision></link>')
     mimic_tag = '<mimic joint="finger_left_joint" multiplier="1" offset="0"/>' if mimic else ""
     return "\n".join([
         '<link name="gripper_base"><collision><origin xyz="0 0 0.02"/><geometry><cylinder radius="0.04" '
-        'length="0.04"/></geometry></collision></link>',
+        'length="0.04"/></geometry></collision><collision><origin xyz="0 0 0.02"/><geometry>'
+        '<sphere radius="0.03"/></geometry></collision></link>',
         '<joint name="gripper_mount" type="fixed"><parent link="tool0"/><child link="gripper_base"/>'
         '<origin xyz="0 0 0.01"/></joint>',
         finger.format(n="finger_left", y="0.02"), finger.format(n="finger_right", y="-0.02"),

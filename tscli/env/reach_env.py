@@ -26,6 +26,7 @@ from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
 from tscli.errors import TaskspaceError
@@ -108,7 +109,7 @@ class ReachEnv(VecEnv):
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
         self.last_reward_terms: dict[str, torch.Tensor] = {}
         self.times = StageTimes()
-        self.verifier = None
+        self.verifier = PyBulletCheck(self, cfg.verify_with_pybullet) if cfg.verify_with_pybullet > 0 else None
         self.distance = torch.zeros(B)
         self.angle = torch.zeros(B)
         self._reset_envs(torch.ones(B, dtype=torch.bool))
@@ -191,10 +192,13 @@ class ReachEnv(VecEnv):
             events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
+            proposed = self.q.clone() if self.verifier is not None else None
         for robot in self.robots:
             sl, n = robot.envs, robot.kinematics.dof
             with times.stage("ik"):
                 result = robot.move(self.q[sl, :n], self.commanded[sl])
+                if proposed is not None:
+                    proposed[sl, :n] = result.joints
             with times.stage("feasibility"):
                 report, tool = robot.check(result.joints, _slice_obstacles(self.obstacles, sl),
                                            result.position_error, result.angle_error)
@@ -212,7 +216,7 @@ class ReachEnv(VecEnv):
                                                    report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
         if self.verifier is not None:
             with times.stage("pybullet"):
-                self.verifier.check(self, events)
+                self.verifier.check(self, events, proposed)
         with times.stage("reward"):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)

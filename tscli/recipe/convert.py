@@ -44,8 +44,9 @@ def _example(path: str, hint: Any, default: Any) -> str:
         samples = {int: "1", float: "0.5", str: '"name"', bool: "true"}
         args = typing.get_args(hint)
         value = samples.get(hint) or (f"[{samples.get(args[0], '1')}]" if args else "...")
-        return f"{leaf} = {value}"
-    return f"{leaf} = {toml_value(default)}"
+    else:
+        value = toml_value(default)
+    return value if leaf.endswith("]") else f"{leaf} = {value}"
 
 
 def convert_value(value: Any, hint: Any, path: str, default: Any, problems: list[Problem]) -> Any:

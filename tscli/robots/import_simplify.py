@@ -27,14 +27,24 @@ FLAT_THICKNESS = 1e-3
 
 def _hull(points: np.ndarray) -> trimesh.Trimesh:
     """Convex hull of (N, 3) points; flat or degenerate sets become a thin oriented box."""
-    try:
-        with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore"):
+        try:
             hull = trimesh.convex.convex_hull(points)
             if hull.volume > 1e-12 and len(hull.faces) >= 4:
                 return hull
-    except QhullError:
-        pass
-    transform, extents = trimesh.bounds.oriented_bounds(points)
+        except QhullError:
+            pass
+        return _box(points)
+
+
+def _box(points: np.ndarray) -> trimesh.Trimesh:
+    """An oriented (else axis-aligned) box around the points, at least FLAT_THICKNESS thick."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        try:
+            transform, extents = trimesh.bounds.oriented_bounds(points)
+        except Exception:  # qhull inside oriented_bounds fails on collinear points
+            lo, hi = points.min(axis=0), points.max(axis=0)
+            transform, extents = trimesh.transformations.translation_matrix(-(lo + hi) / 2), hi - lo
     box = trimesh.creation.box(extents=np.maximum(extents, FLAT_THICKNESS))
     box.apply_transform(np.linalg.inv(transform))
     return box
@@ -87,12 +97,7 @@ def enclosing_convex(points: np.ndarray, max_faces: int) -> trimesh.Trimesh:
             break
         else:
             k = max(8, int(k * 0.7))
-    if best is not None:
-        return best
-    transform, extents = trimesh.bounds.oriented_bounds(hull.vertices)
-    box = trimesh.creation.box(extents=np.maximum(extents, FLAT_THICKNESS))
-    box.apply_transform(np.linalg.inv(transform))
-    return box
+    return best if best is not None else _box(hull.vertices)
 
 
 def simplify_parts(parts: list[trimesh.Trimesh], max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:

@@ -23,8 +23,9 @@ import numpy as np
 
 from tscli.errors import PackError
 from tscli.robots.import_chain import ChainChoice, choose_chain
+from tscli.robots.import_mesh import find_package
 from tscli.robots.import_pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
-from tscli.robots.import_simplify import DEFAULT_MAX_FACES, simplify_parts
+from tscli.robots.import_simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
 from tscli.robots.import_urdf import UrdfModel, parse_urdf
 from tscli.robots.pack import RobotPack, load_pack
 from tscli.robots.pack_builder import PackSpec, commit_folder, finish_pack, staging_folder
@@ -144,6 +145,7 @@ def _check_destination(options: ImportOptions, robot_id: str, destination: Path)
 
 def import_robot(options: ImportOptions) -> ImportReport:
     """Import the URDF as a pack; PackError (one line) on bad input, nothing left half-written."""
+    find_package.cache_clear()  # package folders may have changed since the last import
     model = parse_urdf(options.urdf)
     chain = choose_chain(model, options.base_link, options.tip_link)
     _check_names(model, chain)
@@ -152,6 +154,8 @@ def import_robot(options: ImportOptions) -> ImportReport:
         raise PackError(f"--id {robot_id!r}: use letters, digits, '_' or '-' only")
     if options.acm_samples < 1:
         raise PackError(f"--samples {options.acm_samples}: must be at least 1")
+    if options.max_faces < MIN_PART_FACES:
+        raise PackError(f"--max-faces {options.max_faces}: must be at least {MIN_PART_FACES}")
     destination = (options.out_dir or user_pack_dir()).expanduser().absolute() / robot_id
     _check_destination(options, robot_id, destination)
 

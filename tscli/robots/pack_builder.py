@@ -148,7 +148,9 @@ def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
 def staging_folder(destination: Path) -> Path:
     """A fresh temporary folder beside `destination` (same file system, so rename is atomic)."""
     destination.parent.mkdir(parents=True, exist_ok=True)
-    return Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    staging.chmod(0o755)  # mkdtemp makes it private; a pack is ordinary readable data
+    return staging
 
 
 def commit_folder(staging: Path, destination: Path, force: bool = False) -> None:

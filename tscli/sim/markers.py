@@ -1,4 +1,4 @@
-"""Visual-only markers: a target frame (RGB axes), a box outline and a tool-path trace.
+"""Visual-only markers: a target frame (RGB axes), a box outline, a floor grid and a tool-path trace.
 
 TinyRenderer does not draw PyBullet debug lines, so every marker is made of real visual shapes
 (thin boxes and small spheres) without collision shapes: they show in images and never touch
@@ -17,6 +17,7 @@ from tscli.sim.transforms import translation
 AXIS_RGBA = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.75, 0.1, 1.0), (0.1, 0.2, 0.95, 1.0))
 OUTLINE_RGBA = (0.25, 0.45, 0.8, 1.0)
 PATH_RGBA = (0.55, 0.1, 0.75, 1.0)
+GRID_RGBA = (0.38, 0.40, 0.44, 1.0)
 PARK_Z = -100.0
 """Height (m) where unused marker bodies wait, far below everything."""
 
@@ -51,6 +52,18 @@ def box_outline_parts(lo: np.ndarray, hi: np.ndarray, thickness: float, rgba=OUT
                 offset[others[1]] = s1 * half[others[1]]
                 parts.append((BOX, tuple(size), rgba, translation(offset)))
     return parts, centre
+
+
+def floor_grid_parts(half_extent: float, spacing: float, thickness: float, rgba=GRID_RGBA) -> list:
+    """Parts of a square grid of thin flat bars on the floor, centred on the origin."""
+    n = int(half_extent // spacing)
+    t = 0.5 * thickness
+    parts = []
+    for i in range(-n, n + 1):
+        c = i * spacing
+        parts.append((BOX, (half_extent, t, 0.2 * t), rgba, translation((0.0, c, 0.2 * t))))
+        parts.append((BOX, (t, half_extent, 0.2 * t), rgba, translation((c, 0.0, 0.2 * t))))
+    return parts
 
 
 class PathTrace:

@@ -33,17 +33,17 @@ class Camera:
         target_forward: offset of the look-at point along base x (× reach).
         fov_deg: vertical field of view.
         light_direction: direction the light comes from (world).
-        shadow: draw shadows.
+        shadow: draw shadows (TinyRenderer's shadow map leaves streaks on a large floor; off by default).
     """
 
     yaw_deg: float = 40.0
     pitch_deg: float = -24.0
-    distance: float = 4.6
-    target_height: float = 0.55
+    distance: float = 3.3
+    target_height: float = 0.45
     target_forward: float = 0.0
     fov_deg: float = 40.0
     light_direction: tuple[float, float, float] = (0.6, -0.8, 2.0)
-    shadow: bool = True
+    shadow: bool = False
 
 
 class Renderer:

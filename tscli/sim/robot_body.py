@@ -137,6 +137,13 @@ class RobotBody:
         p.resetJointStatesMultiDof(self.body, self.joint_indices, values, physicsClientId=self.client)
         self.sync_ghosts()
 
+    def park_ghosts(self) -> None:
+        """Move the ghost bodies far below the floor (TinyRenderer would draw their collision
+        hulls over the visual meshes); `sync_ghosts` brings them back."""
+        for i, ghost in enumerate(self.ghosts.values()):
+            p.resetBasePositionAndOrientation(ghost, (self.base_position[0], self.base_position[1], -100.0 - 2.0 * i),
+                                              (0, 0, 0, 1), physicsClientId=self.client)
+
     def sync_ghosts(self) -> None:
         """Move the ghost bodies to their links' current frames (after joints or placement change)."""
         for link, ghost in self.ghosts.items():

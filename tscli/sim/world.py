@@ -29,7 +29,7 @@ from tscli.collision.tool import ToolGeometry
 from tscli.robots.pack import RobotPack
 from tscli.sim.contacts import CATEGORIES, Contact, min_distances, slot_contacts
 from tscli.sim.errors import SimError
-from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, frame_parts
+from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, floor_grid_parts, frame_parts
 from tscli.sim.robot_body import RobotBody
 from tscli.sim.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
 from tscli.sim.slot import ObstacleBody, Slot, ToolBody
@@ -137,6 +137,10 @@ class PyBulletWorld:
             body = self.shapes.body(self.shapes.collision(CAPSULE, size), vis, np.eye(4))
             p.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=self.client)
             slot.tools.append(ToolBody(body=body, offset=offset))
+        if self.visuals:
+            reach = pack_reach(pack)
+            grid = floor_grid_parts(2.0 * reach, 0.25 * reach, 0.006 * reach)
+            slot.grid = self.shapes.compound_visual(grid, translation((robot.base_position[0], 0.0, self.floor_z_m)))
         self._sync_tool(slot)
         return slot
 
@@ -369,14 +373,18 @@ class PyBulletWorld:
     # ---------------------------------------------------------------- rendering support
     @contextlib.contextmanager
     def isolate(self, slot: int) -> Iterator[None]:
-        """Move every other slot's bodies far away (y + 1000 m) inside the block, for rendering one slot."""
-        self._slot(slot)
+        """For rendering one slot: inside the block every other slot's bodies are moved far away
+        (y + 1000 m) and this slot's contact ghosts are parked (they have no visual shape, so
+        TinyRenderer would draw their hulls)."""
+        target = self._slot(slot)
         others = [s for s in self.slots if s.index != slot]
         for s in others:
             self._shift(s, ISOLATE_SHIFT_M)
+        target.robot.park_ghosts()
         try:
             yield
         finally:
+            target.robot.sync_ghosts()
             for s in others:
                 self._shift(s, -ISOLATE_SHIFT_M)
 
@@ -384,7 +392,7 @@ class PyBulletWorld:
         base = s.robot.base_position
         s.robot.place((base[0], base[1] + dy, base[2]))
         bodies = [ob.body for ob in s.obstacles if ob.body >= 0] + [t.body for t in s.tools]
-        bodies += [b for b in (s.target, s.outline) if b is not None]
+        bodies += [b for b in (s.target, s.outline, s.grid) if b is not None]
         bodies += s.path.bodies() if s.path is not None else []
         for body in bodies:
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self.client)

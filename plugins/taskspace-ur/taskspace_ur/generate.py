@@ -18,7 +18,7 @@ from pathlib import Path
 
 import trimesh
 
-from robot_packs.generate import capsule_mesh
+from tscli.robots.meshes import capsule_mesh
 from taskspace_ur.dh import JOINT_NAMES, LINK_NAMES, URParams, link_segments, load_dh, urdf_joints
 from tscli.robots.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
 from tscli.robots.urdf_writer import LinkSpec, write_urdf

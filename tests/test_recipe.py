@@ -1,0 +1,434 @@
+"""Recipes: schema, loading, validation messages, --set overrides, rsl-rl mapping, train --dry-run."""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tscli.errors import RecipeError, TaskspaceError
+from tscli.recipe import dump_recipe, load_recipe, recipe_from_dict, recipe_to_dict, to_rsl_rl_config
+from tscli.recipe.layout import all_keys
+
+ROOT = Path(__file__).resolve().parents[1]
+RECIPES = ROOT / "recipes"
+
+
+def write(tmp_path: Path, text: str, name: str = "r.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def problems_of(path: Path, overrides: list[str] = ()) -> list[str]:
+    with pytest.raises(RecipeError) as info:
+        load_recipe(path, overrides)
+    return info.value.problems
+
+
+def one_problem(path: Path, overrides: list[str] = ()) -> str:
+    problems = problems_of(path, overrides)
+    assert len(problems) == 1, problems
+    return problems[0]
+
+
+# ---------------------------------------------------------------- shipped recipes
+
+@pytest.mark.parametrize("name", ["paper", "quickstart", "transfer"])
+def test_shipped_recipes_validate(name):
+    recipe = load_recipe(RECIPES / f"{name}.toml")
+    assert recipe.run.name == name
+    assert recipe.env.seed == recipe.run.seed
+    assert recipe.steps_per_iteration % recipe.ppo.num_mini_batches == 0
+
+
+def test_paper_recipe_encodes_table_2():
+    r = load_recipe(RECIPES / "paper.toml")
+    assert r.ppo.learning_rate == 3e-4
+    assert (r.ppo.gamma, r.ppo.lam, r.ppo.clip_param) == (0.99, 0.95, 0.2)
+    assert r.ppo.actor_hidden_dims == [256, 256] and r.ppo.critic_hidden_dims == [256, 256]
+    assert r.env.num_envs == 25
+    assert r.total_steps == 2_000_000
+    # buffer 40 960 → 25 × 1640 = 41 000; batch 2048 → 20 mini-batches of 2050 (both within 0.2 %)
+    assert r.steps_per_iteration == 41_000 and abs(r.steps_per_iteration / 40_960 - 1) < 2e-3
+    assert r.ppo.num_mini_batches == 20 and r.mini_batch_size == 2050
+    assert r.env.episode_length == 256  # = time horizon
+    assert [(p.name, p.max_translation_m, p.max_rotation_deg) for p in r.env.phases] == [
+        ("coarse", 0.3, 80.0), ("fine", 0.6, 20.0)]
+    assert r.env.robots == ["lrmate200id4s", "crx10ia", "gofa5"]
+
+
+def test_transfer_recipe_holds_out_gofa():
+    r = load_recipe(RECIPES / "transfer.toml")
+    assert r.env.robots == ["lrmate200id4s", "crx10ia"]
+
+
+def test_quickstart_trains_all_three_robots_coarse_then_fine():
+    r = load_recipe(RECIPES / "quickstart.toml")
+    assert set(r.env.robots) == {"lrmate200id4s", "crx10ia", "gofa5"}
+    coarse, fine = r.env.phases
+    assert fine.max_translation_m < coarse.max_translation_m and fine.max_rotation_deg < coarse.max_rotation_deg
+
+
+# ---------------------------------------------------------------- bad recipes
+
+def test_unknown_key_suggests_the_closest(tmp_path):
+    line = one_problem(write(tmp_path, "[ppo]\nlearnin_rate = 1e-3\n"))
+    assert "r.toml" in line and "ppo.learnin_rate" in line and "unknown key" in line
+    assert "did you mean 'ppo.learning_rate'?" in line
+
+
+def test_unknown_table_suggests_the_closest(tmp_path):
+    line = one_problem(write(tmp_path, "[rewards]\nsuccess_bonus = 1.0\n"))
+    assert "rewards: unknown table" in line and "did you mean 'reward'?" in line
+
+
+def test_key_in_the_wrong_table_names_its_table(tmp_path):
+    line = one_problem(write(tmp_path, "[ppo]\nnum_envs = 8\n"))
+    assert "did you mean 'env.num_envs'?" in line
+
+
+def test_nested_unknown_key(tmp_path):
+    line = one_problem(write(tmp_path, "[env.obstacles]\nmax_cnt = 2\n"))
+    assert "env.obstacles.max_cnt" in line and "did you mean 'env.obstacles.max_count'?" in line
+
+
+def test_moved_keys_say_where_they_go(tmp_path):
+    problems = problems_of(write(tmp_path, "[env]\nseed = 3\n[env.reward]\nstep_cost = 0.1\n"))
+    assert any("env.seed" in p and "run.seed" in p for p in problems)
+    assert any("env.reward" in p and "[reward]" in p for p in problems)
+
+
+@pytest.mark.parametrize("text,key,want", [
+    ('[env]\nnum_envs = "64"\n', "env.num_envs", "expected an integer, got a string"),
+    ("[env]\nnum_envs = 6.5\n", "env.num_envs", "expected an integer"),
+    ("[ppo]\nlearning_rate = true\n", "ppo.learning_rate", "expected a number, got a boolean"),
+    ('[env]\nrobots = "crx10ia"\n', "env.robots", "expected a list of strings"),
+    ('[env]\nrobots = ["crx10ia", 2]\n', "env.robots[1]", "expected a string, got an integer 2; fix: write a string, e.g. \"name\""),
+    ("[ppo]\nobs_normalization = 1\n", "ppo.obs_normalization", "expected a boolean"),
+    ("[env]\nobstacles = 3\n", "env.obstacles", "expected a table"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = "big"\nmax_rotation_deg = 10.0\nuntil_step = 100\n',
+     "phases[0].max_translation_m", "expected a number"),
+])
+def test_wrong_types(tmp_path, text, key, want):
+    line = one_problem(write(tmp_path, text))
+    assert f": {key}: " in line and want in line and "fix: write" in line
+
+
+def test_integral_numbers_are_accepted_for_integers(tmp_path):
+    r = load_recipe(write(tmp_path, '[[phases]]\nname = "a"\nmax_translation_m = 1\nmax_rotation_deg = 10\n'
+                                    "until_step = 2e6\n"))
+    assert r.total_steps == 2_000_000 and isinstance(r.total_steps, int)
+    assert isinstance(r.env.phases[0].max_translation_m, float)
+
+
+@pytest.mark.parametrize("text,key,want", [
+    ("[ppo]\nlearning_rate = -1e-3\n", "ppo.learning_rate", "must be > 0"),
+    ("[ppo]\nlearning_rate = 2.0\n", "ppo.learning_rate", "not a usable Adam step size"),
+    ("[ppo]\ngamma = 1.5\n", "ppo.gamma", "outside (0, 1]"),
+    ("[ppo]\ngamma = 0.0\n", "ppo.gamma", "outside (0, 1]"),
+    ("[ppo]\nlam = -0.1\n", "ppo.lam", "outside [0, 1]"),
+    ("[ppo]\nclip_param = 0.0\n", "ppo.clip_param", "must be > 0"),
+    ('[ppo]\nschedule = "linear"\n', "ppo.schedule", "not one of fixed, adaptive"),
+    ('[ppo]\nactivation = "rellu"\n', "ppo.activation", "not one of"),
+    ("[ppo]\nactor_hidden_dims = []\n", "ppo.actor_hidden_dims", "at least one layer"),
+    ("[env]\nnum_envs = 0\n", "env.num_envs", "must be >= 1"),
+    ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
+    ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
+    ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
+    ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
+    ("[env.obstacles]\nmin_count = 4\nmax_count = 3\n", "env.obstacles.min_count", "more than env.obstacles.max_count"),
+    ("[reward]\nsuccess_bonus = -1.0\n", "reward.success_bonus", "negative"),
+    ('[run]\nname = "a b/c"\n', "run.name", "folder name"),
+    ('[run]\ndevice = "gpu"\n', "run.device", "not a torch device"),
+])
+def test_out_of_range_values(tmp_path, text, key, want):
+    line = one_problem(write(tmp_path, text))
+    assert f": {key}: " in line and want in line and "; fix: " in line
+
+
+def test_robots_must_be_a_nonempty_distinct_list(tmp_path):
+    assert "env.robots: is empty" in " ".join(problems_of(write(tmp_path, "[env]\nrobots = []\n")))
+    assert "twice" in one_problem(write(tmp_path, '[env]\nrobots = ["crx10ia", "crx10ia"]\n'))
+
+
+def test_unknown_robot_ids_are_left_to_the_registry(tmp_path):
+    assert load_recipe(write(tmp_path, '[env]\nrobots = ["no_such_robot"]\n')).env.robots == ["no_such_robot"]
+
+
+def test_fewer_envs_than_robots(tmp_path):
+    line = one_problem(write(tmp_path, "[env]\nnum_envs = 2\n[ppo]\nnum_mini_batches = 1\n"))
+    assert "env.num_envs: = 2 is smaller than the 3 robots" in line and "env.num_envs >= 3" in line
+
+
+def test_robot_weights_one_per_robot(tmp_path):
+    line = one_problem(write(tmp_path, "[env]\nrobot_weights = [1.0, 2.0]\n"))
+    assert "env.robot_weights" in line and "2 entries for 3 robots" in line
+
+
+def test_mini_batches_must_divide_the_rollout(tmp_path):
+    line = one_problem(write(tmp_path, "[env]\nnum_envs = 25\n[ppo]\nnum_steps_per_env = 1638\nnum_mini_batches = 20\n"))
+    assert "ppo.num_mini_batches: = 20 does not divide" in line and "40950" in line and "nearest: 21" in line
+
+
+@pytest.mark.parametrize("phases,key,want", [
+    ("phases = []\n", "phases", "is empty"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 500000\n'
+     '[[phases]]\nname = "b"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 500000\n',
+     "phases[1].until_step", "must be larger than phases[0].until_step = 500000"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.0\nmax_rotation_deg = 10.0\nuntil_step = 500000\n',
+     "phases[0].max_translation_m", "must be > 0"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = -1.0\nuntil_step = 500000\n',
+     "phases[0].max_rotation_deg", "outside (0, 180]"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 0\n',
+     "phases[0].until_step", "must be > 0"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 500000\n'
+     '[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 900000\n',
+     "phases[1].name", "used by phases[0] too"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nuntil_step = 500000\n', "phases[0].max_rotation_deg", "is required"),
+    ('[phases]\nname = "a"\n', "phases", "array of tables"),
+    ('[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 100\n',
+     "phases[0].until_step", "less than one PPO iteration"),
+])
+def test_inconsistent_phases(tmp_path, phases, key, want):
+    line = one_problem(write(tmp_path, phases))
+    assert f": {key}: " in line and want in line
+
+
+def test_all_problems_are_reported_at_once_one_line_each(tmp_path):
+    path = write(tmp_path, "[ppo]\nlearnin_rate = 1\ngamma = 2.0\n[env]\nnum_envs = -1\n[bogus]\n")
+    with pytest.raises(RecipeError) as info:
+        load_recipe(path)
+    problems = info.value.problems
+    assert len(problems) == 4
+    assert all(line.startswith(f"{path}: ") and "; fix: " in line for line in problems)
+    message = str(info.value)
+    assert message.splitlines()[0] == f"invalid recipe {path} (4 problems):"
+    assert message.splitlines()[1:] == problems
+    assert isinstance(info.value, TaskspaceError)
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(RecipeError, match="recipe file not found"):
+        load_recipe(tmp_path / "nope.toml")
+    with pytest.raises(RecipeError, match=r"not valid TOML .*line 2"):
+        load_recipe(write(tmp_path, "[ppo]\nlearning_rate = = 3\n"))
+
+
+@pytest.mark.parametrize("spec", [s for s in all_keys() if s.hint in (int, float)], ids=lambda s: s.path)
+def test_every_numeric_key_has_a_range_check(spec):
+    """A new numeric field without a rule in tscli/recipe/validate.py fails here."""
+    if spec.path in ("env.workspace.floor_z_m", "env.workspace.z_min_m"):
+        pytest.skip("heights may be negative")
+    key = spec.path.replace("[]", "[0]")
+    value = "-1000000000" if spec.hint is int else "-1e9"
+    with pytest.raises(RecipeError) as info:
+        load_recipe(RECIPES / "quickstart.toml", [f"{key}={value}"])
+    assert any(f": {key}: " in line for line in info.value.problems), info.value.problems
+
+
+# ---------------------------------------------------------------- --set
+
+def test_overrides_change_values():
+    r = load_recipe(RECIPES / "quickstart.toml", [
+        "ppo.learning_rate=5e-4", 'env.robots=["crx10ia"]', "phases[1].max_rotation_deg=7.5",
+        "phases.0.until_step=400000", "run.name=my-run", "run.device=cuda:0", "env.obstacles.max_count=5",
+        "reward.success_bonus=3"])
+    assert r.ppo.learning_rate == 5e-4 and r.env.robots == ["crx10ia"]
+    assert r.env.phases[1].max_rotation_deg == 7.5 and r.env.phases[0].until_step == 400_000
+    assert r.run.name == "my-run" and r.run.device == "cuda:0"
+    assert r.env.obstacles.max_count == 5 and r.env.reward.success_bonus == 3.0
+
+
+def test_override_replaces_a_whole_list_of_tables():
+    r = load_recipe(RECIPES / "quickstart.toml", [
+        'phases=[{name = "only", max_translation_m = 0.05, max_rotation_deg = 10.0, until_step = 100000}]'])
+    assert [p.name for p in r.env.phases] == ["only"] and r.total_steps == 100_000
+
+
+def test_override_does_not_touch_the_file_dict():
+    raw = tomllib.loads((RECIPES / "quickstart.toml").read_text())
+    recipe_from_dict(raw, overrides=["env.num_envs=12"])
+    assert raw["env"]["num_envs"] == 256
+
+
+@pytest.mark.parametrize("arg,want", [
+    ("ppo.learning_rate", "expected KEY=VALUE"),
+    ("=3", "the key is empty"),
+    ("ppo..learning_rate=3", "is not a key path"),
+    ("ppo.learning-rate=3", "is not a key path"),
+    ("ppo.learning_rate=", "the value is empty"),
+    ('env.robots=["crx10ia"', "is not a TOML value"),
+    ("env.num_envs=1 2", "is not a TOML value"),
+    ("phases[7].name=x", "has 2 entries, index 7 is out of range"),
+    ("ppo.learning_rate.x=1", "'ppo.learning_rate' is a value, not a table"),
+    ("env[0]=1", "'env' is not a list"),
+])
+def test_bad_set_syntax(arg, want):
+    with pytest.raises(RecipeError) as info:
+        load_recipe(RECIPES / "quickstart.toml", [arg])
+    message = str(info.value)
+    assert message.startswith(f"--set {arg}: ") and want in message and "; fix: " in message
+
+
+def test_unknown_set_key_is_marked_and_gets_a_suggestion():
+    line = one_problem(RECIPES / "quickstart.toml", ["ppo.clip_parm=0.1"])
+    assert line.startswith(f"{RECIPES / 'quickstart.toml'} (--set ppo.clip_parm=0.1): ppo.clip_parm: unknown key")
+    assert "did you mean 'ppo.clip_param'?" in line
+
+
+def test_out_of_range_set_value_is_marked():
+    line = one_problem(RECIPES / "quickstart.toml", ["ppo.gamma=1.5"])
+    assert "(--set ppo.gamma=1.5): ppo.gamma: = 1.5 is outside (0, 1]" in line
+
+
+# ---------------------------------------------------------------- resolved recipe, docs
+
+@pytest.mark.parametrize("name", ["paper", "quickstart", "transfer"])
+def test_resolved_recipe_round_trips(name, tmp_path):
+    recipe = load_recipe(RECIPES / f"{name}.toml")
+    text = dump_recipe(recipe, header=f"resolved from recipes/{name}.toml")
+    again = load_recipe(write(tmp_path, text, "resolved.toml"))
+    assert again == recipe
+    assert recipe_to_dict(again) == tomllib.loads(text)
+
+
+def test_empty_recipe_is_all_defaults(tmp_path):
+    r = load_recipe(write(tmp_path, "", "defaults.toml"))
+    assert r.run.name == "defaults" and len(r.env.phases) >= 1
+
+
+def test_docs_list_every_key_with_type_unit_and_default():
+    from tscli.recipe.doc import row_prefix
+
+    doc = (ROOT / "docs" / "recipes.md").read_text()
+    sections = {}
+    for chunk in doc.split("\n## ")[1:]:
+        title = chunk.splitlines()[0].strip().strip("`")
+        sections[title] = chunk
+    missing = []
+    for spec in all_keys():
+        title = "[[phases]]" if spec.table == "phases" else f"[{spec.table}]"
+        if row_prefix(spec) not in sections.get(title, ""):
+            missing.append(f"{title} {row_prefix(spec)}")
+    assert not missing, "docs/recipes.md is out of date (python -m tscli.recipe.doc):\n" + "\n".join(missing)
+
+
+# ---------------------------------------------------------------- rsl-rl
+
+class DummyVecEnv:
+    """A tiny rsl-rl VecEnv: reward for actions close to a fixed point of the observation."""
+
+    def __init__(self, num_envs: int, obs_dim: int = 8, episode_length: int = 10):
+        self.num_envs, self.num_actions = num_envs, 6
+        self.max_episode_length = episode_length
+        self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long)
+        self.device, self.cfg = "cpu", {}
+        self.obs = torch.randn(num_envs, obs_dim)
+
+    def get_observations(self) -> TensorDict:
+        return TensorDict({"policy": self.obs.clone()}, batch_size=[self.num_envs])
+
+    def step(self, actions):
+        reward = -(actions - self.obs[:, :6]).square().sum(-1)
+        self.episode_length_buf += 1
+        time_outs = self.episode_length_buf >= self.max_episode_length
+        self.episode_length_buf[time_outs] = 0
+        self.obs[time_outs] = torch.randn(int(time_outs.sum()), self.obs.shape[1])
+        return self.get_observations(), reward, time_outs.long(), {"time_outs": time_outs, "log": {}}
+
+
+def _runner(recipe, tmp_path):
+    from rsl_rl.env import VecEnv
+    from rsl_rl.runners import OnPolicyRunner
+
+    VecEnv.register(DummyVecEnv)
+    env = DummyVecEnv(recipe.env.num_envs)
+    torch.manual_seed(0)
+    return OnPolicyRunner(env, to_rsl_rl_config(recipe), log_dir=str(tmp_path / "log"), device="cpu")
+
+
+def test_rsl_rl_accepts_the_paper_mapping(tmp_path):
+    recipe = load_recipe(RECIPES / "paper.toml", ["ppo.num_steps_per_env=40"])  # 1000 samples, 20 × 50
+    runner = _runner(recipe, tmp_path)
+    alg = runner.alg
+    assert (alg.learning_rate, alg.gamma, alg.lam, alg.clip_param) == (3e-4, 0.99, 0.95, 0.2)
+    assert (alg.num_learning_epochs, alg.num_mini_batches, alg.schedule) == (3, 20, "fixed")
+    assert alg.storage.num_transitions_per_env == 40 and alg.storage.num_envs == 25
+    linears = [m for m in alg.actor.mlp if isinstance(m, torch.nn.Linear)]
+    assert [m.out_features for m in linears[:-1]] == [256, 256]
+    assert any(isinstance(m, torch.nn.SiLU) for m in alg.actor.mlp)  # "swish"
+    before = [p.clone() for p in alg.actor.parameters()]
+    runner.learn(1)
+    assert (tmp_path / "log" / "model_0.pt").is_file()
+    assert any(not torch.equal(a, b) for a, b in zip(before, alg.actor.parameters()))
+
+
+def test_rsl_rl_accepts_the_quickstart_mapping(tmp_path):
+    recipe = load_recipe(RECIPES / "quickstart.toml", [
+        "env.num_envs=8", "ppo.num_steps_per_env=8", "ppo.num_mini_batches=2",
+        "ppo.actor_hidden_dims=[16, 16]", "ppo.critic_hidden_dims=[32]", "ppo.init_noise_std=0.5"])
+    runner = _runner(recipe, tmp_path)
+    assert runner.alg.schedule == "adaptive" and runner.alg.actor.obs_normalization
+    assert [m.out_features for m in runner.alg.critic.mlp if isinstance(m, torch.nn.Linear)] == [32, 1]
+    assert torch.allclose(runner.alg.actor.output_std, torch.full((6,), 0.5))
+    runner.learn(1)
+    assert (tmp_path / "log" / "model_0.pt").is_file()
+
+
+def test_rsl_rl_config_is_fresh_each_call():
+    recipe = load_recipe(RECIPES / "quickstart.toml")
+    a, b = to_rsl_rl_config(recipe), to_rsl_rl_config(recipe)
+    a["algorithm"]["learning_rate"] = 1.0
+    assert b["algorithm"]["learning_rate"] == recipe.ppo.learning_rate
+    assert a["obs_groups"] == {"actor": ["policy"], "critic": ["policy"]}
+    assert "policy" not in a and "empirical_normalization" not in a  # rsl-rl 2.x–3.x keys
+
+
+# ---------------------------------------------------------------- CLI
+
+def _taskspace(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", "from tscli.cli.app import main; main()", *args],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+def test_dry_run_valid_exits_0_and_prints_recipe_and_rsl_rl_config():
+    out = _taskspace("train", "--dry-run", "recipes/paper.toml", "--set", "ppo.learning_rate=1e-4")
+    assert out.returncode == 0, out.stderr
+    assert "valid" in out.stdout and "learning_rate = 0.0001" in out.stdout
+    assert '"class_name": "MLPModel"' in out.stdout and '"num_steps_per_env": 1640' in out.stdout
+    assert "41,000 samples/iteration" in out.stdout
+
+
+def test_dry_run_invalid_exits_nonzero_with_the_problems(tmp_path):
+    bad = write(tmp_path, "[ppo]\nlearnin_rate = 1e-3\ngamma = 2.0\n")
+    out = _taskspace("train", "--dry-run", str(bad))
+    assert out.returncode == 2
+    assert "did you mean 'ppo.learning_rate'?" in out.stderr and "ppo.gamma" in out.stderr
+    out = _taskspace("train", "--dry-run", "recipes/quickstart.toml", "--set", "ppo.learning_rate")
+    assert out.returncode == 2 and "expected KEY=VALUE" in out.stderr
+
+
+def test_progress_display_shows_metrics_and_eta():
+    from rich.console import Console
+
+    from tscli.cli.train_progress import TrainProgress, _eta_seconds
+
+    console = Console(file=io.StringIO(), width=200, force_terminal=False)
+    with TrainProgress(console, 1000, "coarse") as progress:
+        progress.update({"step": 0, "total_steps": 1000, "fps": None, "success_rate": None,
+                         "final_distance_m": None, "final_angle_deg": None, "phase": "coarse", "iteration": 0})
+        progress.update({"step": 500, "total_steps": 1000, "fps": 100.0, "success_rate": 0.5,
+                         "final_distance_m": 0.0123, "final_angle_deg": 4.2, "phase": "fine", "iteration": 3})
+        task = progress.progress.tasks[0]
+        assert task.completed == 500 and task.fields["phase"] == "fine"
+        assert task.fields["dist"] == "12.3 mm" and task.fields["success"] == "0.50"
+    assert _eta_seconds({"fps_value": 100.0}, 500, 1000) == 5.0
+    assert _eta_seconds({"fps_value": None}, 0, 1000) is None
+    assert "fine" in console.file.getvalue()
