@@ -344,6 +344,15 @@ class DummyVecEnv:
         return self.get_observations(), reward, time_outs.long(), {"time_outs": time_outs, "log": {}}
 
 
+@pytest.fixture
+def one_thread():
+    """rsl-rl updates of small nets: 1 thread is many times faster than 2 here (measurements.md)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def _runner(recipe, tmp_path):
     from rsl_rl.env import VecEnv
     from rsl_rl.runners import OnPolicyRunner
@@ -354,7 +363,7 @@ def _runner(recipe, tmp_path):
     return OnPolicyRunner(env, to_rsl_rl_config(recipe), log_dir=str(tmp_path / "log"), device="cpu")
 
 
-def test_rsl_rl_accepts_the_paper_mapping(tmp_path):
+def test_rsl_rl_accepts_the_paper_mapping(tmp_path, one_thread):
     recipe = load_recipe(RECIPES / "paper.toml", ["ppo.num_steps_per_env=40"])  # 1000 samples, 20 × 50
     runner = _runner(recipe, tmp_path)
     alg = runner.alg
@@ -370,14 +379,14 @@ def test_rsl_rl_accepts_the_paper_mapping(tmp_path):
     assert any(not torch.equal(a, b) for a, b in zip(before, alg.actor.parameters()))
 
 
-def test_rsl_rl_accepts_the_quickstart_mapping(tmp_path):
+def test_rsl_rl_accepts_the_quickstart_mapping(tmp_path, one_thread):
     recipe = load_recipe(RECIPES / "quickstart.toml", [
         "env.num_envs=8", "ppo.num_steps_per_env=8", "ppo.num_mini_batches=2",
         "ppo.actor_hidden_dims=[16, 16]", "ppo.critic_hidden_dims=[32]", "ppo.init_noise_std=0.5"])
     runner = _runner(recipe, tmp_path)
     assert runner.alg.schedule == "adaptive" and runner.alg.actor.obs_normalization
     assert [m.out_features for m in runner.alg.critic.mlp if isinstance(m, torch.nn.Linear)] == [32, 1]
-    assert torch.allclose(runner.alg.actor.output_std, torch.full((6,), 0.5))
+    assert torch.allclose(runner.alg.actor.distribution.std_param, torch.full((6,), 0.5))
     runner.learn(1)
     assert (tmp_path / "log" / "model_0.pt").is_file()
 
@@ -395,7 +404,22 @@ def test_rsl_rl_config_is_fresh_each_call():
 
 def _taskspace(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", "from tscli.cli.app import main; main()", *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def _main(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
+    """Run the console entry point in-process: (exit code, stdout, stderr)."""
+    from tscli.cli.app import main
+
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setattr(sys, "argv", ["taskspace", *args])
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out = capsys.readouterr()
+    return code, out.out, out.err
 
 
 def test_dry_run_valid_exits_0_and_prints_recipe_and_rsl_rl_config():
@@ -406,13 +430,31 @@ def test_dry_run_valid_exits_0_and_prints_recipe_and_rsl_rl_config():
     assert "41,000 samples/iteration" in out.stdout
 
 
-def test_dry_run_invalid_exits_nonzero_with_the_problems(tmp_path):
-    bad = write(tmp_path, "[ppo]\nlearnin_rate = 1e-3\ngamma = 2.0\n")
-    out = _taskspace("train", "--dry-run", str(bad))
-    assert out.returncode == 2
-    assert "did you mean 'ppo.learning_rate'?" in out.stderr and "ppo.gamma" in out.stderr
-    out = _taskspace("train", "--dry-run", "recipes/quickstart.toml", "--set", "ppo.learning_rate")
-    assert out.returncode == 2 and "expected KEY=VALUE" in out.stderr
+def test_dry_run_resolved_recipe_output_loads_back(monkeypatch, capsys, tmp_path):
+    code, out, _ = _main(monkeypatch, capsys, "train", "--dry-run", "recipes/quickstart.toml", "--name", "cli-name")
+    assert code == 0
+    toml_text = out.split("resolved recipe", 1)[1].split("rsl-rl OnPolicyRunner config", 1)[0]
+    toml_text = "\n".join(line for line in toml_text.splitlines() if not line.startswith("─"))
+    resolved = recipe_from_dict(tomllib.loads(toml_text))
+    assert resolved == load_recipe(RECIPES / "quickstart.toml", ["run.name=cli-name"])
+
+
+@pytest.mark.parametrize("args,want", [
+    (["--set", "ppo.learning_rate"], "expected KEY=VALUE"),
+    (["--set", "ppo.learnin_rate=1e-3", "--set", "ppo.gamma=2.0"], "did you mean 'ppo.learning_rate'?"),
+    (["--set", "phases=[]"], "phases: is empty"),
+])
+def test_dry_run_invalid_exits_2_with_the_problems(monkeypatch, capsys, args, want):
+    code, out, err = _main(monkeypatch, capsys, "train", "--dry-run", "recipes/quickstart.toml", *args)
+    assert code == 2 and want in err and "resolved recipe" not in out
+
+
+def test_dry_run_lists_every_problem_in_a_bad_file(monkeypatch, capsys, tmp_path):
+    bad = write(tmp_path, "[ppo]\nlearnin_rate = 1e-3\ngamma = 2.0\n[[phases]]\nname = 3\n")
+    code, _, err = _main(monkeypatch, capsys, "train", "--dry-run", str(bad))
+    assert code == 2
+    assert "(5 problems)" in err and err.count(str(bad)) >= 5
+    assert "[[phases]]" in err  # the fix text keeps its brackets (no rich markup eaten)
 
 
 def test_progress_display_shows_metrics_and_eta():

@@ -19,16 +19,19 @@ def target_t(
     quat_xyzw: torch.Tensor | None = None,
     dtype: torch.dtype = torch.float32,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(B, 4, 4) poses, or (B, 3) positions + (B, 4) quaternions → R (3, 3, B), p (3, B)."""
+    """(B, 4, 4) poses, or (B, 3) positions + (B, 4) quaternions → C (3, 3, B), p (3, B).
+
+    C is column-major batch-last (C[j, i, b] = R_b[i, j]), the layout of `tscli.kinematics.fused`.
+    """
     if target is not None:
         if target.dim() != 3 or target.shape[1:] != (4, 4):
             raise ValueError(f"target poses must be (B, 4, 4), got {tuple(target.shape)}")
         T = target.to(dtype)
-        return T[:, :3, :3].permute(1, 2, 0).contiguous(), T[:, :3, 3].T.contiguous()
+        return T[:, :3, :3].permute(2, 1, 0).contiguous(), T[:, :3, 3].T.contiguous()
     if position is None or quat_xyzw is None:
         raise ValueError("give either target (B, 4, 4) or position (B, 3) and quat_xyzw (B, 4)")
     R = quat_to_matrix(quat_xyzw.to(dtype))
-    return R.permute(1, 2, 0).contiguous(), position.to(dtype).T.contiguous()
+    return R.permute(2, 1, 0).contiguous(), position.to(dtype).T.contiguous()
 
 
 def reachable_steps(

@@ -52,12 +52,12 @@ class MultiRobotKinematics:
         self.dof = max(k.dof for k in kinematics)
         self.n_links = max(len(k.link_names) for k in kinematics)
         n, L, dt = self.dof, self.n_links, self.dtype
-        identity_M = torch.tensor(joint_matrix(np.eye(4)), dtype=dt)  # (3, 10)
+        identity_M = torch.tensor(joint_matrix(np.eye(4)), dtype=dt)  # (3, 4)
         M, rev, mask, lo, hi, vel = [], [], [], [], [], []
         anchors, offsets, lmask, tip_anchor, tip_offset = [], [], [], [], []
         for k in kinematics:
             pad = n - k.dof
-            M.append(torch.cat([k.fused.M_t.transpose(1, 2), identity_M.expand(pad, 3, 10)]))
+            M.append(torch.cat([k.fused.M_t.transpose(1, 2), identity_M.expand(pad, 3, 4)]))
             rev.append(torch.cat([k.fused.revolute, torch.ones(pad, dtype=torch.bool)]))
             mask.append(torch.cat([torch.ones(k.dof, dtype=torch.bool), torch.zeros(pad, dtype=torch.bool)]))
             lo.append(torch.cat([k.lower, torch.zeros(pad, dtype=dt)]))
@@ -70,7 +70,7 @@ class MultiRobotKinematics:
             lmask.append(torch.arange(L) < nl)
             tip_anchor.append(int(k.fused.link_anchor[k.fused.tip_index]))
             tip_offset.append(off[k.fused.tip_index])
-        self._M = torch.stack(M)  # (R, n, 3, 10)
+        self._M = torch.stack(M)  # (R, n, 3, 4)
         self._revolute = torch.stack(rev)  # (R, n)
         self._has_prismatic = any(k.fused.has_prismatic for k in kinematics)
         self._mask = torch.stack(mask)
@@ -90,7 +90,7 @@ class MultiRobotKinematics:
             raise KinematicsError(f"robot_index must be a (B,) tensor of ints in [0, {len(self.kinematics)})")
         self.robot_index = idx
         self.batch = idx.numel()
-        self.M = self._M[idx].permute(1, 2, 3, 0).contiguous()  # (n, 3, 10, B)
+        self.M = self._M[idx].permute(1, 2, 3, 0).contiguous()  # (n, 3, 4, B)
         self.revolute_t = self._revolute[idx].T.contiguous() if self._has_prismatic else None  # (n, B)
         self.joint_mask = self._mask[idx]
         self._mask_t = self.joint_mask.T.to(self.dtype)[:, None, :]  # (n, 1, B)

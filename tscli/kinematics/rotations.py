@@ -97,7 +97,7 @@ def pose_matrix(position: torch.Tensor, quat_xyzw: torch.Tensor) -> torch.Tensor
 
 # ------------------------------------------------------------------ batch-last forms (3, 3, B)
 def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
-    """Batch-last `rotation_log`: (3, 3, B) rotations → (3, B) rotation vectors."""
+    """Batch-last `rotation_log`: (3, 3, B) row-major rotations R[i, j, b] → (3, B) rotation vectors."""
     v = 0.5 * torch.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     cos = ((R[0, 0] + R[1, 1] + R[2, 2] - 1) * 0.5).clamp(-1.0, 1.0)
     sin = (v * v).sum(0).sqrt()
@@ -108,19 +108,32 @@ def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
     large = cos < -0.5
     if not bool(large.any()):
         return small_branch
-    S = 0.5 * (R + R.transpose(0, 1)) - cos * torch.eye(3, dtype=R.dtype, device=R.device)[:, :, None]
-    d = torch.stack([S[0, 0], S[1, 1], S[2, 2]])  # (3, B)
-    col = torch.gather(S, 1, d.argmax(0)[None, None, :].expand(3, 1, -1)).squeeze(1)  # (3, B)
+    # symmetric part: S = (R + Rᵀ)/2 − cos·I = (1 − cos) a aᵀ; its largest-diagonal column ∝ a
+    d0, d1, d2 = R[0, 0] - cos, R[1, 1] - cos, R[2, 2] - cos
+    c0 = torch.stack([d0, 0.5 * (R[1, 0] + R[0, 1]), 0.5 * (R[2, 0] + R[0, 2])])
+    c1 = torch.stack([0.5 * (R[0, 1] + R[1, 0]), d1, 0.5 * (R[2, 1] + R[1, 2])])
+    c2 = torch.stack([0.5 * (R[0, 2] + R[2, 0]), 0.5 * (R[1, 2] + R[2, 1]), d2])
+    col = torch.where((d0 >= d1) & (d0 >= d2), c0, torch.where(d1 >= d2, c1, c2))
     axis = col / (col * col).sum(0).sqrt().clamp_min(tiny)
     sign = torch.where((axis * v).sum(0) < 0, -1.0, 1.0).to(R.dtype)
     return torch.where(large, axis * (sign * angle), small_branch)
 
 
 def pose_error_t(
-    R: torch.Tensor, p: torch.Tensor, R_target: torch.Tensor, p_target: torch.Tensor
+    C: torch.Tensor, p: torch.Tensor, C_target: torch.Tensor, p_target: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Batch-last `pose_error`: (3, 3, B), (3, B) current and target → e (6, B), |dp| (B,), angle (B,)."""
+    """Batch-last `pose_error`.
+
+    Args:
+        C, C_target: (3, 3, B) current and target rotations, column-major (C[j, i, b] = R_b[i, j]).
+        p, p_target: (3, B) current and target positions.
+
+    Returns:
+        e (6, B), position error (B,), angle error (B,).
+    """
     dp = p_target - p
-    Re = (R_target[:, None, :, :] * R[None, :, :, :]).sum(2)  # R_target · Rᵀ
+    Re = C_target[0, :, None] * C[0, None, :]  # Re[i, j] = Σ_k R_t[i, k] R[j, k] = R_t Rᵀ
+    Re.addcmul_(C_target[1, :, None], C[1, None, :])
+    Re.addcmul_(C_target[2, :, None], C[2, None, :])
     w = rotation_log_t(Re)
     return torch.cat([dp, w]), (dp * dp).sum(0).sqrt(), (w * w).sum(0).sqrt()

@@ -158,21 +158,21 @@ def choose_home(model: ChainModel, allowed: frozenset[tuple[str, str]], floor_z:
     """
     n = len(model.lower)
     zero = np.clip(np.zeros(n), model.lower, model.upper)
-    pool = list(candidates or []) + [zero, (model.lower + model.upper) / 2]
+    preferred = np.stack(list(candidates or []) + [zero, (model.lower + model.upper) / 2])
     rng = np.random.default_rng(seed)
     random = rng.uniform(model.lower, model.upper, size=(samples, n))
     random = random[np.argsort(np.linalg.norm(random - zero, axis=1))]
-    pool += list(random)
-    batch = np.stack(pool)
-    pairs = colliding_pairs(model, batch)
-    transforms = model.link_transforms(batch)
-    for b, touching in enumerate(pairs):
-        if touching - allowed:
-            continue
-        if any(_lowest_z(model.meshes[name], transforms[name][b]) < floor_z
-               for name in model.meshes if name not in model.fixed_to_base):
-            continue
-        return batch[b]
+    # the preferred poses first: the random samples are only checked if none of them is free
+    for batch in (preferred, random):
+        pairs = colliding_pairs(model, batch)
+        transforms = model.link_transforms(batch)
+        for b, touching in enumerate(pairs):
+            if touching - allowed:
+                continue
+            if any(_lowest_z(model.meshes[name], transforms[name][b]) < floor_z
+                   for name in model.meshes if name not in model.fixed_to_base):
+                continue
+            return batch[b]
     raise ValueError("no collision-free configuration found among the home candidates and samples")
 
 

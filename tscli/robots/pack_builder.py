@@ -8,6 +8,7 @@ what a pack needs (enclosing capsules, allowed-collision pairs, reach, home pose
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import shutil
@@ -73,8 +74,13 @@ def _list(values) -> str:
     return "[" + ", ".join(_num(v) for v in values) + "]"
 
 
+def _str(value: str) -> str:
+    """A TOML basic string (JSON escaping is valid TOML for these)."""
+    return json.dumps(value, ensure_ascii=False)
+
+
 def _strs(values) -> str:
-    return "[" + ", ".join(f'"{v}"' for v in values) + "]"
+    return "[" + ", ".join(_str(v) for v in values) + "]"
 
 
 def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
@@ -85,14 +91,14 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"format_version = {FORMAT_VERSION}",
         "",
         "[robot]",
-        f'id = "{spec.id}"',
-        f'vendor = "{spec.vendor}"',
-        f'model = "{spec.model}"',
+        f"id = {_str(spec.id)}",
+        f"vendor = {_str(spec.vendor)}",
+        f"model = {_str(spec.model)}",
         f"dof = {len(spec.joint_names)}",
         'urdf = "robot.urdf"',
-        f'base_link = "{spec.base_link}"',
-        f'flange_link = "{spec.flange_link}"',
-        f'tool_link = "{spec.tool_link}"',
+        f"base_link = {_str(spec.base_link)}",
+        f"flange_link = {_str(spec.flange_link)}",
+        f"tool_link = {_str(spec.tool_link)}",
         "",
         "[joints]",
         f"names = {_strs(spec.joint_names)}",
@@ -113,10 +119,11 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         "allowed_pairs = [",
     ]
     for (a, b), why in sorted(allowed.reasons.items()):
-        lines.append(f'  ["{a}", "{b}"],  # {why}')
+        lines.append(f"  [{_str(a)}, {_str(b)}],  # {why}")
     lines.append("]")
     for link, caps in capsules.items():
-        lines += ["", "[[collision.links]]", f'name = "{link}"', f'mesh = "{spec.mesh_paths[link]}"', "capsules = ["]
+        lines += ["", "[[collision.links]]", f"name = {_str(link)}", f"mesh = {_str(spec.mesh_paths[link])}",
+                  "capsules = ["]
         for cap in caps:
             lines.append(f"  {{ p0 = {_list(cap.p0)}, p1 = {_list(cap.p1)}, radius = {_num(cap.radius)} }},")
         lines.append("]")

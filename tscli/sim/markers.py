@@ -1,4 +1,5 @@
-"""Visual-only markers: a target frame (RGB axes), a box outline, a floor grid and a tool-path trace.
+"""Visual-only markers: a target frame (RGB axes), a box outline, a floor grid texture and a
+tool-path trace.
 
 TinyRenderer does not draw PyBullet debug lines, so every marker is made of real visual shapes
 (thin boxes and small spheres) without collision shapes: they show in images and never touch
@@ -17,7 +18,8 @@ from tscli.sim.transforms import translation
 AXIS_RGBA = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.75, 0.1, 1.0), (0.1, 0.2, 0.95, 1.0))
 OUTLINE_RGBA = (0.25, 0.45, 0.8, 1.0)
 PATH_RGBA = (0.55, 0.1, 0.75, 1.0)
-GRID_RGBA = (0.38, 0.40, 0.44, 1.0)
+GRID_BASE_RGB = (132, 138, 146)
+GRID_LINE_RGB = (98, 102, 110)
 PARK_Z = -100.0
 """Height (m) where unused marker bodies wait, far below everything."""
 
@@ -54,16 +56,18 @@ def box_outline_parts(lo: np.ndarray, hi: np.ndarray, thickness: float, rgba=OUT
     return parts, centre
 
 
-def floor_grid_parts(half_extent: float, spacing: float, thickness: float, rgba=GRID_RGBA) -> list:
-    """Parts of a square grid of thin flat bars on the floor, centred on the origin."""
-    n = int(half_extent // spacing)
-    t = 0.5 * thickness
-    parts = []
-    for i in range(-n, n + 1):
-        c = i * spacing
-        parts.append((BOX, (half_extent, t, 0.2 * t), rgba, translation((0.0, c, 0.2 * t))))
-        parts.append((BOX, (t, half_extent, 0.2 * t), rgba, translation((c, 0.0, 0.2 * t))))
-    return parts
+def grid_texture(cells_x: int, cells_y: int, pixels_per_cell: int = 32) -> np.ndarray:
+    """An (H, W, 3) uint8 floor texture: `cells_x` by `cells_y` squares with 1-pixel grid lines.
+
+    A thin grid drawn as geometry costs TinyRenderer about 1 s per frame (long thin triangles);
+    as a texture on the floor box it costs nothing extra.
+    """
+    h, w = cells_y * pixels_per_cell, cells_x * pixels_per_cell
+    img = np.empty((h, w, 3), dtype=np.uint8)
+    img[:] = GRID_BASE_RGB
+    img[::pixels_per_cell, :] = GRID_LINE_RGB
+    img[:, ::pixels_per_cell] = GRID_LINE_RGB
+    return img
 
 
 class PathTrace:

@@ -58,7 +58,6 @@ class Slot:
         floor_links: moving collision links (checked against the floor), PyBullet indices.
         target: target marker body id, or None before the first `set_target`.
         outline: workspace outline body id, or None.
-        grid: floor grid body id (worlds with visuals), or None.
         path: the tool-path trace, or None before the first point.
     """
 
@@ -72,5 +71,4 @@ class Slot:
     floor_links: list[int] = field(default_factory=list)
     target: int | None = None
     outline: int | None = None
-    grid: int | None = None
     path: PathTrace | None = None

@@ -18,24 +18,29 @@ Calls loop over the given slots: PyBullet's API is per body.
 from __future__ import annotations
 
 import contextlib
+import os
+import tempfile
 from typing import Iterator, Sequence
 
 import numpy as np
 import pybullet as p
 import torch
+from PIL import Image
 
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.collision.tool import ToolGeometry
 from tscli.robots.pack import RobotPack
 from tscli.sim.contacts import CATEGORIES, Contact, min_distances, slot_contacts
 from tscli.sim.errors import SimError
-from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, floor_grid_parts, frame_parts
+from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, frame_parts, grid_texture
 from tscli.sim.robot_body import RobotBody
 from tscli.sim.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
 from tscli.sim.slot import ObstacleBody, Slot, ToolBody
 from tscli.sim.transforms import matrix_to_pose, pose_to_matrix, segment_frame, translation
 
 FLOOR_RGBA = (0.50, 0.53, 0.57, 1.0)
+GRID_CELL = 0.25
+"""Floor grid cell size (× the largest reach)."""
 ISOLATE_SHIFT_M = 1000.0
 """How far `isolate` moves the other slots (along y) while one slot is rendered."""
 
@@ -111,7 +116,16 @@ class PyBulletWorld:
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=FLOOR_RGBA,
                                       visualFramePosition=(0.0, 0.0, -0.005), physicsClientId=c)
         pose = translation((0.5 * (x_lo + x_hi), 0.0, self.floor_z_m))
-        return self.shapes.body(col, vis, pose)
+        body = self.shapes.body(col, vis, pose)
+        if self.visuals:
+            cell = GRID_CELL * reach
+            texture = grid_texture(max(1, round((x_hi - x_lo) / cell)), max(1, round(16.0 * reach / cell)))
+            with tempfile.TemporaryDirectory() as tmp:
+                path = os.path.join(tmp, "floor_grid.png")
+                Image.fromarray(texture).save(path)
+                tex = p.loadTexture(path, physicsClientId=c)
+            p.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=(1, 1, 1, 1), physicsClientId=c)
+        return body
 
     def _make_slot(self, index: int, pack: RobotPack) -> Slot:
         robot = RobotBody.load(pack, self.client, (index * self.spacing_m, 0.0, 0.0))
@@ -137,10 +151,6 @@ class PyBulletWorld:
             body = self.shapes.body(self.shapes.collision(CAPSULE, size), vis, np.eye(4))
             p.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=self.client)
             slot.tools.append(ToolBody(body=body, offset=offset))
-        if self.visuals:
-            reach = pack_reach(pack)
-            grid = floor_grid_parts(2.0 * reach, 0.25 * reach, 0.006 * reach)
-            slot.grid = self.shapes.compound_visual(grid, translation((robot.base_position[0], 0.0, self.floor_z_m)))
         self._sync_tool(slot)
         return slot
 
@@ -392,7 +402,7 @@ class PyBulletWorld:
         base = s.robot.base_position
         s.robot.place((base[0], base[1] + dy, base[2]))
         bodies = [ob.body for ob in s.obstacles if ob.body >= 0] + [t.body for t in s.tools]
-        bodies += [b for b in (s.target, s.outline, s.grid) if b is not None]
+        bodies += [b for b in (s.target, s.outline) if b is not None]
         bodies += s.path.bodies() if s.path is not None else []
         for body in bodies:
             pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=self.client)

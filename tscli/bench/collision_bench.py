@@ -1,0 +1,164 @@
+"""`taskspace bench collision`: batched capsule feasibility vs FCL on the meshes, same run.
+
+What is timed, per built-in robot, on one batch of random configurations (uniform inside the
+joint limits) each with its own scene of `obstacles` mixed boxes/spheres/cylinders within reach:
+- torch: `CollisionModel.check` (self pairs, tool, obstacles, floor, workspace, joint limits)
+  on precomputed float32 link poses, median of `repeats` calls after warm-up; also with the
+  fused FK (`tscli.kinematics`) included;
+- FCL: `FclReference.check` (python-fcl on the collision meshes, tool capsule, obstacle
+  primitives, floor box, plus the containment test) on the same configurations, one pass.
+The two results are compared per category: misses (FCL finds, torch does not; must be 0) and
+false alarms (torch flags, FCL does not).
+
+Threads: with `threads=None` the torch check is timed with 1 and with 2 threads and the faster
+is used (on the 2-core machine 1 thread won: many small ops, thread start-up dominates).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+from typing import Sequence
+
+import torch
+
+import robot_packs
+from tscli.collision.config import FeasibilityConfig
+from tscli.collision.fcl_reference import FclReference, FclResult
+from tscli.collision.model import CollisionModel
+from tscli.collision.validation import CategoryStats, compare, random_scenes
+from tscli.robots.pack import RobotPack, load_pack
+
+COLLISION_CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
+
+
+def _median_seconds(fn, repeats: int, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def workspace_config(pack: RobotPack) -> FeasibilityConfig:
+    """A workspace box of ±reach in x, y and 0 .. 1.2 reach in z, floor at z = 0."""
+    reach = pack.datasheet.reach_measured_m or pack.datasheet.reach_m
+    return FeasibilityConfig(workspace_lo=(-reach, -reach, 0.0), workspace_hi=(reach, reach, 1.2 * reach), floor_z=0.0)
+
+
+def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threads: int, seed: int) -> dict:
+    """Timings and agreement for one robot (see the module docstring)."""
+    from tscli.kinematics import Kinematics
+
+    torch.set_num_threads(threads)
+    scenes = random_scenes(pack, batch, obstacles=obstacles, seed=seed)
+    kin = Kinematics.from_pack(pack, dtype=torch.float32)
+    model = CollisionModel.from_pack(pack, kin.link_names, config=workspace_config(pack))
+    poses64 = Kinematics.from_pack(pack, dtype=torch.float64).link_poses(scenes.q)
+    poses = poses64.float()
+    q = scenes.q.float()
+    obs = scenes.obstacles
+
+    check_s = _median_seconds(lambda: model.check(poses, q, obs), repeats)
+    with_fk_s = _median_seconds(lambda: model.check(kin.link_poses(q), q, obs), repeats)
+    report = model.check(poses, q, obs)
+
+    reference = FclReference(pack, model)
+    t0 = time.perf_counter()
+    result = reference.check(poses64.numpy(), obs)
+    fcl_s = time.perf_counter() - t0
+    stats = compare(report, result)
+    return {
+        "batch": batch,
+        "obstacles": obstacles,
+        "ms_per_batch": check_s * 1e3,
+        "configs_per_s": batch / check_s,
+        "configs_per_s_with_fk": batch / with_fk_s,
+        "fcl_configs_per_s": batch / fcl_s,
+        "missed_vs_fcl": sum(s.missed for s in stats.values()),
+        "categories": {name: _stats_dict(s) for name, s in stats.items()},
+    }
+
+
+def _stats_dict(s: CategoryStats) -> dict:
+    return {
+        "fcl_positive": s.fcl_positive,
+        "torch_positive": s.torch_positive,
+        "missed": s.missed,
+        "false_alarms": s.false_alarms,
+        "false_alarm_rate": s.false_alarm_rate,
+    }
+
+
+def measure_threads(pack: RobotPack, batch: int, obstacles: int, repeats: int, seed: int) -> dict[int, float]:
+    """configs/s of the torch check with 1 and 2 torch threads (same scenes)."""
+    scenes = random_scenes(pack, batch, obstacles=obstacles, seed=seed)
+    model = CollisionModel.from_pack(pack, scenes.link_names, config=workspace_config(pack))
+    poses, q = scenes.link_poses.float(), scenes.q.float()
+    out = {}
+    before = torch.get_num_threads()
+    for n in (1, 2):
+        torch.set_num_threads(n)
+        out[n] = batch / _median_seconds(lambda: model.check(poses, q, scenes.obstacles), repeats)
+    torch.set_num_threads(before)
+    return out
+
+
+def run_collision_bench(
+    batch: int = 1024,
+    obstacles: int = 8,
+    robots: Sequence[str] | None = None,
+    repeats: int = 20,
+    threads: int | None = None,
+    seed: int = 0,
+    packs_root: Path | None = None,
+) -> dict:
+    """The benchmark over the built-in robots (or `robots`); returns one dict.
+
+    Top-level keys: configs_per_s (all robots' configs / total check time), batch,
+    missed_vs_fcl (sum over robots and categories), false_alarm_rate (false alarms / FCL-free
+    cases over the collision categories self, obstacle, tool, floor), fcl_configs_per_s,
+    speedup_vs_fcl, configs_per_s_with_fk, threads, threads_measured, false_alarm_rate_by_category,
+    robots (per-robot details).
+    """
+    root = packs_root or Path(robot_packs.__file__).parent
+    ids = list(robots or robot_packs.BUILTIN_IDS)
+    packs = [load_pack(root / robot_id) for robot_id in ids]
+    before = torch.get_num_threads()
+    measured = measure_threads(packs[0], batch, obstacles, max(5, repeats // 2), seed) if threads is None else {}
+    chosen = threads if threads is not None else max(measured, key=measured.get)
+    try:
+        per_robot = {p.id: bench_robot(p, batch, obstacles, repeats, chosen, seed + i) for i, p in enumerate(packs)}
+    finally:
+        torch.set_num_threads(before)
+
+    def total_rate(key: str) -> float:
+        return len(per_robot) * batch / sum(batch / r[key] for r in per_robot.values())
+
+    by_category = {}
+    for name in FclResult.CATEGORIES:
+        fa = sum(r["categories"][name]["false_alarms"] for r in per_robot.values())
+        free = sum(batch - r["categories"][name]["fcl_positive"] for r in per_robot.values())
+        by_category[name] = fa / free if free else 0.0
+    fa = sum(r["categories"][c]["false_alarms"] for r in per_robot.values() for c in COLLISION_CATEGORIES)
+    free = sum(batch - r["categories"][c]["fcl_positive"] for r in per_robot.values() for c in COLLISION_CATEGORIES)
+    configs_per_s = total_rate("configs_per_s")
+    fcl_rate = total_rate("fcl_configs_per_s")
+    return {
+        "configs_per_s": configs_per_s,
+        "batch": batch,
+        "missed_vs_fcl": sum(r["missed_vs_fcl"] for r in per_robot.values()),
+        "false_alarm_rate": fa / free if free else 0.0,
+        "fcl_configs_per_s": fcl_rate,
+        "speedup_vs_fcl": configs_per_s / fcl_rate,
+        "configs_per_s_with_fk": total_rate("configs_per_s_with_fk"),
+        "obstacles": obstacles,
+        "threads": chosen,
+        "threads_measured": {str(k): v for k, v in measured.items()},
+        "false_alarm_rate_by_category": by_category,
+        "robots": per_robot,
+    }

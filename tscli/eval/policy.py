@@ -1,0 +1,199 @@
+"""Load a trained policy for evaluation: from a run folder's export or from a checkpoint file.
+
+Sources:
+    run folder            RUN/export/policy.pt (TorchScript, obs (B, D) → action mean (B, 6));
+                          env settings from RUN/recipe.toml.
+    TorchScript file      any `.pt` written by `torch.jit.save` (e.g. RUN/export/policy.pt);
+                          env settings from the recipe.toml of the run folder it sits in, if any.
+    rsl-rl checkpoint     RUN/checkpoints/model_<i>.pt or latest.pt: the actor is rebuilt with
+                          rsl-rl's `MLPModel` from RUN/recipe.toml's [ppo] layout, its
+                          `actor_state_dict` loaded, and made deterministic with `as_jit()`
+                          (the same module the export holds).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import torch
+
+from tscli.eval.errors import EvalError
+from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, RECIPE_FILE, RUN_FILE
+
+POLICY_FILE = f"{EXPORT_DIR}/policy.pt"
+POLICY_META_FILE = f"{EXPORT_DIR}/policy.json"
+RUN_FILES_FOR_EVAL = (RECIPE_FILE, RUN_FILE, POLICY_FILE)
+"""Files a run folder needs before its policy can be evaluated."""
+
+
+@dataclass
+class LoadedPolicy:
+    """A deterministic policy and where it came from.
+
+    Attributes:
+        module: callable obs (B, D) float32 → action mean (B, A).
+        observation_dim: D, as the policy expects it (None if it cannot be read from the weights).
+        action_dim: A.
+        source: the file the weights were read from.
+        kind: "torchscript" or "rsl-rl checkpoint".
+        run_dir: the run folder the file belongs to, or None.
+        recipe_path: the recipe.toml that gives the env settings, or None (recipe defaults).
+        trained_steps: total env steps of training when the weights were saved (selects the
+            action-scaling phase at evaluation), or None: the recipe's last phase.
+        robots_trained: robots of the training run, if known.
+    """
+
+    module: Callable[[torch.Tensor], torch.Tensor]
+    observation_dim: int | None
+    action_dim: int | None
+    source: Path
+    kind: str
+    run_dir: Path | None = None
+    recipe_path: Path | None = None
+    trained_steps: int | None = None
+    robots_trained: tuple[str, ...] = ()
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        """Deterministic actions (B, A) for observations (B, D)."""
+        return self.module(obs)
+
+
+def check_run_folder(run_dir: Path, needed: tuple[str, ...] = RUN_FILES_FOR_EVAL) -> None:
+    """Raise EvalError naming the first missing file of `needed` in run folder `run_dir`."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise EvalError(f"{run_dir}: no such run folder; fix: pass a folder under runs/ (taskspace train writes them)")
+    for name in needed:
+        if not (run_dir / name).is_file():
+            hint = ("the run has not finished (the export is written at the end); fix: finish it with "
+                    f"taskspace train --resume {run_dir}, or pass --checkpoint {run_dir / CHECKPOINT_DIR / 'latest.pt'}"
+                    if name.startswith(EXPORT_DIR) else "fix: pass a complete run folder (runs/<name>-<time>/)")
+            raise EvalError(f"run folder {run_dir} is incomplete: {name} is missing; {hint}")
+
+
+def is_torchscript(path: Path) -> bool:
+    """Whether `path` is a TorchScript archive (it holds a code/ folder), not a pickled checkpoint."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return any("/code/" in name for name in zf.namelist())
+    except zipfile.BadZipFile:
+        return False
+
+
+def run_folder_of(path: Path) -> Path | None:
+    """The run folder a file inside export/ or checkpoints/ belongs to (one holding recipe.toml), or None."""
+    parent = path.resolve().parent
+    for folder in (parent, parent.parent):
+        if (folder / RECIPE_FILE).is_file():
+            return folder
+    return None
+
+
+def _dims_from_state(state: dict) -> tuple[int | None, int | None]:
+    """(D, A) from the first and last 2-D weight matrices of an MLP state dict."""
+    weights = [v for k, v in state.items() if k.endswith("weight") and getattr(v, "ndim", 0) == 2]
+    if not weights:
+        return None, None
+    return int(weights[0].shape[1]), int(weights[-1].shape[0])
+
+
+def _read_meta(run_dir: Path | None) -> dict:
+    if run_dir is None or not (run_dir / POLICY_META_FILE).is_file():
+        return {}
+    try:
+        return json.loads((run_dir / POLICY_META_FILE).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{run_dir / POLICY_META_FILE}: unreadable ({exc}); fix: re-export or delete it") from None
+
+
+def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
+    """A TorchScript export; dims from the weights (checked against export/policy.json when present)."""
+    path = Path(path)
+    try:
+        module = torch.jit.load(str(path), map_location="cpu").eval()
+    except (RuntimeError, ValueError) as exc:
+        raise EvalError(f"{path}: not a loadable TorchScript policy ({str(exc).splitlines()[0]})") from None
+    obs_dim, act_dim = _dims_from_state(module.state_dict())
+    run_dir = run_dir if run_dir is not None else run_folder_of(path)
+    meta = _read_meta(run_dir) if run_dir is not None and path.resolve() == (run_dir / POLICY_FILE).resolve() else {}
+    if meta and obs_dim is not None and int(meta.get("observation_dim", obs_dim)) != obs_dim:
+        raise EvalError(f"{path}: weights take observations of size {obs_dim} but {run_dir / POLICY_META_FILE} "
+                        f"says {meta['observation_dim']}; fix: re-export the run")
+    return LoadedPolicy(module=module, observation_dim=obs_dim if obs_dim is not None else meta.get("observation_dim"),
+                        action_dim=act_dim if act_dim is not None else meta.get("action_dim"), source=path,
+                        kind="torchscript", run_dir=run_dir,
+                        recipe_path=run_dir / RECIPE_FILE if run_dir is not None else None,
+                        robots_trained=tuple(meta.get("robots_trained", ())))
+
+
+def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
+    """Rebuild the actor of an rsl-rl checkpoint (model_<i>.pt / latest.pt) inside a run folder."""
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from tscli.recipe.load import load_recipe
+    from tscli.recipe.rsl_rl_config import OBS_GROUP, to_rsl_rl_config
+
+    path = Path(path)
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises many kinds on a corrupt file
+        raise EvalError(f"{path}: cannot read the checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
+    if not isinstance(state, dict) or "actor_state_dict" not in state:
+        raise EvalError(f"{path}: neither a TorchScript policy nor an rsl-rl checkpoint (no actor_state_dict); "
+                        f"fix: pass RUN/export/policy.pt or RUN/checkpoints/model_<i>.pt")
+    run_dir = run_folder_of(path)
+    if run_dir is None:
+        raise EvalError(f"{path}: an rsl-rl checkpoint needs the {RECIPE_FILE} of its run folder (actor layout and "
+                        f"env settings), looked in {path.parent} and {path.parent.parent}; fix: keep it in "
+                        f"RUN/{CHECKPOINT_DIR}/ or pass RUN/export/policy.pt")
+    recipe = load_recipe(run_dir / RECIPE_FILE)
+    actor_state = state["actor_state_dict"]
+    obs_dim, act_dim = _dims_from_state(actor_state)
+    cfg = dict(to_rsl_rl_config(recipe)["actor"])
+    cfg.pop("class_name")
+    from tscli.env.reach_env import NUM_ACTIONS
+
+    obs = TensorDict({OBS_GROUP: torch.zeros(1, obs_dim)}, batch_size=[1])
+    model = MLPModel(obs, {"actor": [OBS_GROUP]}, "actor", NUM_ACTIONS, **cfg)
+    try:
+        model.load_state_dict(actor_state, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[0]
+        raise EvalError(f"{path}: actor weights do not fit the actor of {run_dir / RECIPE_FILE} "
+                        f"(hidden dims {recipe.ppo.actor_hidden_dims}, {recipe.ppo.activation}): {first}") from None
+    module = model.as_jit().eval()
+    env_state = state.get("infos", {}).get("taskspace", {}).get("env", {})
+    trained = env_state.get("total_steps")
+    meta = _read_meta(run_dir)
+    return LoadedPolicy(module=module, observation_dim=obs_dim, action_dim=act_dim, source=path,
+                        kind="rsl-rl checkpoint", run_dir=run_dir, recipe_path=run_dir / RECIPE_FILE,
+                        trained_steps=int(trained) if trained is not None else None,
+                        robots_trained=tuple(meta.get("robots_trained", recipe.env.robots)))
+
+
+def load_checkpoint(path: Path) -> LoadedPolicy:
+    """A TorchScript `.pt` or an rsl-rl checkpoint, told apart by the archive's contents."""
+    path = Path(path)
+    if not path.is_file():
+        raise EvalError(f"{path}: no such checkpoint file; fix: pass RUN/export/policy.pt or RUN/checkpoints/model_<i>.pt")
+    if is_torchscript(path):
+        return load_torchscript(path)
+    return load_rsl_rl_checkpoint(path)
+
+
+def load_run(run_dir: Path) -> LoadedPolicy:
+    """The exported policy of a finished run folder (raises naming a missing file)."""
+    run_dir = Path(run_dir)
+    check_run_folder(run_dir)
+    policy = load_torchscript(run_dir / POLICY_FILE, run_dir)
+    if not policy.robots_trained:
+        try:
+            policy.robots_trained = tuple(json.loads((run_dir / RUN_FILE).read_text()).get("robots", ()))
+        except (OSError, json.JSONDecodeError):
+            pass
+    return policy

@@ -1,0 +1,118 @@
+"""The evaluation of several robots as one JSON document, and where it is written.
+
+Schema (`SCHEMA`): {"schema", "policy", "policy_kind", "run", "recipe", "overrides", "seed",
+"episodes", "created", "timing": {robot: {"wall_time_s", "env_steps"}}, "robots": {robot:
+{metrics (tscli.eval.metrics.robot_metrics) ..., "episodes_detail": {field: [N values]},
+"trajectories": [EpisodeTrajectory.to_json(), ...]}}}. Everything except "created" and
+"timing" is a deterministic function of the policy, recipe, seed and episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+import torch
+
+from tscli.eval.errors import EvalError
+from tscli.eval.policy import LoadedPolicy
+from tscli.eval.recipe_for_eval import eval_recipe
+from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
+from tscli.eval.settings import EvalSettings
+from tscli.robots.registry import Registry, discover
+from tscli.train.run_folder import atomic_write_text
+
+SCHEMA = "taskspace-eval/1"
+EVAL_DIR = "eval"
+"""Sub-folder of a run folder holding eval JSON files."""
+
+RobotStart = Callable[[str], None]
+
+
+def robot_json(result: RobotEval) -> dict:
+    """The JSON entry of one robot: its metrics, per-episode details and recorded trajectories."""
+    detail = {k: np.round(result.log[k], 6).tolist() for k in DETAIL_FIELDS if k in result.log}
+    detail["env_index"] = result.env_index.astype(int).tolist()
+    detail["episode_index"] = result.episode_index.astype(int).tolist()
+    return {**result.metrics, "episodes_detail": detail, "trajectories": [t.to_json() for t in result.trajectories]}
+
+
+def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSettings, registry: Registry | None = None,
+             on_robot: RobotStart | None = None, on_progress=None, on_result=None) -> dict:
+    """Evaluate `policy` on each robot; return the eval JSON document (see the module docstring).
+
+    Args:
+        on_robot: called with the robot id before each robot.
+        on_progress: (robot id, episodes done, episodes wanted), during each robot.
+        on_result: called with each `RobotEval` when it is done.
+    """
+    registry = registry if registry is not None else discover()
+    recipe = eval_recipe(policy.recipe_path, settings.overrides)
+    recipe_label = str(policy.recipe_path) if policy.recipe_path else "<recipe defaults>"
+    threads = settings.torch_threads or recipe.run.torch_threads
+    previous_threads = torch.get_num_threads()
+    if threads > 0:
+        torch.set_num_threads(threads)
+    doc = {"schema": SCHEMA, "policy": str(policy.source), "policy_kind": policy.kind,
+           "run": str(policy.run_dir) if policy.run_dir else None, "recipe": recipe_label,
+           "overrides": list(settings.overrides), "seed": settings.seed, "episodes": settings.episodes,
+           "robots_trained": list(policy.robots_trained),
+           "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "timing": {}, "robots": {}}
+    try:
+        for robot_id in robot_ids:
+            pack = registry.get(robot_id)
+            if on_robot:
+                on_robot(robot_id)
+            progress = (lambda done, total, rid=robot_id: on_progress(rid, done, total)) if on_progress else None
+            result = evaluate_robot(policy, recipe, pack, settings, recipe_label, progress)
+            doc["robots"][robot_id] = robot_json(result)
+            doc["timing"][robot_id] = {"wall_time_s": result.wall_time_s, "env_steps": result.env_steps}
+            if on_result:
+                on_result(result)
+    finally:
+        torch.set_num_threads(previous_threads)
+    return finite_or_none(doc)
+
+
+def eval_file_name(robot_id: str, seed: int, episodes: int) -> str:
+    """`<robot>-seed<S>-n<N>.json`, the name of a one-robot eval in RUN/eval/."""
+    return f"{robot_id}-seed{seed}-n{episodes}.json"
+
+
+def one_robot(doc: dict, robot_id: str) -> dict:
+    """The eval document restricted to one robot."""
+    return {**doc, "robots": {robot_id: doc["robots"][robot_id]},
+            "timing": {robot_id: doc["timing"].get(robot_id)}}
+
+
+def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
+    """Write one file per robot into RUN/eval/ (same name: overwritten); return the paths."""
+    out = []
+    for robot_id in doc["robots"]:
+        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], doc["robots"][robot_id]["episodes"])
+        atomic_write_text(path, json.dumps(one_robot(doc, robot_id), indent=1) + "\n")
+        out.append(path)
+    return out
+
+
+def write_eval_json(doc: dict, path: Path, force: bool = False) -> Path:
+    """Write the eval document to `path`; refuse to replace an existing file unless `force`."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise EvalError(f"{path} exists; fix: pass --force to overwrite it, or choose another --json path")
+    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    return path
+
+
+def read_eval_json(path: Path) -> dict:
+    """An eval document written by `write_eval_json` / `save_in_run`."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{path}: not a readable eval JSON ({exc})") from None
+    if doc.get("schema") != SCHEMA or "robots" not in doc:
+        raise EvalError(f"{path}: not a taskspace eval file (schema {doc.get('schema')!r}, expected {SCHEMA!r})")
+    return doc

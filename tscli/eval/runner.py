@@ -1,0 +1,188 @@
+"""Run a policy deterministically on N fresh seeded scenes of one robot and summarise the episodes.
+
+Per robot: a `ReachEnv` with `env.robots = [robot]`, E = min(N, max_envs) envs, seeded with the
+evaluation seed, the action scaling of the phase the policy was trained in last. It steps all E
+envs with the policy's action mean until every env has finished ceil(N / E) episodes; the first
+ceil(N / E) episodes of each env are kept, the first N by (env, episode index)
+(`tscli.eval.selection`). Finished episodes are read from `env.metrics` (one record per step in
+which episodes ended, in env order) and attributed to envs with the `done` mask of that step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+
+from tscli.env.actions import phase_at
+from tscli.env.metrics import EPISODE_FIELDS
+from tscli.env.reach_env import ReachEnv
+from tscli.eval.errors import EvalError
+from tscli.eval.metrics import robot_metrics
+from tscli.eval.policy import LoadedPolicy
+from tscli.eval.recipe_for_eval import robot_env_config
+from tscli.eval.selection import episodes_per_env, select_episodes
+from tscli.eval.settings import EvalSettings
+from tscli.eval.trajectory import EpisodeTrajectory, TrajectoryRecorder
+from tscli.recipe.schema import Recipe
+from tscli.robots.pack import RobotPack
+
+ProgressCallback = Callable[[int, int], None]
+"""Called as (episodes kept so far, episodes wanted)."""
+
+DETAIL_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "path_length_m", "cycle_time_s",
+                 "collision", "ik_failure", "workspace_violation")
+"""Per-episode fields stored in the eval JSON (`episodes_detail`) for plots."""
+
+
+@dataclass
+class RobotEval:
+    """Evaluation of one robot.
+
+    Attributes:
+        robot_id: the robot.
+        metrics: `tscli.eval.metrics.robot_metrics` plus run facts (num_envs, phase, ...).
+        log: the kept episodes, field → (N,) array, in (env, episode) order.
+        env_index, episode_index: (N,) where each kept episode ran.
+        trajectories: recorded first episodes of envs 0 .. record_episodes − 1.
+        wall_time_s: seconds for this robot (env construction included).
+        env_steps: env steps taken (all envs together).
+    """
+
+    robot_id: str
+    metrics: dict
+    log: dict[str, np.ndarray]
+    env_index: np.ndarray
+    episode_index: np.ndarray
+    trajectories: list[EpisodeTrajectory] = field(default_factory=list)
+    wall_time_s: float = 0.0
+    env_steps: int = 0
+
+
+def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, robot_id: str, recipe_label: str,
+                         obstacle_observations: int) -> str | None:
+    """A one-line explanation if the policy's input/output sizes differ from the env's, else None."""
+    if policy.observation_dim is not None and policy.observation_dim != env_dim:
+        base = env_dim - 10 * obstacle_observations
+        k = (policy.observation_dim - base) / 10
+        hint = (f" (the policy's width matches env.obstacle_observations = {int(k)}, this env uses "
+                f"{obstacle_observations})" if k >= 0 and k == int(k) else "")
+        return (f"policy {policy.source} takes observations of size {policy.observation_dim}, but the env of robot "
+                f"{robot_id!r} with recipe {recipe_label} gives {env_dim}{hint}; fix: evaluate with the recipe the "
+                f"policy was trained with (drop the --set that changes it)")
+    if policy.action_dim is not None and policy.action_dim != env_actions:
+        return (f"policy {policy.source} outputs {policy.action_dim} actions, but the env of robot {robot_id!r} with "
+                f"recipe {recipe_label} takes {env_actions} (dx, dy, dz, droll, dpitch, dyaw); fix: pass a "
+                f"taskspace policy")
+    return None
+
+
+def _log_of(parts: list[dict[str, torch.Tensor]]) -> dict[str, np.ndarray]:
+    if not parts:
+        return {k: np.zeros(0) for k in EPISODE_FIELDS}
+    return {k: torch.cat([p[k] for p in parts]).double().numpy() for k in parts[0]}
+
+
+def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settings: EvalSettings,
+                   recipe_label: str = "<recipe>", on_progress: ProgressCallback | None = None) -> RobotEval:
+    """Evaluate `policy` on `settings.episodes` scenes of robot `pack` (see the module docstring)."""
+    started = time.perf_counter()
+    n_wanted = int(settings.episodes)
+    if n_wanted < 1:
+        raise EvalError(f"--episodes must be at least 1, got {n_wanted}")
+    num_envs = min(n_wanted, int(settings.max_envs))
+    per_env = episodes_per_env(n_wanted, num_envs)
+    cfg = robot_env_config(recipe, pack.id, num_envs, settings.seed)
+    env = ReachEnv(cfg, [pack], device="cpu")
+    obs = env.get_observations()["policy"]
+    problem = observation_mismatch(policy, int(obs.shape[1]), env.num_actions, pack.id, recipe_label,
+                                   cfg.obstacle_observations)
+    if problem:
+        raise EvalError(problem)
+    # the action scaling of the phase the policy was trained in last
+    env.total_steps = policy.trained_steps if policy.trained_steps is not None else recipe.total_steps
+    phase = cfg.phases[phase_at(cfg.phases, env.total_steps)]
+    recorder = TrajectoryRecorder(env, range(min(settings.record_episodes, num_envs)))
+
+    counts = torch.zeros(num_envs, dtype=torch.long)
+    env_idx, ep_idx, parts = [], [], []
+    metric_parts = env.metrics.episodes[pack.id]
+    seen_parts = len(metric_parts)
+    max_steps = per_env * cfg.episode_length + 1
+    steps = 0
+    with torch.inference_mode():
+        while bool((counts < per_env).any()):
+            if steps >= max_steps:
+                raise EvalError(f"evaluation of {pack.id} did not finish {per_env} episodes per env in {max_steps} "
+                                f"steps (episode_length {cfg.episode_length}): env bug")
+            try:
+                actions = policy.act(obs)
+            except RuntimeError as exc:
+                raise EvalError(f"policy {policy.source} fails on the observations of robot {pack.id!r} "
+                                f"({tuple(obs.shape)}): {str(exc).splitlines()[0]}") from None
+            obs_td, _, done, _ = env.step(actions)
+            obs = obs_td["policy"]
+            steps += 1
+            recorder.after_step(done)
+            ids = done.nonzero().flatten()
+            new = metric_parts[seen_parts:]
+            seen_parts = len(metric_parts)
+            if ids.numel() == 0:
+                continue
+            if len(new) != 1 or new[0]["success"].numel() != ids.numel():
+                raise EvalError(f"evaluation of {pack.id}: {ids.numel()} envs finished but env.metrics recorded "
+                                f"{sum(p['success'].numel() for p in new)} episodes")
+            env_idx.append(ids.clone())
+            ep_idx.append(counts[ids].clone())
+            parts.append(new[0])
+            counts[ids] += 1
+            if on_progress:
+                on_progress(min(n_wanted, int(counts.clamp(max=per_env).sum())), n_wanted)
+    all_env = torch.cat(env_idx).numpy()
+    all_ep = torch.cat(ep_idx).numpy()
+    keep = select_episodes(all_env, all_ep, per_env, n_wanted)
+    full = _log_of(parts)
+    log = {k: v[keep] for k, v in full.items()}
+    metrics = robot_metrics(log, cfg.pos_tolerance_m, cfg.angle_tolerance_deg, cfg.terminate_on)
+    metrics.update({
+        "num_envs": num_envs, "episodes_per_env": per_env, "episode_length_limit": cfg.episode_length,
+        "phase": phase.name, "max_translation_m": phase.max_translation_m, "max_rotation_deg": phase.max_rotation_deg,
+        "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminate_on),
+        "trained_on": pack.id in policy.robots_trained,
+    })
+    trajectories = _trajectories(recorder, all_env, all_ep, full)
+    return RobotEval(robot_id=pack.id, metrics=metrics, log=log, env_index=all_env[keep], episode_index=all_ep[keep],
+                     trajectories=trajectories, wall_time_s=time.perf_counter() - started, env_steps=steps * num_envs)
+
+
+def _trajectories(recorder: TrajectoryRecorder, env_index: np.ndarray, episode_index: np.ndarray,
+                  full: dict[str, np.ndarray]) -> list[EpisodeTrajectory]:
+    """The recorded first episodes, each with its outcome from the episode log."""
+    out = []
+    for e, traj in sorted(recorder.finished.items()):
+        row = np.nonzero((env_index == e) & (episode_index == 0))[0]
+        if row.size:
+            i = int(row[0])
+            traj.outcome = {k: (bool(full[k][i] > 0.5) if k in ("success", "collision", "self_collision",
+                                "obstacle_collision", "tool_collision", "ik_failure", "workspace_violation",
+                                "joint_limit") else float(full[k][i])) for k in full}
+            if traj.steps != int(round(traj.outcome["length"])):
+                raise EvalError(f"recorded episode of env {e} has {traj.steps} steps, the env logged "
+                                f"{traj.outcome['length']:.0f}")
+        out.append(traj)
+    return out
+
+
+def finite_or_none(x):
+    """JSON has no NaN: NaN/inf → None, recursively."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: finite_or_none(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_or_none(v) for v in x]
+    return x
