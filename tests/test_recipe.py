@@ -221,11 +221,13 @@ def test_missing_and_malformed_files(tmp_path):
         load_recipe(write(tmp_path, "[ppo]\nlearning_rate = = 3\n"))
 
 
-@pytest.mark.parametrize("spec", [s for s in all_keys() if s.hint in (int, float)], ids=lambda s: s.path)
+MAY_BE_NEGATIVE = ("env.workspace.floor_z_m", "env.workspace.z_min_m")  # heights
+
+
+@pytest.mark.parametrize("spec", [s for s in all_keys() if s.hint in (int, float) and s.path not in MAY_BE_NEGATIVE],
+                         ids=lambda s: s.path)
 def test_every_numeric_key_has_a_range_check(spec):
     """A new numeric field without a rule in tscli/recipe/validate.py fails here."""
-    if spec.path in ("env.workspace.floor_z_m", "env.workspace.z_min_m"):
-        pytest.skip("heights may be negative")
     key = spec.path.replace("[]", "[0]")
     value = "-1000000000" if spec.hint is int else "-1e9"
     with pytest.raises(RecipeError) as info:
@@ -434,7 +436,7 @@ def test_dry_run_resolved_recipe_output_loads_back(monkeypatch, capsys, tmp_path
     code, out, _ = _main(monkeypatch, capsys, "train", "--dry-run", "recipes/quickstart.toml", "--name", "cli-name")
     assert code == 0
     toml_text = out.split("resolved recipe", 1)[1].split("rsl-rl OnPolicyRunner config", 1)[0]
-    toml_text = "\n".join(line for line in toml_text.splitlines() if not line.startswith("─"))
+    toml_text = "\n".join(line for line in toml_text.splitlines() if not line.strip().startswith("─"))
     resolved = recipe_from_dict(tomllib.loads(toml_text))
     assert resolved == load_recipe(RECIPES / "quickstart.toml", ["run.name=cli-name"])
 
@@ -453,7 +455,7 @@ def test_dry_run_lists_every_problem_in_a_bad_file(monkeypatch, capsys, tmp_path
     bad = write(tmp_path, "[ppo]\nlearnin_rate = 1e-3\ngamma = 2.0\n[[phases]]\nname = 3\n")
     code, _, err = _main(monkeypatch, capsys, "train", "--dry-run", str(bad))
     assert code == 2
-    assert "(5 problems)" in err and err.count(str(bad)) >= 5
+    assert "(6 problems)" in err and err.count(str(bad)) >= 7
     assert "[[phases]]" in err  # the fix text keeps its brackets (no rich markup eaten)
 
 
@@ -471,6 +473,32 @@ def test_progress_display_shows_metrics_and_eta():
         task = progress.progress.tasks[0]
         assert task.completed == 500 and task.fields["phase"] == "fine"
         assert task.fields["dist"] == "12.3 mm" and task.fields["success"] == "0.50"
+        assert progress.summary() == "success 0.500, final distance 12.3 mm, final angle 4.20°"
+    with TrainProgress(console, 1000, "coarse", every=5) as progress:
+        progress.update({"step": 400, "total_steps": 1000, "iteration": 4, "phase": "coarse"})
+        assert progress.progress.tasks[0].completed == 0 and progress.last["step"] == 400
+        progress.update({"step": 500, "total_steps": 1000, "iteration": 5, "phase": "coarse"})
+        assert progress.progress.tasks[0].completed == 500
+        progress.update({"step": 1000, "total_steps": 1000, "iteration": 6, "phase": "fine"})
+        assert progress.progress.tasks[0].completed == 1000  # the end is always shown
     assert _eta_seconds({"fps_value": 100.0}, 500, 1000) == 5.0
     assert _eta_seconds({"fps_value": None}, 0, 1000) is None
     assert "fine" in console.file.getvalue()
+
+
+def test_train_without_a_recipe_is_refused(monkeypatch, capsys):
+    code, _, err = _main(monkeypatch, capsys, "train")
+    assert code == 2 and "no recipe given" in err
+
+
+def test_training_says_so_when_the_trainer_is_missing(monkeypatch):
+    from tscli.cli.train_cmd import _train_run_function
+
+    monkeypatch.setitem(sys.modules, "tscli.train.trainer", None)
+    with pytest.raises(TaskspaceError, match="tscli.train.trainer is missing"):
+        _train_run_function()
+
+
+def test_paper_run_length_in_iterations():
+    r = load_recipe(RECIPES / "paper.toml")
+    assert r.num_iterations == 49 and r.num_iterations * r.steps_per_iteration >= r.total_steps

@@ -111,19 +111,16 @@ def train(
 
     train_run = _train_run_function()
     first_phase = recipe.env.phases[0].name
-    with TrainProgress(console, recipe.total_steps, first_phase) as progress:
+    with TrainProgress(console, recipe.total_steps, first_phase, every=recipe.run.log_interval) as progress:
         result = train_run(recipe, source, name=name, resume=resume, on_progress=progress.update)
     run_dir = getattr(result, "run_dir", None)
     if getattr(result, "interrupted", False):
         console.print(f"[yellow]interrupted[/]: checkpoint written; continue with "
                       f"[bold]taskspace train --resume {escape(str(run_dir))}[/]", highlight=False)
         raise typer.Exit(130)
-    metrics = progress.last
     console.print(f"[green]done[/]: run folder {escape(str(run_dir))}", highlight=False)
-    if metrics:
-        console.print(f"last iteration: success {metrics.get('success_rate')}, final distance "
-                      f"{metrics.get('final_distance_m')} m, final angle {metrics.get('final_angle_deg')}°",
-                      highlight=False)
+    if progress.last:
+        console.print(f"last iteration: {progress.summary()}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, ProgressColumn, Task, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, ProgressColumn, Task, TextColumn
 from rich.text import Text
 
 
@@ -43,18 +43,19 @@ class TrainProgress:
     iteration (missing or None values show as "–").
     """
 
-    def __init__(self, console: Console, total_steps: int, start_phase: str = "") -> None:
+    def __init__(self, console: Console, total_steps: int, start_phase: str = "", every: int = 1) -> None:
+        """Args: every: redraw every this many iterations (`run.log_interval`), and at the end."""
+        self.every = max(1, every)
         self.last: dict[str, Any] = {}
         self.progress = Progress(
-            TextColumn("[bold]{task.fields[phase]}[/]"),
-            BarColumn(),
+            TextColumn("{task.fields[phase]}", style="bold", markup=False),
+            BarColumn(bar_width=20),
             TextColumn("{task.completed:,.0f}/{task.total:,.0f} steps"),
-            TextColumn("{task.fields[fps]} steps/s"),
-            TextColumn("success {task.fields[success]}"),
+            TextColumn("{task.fields[fps]}/s"),
+            TextColumn("succ {task.fields[success]}"),
             TextColumn("dist {task.fields[dist]}"),
             TextColumn("angle {task.fields[angle]}"),
             TextColumn("it {task.fields[iteration]}"),
-            TimeElapsedColumn(),
             EtaColumn(),
             console=console,
             transient=False,
@@ -69,9 +70,20 @@ class TrainProgress:
     def __exit__(self, *exc: object) -> None:
         self.progress.stop()
 
+    def summary(self) -> str:
+        """The last iteration's metrics in one line ("–" where none are known)."""
+        i = self.last
+        dist = i.get("final_distance_m")
+        return (f"success {_fmt(i.get('success_rate'), '.3f')}, final distance "
+                f"{_fmt(None if dist is None else 1000 * dist, '.1f', ' mm')}, final angle "
+                f"{_fmt(i.get('final_angle_deg'), '.2f', '°')}")
+
     def update(self, info: dict[str, Any]) -> None:
         """Show one iteration's numbers (the trainer's on_progress callback)."""
         self.last = info
+        iteration, step, total = info.get("iteration") or 0, info.get("step", 0), info.get("total_steps")
+        if iteration % self.every and not (total and step >= total):
+            return
         fps = info.get("fps")
         self.progress.update(
             self.task,

@@ -60,8 +60,9 @@ def check_feasibility(
     radius = model.capsule_radius
     nr = model.num_robot_capsules
 
-    self_d = pair_distances(a, b, radius, model.self_pairs)
-    tool_self_d = pair_distances(a, b, radius, model.tool_pairs)
+    # Self and tool-vs-link pairs in one call (fewer, larger ops), split afterwards.
+    pair_d = pair_distances(a, b, radius, torch.cat((model.self_pairs, model.tool_pairs)))
+    self_d, tool_self_d = pair_d[:, : model.self_pairs.shape[0]], pair_d[:, model.self_pairs.shape[0] :]
 
     if obstacles is not None and obstacles.count > 0:
         obs_d = obstacle_distances(a, b, radius, obstacles.expand(batch).to(dev, dt), cfg)
@@ -142,55 +143,63 @@ def obstacle_distances(
 ) -> torch.Tensor:
     """Capsule–obstacle distances (B, C, K) for segments a, b (B, C, 3); +inf for unused slots.
 
-    Exact (up to the golden-section slack, always from below) where the bounding-sphere lower
-    bound is under max(distance_cutoff, margin); that lower bound elsewhere.
+    Every pair first gets the distance from the obstacle centre to the capsule segment, minus
+    the capsule radius and the obstacle's bounding radius: exact for spheres, a lower bound for
+    boxes and cylinders. Boxes and cylinders whose bound is under max(distance_cutoff, margin)
+    are refined by the golden-section lower bound (exact up to its slack, always from below).
     """
     batch, ncap = a.shape[:2]
     k = obstacles.count
-    kind, size, valid = obstacles.kind, obstacles.size, obstacles.valid
-    pose = obstacles.pose
+    kind, size, valid, pose = obstacles.kind, obstacles.size, obstacles.valid, obstacles.pose
     o_pos = pose[..., :3, 3]
     is_sphere = kind == SPHERE
-    is_cyl = kind == CYLINDER
-    # Convex core for convex_sdf (box half-extents / cylinder core) and rounding radius.
-    core = torch.where(is_cyl.unsqueeze(-1), cylinder_core(size[..., 0], size[..., 1]), size)
-    rounding = torch.where(is_sphere, size[..., 0], 0.0)
-    # Bounding-sphere radius (B, K): |half-extents| for boxes, sqrt(r^2 + half_length^2) for
-    # cylinders (their third size entry is 0; a non-zero one only makes the bound larger).
-    bound = torch.where(is_sphere, rounding, torch.linalg.vector_norm(size, dim=-1))
+    # Bounding radius (B, K): the radius for spheres, |half-extents| for boxes and
+    # sqrt(r^2 + half_length^2) for cylinders (their third size entry is 0 by convention; a
+    # non-zero one only makes the bound larger).
+    bound = torch.where(is_sphere, size[..., 0], torch.linalg.vector_norm(size, dim=-1))
+    dist = centre_segment_distance(o_pos, a, b) - radius.unsqueeze(-1) - bound.unsqueeze(1)  # (B, C, K)
+    dist = dist.masked_fill(~valid.unsqueeze(1), INF)
 
-    mid = 0.5 * (a + b)
-    half = 0.5 * torch.linalg.vector_norm(b - a, dim=-1)
-    centre_gap = torch.cdist(mid, o_pos)  # (B, C, K)
-    dist = centre_gap - (half + radius).unsqueeze(-1) - bound.unsqueeze(1)
-    dist = torch.where(valid.unsqueeze(1), dist, INF)
-
-    near = dist < max(cfg.distance_cutoff, cfg.margin)
-    flat_a, flat_b = a.reshape(-1, 3), b.reshape(-1, 3)
-    cap_radius = radius.repeat(batch)
-    for spheres in (True, False):
-        sel = (near & (is_sphere.unsqueeze(1) if spheres else ~is_sphere.unsqueeze(1))).flatten().nonzero().squeeze(1)
-        if sel.numel() == 0:
-            continue
-        cap = sel // k  # flat (b, c) index
-        obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
-        pa, pb = flat_a.index_select(0, cap), flat_b.index_select(0, cap)
-        pos = o_pos.reshape(-1, 3).index_select(0, obs)
-        if spheres:
-            d = point_segment_distance(pos, pa, pb) - rounding.reshape(-1).index_select(0, obs)
-        else:
-            rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs)
-            la = torch.einsum("ni,nij->nj", pa - pos, rot)  # R^T (x - t)
-            lb = torch.einsum("ni,nij->nj", pb - pos, rot)
-            d = segment_sdf_lower_bound(
-                la,
-                lb,
-                core.reshape(-1, 3).index_select(0, obs),
-                is_cyl.reshape(-1, 1).index_select(0, obs),
-                cfg.golden_iterations,
-            )
-        dist.view(-1)[sel] = d - cap_radius.index_select(0, cap)
+    refine = (dist < max(cfg.distance_cutoff, cfg.margin)) & ~is_sphere.unsqueeze(1)
+    sel = refine.flatten().nonzero().squeeze(1)
+    if sel.numel() == 0:
+        return dist
+    cap = sel // k  # flat (b, c) index
+    obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
+    pos = o_pos.reshape(-1, 3).index_select(0, obs)
+    rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs)
+    ends = torch.stack((a.reshape(-1, 3).index_select(0, cap), b.reshape(-1, 3).index_select(0, cap)), dim=1)
+    local = torch.bmm(ends - pos.unsqueeze(1), rot)  # R^T (x - t), (N, 2, 3)
+    sz = size.reshape(-1, 3).index_select(0, obs)
+    is_cyl = (kind == CYLINDER).reshape(-1, 1).index_select(0, obs)
+    core = torch.where(is_cyl, cylinder_core(sz[:, 0], sz[:, 1]), sz)
+    d = segment_sdf_lower_bound(local[:, 0], local[:, 1], core, is_cyl, cfg.golden_iterations)
+    dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
     return dist
+
+
+def centre_segment_distance(centres: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Distances (B, C, K) from points (B, K, 3) to every segment a–b (B, C, 3).
+
+    Expanded in dot products, summed per coordinate on (B, C, K) tensors, so that no
+    (B, C, K, 3) tensor and no batch of tiny matmuls is built; float32 rounding is about
+    1e-7 m^2 on the squared distance, far inside the capsule margin.
+    """
+    d = b - a
+    dd = (d * d).sum(-1).clamp_min(1e-12).unsqueeze(-1)  # (B, C, 1)
+    p = centres.unsqueeze(1)  # (B, 1, K, 3)
+
+    def dot(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1] + u[..., 2] * v[..., 2]
+
+    ad = dot(a, d).unsqueeze(-1)
+    aa = dot(a, a).unsqueeze(-1)
+    pp = dot(centres, centres).unsqueeze(1)
+    du, au = d.unsqueeze(2), a.unsqueeze(2)
+    rel_d = dot(du, p) - ad  # (p - a).d  (B, C, K)
+    s = (rel_d / dd).clamp_(0.0, 1.0)
+    sq = aa + pp - 2.0 * dot(au, p) - s * (2.0 * rel_d - s * dd)  # |p - a - s d|^2
+    return sq.clamp_min_(0.0).sqrt_()
 
 
 def _row_min(d: torch.Tensor) -> torch.Tensor:

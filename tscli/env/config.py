@@ -88,12 +88,15 @@ class TargetConfig:
         min_angle_deg: minimum start-to-target orientation difference.
         joint_offset_deg: the target configuration is drawn within ± this of the start's
             joints (180 or more: anywhere in the limits), so target and start share an IK branch.
+        start_offset_deg: start configurations are drawn within ± this of the pack's home
+            pose (180 or more: anywhere in the limits).
         pool_size: collision-free start configurations pre-sampled per robot.
     """
 
     min_distance: float = 0.15
     min_angle_deg: float = 10.0
     joint_offset_deg: float = 45.0
+    start_offset_deg: float = 60.0
     pool_size: int = 2048
 
 

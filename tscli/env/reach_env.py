@@ -135,7 +135,7 @@ class ReachEnv(VecEnv):
             start_q, start_tool, target_pose, target_q = draw_episodes(robot, self.pools[i], ids.numel(),
                                                                        self.cfg.targets, self.generator)
             obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
-                                         self.cfg.obstacles, self.generator)
+                                         self.cfg.obstacles, self.generator, slots=self.obstacles.count)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
             self.tool[ids] = start_tool

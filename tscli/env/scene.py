@@ -39,15 +39,22 @@ class ScenePool:
     start_pose: torch.Tensor
 
 
-def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Generator,
+def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Generator, offset_deg: float = 180.0,
                             max_rounds: int = 50) -> tuple[torch.Tensor, torch.Tensor]:
-    """`count` random in-limit configurations with no self/floor/workspace violation.
+    """`count` random configurations within ±offset_deg of the pack's home (clamped to the
+    limits; 180 or more: uniform over the limits) with no self/floor/workspace violation.
 
     Returns q (count, n) and tool poses (count, 4, 4).
     """
+    kin = robot.kinematics
+    home = torch.tensor(robot.pack.home, dtype=kin.dtype)
     kept_q, kept_pose, have = [], [], 0
     for _ in range(max_rounds):
-        q = robot.kinematics.random_q(max(2 * count, 256), generator=generator)
+        m = max(2 * count, 256)
+        if offset_deg >= 180.0:
+            q = kin.random_q(m, generator=generator)
+        else:
+            q = kin.clamp(home + math.radians(offset_deg) * (2 * torch.rand(m, kin.dof, generator=generator) - 1))
         report, tool = robot.check(q, None)
         ok = report.feasible
         kept_q.append(q[ok])
@@ -61,7 +68,7 @@ def feasible_configurations(robot: RobotRuntime, count: int, generator: torch.Ge
 
 def build_pool(robot: RobotRuntime, cfg: TargetConfig, generator: torch.Generator) -> ScenePool:
     """The start pool of one robot."""
-    return ScenePool(*feasible_configurations(robot, cfg.pool_size, generator))
+    return ScenePool(*feasible_configurations(robot, cfg.pool_size, generator, cfg.start_offset_deg))
 
 
 def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetConfig, generator: torch.Generator,
@@ -112,7 +119,7 @@ def _random_rotations(count: int, generator: torch.Generator) -> torch.Tensor:
 
 def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, start_tool: torch.Tensor,
                      target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator,
-                     tries: int = 8) -> Obstacles:
+                     slots: int | None = None, tries: int = 8) -> Obstacles:
     """Obstacles for `B` episodes: K slots, `min_count..max_count` used, clear of start and target.
 
     Candidates are placed near the straight tool path start → target (where they matter), with
@@ -121,8 +128,9 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
 
     Args:
         start_q, target_q: (B, n). start_tool, target_tool: (B, 3) tool positions.
+        slots: K of the returned batch (default cfg.max_count); slots beyond max_count stay empty.
     """
-    B, K = start_q.shape[0], cfg.max_count
+    B, K = start_q.shape[0], cfg.max_count if slots is None else slots
     if K == 0:
         return Obstacles.empty(B)
     scale = robot.reach if cfg.scale_by_reach else 1.0
@@ -150,7 +158,8 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
     clear = clear.reshape(B, K, tries)
     first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
     pick = (torch.arange(B * K) * tries + first.reshape(-1))
-    count = torch.randint(cfg.min_count, K + 1, (B, 1), generator=generator)
+    most = min(cfg.max_count, K)
+    count = torch.randint(min(cfg.min_count, most), most + 1, (B, 1), generator=generator)
     used = (torch.arange(K)[None] < count) & clear.any(-1)
     return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
                      size=size[pick].reshape(B, K, 3), valid=used)

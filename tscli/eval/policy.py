@@ -166,7 +166,7 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
         first = str(exc).splitlines()[0]
         raise EvalError(f"{path}: actor weights do not fit the actor of {run_dir / RECIPE_FILE} "
                         f"(hidden dims {recipe.ppo.actor_hidden_dims}, {recipe.ppo.activation}): {first}") from None
-    module = model.as_jit().eval()
+    module = torch.jit.script(model.as_jit().to("cpu").eval())  # the same module export/policy.pt holds
     env_state = state.get("infos", {}).get("taskspace", {}).get("env", {})
     trained = env_state.get("total_steps")
     meta = _read_meta(run_dir)

@@ -172,7 +172,7 @@ def parse_urdf(urdf: str | Path) -> tuple[set[str], list[JointSpec]]:
 def read_chain(urdf: str | Path, base_link: str, tip_link: str) -> ChainSpec:
     """The chain base_link → tip_link of a URDF, in float64 (see module docstring)."""
     links, joints = parse_urdf(urdf)
-    for role, name in (("base link", base_link), ("tip link", tip_link)):
+    for role, name in (("base link", base_link), ("link", tip_link)):
         if name not in links:
             raise KinematicsError(f"{urdf}: {role} {name!r} is not a link of the URDF; links: {', '.join(sorted(links))}")
     by_child = {j.child: j for j in joints}

@@ -16,7 +16,7 @@ from typing import Any
 from tscli.errors import RecipeError
 
 _KEY_TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
-_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:/\-]*$")
+_BARE_WORD = re.compile(r"^[A-Za-z_./~][A-Za-z0-9_.:/~\-]*$")
 _TOML_WORDS = {"true", "false", "inf", "nan"}
 
 

@@ -66,7 +66,7 @@ def run_naive_baseline(
         raise SimError("naive baseline needs at least one robot pack")
     rng = np.random.default_rng(seed)
     env_packs = [packs[i % len(packs)] for i in range(num_envs)]
-    world = PyBulletWorld(env_packs, tool=None)
+    world = PyBulletWorld(env_packs, contact_queries=False)
     try:
         setup = [_env_setup(world, i, rng, obstacles_per_env) for i in range(num_envs)]
         stage = {"pose": 0.0, "ik": 0.0, "motors": 0.0, "step": 0.0, "contacts": 0.0}
@@ -77,7 +77,7 @@ def run_naive_baseline(
             if k == warmup:
                 stage = {key: 0.0 for key in stage}
                 t_start = time.perf_counter()
-            for env, (body, tool, lo, hi, ranges, rest) in enumerate(setup):
+            for body, tool, movable, lo, hi, ranges, rest in setup:
                 t0 = time.perf_counter()
                 state = p.getLinkState(body, tool, computeForwardKinematics=True, physicsClientId=c)
                 action = rng.uniform(-1.0, 1.0, 6)
@@ -89,9 +89,8 @@ def run_naive_baseline(
                     body, tool, pos.tolist(), orn, lowerLimits=lo, upperLimits=hi, jointRanges=ranges,
                     restPoses=rest, maxNumIterations=ik_iterations, physicsClientId=c)
                 t2 = time.perf_counter()
-                robot = world.robot(env)
-                p.setJointMotorControlArray(body, robot.joint_indices, p.POSITION_CONTROL,
-                                            targetPositions=list(q[: len(robot.joint_indices)]), physicsClientId=c)
+                p.setJointMotorControlArray(body, movable, p.POSITION_CONTROL, targetPositions=list(q),
+                                            physicsClientId=c)
                 t3 = time.perf_counter()
                 stage["pose"] += t1 - t0
                 stage["ik"] += t2 - t1
@@ -132,7 +131,13 @@ def _env_setup(world: PyBulletWorld, env: int, rng: np.random.Generator, count: 
     poses[:, 2, 3] = rng.uniform(0.1 * reach, 1.2 * reach, count)
     sizes = rng.uniform(0.04 * reach, 0.1 * reach, (count, 3))
     world.set_obstacles(env, np.full(count, BOX), poses, sizes)
-    lo, hi = list(pack.lower), list(pack.upper)
+    # calculateInverseKinematics takes and returns every movable joint in PyBullet index order.
+    order = [robot.joint_indices.index(j) if j in robot.joint_indices else None for j in robot.movable_joints]
+    if None in order:
+        raise SimError(f"{pack.id}: the URDF has movable joints outside joints.names; the naive IK cannot drive them")
+    lo = [pack.lower[i] for i in order]
+    hi = [pack.upper[i] for i in order]
     ranges = [u - l for l, u in zip(lo, hi)]
+    rest = [pack.home[i] for i in order]
     tool = robot.link_index[pack.tool_link]
-    return robot.body, tool, lo, hi, ranges, list(pack.home)
+    return robot.body, tool, robot.movable_joints, lo, hi, ranges, rest

@@ -45,6 +45,8 @@ class RobotBody:
         link_index: URDF link name → PyBullet link index (root: -1).
         link_names: PyBullet link index → URDF link name.
         movable_depth: link name → number of movable joints between the root and the link.
+        movable_joints: PyBullet indices of all movable joints, ascending (the order of
+            `calculateInverseKinematics` results and limit lists).
         collision_links: the pack's links with collision geometry (`pack.link_names`), as indices.
         ghosts: PyBullet link index → ghost body (margin-0 hull of the pack mesh) used by contact queries.
     """
@@ -57,12 +59,17 @@ class RobotBody:
     link_index: dict[str, int]
     link_names: dict[int, str]
     movable_depth: dict[str, int]
+    movable_joints: list[int]
     collision_links: list[int] = field(default_factory=list)
     ghosts: dict[int, int] = field(default_factory=dict)
 
     @staticmethod
-    def load(pack: RobotPack, client: int, base_position: Sequence[float] = (0.0, 0.0, 0.0)) -> "RobotBody":
+    def load(pack: RobotPack, client: int, base_position: Sequence[float] = (0.0, 0.0, 0.0),
+             ghosts: bool = True) -> "RobotBody":
         """Load `pack.urdf` (fixed base) and place base_link at `base_position` (world, m).
+
+        ghosts: create the contact ghost bodies (needed by the contact queries; every extra body
+        costs broadphase time in `stepSimulation`).
 
         Raises SimError when the URDF does not load or names in the pack are not in it.
         """
@@ -109,9 +116,10 @@ class RobotBody:
             link_index=link_index,
             link_names=link_names,
             movable_depth=movable_depth,
+            movable_joints=[j for j in sorted(movable) if movable[j]],
             collision_links=[link_index[n] for n in pack.link_names],
         )
-        for link in pack.links:
+        for link in pack.links if ghosts else ():
             robot.ghosts[link_index[link.link]] = _ghost(client, link.mesh)
         robot.set_q(pack.home)
         robot.place(base_position)

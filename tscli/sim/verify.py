@@ -135,18 +135,22 @@ def cross_check(
     world: PyBulletWorld | None = None,
     slot: int = 0,
     dtype: torch.dtype = torch.float32,
+    model: CollisionModel | None = None,
 ) -> CrossCheck:
     """Torch (`CollisionModel` on the fused FK, in `dtype`) vs PyBullet verdicts for q (N, n) of one robot.
 
-    float32 is what the env runs. Builds a one-robot world unless `world` (whose `slot` holds
-    this pack, with the same tool and floor) is given.
+    float32 is what the env runs. `model` replaces the default `CollisionModel.from_pack(pack,
+    kinematics links, tool, floor_z)` (it must use the kinematics' link_names and `dtype`).
+    Builds a one-robot world unless `world` (whose `slot` holds this pack, with the same tool
+    and floor) is given.
     """
     from tscli.kinematics.kinematics import Kinematics
 
     tool = ToolGeometry.default() if tool is None else tool
     kin = Kinematics.from_pack(pack, dtype=dtype)
-    model = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=FeasibilityConfig(floor_z=floor_z),
-                                     dtype=dtype)
+    if model is None:
+        model = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=FeasibilityConfig(floor_z=floor_z),
+                                         dtype=dtype)
     q64 = torch.as_tensor(q, dtype=torch.float64)
     t0 = time.perf_counter()
     link_poses = kin.link_poses(q64.to(dtype))

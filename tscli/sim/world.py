@@ -68,6 +68,8 @@ class PyBulletWorld:
         tool: tool capsules attached to each slot's tool link (`ToolGeometry`).
         visuals: markers (target frame, workspace outline, path) and obstacle/tool colours exist.
         time_step_s: physics time step of `step_position_control`.
+        contact_queries: robots carry contact ghosts and tool bodies, so `contacts` works
+            (False: lighter world for pure simulation / baselines; `contacts` raises).
         slots: per-slot bodies (`tscli.sim.slot.Slot`).
         floor: floor body id.
     """
@@ -82,6 +84,7 @@ class PyBulletWorld:
         gui: bool = False,
         time_step_s: float = 1.0 / 240.0,
         gravity: float = -9.81,
+        contact_queries: bool = True,
     ):
         if not packs:
             raise SimError("PyBulletWorld needs at least one robot pack")
@@ -94,6 +97,7 @@ class PyBulletWorld:
         self.tool = ToolGeometry.default() if tool is None else tool
         self.visuals = visuals
         self.time_step_s = float(time_step_s)
+        self.contact_queries = contact_queries
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
             raise SimError("PyBullet could not open a physics client")
@@ -128,7 +132,7 @@ class PyBulletWorld:
         return body
 
     def _make_slot(self, index: int, pack: RobotPack) -> Slot:
-        robot = RobotBody.load(pack, self.client, (index * self.spacing_m, 0.0, 0.0))
+        robot = RobotBody.load(pack, self.client, (index * self.spacing_m, 0.0, 0.0), ghosts=self.contact_queries)
         tool_link = self.tool.link or pack.tool_link
         if tool_link not in robot.link_index:
             raise SimError(f"tool link {tool_link!r} is not a link of {pack.id} ({pack.urdf.name})")
@@ -144,7 +148,7 @@ class PyBulletWorld:
             self_pairs=[(li[a], li[b]) for a, b in pack.checked_pairs()],
             floor_links=[li[n] for n in pack.link_names if robot.movable_depth[n] > 0],
         )
-        for cap in self.tool.capsules:
+        for cap in self.tool.capsules if self.contact_queries or self.visuals else ():
             offset, length = segment_frame(cap.p0, cap.p1)
             size = (cap.radius, length, 0.0)
             vis = self.shapes.visual(CAPSULE, size, TOOL_RGBA) if self.visuals else -1
@@ -366,6 +370,8 @@ class PyBulletWorld:
     # ---------------------------------------------------------------- contacts
     def contact_list(self, slot: int, threshold: float = 0.0) -> list[Contact]:
         """Every checked pair of the slot closer than `threshold` (m), with its distance."""
+        if not self.contact_queries:
+            raise SimError("this PyBulletWorld was built with contact_queries=False; contacts need True")
         return slot_contacts(self._slot(slot), self.floor, threshold)
 
     def contacts(self, slot: int, margin: float = 0.0) -> dict[str, bool]:

@@ -1,0 +1,157 @@
+"""The reach environment: valid scenes, a solvable MDP, counted events, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from tscli.collision.obstacles import SPHERE
+from tscli.env.config import EVENT_KINDS, EnvConfig, PhaseConfig
+from tscli.env.reach_env import ReachEnv, split_envs
+from tscli.kinematics.rotations import pose_error
+from tscli.robots.registry import discover
+
+BUILTINS = ["lrmate200id4s", "crx10ia", "gofa5"]
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return discover()
+
+
+def make_env(registry, **overrides) -> ReachEnv:
+    cfg = EnvConfig(num_envs=overrides.pop("num_envs", 24), **overrides)
+    cfg.targets.pool_size = 256
+    return ReachEnv(cfg, [registry.get(r) for r in cfg.robots])
+
+
+def scripted_action(env: ReachEnv) -> torch.Tensor:
+    """Proportional controller through the env's own action interface (base-frame deltas)."""
+    e, _, _ = pose_error(env.tool, env.target)
+    max_translation, max_rotation = env._scales()
+    return torch.cat([e[:, :3] / max_translation[:, None], e[:, 3:] / max_rotation], dim=-1).clamp(-1, 1)
+
+
+def test_split_envs():
+    assert split_envs(25, 3, []) == [8, 8, 9] or sum(split_envs(25, 3, [])) == 25
+    assert sum(split_envs(25, 3, [])) == 25
+    assert split_envs(10, 2, [3.0, 1.0]) == [8, 2]
+
+
+def test_vecenv_interface(registry):
+    env = make_env(registry)
+    obs = env.get_observations()
+    assert isinstance(obs, TensorDict) and obs["policy"].shape[0] == env.num_envs
+    obs2, reward, done, extras = env.step(torch.zeros(env.num_envs, 6))
+    assert obs2["policy"].shape == obs["policy"].shape
+    assert reward.shape == done.shape == (env.num_envs,)
+    assert extras["time_outs"].dtype == torch.bool and "log" in extras
+    assert torch.isfinite(obs2["policy"]).all()
+
+
+def test_reset_scenes_are_valid(registry):
+    env = make_env(registry, num_envs=48)
+    for robot in env.robots:
+        sl, n = robot.envs, robot.kinematics.dof
+        # the target is reachable: it is the tool pose of target_q, which is collision-free
+        report, tool = robot.check(env.target_q[sl, :n], None)
+        assert torch.allclose(tool, env.target[sl], atol=1e-5)
+        assert report.feasible.all()
+        start_report, start_tool = robot.check(env.q[sl, :n], None)
+        assert start_report.feasible.all()
+        assert torch.allclose(start_tool, env.tool[sl], atol=1e-5)
+        # obstacles are clear of the start and of the target configuration
+        obstacles = type(env.obstacles)(*(getattr(env.obstacles, k)[sl] for k in ("kind", "pose", "size", "valid")))
+        for q in (env.q[sl, :n], env.target_q[sl, :n]):
+            rep, _ = robot.check(q, obstacles)
+            assert not rep.obstacle_collision.any() and not rep.tool_collision.any()
+            assert (rep.min_obstacle_distance >= env.cfg.obstacles.clearance_m - 1e-4).all()
+        d = torch.linalg.norm(env.target[sl, :3, 3] - env.tool[sl, :3, 3], dim=-1)
+        assert (d >= env.cfg.targets.min_distance * robot.reach - 1e-6).all()
+
+
+def test_scripted_controller_solves_every_robot(registry):
+    """Proof that the MDP is solvable and the action frame is right (no obstacles: a straight
+    line to the target does not avoid them)."""
+    cfg_phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    env = make_env(registry, num_envs=60, phases=cfg_phases, episode_length=100)
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    for _ in range(220):
+        env.step(scripted_action(env))
+    summary = env.metrics.summary()
+    for robot_id in BUILTINS:
+        s = summary[robot_id]
+        assert s["episodes"] >= 100, s
+        assert s["success_rate"] >= 0.95, (robot_id, s)
+
+
+def test_forced_collision_is_counted_and_terminates(registry):
+    env = make_env(registry, num_envs=3)
+    # put a sphere right on every tool: the next step must report it
+    env.obstacles.valid[:] = False
+    env.obstacles.valid[:, 0] = True
+    env.obstacles.kind[:, 0] = SPHERE
+    env.obstacles.size[:, 0] = torch.tensor([0.05, 0.0, 0.0])
+    env.obstacles.pose[:, 0] = env.tool
+    _, reward, done, _ = env.step(torch.zeros(3, 6))
+    tool_col = EVENT_KINDS.index("tool_collision")
+    assert done.all()
+    assert (env.events_seen.sum() == 0)  # reset after termination
+    summary = env.metrics.summary()
+    for robot_id in BUILTINS:
+        assert summary[robot_id]["collision_rate"] == 1.0
+        assert summary[robot_id]["tool_collision_rate"] == 1.0
+    assert (reward < 0).all()
+    assert tool_col == 2
+
+
+def test_same_seed_same_actions_same_results(registry):
+    a, b = make_env(registry, num_envs=12), make_env(registry, num_envs=12)
+    g = torch.Generator().manual_seed(3)
+    for _ in range(30):
+        act = torch.rand(12, 6, generator=g) * 2 - 1
+        oa, ra, da, _ = a.step(act)
+        ob, rb, db, _ = b.step(act)
+        assert torch.equal(oa["policy"], ob["policy"]) and torch.equal(ra, rb) and torch.equal(da, db)
+
+
+def test_state_dict_round_trip(registry):
+    a = make_env(registry, num_envs=9)
+    for _ in range(5):
+        a.step(torch.rand(9, 6) * 2 - 1)
+    state = a.state_dict()
+    b = make_env(registry, num_envs=9)
+    b.load_state_dict(state)
+    act = torch.rand(9, 6) * 2 - 1
+    oa, ra, _, _ = a.step(act)
+    ob, rb, _, _ = b.step(act)
+    assert torch.equal(oa["policy"], ob["policy"]) and torch.equal(ra, rb)
+
+
+def test_phase_switch_changes_action_scale(registry):
+    phases = [PhaseConfig("coarse", 0.3, 80.0, 24), PhaseConfig("fine", 0.05, 20.0, 10**9)]
+    env = make_env(registry, num_envs=12, phases=phases)
+    assert env.phase_index == 0
+    t0, r0 = env._scales()
+    env.step(torch.zeros(12, 6))
+    env.step(torch.zeros(12, 6))
+    assert env.phase_index == 1
+    t1, r1 = env._scales()
+    assert torch.allclose(t0, torch.full_like(t0, 0.3)) and torch.allclose(t1, torch.full_like(t1, 0.05))
+    assert math.isclose(r0, math.radians(80)) and math.isclose(r1, math.radians(20))
+
+
+def test_action_moves_tool_in_base_frame(registry):
+    env = make_env(registry, num_envs=3, phases=[PhaseConfig("fine", 0.01, 1.0, 10**9)])
+    env.cfg.obstacles.max_count = 0
+    before = env.tool[:, :3, 3].clone()
+    action = torch.zeros(3, 6)
+    action[:, 2] = 1.0  # +z by 1 cm
+    env.step(action)
+    moved = env.tool[:, :3, 3] - before
+    ok = env.events[:, :5].sum(1) == 0
+    assert torch.allclose(moved[ok], torch.tensor([0.0, 0.0, 0.01]).expand_as(moved[ok]), atol=1e-3)

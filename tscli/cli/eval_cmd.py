@@ -1,0 +1,93 @@
+"""`taskspace eval --robot ID|all [--run RUN | --checkpoint PATH] [--episodes N] [--seed S] [--json OUT]`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from tscli.cli.eval_table import robot_table
+from tscli.errors import TaskspaceError
+from tscli.eval.settings import DEFAULT_SEED, EvalSettings
+from tscli.robots.registry import discover
+
+console = Console()
+
+
+def robot_list(robot: str, registry) -> list[str]:
+    """`all` → every robot of the registry; else the comma-separated ids (each checked)."""
+    if robot == "all":
+        return list(registry.packs)
+    ids = [r.strip() for r in robot.split(",") if r.strip()]
+    for robot_id in ids:
+        registry.get(robot_id)
+    return ids
+
+
+def describe_choice(choice) -> str:
+    p = choice.policy
+    where = {"run": "run", "checkpoint": f"checkpoint ({p.kind})", "newest run": "newest run under runs/",
+             "shared policy": "the shared policy shipped with taskspace"}[choice.how]
+    text = f"policy: {where}: {p.source}"
+    if choice.skipped:
+        text += f" (skipped {len(choice.skipped)} newer run(s) without export/policy.pt)"
+    return text
+
+
+def eval_command(
+    robot: str = typer.Option(..., "--robot", metavar="ID|all", help="Robot id, comma-separated ids, or 'all' (every robot in the registry)."),
+    run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose export/policy.pt to evaluate."),
+    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH",
+                                              help="A TorchScript export (.pt) or an rsl-rl checkpoint (RUN/checkpoints/model_<i>.pt)."),
+    episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per robot."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Scene seed (start pool, targets, obstacles)."),
+    json_out: Optional[Path] = typer.Option(None, "--json", metavar="OUT", help="Also write the results as JSON to OUT."),
+    set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
+                                             help="Override a key of the policy's recipe (repeatable), e.g. --set env.episode_length=200."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing --json file."),
+    robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+) -> None:
+    """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
+    from tscli.eval.results import evaluate, save_in_run, write_eval_json  # torch and the env: imported on use
+    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+
+    if json_out is not None and json_out.exists() and not force:
+        raise TaskspaceError(f"{json_out} exists; fix: pass --force to overwrite it, or choose another --json path")
+    registry = discover(robot_path or ())
+    robots = robot_list(robot, registry)
+    choice = choose_policy(run, checkpoint)
+    console.print(escape(describe_choice(choice)), highlight=False)
+    settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
+    with Progress(TextColumn("[bold]{task.fields[robot]}[/]"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
+                  transient=True) as progress:
+        tasks: dict[str, int] = {}
+
+        def on_robot(robot_id: str) -> None:
+            tasks[robot_id] = progress.add_task("", total=episodes, robot=robot_id)
+
+        def on_progress(robot_id: str, done: int, total: int) -> None:
+            progress.update(tasks[robot_id], completed=done)
+
+        def on_result(result) -> None:
+            progress.update(tasks[result.robot_id], completed=episodes)
+            progress.console.print(robot_table(result.robot_id, {**result.metrics}))
+            progress.console.print(f"  {result.wall_time_s:.1f} s, {result.env_steps:,} env steps", style="dim")
+
+        doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result)
+    run_dir = choice.policy.run_dir
+    if run_dir is not None and Path(run_dir).resolve() != SHARED_POLICY_DIR:
+        for path in save_in_run(doc, run_dir):
+            console.print(f"saved {escape(str(path))}", highlight=False)
+    if json_out is not None:
+        write_eval_json(doc, json_out, force=force)
+        console.print(f"wrote {escape(str(json_out))}", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("eval")(eval_command)

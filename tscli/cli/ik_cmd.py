@@ -1,0 +1,72 @@
+"""`taskspace ik`: global IK for target poses given on the command line or in a JSON file."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from tscli.errors import TaskspaceError
+from tscli.ik.user_poses import check_pose, read_pose_file, solve_poses
+from tscli.robots.registry import get_pack
+
+console = Console()
+
+
+def ik_command(
+    robot: str = typer.Option(..., "--robot", help="Robot id, as listed by `taskspace robots`."),
+    pose: Optional[tuple[float, float, float, float, float, float, float]] = typer.Option(
+        None, "--pose", help="One target: X Y Z QX QY QZ QW (m, unit quaternion) in the robot base frame."
+    ),
+    poses: Optional[Path] = typer.Option(
+        None, "--poses", help='JSON file: a list of {"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}.'
+    ),
+    link: Optional[str] = typer.Option(None, "--link", help="Frame the poses are for (default: the pack's tool link)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed of the restarts."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one entry per pose, in order."),
+    robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+) -> None:
+    """Solve inverse kinematics (random restarts, joint limits enforced) for target poses."""
+    if (pose is None) == (poses is None):
+        raise TaskspaceError("give exactly one of --pose X Y Z QX QY QZ QW or --poses FILE.json")
+    if pose is not None:
+        p, q = check_pose(pose[:3], pose[3:], "--pose")
+        positions, quats = [p], [q]
+    else:
+        positions, quats = read_pose_file(poses)
+    pack = get_pack(robot, robot_path or ())
+    solutions = solve_poses(pack, positions, quats, link=link, seed=seed)
+    if as_json:
+        print(json.dumps([s.to_json() for s in solutions], indent=2))
+        return
+    frame = link or pack.tool_link
+    table = Table(title=f"IK for {pack.id} ({frame} in {pack.base_link})")
+    table.add_column("#", justify="right")
+    table.add_column("converged")
+    table.add_column("joints (deg, " + " ".join(pack.joint_names) + ")")
+    table.add_column("pos err (mm)", justify="right")
+    table.add_column("angle err (deg)", justify="right")
+    table.add_column("flags")
+    for i, s in enumerate(solutions):
+        flags = [name for name, on in (("joint limit", s.limited_by_joint_limit), ("singular", s.singular)) if on]
+        table.add_row(
+            str(i),
+            "[green]yes[/]" if s.converged else "[red]no[/]",
+            " ".join(f"{math.degrees(v):.2f}" for v in s.joints),
+            f"{s.position_error_m * 1000:.4f}",
+            f"{math.degrees(s.angle_error_rad):.4f}",
+            ", ".join(flags) or "-",
+        )
+    console.print(table)
+    failed = sum(not s.converged for s in solutions)
+    if failed:
+        console.print(f"[yellow]{failed} of {len(solutions)} poses not solved[/] (unreachable, or out of joint limits)")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("ik")(ik_command)
