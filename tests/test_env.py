@@ -155,3 +155,21 @@ def test_action_moves_tool_in_base_frame(registry):
     moved = env.tool[:, :3, 3] - before
     ok = env.events[:, :5].sum(1) == 0
     assert torch.allclose(moved[ok], torch.tensor([0.0, 0.0, 0.01]).expand_as(moved[ok]), atol=1e-3)
+
+
+def test_dynamic_mode_tracks_ik_under_position_control(registry):
+    env = make_env(registry, num_envs=3, mode="dynamic", phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(3, dtype=torch.bool))
+    dt = env.cfg.control_period_s
+    for _ in range(60):
+        q_before = env.q.clone()
+        env.step(scripted_action(env))
+        for robot in env.robots:
+            sl, n = robot.envs, robot.kinematics.dof
+            moved = (env.q[sl, :n] - q_before[sl, :n]).abs()
+            # position control never exceeds the velocity limits (reset envs excepted)
+            fresh = env.episode_length_buf[sl] == 0
+            assert (moved[~fresh] <= robot.kinematics.velocity * dt * 1.05 + 1e-4).all()
+    summary = env.metrics.summary()
+    assert all(summary[r]["success_rate"] > 0.5 for r in BUILTINS), summary

@@ -19,7 +19,7 @@ from tscli.sim.transforms import quat_to_matrix
 from tscli.sim.world import PyBulletWorld
 
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
-DATA = Path(__file__).parent / "data" / "pybullet_fk_poses.json"
+DATA = Path(__file__).parent / "data" / "fk_reference.json"
 
 
 @pytest.fixture(scope="module")

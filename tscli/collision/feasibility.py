@@ -27,6 +27,8 @@ from tscli.collision.obstacles import CYLINDER, SPHERE, Obstacles
 from tscli.collision.report import FeasibilityReport
 
 INF = float("inf")
+BIG = 1e9
+"""Distance added to unused obstacle slots (and to spheres when choosing pairs to refine)."""
 
 
 def check_feasibility(
@@ -56,13 +58,14 @@ def check_feasibility(
     dev, dt = link_poses.device, link_poses.dtype
     margin = cfg.margin
 
-    a, b = capsule_segments(model, link_poses)
+    a, b = capsule_segments(model, link_poses)  # (3, B, C) each
     radius = model.capsule_radius
     nr = model.num_robot_capsules
 
     # Self and tool-vs-link pairs in one call (fewer, larger ops), split afterwards.
-    pair_d = pair_distances(a, b, radius, torch.cat((model.self_pairs, model.tool_pairs)))
-    self_d, tool_self_d = pair_d[:, : model.self_pairs.shape[0]], pair_d[:, model.self_pairs.shape[0] :]
+    n_self = model.self_pairs.shape[0]
+    pair_d = pair_distances(a, b, radius, model.all_pairs)
+    self_d, tool_self_d = pair_d[:, :n_self], pair_d[:, n_self:]
 
     if obstacles is not None and obstacles.count > 0:
         obs_d = obstacle_distances(a, b, radius, obstacles.expand(batch).to(dev, dt), cfg)
@@ -77,8 +80,8 @@ def check_feasibility(
     min_tool = torch.minimum(_row_min(tool_obs), _row_min(tool_self_d))
 
     if cfg.floor_z is not None and model.floor_capsules.numel():
-        fa, fb = a[:, model.floor_capsules, 2], b[:, model.floor_capsules, 2]
-        lowest = torch.minimum(fa, fb) - radius[model.floor_capsules]
+        idx = model.floor_capsules
+        lowest = torch.minimum(a[2][:, idx], b[2][:, idx]) - radius[idx]
         min_floor = lowest.amin(dim=1) - cfg.floor_z
     else:
         min_floor = link_poses.new_full((batch,), INF)
@@ -123,87 +126,65 @@ def check_feasibility(
 
 
 def capsule_segments(model: CollisionModel, link_poses: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Capsule segment ends in the base frame, each (B, C, 3), from link poses (B, L, 4, 4)."""
+    """Capsule segment ends in the base frame, each (3, B, C), from link poses (B, L, 4, 4)."""
     frames = link_poses[:, model.capsule_link, :3]  # (B, C, 3, 4)
     ends = torch.stack((model.capsule_p0, model.capsule_p1), dim=1)  # (C, 2, 3)
-    world = torch.einsum("bcij,ckj->bcki", frames[..., :3], ends) + frames[..., 3].unsqueeze(2)
-    return world[:, :, 0], world[:, :, 1]
+    world = torch.einsum("bcij,ckj->kibc", frames[..., :3], ends) + frames[..., 3].permute(2, 0, 1)
+    return world[0], world[1]
 
 
 def pair_distances(a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, pairs: torch.Tensor) -> torch.Tensor:
-    """Capsule–capsule distances (B, P) for index pairs (P, 2) of segments a, b (B, C, 3)."""
+    """Capsule–capsule distances (B, P) for index pairs (P, 2) of segments a, b (3, B, C)."""
     if pairs.numel() == 0:
-        return a.new_zeros(a.shape[0], 0)
+        return a.new_zeros(a.shape[1], 0)
     i, j = pairs[:, 0], pairs[:, 1]
-    return segment_segment_distance(a[:, i], b[:, i], a[:, j], b[:, j]) - radius[i] - radius[j]
+    return segment_segment_distance(a[:, :, i], b[:, :, i], a[:, :, j], b[:, :, j]) - (radius[i] + radius[j])
 
 
 def obstacle_distances(
     a: torch.Tensor, b: torch.Tensor, radius: torch.Tensor, obstacles: Obstacles, cfg: FeasibilityConfig
 ) -> torch.Tensor:
-    """Capsule–obstacle distances (B, C, K) for segments a, b (B, C, 3); +inf for unused slots.
+    """Capsule–obstacle distances (B, C, K) for segments a, b (3, B, C); +inf for unused slots.
 
     Every pair first gets the distance from the obstacle centre to the capsule segment, minus
     the capsule radius and the obstacle's bounding radius: exact for spheres, a lower bound for
     boxes and cylinders. Boxes and cylinders whose bound is under max(distance_cutoff, margin)
     are refined by the golden-section lower bound (exact up to its slack, always from below).
     """
-    batch, ncap = a.shape[:2]
+    batch, ncap = a.shape[1:]
     k = obstacles.count
-    kind, size, valid, pose = obstacles.kind, obstacles.size, obstacles.valid, obstacles.pose
-    o_pos = pose[..., :3, 3]
-    is_sphere = kind == SPHERE
+    kind, size, pose = obstacles.kind, obstacles.size, obstacles.pose
+    centre = pose[..., :3, 3].permute(2, 0, 1)  # (3, B, K)
+    sphere = (kind == SPHERE).to(a.dtype)
     # Bounding radius (B, K): the radius for spheres, |half-extents| for boxes and
     # sqrt(r^2 + half_length^2) for cylinders (their third size entry is 0 by convention; a
     # non-zero one only makes the bound larger).
-    bound = torch.where(is_sphere, size[..., 0], torch.linalg.vector_norm(size, dim=-1))
-    dist = centre_segment_distance(o_pos, a, b) - radius.unsqueeze(-1) - bound.unsqueeze(1)  # (B, C, K)
-    dist = dist.masked_fill(~valid.unsqueeze(1), INF)
+    full = torch.linalg.vector_norm(size, dim=-1)
+    bound = torch.addcmul(full, sphere, size[..., 0] - full)
+    unused = (~obstacles.valid).to(a.dtype) * BIG
+    dist = point_segment_distance(centre.unsqueeze(2), a.unsqueeze(3), b.unsqueeze(3))  # (B, C, K)
+    dist = dist - radius.unsqueeze(-1) - (bound + unused).unsqueeze(1)
 
-    refine = (dist < max(cfg.distance_cutoff, cfg.margin)) & ~is_sphere.unsqueeze(1)
-    sel = refine.flatten().nonzero().squeeze(1)
-    if sel.numel() == 0:
-        return dist
-    cap = sel // k  # flat (b, c) index
-    obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
-    pos = o_pos.reshape(-1, 3).index_select(0, obs)
-    rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs)
-    ends = torch.stack((a.reshape(-1, 3).index_select(0, cap), b.reshape(-1, 3).index_select(0, cap)), dim=1)
-    local = torch.bmm(ends - pos.unsqueeze(1), rot)  # R^T (x - t), (N, 2, 3)
-    sz = size.reshape(-1, 3).index_select(0, obs)
-    is_cyl = (kind == CYLINDER).reshape(-1, 1).index_select(0, obs)
-    core = torch.where(is_cyl, cylinder_core(sz[:, 0], sz[:, 1]), sz)
-    d = segment_sdf_lower_bound(local[:, 0], local[:, 1], core, is_cyl, cfg.golden_iterations)
-    dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
+    # Boxes and cylinders under the cut-off: refine. Spheres are pushed out of the selection.
+    threshold = max(cfg.distance_cutoff, cfg.margin)
+    sel = ((dist + (sphere * BIG).unsqueeze(1)) < threshold).flatten().nonzero().squeeze(1)
+    if sel.numel():
+        cap = sel // k  # flat (b, c) index
+        obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
+        pos = centre.reshape(3, -1).index_select(1, obs)
+        rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs).permute(1, 2, 0)  # (3, 3, N)
+        local = [(rot * (end.reshape(3, -1).index_select(1, cap) - pos).unsqueeze(1)).sum(0) for end in (a, b)]
+        sz = size.reshape(-1, 3).index_select(0, obs).T  # (3, N)
+        cylinder = (kind == CYLINDER).reshape(-1).index_select(0, obs).to(a.dtype)
+        core = torch.lerp(sz, cylinder_core(sz[0], sz[1]), cylinder)
+        d = segment_sdf_lower_bound(local[0], local[1], core, cylinder, cfg.golden_iterations)
+        dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
     return dist
 
 
-def centre_segment_distance(centres: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Distances (B, C, K) from points (B, K, 3) to every segment a–b (B, C, 3).
-
-    Expanded in dot products, summed per coordinate on (B, C, K) tensors, so that no
-    (B, C, K, 3) tensor and no batch of tiny matmuls is built; float32 rounding is about
-    1e-7 m^2 on the squared distance, far inside the capsule margin.
-    """
-    d = b - a
-    dd = (d * d).sum(-1).clamp_min(1e-12).unsqueeze(-1)  # (B, C, 1)
-    p = centres.unsqueeze(1)  # (B, 1, K, 3)
-
-    def dot(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1] + u[..., 2] * v[..., 2]
-
-    ad = dot(a, d).unsqueeze(-1)
-    aa = dot(a, a).unsqueeze(-1)
-    pp = dot(centres, centres).unsqueeze(1)
-    du, au = d.unsqueeze(2), a.unsqueeze(2)
-    rel_d = dot(du, p) - ad  # (p - a).d  (B, C, K)
-    s = (rel_d / dd).clamp_(0.0, 1.0)
-    sq = aa + pp - 2.0 * dot(au, p) - s * (2.0 * rel_d - s * dd)  # |p - a - s d|^2
-    return sq.clamp_min_(0.0).sqrt_()
-
-
 def _row_min(d: torch.Tensor) -> torch.Tensor:
-    """Min over dim 1 of (B, N), +inf where N = 0."""
+    """Min over dim 1 of (B, N); +inf where N = 0 or only unused obstacle slots remain."""
     if d.shape[1] == 0:
         return d.new_full((d.shape[0],), INF)
-    return d.amin(dim=1)
+    m = d.amin(dim=1)
+    return m.masked_fill(m > 0.5 * BIG, INF)

@@ -42,6 +42,7 @@ class CollisionModel:
         num_robot_capsules: robot capsules come first, tool capsules after them.
         self_pairs: robot capsule index pairs of the checked link pairs (P, 2) int64.
         tool_pairs: (tool capsule, robot capsule) index pairs (Q, 2) int64.
+        all_pairs: self_pairs then tool_pairs (P + Q, 2), evaluated in one call.
         floor_capsules: capsules checked against the floor (moving links and tool) (F,) int64.
         tool_link_index: index into link_names of the tool link (workspace check).
         lower, upper: joint limits (dof,) rad.
@@ -63,6 +64,7 @@ class CollisionModel:
     self_pairs: torch.Tensor
     tool_pairs: torch.Tensor
     floor_capsules: torch.Tensor
+    all_pairs: torch.Tensor
     tool_link_index: int
     lower: torch.Tensor
     upper: torch.Tensor
@@ -159,6 +161,7 @@ class CollisionModel:
             self_pairs=long(self_pairs, 2),
             tool_pairs=long(tool_pairs, 2),
             floor_capsules=long(floor_caps),
+            all_pairs=long(self_pairs + tool_pairs, 2),
             tool_link_index=index[tool_link],
             lower=real(pack.lower),
             upper=real(pack.upper),

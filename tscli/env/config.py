@@ -164,6 +164,7 @@ class EnvConfig:
             "tool_collision", "workspace_violation", "joint_limit", "ik_failure").
         reject_infeasible: a step whose IK result is infeasible leaves the robot where it was.
         mode: "kinematic" (robot takes the IK solution) or "dynamic" (PyBullet position control).
+        dynamic_substeps: physics steps per env step in dynamic mode.
         verify_with_pybullet: number of envs whose verdicts are cross-checked in PyBullet each step.
         scale_actions_by_reach: translation per step scales with reach / 1 m.
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
@@ -184,6 +185,7 @@ class EnvConfig:
     terminate_on: list[str] = field(default_factory=lambda: ["self_collision", "obstacle_collision", "tool_collision"])
     reject_infeasible: bool = True
     mode: str = "kinematic"
+    dynamic_substeps: int = 4
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
     obstacle_observations: int = 3

@@ -26,6 +26,7 @@ from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
@@ -110,9 +111,15 @@ class ReachEnv(VecEnv):
         self.last_reward_terms: dict[str, torch.Tensor] = {}
         self.times = StageTimes()
         self.verifier = PyBulletCheck(self, cfg.verify_with_pybullet) if cfg.verify_with_pybullet > 0 else None
+        if cfg.mode not in ("kinematic", "dynamic"):
+            raise TaskspaceError(f"env.mode = {cfg.mode!r}: use \"kinematic\" or \"dynamic\"")
+        self.dynamics = None
         self.distance = torch.zeros(B)
         self.angle = torch.zeros(B)
         self._reset_envs(torch.ones(B, dtype=torch.bool))
+        if cfg.mode == "dynamic":
+            self.dynamics = PyBulletDynamics(self)
+            self.dynamics.place(torch.arange(B), self.q)
         self._obs = self._observe()
 
     # ------------------------------------------------------------------ phase
@@ -153,6 +160,8 @@ class ReachEnv(VecEnv):
         self.motion_time[mask] = 0.0
         if self.action_queue.shape[0]:
             self.action_queue[:, mask] = 0.0
+        if self.dynamics is not None:
+            self.dynamics.place(mask.nonzero().flatten(), self.q[mask])
         _, distance, angle = pose_error(self.tool[mask], self.target[mask])
         self.distance[mask] = distance
         self.angle[mask] = angle
@@ -197,17 +206,23 @@ class ReachEnv(VecEnv):
             sl, n = robot.envs, robot.kinematics.dof
             with times.stage("ik"):
                 result = robot.move(self.q[sl, :n], self.commanded[sl])
+                joints = result.joints
                 if proposed is not None:
-                    proposed[sl, :n] = result.joints
+                    proposed[sl, :n] = joints
+            if self.dynamics is not None:
+                with times.stage("pybullet"):
+                    joints = self.dynamics.track_slice(sl, joints)
             with times.stage("feasibility"):
-                report, tool = robot.check(result.joints, _slice_obstacles(self.obstacles, sl),
+                report, tool = robot.check(joints, _slice_obstacles(self.obstacles, sl),
                                            result.position_error, result.angle_error)
                 ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                                   report.workspace_violation | report.floor_violation,
                                   report.joint_limit_violation, report.ik_failure], dim=1)
                 events[sl] = ev
-                move = ~ev[:, :5].any(dim=1) if cfg.reject_infeasible else torch.ones_like(ev[:, 0])
-                q_new = torch.where(move[:, None], result.joints, self.q[sl, :n])
+                # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
+                reject = cfg.reject_infeasible and self.dynamics is None
+                move = ~ev[:, :5].any(dim=1) if reject else torch.ones_like(ev[:, 0])
+                q_new = torch.where(move[:, None], joints, self.q[sl, :n])
                 # synchronous joint motion: the slowest joint at its velocity limit sets the step time
                 self.motion_time[sl] += ((q_new - self.q[sl, :n]).abs() / robot.kinematics.velocity).amax(dim=1)
                 self.q[sl, :n] = q_new

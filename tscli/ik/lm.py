@@ -10,8 +10,9 @@ One iteration, per batch element, with the tool error e = [Δp; log(R* Rᵀ)] (6
    (Sugihara's LM damping: large far from the solution and where the target is out of reach,
    vanishing near the solution) and μ the LM trust factor (× `mu_up` after a rejected step,
    ÷ `mu_down` after an accepted one, never below 1).
-3. Active set: a joint sitting on a bound whose gradient (Jᵀ W e) points outwards is removed
-   from the solve (its row/column replaced by identity) so the other joints compensate.
+3. Active set: a joint sitting on a bound whose gradient (Jᵀ W e) or whose solved step points
+   outwards is removed from the solve (its row/column replaced by identity, then re-solved when
+   the step was the reason) so the other joints compensate.
 4. The step is scaled so that no joint moves more than `max_joint_step`, optionally shifted by
    ±2π into the limits (global IK), then clamped to the bounds [lo, hi] (position limits, ∩ the
    velocity box for incremental IK).
@@ -125,6 +126,12 @@ class LMProblem:
         return LMProblem(*(None if v is None else v[..., index] for v in
                            (self.R_target, self.p_target, self.lo, self.hi, self.joint_mask)))
 
+    def cat(self, other: "LMProblem") -> "LMProblem":
+        """These problems followed by `other` along the batch axis."""
+        return LMProblem(*(None if a is None else torch.cat([a, b], dim=-1) for a, b in
+                           zip((self.R_target, self.p_target, self.lo, self.hi, self.joint_mask),
+                               (other.R_target, other.p_target, other.lo, other.hi, other.joint_mask))))
+
 
 @dataclass
 class LMState:
@@ -167,6 +174,11 @@ class LMState:
     def select(self, index: torch.Tensor) -> "LMState":
         """The state of batch elements `index` ((K,) long)."""
         return LMState(**{k: getattr(self, k)[..., index] for k in self._tensors()}, iterations=self.iterations)
+
+    def cat(self, other: "LMState") -> "LMState":
+        """This state followed by `other` along the batch axis."""
+        return LMState(**{k: torch.cat([getattr(self, k), getattr(other, k)], dim=-1) for k in self._tensors()},
+                       iterations=max(self.iterations, other.iterations))
 
     def put(self, index: torch.Tensor, other: "LMState") -> None:
         """Write `other` (K elements) into the elements `index` of this state."""
@@ -222,13 +234,12 @@ def lm_step(
     eye = torch.eye(n, dtype=A.dtype)[:, :, None]
     E = 0.5 * (cfg.position_weight * (pe * sp) ** 2 + cfg.orientation_weight * (ae * sa) ** 2)
     lam = s.mu * (cfg.damping_min + E)
-    if bool(free.all()):
-        A = A + eye * lam
-    else:
-        fm = free.to(A.dtype)
-        A = A * (fm[:, None] * fm[None]) + eye * (lam + (1 - fm))[None]
-        g = g * fm
-    dq = solve_spd_t(A, g)
+    dq = _masked_solve(A, g, free, eye, lam)
+    # a joint on a bound that the solve would push further out is held too, and the rest re-solved
+    out = ((q <= lo + cfg.bound_eps) & (dq < 0)) | ((q >= hi - cfg.bound_eps) & (dq > 0))
+    if bool(out.any()):
+        at_lo, at_hi = at_lo | (out & (dq < 0)), at_hi | (out & (dq > 0))
+        dq = _masked_solve(A, g, free & ~out, eye, lam)
     biggest = dq.abs().amax(0)
     scale = (cfg.max_joint_step / biggest.clamp_min(cfg.max_joint_step)) * (~s.converged).to(dq.dtype)
     raw = q + dq * scale
@@ -239,6 +250,13 @@ def lm_step(
         raw = raw - two_pi * down.to(raw.dtype) + two_pi * up.to(raw.dtype)
     q_new = torch.minimum(torch.maximum(raw, lo), hi)
     return q_new, (raw < lo) | at_lo, (raw > hi) | at_hi
+
+
+def _masked_solve(A: torch.Tensor, g: torch.Tensor, free: torch.Tensor, eye: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+    """Solve (A + λI) dq = g with the joints not in `free` held (dq = 0 there)."""
+    fm = free.to(A.dtype)
+    A = A * (fm[:, None] * fm[None]) + eye * (lam + (1 - fm))[None]
+    return solve_spd_t(A, g * fm)
 
 
 def _advance(fkj: FkJacobian, s: LMState, prob: LMProblem, cfg: LMConfig, index, wrap) -> None:

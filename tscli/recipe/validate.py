@@ -108,6 +108,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.above("env.obs_fine_angle_deg", env.obs_fine_angle_deg, 0, 5.0)
     c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
     c.one_of("env.mode", env.mode, MODES)
+    c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
         c.add("env.verify_with_pybullet", f"= {env.verify_with_pybullet} is more than env.num_envs = {env.num_envs}",

@@ -67,7 +67,8 @@ def _series(ax, log: TrainingLog, key: str, ylabel: str, title: str, scale: floa
 
 def _caption(fig: Figure, log: TrainingLog) -> None:
     w = _window(len(log.steps))
-    note = f"per PPO iteration (faint) and {w}-iteration moving average (bold); dotted: phase change"
+    note = (f"per PPO iteration (faint) and {w}-iteration moving average (bold)" if w > 1 else "per PPO iteration")
+    note += "; over the episodes that finished in the iteration; dotted: phase change"
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=8, color="0.3")
 
 
@@ -102,10 +103,13 @@ def plot_pose_error(log: TrainingLog, path: Path, run_name: str, pos_tol: float,
     return Path(path)
 
 
-def _log_bins(values: list[np.ndarray], floor: float, count: int = 40) -> np.ndarray:
+def _log_bins(values: list[np.ndarray], floor: float, count: int = 40) -> tuple[np.ndarray, float]:
+    """Log-spaced bins from just below the smallest value (at least `floor`) to just above the largest."""
     allv = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.zeros(0)
-    hi = max(float(allv.max()) if allv.size else 1.0, floor * 10)
-    return np.geomspace(floor, hi * 1.05, count)
+    pos = allv[allv > 0]
+    lo = max(float(pos.min()) / 1.2, floor) if pos.size else floor
+    hi = max(float(allv.max()) * 1.05 if allv.size else 1.0, lo * 10)
+    return np.geomspace(lo, hi, count), lo
 
 
 def plot_final_errors(details: Mapping[str, Mapping[str, list]], path: Path, pos_tol: float,
@@ -115,9 +119,9 @@ def plot_final_errors(details: Mapping[str, Mapping[str, list]], path: Path, pos
     for ax, key, floor, tol, label in ((axes[0], "final_distance_m", 1e-4, pos_tol, "final distance (m)"),
                                        (axes[1], "final_angle_deg", 1e-2, angle_tol, "final angle (deg)")):
         values = {rid: np.asarray(d[key], dtype=np.float64) for rid, d in details.items()}
-        bins = _log_bins(list(values.values()), floor)
+        bins, lo = _log_bins(list(values.values()), floor)
         for i, (rid, v) in enumerate(values.items()):
-            ax.hist(np.clip(v, floor, None), bins=bins, histtype="step", linewidth=1.6, color=f"C{i}",
+            ax.hist(np.clip(v, lo, None), bins=bins, histtype="step", linewidth=1.6, color=f"C{i}",
                     label=f"{rid} (n={v.size})")
         ax.axvline(tol, color="k", linestyle="--", linewidth=1.0, label=f"tolerance {tol:g}")
         ax.set_xscale("log")
