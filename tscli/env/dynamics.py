@@ -36,15 +36,15 @@ class PyBulletDynamics:
         for i, row in zip(env_ids.tolist(), q):
             self.world.set_configuration(i, row[: self.dofs[i]].tolist())
 
-    def track_slice(self, envs: slice, q_target: torch.Tensor) -> torch.Tensor:
-        """Position control of the envs in `envs` (one robot) toward q_target (E, n): joints reached.
-
-        Each robot's slice is stepped on its own call; the world steps all slots, the others
-        keep tracking their previous targets, so `substeps` is per call.
-        """
-        slots = list(range(envs.start, envs.stop))
-        reached = self.world.step_position_control(slots, list(q_target), substeps=self.substeps)
-        return torch.as_tensor(reached, dtype=q_target.dtype)
+    def track(self, q_target: torch.Tensor) -> torch.Tensor:
+        """Step position control of every env toward q_target (B, n_max): the joints reached."""
+        slots = list(range(len(self.dofs)))
+        reached = self.world.step_position_control(slots, [q_target[i, :n] for i, n in enumerate(self.dofs)],
+                                                   substeps=self.substeps)
+        out = q_target.clone()
+        for i, n in enumerate(self.dofs):
+            out[i, :n] = torch.as_tensor(reached[i], dtype=out.dtype)
+        return out
 
     def close(self) -> None:
         self.world.close()

@@ -201,20 +201,24 @@ class ReachEnv(VecEnv):
             events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
-            proposed = self.q.clone() if self.verifier is not None else None
-        for robot in self.robots:
-            sl, n = robot.envs, robot.kinematics.dof
-            with times.stage("ik"):
+            proposed = self.q.clone()
+            position_error = torch.zeros(self.num_envs)
+            angle_error = torch.zeros(self.num_envs)
+        with times.stage("ik"):
+            for robot in self.robots:
+                sl, n = robot.envs, robot.kinematics.dof
                 result = robot.move(self.q[sl, :n], self.commanded[sl])
-                joints = result.joints
-                if proposed is not None:
-                    proposed[sl, :n] = joints
-            if self.dynamics is not None:
-                with times.stage("pybullet"):
-                    joints = self.dynamics.track_slice(sl, joints)
-            with times.stage("feasibility"):
-                report, tool = robot.check(joints, _slice_obstacles(self.obstacles, sl),
-                                           result.position_error, result.angle_error)
+                proposed[sl, :n] = result.joints
+                position_error[sl], angle_error[sl] = result.position_error, result.angle_error
+        joints = proposed
+        if self.dynamics is not None:
+            with times.stage("pybullet"):
+                joints = self.dynamics.track(proposed)
+        with times.stage("feasibility"):
+            for robot in self.robots:
+                sl, n = robot.envs, robot.kinematics.dof
+                report, tool = robot.check(joints[sl, :n], _slice_obstacles(self.obstacles, sl),
+                                           position_error[sl], angle_error[sl])
                 ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                                   report.workspace_violation | report.floor_violation,
                                   report.joint_limit_violation, report.ik_failure], dim=1)
@@ -222,7 +226,7 @@ class ReachEnv(VecEnv):
                 # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
                 reject = cfg.reject_infeasible and self.dynamics is None
                 move = ~ev[:, :5].any(dim=1) if reject else torch.ones_like(ev[:, 0])
-                q_new = torch.where(move[:, None], joints, self.q[sl, :n])
+                q_new = torch.where(move[:, None], joints[sl, :n], self.q[sl, :n])
                 # synchronous joint motion: the slowest joint at its velocity limit sets the step time
                 self.motion_time[sl] += ((q_new - self.q[sl, :n]).abs() / robot.kinematics.velocity).amax(dim=1)
                 self.q[sl, :n] = q_new
