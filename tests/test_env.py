@@ -173,3 +173,14 @@ def test_dynamic_mode_tracks_ik_under_position_control(registry):
             assert (moved[~fresh] <= robot.kinematics.velocity * dt * 1.05 + 1e-4).all()
     summary = env.metrics.summary()
     assert all(summary[r]["success_rate"] > 0.5 for r in BUILTINS), summary
+
+
+def test_docs_list_every_observation_and_reward_term():
+    from pathlib import Path
+
+    from tscli.env.observations import OBSERVATION_TERMS
+    from tscli.env.rewards import REWARD_TERMS
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
+    for name in list(OBSERVATION_TERMS) + list(REWARD_TERMS):
+        assert f"`{name}`" in doc, name

@@ -62,6 +62,13 @@ def target_position_fine(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return torch.tanh((x.target[:, :3, 3] - x.tool[:, :3, 3]) / cfg.obs_fine_distance_m)
 
 
+def target_in_action_units(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+    """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6):
+    the action that would close the gap in one step if the IK followed exactly."""
+    e, _, _ = pose_error(x.tool, x.target)
+    return torch.cat([e[:, :3] / x.max_translation[:, None], e[:, 3:] / x.max_rotation], dim=-1).clamp(-1.0, 1.0)
+
+
 def target_orientation(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """6-D representation of R_target · R_toolᵀ (identity = 1 0 0 0 1 0) (6)."""
     return _six_d(x.target[:, :3, :3] @ x.tool[:, :3, :3].transpose(1, 2))
@@ -154,6 +161,7 @@ def time_left(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tensor]] = {
     "target_position": target_position,
     "target_position_fine": target_position_fine,
+    "target_in_action_units": target_in_action_units,
     "target_orientation": target_orientation,
     "target_rotation_fine": target_rotation_fine,
     "tool_in_workspace": tool_in_workspace,
