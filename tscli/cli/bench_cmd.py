@@ -46,5 +46,71 @@ def bench_ik(
     console.print(f"incremental speedup vs PseudoInverseIK: [bold]{r['speedup_vs_pseudoinverse']:.1f}x[/]")
 
 
+@bench_app.command("collision")
+def bench_collision(
+    batch: int = typer.Option(1024, "--batch", min=1, help="Configurations per robot (one random scene each)."),
+    obstacles: int = typer.Option(8, "--obstacles", min=0, help="Obstacles per scene (mixed boxes, spheres, cylinders)."),
+    robot: list[str] = typer.Option(None, "--robot", help="Built-in robot id(s); default: all three."),
+    threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = measure 1 and 2, use the faster."),
+    repeats: int = typer.Option(20, "--repeats", min=1, help="Timed calls per robot (median)."),
+    seed: int = typer.Option(0, "--seed"),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Batched capsule feasibility (torch) vs FCL on the collision meshes, same scenes."""
+    from tscli.bench.collision_bench import run_collision_bench
+
+    r = run_collision_bench(batch=batch, obstacles=obstacles, robots=robot or None, repeats=repeats,
+                            threads=threads or None, seed=seed)
+    if as_json:
+        print(json.dumps(r, indent=2))
+        return
+    t = Table(title=f"bench collision (batch {r['batch']}, self + {r['obstacles']} obstacles + tool + floor + "
+                    f"workspace; {r['threads']} thread(s))")
+    cats = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
+    for col in ("robot", "torch configs/s", "with FK", "FCL configs/s", "speedup", "missed",
+                "false alarms: self", "obstacle", "tool", "floor"):
+        t.add_column(col, justify="right")
+    for rid, rr in r["robots"].items():
+        t.add_row(rid, f"{rr['configs_per_s']:,.0f}", f"{rr['configs_per_s_with_fk']:,.0f}",
+                  f"{rr['fcl_configs_per_s']:,.0f}", f"{rr['configs_per_s'] / rr['fcl_configs_per_s']:.0f}x",
+                  str(rr["missed_vs_fcl"]), *(f"{rr['categories'][c]['false_alarm_rate']:.2%}" for c in cats))
+    t.add_row("all", f"{r['configs_per_s']:,.0f}", f"{r['configs_per_s_with_fk']:,.0f}", f"{r['fcl_configs_per_s']:,.0f}",
+              f"{r['speedup_vs_fcl']:.0f}x", str(r["missed_vs_fcl"]),
+              *(f"{r['false_alarm_rate_by_category'][c]:.2%}" for c in cats), style="bold")
+    console.print(t)
+    console.print(f"torch check in process CPU time: {r['configs_per_cpu_s']:,.0f} configs/s "
+                  f"(wall-clock figures above; 1-min load average {r['load_average_1min']:.1f} on this machine)")
+    if r["threads_measured"]:
+        console.print("threads measured: " + ", ".join(f"{k}: {v:,.0f} configs/s" for k, v in r["threads_measured"].items()))
+
+
+@bench_app.command("env")
+def bench_env_cmd(
+    envs: list[int] = typer.Option([25, 256, 1024], "--envs", min=1, help="Env counts to measure (repeatable)."),
+    steps: int = typer.Option(200, "--steps", min=1, help="Timed env steps per env count."),
+    baseline_steps: int = typer.Option(50, "--baseline-steps", min=1, help="Steps of the naive PyBullet loop."),
+    threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 below 512 envs, else 2."),
+    verify: int = typer.Option(0, "--verify", min=0, help="Envs cross-checked in PyBullet every step."),
+    seed: int = typer.Option(0, "--seed"),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object (a list under 'runs' for several --envs)."),
+) -> None:
+    """End-to-end env steps/s (policy, IK, feasibility, reward, resets, observation) vs a naive PyBullet loop."""
+    from tscli.bench.env_bench import bench_env
+
+    runs = [bench_env(n, steps=steps, threads=threads or None, verify=verify, baseline_steps=baseline_steps, seed=seed)
+            for n in envs]
+    if as_json:
+        print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=2))
+        return
+    stages = list(dict.fromkeys(k for r in runs for k in r["stage_ms"]))
+    t = Table(title="bench env (3 built-in robots, kinematic mode, resets from pre-sampled pools)")
+    for col in ["envs", "threads", "env-steps/s", "naive PyBullet", "speedup"] + [f"{s} ms" for s in stages]:
+        t.add_column(col, justify="right")
+    for r in runs:
+        t.add_row(str(r["envs"]), str(r["threads"]), f"{r['steps_per_s']:,.0f}", f"{r['baseline_steps_per_s']:,.0f}",
+                  f"{r['speedup_vs_baseline']:.1f}x", *(f"{r['stage_ms'].get(s, 0.0):.2f}" for s in stages))
+    console.print(t)
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")
