@@ -18,8 +18,10 @@ class FeasibilityConfig:
         ik_position_tol, ik_angle_tol: IK residuals above these (m, rad) are an IK failure.
         golden_iterations: golden-section iterations of the capsule-vs-box/cylinder search;
             the conservative slack is segment length * 0.618**iterations (16 → 0.46 mm per metre).
-        distance_cutoff: pairs whose cheap bounding-sphere lower bound exceeds this (m) skip the
-            exact search; distances below the cutoff are exact, larger ones are lower bounds.
+        distance_cutoff: capsule–obstacle pairs whose cheap lower bound (obstacle centre to
+            segment, minus capsule and bounding radii) exceeds this (m) skip the exact search;
+            distances below the cutoff are exact (up to the search slack, from below), larger
+            ones are lower bounds. Collision flags do not depend on it.
         margin: extra clearance (m); a distance below `margin` counts as a collision.
     """
 

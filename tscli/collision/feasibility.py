@@ -1,14 +1,15 @@
 """The batched feasibility check: one call per batch of configurations, no loop over it.
 
-Pipeline for B configurations with link poses (B, L, 4, 4):
-1. capsule segments to the base frame (B, C, 3) x 2;
+Pipeline for B configurations with link poses (B, L, 4, 4) (tensors coordinates-first, see
+`geometry`):
+1. capsule segments to the base frame, (3, B, C) per end;
 2. self pairs and tool-vs-link pairs: closed-form segment–segment distance minus radii;
-3. capsules vs obstacles (B, C, K): a bounding-sphere lower bound for every pair; pairs below
-   `distance_cutoff` are refined exactly (spheres: point–segment closed form; boxes and
-   cylinders: golden-section lower bound, see `geometry.segment_sdf_lower_bound`);
+3. capsules vs obstacles (B, C, K): a cheap lower bound for every pair (obstacle centre to
+   segment, minus the radii); pairs below `distance_cutoff` are refined (spheres: closed form;
+   boxes and cylinders: golden-section lower bound, see `geometry.segment_sdf_lower_bound`);
 4. floor (lowest capsule point), workspace box (tool link origin), joint limits, IK residuals.
-All distances are never above the true capsule distances, so a collision of the capsule
-models, which enclose the meshes, is never missed.
+No distance is ever above the true capsule distance, so a collision of the capsule models,
+which enclose the meshes, is never missed.
 """
 
 from __future__ import annotations
@@ -18,17 +19,21 @@ import torch
 from tscli.collision.config import FeasibilityConfig
 from tscli.collision.geometry import (
     cylinder_core,
+    dot,
     point_segment_distance,
     segment_sdf_lower_bound,
     segment_segment_distance,
 )
 from tscli.collision.model import CollisionModel, CollisionModelError
-from tscli.collision.obstacles import CYLINDER, SPHERE, Obstacles
+from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.collision.report import FeasibilityReport
 
 INF = float("inf")
+assert (BOX, SPHERE, CYLINDER) == (0, 1, 2), "obstacle_distances derives 0/1 flags from these codes"
 BIG = 1e9
-"""Distance added to unused obstacle slots (and to spheres when choosing pairs to refine)."""
+"""Distance added to unused obstacle slots; row minima above BIG / 2 are reported as +inf."""
+ROUNDING = 1e-4
+"""Allowance (m) for float32 rounding in the expanded centre–segment bound."""
 
 
 def check_feasibility(
@@ -146,40 +151,71 @@ def obstacle_distances(
 ) -> torch.Tensor:
     """Capsule–obstacle distances (B, C, K) for segments a, b (3, B, C); +inf for unused slots.
 
-    Every pair first gets the distance from the obstacle centre to the capsule segment, minus
-    the capsule radius and the obstacle's bounding radius: exact for spheres, a lower bound for
-    boxes and cylinders. Boxes and cylinders whose bound is under max(distance_cutoff, margin)
-    are refined by the golden-section lower bound (exact up to its slack, always from below).
+    Every pair first gets a cheap lower bound: distance from the obstacle centre to the capsule
+    segment (`centre_segment_distance`) minus the capsule radius and the obstacle's bounding
+    radius. Pairs whose bound is under max(distance_cutoff, margin) are refined: spheres by
+    the closed-form point–segment distance, boxes and cylinders by the golden-section lower
+    bound (exact up to its slack, always from below). The others keep their lower bound.
     """
     batch, ncap = a.shape[1:]
     k = obstacles.count
-    kind, size, pose = obstacles.kind, obstacles.size, obstacles.pose
+    size, pose = obstacles.size, obstacles.pose
+    kf = obstacles.kind.to(a.dtype)
+    sphere = kf * (2.0 - kf)  # 1 for SPHERE (1), 0 for BOX (0) and CYLINDER (2)
+    cylinder = kf * (kf - 1.0) * 0.5  # 1 for CYLINDER only
     centre = pose[..., :3, 3].permute(2, 0, 1)  # (3, B, K)
-    sphere = (kind == SPHERE).to(a.dtype)
     # Bounding radius (B, K): the radius for spheres, |half-extents| for boxes and
     # sqrt(r^2 + half_length^2) for cylinders (their third size entry is 0 by convention; a
     # non-zero one only makes the bound larger).
     full = torch.linalg.vector_norm(size, dim=-1)
     bound = torch.addcmul(full, sphere, size[..., 0] - full)
     unused = (~obstacles.valid).to(a.dtype) * BIG
-    dist = point_segment_distance(centre.unsqueeze(2), a.unsqueeze(3), b.unsqueeze(3))  # (B, C, K)
-    dist = dist - radius.unsqueeze(-1) - (bound + unused).unsqueeze(1)
+    dist = centre_segment_distance(centre, a, b) - radius.unsqueeze(-1) + (unused - bound).unsqueeze(1)
 
-    # Boxes and cylinders under the cut-off: refine. Spheres are pushed out of the selection.
     threshold = max(cfg.distance_cutoff, cfg.margin)
-    sel = ((dist + (sphere * BIG).unsqueeze(1)) < threshold).flatten().nonzero().squeeze(1)
-    if sel.numel():
-        cap = sel // k  # flat (b, c) index
-        obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
-        pos = centre.reshape(3, -1).index_select(1, obs)
-        rot = pose[..., :3, :3].reshape(-1, 3, 3).index_select(0, obs).permute(1, 2, 0)  # (3, 3, N)
-        local = [(rot * (end.reshape(3, -1).index_select(1, cap) - pos).unsqueeze(1)).sum(0) for end in (a, b)]
-        sz = size.reshape(-1, 3).index_select(0, obs).T  # (3, N)
-        cylinder = (kind == CYLINDER).reshape(-1).index_select(0, obs).to(a.dtype)
-        core = torch.lerp(sz, cylinder_core(sz[0], sz[1]), cylinder)
-        d = segment_sdf_lower_bound(local[0], local[1], core, cylinder, cfg.golden_iterations)
-        dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
+    sel = (dist < threshold).flatten().nonzero().squeeze(1)
+    if sel.numel() == 0:
+        return dist
+    cap = sel // k  # flat (b, c) index
+    obs = sel - cap * k + (cap // ncap) * k  # flat (b, k) index
+    # One gather per side: segment ends (3, 2, N) and obstacle rows (17, N) =
+    # rotation (9, row-major), centre (3), size (3), sphere, cylinder.
+    ends = torch.stack((a, b), dim=1).reshape(3, 2, -1).index_select(2, cap)
+    table = torch.cat(
+        (pose[..., :3, :3].reshape(batch, k, 9), pose[..., :3, 3], size, sphere.unsqueeze(-1), cylinder.unsqueeze(-1)),
+        dim=-1,
+    )
+    rows = table.reshape(batch * k, 17).index_select(0, obs).T
+    rot, pos, sz, is_sphere, is_cyl = rows[:9].reshape(3, 3, -1), rows[9:12], rows[12:15], rows[15], rows[16]
+    rel = ends - pos.unsqueeze(1)  # (3, 2, N)
+    local = (rot.unsqueeze(2) * rel.unsqueeze(1)).sum(0)  # R^T (x - t): (3, 2, N)
+    # Spheres: zero core, rounded by their radius. Boxes: half-extents. Cylinders: their core.
+    core = torch.lerp(sz, cylinder_core(sz[0], sz[1]), is_cyl) * (1.0 - is_sphere)
+    convex = segment_sdf_lower_bound(local[:, 0], local[:, 1], core, is_cyl, cfg.golden_iterations)
+    exact_sphere = point_segment_distance(torch.zeros_like(pos), local[:, 0], local[:, 1]) - sz[0]
+    d = torch.lerp(convex, exact_sphere, is_sphere)
+    dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
     return dist
+
+
+def centre_segment_distance(centre: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """A lower bound (B, C, K) of the distance from points centre (3, B, K) to segments a–b (3, B, C).
+
+    Expanded in dot products on (B, C, K) rows, which avoids building (3, B, C, K) tensors;
+    the float rounding of the expansion (about 1e-7 m^2 on squared distances of ~1 m scenes) is
+    covered by subtracting ROUNDING, so the value stays a lower bound.
+    """
+    d = b - a
+    dd = dot(d, d).clamp_min(1e-12).unsqueeze(-1)  # (B, C, 1)
+    pd = sum(d[i].unsqueeze(-1) * centre[i].unsqueeze(1) for i in range(3))  # p.d  (B, C, K)
+    pa = sum(a[i].unsqueeze(-1) * centre[i].unsqueeze(1) for i in range(3))  # p.a
+    ad = dot(a, d).unsqueeze(-1)
+    aa = dot(a, a).unsqueeze(-1)
+    pp = dot(centre, centre).unsqueeze(1)
+    apd = pd - ad  # (p - a).d
+    s = (apd / dd).clamp_(0.0, 1.0)
+    sq = (pp + aa - 2.0 * pa) - s * (2.0 * apd - s * dd)  # |p - a - s d|^2
+    return sq.clamp_min_(0.0).sqrt_() - ROUNDING
 
 
 def _row_min(d: torch.Tensor) -> torch.Tensor:

@@ -16,6 +16,7 @@ from typing import Sequence, Union
 
 import torch
 
+from tscli.kinematics import rotations
 from tscli.errors import TaskspaceError
 
 BOX, SPHERE, CYLINDER = 0, 1, 2
@@ -187,12 +188,4 @@ def quat_to_matrix(quat_xyzw: Sequence[float], where: str = "quaternion") -> tor
     n = torch.linalg.vector_norm(q)
     if q.shape != (4,) or not n > 1e-9:
         raise ObstacleError(f"{where}: quaternion must be 4 numbers (x, y, z, w) with non-zero norm")
-    x, y, z, w = (q / n).tolist()
-    return torch.tensor(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ],
-        dtype=torch.float64,
-    )
+    return rotations.quat_to_matrix(q)

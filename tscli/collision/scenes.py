@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from tscli.kinematics import rotations
 from tscli.collision.obstacles import CYLINDER, SPHERE, Obstacles
 from tscli.robots.pack import RobotPack
 
@@ -46,22 +47,9 @@ def random_obstacles(
     centre[..., 2] = (centre[..., 2] + centre_z).clamp_min(0.0)
     quat = torch.randn(batch, count, 4, generator=g, dtype=f64)
     pose = torch.eye(4, dtype=f64).repeat(batch, count, 1, 1)
-    pose[..., :3, :3] = quat_xyzw_to_matrix(quat / torch.linalg.vector_norm(quat, dim=-1, keepdim=True))
+    pose[..., :3, :3] = rotations.quat_to_matrix(quat)
     pose[..., :3, 3] = centre
     first = count if min_count is None else min_count
     n_valid = torch.randint(first, count + 1, (batch, 1), generator=g)
     valid = torch.arange(count).unsqueeze(0) < n_valid
     return Obstacles(kind=kind, pose=pose.to(dtype), size=size.to(dtype), valid=valid)
-
-
-def quat_xyzw_to_matrix(q: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices (..., 3, 3) of unit quaternions (..., 4) in (x, y, z, w) order."""
-    x, y, z, w = q.unbind(-1)
-    return torch.stack(
-        (
-            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
-        ),
-        dim=-1,
-    ).reshape(*q.shape[:-1], 3, 3)
