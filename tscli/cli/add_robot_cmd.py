@@ -10,8 +10,6 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from tscli.robots.import_simplify import DEFAULT_MAX_FACES
-from tscli.robots.importer import ImportOptions, import_robot
 
 console = Console()
 
@@ -26,13 +24,18 @@ def add_robot(
         None, "--out", help="Write DIR/<id> (default: the per-user pack folder); list it with --robot-path DIR."),
     force: bool = typer.Option(False, "--force", help="Replace an existing pack folder at the destination."),
     samples: int = typer.Option(5000, "--samples", help="Random configurations for the allowed-collision pairs."),
-    max_faces: int = typer.Option(DEFAULT_MAX_FACES, "--max-faces", help="Face budget per link collision mesh."),
+    max_faces: Optional[int] = typer.Option(
+        None, "--max-faces", help="Face budget per link collision mesh (default 2000)."),
     vendor: Optional[str] = typer.Option(None, "--vendor", help="Vendor name for robot.toml."),
     model: Optional[str] = typer.Option(None, "--model", help="Model name for robot.toml (default: robot name)."),
     robot_path: Optional[list[Path]] = typer.Option(
         None, "--robot-path", help="Extra pack folder(s) searched when checking that the id is new."),
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
+    from tscli.robots.import_simplify import DEFAULT_MAX_FACES  # heavy imports only when the command runs
+    from tscli.robots.importer import ImportOptions, import_robot
+
+    max_faces = DEFAULT_MAX_FACES if max_faces is None else max_faces
     with console.status("importing, sampling collisions and reach..."):
         report = import_robot(ImportOptions(
             urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,

@@ -21,18 +21,12 @@ err_console = Console(stderr=True)
 
 
 def _register_commands() -> None:
-    # Each module adds its commands; imported here so `taskspace --help` lists them all.
-    from tscli.cli import robots_cmd
+    # Each module adds its commands; they import the heavy libraries inside the commands, so
+    # `taskspace --help` stays fast.
+    from tscli.cli import (add_robot_cmd, bench_cmd, eval_cmd, ik_cmd, render_cmd, report_cmd, robots_cmd,
+                           train_cmd)
 
-    for module in (robots_cmd,):
-        module.register(app)
-    for name in ("add_robot_cmd", "ik_cmd", "bench_cmd", "train_cmd", "eval_cmd", "report_cmd", "render_cmd"):
-        try:
-            module = __import__(f"tscli.cli.{name}", fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"tscli.cli.{name}":
-                raise
-            continue
+    for module in (robots_cmd, add_robot_cmd, ik_cmd, bench_cmd, train_cmd, eval_cmd, report_cmd, render_cmd):
         module.register(app)
 
 

@@ -12,7 +12,6 @@ from rich.console import Console
 from rich.table import Table
 
 from tscli.errors import TaskspaceError
-from tscli.ik.user_poses import check_pose, read_pose_file, solve_poses
 from tscli.robots.registry import get_pack
 
 console = Console()
@@ -32,6 +31,8 @@ def ik_command(
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
 ) -> None:
     """Solve inverse kinematics (random restarts, joint limits enforced) for target poses."""
+    from tscli.ik.user_poses import check_pose, read_pose_file, solve_poses  # torch: only when run
+
     if (pose is None) == (poses is None):
         raise TaskspaceError("give exactly one of --pose X Y Z QX QY QZ QW or --poses FILE.json")
     if pose is not None:

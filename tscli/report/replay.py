@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import tscli.sim  # noqa: F401  (imports pybullet without its banner)
 import pybullet as p
 from PIL import Image, ImageDraw
 

@@ -4,3 +4,9 @@ Used for the optional dynamic mode, to cross-check the batched torch feasibility
 (`tscli.sim.verify`), for rendered snapshots and GIFs (`tscli.sim.render`), and as the naive
 per-env baseline of `taskspace bench env` (`tscli.sim.naive_baseline`).
 """
+
+from tscli.sim.quiet import quiet_fds
+
+with quiet_fds():
+    # PyBullet's C module prints a build banner to stdout on first import; later imports reuse it.
+    import pybullet  # noqa: F401
