@@ -191,3 +191,33 @@ def test_bad_inputs_raise_taskspace_errors(setup):
     with pytest.raises(ObstacleError):
         Obstacles.from_specs([[Sphere(center=(0, 0, 0), radius=1.0)] * 3], count=2)
     assert issubclass(CollisionModelError, TaskspaceError) and issubclass(ObstacleError, TaskspaceError)
+
+
+def test_works_on_the_fused_kinematics_frames(setup):
+    """The model maps capsules by name, so tscli.kinematics' frame list works as well as pk's."""
+    from tscli.kinematics import Kinematics
+
+    pack, fk, model, _ = setup
+    kin = Kinematics.from_pack(pack, dtype=torch.float32)
+    fused = CollisionModel.from_pack(pack, kin.link_names, config=WORKSPACE)
+    q = torch.tensor([pack.home, FOLDED, TOOL_DOWN_LOW], dtype=torch.float32)
+    mine, ref = fused.check(kin.link_poses(q), q), model.check(fk(q.double()).float(), q)
+    for name in mine.FLAGS:
+        assert torch.equal(getattr(mine, name), getattr(ref, name)), name
+    assert torch.allclose(mine.min_self_distance, ref.min_self_distance, atol=1e-5)
+
+
+def test_obstacle_tensor_validation():
+    good = Obstacles.from_specs([[Box(center=(0, 0, 0), half_extents=(0.1, 0.1, 0.1)), Cylinder((1, 0, 0), 0.1, 0.2)]])
+    good.validate()
+    bad_kind = Obstacles(good.kind.clone(), good.pose, good.size, good.valid)
+    bad_kind.kind[0, 0] = 7
+    bad_size = Obstacles(good.kind, good.pose, good.size.clone(), good.valid)
+    bad_size.size[0, 1, 1] = 0.0  # cylinder half-length
+    bad_shape = Obstacles(good.kind, good.pose[:, :, :3], good.size, good.valid)
+    for bad in (bad_kind, bad_size, bad_shape):
+        with pytest.raises(ObstacleError):
+            bad.validate()
+    unused = Obstacles(bad_kind.kind, good.pose, good.size, good.valid.clone())
+    unused.valid[0, 0] = False  # a bad kind in an unused slot is fine
+    unused.validate()

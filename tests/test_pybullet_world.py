@@ -154,7 +154,9 @@ def test_dynamic_mode_respects_velocity_limits_and_converges(packs):
             assert (np.abs(q - q_prev) <= vmax * substeps * dt * 1.05 + 1e-4).all()
             q_prev = q
         assert np.abs(q - target).max() < 2e-3
-        # The tool capsule body follows the moved arm; the other slot, never driven, holds still.
+        # The tool capsule body follows the moved arm (synced lazily, as contact queries do);
+        # the other slot, never driven, holds still.
+        w.sync(0)
         tool = w.slots[0].tools[0]
         pos, _ = pybullet.getBasePositionAndOrientation(tool.body, physicsClientId=w.client)
         want = w.robot(0).link_pose_world(pack.tool_link) @ tool.offset

@@ -3,8 +3,9 @@
 What is timed, per built-in robot, on one batch of random configurations (uniform inside the
 joint limits) each with its own scene of `obstacles` mixed boxes/spheres/cylinders within reach:
 - torch: `CollisionModel.check` (self pairs, tool, obstacles, floor, workspace, joint limits)
-  on precomputed float32 link poses, median of `repeats` calls after warm-up; also with the
-  fused FK (`tscli.kinematics`) included;
+  on precomputed float32 link poses, median of `repeats` calls after warm-up, in wall time and
+  in process CPU time (the latter does not count time the OS gave to other jobs); also with
+  the fused FK (`tscli.kinematics`) included;
 - FCL: `FclReference.check` (python-fcl on the collision meshes, tool capsule, obstacle
   primitives, floor box, plus the containment test) on the same configurations, one pass.
 The two results are compared per category: misses (FCL finds, torch does not; must be 0) and
@@ -16,6 +17,7 @@ is used (on the 2-core machine 1 thread won: many small ops, thread start-up dom
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 from pathlib import Path
@@ -33,14 +35,14 @@ from tscli.robots.pack import RobotPack, load_pack
 COLLISION_CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
 
 
-def _median_seconds(fn, repeats: int, warmup: int = 3) -> float:
+def _median_seconds(fn, repeats: int, warmup: int = 3, clock=time.perf_counter) -> float:
     for _ in range(warmup):
         fn()
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times)
 
 
@@ -64,6 +66,7 @@ def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threa
     obs = scenes.obstacles
 
     check_s = _median_seconds(lambda: model.check(poses, q, obs), repeats)
+    check_cpu_s = _median_seconds(lambda: model.check(poses, q, obs), repeats, clock=time.process_time)
     with_fk_s = _median_seconds(lambda: model.check(kin.link_poses(q), q, obs), repeats)
     report = model.check(poses, q, obs)
 
@@ -77,6 +80,7 @@ def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threa
         "obstacles": obstacles,
         "ms_per_batch": check_s * 1e3,
         "configs_per_s": batch / check_s,
+        "configs_per_cpu_s": batch / max(check_cpu_s, 1e-9),
         "configs_per_s_with_fk": batch / with_fk_s,
         "fcl_configs_per_s": batch / fcl_s,
         "missed_vs_fcl": sum(s.missed for s in stats.values()),
@@ -122,8 +126,9 @@ def run_collision_bench(
     Top-level keys: configs_per_s (all robots' configs / total check time), batch,
     missed_vs_fcl (sum over robots and categories), false_alarm_rate (false alarms / FCL-free
     cases over the collision categories self, obstacle, tool, floor), fcl_configs_per_s,
-    speedup_vs_fcl, configs_per_s_with_fk, threads, threads_measured, false_alarm_rate_by_category,
-    robots (per-robot details).
+    speedup_vs_fcl, configs_per_s_with_fk, configs_per_cpu_s (the same check timed with process
+    CPU time: robust to other jobs on a shared machine), load_average_1min, threads,
+    threads_measured, false_alarm_rate_by_category, robots (per-robot details).
     """
     root = packs_root or Path(robot_packs.__file__).parent
     ids = list(robots or robot_packs.BUILTIN_IDS)
@@ -156,6 +161,8 @@ def run_collision_bench(
         "fcl_configs_per_s": fcl_rate,
         "speedup_vs_fcl": configs_per_s / fcl_rate,
         "configs_per_s_with_fk": total_rate("configs_per_s_with_fk"),
+        "configs_per_cpu_s": total_rate("configs_per_cpu_s"),
+        "load_average_1min": os.getloadavg()[0],
         "obstacles": obstacles,
         "threads": chosen,
         "threads_measured": {str(k): v for k, v in measured.items()},

@@ -4,17 +4,29 @@
     doc = evaluate(policy, ["crx10ia", "ur5e"], EvalSettings(episodes=2000, seed=1000))
     write_eval_json(doc, "eval.json")            # refuses to overwrite without force=True
 
-Metric definitions: `tscli.eval.metrics` and docs/eval-and-report.md.
+Metric definitions: `tscli.eval.metrics` and docs/eval-and-report.md. The names below are
+imported on first use, so that `import tscli.eval.settings` (the CLI at start-up) does not pull
+in torch, the env and PyBullet.
 """
 
-from tscli.eval.errors import EvalError
-from tscli.eval.metrics import robot_metrics, summary_stats, wilson_interval
-from tscli.eval.policy import LoadedPolicy, check_run_folder, load_checkpoint, load_run
-from tscli.eval.results import evaluate, read_eval_json, save_in_run, write_eval_json
-from tscli.eval.runner import RobotEval, evaluate_robot
-from tscli.eval.settings import EvalSettings
-from tscli.eval.source import PolicyChoice, choose_policy, newest_run
+from importlib import import_module
 
-__all__ = ["EvalError", "EvalSettings", "LoadedPolicy", "PolicyChoice", "RobotEval", "check_run_folder",
-           "choose_policy", "evaluate", "evaluate_robot", "load_checkpoint", "load_run", "newest_run",
-           "read_eval_json", "robot_metrics", "save_in_run", "summary_stats", "wilson_interval", "write_eval_json"]
+_EXPORTS = {
+    "EvalError": "tscli.eval.errors",
+    "robot_metrics": "tscli.eval.metrics", "summary_stats": "tscli.eval.metrics", "wilson_interval": "tscli.eval.metrics",
+    "LoadedPolicy": "tscli.eval.policy", "check_run_folder": "tscli.eval.policy", "load_checkpoint": "tscli.eval.policy",
+    "load_run": "tscli.eval.policy",
+    "evaluate": "tscli.eval.results", "read_eval_json": "tscli.eval.results", "save_in_run": "tscli.eval.results",
+    "write_eval_json": "tscli.eval.results",
+    "RobotEval": "tscli.eval.runner", "evaluate_robot": "tscli.eval.runner",
+    "EvalSettings": "tscli.eval.settings",
+    "PolicyChoice": "tscli.eval.source", "choose_policy": "tscli.eval.source", "newest_run": "tscli.eval.source",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'tscli.eval' has no attribute {name!r}")

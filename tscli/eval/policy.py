@@ -21,6 +21,7 @@ from typing import Callable
 
 import torch
 
+from tscli.env.reach_env import NUM_ACTIONS
 from tscli.eval.errors import EvalError
 from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, RECIPE_FILE, RUN_FILE
 
@@ -45,6 +46,7 @@ class LoadedPolicy:
         trained_steps: total env steps of training when the weights were saved (selects the
             action-scaling phase at evaluation), or None: the recipe's last phase.
         robots_trained: robots of the training run, if known.
+        observation_terms: observation term names the policy was exported with (policy.json), if known.
     """
 
     module: Callable[[torch.Tensor], torch.Tensor]
@@ -56,6 +58,7 @@ class LoadedPolicy:
     recipe_path: Path | None = None
     trained_steps: int | None = None
     robots_trained: tuple[str, ...] = ()
+    observation_terms: tuple[str, ...] = ()
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         """Deterministic actions (B, A) for observations (B, D)."""
@@ -127,7 +130,8 @@ def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
                         action_dim=act_dim if act_dim is not None else meta.get("action_dim"), source=path,
                         kind="torchscript", run_dir=run_dir,
                         recipe_path=run_dir / RECIPE_FILE if run_dir is not None else None,
-                        robots_trained=tuple(meta.get("robots_trained", ())))
+                        robots_trained=tuple(meta.get("robots_trained", ())),
+                        observation_terms=tuple(meta.get("observation_terms", ())))
 
 
 def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
@@ -156,8 +160,6 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
     obs_dim, act_dim = _dims_from_state(actor_state)
     cfg = dict(to_rsl_rl_config(recipe)["actor"])
     cfg.pop("class_name")
-    from tscli.env.reach_env import NUM_ACTIONS
-
     obs = TensorDict({OBS_GROUP: torch.zeros(1, obs_dim)}, batch_size=[1])
     model = MLPModel(obs, {"actor": [OBS_GROUP]}, "actor", NUM_ACTIONS, **cfg)
     try:
@@ -173,7 +175,8 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
     return LoadedPolicy(module=module, observation_dim=obs_dim, action_dim=act_dim, source=path,
                         kind="rsl-rl checkpoint", run_dir=run_dir, recipe_path=run_dir / RECIPE_FILE,
                         trained_steps=int(trained) if trained is not None else None,
-                        robots_trained=tuple(meta.get("robots_trained", recipe.env.robots)))
+                        robots_trained=tuple(meta.get("robots_trained", recipe.env.robots)),
+                        observation_terms=tuple(meta.get("observation_terms", ())))
 
 
 def load_checkpoint(path: Path) -> LoadedPolicy:

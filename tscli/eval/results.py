@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from tscli.eval.errors import EvalError
+from tscli.eval.json_text import dumps
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
@@ -93,7 +94,7 @@ def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
     out = []
     for robot_id in doc["robots"]:
         path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], doc["robots"][robot_id]["episodes"])
-        atomic_write_text(path, json.dumps(one_robot(doc, robot_id), indent=1) + "\n")
+        atomic_write_text(path, dumps(one_robot(doc, robot_id)))
         out.append(path)
     return out
 
@@ -103,7 +104,7 @@ def write_eval_json(doc: dict, path: Path, force: bool = False) -> Path:
     path = Path(path)
     if path.exists() and not force:
         raise EvalError(f"{path} exists; fix: pass --force to overwrite it, or choose another --json path")
-    atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    atomic_write_text(path, dumps(doc))
     return path
 
 

@@ -20,6 +20,7 @@ import torch
 
 from tscli.env.actions import phase_at
 from tscli.env.metrics import EPISODE_FIELDS
+from tscli.env.observations import OBSERVATION_TERMS
 from tscli.env.reach_env import ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
@@ -67,13 +68,21 @@ def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, r
                          obstacle_observations: int) -> str | None:
     """A one-line explanation if the policy's input/output sizes differ from the env's, else None."""
     if policy.observation_dim is not None and policy.observation_dim != env_dim:
+        head = (f"policy {policy.source} takes observations of size {policy.observation_dim}, but the env of robot "
+                f"{robot_id!r} with recipe {recipe_label} gives {env_dim}")
+        terms = list(OBSERVATION_TERMS)
+        if policy.observation_terms and list(policy.observation_terms) != terms:
+            added = [t for t in terms if t not in policy.observation_terms]
+            lacks = [t for t in policy.observation_terms if t not in terms]
+            return (f"{head}: the policy was exported with other observation terms (this build adds "
+                    f"{added or 'none'}, lacks {lacks or 'none'}); fix: retrain with this version of taskspace, "
+                    f"or evaluate with the version that trained it")
         base = env_dim - 10 * obstacle_observations
         k = (policy.observation_dim - base) / 10
         hint = (f" (the policy's width matches env.obstacle_observations = {int(k)}, this env uses "
                 f"{obstacle_observations})" if k >= 0 and k == int(k) else "")
-        return (f"policy {policy.source} takes observations of size {policy.observation_dim}, but the env of robot "
-                f"{robot_id!r} with recipe {recipe_label} gives {env_dim}{hint}; fix: evaluate with the recipe the "
-                f"policy was trained with (drop the --set that changes it)")
+        return (f"{head}{hint}; fix: evaluate with the recipe the policy was trained with (drop the --set that "
+                f"changes it)")
     if policy.action_dim is not None and policy.action_dim != env_actions:
         return (f"policy {policy.source} outputs {policy.action_dim} actions, but the env of robot {robot_id!r} with "
                 f"recipe {recipe_label} takes {env_actions} (dx, dy, dz, droll, dpitch, dyaw); fix: pass a "

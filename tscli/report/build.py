@@ -70,8 +70,13 @@ def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
 
 
 def write_report(run_dir: Path, out: Path | None = None, force: bool = False, seed: int = DEFAULT_SEED,
-                 short_eval_episodes: int = SHORT_EVAL_EPISODES, on_status: Status | None = None) -> ReportResult:
-    """Write the report of `run_dir` (default RUN/report.md); refuse to overwrite without `force`."""
+                 short_eval_episodes: int = SHORT_EVAL_EPISODES, snapshot_episodes: int = SNAPSHOT_EPISODES,
+                 on_status: Status | None = None) -> ReportResult:
+    """Write the report of `run_dir` (default RUN/report.md); refuse to overwrite without `force`.
+
+    Args:
+        snapshot_episodes: recorded evaluation episodes rendered per robot (0: no renders).
+    """
     status = on_status or (lambda _msg: None)
     run_dir = Path(run_dir)
     check_run_folder(run_dir, (RECIPE_FILE, RUN_FILE, METRICS_FILE))
@@ -113,12 +118,13 @@ def write_report(run_dir: Path, out: Path | None = None, force: bool = False, se
     registry = discover()
     snapshots: dict[str, Path] = {}
     for rid, r in robots.items():
-        trajs = [EpisodeTrajectory.from_json(t) for t in r.get("trajectories", [])][:SNAPSHOT_EPISODES]
+        trajs = [EpisodeTrajectory.from_json(t) for t in r.get("trajectories", [])][:snapshot_episodes]
         if not trajs or rid not in registry.packs:
             continue
         status(f"rendering {rid}")
         doc = chosen[rid][1]
-        env_cfg = eval_recipe(Path(doc["recipe"]) if doc.get("recipe", "").endswith(".toml") else None,
+        recipe_file = Path(doc.get("recipe") or "-")
+        env_cfg = eval_recipe(recipe_file if recipe_file.suffix == ".toml" and recipe_file.is_file() else None,
                               doc.get("overrides", [])).env
         path = render_snapshots(trajs, registry.get(rid), env_cfg, figs / f"snapshots-{rid}.png",
                                 f"{rid}: evaluation episodes (seed {doc['seed']})")

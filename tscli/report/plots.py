@@ -114,7 +114,7 @@ def _log_bins(values: list[np.ndarray], floor: float, count: int = 40) -> tuple[
 
 def plot_final_errors(details: Mapping[str, Mapping[str, list]], path: Path, pos_tol: float,
                       angle_tol: float, title: str) -> Path:
-    """Histograms (log-spaced bins) of final distance and angle per robot from eval episode details."""
+    """Histograms (log-spaced bins, normalised per robot) of final distance and angle from eval episode details."""
     fig, axes = _figure(11.0, 3.8, 2)
     for ax, key, floor, tol, label in ((axes[0], "final_distance_m", 1e-4, pos_tol, "final distance (m)"),
                                        (axes[1], "final_angle_deg", 1e-2, angle_tol, "final angle (deg)")):
@@ -122,11 +122,11 @@ def plot_final_errors(details: Mapping[str, Mapping[str, list]], path: Path, pos
         bins, lo = _log_bins(list(values.values()), floor)
         for i, (rid, v) in enumerate(values.items()):
             ax.hist(np.clip(v, lo, None), bins=bins, histtype="step", linewidth=1.6, color=f"C{i}",
-                    label=f"{rid} (n={v.size})")
+                    weights=np.full(v.size, 1.0 / max(v.size, 1)), label=f"{rid} (n={v.size})")
         ax.axvline(tol, color="k", linestyle="--", linewidth=1.0, label=f"tolerance {tol:g}")
         ax.set_xscale("log")
         ax.set_xlabel(f"{label}, log scale")
-        ax.set_ylabel("episodes")
+        ax.set_ylabel("fraction of episodes per bin")
         ax.grid(True, alpha=0.3)
     axes[0].set_title("(a) final distance to target", fontsize=10)
     axes[1].set_title("(b) final orientation error", fontsize=10)

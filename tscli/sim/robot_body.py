@@ -49,6 +49,7 @@ class RobotBody:
             `calculateInverseKinematics` results and limit lists).
         collision_links: the pack's links with collision geometry (`pack.link_names`), as indices.
         ghosts: PyBullet link index → ghost body (margin-0 hull of the pack mesh) used by contact queries.
+        ghosts_stale: the robot moved since the ghosts were last synced.
     """
 
     pack: RobotPack
@@ -62,6 +63,7 @@ class RobotBody:
     movable_joints: list[int]
     collision_links: list[int] = field(default_factory=list)
     ghosts: dict[int, int] = field(default_factory=dict)
+    ghosts_stale: bool = True
 
     @staticmethod
     def load(pack: RobotPack, client: int, base_position: Sequence[float] = (0.0, 0.0, 0.0),
@@ -135,7 +137,7 @@ class RobotBody:
         pos, orn = matrix_to_pose(root_new)
         p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=self.client)
         self.base_position = tuple(float(v) for v in base_position)
-        self.sync_ghosts()
+        self.ghosts_stale = True
 
     def set_q(self, q: Sequence[float]) -> None:
         """Set the pack's joints (rad / m, `pack.joint_names` order) kinematically, zero velocity."""
@@ -143,7 +145,7 @@ class RobotBody:
         if len(values) != len(self.joint_indices):
             raise SimError(f"{self.pack.id}: expected {len(self.joint_indices)} joint values, got {len(values)}")
         p.resetJointStatesMultiDof(self.body, self.joint_indices, values, physicsClientId=self.client)
-        self.sync_ghosts()
+        self.ghosts_stale = True
 
     def park_ghosts(self) -> None:
         """Move the ghost bodies far below the floor (TinyRenderer would draw their collision
@@ -151,16 +153,29 @@ class RobotBody:
         for i, ghost in enumerate(self.ghosts.values()):
             p.resetBasePositionAndOrientation(ghost, (self.base_position[0], self.base_position[1], -100.0 - 2.0 * i),
                                               (0, 0, 0, 1), physicsClientId=self.client)
+        self.ghosts_stale = True
+
+    def mark_moved(self) -> None:
+        """Note that the joints changed outside `set_q` (a simulation step): ghosts need a sync."""
+        self.ghosts_stale = True
 
     def sync_ghosts(self) -> None:
-        """Move the ghost bodies to their links' current frames (after joints or placement change)."""
-        for link, ghost in self.ghosts.items():
-            if link == ROOT:
-                pos, orn = matrix_to_pose(self.link_pose_world(self.link_names[ROOT]))
-            else:
-                state = p.getLinkState(self.body, link, computeForwardKinematics=True, physicsClientId=self.client)
-                pos, orn = state[4], state[5]
-            p.resetBasePositionAndOrientation(ghost, pos, orn, physicsClientId=self.client)
+        """Move the ghost bodies to their links' current frames if the robot moved since the last sync.
+
+        Syncing is lazy (the contact queries call it), so placing robots and stepping the
+        simulation do not pay for it.
+        """
+        if not self.ghosts_stale:
+            return
+        c = self.client
+        links = [i for i in self.ghosts if i != ROOT]
+        states = p.getLinkStates(self.body, links, computeForwardKinematics=True, physicsClientId=c) if links else []
+        for link, state in zip(links, states):
+            p.resetBasePositionAndOrientation(self.ghosts[link], state[4], state[5], physicsClientId=c)
+        if ROOT in self.ghosts:
+            pos, orn = matrix_to_pose(self.link_pose_world(self.link_names[ROOT]))
+            p.resetBasePositionAndOrientation(self.ghosts[ROOT], pos, orn, physicsClientId=c)
+        self.ghosts_stale = False
 
     def get_q(self) -> np.ndarray:
         """Current joint positions (n,) in `pack.joint_names` order."""

@@ -59,6 +59,7 @@ class Slot:
         target: target marker body id, or None before the first `set_target`.
         outline: workspace outline body id, or None.
         path: the tool-path trace, or None before the first point.
+        tool_stale: the robot moved since the tool bodies were last placed.
     """
 
     index: int
@@ -72,3 +73,4 @@ class Slot:
     target: int | None = None
     outline: int | None = None
     path: PathTrace | None = None
+    tool_stale: bool = True

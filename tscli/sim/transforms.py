@@ -86,3 +86,10 @@ def segment_frame(p0: Sequence[float], p1: Sequence[float]) -> tuple[np.ndarray,
         x /= np.linalg.norm(x)
         out[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
     return out, length
+
+
+def as_numpy(x) -> np.ndarray:
+    """A numpy array from a numpy array, a (nested) list or a torch tensor (moved to the CPU)."""
+    if hasattr(x, "detach"):
+        x = x.detach().cpu().numpy()
+    return np.asarray(x)

@@ -25,7 +25,8 @@ from tscli.collision.tool import ToolGeometry
 from tscli.robots.pack import RobotPack
 from tscli.sim.contacts import CATEGORIES
 from tscli.sim.errors import SimError
-from tscli.sim.world import PyBulletWorld, _np
+from tscli.sim.transforms import as_numpy as _np
+from tscli.sim.world import PyBulletWorld
 
 
 @dataclass

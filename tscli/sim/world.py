@@ -4,8 +4,8 @@ Layout: slot i's robot has its base_link frame at world (i * spacing_m, 0, 0), i
 orientation, so robots of different slots never touch; every pose a caller gives or gets is in
 that slot's base frame. One floor plane (world z = floor_z_m) serves all slots.
 
-Per slot the world holds the robot (from its pack URDF, fixed base, collision margins 0), up to
-K obstacle bodies (boxes, spheres, cylinders; unused ones parked far below), the tool capsules
+Per slot the world holds the robot (from its pack URDF, fixed base; contact queries use margin-0
+"ghost" hulls of its link meshes, see `tscli.sim.robot_body`), up to K obstacle bodies (boxes, spheres, cylinders; unused ones parked far below), the tool capsules
 (bodies that follow the tool link), and, when built with `visuals=True`, a target frame marker,
 a workspace outline and a tool-path trace for rendering.
 
@@ -36,7 +36,8 @@ from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, frame_parts,
 from tscli.sim.robot_body import RobotBody
 from tscli.sim.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
 from tscli.sim.slot import ObstacleBody, Slot, ToolBody
-from tscli.sim.transforms import matrix_to_pose, pose_to_matrix, segment_frame, translation
+from tscli.sim.transforms import as_numpy as _np
+from tscli.sim.transforms import matrix_to_pose, segment_frame, translation
 
 FLOOR_RGBA = (0.50, 0.53, 0.57, 1.0)
 GRID_CELL = 0.25
@@ -48,13 +49,6 @@ ISOLATE_SHIFT_M = 1000.0
 def pack_reach(pack: RobotPack) -> float:
     """The reach (m) used to scale markers and spacing: measured if the pack has it, else the data sheet's."""
     return float(pack.datasheet.reach_measured_m or pack.datasheet.reach_m)
-
-
-def _np(x) -> np.ndarray:
-    """A float64/int/bool numpy array from a numpy array, list or torch tensor."""
-    if hasattr(x, "detach"):
-        x = x.detach().cpu().numpy()
-    return np.asarray(x)
 
 
 class PyBulletWorld:
@@ -104,6 +98,7 @@ class PyBulletWorld:
         p.setGravity(0.0, 0.0, gravity, physicsClientId=self.client)
         p.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, physicsClientId=self.client)
         self.shapes = ShapeFactory(self.client)
+        self._skip_cache: dict[str, set[str]] = {}
         self.floor = self._make_floor(len(self.packs), reach)
         self.slots: list[Slot] = []
         for i, pack in enumerate(self.packs):
@@ -140,11 +135,12 @@ class PyBulletWorld:
         if unknown:
             raise SimError(f"tool.skip_links: {sorted(unknown)} are not collision links of {pack.id}")
         li = robot.link_index
+        skip = self._tool_skip_links(pack) if self.contact_queries else set(pack.link_names)
         slot = Slot(
             index=index,
             robot=robot,
             tool_link=tool_link,
-            tool_links=[li[n] for n in pack.link_names if n not in self._tool_skip_links(pack)],
+            tool_links=[li[n] for n in pack.link_names if n not in skip],
             self_pairs=[(li[a], li[b]) for a, b in pack.checked_pairs()],
             floor_links=[li[n] for n in pack.link_names if robot.movable_depth[n] > 0],
         )
@@ -165,12 +161,14 @@ class PyBulletWorld:
             return set(self.tool.skip_links)
         if not self.tool.capsules:
             return set()
-        from tscli.collision.model import CollisionModel
-        from tscli.kinematics.kinematics import Kinematics
+        if pack.id not in self._skip_cache:
+            from tscli.collision.model import CollisionModel
+            from tscli.kinematics.kinematics import Kinematics
 
-        kin = Kinematics.from_pack(pack, tool_link=self.tool.link, dtype=torch.float64)
-        model = CollisionModel.from_pack(pack, kin.link_names, tool=self.tool)
-        return set(pack.link_names) - set(model.tool_links)
+            kin = Kinematics.from_pack(pack, tool_link=self.tool.link, dtype=torch.float64)
+            model = CollisionModel.from_pack(pack, kin.link_names, tool=self.tool)
+            self._skip_cache[pack.id] = set(pack.link_names) - set(model.tool_links)
+        return self._skip_cache[pack.id]
 
     # ---------------------------------------------------------------- access
     def __len__(self) -> int:
@@ -194,7 +192,7 @@ class PyBulletWorld:
         """Place slot's robot at joints q (n,) (`pack.joint_names` order), kinematically."""
         s = self._slot(slot)
         s.robot.set_q(_np(q).astype(np.float64).reshape(-1))
-        self._sync_tool(s)
+        s.tool_stale = True
 
     def set_configurations(self, slots: Sequence[int], q_batch) -> None:
         """Place several robots: q_batch (S, n) (or a list of per-slot sequences) for `slots` (S,)."""
@@ -220,7 +218,19 @@ class PyBulletWorld:
         s = self._slot(slot)
         return s.robot.link_pose(s.tool_link)
 
+    def sync(self, slot: int) -> None:
+        """Bring slot's contact ghosts and tool bodies to the robot's current link frames.
+
+        Lazy: the contact queries and the renderer call it; placing and stepping only mark the
+        slot as moved.
+        """
+        s = self._slot(slot)
+        s.robot.sync_ghosts()
+        if s.tool_stale:
+            self._sync_tool(s)
+
     def _sync_tool(self, s: Slot) -> None:
+        s.tool_stale = False
         if not s.tools:
             return
         world = s.robot.link_pose_world(s.tool_link)
@@ -253,8 +263,8 @@ class PyBulletWorld:
         for _ in range(substeps):
             p.stepSimulation(physicsClientId=c)
         for s in self.slots:
-            s.robot.sync_ghosts()
-            self._sync_tool(s)
+            s.robot.mark_moved()
+            s.tool_stale = True
         return np.stack([self._slot(slot).robot.get_q() for slot in slots])
 
     # ---------------------------------------------------------------- obstacles
@@ -372,6 +382,7 @@ class PyBulletWorld:
         """Every checked pair of the slot closer than `threshold` (m), with its distance."""
         if not self.contact_queries:
             raise SimError("this PyBulletWorld was built with contact_queries=False; contacts need True")
+        self.sync(slot)
         return slot_contacts(self._slot(slot), self.floor, threshold)
 
     def contacts(self, slot: int, margin: float = 0.0) -> dict[str, bool]:
@@ -393,6 +404,7 @@ class PyBulletWorld:
         (y + 1000 m) and this slot's contact ghosts are parked (they have no visual shape, so
         TinyRenderer would draw their hulls)."""
         target = self._slot(slot)
+        self.sync(slot)
         others = [s for s in self.slots if s.index != slot]
         for s in others:
             self._shift(s, ISOLATE_SHIFT_M)
@@ -405,8 +417,10 @@ class PyBulletWorld:
                 self._shift(s, -ISOLATE_SHIFT_M)
 
     def _shift(self, s: Slot, dy: float) -> None:
+        self.sync(s.index)
         base = s.robot.base_position
         s.robot.place((base[0], base[1] + dy, base[2]))
+        s.robot.sync_ghosts()
         bodies = [ob.body for ob in s.obstacles if ob.body >= 0] + [t.body for t in s.tools]
         bodies += [b for b in (s.target, s.outline) if b is not None]
         bodies += s.path.bodies() if s.path is not None else []

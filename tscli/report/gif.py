@@ -1,0 +1,68 @@
+"""One evaluation episode as an animated GIF (`taskspace render`).
+
+The episode is the first episode of a one-env evaluation with the given seed (the same scene
+`taskspace eval --episodes 1 --seed S` scores), recorded step by step and replayed in PyBullet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from tscli.eval.errors import EvalError
+from tscli.eval.policy import LoadedPolicy
+from tscli.eval.recipe_for_eval import eval_recipe
+from tscli.eval.runner import evaluate_robot
+from tscli.eval.settings import EvalSettings
+from tscli.eval.trajectory import EpisodeTrajectory
+from tscli.report.replay import EpisodeReplay
+from tscli.robots.registry import Registry
+from tscli.sim.render import write_gif
+
+
+@dataclass
+class RenderResult:
+    """What `render_episode_gif` wrote.
+
+    Attributes:
+        path: the GIF.
+        frames: frames in it.
+        trajectory: the recorded episode (with its outcome).
+        metrics: the one-episode eval metrics.
+    """
+
+    path: Path
+    frames: int
+    trajectory: EpisodeTrajectory
+    metrics: dict
+
+
+def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, out: Path, seed: int,
+                       overrides: list[str] = (), force: bool = False, width: int = 480, height: int = 360,
+                       fps: float = 10.0, every: int = 1) -> RenderResult:
+    """Run one seeded episode of `robot_id`, replay it in PyBullet and write an animated GIF to `out`.
+
+    Args:
+        every: keep every this-many-th step as a frame (the start and end frames are always kept).
+    """
+    out = Path(out)
+    if out.exists() and not force:
+        raise EvalError(f"{out} exists; fix: pass --force to overwrite it, or -o another file")
+    if out.suffix.lower() != ".gif":
+        raise EvalError(f"{out}: the output must be a .gif file")
+    if every < 1:
+        raise EvalError(f"--every must be at least 1, got {every}")
+    pack = registry.get(robot_id)
+    recipe = eval_recipe(policy.recipe_path, overrides)
+    label = str(policy.recipe_path) if policy.recipe_path else "<recipe defaults>"
+    result = evaluate_robot(policy, recipe, pack, EvalSettings(episodes=1, seed=seed, overrides=list(overrides),
+                                                               record_episodes=1), label)
+    if not result.trajectories:
+        raise EvalError(f"{robot_id}: the episode was not recorded")
+    traj = result.trajectories[0]
+    steps = sorted(set(range(0, traj.steps + 1, every)) | {traj.steps})
+    with EpisodeReplay(pack, recipe.env, width, height) as replay:
+        frames = replay.frames(traj, steps, label=f"{robot_id}  ")
+    hold = [frames[-1]] * max(1, int(fps))  # rest on the last frame for about a second
+    write_gif(frames + hold, out, fps=fps)
+    return RenderResult(path=out, frames=len(frames), trajectory=traj, metrics=result.metrics)
