@@ -5,7 +5,9 @@ b mod 3), q uniform inside the limits, targets FK(q + dq) with q + dq inside the
 tool step of at most 3 cm / 5° (`reachable_steps`), velocity box of control period `dt`.
 `IncrementalIK` on the `MultiRobotKinematics` batch against a seeded `PseudoInverseIK` per robot
 (same start q, same targets, same tolerance 1e-4 m / 1e-3 rad, 10 iterations, early stop,
-the same joint limits), both float32. The time per batch is the median over repeats.
+the same joint limits), both float32. The time per batch is the median over repeats, wall clock
+(`ms_per_batch`) and process CPU time (`cpu_ms_per_batch`, less sensitive to other processes
+on a shared machine); `speedup_vs_pseudoinverse` is the wall-clock ratio.
 
 Global: `global_poses` random reachable poses per robot (FK of uniform in-limit q),
 `GlobalIK` with random restarts; solve rate, solves/s, joint-limit violations. Baseline:
@@ -36,13 +38,15 @@ POSITION_TOLERANCE = 1e-4
 ANGLE_TOLERANCE = 1e-3
 
 
-def _median_ms(fn: Callable[[], object], repeats: int) -> float:
+def _median_ms(fn: Callable[[], object], repeats: int, cpu: bool = False) -> float:
+    """Median wall-clock (or process CPU) milliseconds of fn() over `repeats` calls, after a warm-up."""
+    clock = time.process_time if cpu else time.perf_counter
     fn()
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times) * 1e3
 
 
@@ -95,6 +99,7 @@ def _incremental(kins, batch: int, dt: float, repeats: int, generator: torch.Gen
     threads = min(timings, key=timings.get)
     torch.set_num_threads(threads)
     ours_ms = _median_ms(lambda: ik.solve(q0, goal, dt=dt), repeats)
+    ours_cpu_ms = _median_ms(lambda: ik.solve(q0, goal, dt=dt), repeats, cpu=True)
 
     groups = [(kin, (robot_index == r).nonzero()[:, 0]) for r, kin in enumerate(kins)]
 
@@ -104,6 +109,7 @@ def _incremental(kins, batch: int, dt: float, repeats: int, generator: torch.Gen
     base = baseline()
     base_conv = sum(int(c.sum()) for c, _ in base) / batch
     base_ms = _median_ms(baseline, max(2, repeats // 5))
+    base_cpu_ms = _median_ms(baseline, max(2, repeats // 5), cpu=True)
     inside = multi.within_limits(res.joints)
     box = ((res.joints - q0).abs() <= multi.velocity * dt + 1e-6).all(dim=1)
     return {
@@ -114,6 +120,7 @@ def _incremental(kins, batch: int, dt: float, repeats: int, generator: torch.Gen
             "max_step": "3 cm / 5 deg",
             "converged_rate": float(res.converged.float().mean()),
             "ms_per_batch": ours_ms,
+            "cpu_ms_per_batch": ours_cpu_ms,
             "ms_per_batch_by_threads": {str(t): v for t, v in timings.items()},
             "iterations": res.iterations,
             "max_position_error_m": float(res.position_error.max()),
@@ -124,6 +131,7 @@ def _incremental(kins, batch: int, dt: float, repeats: int, generator: torch.Gen
         "baseline_pseudoinverse": {
             "converged_rate": base_conv,
             "ms_per_batch": base_ms,
+            "cpu_ms_per_batch": base_cpu_ms,
             "iterations": 10,
         },
         "speedup_vs_pseudoinverse": base_ms / ours_ms,

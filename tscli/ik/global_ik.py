@@ -7,10 +7,11 @@
 Every target gets `seeds` starting configurations (uniform inside the limits; seed 0 is `q_seed`
 if given), and the LM iteration of `tscli.ik.lm` runs on all of them in one batch. Every
 `check_every` iterations, targets with a converged seed are done and all their seeds are dropped
-(the batch shrinks as targets are solved), and seeds stuck in a local minimum (LM trust factor
-at `restart_mu`) or unconverged after `seed_iterations` restart from fresh random
-configurations. Joints
-are clamped to their limits at every step and never wrapped into ±π: a revolute joint that
+(the batch shrinks as targets are solved), seeds stuck in a local minimum (LM trust factor at
+`restart_mu`) or unconverged after `seed_iterations` restart from fresh random configurations,
+and once fewer than `min_rows` seeds are left the hard targets get extra seeds (the per-iteration
+cost is per-op overhead at that size, so they are nearly free). Joints are clamped to their
+limits at every step and never wrapped into ±π: a revolute joint that
 leaves its range is only shifted by ±2π when the shifted value is inside the range (same pose),
 which matters for ranges over 2π such as ±360°. Among the converged seeds of a target, the one
 closest to `q_seed` (or to the middle of the limits) is returned; for unsolved targets, the seed
@@ -63,7 +64,7 @@ class GlobalIKConfig:
     restart_mu: float = 1e4
     seed_iterations: int = 32
     lm: LMConfig = field(default_factory=_global_lm)
-    singular_threshold: float = 1e-3
+    singular_threshold: float = 1e-4
 
 
 class GlobalIK:

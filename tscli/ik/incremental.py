@@ -12,6 +12,11 @@ and report `converged=False`), error-based adaptive damping with an LM trust fac
 set for joints held by a bound, position/orientation weights. Flags: see `IKResult`.
 
 For a `MultiRobotKinematics` batch, q is padded to its max dof and padded joints never move.
+
+Threads: on the 2-core development machine `torch.set_num_threads(1)` is the faster setting for
+batch 1024 (`taskspace bench ik` measures both: e.g. 7.1 ms with 1 thread against 9.0 ms with 2,
+and 2 threads collapse to 60-350 ms when another process holds the second core). The solver
+does not change the thread count; the caller (env, bench) sets it.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from dataclasses import dataclass, field
 
 import torch
 
-from tscli.ik.lm import LMConfig, LMProblem, det_spd_t, init_state, lm_solve
+from tscli.ik.lm import LMConfig, LMProblem, det_spd_t, init_state, lm_solve, normal_equations
 from tscli.ik.result import IKResult
 from tscli.ik.targets import target_t
 from tscli.kinematics.fused import to_pose
@@ -33,22 +38,21 @@ class IncrementalIKConfig:
     Attributes:
         max_iterations: LM iterations per call at most (stops early once all converged).
         lm: the LM parameters (tolerances, weights, damping, step clamps).
-        singular_threshold: manipulability sqrt(det(JᵀJ)) under which `singular` is set.
+        singular_threshold: manipulability sqrt(det(JᵀJ)) under which `singular` is set; 1e-4
+            flags about 2 % of uniformly random configurations of the built-in 6-axis arms
+            (median 8e-3) and every configuration with an exact wrist singularity.
     """
 
     max_iterations: int = 5
     lm: LMConfig = field(default_factory=LMConfig)
-    singular_threshold: float = 1e-3
+    singular_threshold: float = 1e-4
 
 
 def manipulability_t(J: torch.Tensor, joint_mask: torch.Tensor | None = None) -> torch.Tensor:
     """sqrt(det(JᵀJ)) of batch-last Jacobians (n, 6, B) → (B,); padded joints are ignored."""
-    A = (J[:, None] * J[None]).sum(2)  # (n, n, B)
-    n = J.shape[0]
-    eye = torch.eye(n, dtype=J.dtype)[:, :, None]
-    if joint_mask is not None:
-        A = A + eye * (~joint_mask).to(J.dtype)[None]
-    A = A + eye * 1e-12
+    A, _ = normal_equations(J, J[0, 0][None].expand(6, -1), (1.0,) * 6)  # (n, n, B) = JᵀJ
+    extra = 1e-12 if joint_mask is None else 1e-12 + (~joint_mask).to(J.dtype).T
+    A.diagonal(dim1=0, dim2=1).add_(extra)
     return det_spd_t(A).clamp_min(0).sqrt()
 
 
@@ -71,8 +75,8 @@ class IncrementalIK:
             upper = kin.upper[:, None].expand(-1, B).contiguous()
             velocity = kin.velocity[:, None].expand(-1, B)
             return lower, upper, velocity, None
-        t = lambda x: x.T.contiguous()  # noqa: E731
-        return t(kin.lower), t(kin.upper), t(kin.velocity), t(kin.joint_mask)
+        mask = None if bool(kin.joint_mask.all()) else kin.joint_mask_t
+        return kin.lower_t, kin.upper_t, kin.velocity_t, mask
 
     def solve(
         self,
@@ -102,6 +106,8 @@ class IncrementalIK:
         B = q.shape[0]
         R_tgt, p_tgt = target_t(target, position, quat_xyzw, dtype)
         lower, upper, velocity, mask = self._limits_t(B)
+        if lower.shape[1] != B:
+            raise ValueError(f"joints have batch {B}, the kinematics batch is {lower.shape[1]}")
         q0 = torch.minimum(torch.maximum(q.to(dtype).T.contiguous(), lower), upper)
         if dt is None:
             lo, hi = lower, upper

@@ -6,7 +6,7 @@ One iteration, per batch element, with the tool error e = [Δp; log(R* Rᵀ)] (6
    `max_angle_step` rad, so a large target (0.3 m, 80°) is approached in bounded, well-linearised
    steps.
 2. Weighted damped least squares: (Jᵀ W J + λ I) dq = Jᵀ W e, W = diag(w_p I3, w_r I3),
-   with error-based adaptive damping λ = μ · (λ_min + E), E = ½ eᵀ W e of the clamped error
+   with error-based adaptive damping λ = μ · (λ_min + c·E), E = ½ eᵀ W e of the clamped error
    (Sugihara's LM damping: large far from the solution and where the target is out of reach,
    vanishing near the solution) and μ the LM trust factor (× `mu_up` after a rejected step,
    ÷ `mu_down` after an accepted one, never below 1).
@@ -49,6 +49,7 @@ class LMConfig:
         angle_tolerance: … and the rotation error at most this (rad).
         position_weight, orientation_weight: w_p, w_r of the weighted least squares.
         damping_min: λ_min, the damping floor.
+        damping_error_gain: c of the error-based damping λ = μ (λ_min + c E).
         max_position_step: metres of position error used per iteration (step clamp).
         max_angle_step: rad of rotation error used per iteration.
         max_joint_step: largest joint change per iteration (rad or m).
@@ -62,7 +63,8 @@ class LMConfig:
     position_weight: float = 1.0
     orientation_weight: float = 0.5
     damping_min: float = 1e-6
-    max_position_step: float = 0.1
+    damping_error_gain: float = 0.3
+    max_position_step: float = 0.15
     max_angle_step: float = 0.5
     max_joint_step: float = 0.6
     mu_up: float = 8.0
@@ -86,22 +88,24 @@ def solve_spd_t(A: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def det_spd_t(A: torch.Tensor) -> torch.Tensor:
     """Determinants of a batch of SPD matrices, batch-last: A (n, n, B) → (B,) (product of pivots)."""
     n = A.shape[0]
-    det = torch.ones_like(A[0, 0])
-    M = A
-    for k in range(n):
-        pivot = M[k, k]
-        det = det * pivot
-        M = M - M[:, k : k + 1] * (M[k] / pivot)[None]
+    M = A.clone()
+    det = M[0, 0].clone()
+    for k in range(n - 1):
+        factor = M[k + 1 :, k : k + 1] / M[k, k]  # (n - k - 1, 1, B)
+        M[k + 1 :, k + 1 :].addcmul_(factor, M[k, None, k + 1 :], value=-1.0)
+        det.mul_(M[k + 1, k + 1])
     return det
 
 
 def normal_equations(J: torch.Tensor, e: torch.Tensor, w: tuple[float, ...]) -> tuple[torch.Tensor, torch.Tensor]:
     """JᵀWJ (n, n, B) and JᵀWe (n, B) from J (n, 6, B), e (6, B) and the 6 weights."""
-    A = J[:, None, 0] * J[None, :, 0] * w[0]
-    g = J[:, 0] * e[0] * w[0]
+    cols = J.unbind(1)  # 6 x (n, B)
+    rows = e.unbind(0)
+    A = cols[0][:, None] * (cols[0] * w[0])[None]
+    g = cols[0] * (rows[0] * w[0])
     for r in range(1, 6):
-        A.addcmul_(J[:, None, r], J[None, :, r], value=w[r])
-        g.addcmul_(J[:, r], e[r], value=w[r])
+        A.addcmul_(cols[r][:, None], cols[r][None], value=w[r])
+        g.addcmul_(cols[r], rows[r], value=w[r])
     return A, g
 
 
@@ -222,24 +226,28 @@ def lm_step(
     sp = cfg.max_position_step / pe.clamp_min(cfg.max_position_step)
     sa = cfg.max_angle_step / ae.clamp_min(cfg.max_angle_step)
     e = torch.cat([s.e[:3] * sp, s.e[3:] * sa])
-    w = _weights(cfg)
-    A, g = normal_equations(s.J, e, w)
+    A, g = normal_equations(s.J, e, _weights(cfg))
     q = s.q
-    at_lo = (q <= lo + cfg.bound_eps) & (g < 0)
-    at_hi = (q >= hi - cfg.bound_eps) & (g > 0)
-    free = ~(at_lo | at_hi)
-    if prob.joint_mask is not None:
-        free = free & prob.joint_mask
     n = q.shape[0]
-    eye = torch.eye(n, dtype=A.dtype)[:, :, None]
-    E = 0.5 * (cfg.position_weight * (pe * sp) ** 2 + cfg.orientation_weight * (ae * sa) ** 2)
-    lam = s.mu * (cfg.damping_min + E)
-    dq = _masked_solve(A, g, free, eye, lam)
-    # a joint on a bound that the solve would push further out is held too, and the rest re-solved
-    out = ((q <= lo + cfg.bound_eps) & (dq < 0)) | ((q >= hi - cfg.bound_eps) & (dq > 0))
-    if bool(out.any()):
-        at_lo, at_hi = at_lo | (out & (dq < 0)), at_hi | (out & (dq > 0))
-        dq = _masked_solve(A, g, free & ~out, eye, lam)
+    pe_c, ae_c = pe * sp, ae * sa
+    lam = s.mu * (cfg.damping_min + cfg.damping_error_gain * 0.5 * (cfg.position_weight * pe_c * pe_c
+                                                                     + cfg.orientation_weight * ae_c * ae_c))
+    near_lo, near_hi = q <= lo + cfg.bound_eps, q >= hi - cfg.bound_eps
+    if prob.joint_mask is None and not bool((near_lo | near_hi).any()):
+        A.diagonal(dim1=0, dim2=1).add_(lam[:, None])  # no joint on a bound: plain damped LS
+        dq = solve_spd_t(A, g)
+        at_lo = at_hi = torch.zeros_like(near_lo)
+    else:
+        at_lo, at_hi = near_lo & (g < 0), near_hi & (g > 0)
+        free = ~(at_lo | at_hi)
+        if prob.joint_mask is not None:
+            free = free & prob.joint_mask
+        dq = _masked_solve(A, g, free, lam)
+        # a joint on a bound that the solve would push further out is held too, the rest re-solved
+        out_lo, out_hi = near_lo & (dq < 0), near_hi & (dq > 0)
+        if bool((out_lo | out_hi).any()):
+            at_lo, at_hi = at_lo | out_lo, at_hi | out_hi
+            dq = _masked_solve(A, g, free & ~(out_lo | out_hi), lam)
     biggest = dq.abs().amax(0)
     scale = (cfg.max_joint_step / biggest.clamp_min(cfg.max_joint_step)) * (~s.converged).to(dq.dtype)
     raw = q + dq * scale
@@ -252,11 +260,13 @@ def lm_step(
     return q_new, (raw < lo) | at_lo, (raw > hi) | at_hi
 
 
-def _masked_solve(A: torch.Tensor, g: torch.Tensor, free: torch.Tensor, eye: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
-    """Solve (A + λI) dq = g with the joints not in `free` held (dq = 0 there)."""
+def _masked_solve(A: torch.Tensor, g: torch.Tensor, free: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+    """Solve (A + λI) dq = g with the joints not in `free` held (dq = 0 there); A is not modified."""
     fm = free.to(A.dtype)
-    A = A * (fm[:, None] * fm[None]) + eye * (lam + (1 - fm))[None]
-    return solve_spd_t(A, g * fm)
+    M = A * fm[:, None]
+    M.mul_(fm[None])
+    M.diagonal(dim1=0, dim2=1).add_((lam + (1 - fm)).T)
+    return solve_spd_t(M, g * fm)
 
 
 def _advance(fkj: FkJacobian, s: LMState, prob: LMProblem, cfg: LMConfig, index, wrap) -> None:

@@ -4,10 +4,10 @@ Maths. Every movable joint frame is re-expressed so that its axis is +z: with P_
 taking +z onto the URDF axis a_k, Rot(a_k, q) = P_k · Rz(q) · P_kᵀ. The constant factors
 (fixed joints, origins, P_k, P_{k-1}ᵀ) are multiplied together once, in float64, into one
 transform A_k = [a0 a1 a2 | p_A] per movable joint. With F_k = [R_k | p_k] the z-aligned frame
-of joint k after its motion (F_0 = identity = base frame) and Y = R_k · [a0 a1 a2 p_A]:
+of joint k after its motion (F_0 = identity = base frame) and Y = R_k · [a0 a1 a1 −a0 a2 p_A]:
 
-    R_{k+1} = [cos q · Y0 + sin q · Y1,  cos q · Y1 − sin q · Y0,  Y2]
-    p_{k+1} = p_k + Y3                  (+ q · Y2 for a prismatic joint, with cos q = 1, sin q = 0)
+    R_{k+1}[:, 0:2] = cos q · Y[0:2] + sin q · Y[2:4],   R_{k+1}[:, 2] = Y4
+    p_{k+1} = p_k + Y5                  (+ q · Y4 for a prismatic joint, with cos q = 1, sin q = 0)
 
 so each joint costs one small matrix product and a few element-wise ops. A link fixed after
 joint frame k has pose F_k · C_link with a constant C_link. The Jacobian of the tool origin p
@@ -16,10 +16,10 @@ prismatic [z_k; 0]; rows [linear; angular] in the base frame.
 
 Layout. The kernels work *batch-last* and store rotations *column-major*: `C[j, i, b]` is
 R_b[i, j], so `C[j]` (3, B) is the j-th axis of the frame, and a product R · A with a constant A
-is one plain matrix product Aᵀ (4, 3) @ C.view(3, 3·B). Long contiguous inner dimensions make the
+is one plain matrix product Mᵀ (6, 3) @ C.view(3, 3·B). Long contiguous inner dimensions make the
 element-wise ops vectorise on CPU (3-4x faster than (B, 3, 3) here). The constant tensors are
-either shared by the batch (`M`: (n, 4, 3), the Aᵀ) or given per batch element (`M`:
-(n, 3, 4, B), for heterogeneous batches, see `MultiRobotKinematics`). `to_pose` converts to
+either shared by the batch (`M`: (n, 6, 3), the Mᵀ) or given per batch element (`M`:
+(n, 3, 6, B), for heterogeneous batches, see `MultiRobotKinematics`). `to_pose` converts to
 (B, 4, 4).
 """
 
@@ -44,8 +44,9 @@ def axis_to_z_frame(axis: np.ndarray) -> np.ndarray:
 
 
 def joint_matrix(A: np.ndarray) -> np.ndarray:
-    """(4, 4) constant transform → (3, 4) [a0 a1 a2 | p_A], the matmul form used by the kernels."""
-    return A[:3, :].copy()
+    """(4, 4) constant joint transform → (3, 6) [a0 a1 a1 −a0 a2 p_A], the kernels' matmul form."""
+    a0, a1, a2, p = A[:3, 0], A[:3, 1], A[:3, 2], A[:3, 3]
+    return np.stack([a0, a1, a1, -a0, a2, p], axis=1)
 
 
 @dataclass
@@ -54,7 +55,7 @@ class FusedChain:
 
     Attributes:
         joint_tf: (n, 4, 4) A_k, the constant transform before movable joint k (float64 source).
-        M_t: (n, 4, 3) [a0 a1 a2 p_A]ᵀ of every A_k (shared-form `M` of the kernels).
+        M_t: (n, 6, 3) [a0 a1 a1 −a0 a2 p_A]ᵀ of every A_k (shared-form `M` of the kernels).
         revolute: (n,) bool, True for revolute/continuous joints, False for prismatic.
         link_anchor: (L,) long, index into F_0..F_n of the joint frame each link hangs from.
         link_offset: (L, 4, 4) C_link, the constant transform from that joint frame.
@@ -99,7 +100,7 @@ class FusedChain:
             anchors.append(k)
             offsets.append(base_offset @ offset)
         tf = np.stack(joint_tfs) if joint_tfs else np.zeros((0, 4, 4))
-        M = np.stack([joint_matrix(A) for A in tf]) if joint_tfs else np.zeros((0, 3, 4))
+        M = np.stack([joint_matrix(A) for A in tf]) if joint_tfs else np.zeros((0, 3, 6))
         C = np.stack(offsets)
         return FusedChain(
             joint_tf=torch.tensor(tf, dtype=dtype),
@@ -113,14 +114,26 @@ class FusedChain:
         )
 
 
+def joint_operands(M: torch.Tensor) -> list:
+    """Per-joint views of the constant tensors, taken once so the FK loop does no indexing.
+
+    M: (n, 6, 3) shared, or (n, 3, 6, B) per element. Returns, per joint, the (6, 3) matrix
+    (shared) or the three (6, 1, B) rows (per element).
+    """
+    if M.dim() == 3:
+        return list(M.unbind(0))
+    return [tuple(row[:, None, :] for row in Mk.unbind(0)) for Mk in M.unbind(0)]
+
+
 def joint_frames(
-    q_t: torch.Tensor, M: torch.Tensor, revolute: torch.Tensor | None = None
+    q_t: torch.Tensor, M: torch.Tensor | list, revolute: torch.Tensor | None = None
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Frames F_0..F_n after the motion, batch-last, rotations column-major.
 
     Args:
         q_t: (n, B) joint positions (transposed).
-        M: (n, 4, 3) shared [a0 a1 a2 p_A]ᵀ, or (n, 3, 4, B) per element [a0 a1 a2 p_A].
+        M: (n, 6, 3) shared Mᵀ, or (n, 3, 6, B) per element M (module docstring), or
+            `joint_operands(M)` of either (faster: no per-call indexing).
         revolute: None if every joint is revolute, else (n,) or (n, B) bool.
 
     Returns:
@@ -128,37 +141,39 @@ def joint_frames(
         origins; index 0 is the base frame.
     """
     n, B = q_t.shape
-    shared = M.dim() == 3
+    ops = joint_operands(M) if isinstance(M, torch.Tensor) else M
     if revolute is None:
-        c, s, d = torch.cos(q_t), torch.sin(q_t), None
+        qr, d = q_t, None
     else:
         rev = revolute if revolute.dim() == 2 else revolute[:, None].expand(n, B)
         zero = torch.zeros_like(q_t)
         qr = torch.where(rev, q_t, zero)
-        c, s, d = torch.cos(qr), torch.sin(qr), torch.where(rev, zero, q_t)
+        d = torch.where(rev, zero, q_t).unbind(0)
+    c = torch.cos(qr)[:, None, None, :].unbind(0)  # (1, 1, B) each, broadcast over 2 columns x 3 rows
+    s = torch.sin(qr)[:, None, None, :].unbind(0)
     Cs = q_t.new_empty(n + 1, 3, 3, B)
     ps = q_t.new_empty(n + 1, 3, B)
-    Cs[0] = torch.eye(3, dtype=q_t.dtype, device=q_t.device)[:, :, None]
-    ps[0] = 0
+    Cv, pv = Cs.unbind(0), ps.unbind(0)
+    Cv[0].zero_()
+    Cv[0].view(9, B)[0::4] = 1  # identity
+    pv[0].zero_()
     for k in range(n):
-        C = Cs[k]
-        if shared:
-            Y = torch.mm(M[k], C.view(3, 3 * B)).view(4, 3, B)  # Y[j] = R a_j
+        C = Cv[k]
+        op = ops[k]
+        if isinstance(op, torch.Tensor):
+            Y = torch.mm(op, C.view(3, 3 * B)).view(6, 3, B)  # Y[j] = R m_j
         else:
-            W = M[k]  # (3, 4, B)
-            Y = W[0, :, None] * C[0]
-            Y.addcmul_(W[1, :, None], C[1])
-            Y.addcmul_(W[2, :, None], C[2])
-        out = Cs[k + 1]
-        ck, sk = c[k], s[k]
-        torch.mul(Y[0], ck, out=out[0])
-        out[0].addcmul_(Y[1], sk)
-        torch.mul(Y[1], ck, out=out[1])
-        out[1].addcmul_(Y[0], sk, value=-1.0)
-        out[2] = Y[2]
-        torch.add(ps[k], Y[3], out=ps[k + 1])
+            C0, C1, C2 = C.unbind(0)
+            Y = op[0] * C0
+            Y.addcmul_(op[1], C1)
+            Y.addcmul_(op[2], C2)
+        out = Cv[k + 1]
+        torch.mul(Y[0:2], c[k], out=out[0:2])
+        out[0:2].addcmul_(Y[2:4], s[k])
+        out[2].copy_(Y[4])
+        torch.add(pv[k], Y[5], out=pv[k + 1])
         if d is not None:
-            ps[k + 1].addcmul_(Y[2], d[k])
+            pv[k + 1].addcmul_(Y[4], d[k])
     return Cs, ps
 
 
@@ -207,24 +222,30 @@ def point_jacobian(
     """
     z = C[1:, 2]  # (n, 3, B)
     d = point[None] - p[1:]
-    lin = torch.stack(
-        [z[:, 1] * d[:, 2] - z[:, 2] * d[:, 1], z[:, 2] * d[:, 0] - z[:, 0] * d[:, 2], z[:, 0] * d[:, 1] - z[:, 1] * d[:, 0]],
-        dim=1,
-    )
-    ang = z
+    n, _, B = z.shape
+    J = z.new_empty(n, 6, B)
+    z0, z1, z2 = z.unbind(1)
+    d0, d1, d2 = d.unbind(1)
+    j0, j1, j2 = J[:, 0], J[:, 1], J[:, 2]
+    torch.mul(z1, d2, out=j0).addcmul_(z2, d1, value=-1.0)  # z × d
+    torch.mul(z2, d0, out=j1).addcmul_(z0, d2, value=-1.0)
+    torch.mul(z0, d1, out=j2).addcmul_(z1, d0, value=-1.0)
+    J[:, 3:] = z
     if revolute is not None:
-        rev = (revolute if revolute.dim() == 2 else revolute[:, None])[:, None, :]
-        lin = torch.where(rev, lin, z)
-        ang = torch.where(rev, z, torch.zeros_like(z))
-    return torch.cat([lin, ang], dim=1)
+        rev = (revolute if revolute.dim() == 2 else revolute[:, None].expand(n, B))[:, None, :]
+        J[:, :3] = torch.where(rev, J[:, :3], z)
+        J[:, 3:] = torch.where(rev, z, torch.zeros_like(z))
+    return J
 
 
 def to_pose(C: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-    """Batch-last column-major (..., 3, 3, B) rotations and (..., 3, B) origins → (B, ..., 4, 4)."""
+    """Batch-last column-major (..., 3, 3, B) rotations and (..., 3, B) origins → (B, ..., 4, 4).
+
+    The matrix is assembled batch-last (cheap strided copies) and transposed to batch-first once.
+    """
     lead = C.shape[:-3]
-    B = C.shape[-1]
-    T = C.new_zeros((B,) + lead + (4, 4))
-    T[..., :3, :3] = C.movedim(-1, 0).transpose(-1, -2)
-    T[..., :3, 3] = p.movedim(-1, 0)
-    T[..., 3, 3] = 1
-    return T
+    T = C.new_zeros(lead + (4, 4, C.shape[-1]))
+    T[..., :3, :3, :] = C.transpose(-3, -2)
+    T[..., :3, 3, :] = p
+    T[..., 3, 3, :] = 1
+    return T.movedim(-1, 0).contiguous()

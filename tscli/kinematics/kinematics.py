@@ -7,7 +7,12 @@ URDF in float64 and cast to the requested dtype (float32 for speed, float64 for 
 `pk_chain()` gives the equivalent pytorch-kinematics chain, used as reference and baseline.
 
 Shapes: q (B, n); poses (B, 4, 4) homogeneous transforms in the base frame; Jacobian (B, 6, n)
-with rows [linear; angular] in the base frame, for the tool frame origin.
+with rows [linear; angular] in the base frame, for the tool frame origin. `link_poses(q)` gives
+(B, L, 4, 4) over `link_names` (every frame the chain determines: path links plus links fixed to
+them, e.g. `flange`, `tool0`, `base`); `link_index(names)` maps pack link names to L indices.
+
+The `*_t` methods are the batch-last forms the IK solvers use (q_t (n, B), column-major
+rotations (3, 3, B), see `tscli.kinematics.fused`).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 
 import torch
 
-from tscli.kinematics.fused import FusedChain, attach, joint_frames, point_jacobian, to_pose
+from tscli.kinematics.fused import FusedChain, attach, joint_frames, joint_operands, point_jacobian, to_pose
 from tscli.kinematics.urdf_chain import ChainSpec, KinematicsError, pk_urdf_text, read_chain
 
 if TYPE_CHECKING:
@@ -68,6 +73,7 @@ class Kinematics:
         self.revolute = self.fused.revolute.clone()
         self.link_names = spec.link_names
         self._revolute_arg = self.fused.revolute if self.fused.has_prismatic else None
+        self._ops = joint_operands(self.fused.M_t)
         self._pk_chain = None
         for t, what in ((self.lower, "lower"), (self.upper, "upper"), (self.velocity, "velocity")):
             if t.shape != (self.dof,):
@@ -118,7 +124,7 @@ class Kinematics:
 
     def frames_t(self, q_t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Batch-last joint frames: (n, B) → R (n + 1, 3, 3, B), p (n + 1, 3, B) (see `fused`)."""
-        return joint_frames(q_t, self.fused.M_t, self._revolute_arg)
+        return joint_frames(q_t, self._ops, self._revolute_arg)
 
     def tip_t(self, R: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Batch-last tool pose from the joint frames: (3, 3, B), (3, B)."""

@@ -9,8 +9,11 @@ so IK never moves them. Link poses are padded the same way to the largest link c
 Instead of a Python loop over robots, the constant chain tensors of every robot are gathered
 once per element (`set_robot_index`), and one fused pass (`tscli.kinematics.fused`, per-element
 form) serves the whole batch: no loop over envs, no loop over robots. Measured here (1 thread,
-B = 1024, three 6-DOF robots): 0.50 ms for FK of the mixed batch against 0.63 ms for three
-per-robot passes plus index_select/scatter.
+B = 1024, the three built-in 6-DOF arms interleaved, CPU time): FK + Jacobian of the mixed
+batch 0.40 ms, against 1.04 ms for three per-robot passes with index_select/scatter.
+
+The solvers use the batch-last methods (`fk_jacobian_t(q_t, index)`, `*_t` attributes);
+`fk`, `fk_and_jacobian`, `jacobian`, `link_poses` are the batch-first API.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from tscli.kinematics.fused import attach, joint_frames, joint_matrix, point_jacobian, to_pose
+from tscli.kinematics.fused import attach, joint_frames, joint_matrix, joint_operands, point_jacobian, to_pose
 from tscli.kinematics.kinematics import Kinematics
 from tscli.kinematics.urdf_chain import KinematicsError
 
@@ -37,6 +40,7 @@ class MultiRobotKinematics:
         dofs: (B,) long, real joint count of each element.
         joint_mask: (B, n) bool, True for real joints.
         lower, upper, velocity: (B, n) limits per element (padding: 0, 0, 1).
+        lower_t, upper_t, velocity_t, joint_mask_t: the same, transposed (n, B), for the solvers.
         link_mask: (B, L) bool, True for real links.
     """
 
@@ -52,12 +56,12 @@ class MultiRobotKinematics:
         self.dof = max(k.dof for k in kinematics)
         self.n_links = max(len(k.link_names) for k in kinematics)
         n, L, dt = self.dof, self.n_links, self.dtype
-        identity_M = torch.tensor(joint_matrix(np.eye(4)), dtype=dt)  # (3, 4)
+        identity_M = torch.tensor(joint_matrix(np.eye(4)), dtype=dt)  # (3, 6)
         M, rev, mask, lo, hi, vel = [], [], [], [], [], []
         anchors, offsets, lmask, tip_anchor, tip_offset = [], [], [], [], []
         for k in kinematics:
             pad = n - k.dof
-            M.append(torch.cat([k.fused.M_t.transpose(1, 2), identity_M.expand(pad, 3, 4)]))
+            M.append(torch.cat([k.fused.M_t.transpose(1, 2), identity_M.expand(pad, 3, 6)]))
             rev.append(torch.cat([k.fused.revolute, torch.ones(pad, dtype=torch.bool)]))
             mask.append(torch.cat([torch.ones(k.dof, dtype=torch.bool), torch.zeros(pad, dtype=torch.bool)]))
             lo.append(torch.cat([k.lower, torch.zeros(pad, dtype=dt)]))
@@ -70,12 +74,13 @@ class MultiRobotKinematics:
             lmask.append(torch.arange(L) < nl)
             tip_anchor.append(int(k.fused.link_anchor[k.fused.tip_index]))
             tip_offset.append(off[k.fused.tip_index])
-        self._M = torch.stack(M)  # (R, n, 3, 4)
+        self._M = torch.stack(M)  # (R, n, 3, 6)
         self._revolute = torch.stack(rev)  # (R, n)
         self._has_prismatic = any(k.fused.has_prismatic for k in kinematics)
         self._mask = torch.stack(mask)
         self._lower, self._upper, self._velocity = torch.stack(lo), torch.stack(hi), torch.stack(vel)
         self._dofs = torch.tensor([k.dof for k in kinematics])
+        self._padded = any(k.dof < self.dof for k in kinematics)
         self._link_anchor = torch.stack(anchors)  # (R, L)
         self._link_offset = torch.stack(offsets)  # (R, L, 3, 4)
         self._link_mask = torch.stack(lmask)
@@ -90,7 +95,7 @@ class MultiRobotKinematics:
             raise KinematicsError(f"robot_index must be a (B,) tensor of ints in [0, {len(self.kinematics)})")
         self.robot_index = idx
         self.batch = idx.numel()
-        self.M = self._M[idx].permute(1, 2, 3, 0).contiguous()  # (n, 3, 4, B)
+        self.M = self._M[idx].permute(1, 2, 3, 0).contiguous()  # (n, 3, 6, B)
         self.revolute_t = self._revolute[idx].T.contiguous() if self._has_prismatic else None  # (n, B)
         self.joint_mask = self._mask[idx]
         self._mask_t = self.joint_mask.T.to(self.dtype)[:, None, :]  # (n, 1, B)
@@ -101,6 +106,11 @@ class MultiRobotKinematics:
         self.link_mask = self._link_mask[idx]
         self.tip_anchor_t = self._tip_anchor[idx][None]  # (1, B)
         self.tip_offset_t = self._tip_offset[idx].permute(1, 2, 0)[None].contiguous()  # (1, 3, 4, B)
+        self.lower_t, self.upper_t = self.lower.T.contiguous(), self.upper.T.contiguous()  # (n, B)
+        self.velocity_t, self.joint_mask_t = self.velocity.T.contiguous(), self.joint_mask.T.contiguous()
+        self._ops = joint_operands(self.M)
+        anchors = self.tip_anchor_t.unique()
+        self._tip_common = int(anchors[0]) if anchors.numel() == 1 else None
 
     # ---------------------------------------------------------------- batch-last kernels
     def _check(self, q: torch.Tensor) -> torch.Tensor:
@@ -112,28 +122,38 @@ class MultiRobotKinematics:
         """(n, B) → R (n + 1, 3, 3, B), p (n + 1, 3, B) joint frames of every element."""
         return joint_frames(q_t, self.M, self.revolute_t)
 
-    def tip_t(self, R: torch.Tensor, p: torch.Tensor, index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def tip_t(self, C: torch.Tensor, p: torch.Tensor, index: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Tool pose of every element (or of elements `index`), batch-last: (3, 3, B), (3, B)."""
-        anchor, offset = self.tip_anchor_t, self.tip_offset_t
-        if index is not None:
-            anchor, offset = anchor[:, index], offset[..., index]
-        Rt, pt = attach(R, p, anchor, offset)
+        offset = self.tip_offset_t if index is None else self.tip_offset_t[..., index]
+        if self._tip_common is not None:
+            Ca, pa = C[self._tip_common], p[self._tip_common]
+            o0, o1, o2 = (row[:, None, :] for row in offset[0].unbind(0))  # (4, 1, B) each
+            Ca0, Ca1, Ca2 = Ca.unbind(0)
+            Y = o0 * Ca0
+            Y.addcmul_(o1, Ca1)
+            Y.addcmul_(o2, Ca2)
+            return Y[0:3], pa + Y[3]
+        anchor = self.tip_anchor_t if index is None else self.tip_anchor_t[:, index]
+        Rt, pt = attach(C, p, anchor, offset)
         return Rt[0], pt[0]
 
     def fk_jacobian_t(
         self, q_t: torch.Tensor, index: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(n, K) → tool R (3, 3, K), p (3, K) and Jacobian (n, 6, K), zero for padded joints.
+        """(n, K) → tool rotation (3, 3, K), position (3, K) and Jacobian (n, 6, K), zero for padding.
 
         index: None (K = B, the whole batch) or (K,) long, the batch elements q_t belongs to.
         """
-        M, rev, mask = self.M, self.revolute_t, self._mask_t
+        ops, rev, mask = self._ops, self.revolute_t, self._mask_t
         if index is not None:
-            M, mask = M[..., index], mask[..., index]
+            ops, mask = joint_operands(self.M[..., index]), mask[..., index]
             rev = rev[:, index] if rev is not None else None
-        R, p = joint_frames(q_t, M, rev)
-        Rt, pt = self.tip_t(R, p, index)
-        return Rt, pt, point_jacobian(R, p, pt, rev) * mask
+        C, p = joint_frames(q_t, ops, rev)
+        Ct, pt = self.tip_t(C, p, index)
+        J = point_jacobian(C, p, pt, rev)
+        if self._padded:
+            J = J * mask
+        return Ct, pt, J
 
     # ---------------------------------------------------------------- batch-first API
     def fk(self, q: torch.Tensor) -> torch.Tensor:
@@ -156,6 +176,10 @@ class MultiRobotKinematics:
         R, p = self.frames_t(self._check(q).T)
         return to_pose(*attach(R, p, self.link_anchor_t, self.link_offset_t))
 
+
+    def link_index(self, robot: int, names) -> list[int]:
+        """Indices into the L axis of `link_poses` of robot `robot`'s links `names`."""
+        return self.kinematics[robot].link_index(names)
 
     def pad_joints(self, q: torch.Tensor, robot: int) -> torch.Tensor:
         """(B, dof_r) joints of robot r → (B, n) padded with zeros."""

@@ -98,8 +98,9 @@ def pose_matrix(position: torch.Tensor, quat_xyzw: torch.Tensor) -> torch.Tensor
 # ------------------------------------------------------------------ batch-last forms (3, 3, B)
 def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
     """Batch-last `rotation_log`: (3, 3, B) row-major rotations R[i, j, b] → (3, B) rotation vectors."""
-    v = 0.5 * torch.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    cos = ((R[0, 0] + R[1, 1] + R[2, 2] - 1) * 0.5).clamp(-1.0, 1.0)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R.reshape(9, -1).unbind(0)
+    v = 0.5 * torch.stack([r21 - r12, r02 - r20, r10 - r01])
+    cos = ((r00 + r11 + r22 - 1) * 0.5).clamp(-1.0, 1.0)
     sin = (v * v).sum(0).sqrt()
     angle = torch.atan2(sin, cos)
     tiny = torch.finfo(R.dtype).tiny ** 0.5
@@ -109,10 +110,9 @@ def rotation_log_t(R: torch.Tensor) -> torch.Tensor:
     if not bool(large.any()):
         return small_branch
     # symmetric part: S = (R + Rᵀ)/2 − cos·I = (1 − cos) a aᵀ; its largest-diagonal column ∝ a
-    d0, d1, d2 = R[0, 0] - cos, R[1, 1] - cos, R[2, 2] - cos
-    c0 = torch.stack([d0, 0.5 * (R[1, 0] + R[0, 1]), 0.5 * (R[2, 0] + R[0, 2])])
-    c1 = torch.stack([0.5 * (R[0, 1] + R[1, 0]), d1, 0.5 * (R[2, 1] + R[1, 2])])
-    c2 = torch.stack([0.5 * (R[0, 2] + R[2, 0]), 0.5 * (R[1, 2] + R[2, 1]), d2])
+    d0, d1, d2 = r00 - cos, r11 - cos, r22 - cos
+    s01, s02, s12 = 0.5 * (r01 + r10), 0.5 * (r02 + r20), 0.5 * (r12 + r21)
+    c0, c1, c2 = torch.stack([d0, s01, s02]), torch.stack([s01, d1, s12]), torch.stack([s02, s12, d2])
     col = torch.where((d0 >= d1) & (d0 >= d2), c0, torch.where(d1 >= d2, c1, c2))
     axis = col / (col * col).sum(0).sqrt().clamp_min(tiny)
     sign = torch.where((axis * v).sum(0) < 0, -1.0, 1.0).to(R.dtype)
@@ -132,8 +132,10 @@ def pose_error_t(
         e (6, B), position error (B,), angle error (B,).
     """
     dp = p_target - p
-    Re = C_target[0, :, None] * C[0, None, :]  # Re[i, j] = Σ_k R_t[i, k] R[j, k] = R_t Rᵀ
-    Re.addcmul_(C_target[1, :, None], C[1, None, :])
-    Re.addcmul_(C_target[2, :, None], C[2, None, :])
+    t0, t1, t2 = C_target.unbind(0)
+    c0, c1, c2 = C.unbind(0)
+    Re = t0[:, None] * c0[None]  # Re[i, j] = Σ_k R_t[i, k] R[j, k] = R_t Rᵀ
+    Re.addcmul_(t1[:, None], c1[None])
+    Re.addcmul_(t2[:, None], c2[None])
     w = rotation_log_t(Re)
     return torch.cat([dp, w]), (dp * dp).sum(0).sqrt(), (w * w).sum(0).sqrt()
