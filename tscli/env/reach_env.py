@@ -31,6 +31,8 @@ from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
 from tscli.errors import TaskspaceError
+from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
+from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
 from tscli.robots.pack import RobotPack
 
@@ -62,6 +64,7 @@ class ReachEnv(VecEnv):
         pools: pre-sampled scenes per robot.
         robot_index: (B,) index into robots of each env.
         q: (B, n_max) joints, padded with zeros past each robot's dof.
+        ik: one incremental IK over all envs (a heterogeneous `MultiRobotKinematics` batch).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
@@ -90,6 +93,9 @@ class ReachEnv(VecEnv):
         self.reach = torch.cat([torch.full((r.count,), r.reach) for r in self.robots])
         self.workspace_lo = torch.cat([r.workspace_lo.expand(r.count, 3) for r in self.robots])
         self.workspace_hi = torch.cat([r.workspace_hi.expand(r.count, 3) for r in self.robots])
+        self.ik = IncrementalIK(MultiRobotKinematics([r.kinematics for r in self.robots], self.robot_index),
+                                IncrementalIKConfig(max_iterations=cfg.ik_iterations))
+        self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
         self.target_q = torch.zeros(B, self.n_max)
@@ -201,15 +207,10 @@ class ReachEnv(VecEnv):
             events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
-            proposed = self.q.clone()
-            position_error = torch.zeros(self.num_envs)
-            angle_error = torch.zeros(self.num_envs)
         with times.stage("ik"):
-            for robot in self.robots:
-                sl, n = robot.envs, robot.kinematics.dof
-                result = robot.move(self.q[sl, :n], self.commanded[sl])
-                proposed[sl, :n] = result.joints
-                position_error[sl], angle_error[sl] = result.position_error, result.angle_error
+            # one heterogeneous solve for all robots: per-call overhead dominates small batches
+            result = self.ik.solve(self.q, self.commanded, dt=self.ik_dt)
+            proposed, position_error, angle_error = result.joints, result.position_error, result.angle_error
         joints = proposed
         if self.dynamics is not None:
             with times.stage("pybullet"):

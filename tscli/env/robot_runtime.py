@@ -1,4 +1,4 @@
-"""Everything the env needs about one robot: kinematics, IK, collision model, workspace, reach.
+"""Everything the env needs about one robot: kinematics, collision model, workspace, reach.
 
 The env keeps the envs of one robot in one contiguous slice, so each batched call below runs
 once per robot on a slice of the env tensors (a loop over robots, never over envs).
@@ -17,7 +17,6 @@ from tscli.collision.obstacles import Obstacles
 from tscli.collision.report import FeasibilityReport
 from tscli.collision.tool import ToolGeometry
 from tscli.env.config import EnvConfig
-from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.kinematics import Kinematics
 from tscli.robots.pack import RobotPack
 
@@ -30,22 +29,18 @@ class RobotRuntime:
         pack: the robot pack.
         envs: slice of env indices that run this robot.
         kinematics: float32 chain base_link → tool link.
-        ik: incremental IK solver for the env step.
         collision: batched feasibility model (workspace and floor of this robot).
         reach: reach (m) used to scale observations, obstacles and the workspace.
         workspace_lo, workspace_hi: (3,) workspace box in the base frame (m).
-        ik_dt: control period for the IK's joint-velocity box, None when velocities are not limited.
     """
 
     pack: RobotPack
     envs: slice
     kinematics: Kinematics
-    ik: IncrementalIK
     collision: CollisionModel
     reach: float
     workspace_lo: torch.Tensor
     workspace_hi: torch.Tensor
-    ik_dt: float | None = None
 
     @staticmethod
     def build(pack: RobotPack, envs: slice, cfg: EnvConfig) -> "RobotRuntime":
@@ -59,13 +54,7 @@ class RobotRuntime:
                                  ik_angle_tol=math.radians(cfg.ik_tolerance_deg))
         tool = ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
         collision = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=feas)
-        ik = IncrementalIK(kin, IncrementalIKConfig(max_iterations=cfg.ik_iterations))
-        dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
-        return RobotRuntime(pack, envs, kin, ik, collision, float(reach), torch.tensor(lo), torch.tensor(hi), dt)
-
-    def move(self, q: torch.Tensor, target: torch.Tensor):
-        """Incremental IK from q (B, n) towards target tool poses (B, 4, 4): an IKResult."""
-        return self.ik.solve(q, target, dt=self.ik_dt)
+        return RobotRuntime(pack, envs, kin, collision, float(reach), torch.tensor(lo), torch.tensor(hi))
 
     @property
     def count(self) -> int:
