@@ -102,14 +102,21 @@ def bench_env_cmd(
     if as_json:
         print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=2))
         return
-    stages = list(dict.fromkeys(k for r in runs for k in r["stage_ms"]))
     t = Table(title="bench env (3 built-in robots, kinematic mode, resets from pre-sampled pools)")
-    for col in ["envs", "threads", "env-steps/s", "naive PyBullet", "speedup"] + [f"{s} ms" for s in stages]:
+    for col in ("envs", "threads", "env-steps/s", "naive PyBullet loop", "speedup"):
         t.add_column(col, justify="right")
     for r in runs:
         t.add_row(str(r["envs"]), str(r["threads"]), f"{r['steps_per_s']:,.0f}", f"{r['baseline_steps_per_s']:,.0f}",
-                  f"{r['speedup_vs_baseline']:.1f}x", *(f"{r['stage_ms'].get(s, 0.0):.2f}" for s in stages))
+                  f"{r['speedup_vs_baseline']:.1f}x")
     console.print(t)
+    stages = list(dict.fromkeys(k for r in runs for k in r["stage_ms"]))
+    s = Table(title="ms per batched step, by stage")
+    s.add_column("stage")
+    for r in runs:
+        s.add_column(f"{r['envs']} envs", justify="right")
+    for stage in stages:
+        s.add_row(stage, *(f"{r['stage_ms'].get(stage, 0.0):.2f}" for r in runs))
+    console.print(s)
 
 
 def register(app: typer.Typer) -> None:
