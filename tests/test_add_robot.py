@@ -445,6 +445,18 @@ def test_collada_without_pycollada_names_the_dependency(tmp_path, capsys, monkey
     assert_one_line_error(code, err, "link3.dae", "pycollada")
 
 
+def test_collada_mesh_is_read_with_pycollada(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("collada")
+    urdf = write_arm(tmp_path / "src", ARM6)
+    mesh = trimesh.load(tmp_path / "src" / "meshes" / "link3.stl", force="mesh")
+    (tmp_path / "src" / "meshes" / "link3.dae").write_bytes(trimesh.exchange.dae.export_collada(mesh))
+    urdf.write_text(urdf.read_text().replace("link3.stl", "link3.dae"))
+    code, out, err = add(capsys, monkeypatch, urdf, "--samples", "200")
+    assert code == 0, err
+    pack_mesh = trimesh.load(next((tmp_path / "xdg").rglob("link3.stl")), force="mesh")
+    assert pack_mesh.volume >= 0.99 * mesh.convex_hull.volume
+
+
 # ---------------------------------------------------------------- simplification
 
 
