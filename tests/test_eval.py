@@ -12,6 +12,8 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+
+from tscli.env.observations import OBSTACLE_FEATURES
 import pytest
 from typer.testing import CliRunner
 
@@ -194,8 +196,8 @@ def test_observation_size_mismatch_is_named(tiny_run):
     with pytest.raises(EvalError) as err:
         evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["env.obstacle_observations=2"]))
     msg = str(err.value)
-    width = policy.observation_dim  # one obstacle slot fewer is 10 features fewer
-    assert f"size {width}" in msg and f"gives {width - 10}" in msg and "'gofa5'" in msg and "recipe.toml" in msg
+    width = policy.observation_dim  # one obstacle slot fewer is OBSTACLE_FEATURES features fewer
+    assert f"size {width}" in msg and f"gives {width - OBSTACLE_FEATURES}" in msg and "'gofa5'" in msg and "recipe.toml" in msg
     assert "obstacle_observations = 3" in msg
 
 

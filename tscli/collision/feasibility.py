@@ -76,9 +76,12 @@ def check_feasibility(
         obs_d = obstacle_distances(a, b, radius, obstacles.expand(batch).to(dev, dt), cfg)
         robot_obs = obs_d[:, :nr].flatten(1)
         tool_obs = obs_d[:, nr:].flatten(1)
+        per_obstacle = obs_d.amin(dim=1)
+        per_obstacle = per_obstacle.masked_fill(per_obstacle > 0.5 * BIG, INF)
     else:
         robot_obs = link_poses.new_zeros(batch, 0)
         tool_obs = link_poses.new_zeros(batch, 0)
+        per_obstacle = link_poses.new_zeros(batch, 0)
 
     min_self = _row_min(self_d)
     min_obstacle = _row_min(robot_obs)
@@ -127,6 +130,7 @@ def check_feasibility(
         min_obstacle_distance=min_obstacle,
         min_tool_distance=min_tool,
         min_floor_distance=min_floor,
+        obstacle_clearance=per_obstacle,
     )
 
 

@@ -25,6 +25,9 @@ class FeasibilityReport:
         min_self_distance, min_obstacle_distance (robot links vs obstacles),
         min_tool_distance (tool vs obstacles and checked links), min_floor_distance
         (lowest moving point above the floor).
+
+    Per obstacle (B, K): obstacle_clearance, the distance from the whole body (links and tool)
+    to each obstacle slot (+inf for unused slots; same accuracy rules as above).
     """
 
     self_collision: torch.Tensor
@@ -38,6 +41,7 @@ class FeasibilityReport:
     min_obstacle_distance: torch.Tensor
     min_tool_distance: torch.Tensor
     min_floor_distance: torch.Tensor
+    obstacle_clearance: torch.Tensor | None = None
 
     FLAGS = (
         "self_collision",
@@ -63,5 +67,5 @@ class FeasibilityReport:
         return out
 
     def as_dict(self) -> dict[str, torch.Tensor]:
-        """Field name → tensor."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Field name → tensor (per-config fields only)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "obstacle_clearance"}

@@ -28,7 +28,8 @@ class ObservationInputs:
         last commanded pose. reach: (B,) m. workspace_lo, workspace_hi: (B, 3) m.
         obstacles: the env obstacles (K slots). previous_action: (B, 6). events: (B, 6) float,
         the last step's feasibility events (EVENT_KINDS order). clearances: (B, 3) m, the
-        last step's min obstacle, tool and self distances. max_translation: (B,) m;
+        last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
+        last step's distance from the whole body to each obstacle slot. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
     """
 
@@ -42,6 +43,7 @@ class ObservationInputs:
     previous_action: torch.Tensor
     events: torch.Tensor
     clearances: torch.Tensor
+    obstacle_clearance: torch.Tensor
     max_translation: torch.Tensor
     max_rotation: float
     time_left: torch.Tensor
@@ -99,27 +101,33 @@ def workspace_bounds(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return d.clamp(0.0, 1.0)
 
 
+OBSTACLE_FEATURES = 11
+"""Features per obstacle slot in `nearest_obstacles`."""
+
+
 def nearest_obstacles(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """K nearest obstacles to the tool, padded: rel. centre / reach (3), size / reach (3),
-    kind one-hot (3), present flag (1) → (10 K)."""
+    kind one-hot (3), present flag (1), body clearance / reach clipped to [−1, 1] (1) → (11 K)."""
     K = cfg.obstacle_observations
     obs = x.obstacles
     B = x.tool.shape[0]
     if K == 0:
         return x.tool.new_zeros(B, 0)
     if obs.count == 0:
-        return x.tool.new_zeros(B, 10 * K)
+        return x.tool.new_zeros(B, OBSTACLE_FEATURES * K)
     rel = (obs.pose[:, :, :3, 3] - x.tool[:, None, :3, 3]) / x.reach[:, None, None]
     dist = torch.where(obs.valid, rel.norm(dim=-1), torch.full_like(rel[..., 0], float("inf")))
     order = dist.argsort(dim=1)[:, :K]
     take = lambda t: torch.gather(t, 1, order.view(B, -1, *([1] * (t.dim() - 2))).expand(-1, -1, *t.shape[2:]))
     valid = take(obs.valid).float()
     kinds = torch.nn.functional.one_hot(take(obs.kind), 3).float()
-    feats = torch.cat([take(rel), take(obs.size) / x.reach[:, None, None], kinds, valid[..., None]], dim=-1)
+    clearance = (take(x.obstacle_clearance) / x.reach[:, None]).clamp(-1.0, 1.0)
+    feats = torch.cat([take(rel), take(obs.size) / x.reach[:, None, None], kinds, valid[..., None],
+                       clearance[..., None]], dim=-1)
     feats = feats * valid[..., None]
     if feats.shape[1] < K:
-        feats = torch.cat([feats, feats.new_zeros(B, K - feats.shape[1], 10)], dim=1)
-    return feats.reshape(B, 10 * K)
+        feats = torch.cat([feats, feats.new_zeros(B, K - feats.shape[1], OBSTACLE_FEATURES)], dim=1)
+    return feats.reshape(B, OBSTACLE_FEATURES * K)
 
 
 def clearances(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:

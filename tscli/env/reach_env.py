@@ -106,6 +106,7 @@ class ReachEnv(VecEnv):
         self.previous_action = torch.zeros(B, NUM_ACTIONS)
         self.events = torch.zeros(B, len(EVENT_KINDS))
         self.clearances = torch.ones(B, 3)
+        self.obstacle_clearance = torch.ones(B, K)
         self.episode_length_buf = torch.zeros(B, dtype=torch.long)
         self.episode_return = torch.zeros(B)
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
@@ -159,6 +160,7 @@ class ReachEnv(VecEnv):
         self.previous_action[mask] = 0.0
         self.events[mask] = 0.0
         self.clearances[mask] = 1.0
+        self.obstacle_clearance[mask] = 1.0
         self.episode_length_buf[mask] = 0
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
@@ -179,6 +181,7 @@ class ReachEnv(VecEnv):
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
+            obstacle_clearance=self.obstacle_clearance,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
         )
@@ -234,6 +237,8 @@ class ReachEnv(VecEnv):
                 self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
                 self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                                    report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
+                if report.obstacle_clearance is not None and report.obstacle_clearance.shape[1]:
+                    self.obstacle_clearance[sl] = report.obstacle_clearance.nan_to_num(posinf=1e3)
         if self.verifier is not None:
             with times.stage("pybullet"):
                 self.verifier.check(self, events, proposed)
@@ -288,6 +293,7 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ checkpointing
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
+                     "obstacle_clearance",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle",
                      "action_queue")

@@ -20,7 +20,7 @@ import torch
 
 from tscli.env.actions import phase_at
 from tscli.env.metrics import EPISODE_FIELDS
-from tscli.env.observations import OBSERVATION_TERMS
+from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES
 from tscli.env.reach_env import ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
@@ -77,8 +77,8 @@ def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, r
             return (f"{head}: the policy was exported with other observation terms (this build adds "
                     f"{added or 'none'}, lacks {lacks or 'none'}); fix: retrain with this version of taskspace, "
                     f"or evaluate with the version that trained it")
-        base = env_dim - 10 * obstacle_observations
-        k = (policy.observation_dim - base) / 10
+        base = env_dim - OBSTACLE_FEATURES * obstacle_observations
+        k = (policy.observation_dim - base) / OBSTACLE_FEATURES
         hint = (f" (the policy's width matches env.obstacle_observations = {int(k)}, this env uses "
                 f"{obstacle_observations})" if k >= 0 and k == int(k) else "")
         return (f"{head}{hint}; fix: evaluate with the recipe the policy was trained with (drop the --set that "
