@@ -184,3 +184,15 @@ def test_docs_list_every_observation_and_reward_term():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
     for name in list(OBSERVATION_TERMS) + list(REWARD_TERMS):
         assert f"`{name}`" in doc, name
+
+
+def test_quadratic_action_curve_scales_by_a_times_abs_a(registry):
+    env = make_env(registry, num_envs=3, phases=[PhaseConfig("fine", 0.02, 1.0, 10**9)], action_curve="quadratic")
+    env.cfg.obstacles.max_count = 0
+    before = env.tool[:, :3, 3].clone()
+    action = torch.zeros(3, 6)
+    action[:, 0] = -0.5  # −x by 0.25 × 2 cm
+    env.step(action)
+    moved = env.tool[:, :3, 3] - before
+    ok = env.events[:, :5].sum(1) == 0
+    assert torch.allclose(moved[ok], torch.tensor([-0.005, 0.0, 0.0]).expand_as(moved[ok]), atol=5e-4)

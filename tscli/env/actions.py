@@ -14,6 +14,15 @@ import torch
 
 from tscli.env.config import PhaseConfig
 
+ACTION_CURVES = ("linear", "quadratic")
+"""How an action in [-1, 1] maps onto a fraction of the phase's maximum step."""
+
+
+def shape_action(action: torch.Tensor, curve: str) -> torch.Tensor:
+    """Actions (B, 6) clipped to [-1, 1], then a (linear) or a·|a| (quadratic)."""
+    a = action.clamp(-1.0, 1.0)
+    return a * a.abs() if curve == "quadratic" else a
+
 
 def so3_exp(omega: torch.Tensor) -> torch.Tensor:
     """Rotation matrices (B, 3, 3) of rotation vectors (B, 3) (Rodrigues, stable near zero)."""
@@ -46,13 +55,13 @@ def action_scales(phase: PhaseConfig, reach: torch.Tensor, scale_by_reach: bool)
 
 def commanded_pose(tool_pose: torch.Tensor, action: torch.Tensor, max_translation: torch.Tensor,
                    max_rotation: float) -> torch.Tensor:
-    """The commanded tool pose (B, 4, 4) for actions (B, 6) from the current tool pose (B, 4, 4).
+    """The commanded tool pose (B, 4, 4) for shaped actions (B, 6) from the tool pose (B, 4, 4).
 
     Args:
         max_translation: (B,) metres at action ±1.
         max_rotation: radians at action ±1.
     """
-    a = action.clamp(-1.0, 1.0)
+    a = action
     out = tool_pose.clone()
     out[:, :3, 3] += a[:, :3] * max_translation[:, None]
     out[:, :3, :3] = so3_exp(a[:, 3:] * max_rotation) @ tool_pose[:, :3, :3]

@@ -167,6 +167,8 @@ class EnvConfig:
         dynamic_substeps: physics steps per env step in dynamic mode.
         verify_with_pybullet: number of envs whose verdicts are cross-checked in PyBullet each step.
         scale_actions_by_reach: translation per step scales with reach / 1 m.
+        action_curve: "linear" (step = a · max, the paper's) or "quadratic" (step = a·|a| · max:
+            the same range, finer resolution near zero for the last millimetres).
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
     """
 
@@ -188,6 +190,7 @@ class EnvConfig:
     dynamic_substeps: int = 4
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
+    action_curve: str = "linear"
     obstacle_observations: int = 3
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])

@@ -66,9 +66,11 @@ def target_position_fine(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 
 def target_in_action_units(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6):
-    the action that would close the gap in one step if the IK followed exactly."""
+    the action that would close the gap in one step if the IK followed exactly (for the
+    quadratic action curve, the signed square root of that fraction)."""
     e, _, _ = pose_error(x.tool, x.target)
-    return torch.cat([e[:, :3] / x.max_translation[:, None], e[:, 3:] / x.max_rotation], dim=-1).clamp(-1.0, 1.0)
+    u = torch.cat([e[:, :3] / x.max_translation[:, None], e[:, 3:] / x.max_rotation], dim=-1).clamp(-1.0, 1.0)
+    return u.sign() * u.abs().sqrt() if cfg.action_curve == "quadratic" else u
 
 
 def target_orientation(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:

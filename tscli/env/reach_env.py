@@ -20,7 +20,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import action_scales, commanded_pose, phase_at
+from tscli.env.actions import action_scales, commanded_pose, phase_at, shape_action
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
@@ -206,7 +206,8 @@ class ReachEnv(VecEnv):
             else:
                 applied = actions
             max_translation, max_rotation = self._scales()
-            self.commanded = commanded_pose(self.tool, applied, max_translation, max_rotation)
+            self.commanded = commanded_pose(self.tool, shape_action(applied, cfg.action_curve), max_translation,
+                                            max_rotation)
             events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
