@@ -234,6 +234,16 @@ def test_policy_choice_newest_run_and_no_policy(tiny_run, tmp_path):
     assert choice.how == "newest run" and choice.policy.run_dir == runs / "a-run"
 
 
+def test_shipped_policy_is_the_default_without_runs(tmp_path):
+    """Right after install: no ./runs, so `taskspace eval --robot crx10ia` takes the packaged policy."""
+    from tscli.eval.source import SHARED_POLICY_DIR
+
+    choice = choose_policy(runs_dir=tmp_path / "no-runs")
+    assert choice.policy.run_dir.resolve() == SHARED_POLICY_DIR.resolve()
+    doc = evaluate(choice.policy, ["crx10ia"], EvalSettings(episodes=4, seed=1, overrides=SHORT))
+    assert doc["robots"]["crx10ia"]["episodes"] == 4
+
+
 def test_json_output_is_not_overwritten_without_force(tiny_run, tmp_path):
     doc = evaluate(load_run(tiny_run), ["crx10ia"], EvalSettings(episodes=2, seed=1, overrides=SHORT))
     out = tmp_path / "eval.json"
