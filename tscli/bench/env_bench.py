@@ -20,8 +20,14 @@ from tscli.robots.registry import discover
 
 
 def default_threads(num_envs: int) -> int:
-    """Torch threads by batch size, as measured on the 2-core machine (1 below 512 envs, else 2)."""
-    return 1 if num_envs < 512 else 2
+    """Torch threads: 1 at every batch size.
+
+    Measured on the 2-core machine with a training run holding the other core: at 1 024 envs
+    1 thread gave 25 812 env-steps/s and 2 threads 3 798 (the second thread waits for a busy
+    core); on an idle machine 2 threads were faster only above ~1 000 envs (notes). Pass
+    --threads 2 to measure an idle machine.
+    """
+    return 1
 
 
 def _policy(obs_dim: int, hidden: int = 256) -> torch.nn.Module:

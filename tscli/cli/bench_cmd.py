@@ -89,7 +89,7 @@ def bench_env_cmd(
     envs: list[int] = typer.Option([25, 256, 1024], "--envs", min=1, help="Env counts to measure (repeatable)."),
     steps: int = typer.Option(200, "--steps", min=1, help="Timed env steps per env count."),
     baseline_steps: int = typer.Option(50, "--baseline-steps", min=1, help="Steps of the naive PyBullet loop."),
-    threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 below 512 envs, else 2."),
+    threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 (see env_bench.default_threads)."),
     verify: int = typer.Option(0, "--verify", min=0, help="Envs cross-checked in PyBullet every step."),
     seed: int = typer.Option(0, "--seed"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (a list under 'runs' for several --envs)."),
