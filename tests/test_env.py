@@ -196,3 +196,13 @@ def test_quadratic_action_curve_scales_by_a_times_abs_a(registry):
     moved = env.tool[:, :3, 3] - before
     ok = env.events[:, :5].sum(1) == 0
     assert torch.allclose(moved[ok], torch.tensor([-0.005, 0.0, 0.0]).expand_as(moved[ok]), atol=5e-4)
+
+
+def test_proximity_penalty_starts_below_its_distance():
+    from tscli.env.config import RewardConfig
+    from tscli.env.rewards import StepOutcome, proximity
+
+    z = torch.zeros(3)
+    s = StepOutcome(z, z, z, z, torch.ones(3), {}, z.bool(), clearance=torch.tensor([0.1, 0.025, -0.01]))
+    cfg = RewardConfig(proximity=1.0, proximity_distance_m=0.05)
+    assert torch.allclose(proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))

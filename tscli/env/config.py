@@ -112,6 +112,8 @@ class RewardConfig:
         success_bonus: once, on reaching the target.
         fine_shaping: weight of exp(−d/fine_distance_m − θ/fine_angle_deg) near the target.
         fine_distance_m, fine_angle_deg: length scales of the fine term.
+        proximity: weight of the obstacle-proximity penalty (0 = off).
+        proximity_distance_m: clearance below which the proximity penalty starts.
         step_cost: subtracted every step.
     """
 
@@ -127,6 +129,8 @@ class RewardConfig:
     fine_shaping: float = 0.1
     fine_distance_m: float = 0.02
     fine_angle_deg: float = 5.0
+    proximity: float = 0.0
+    proximity_distance_m: float = 0.05
     step_cost: float = 0.01
 
 

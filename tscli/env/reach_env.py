@@ -249,7 +249,9 @@ class ReachEnv(VecEnv):
             distance, angle = self.distance, self.angle
             success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
             event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
-            outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success)
+            clearance = torch.minimum(self.clearances[:, 0], self.clearances[:, 1])
+            outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
+                                  clearance)
             reward, terms = compute_reward(outcome, cfg.reward)
             self.last_reward_terms = terms
 

@@ -26,6 +26,7 @@ class StepOutcome:
         reach: the env robot's reach (m), to make position progress robot-independent.
         events: event kind → bool, the step's feasibility events (see config.EVENT_KINDS).
         success: reached the target within the tolerances this step.
+        clearance: distance from the body (links and tool) to the nearest obstacle (m), +inf if none.
     """
 
     distance_before: torch.Tensor
@@ -35,6 +36,7 @@ class StepOutcome:
     reach: torch.Tensor
     events: dict[str, torch.Tensor]
     success: torch.Tensor
+    clearance: torch.Tensor | None = None
 
 
 def position_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
@@ -57,6 +59,14 @@ def fine_shaping(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
     return torch.exp(-s.distance / cfg.fine_distance_m - s.angle / math.radians(cfg.fine_angle_deg))
 
 
+def proximity(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """−(1 − clearance / proximity_distance_m) while an obstacle is closer than that (0 otherwise):
+    warns before a collision, which the collision penalty alone only punishes after."""
+    if s.clearance is None or cfg.proximity_distance_m <= 0:
+        return torch.zeros_like(s.distance)
+    return -(1.0 - s.clearance / cfg.proximity_distance_m).clamp(0.0, 1.0)
+
+
 def step_cost(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
@@ -77,6 +87,7 @@ REWARD_TERMS: dict[str, Callable[[StepOutcome, RewardConfig], torch.Tensor]] = {
     **{kind: _event_penalty(kind) for kind in EVENT_KINDS},
     "success_bonus": success_bonus,
     "fine_shaping": fine_shaping,
+    "proximity": proximity,
     "step_cost": step_cost,
 }
 """Term name → function; the name is also the RewardConfig field holding its weight."""
