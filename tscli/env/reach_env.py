@@ -249,7 +249,9 @@ class ReachEnv(VecEnv):
             distance, angle = self.distance, self.angle
             success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
             event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
-            clearance = torch.minimum(self.clearances[:, 0], self.clearances[:, 1])
+            # obstacles only: the tool's distance to its own wrist is always small
+            clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]
+                         else torch.full_like(distance, float("inf")))
             outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
                                   clearance)
             reward, terms = compute_reward(outcome, cfg.reward)
