@@ -18,7 +18,6 @@ is used (on the 2-core machine 1 thread won: many small ops, thread start-up dom
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from pathlib import Path
 from typing import Sequence
@@ -26,6 +25,7 @@ from typing import Sequence
 import torch
 
 import robot_packs
+from tscli.bench.timing import median_seconds
 from tscli.collision.config import FeasibilityConfig
 from tscli.collision.fcl_reference import FclReference, FclResult
 from tscli.collision.model import CollisionModel
@@ -33,17 +33,6 @@ from tscli.collision.validation import CategoryStats, compare, random_scenes
 from tscli.robots.pack import RobotPack, load_pack
 
 COLLISION_CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
-
-
-def _median_seconds(fn, repeats: int, warmup: int = 3, clock=time.perf_counter) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t0 = clock()
-        fn()
-        times.append(clock() - t0)
-    return statistics.median(times)
 
 
 def workspace_config(pack: RobotPack) -> FeasibilityConfig:
@@ -65,9 +54,9 @@ def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threa
     q = scenes.q.float()
     obs = scenes.obstacles
 
-    check_s = _median_seconds(lambda: model.check(poses, q, obs), repeats)
-    check_cpu_s = _median_seconds(lambda: model.check(poses, q, obs), repeats, clock=time.process_time)
-    with_fk_s = _median_seconds(lambda: model.check(kin.link_poses(q), q, obs), repeats)
+    check_s = median_seconds(lambda: model.check(poses, q, obs), repeats)
+    check_cpu_s = median_seconds(lambda: model.check(poses, q, obs), repeats, clock=time.process_time)
+    with_fk_s = median_seconds(lambda: model.check(kin.link_poses(q), q, obs), repeats)
     report = model.check(poses, q, obs)
 
     reference = FclReference(pack, model)
@@ -107,7 +96,7 @@ def measure_threads(pack: RobotPack, batch: int, obstacles: int, repeats: int, s
     before = torch.get_num_threads()
     for n in (1, 2):
         torch.set_num_threads(n)
-        out[n] = batch / _median_seconds(lambda: model.check(poses, q, scenes.obstacles), repeats)
+        out[n] = batch / median_seconds(lambda: model.check(poses, q, scenes.obstacles), repeats)
     torch.set_num_threads(before)
     return out
 

@@ -21,12 +21,12 @@ small batched ops (the extra thread's sync costs more than it parallelises).
 
 from __future__ import annotations
 
-import statistics
 import time
 from typing import Callable
 
 import torch
 
+from tscli.bench.timing import median_seconds
 from tscli.ik.global_ik import GlobalIK
 from tscli.ik.incremental import IncrementalIK
 from tscli.ik.targets import reachable_steps
@@ -40,14 +40,7 @@ ANGLE_TOLERANCE = 1e-3
 
 def _median_ms(fn: Callable[[], object], repeats: int, cpu: bool = False) -> float:
     """Median wall-clock (or process CPU) milliseconds of fn() over `repeats` calls, after a warm-up."""
-    clock = time.process_time if cpu else time.perf_counter
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = clock()
-        fn()
-        times.append(clock() - t0)
-    return statistics.median(times) * 1e3
+    return median_seconds(fn, repeats, clock=time.process_time if cpu else time.perf_counter) * 1e3
 
 
 def _pk_seeded(kin: Kinematics, q0: torch.Tensor, target: torch.Tensor, iterations: int = 10):
