@@ -18,6 +18,28 @@ PAPER_ROWS = [
     ("paper: best model A", "shared policy, 3 robots", "~1", "0.0082", "5.5473", "74.9877", "not logged"),
     ("paper: best model B", "shared policy, 3 robots", "0.9995", "0.0285", "12.8671", "148.6766", "not logged"),
 ]
+NOTES = """
+## Notes (measured on the 2-core machine; commands in the session notes of the issues)
+
+- **Paper recipe as written** (Table 2: 25 envs, 0.3 m / 80° then 0.6 m / 20° per step, 2 M steps,
+  std-1 exploration) learns almost nothing here: ~1 % success at 3 cm / 15°, most episodes end in a
+  collision and every episode has commanded steps the IK cannot reach. The paper leaves out the
+  tolerances, reward weights, episode length and obstacle placement that its numbers depend on.
+- **What made learning work** (ablations, 2 000 eval episodes per robot unless noted): initial
+  action std 0.5 instead of 1.0 with a strong fine-shaping term and a 0.03 m / 6° fine phase
+  (training success at 200 k steps 0.03 → 0.84); a fixed learning rate 5e-4 instead of rsl-rl's
+  adaptive schedule (which sat at its 1e-5 floor; same success in half the steps); collision
+  penalties × 5 plus a proximity penalty within 5 cm of obstacles (collisions 6.3 % → 5.2 %).
+- **What limits the best recipe**: collisions with obstacles that the scene generator places near
+  the straight start→target path (4–6 % of episodes), and time-outs just outside 5 mm / 2°
+  (10–11 %); median final errors are ~4 mm, the means are dominated by failed episodes.
+- **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
+  per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
+  it now uses at most one obstacle per scene.
+- **Transfer**: the policy trained on the two FANUC arms does as well on the unseen GoFa as on the
+  arms it was trained on; the gap to the 0.95 target is the collision rate, not the transfer.
+"""
+
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
           "| collision rate | tolerances | episodes | eval file |")
 
@@ -49,7 +71,7 @@ def main() -> None:
         HEADER,
         "|" + "|".join(["---"] * (HEADER.count("|") - 1)) + "|",
         *rows(),
-        "",
+        NOTES,
     ])
     (HERE / "README.md").write_text(text)
     print(f"wrote {HERE / 'README.md'}")
