@@ -194,11 +194,11 @@ def test_rsl_rl_checkpoint_matches_the_export(tiny_run):
 def test_observation_size_mismatch_is_named(tiny_run):
     policy = load_run(tiny_run)
     with pytest.raises(EvalError) as err:
-        evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["env.obstacle_observations=2"]))
+        evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["env.obstacle_observations=0"]))
     msg = str(err.value)
     width = policy.observation_dim  # one obstacle slot fewer is OBSTACLE_FEATURES features fewer
     assert f"size {width}" in msg and f"gives {width - OBSTACLE_FEATURES}" in msg and "'gofa5'" in msg and "recipe.toml" in msg
-    assert "obstacle_observations = 3" in msg
+    assert "obstacle_observations = 1" in msg
 
 
 def test_incomplete_run_folder_names_the_missing_file(tiny_run, tmp_path):

@@ -386,7 +386,7 @@ def test_rsl_rl_accepts_the_quickstart_mapping(tmp_path, one_thread):
         "env.num_envs=8", "ppo.num_steps_per_env=8", "ppo.num_mini_batches=2",
         "ppo.actor_hidden_dims=[16, 16]", "ppo.critic_hidden_dims=[32]", "ppo.init_noise_std=0.5"])
     runner = _runner(recipe, tmp_path)
-    assert runner.alg.schedule == "adaptive" and runner.alg.actor.obs_normalization
+    assert runner.alg.schedule == recipe.ppo.schedule == "fixed" and runner.alg.actor.obs_normalization
     assert [m.out_features for m in runner.alg.critic.mlp if isinstance(m, torch.nn.Linear)] == [32, 1]
     assert torch.allclose(runner.alg.actor.distribution.std_param, torch.full((6,), 0.5))
     runner.learn(1)
