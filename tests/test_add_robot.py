@@ -21,7 +21,7 @@ import torch
 import trimesh
 
 import pytorch_kinematics as pk
-from tscli.cli.app import main
+from conftest import run_main
 from tscli.robots.analysis import colliding_pairs, load_chain_model, load_link_meshes
 from tscli.robots.import_mesh import resolve_mesh
 from tscli.robots.import_simplify import enclosing_convex, simplify_parts
@@ -155,14 +155,7 @@ def isolated_home(tmp_path, monkeypatch):
 
 def run_cli(capsys, monkeypatch, *args: str) -> tuple[int, str, str]:
     """Run `taskspace ARGS` through the console-script entry; (exit code, stdout, stderr)."""
-    monkeypatch.setattr(sys, "argv", ["taskspace", *map(str, args)])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(capsys, monkeypatch, *args)
 
 
 def add(capsys, monkeypatch, urdf: Path, *args: str) -> tuple[int, str, str]:

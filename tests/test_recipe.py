@@ -12,6 +12,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from conftest import run_main
 from tscli.errors import RecipeError, TaskspaceError
 from tscli.recipe import dump_recipe, load_recipe, recipe_from_dict, recipe_to_dict, to_rsl_rl_config
 from tscli.recipe.layout import all_keys
@@ -410,18 +411,9 @@ def _taskspace(*args: str) -> subprocess.CompletedProcess:
 
 
 def _main(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
-    """Run the console entry point in-process: (exit code, stdout, stderr)."""
-    from tscli.cli.app import main
-
+    """Run the console entry point in-process from the repository root: (exit code, stdout, stderr)."""
     monkeypatch.chdir(ROOT)
-    monkeypatch.setattr(sys, "argv", ["taskspace", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_main(capsys, monkeypatch, *args)
 
 
 def test_dry_run_valid_exits_0_and_prints_recipe_and_rsl_rl_config():
