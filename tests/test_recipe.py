@@ -136,7 +136,7 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[ppo]\ngamma = 0.0\n", "ppo.gamma", "outside (0, 1]"),
     ("[ppo]\nlam = -0.1\n", "ppo.lam", "outside [0, 1]"),
     ("[ppo]\nclip_param = 0.0\n", "ppo.clip_param", "must be > 0"),
-    ('[ppo]\nschedule = "linear"\n', "ppo.schedule", "not one of fixed, adaptive"),
+    ('[ppo]\nschedule = "cosine"\n', "ppo.schedule", "not one of fixed, adaptive, linear"),
     ('[ppo]\nactivation = "rellu"\n', "ppo.activation", "not one of"),
     ("[ppo]\nactor_hidden_dims = []\n", "ppo.actor_hidden_dims", "at least one layer"),
     ("[env]\nnum_envs = 0\n", "env.num_envs", "must be >= 1"),

@@ -109,3 +109,17 @@ def test_interrupt_and_resume_equals_straight_run(tmp_path):
     for key in ("actor_state_dict", "critic_state_dict"):
         for name, tensor in a[key].items():
             assert torch.equal(tensor, b[key][name]), (key, name)
+
+
+def test_linear_schedule_decays_to_the_final_rate():
+    from tscli.recipe.load import recipe_from_dict
+    from tscli.train.trainer import scheduled_learning_rate
+
+    recipe = recipe_from_dict({"ppo": {"schedule": "linear", "learning_rate": 1e-3, "final_learning_rate": 1e-4}},
+                              "<test>")
+    n = recipe.num_iterations
+    rates = [scheduled_learning_rate(recipe, i) for i in range(n)]
+    assert rates[0] == pytest.approx(1e-3) and rates[-1] == pytest.approx(1e-4)
+    assert all(a > b for a, b in zip(rates, rates[1:]))
+    fixed = recipe_from_dict({"ppo": {"schedule": "fixed"}}, "<test>")
+    assert scheduled_learning_rate(fixed, 3) is None

@@ -155,6 +155,8 @@ def obstacle_distances(
 ) -> torch.Tensor:
     """Capsule–obstacle distances (B, C, K) for segments a, b (3, B, C); +inf for unused slots.
 
+    radius: capsule radii (C,), or (B, C) per element (a `MultiRobotCollision` batch).
+
     Every pair first gets a cheap lower bound: distance from the obstacle centre to the capsule
     segment (`centre_segment_distance`) minus the capsule radius and the obstacle's bounding
     radius. Pairs whose bound is under max(distance_cutoff, margin) are refined: spheres by
@@ -198,7 +200,8 @@ def obstacle_distances(
     convex = segment_sdf_lower_bound(local[:, 0], local[:, 1], core, is_cyl, cfg.golden_iterations)
     exact_sphere = point_segment_distance(torch.zeros_like(pos), local[:, 0], local[:, 1]) - sz[0]
     d = torch.lerp(convex, exact_sphere, is_sphere)
-    dist.view(-1)[sel] = d - radius.repeat(batch).index_select(0, cap)
+    flat_radius = radius.repeat(batch) if radius.dim() == 1 else radius.reshape(-1)
+    dist.view(-1)[sel] = d - flat_radius.index_select(0, cap)
     return dist
 
 

@@ -110,8 +110,11 @@ class RewardConfig:
         self_collision, obstacle_collision, tool_collision, workspace_violation,
         joint_limit, ik_failure: penalties (positive numbers, subtracted) per step with the event.
         success_bonus: once, on reaching the target.
-        fine_shaping: weight of exp(−d/fine_distance_m − θ/fine_angle_deg) near the target.
-        fine_distance_m, fine_angle_deg: length scales of the fine term.
+        fine_shaping: weight of exp(−d/fine_distance_m − θ/fine_angle_deg) near the target,
+            paid every step.
+        fine_progress: weight of the change of that exponential this step (potential-based:
+            no reward for staying near the target without reaching it).
+        fine_distance_m, fine_angle_deg: length scales of the two fine terms.
         proximity: weight of the obstacle-proximity penalty (0 = off).
         proximity_distance_m: clearance below which the proximity penalty starts.
         step_cost: subtracted every step.
@@ -127,6 +130,7 @@ class RewardConfig:
     ik_failure: float = 0.1
     success_bonus: float = 10.0
     fine_shaping: float = 0.1
+    fine_progress: float = 0.0
     fine_distance_m: float = 0.02
     fine_angle_deg: float = 5.0
     proximity: float = 0.0

@@ -1,6 +1,7 @@
 """The task-space reach environment (the paper's MDP), batched in torch, rsl-rl `VecEnv`.
 
-One step, for all envs at once (one batched call per robot on its slice of envs):
+One step, for all envs at once (one heterogeneous batched call for all robots: IK through
+`MultiRobotKinematics`, feasibility through `MultiRobotCollision`):
 
     action (B, 6) → scale by the current phase → commanded tool pose
     → incremental IK from the current joints → feasibility of the whole body
@@ -19,6 +20,7 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import action_scales, commanded_pose, phase_at, shape_action
 from tscli.env.config import EVENT_KINDS, EnvConfig
@@ -51,10 +53,6 @@ def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
     return share.tolist()
 
 
-def _slice_obstacles(o: Obstacles, sl: slice) -> Obstacles:
-    return Obstacles(kind=o.kind[sl], pose=o.pose[sl], size=o.size[sl], valid=o.valid[sl])
-
-
 class ReachEnv(VecEnv):
     """N envs over several robots, one shared task-space policy.
 
@@ -65,6 +63,7 @@ class ReachEnv(VecEnv):
         robot_index: (B,) index into robots of each env.
         q: (B, n_max) joints, padded with zeros past each robot's dof.
         ik: one incremental IK over all envs (a heterogeneous `MultiRobotKinematics` batch).
+        collision: one feasibility check over all envs (`MultiRobotCollision`, same robot_index).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
@@ -95,6 +94,7 @@ class ReachEnv(VecEnv):
         self.workspace_hi = torch.cat([r.workspace_hi.expand(r.count, 3) for r in self.robots])
         self.ik = IncrementalIK(MultiRobotKinematics([r.kinematics for r in self.robots], self.robot_index),
                                 IncrementalIKConfig(max_iterations=cfg.ik_iterations))
+        self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
@@ -208,7 +208,6 @@ class ReachEnv(VecEnv):
             max_translation, max_rotation = self._scales()
             self.commanded = commanded_pose(self.tool, shape_action(applied, cfg.action_curve), max_translation,
                                             max_rotation)
-            events = torch.zeros(self.num_envs, len(EVENT_KINDS), dtype=torch.bool)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
         with times.stage("ik"):
@@ -220,26 +219,25 @@ class ReachEnv(VecEnv):
             with times.stage("pybullet"):
                 joints = self.dynamics.track(proposed)
         with times.stage("feasibility"):
-            for robot in self.robots:
-                sl, n = robot.envs, robot.kinematics.dof
-                report, tool = robot.check(joints[sl, :n], _slice_obstacles(self.obstacles, sl),
-                                           position_error[sl], angle_error[sl])
-                ev = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
+            # one heterogeneous check for all robots, like the IK solve
+            link_poses = self.ik.kin.link_poses(joints)
+            report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error)
+            tool = self.collision.tool_poses(link_poses)
+            events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                                   report.workspace_violation | report.floor_violation,
                                   report.joint_limit_violation, report.ik_failure], dim=1)
-                events[sl] = ev
-                # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
-                reject = cfg.reject_infeasible and self.dynamics is None
-                move = ~ev[:, :5].any(dim=1) if reject else torch.ones_like(ev[:, 0])
-                q_new = torch.where(move[:, None], joints[sl, :n], self.q[sl, :n])
-                # synchronous joint motion: the slowest joint at its velocity limit sets the step time
-                self.motion_time[sl] += ((q_new - self.q[sl, :n]).abs() / robot.kinematics.velocity).amax(dim=1)
-                self.q[sl, :n] = q_new
-                self.tool[sl] = torch.where(move[:, None, None], tool, self.tool[sl])
-                self.clearances[sl] = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
-                                                   report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
-                if report.obstacle_clearance is not None and report.obstacle_clearance.shape[1]:
-                    self.obstacle_clearance[sl] = report.obstacle_clearance.nan_to_num(posinf=1e3)
+            # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
+            reject = cfg.reject_infeasible and self.dynamics is None
+            move = ~events[:, :5].any(dim=1) if reject else torch.ones_like(events[:, 0])
+            q_new = torch.where(move[:, None], joints, self.q)
+            # synchronous joint motion: the slowest joint at its velocity limit sets the step time
+            self.motion_time += ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
+            self.q = q_new
+            self.tool = torch.where(move[:, None, None], tool, self.tool)
+            self.clearances = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
+                                           report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
+            if report.obstacle_clearance.shape[1]:
+                self.obstacle_clearance = report.obstacle_clearance.nan_to_num(posinf=1e3)
         if self.verifier is not None:
             with times.stage("pybullet"):
                 self.verifier.check(self, events, proposed)

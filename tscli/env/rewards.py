@@ -54,9 +54,23 @@ def success_bonus(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
     return s.success.float()
 
 
+def _fine_potential(distance: torch.Tensor, angle: torch.Tensor, cfg: RewardConfig) -> torch.Tensor:
+    return torch.exp(-distance / cfg.fine_distance_m - angle / math.radians(cfg.fine_angle_deg))
+
+
 def fine_shaping(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
-    """Dense reward that peaks at the target pose: exp(−d/d0 − θ/θ0)."""
-    return torch.exp(-s.distance / cfg.fine_distance_m - s.angle / math.radians(cfg.fine_angle_deg))
+    """Dense reward that peaks at the target pose: exp(−d/d0 − θ/θ0).
+
+    Paid every step, so a policy can earn it by parking just outside the tolerances until the
+    time-out instead of finishing (measured: the best policy of 2026-12-13 did exactly that in
+    most of its time-outs); `fine_progress` is the potential-based form without that optimum."""
+    return _fine_potential(s.distance, s.angle, cfg)
+
+
+def fine_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+    """Change of the fine potential exp(−d/d0 − θ/θ0) this step (potential-based shaping: its sum
+    over an episode is φ(end) − φ(start) ≤ 1, whatever the path, so hovering earns nothing)."""
+    return _fine_potential(s.distance, s.angle, cfg) - _fine_potential(s.distance_before, s.angle_before, cfg)
 
 
 def proximity(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
@@ -87,6 +101,7 @@ REWARD_TERMS: dict[str, Callable[[StepOutcome, RewardConfig], torch.Tensor]] = {
     **{kind: _event_penalty(kind) for kind in EVENT_KINDS},
     "success_bonus": success_bonus,
     "fine_shaping": fine_shaping,
+    "fine_progress": fine_progress,
     "proximity": proximity,
     "step_cost": step_cost,
 }

@@ -50,7 +50,7 @@ def to_rsl_rl_config(recipe: Recipe) -> dict[str, Any]:
         "algorithm": {
             "class_name": "PPO",
             "learning_rate": ppo.learning_rate,
-            "schedule": ppo.schedule,
+            "schedule": "fixed" if ppo.schedule == "linear" else ppo.schedule,
             "desired_kl": ppo.desired_kl,
             "num_learning_epochs": ppo.num_learning_epochs,
             "num_mini_batches": ppo.num_mini_batches,

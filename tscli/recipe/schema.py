@@ -16,8 +16,10 @@ ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "soft
                "mish", "identity")
 """Activation names that rsl-rl's `resolve_nn_activation` knows."""
 
-SCHEDULES = ("fixed", "adaptive")
-"""rsl-rl learning-rate schedules: constant, or adapted to keep the KL near `desired_kl`."""
+SCHEDULES = ("fixed", "adaptive", "linear")
+"""Learning-rate schedules: rsl-rl's constant and KL-adaptive ones, and a linear decay from
+`learning_rate` to `final_learning_rate` over the run (ML-Agents' default, applied by our
+trainer before each update; rsl-rl runs it as "fixed")."""
 
 
 @dataclass
@@ -52,7 +54,9 @@ class PPOConfig:
         num_learning_epochs: passes over the rollout per iteration.
         num_mini_batches: mini-batches per epoch; must divide `num_envs × num_steps_per_env`.
         learning_rate: Adam step size (initial value for the adaptive schedule).
-        schedule: "fixed" (constant) or "adaptive" (KL-driven).
+        schedule: "fixed" (constant), "adaptive" (KL-driven) or "linear" (decays to
+            `final_learning_rate` at the last iteration).
+        final_learning_rate: the linear schedule's rate at the end of the run.
         desired_kl: target KL of the adaptive schedule.
         clip_param: PPO ratio clipping ε.
         gamma: discount factor γ.
@@ -74,6 +78,7 @@ class PPOConfig:
     num_mini_batches: int = 4
     learning_rate: float = 1e-3
     schedule: str = "adaptive"
+    final_learning_rate: float = 1e-5
     desired_kl: float = 0.01
     clip_param: float = 0.2
     gamma: float = 0.99

@@ -155,7 +155,7 @@ def _check_reward(c: _Checks, recipe: Recipe) -> None:
     reward = recipe.env.reward
     for name in ("position_progress", "orientation_progress", "self_collision", "obstacle_collision",
                  "tool_collision", "workspace_violation", "joint_limit", "ik_failure", "success_bonus",
-                 "fine_shaping", "proximity", "step_cost"):
+                 "fine_shaping", "fine_progress", "proximity", "step_cost"):
         value = getattr(reward, name)
         if not value >= 0:
             c.add(f"reward.{name}", f"= {toml_value(value)} is negative",
@@ -199,6 +199,7 @@ def _check_ppo(c: _Checks, recipe: Recipe) -> None:
         c.add("ppo.learning_rate", f"= {toml_value(ppo.learning_rate)} is not a usable Adam step size",
               "use a value below 1, typically 1e-4 .. 1e-3")
     c.one_of("ppo.schedule", ppo.schedule, SCHEDULES)
+    c.above("ppo.final_learning_rate", ppo.final_learning_rate, 0, 1e-5)
     c.above("ppo.desired_kl", ppo.desired_kl, 0, 0.01)
     c.above("ppo.clip_param", ppo.clip_param, 0, 0.2)
     c.within("ppo.gamma", ppo.gamma, 0, 1, 0.99, open_low=True)

@@ -59,6 +59,21 @@ class TrainResult:
     final_metrics: dict
 
 
+def scheduled_learning_rate(recipe: Recipe, iteration: int) -> float | None:
+    """The "linear" schedule's rate for 0-based `iteration` (None for rsl-rl's own schedules)."""
+    ppo = recipe.ppo
+    if ppo.schedule != "linear":
+        return None
+    frac = iteration / max(1, recipe.num_iterations - 1)
+    return ppo.learning_rate + (ppo.final_learning_rate - ppo.learning_rate) * min(1.0, frac)
+
+
+def _set_learning_rate(runner: OnPolicyRunner, lr: float) -> None:
+    runner.alg.learning_rate = lr
+    for group in runner.alg.optimizer.param_groups:
+        group["lr"] = lr
+
+
 def seed_everything(seed: int) -> None:
     """rsl-rl seeds nothing: seed Python, numpy and torch before anything is built."""
     random.seed(seed)
@@ -183,6 +198,9 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
                 collect_s = time.time() - t0
                 runner.alg.compute_returns(obs)
             t1 = time.time()
+            lr = scheduled_learning_rate(recipe, iteration)
+            if lr is not None:
+                _set_learning_rate(runner, lr)
             losses = runner.alg.update()
             learn_s = time.time() - t1
             runner.current_learning_iteration = iteration
