@@ -86,3 +86,29 @@ def test_multi_check_rejects_mismatched_batch(robots):
         multi.check(kin.link_poses(torch.zeros(4, kin.dof)))
     with pytest.raises(CollisionModelError, match="robot_index"):
         multi.set_robot_index(torch.tensor([0, 5]))
+
+
+def test_body_points_lie_on_the_arm_at_the_reported_clearance(robots):
+    from tscli.collision.obstacles import SPHERE
+
+    g = torch.Generator().manual_seed(5)
+    B = 300
+    index = _interleaved(B)
+    multi_kin = MultiRobotKinematics([k for _, k, _ in robots], index)
+    q = torch.zeros(B, multi_kin.dof)
+    for r, (_, kin, _) in enumerate(robots):
+        rows = (index == r).nonzero().flatten()
+        q[rows, : kin.dof] = kin.lower + (kin.upper - kin.lower) * torch.rand(rows.numel(), kin.dof, generator=g)
+    obstacles = random_obstacles(B, 2, g, reach=0.8, centre_z=0.4)
+    obstacles.kind[:] = SPHERE  # spheres: the exact distance is |centre − segment| − radii
+    obstacles.size[..., 1:] = 0.0
+    multi = MultiRobotCollision([m for _, _, m in robots], index)
+    report = multi.check(multi_kin.link_poses(q), q, obstacles)
+    centre = obstacles.pose[..., :3, 3]
+    gap = (report.obstacle_body_point - centre).norm(dim=-1) - obstacles.size[..., 0]  # (B, K)
+    near = report.obstacle_clearance < multi.config.distance_cutoff  # exact there
+    max_radius = float(multi.capsule_radius.max())
+    assert near.sum() > 20
+    assert (gap[near] >= report.obstacle_clearance[near] - 1e-4).all()
+    assert (gap[near] <= report.obstacle_clearance[near] + max_radius + 1e-4).all()
+    assert ((report.obstacle_body_point.norm(dim=-1)) < 2.0).all()  # on the arm, not at a padded capsule

@@ -206,3 +206,22 @@ def test_proximity_penalty_starts_below_its_distance():
     s = StepOutcome(z, z, z, z, torch.ones(3), {}, z.bool(), clearance=torch.tensor([0.1, 0.025, -0.01]))
     cfg = RewardConfig(proximity=1.0, proximity_distance_m=0.05)
     assert torch.allclose(proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))
+
+
+def test_body_point_observation_is_opt_in_and_follows_the_arm(registry):
+    from tscli.env.observations import BODY_POINT_FEATURES
+
+    plain = make_env(registry, num_envs=6)
+    body = make_env(registry, num_envs=6, observe_body_points=True)
+    K = body.cfg.obstacle_observations
+    width_plain = plain.get_observations()["policy"].shape[1]
+    assert body.get_observations()["policy"].shape[1] == width_plain + BODY_POINT_FEATURES * K
+    for _ in range(3):
+        obs, *_ = body.step(scripted_action(body))
+    # after a step, each valid obstacle's body point is a point of the arm: within reach of the base
+    valid = body.obstacles.valid
+    points = body.obstacle_body_point[valid]
+    assert points.numel() and (points.norm(dim=-1) <= body.reach[:, None].expand_as(valid)[valid] * 1.3).all()
+    state = body.state_dict()
+    del state["obstacle_body_point"]  # a checkpoint of an older version still loads
+    body.load_state_dict(state)

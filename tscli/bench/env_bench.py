@@ -3,9 +3,20 @@
 What is timed: policy inference (an rsl-rl-sized MLP actor, 256×256 by default), then
 `ReachEnv.step` (action scaling, IK, feasibility, the PyBullet cross-check of
 `verify_with_pybullet` envs when set, reward/termination, resets, observation), with resets
-drawn from the pre-sampled pools as in training. No PPO update. In the same run, the naive
-baseline of `tscli.sim.naive_baseline` (per env `calculateInverseKinematics` + `stepSimulation`
-+ contact query in one PyBullet world) gives the ratio.
+drawn from the pre-sampled pools as in training. No PPO update.
+
+Two baselines, each measured in the same run, each a per-env Python loop over one PyBullet world:
+- minimal (`tscli.sim.naive_baseline`; `baseline_steps_per_s`, `speedup_vs_baseline`,
+  `baseline_stage_ms`): per env `getLinkState`, a random action, `calculateInverseKinematics`,
+  `setJointMotorControlArray`; one `stepSimulation`; per env `getContactPoints`. It does much
+  less than our step (no policy, no self/tool collision, no workspace or joint-limit check, no
+  observation, no reward), so its ratio is not like-for-like;
+- matched work (`tscli.sim.matched_baseline`; `matched_baseline_steps_per_s`,
+  `speedup_vs_matched_baseline`, `matched_baseline_stage_ms`): our step's job done naively per
+  env: numpy observation (with `getClosestPoints` obstacle features), this bench's MLP on a
+  (1, D) vector, the same IK, `resetJointState` (kinematic mode), `performCollisionDetection`,
+  obstacle / floor / self / tool contact queries, workspace and joint-limit checks, reward.
+  It leaves out episode resets, so it is still a lower bound of our work.
 """
 
 from __future__ import annotations
@@ -37,7 +48,7 @@ def _policy(obs_dim: int, hidden: int = 256) -> torch.nn.Module:
 
 def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = None, threads: int | None = None,
               verify: int = 0, baseline_steps: int = 50, seed: int = 0, robot_path=()) -> dict:
-    """Measure steps/s of the batched env (+ policy inference) and of the naive baseline."""
+    """Measure steps/s of the batched env (+ policy inference) and of the two naive baselines."""
     threads = threads or default_threads(num_envs)
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
@@ -68,14 +79,21 @@ def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = N
         stage_ms.update({name: 1000 * sec / steps for name, sec in env.times.seconds.items()})
         accounted = sum(stage_ms.values())
         stage_ms["other"] = max(0.0, 1000 * wall / steps - accounted)
-        from tscli.sim.naive_baseline import naive_steps_per_s
+        from tscli.sim.matched_baseline import run_matched_baseline
+        from tscli.sim.naive_baseline import run_naive_baseline
 
-        baseline = naive_steps_per_s(packs, num_envs, baseline_steps)
+        minimal = run_naive_baseline(packs, num_envs, baseline_steps, seed=seed)
+        matched = run_matched_baseline(packs, num_envs, baseline_steps, policy=policy, seed=seed)
+        baseline, matched_sps = minimal.steps_per_s, matched.steps_per_s
         steps_per_s = num_envs * steps / wall
         return {
             "envs": num_envs, "steps": steps, "threads": threads, "robots": cfg.robots,
             "steps_per_s": steps_per_s, "ms_per_step": 1000 * wall / steps,
             "baseline_steps_per_s": baseline, "speedup_vs_baseline": steps_per_s / baseline if baseline else None,
+            "baseline_stage_ms": minimal.stage_ms,
+            "matched_baseline_steps_per_s": matched_sps,
+            "speedup_vs_matched_baseline": steps_per_s / matched_sps if matched_sps else None,
+            "matched_baseline_stage_ms": matched.stage_ms,
             "stage_ms": stage_ms, "verify_with_pybullet": verify,
         }
     finally:

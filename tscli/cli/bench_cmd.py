@@ -88,13 +88,15 @@ def bench_collision(
 def bench_env_cmd(
     envs: list[int] = typer.Option([25, 256, 1024], "--envs", min=1, help="Env counts to measure (repeatable)."),
     steps: int = typer.Option(200, "--steps", min=1, help="Timed env steps per env count."),
-    baseline_steps: int = typer.Option(50, "--baseline-steps", min=1, help="Steps of the naive PyBullet loop."),
+    baseline_steps: int = typer.Option(50, "--baseline-steps", min=1,
+                                       help="Steps of each naive PyBullet loop (minimal and matched work)."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 (see env_bench.default_threads)."),
     verify: int = typer.Option(0, "--verify", min=0, help="Envs cross-checked in PyBullet every step."),
     seed: int = typer.Option(0, "--seed"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (a list under 'runs' for several --envs)."),
 ) -> None:
-    """End-to-end env steps/s (policy, IK, feasibility, reward, resets, observation) vs a naive PyBullet loop."""
+    """End-to-end env steps/s (policy, IK, feasibility, reward, resets, observation) vs two naive PyBullet loops:
+    a minimal one (IK + motors + step + contacts) and one doing our step's work (see tscli.bench.env_bench)."""
     from tscli.bench.env_bench import bench_env
 
     runs = [bench_env(n, steps=steps, threads=threads or None, verify=verify, baseline_steps=baseline_steps, seed=seed)
@@ -103,12 +105,17 @@ def bench_env_cmd(
         print(json.dumps(runs[0] if len(runs) == 1 else {"runs": runs}, indent=2))
         return
     t = Table(title="bench env (3 built-in robots, kinematic mode, resets from pre-sampled pools)")
-    for col in ("envs", "threads", "env-steps/s", "naive PyBullet loop", "speedup"):
+    for col in ("envs", "threads", "env-steps/s", "naive loop: minimal", "speedup", "naive loop: matched work",
+                "speedup"):
         t.add_column(col, justify="right")
     for r in runs:
         t.add_row(str(r["envs"]), str(r["threads"]), f"{r['steps_per_s']:,.0f}", f"{r['baseline_steps_per_s']:,.0f}",
-                  f"{r['speedup_vs_baseline']:.1f}x")
+                  f"{r['speedup_vs_baseline']:.1f}x", f"{r['matched_baseline_steps_per_s']:,.0f}",
+                  f"{r['speedup_vs_matched_baseline']:.1f}x")
     console.print(t)
+    console.print("minimal: per env IK + motors, one physics step, contacts (no policy, self-collision, workspace, "
+                  "observation or reward); matched work: per env observation, policy, IK, joints, obstacle / floor / "
+                  "self / tool contacts, workspace and joint limits, reward (no resets)")
     stages = list(dict.fromkeys(k for r in runs for k in r["stage_ms"]))
     s = Table(title="ms per batched step, by stage")
     s.add_column("stage")
@@ -117,6 +124,14 @@ def bench_env_cmd(
     for stage in stages:
         s.add_row(stage, *(f"{r['stage_ms'].get(stage, 0.0):.2f}" for r in runs))
     console.print(s)
+    for key, title in (("baseline_stage_ms", "minimal loop"), ("matched_baseline_stage_ms", "matched-work loop")):
+        b = Table(title=f"{title}: ms / step")
+        b.add_column("stage")
+        for r in runs:
+            b.add_column(f"{r['envs']} envs", justify="right")
+        for stage in dict.fromkeys(k for r in runs for k in r[key]):
+            b.add_row(stage, *(f"{r[key].get(stage, 0.0):.2f}" for r in runs))
+        console.print(b)
 
 
 def register(app: typer.Typer) -> None:

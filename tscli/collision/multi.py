@@ -154,11 +154,13 @@ class MultiRobotCollision:
             obs_d = obstacle_distances(a, b, radius, obstacles.expand(batch).to(dev, dt), cfg)  # (B, C, K)
             min_obstacle = _row_min(obs_d.masked_fill(~self.robot_capsule[..., None], BIG).flatten(1))
             min_tool = torch.minimum(min_tool, _row_min(obs_d.masked_fill(~self.tool_capsule[..., None], BIG).flatten(1)))
-            per_obstacle = obs_d.amin(dim=1)
+            per_obstacle, nearest = obs_d.min(dim=1)  # (B, K)
             per_obstacle = per_obstacle.masked_fill(per_obstacle > 0.5 * BIG, INF)
+            body_point = _nearest_segment_points(a, b, nearest, obstacles.expand(batch).pose[..., :3, 3].to(dev, dt))
         else:
             min_obstacle = link_poses.new_full((batch,), INF)
             per_obstacle = link_poses.new_zeros(batch, 0)
+            body_point = link_poses.new_zeros(batch, 0, 3)
 
         if cfg.floor_z is not None:
             lowest = (torch.minimum(a[2], b[2]) - radius).masked_fill(~self.floor_capsule, INF)
@@ -196,4 +198,15 @@ class MultiRobotCollision:
             min_tool_distance=min_tool,
             min_floor_distance=min_floor,
             obstacle_clearance=per_obstacle,
+            obstacle_body_point=body_point,
         )
+
+
+def _nearest_segment_points(a: torch.Tensor, b: torch.Tensor, capsule: torch.Tensor, centre: torch.Tensor
+                            ) -> torch.Tensor:
+    """Points (B, K, 3) of segments a–b (3, B, C) number `capsule` (B, K) closest to `centre` (B, K, 3)."""
+    index = capsule[None].expand(3, -1, -1)
+    p0, p1 = a.gather(2, index).permute(1, 2, 0), b.gather(2, index).permute(1, 2, 0)  # (B, K, 3)
+    d = p1 - p0
+    s = ((centre - p0) * d).sum(-1) / (d * d).sum(-1).clamp_min(1e-12)
+    return p0 + s.clamp(0.0, 1.0)[..., None] * d

@@ -28,6 +28,9 @@ class FeasibilityReport:
 
     Per obstacle (B, K): obstacle_clearance, the distance from the whole body (links and tool)
     to each obstacle slot (+inf for unused slots; same accuracy rules as above).
+    Per obstacle (B, K, 3), `MultiRobotCollision` only: obstacle_body_point, the point of the
+    body capsule nearest to that obstacle that lies closest to the obstacle's centre (base
+    frame, m): where on the arm a collision with it would happen.
     """
 
     self_collision: torch.Tensor
@@ -42,6 +45,7 @@ class FeasibilityReport:
     min_tool_distance: torch.Tensor
     min_floor_distance: torch.Tensor
     obstacle_clearance: torch.Tensor | None = None
+    obstacle_body_point: torch.Tensor | None = None
 
     FLAGS = (
         "self_collision",
@@ -68,4 +72,4 @@ class FeasibilityReport:
 
     def as_dict(self) -> dict[str, torch.Tensor]:
         """Field name → tensor (per-config fields only)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "obstacle_clearance"}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("obstacle_clearance", "obstacle_body_point")}

@@ -29,7 +29,8 @@ class ObservationInputs:
         obstacles: the env obstacles (K slots). previous_action: (B, 6). events: (B, 6) float,
         the last step's feasibility events (EVENT_KINDS order). clearances: (B, 3) m, the
         last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
-        last step's distance from the whole body to each obstacle slot. max_translation: (B,) m;
+        last step's distance from the whole body to each obstacle slot. obstacle_body_point:
+        (B, K, 3) m, the last step's body point nearest to each slot. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
     """
 
@@ -44,6 +45,7 @@ class ObservationInputs:
     events: torch.Tensor
     clearances: torch.Tensor
     obstacle_clearance: torch.Tensor
+    obstacle_body_point: torch.Tensor
     max_translation: torch.Tensor
     max_rotation: float
     time_left: torch.Tensor
@@ -107,6 +109,28 @@ OBSTACLE_FEATURES = 11
 """Features per obstacle slot in `nearest_obstacles`."""
 
 
+def _nearest_slots(x: ObservationInputs, cfg: EnvConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """Slot order (B, K') of the K' = min(K, slots) obstacles nearest to the tool, their valid flags."""
+    rel = x.obstacles.pose[:, :, :3, 3] - x.tool[:, None, :3, 3]
+    dist = torch.where(x.obstacles.valid, rel.norm(dim=-1), torch.full_like(rel[..., 0], float("inf")))
+    order = dist.argsort(dim=1)[:, : cfg.obstacle_observations]
+    return order, torch.gather(x.obstacles.valid, 1, order)
+
+
+def _take(t: torch.Tensor, order: torch.Tensor) -> torch.Tensor:
+    """Rows of t (B, K, ...) in `order` (B, K')."""
+    B = order.shape[0]
+    return torch.gather(t, 1, order.view(B, -1, *([1] * (t.dim() - 2))).expand(-1, -1, *t.shape[2:]))
+
+
+def _pad_slots(feats: torch.Tensor, K: int) -> torch.Tensor:
+    """(B, K', F) → (B, K·F), zero slots appended when the scene has fewer than K slots."""
+    B, k, F = feats.shape
+    if k < K:
+        feats = torch.cat([feats, feats.new_zeros(B, K - k, F)], dim=1)
+    return feats.reshape(B, K * F)
+
+
 def nearest_obstacles(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """K nearest obstacles to the tool, padded: rel. centre / reach (3), size / reach (3),
     kind one-hot (3), present flag (1), body clearance / reach clipped to [−1, 1] (1) → (11 K)."""
@@ -117,19 +141,36 @@ def nearest_obstacles(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
         return x.tool.new_zeros(B, 0)
     if obs.count == 0:
         return x.tool.new_zeros(B, OBSTACLE_FEATURES * K)
+    order, valid = _nearest_slots(x, cfg)
+    valid = valid.float()
     rel = (obs.pose[:, :, :3, 3] - x.tool[:, None, :3, 3]) / x.reach[:, None, None]
-    dist = torch.where(obs.valid, rel.norm(dim=-1), torch.full_like(rel[..., 0], float("inf")))
-    order = dist.argsort(dim=1)[:, :K]
-    take = lambda t: torch.gather(t, 1, order.view(B, -1, *([1] * (t.dim() - 2))).expand(-1, -1, *t.shape[2:]))
-    valid = take(obs.valid).float()
-    kinds = torch.nn.functional.one_hot(take(obs.kind), 3).float()
-    clearance = (take(x.obstacle_clearance) / x.reach[:, None]).clamp(-1.0, 1.0)
-    feats = torch.cat([take(rel), take(obs.size) / x.reach[:, None, None], kinds, valid[..., None],
+    kinds = torch.nn.functional.one_hot(_take(obs.kind, order), 3).float()
+    clearance = (_take(x.obstacle_clearance, order) / x.reach[:, None]).clamp(-1.0, 1.0)
+    feats = torch.cat([_take(rel, order), _take(obs.size, order) / x.reach[:, None, None], kinds, valid[..., None],
                        clearance[..., None]], dim=-1)
-    feats = feats * valid[..., None]
-    if feats.shape[1] < K:
-        feats = torch.cat([feats, feats.new_zeros(B, K - feats.shape[1], OBSTACLE_FEATURES)], dim=1)
-    return feats.reshape(B, OBSTACLE_FEATURES * K)
+    return _pad_slots(feats * valid[..., None], K)
+
+
+BODY_POINT_FEATURES = 6
+"""Features per obstacle slot in `obstacle_body_points` (when env.observe_body_points)."""
+
+
+def obstacle_body_points(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+    """Where on the arm each of the K nearest obstacles (same slots as `nearest_obstacles`) is
+    closest, without joint angles: body point − tool / reach (3), obstacle centre − body point
+    / reach (3) → (6 K); width 0 unless `env.observe_body_points`."""
+    K = cfg.obstacle_observations
+    B = x.tool.shape[0]
+    if not cfg.observe_body_points or K == 0:
+        return x.tool.new_zeros(B, 0)
+    if x.obstacles.count == 0:
+        return x.tool.new_zeros(B, BODY_POINT_FEATURES * K)
+    order, valid = _nearest_slots(x, cfg)
+    body = _take(x.obstacle_body_point, order)
+    centre = _take(x.obstacles.pose[:, :, :3, 3], order)
+    scale = x.reach[:, None, None]
+    feats = torch.cat([(body - x.tool[:, None, :3, 3]) / scale, (centre - body) / scale], dim=-1)
+    return _pad_slots(feats * valid[..., None].float(), K)
 
 
 def clearances(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
@@ -178,6 +219,7 @@ OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tens
     "tool_orientation": tool_orientation,
     "workspace_bounds": workspace_bounds,
     "nearest_obstacles": nearest_obstacles,
+    "obstacle_body_points": obstacle_body_points,
     "clearances": clearances,
     "previous_action": previous_action,
     "ik_tracking_error": ik_tracking_error,

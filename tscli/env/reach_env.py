@@ -107,6 +107,7 @@ class ReachEnv(VecEnv):
         self.events = torch.zeros(B, len(EVENT_KINDS))
         self.clearances = torch.ones(B, 3)
         self.obstacle_clearance = torch.ones(B, K)
+        self.obstacle_body_point = torch.zeros(B, K, 3)
         self.episode_length_buf = torch.zeros(B, dtype=torch.long)
         self.episode_return = torch.zeros(B)
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
@@ -161,6 +162,7 @@ class ReachEnv(VecEnv):
         self.events[mask] = 0.0
         self.clearances[mask] = 1.0
         self.obstacle_clearance[mask] = 1.0
+        self.obstacle_body_point[mask] = self.tool[mask][:, None, :3, 3]
         self.episode_length_buf[mask] = 0
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
@@ -181,7 +183,7 @@ class ReachEnv(VecEnv):
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
-            obstacle_clearance=self.obstacle_clearance,
+            obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
         )
@@ -238,6 +240,7 @@ class ReachEnv(VecEnv):
                                            report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
             if report.obstacle_clearance.shape[1]:
                 self.obstacle_clearance = report.obstacle_clearance.nan_to_num(posinf=1e3)
+                self.obstacle_body_point = report.obstacle_body_point
         if self.verifier is not None:
             with times.stage("pybullet"):
                 self.verifier.check(self, events, proposed)
@@ -296,10 +299,12 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ checkpointing
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
-                     "obstacle_clearance",
+                     "obstacle_clearance", "obstacle_body_point",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle",
                      "action_queue")
+
+    OPTIONAL_STATE = ("obstacle_body_point",)
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""
@@ -313,6 +318,8 @@ class ReachEnv(VecEnv):
     def load_state_dict(self, state: dict) -> None:
         """Restore a `state_dict()` of an env built from the same config."""
         for name in self.STATE_TENSORS:
+            if name not in state and name in self.OPTIONAL_STATE:
+                continue  # a checkpoint written before the tensor existed
             if getattr(self, name).shape != state[name].shape:
                 raise TaskspaceError(f"checkpoint env state {name!r} has shape {tuple(state[name].shape)}, "
                                      f"this env has {tuple(getattr(self, name).shape)}: was the recipe changed?")

@@ -20,7 +20,7 @@ import torch
 
 from tscli.env.actions import phase_at
 from tscli.env.metrics import EPISODE_FIELDS
-from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES
+from tscli.env.observations import BODY_POINT_FEATURES, OBSERVATION_TERMS, OBSTACLE_FEATURES
 from tscli.env.reach_env import ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
@@ -65,7 +65,7 @@ class RobotEval:
 
 
 def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, robot_id: str, recipe_label: str,
-                         obstacle_observations: int) -> str | None:
+                         obstacle_observations: int, per_obstacle: int = OBSTACLE_FEATURES) -> str | None:
     """A one-line explanation if the policy's input/output sizes differ from the env's, else None."""
     if policy.observation_dim is not None and policy.observation_dim != env_dim:
         head = (f"policy {policy.source} takes observations of size {policy.observation_dim}, but the env of robot "
@@ -77,8 +77,8 @@ def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, r
             return (f"{head}: the policy was exported with other observation terms (this build adds "
                     f"{added or 'none'}, lacks {lacks or 'none'}); fix: retrain with this version of taskspace, "
                     f"or evaluate with the version that trained it")
-        base = env_dim - OBSTACLE_FEATURES * obstacle_observations
-        k = (policy.observation_dim - base) / OBSTACLE_FEATURES
+        base = env_dim - per_obstacle * obstacle_observations
+        k = (policy.observation_dim - base) / per_obstacle
         hint = (f" (the policy's width matches env.obstacle_observations = {int(k)}, this env uses "
                 f"{obstacle_observations})" if k >= 0 and k == int(k) else "")
         return (f"{head}{hint}; fix: evaluate with the recipe the policy was trained with (drop the --set that "
@@ -108,8 +108,9 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     cfg = robot_env_config(recipe, pack.id, num_envs, settings.seed)
     env = ReachEnv(cfg, [pack], device="cpu")
     obs = env.get_observations()["policy"]
+    per_obstacle = OBSTACLE_FEATURES + (BODY_POINT_FEATURES if cfg.observe_body_points else 0)
     problem = observation_mismatch(policy, int(obs.shape[1]), env.num_actions, pack.id, recipe_label,
-                                   cfg.obstacle_observations)
+                                   cfg.obstacle_observations, per_obstacle)
     if problem:
         raise EvalError(problem)
     # the action scaling of the phase the policy was trained in last
