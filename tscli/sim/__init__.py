@@ -2,7 +2,8 @@
 
 Used for the optional dynamic mode, to cross-check the batched torch feasibility verdicts
 (`tscli.sim.verify`), for rendered snapshots and GIFs (`tscli.sim.render`), and as the naive
-per-env baseline of `taskspace bench env` (`tscli.sim.naive_baseline`).
+per-env baselines of `taskspace bench env` (`tscli.sim.naive_baseline`, the minimal loop, and
+`tscli.sim.matched_baseline`, the same job as our env step done one env at a time).
 """
 
 from tscli.sim.quiet import quiet_fds
