@@ -225,3 +225,24 @@ def test_body_point_observation_is_opt_in_and_follows_the_arm(registry):
     state = body.state_dict()
     del state["obstacle_body_point"]  # a checkpoint of an older version still loads
     body.load_state_dict(state)
+
+
+def test_joint_path_diagnostic_finds_an_obstacle_on_the_way(registry):
+    from tscli.collision.obstacles import Obstacles
+    from tscli.env.scene import joint_path_blocked
+
+    env = make_env(registry, num_envs=3, robots=["crx10ia"])
+    robot = env.robots[0]
+    start, target = env.q[:, :6].clone(), env.target_q[:, :6].clone()
+    middle = (start + target) / 2
+    elbow = robot.kinematics.link_poses(middle)[:, 3, :3, 3]  # a frame half-way along the arm
+    pose = torch.eye(4).repeat(3, 1, 1, 1)
+    pose[:, 0, :3, 3] = elbow
+    on_path = Obstacles(kind=torch.full((3, 1), SPHERE), pose=pose, size=torch.tensor([[[0.05, 0, 0]]]).repeat(3, 1, 1),
+                        valid=torch.ones(3, 1, dtype=torch.bool))
+    assert joint_path_blocked(robot, start, target, on_path).all()
+    none = Obstacles(kind=on_path.kind, pose=on_path.pose, size=on_path.size, valid=torch.zeros(3, 1, dtype=torch.bool))
+    free = joint_path_blocked(robot, start, target, none)
+    assert free.dtype == torch.bool and free.shape == (3,)
+    # self collision along the straight joint path is possible but rare between nearby valid poses
+    assert not free.all()

@@ -166,6 +166,7 @@ def test_eval_is_deterministic_and_has_the_schema(tiny_run):
         for key in ("final_distance_m", "final_angle_deg"):
             assert set(r[key]) >= {"mean", "median", "p95"}
         assert r["episodes"] == 10
+        assert 0.0 <= r["scenes"]["joint_path_blocked_rate"] <= 1.0
         # 4 envs, ceil(10 / 4) = 3 episodes each, the first 10 by (env, episode): 3 3 3 1
         assert Counter(r["episodes_detail"]["env_index"]) == {0: 3, 1: 3, 2: 3, 3: 1}
         assert len(r["episodes_detail"]["final_distance_m"]) == 10
@@ -283,3 +284,16 @@ def test_mismatch_message_names_differing_observation_terms(tiny_run):
     assert "adds ['previous_action']" in msg and "'ur5e'" in msg
     assert observation_mismatch(policy, policy.observation_dim, 6, "ur5e", "r.toml", 3) is None
     assert "outputs 6 actions" in observation_mismatch(policy, policy.observation_dim, 7, "ur5e", "r.toml", 3)
+
+
+def test_scene_split_separates_blocked_scenes():
+    import numpy as np
+
+    from tscli.eval.metrics import scene_split
+
+    log = {"joint_path_blocked": np.array([0, 0, 1, 1]), "success": np.array([1, 1, 0, 1]),
+           "collision": np.array([0, 0, 1, 0])}
+    split = scene_split(log)
+    assert split["joint_path_blocked_rate"] == 0.5
+    assert split["success_rate_free_path"] == 1.0 and split["success_rate_blocked_path"] == 0.5
+    assert split["collision_rate_free_path"] == 0.0 and split["collision_rate_blocked_path"] == 0.5

@@ -10,7 +10,7 @@ def _num(x, spec: str, unit: str = "") -> str:
 
 
 def _pct(x) -> str:
-    return "–" if x is None else f"{100 * x:.1f} %"
+    return "–" if x is None or x != x else f"{100 * x:.1f} %"
 
 
 def robot_table(robot_id: str, r: dict) -> Table:
@@ -31,6 +31,11 @@ def robot_table(robot_id: str, r: dict) -> Table:
                        ("ik_failure_rate", "IK-failure rate"), ("workspace_violation_rate", "workspace-violation rate"),
                        ("time_out_rate", "time-out rate")):
         table.add_row(label, _pct(r[key]))
+    scenes = r.get("scenes")
+    if scenes:
+        table.add_row("scenes with a blocked straight joint path", _pct(scenes["joint_path_blocked_rate"]))
+        table.add_row("collision rate, free / blocked path",
+                      f"{_pct(scenes['collision_rate_free_path'])} / {_pct(scenes['collision_rate_blocked_path'])}")
     table.add_row("tolerances", f"{r['pos_tolerance_m']:g} m, {r['angle_tolerance_deg']:g}°")
     table.add_row("tool path length mean", _num(r["path_length_mean_m"], ".3f", " m"))
     c = r["cycle_time_s"]

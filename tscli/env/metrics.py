@@ -16,12 +16,14 @@ from tscli.env.config import EVENT_KINDS
 
 EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "return",
                   "collision", "self_collision", "obstacle_collision", "tool_collision",
-                  "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s")
-"""Per-episode values recorded when an episode ends."""
+                  "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s",
+                  "joint_path_blocked")
+"""Per-episode values recorded when an episode ends (`joint_path_blocked` is 0 unless
+`env.scene_diagnostics`)."""
 
 
-def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time
-                   ) -> dict[str, torch.Tensor]:
+def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time,
+                   joint_path_blocked=None) -> dict[str, torch.Tensor]:
     """The EPISODE_FIELDS of the finished episodes, each (E,) float.
 
     Args:
@@ -29,6 +31,7 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         path_length: (E,) tool path length (m).
         cycle_time: (E,) estimated motion time (s): per step, the largest |Δq_j| / v_j (joints
             moving synchronously, the slowest at its velocity limit), summed over the episode.
+        joint_path_blocked: (E,) bool, the scene's straight joint path was blocked (None: zeros).
     """
     seen = {kind: events_seen[:, i].float() for i, kind in enumerate(EVENT_KINDS)}
     collision = (events_seen[:, :3].any(dim=1)).float()
@@ -36,6 +39,8 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         "success": success.float(), "final_distance_m": distance, "final_angle_deg": angle * (180 / math.pi),
         "length": length.float(), "return": ret, "collision": collision, **seen, "path_length_m": path_length,
         "cycle_time_s": cycle_time,
+        "joint_path_blocked": (torch.zeros_like(path_length) if joint_path_blocked is None
+                               else joint_path_blocked.float()),
     }
 
 

@@ -31,7 +31,7 @@ from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
-from tscli.env.scene import ScenePool, build_pool, draw_episodes, sample_obstacles
+from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
@@ -113,6 +113,7 @@ class ReachEnv(VecEnv):
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
+        self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
         self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
         self.total_steps = 0
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
@@ -158,6 +159,8 @@ class ReachEnv(VecEnv):
             self.target[ids] = target_pose
             for name in ("kind", "pose", "size", "valid"):
                 getattr(self.obstacles, name)[ids] = getattr(obstacles, name)
+            if self.cfg.scene_diagnostics:
+                self.joint_path_blocked[ids] = joint_path_blocked(robot, start_q, target_q, obstacles)
         self.previous_action[mask] = 0.0
         self.events[mask] = 0.0
         self.clearances[mask] = 1.0
@@ -291,7 +294,7 @@ class ReachEnv(VecEnv):
                 continue
             record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
                                     self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d],
-                                    self.motion_time[sl][d])
+                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d])
             self.metrics.add(robot.pack.id, record)
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
@@ -299,12 +302,12 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ checkpointing
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
-                     "obstacle_clearance", "obstacle_body_point",
+                     "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle",
                      "action_queue")
 
-    OPTIONAL_STATE = ("obstacle_body_point",)
+    OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

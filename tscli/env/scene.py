@@ -163,3 +163,20 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
     used = (torch.arange(K)[None] < count) & clear.any(-1)
     return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
                      size=size[pick].reshape(B, K, 3), valid=used)
+
+
+def joint_path_blocked(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, obstacles: Obstacles,
+                       samples: int = 24) -> torch.Tensor:
+    """(B,) bool: the straight joint-space path start_q → target_q (B, n), sampled at `samples`
+    points, touches an obstacle or the robot itself (a scene diagnostic: a blocked straight path
+    does not make a scene unsolvable, but marks the scenes where a detour is needed)."""
+    B, n = start_q.shape
+    if B == 0:
+        return torch.zeros(0, dtype=torch.bool)
+    s = torch.linspace(0.0, 1.0, samples)
+    q = (start_q[:, None] + s[None, :, None] * (target_q - start_q)[:, None]).reshape(B * samples, n)
+    repeat = lambda t: t.repeat_interleave(samples, 0)
+    along = Obstacles(kind=repeat(obstacles.kind), pose=repeat(obstacles.pose), size=repeat(obstacles.size),
+                      valid=repeat(obstacles.valid))
+    report, _ = robot.check(q, along)
+    return report.collision.reshape(B, samples).any(dim=1)

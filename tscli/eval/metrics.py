@@ -86,7 +86,9 @@ def robot_metrics(log: Mapping[str, np.ndarray], pos_tolerance_m: float, angle_t
     Returns a JSON-ready dict: episodes, successes, success_rate, success_ci95 [lo, hi],
     final_distance_m / final_angle_deg / episode_length / path_length_m ({mean, median, p95}),
     episode_length_mean, the `RATE_FIELDS` rates, time_out_rate, path_length_mean_m,
-    cycle_time_s ({mean_success, mean_all, median_success}), and the tolerances.
+    cycle_time_s ({mean_success, mean_all, median_success}), the tolerances, and — when the
+    log has `joint_path_blocked` (eval runs with env.scene_diagnostics) — `scenes`: the share of
+    scenes whose straight joint path is blocked and success/collision rates split by it.
     """
     success = np.asarray(log["success"], dtype=np.float64) > 0.5
     n = int(success.size)
@@ -114,4 +116,20 @@ def robot_metrics(log: Mapping[str, np.ndarray], pos_tolerance_m: float, angle_t
                            float(np.median(cycle[success])) if k else math.nan, "mean_all": _mean(cycle)}
     out["pos_tolerance_m"] = float(pos_tolerance_m)
     out["angle_tolerance_deg"] = float(angle_tolerance_deg)
+    if "joint_path_blocked" in log:
+        out["scenes"] = scene_split(log)
     return out
+
+
+def scene_split(log: Mapping[str, np.ndarray]) -> dict:
+    """Share of scenes whose straight joint path is blocked, and success / collision rates of
+    the episodes on free and on blocked scenes (NaN where there are none)."""
+    blocked = np.asarray(log["joint_path_blocked"], dtype=np.float64) > 0.5
+    success = np.asarray(log["success"], dtype=np.float64)
+    collision = np.asarray(log["collision"], dtype=np.float64)
+    return {
+        "joint_path_blocked_rate": _mean(blocked.astype(np.float64)),
+        "success_rate_free_path": _mean(success[~blocked]), "success_rate_blocked_path": _mean(success[blocked]),
+        "collision_rate_free_path": _mean(collision[~blocked]),
+        "collision_rate_blocked_path": _mean(collision[blocked]),
+    }
