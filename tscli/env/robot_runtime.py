@@ -6,6 +6,7 @@ once per robot on a slice of the env tensors (a loop over robots, never over env
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -30,6 +31,8 @@ class RobotRuntime:
         envs: slice of env indices that run this robot.
         kinematics: float32 chain base_link → tool link.
         collision: batched feasibility model (workspace and floor of this robot).
+        scene_collision: the same model refining obstacle distances only below the obstacles'
+            `clearance_m` (all scene sampling needs; same verdicts, fewer exact searches).
         reach: reach (m) used to scale observations, obstacles and the workspace.
         workspace_lo, workspace_hi: (3,) workspace box in the base frame (m).
     """
@@ -38,6 +41,7 @@ class RobotRuntime:
     envs: slice
     kinematics: Kinematics
     collision: CollisionModel
+    scene_collision: CollisionModel
     reach: float
     workspace_lo: torch.Tensor
     workspace_hi: torch.Tensor
@@ -54,17 +58,23 @@ class RobotRuntime:
                                  ik_angle_tol=math.radians(cfg.ik_tolerance_deg))
         tool = ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
         collision = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=feas)
-        return RobotRuntime(pack, envs, kin, collision, float(reach), torch.tensor(lo), torch.tensor(hi))
+        scene = dataclasses.replace(collision, config=dataclasses.replace(
+            feas, distance_cutoff=min(feas.distance_cutoff, cfg.obstacles.clearance_m)))
+        return RobotRuntime(pack, envs, kin, collision, scene, float(reach), torch.tensor(lo), torch.tensor(hi))
 
     @property
     def count(self) -> int:
         return self.envs.stop - self.envs.start
 
     def check(self, q: torch.Tensor, obstacles: Obstacles | None,
-              position_error: torch.Tensor | None = None, angle_error: torch.Tensor | None = None
-              ) -> tuple[FeasibilityReport, torch.Tensor]:
-        """Feasibility report and tool poses (B, 4, 4) of configurations q (B, n)."""
+              position_error: torch.Tensor | None = None, angle_error: torch.Tensor | None = None,
+              scene: bool = False) -> tuple[FeasibilityReport, torch.Tensor]:
+        """Feasibility report and tool poses (B, 4, 4) of configurations q (B, n).
+
+        scene: use `scene_collision` (obstacle distances exact only below the scene clearance).
+        """
         poses = self.kinematics.link_poses(q)
-        report = self.collision.check(poses, q=q, obstacles=obstacles,
+        model = self.scene_collision if scene else self.collision
+        report = model.check(poses, q=q, obstacles=obstacles,
                                       position_error=position_error, angle_error=angle_error)
         return report, poses[:, self.collision.tool_link_index]

@@ -150,12 +150,14 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
     pose[:, :3, 3] = centre
     candidates = Obstacles(kind=kind[:, None], pose=pose[:, None], size=size[:, None],
                            valid=torch.ones(M, 1, dtype=torch.bool))
-    clear = torch.ones(M, dtype=torch.bool)
-    for q in (start_q, target_q):
-        report, _ = robot.check(q.repeat_interleave(K * tries, 0), candidates)
-        clear &= ~(report.obstacle_collision | report.tool_collision)
-        clear &= torch.minimum(report.min_obstacle_distance, report.min_tool_distance) >= cfg.clearance_m
-    clear = clear.reshape(B, K, tries)
+    # start and target configurations in one call (per-call overhead dominates these batches)
+    q = torch.cat([start_q.repeat_interleave(K * tries, 0), target_q.repeat_interleave(K * tries, 0)])
+    both = Obstacles(*(torch.cat([t, t]) for t in (candidates.kind, candidates.pose, candidates.size,
+                                                  candidates.valid)))
+    report, _ = robot.check(q, both, scene=True)
+    ok = ~(report.obstacle_collision | report.tool_collision)
+    ok &= torch.minimum(report.min_obstacle_distance, report.min_tool_distance) >= cfg.clearance_m
+    clear = (ok[:M] & ok[M:]).reshape(B, K, tries)
     first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
     pick = (torch.arange(B * K) * tries + first.reshape(-1))
     most = min(cfg.max_count, K)
@@ -178,5 +180,5 @@ def joint_path_blocked(robot: RobotRuntime, start_q: torch.Tensor, target_q: tor
     repeat = lambda t: t.repeat_interleave(samples, 0)
     along = Obstacles(kind=repeat(obstacles.kind), pose=repeat(obstacles.pose), size=repeat(obstacles.size),
                       valid=repeat(obstacles.valid))
-    report, _ = robot.check(q, along)
+    report, _ = robot.check(q, along, scene=True)
     return report.collision.reshape(B, samples).any(dim=1)
