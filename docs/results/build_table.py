@@ -28,11 +28,21 @@ NOTES = """
 - **What made learning work** (ablations, 2 000 eval episodes per robot unless noted): initial
   action std 0.5 instead of 1.0 with a strong fine-shaping term and a 0.03 m / 6° fine phase
   (training success at 200 k steps 0.03 → 0.84); a fixed learning rate 5e-4 instead of rsl-rl's
-  adaptive schedule (which sat at its 1e-5 floor; same success in half the steps); collision
+  adaptive schedule (which sat at its 1e-5 floor; same success in half the steps; now decayed
+  linearly to 5e-5, since the fixed rate degraded the policy after ~1.5 M steps); collision
   penalties × 5 plus a proximity penalty within 5 cm of obstacles (collisions 6.3 % → 5.2 %).
-- **What limits the best recipe**: collisions with obstacles that the scene generator places near
-  the straight start→target path (4–6 % of episodes), and time-outs just outside 5 mm / 2°
-  (10–11 %); median final errors are ~4 mm, the means are dominated by failed episodes.
+- **Hovering fixed** (2026-12-14): the per-step `fine_shaping` reward paid the policy for parking
+  5–9 mm from the target until the time-out (its actions there were ~0.01 of full scale). The
+  potential-based `fine_progress` term (change of the same exponential per step) removed that
+  optimum: time-outs 10–11 % → 3–4 %, success at 5 mm / 2° 0.84 → 0.90 (with a linear learning-rate
+  decay 5e-4 → 5e-5, 512 envs and 3 M steps; another seed within 1 point).
+- **What limits the best recipe now**: collisions (5–7 % of episodes; 10–12 % on the UR10e).
+  `taskspace eval` splits them by scene (`scenes` in the eval JSON): 4–5 % of scenes have a
+  straight joint-space path from start to the target's IK solution that is blocked; the policy
+  collides in ~55–60 % of those and in ~3–5 % of the others. Collisions come early (median step 5)
+  and mostly from links far from the tool (median 0.7 m from it on the CRX), which the policy,
+  seeing no joint angles, can only infer. An opt-in observation of where on the arm each
+  obstacle is nearest (`env.observe_body_points`) did not help within the same budget.
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
