@@ -34,18 +34,24 @@ def _interleaved(n: int) -> torch.Tensor:
     return torch.arange(n) % len(ROBOTS)
 
 
+def _random_batch(robots, B: int, g: torch.Generator, overshoot: float = 0.0):
+    """Interleaved robots, their kinematics and padded joints drawn over the limits widened by
+    `overshoot` of the range on each side (so joint-limit flags occur)."""
+    index = _interleaved(B)
+    multi_kin = MultiRobotKinematics([k for _, k, _ in robots], index)
+    q = torch.zeros(B, multi_kin.dof)
+    for r, (_, kin, _) in enumerate(robots):
+        rows = (index == r).nonzero().flatten()
+        u = torch.rand(rows.numel(), kin.dof, generator=g) * (1 + 2 * overshoot) - overshoot
+        q[rows, : kin.dof] = kin.lower + (kin.upper - kin.lower) * u
+    return index, multi_kin, q
+
+
 @pytest.mark.parametrize("with_obstacles", [False, True])
 def test_multi_check_equals_per_robot_checks(robots, with_obstacles):
     g = torch.Generator().manual_seed(3)
     B = 600
-    index = _interleaved(B)
-    multi_kin = MultiRobotKinematics([k for _, k, _ in robots], index)
-    q = torch.zeros(B, multi_kin.dof)
-    for r, (pack, kin, _) in enumerate(robots):
-        rows = (index == r).nonzero().flatten()
-        lo, hi = kin.lower, kin.upper
-        # 5 % of the joints pushed past a limit, so the joint-limit flag is exercised too
-        q[rows, : kin.dof] = lo + (hi - lo) * (torch.rand(rows.numel(), kin.dof, generator=g) * 1.1 - 0.05)
+    index, multi_kin, q = _random_batch(robots, B, g, overshoot=0.05)
     obstacles = random_obstacles(B, 3, g, reach=0.8, centre_z=0.4, min_count=0) if with_obstacles else None
     pos_err = torch.rand(B, generator=g) * 0.01
     ang_err = torch.rand(B, generator=g) * 0.06
@@ -93,12 +99,7 @@ def test_body_points_lie_on_the_arm_at_the_reported_clearance(robots):
 
     g = torch.Generator().manual_seed(5)
     B = 300
-    index = _interleaved(B)
-    multi_kin = MultiRobotKinematics([k for _, k, _ in robots], index)
-    q = torch.zeros(B, multi_kin.dof)
-    for r, (_, kin, _) in enumerate(robots):
-        rows = (index == r).nonzero().flatten()
-        q[rows, : kin.dof] = kin.lower + (kin.upper - kin.lower) * torch.rand(rows.numel(), kin.dof, generator=g)
+    index, multi_kin, q = _random_batch(robots, B, g)
     obstacles = random_obstacles(B, 2, g, reach=0.8, centre_z=0.4)
     obstacles.kind[:] = SPHERE  # spheres: the exact distance is |centre − segment| − radii
     obstacles.size[..., 1:] = 0.0

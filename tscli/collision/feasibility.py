@@ -61,7 +61,6 @@ def check_feasibility(
     link_poses = link_poses.to(model.dtype)
     batch = link_poses.shape[0]
     dev, dt = link_poses.device, link_poses.dtype
-    margin = cfg.margin
 
     a, b = capsule_segments(model, link_poses)  # (3, B, C) each
     radius = model.capsule_radius
@@ -94,30 +93,47 @@ def check_feasibility(
     else:
         min_floor = link_poses.new_full((batch,), INF)
 
-    no = torch.zeros(batch, dtype=torch.bool, device=dev)
     if cfg.workspace_lo is not None and cfg.workspace_hi is not None:
         tool_pos = link_poses[:, model.tool_link_index, :3, 3]
         lo = torch.tensor(cfg.workspace_lo, dtype=dt, device=dev)
         hi = torch.tensor(cfg.workspace_hi, dtype=dt, device=dev)
         workspace = ((tool_pos < lo) | (tool_pos > hi)).any(dim=1)
     else:
-        workspace = no
+        workspace = torch.zeros(batch, dtype=torch.bool, device=dev)
 
-    if q is not None:
-        if q.shape != (batch, model.lower.numel()):
-            raise CollisionModelError(f"q must be (B, {model.lower.numel()}) = ({batch}, ...), got {tuple(q.shape)}")
-        q = q.to(dev, dt)
-        tol = cfg.joint_limit_tol
-        limits = ((q < model.lower - tol) | (q > model.upper + tol)).any(dim=1)
-    else:
-        limits = no
+    if q is not None and q.shape != (batch, model.lower.numel()):
+        raise CollisionModelError(f"q must be (B, {model.lower.numel()}) = ({batch}, ...), got {tuple(q.shape)}")
+    limits = joint_limit_flags(q, model.lower, model.upper, cfg, batch, dev)
+    ik = ik_failure_flags(position_error, angle_error, cfg, batch, dev)
+    return assemble_report(cfg, min_self, min_obstacle, min_tool, min_floor, workspace, limits, ik, per_obstacle)
 
-    ik = no
+
+def joint_limit_flags(q: torch.Tensor | None, lower: torch.Tensor, upper: torch.Tensor, cfg: FeasibilityConfig,
+                      batch: int, device) -> torch.Tensor:
+    """(B,) bool: a joint of q (B, n) beyond [lower, upper] (n,) or (B, n) by more than the
+    tolerance; all False when q is None."""
+    if q is None:
+        return torch.zeros(batch, dtype=torch.bool, device=device)
+    q = q.to(device, lower.dtype)
+    tol = cfg.joint_limit_tol
+    return ((q < lower - tol) | (q > upper + tol)).any(dim=1)
+
+
+def ik_failure_flags(position_error: torch.Tensor | None, angle_error: torch.Tensor | None, cfg: FeasibilityConfig,
+                     batch: int, device) -> torch.Tensor:
+    """(B,) bool: an IK residual (B,) above its tolerance (no residual given: False)."""
+    ik = torch.zeros(batch, dtype=torch.bool, device=device)
     if position_error is not None:
-        ik = ik | (position_error.to(dev).reshape(batch) > cfg.ik_position_tol)
+        ik = ik | (position_error.to(device).reshape(batch) > cfg.ik_position_tol)
     if angle_error is not None:
-        ik = ik | (angle_error.to(dev).reshape(batch) > cfg.ik_angle_tol)
+        ik = ik | (angle_error.to(device).reshape(batch) > cfg.ik_angle_tol)
+    return ik
 
+
+def assemble_report(cfg: FeasibilityConfig, min_self, min_obstacle, min_tool, min_floor, workspace, limits, ik,
+                    per_obstacle, body_point=None) -> FeasibilityReport:
+    """The report of minimum distances (B,) and flags: a distance below `cfg.margin` is a collision."""
+    margin = cfg.margin
     return FeasibilityReport(
         self_collision=min_self < margin,
         obstacle_collision=min_obstacle < margin,
@@ -131,6 +147,7 @@ def check_feasibility(
         min_tool_distance=min_tool,
         min_floor_distance=min_floor,
         obstacle_clearance=per_obstacle,
+        obstacle_body_point=body_point,
     )
 
 

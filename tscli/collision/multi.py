@@ -18,7 +18,15 @@ from typing import Sequence
 
 import torch
 
-from tscli.collision.feasibility import BIG, INF, _row_min, obstacle_distances
+from tscli.collision.feasibility import (
+    BIG,
+    INF,
+    _row_min,
+    assemble_report,
+    ik_failure_flags,
+    joint_limit_flags,
+    obstacle_distances,
+)
 from tscli.collision.geometry import segment_segment_distance
 from tscli.collision.model import CollisionModel, CollisionModelError
 from tscli.collision.obstacles import Obstacles
@@ -170,36 +178,12 @@ class MultiRobotCollision:
 
         tool_pos = self.tool_poses(link_poses)[:, :3, 3]
         workspace = ((tool_pos < self.workspace_lo) | (tool_pos > self.workspace_hi)).any(dim=1)
-        no = torch.zeros(batch, dtype=torch.bool, device=dev)
-        if q is not None:
-            if q.shape != self.lower.shape:
-                raise CollisionModelError(f"q must be {tuple(self.lower.shape)}, got {tuple(q.shape)}")
-            q = q.to(dev, dt)
-            tol = cfg.joint_limit_tol
-            limits = ((q < self.lower - tol) | (q > self.upper + tol)).any(dim=1)
-        else:
-            limits = no
-        ik = no
-        if position_error is not None:
-            ik = ik | (position_error.to(dev).reshape(batch) > cfg.ik_position_tol)
-        if angle_error is not None:
-            ik = ik | (angle_error.to(dev).reshape(batch) > cfg.ik_angle_tol)
-        margin = cfg.margin
-        return FeasibilityReport(
-            self_collision=min_self < margin,
-            obstacle_collision=min_obstacle < margin,
-            tool_collision=min_tool < margin,
-            workspace_violation=workspace,
-            floor_violation=min_floor < margin,
-            joint_limit_violation=limits,
-            ik_failure=ik,
-            min_self_distance=min_self,
-            min_obstacle_distance=min_obstacle,
-            min_tool_distance=min_tool,
-            min_floor_distance=min_floor,
-            obstacle_clearance=per_obstacle,
-            obstacle_body_point=body_point,
-        )
+        if q is not None and q.shape != self.lower.shape:
+            raise CollisionModelError(f"q must be {tuple(self.lower.shape)}, got {tuple(q.shape)}")
+        limits = joint_limit_flags(q, self.lower, self.upper, cfg, batch, dev)
+        ik = ik_failure_flags(position_error, angle_error, cfg, batch, dev)
+        return assemble_report(cfg, min_self, min_obstacle, min_tool, min_floor, workspace, limits, ik, per_obstacle,
+                               body_point)
 
 
 def _nearest_segment_points(a: torch.Tensor, b: torch.Tensor, capsule: torch.Tensor, centre: torch.Tensor
