@@ -246,3 +246,23 @@ def test_joint_path_diagnostic_finds_an_obstacle_on_the_way(registry):
     assert free.dtype == torch.bool and free.shape == (3,)
     # self collision along the straight joint path is possible but rare between nearby valid poses
     assert not free.all()
+
+
+def test_direction_probes_see_an_obstacle_on_one_side(registry):
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True)
+    env.obstacles.valid[:] = False
+    step = 0.05
+    # a sphere 4 cm beyond the tool along +x: a 5 cm probe step that way touches it, −x does not
+    env.obstacles.valid[:, 0] = True
+    env.obstacles.kind[:, 0] = SPHERE
+    env.obstacles.size[:, 0] = torch.tensor([0.02, 0.0, 0.0])
+    env.obstacles.pose[:, 0] = torch.eye(4)
+    env.obstacles.pose[:, 0, :3, 3] = env.tool[:, :3, 3] + torch.tensor([0.06, 0.0, 0.0])
+    features = env.probes(env.q, env.tool, env.obstacles, torch.full((3,), step))
+    assert features.shape == (3, 12)
+    blocked, clearance = features[:, :6], features[:, 6:]
+    assert (blocked[:, 0] == 1).all() and (blocked[:, 1] == 0).all()
+    assert (clearance[:, 0] < clearance[:, 1]).all()
+    obs = env._observe()["policy"]
+    plain = make_env(registry, num_envs=3, robots=["crx10ia"])
+    assert obs.shape[1] == plain.get_observations()["policy"].shape[1] + 12

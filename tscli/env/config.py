@@ -178,6 +178,9 @@ class EnvConfig:
         action_curve: "linear" (step = a · max, the paper's) or "quadratic" (step = a·|a| · max:
             the same range, finer resolution near zero for the last millimetres).
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
+        observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
+            current phase's max translation along ±x, ±y, ±z would collide, and the clearance
+            there (observation term `direction_probes`; costs about one more IK and check per step).
         scene_diagnostics: at each reset, record whether the straight joint-space path from the
             start to the target's IK solution is blocked (`joint_path_blocked` per episode;
             costs a 24-configuration check per reset, so eval turns it on, training leaves it off).
@@ -207,6 +210,7 @@ class EnvConfig:
     obstacle_observations: int = 3
     observe_body_points: bool = False
     scene_diagnostics: bool = False
+    observe_probes: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

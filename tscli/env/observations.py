@@ -30,7 +30,8 @@ class ObservationInputs:
         the last step's feasibility events (EVENT_KINDS order). clearances: (B, 3) m, the
         last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
         last step's distance from the whole body to each obstacle slot. obstacle_body_point:
-        (B, K, 3) m, the last step's body point nearest to each slot. max_translation: (B,) m;
+        (B, K, 3) m, the last step's body point nearest to each slot. probes: (B, 12) direction
+        probe features, or (B, 0) when off. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
     """
 
@@ -46,6 +47,7 @@ class ObservationInputs:
     clearances: torch.Tensor
     obstacle_clearance: torch.Tensor
     obstacle_body_point: torch.Tensor
+    probes: torch.Tensor
     max_translation: torch.Tensor
     max_rotation: float
     time_left: torch.Tensor
@@ -173,6 +175,12 @@ def obstacle_body_points(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return _pad_slots(feats * valid[..., None].float(), K)
 
 
+def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+    """Whether a step along ±x, ±y, ±z (base frame) would be blocked (6), and tanh(clearance of
+    that probe pose / 5 cm) (6) (`tscli.env.probes`); width 0 unless `env.observe_probes`."""
+    return x.probes
+
+
 def clearances(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """Last step's min obstacle, tool and self distances / reach, clipped to [−1, 1] (3)."""
     return (x.clearances / x.reach[:, None]).clamp(-1.0, 1.0)
@@ -220,6 +228,7 @@ OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tens
     "workspace_bounds": workspace_bounds,
     "nearest_obstacles": nearest_obstacles,
     "obstacle_body_points": obstacle_body_points,
+    "direction_probes": direction_probes,
     "clearances": clearances,
     "previous_action": previous_action,
     "ik_tracking_error": ik_tracking_error,

@@ -29,6 +29,7 @@ from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
+from tscli.env.probes import DirectionProbes
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
@@ -64,6 +65,7 @@ class ReachEnv(VecEnv):
         q: (B, n_max) joints, padded with zeros past each robot's dof.
         ik: one incremental IK over all envs (a heterogeneous `MultiRobotKinematics` batch).
         collision: one feasibility check over all envs (`MultiRobotCollision`, same robot_index).
+        probes: the direction probes of the observation (`env.observe_probes`), or None.
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
@@ -95,6 +97,8 @@ class ReachEnv(VecEnv):
         self.ik = IncrementalIK(MultiRobotKinematics([r.kinematics for r in self.robots], self.robot_index),
                                 IncrementalIKConfig(max_iterations=cfg.ik_iterations))
         self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
+        self.probes = (DirectionProbes(self.ik.kin, self.collision, cfg.ik_iterations) if cfg.observe_probes
+                       else None)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
@@ -182,11 +186,13 @@ class ReachEnv(VecEnv):
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
         max_translation, max_rotation = self._scales()
+        probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
+                  if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
         inputs = ObservationInputs(
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
-            obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point,
+            obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point, probes=probes,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
         )
