@@ -266,3 +266,20 @@ def test_direction_probes_see_an_obstacle_on_one_side(registry):
     obs = env._observe()["policy"]
     plain = make_env(registry, num_envs=3, robots=["crx10ia"])
     assert obs.shape[1] == plain.get_observations()["policy"].shape[1] + 12
+
+
+@pytest.mark.parametrize("robot_id", BUILTINS + ["ur5e", "ur10e"])
+def test_scenes_hold_obstacles_on_every_robot(registry, robot_id):
+    """Obstacles are placed clear of the body, not rejected for the tool's distance to its own
+    arm (a bug that left every UR5e scene empty)."""
+    if robot_id not in registry.packs:
+        pytest.skip(f"{robot_id} not installed (plugins/taskspace-ur)")
+    env = make_env(registry, num_envs=200, robots=[robot_id])
+    counts = env.obstacles.valid.sum(dim=1).float()
+    expected = (env.cfg.obstacles.min_count + env.cfg.obstacles.max_count) / 2
+    assert counts.mean() >= 0.8 * expected, f"{robot_id}: {counts.mean():.2f} obstacles per scene"
+    robot = env.robots[0]
+    for q in (env.q, env.target_q):
+        rep, _ = robot.check(q[:, : robot.kinematics.dof], env.obstacles)
+        clearance = rep.obstacle_clearance.masked_fill(~env.obstacles.valid, float("inf"))
+        assert (clearance >= env.cfg.obstacles.clearance_m - 1e-4).all()

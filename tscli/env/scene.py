@@ -155,8 +155,9 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
     both = Obstacles(*(torch.cat([t, t]) for t in (candidates.kind, candidates.pose, candidates.size,
                                                   candidates.valid)))
     report, _ = robot.check(q, both, scene=True)
-    ok = ~(report.obstacle_collision | report.tool_collision)
-    ok &= torch.minimum(report.min_obstacle_distance, report.min_tool_distance) >= cfg.clearance_m
+    # distance from the whole body (links and tool) to the candidate; not min_tool_distance, which
+    # also holds the tool's distance to its own arm (under 3 cm on every UR5e configuration)
+    ok = report.obstacle_clearance[:, 0] >= cfg.clearance_m
     clear = (ok[:M] & ok[M:]).reshape(B, K, tries)
     first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
     pick = (torch.arange(B * K) * tries + first.reshape(-1))
