@@ -25,6 +25,8 @@ NOTES = """
   std-1 exploration) learns almost nothing here: ~1 % success at 3 cm / 15°, most episodes end in a
   collision and every episode has commanded steps the IK cannot reach. The paper leaves out the
   tolerances, reward weights, episode length and obstacle placement that its numbers depend on.
+  (This policy was trained before the scene fix below; its eval files are re-measured on the
+  fixed scenes.)
 - **What made learning work** (ablations, 2 000 eval episodes per robot unless noted): initial
   action std 0.5 instead of 1.0 with a strong fine-shaping term and a 0.03 m / 6° fine phase
   (training success at 200 k steps 0.03 → 0.84); a fixed learning rate 5e-4 instead of rsl-rl's
@@ -36,18 +38,30 @@ NOTES = """
   potential-based `fine_progress` term (change of the same exponential per step) removed that
   optimum: time-outs 10–11 % → 3–4 %, success at 5 mm / 2° 0.84 → 0.90 (with a linear learning-rate
   decay 5e-4 → 5e-5, 512 envs and 3 M steps; another seed within 1 point).
-- **What limits the best recipe now**: collisions (5–7 % of episodes; 10–12 % on the UR10e).
-  `taskspace eval` splits them by scene (`scenes` in the eval JSON): 4–5 % of scenes have a
-  straight joint-space path from start to the target's IK solution that is blocked; the policy
-  collides in ~55–60 % of those and in ~3–5 % of the others. Collisions come early (median step 5)
-  and mostly from links far from the tool (median 0.7 m from it on the CRX), which the policy,
-  seeing no joint angles, can only infer. An opt-in observation of where on the arm each
-  obstacle is nearest (`env.observe_body_points`) did not help within the same budget.
+- **Direction probes** (`env.observe_probes`): the policy sees no joint angles, and most of its
+  collisions were links far from the tool (median 0.7 m from it on the CRX) early in the episode
+  (median step 5). Telling it, in task space, whether a step along ±x, ±y, ±z would collide
+  (IK + feasibility of six probe poses per env and step) halved the collisions at 5 mm / 2°:
+  CRX 6.85 → 2.80 %, GoFa 7.95 → 4.55 %, LR Mate 4.55 → 1.85 %, unseen UR5e 10.55 → 6.85 %,
+  UR10e 11.05 → 8.80 %; success 0.907 → 0.912 (trained robots), 0.85 → 0.90 (URs); time-outs rose
+  to 4–7 % (the policy stops more often). An observation of where on the arm each obstacle is
+  nearest (`env.observe_body_points`) did not help within the same budget.
+- **What limits the best recipe now**: collisions (2–5 % of episodes on the trained robots) and
+  time-outs (4–7 %). `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in
+  4–5 % of scenes the straight joint-space path from the start to the target's IK solution is
+  blocked, and most of the remaining collisions happen there.
+- **Scene bug fixed (2026-12-14)**: obstacle candidates were rejected when the tool was within
+  3 cm of *its own arm*, not only of the obstacle: every UR5e scene was empty and GoFa scenes held
+  fewer obstacles (1.0 instead of 1.4 per scene). Every eval file in this table was re-measured on
+  the fixed scenes; the best and transfer policies were retrained on them (the paper recipe's
+  35-minute run was not).
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
-- **Transfer**: the policy trained on the two FANUC arms does as well on the unseen GoFa as on the
-  arms it was trained on; the gap to the 0.95 target is the collision rate, not the transfer.
+- **Transfer**: the policy trained on the two FANUC arms reaches 0.913 on the unseen GoFa at
+  1 cm / 5° (0.935 on the trained CRX); the UR arms' collision rates (7–9 %; self collisions
+  4–5 % of episodes, flagged by the plugin's DH-built collision model, more than obstacle
+  contacts 2–3 %) keep them at 0.89–0.91.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
