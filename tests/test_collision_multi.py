@@ -104,7 +104,7 @@ def test_body_points_lie_on_the_arm_at_the_reported_clearance(robots):
     obstacles.kind[:] = SPHERE  # spheres: the exact distance is |centre − segment| − radii
     obstacles.size[..., 1:] = 0.0
     multi = MultiRobotCollision([m for _, _, m in robots], index)
-    report = multi.check(multi_kin.link_poses(q), q, obstacles)
+    report = multi.check(multi_kin.link_poses(q), q, obstacles, body_points=True)
     centre = obstacles.pose[..., :3, 3]
     gap = (report.obstacle_body_point - centre).norm(dim=-1) - obstacles.size[..., 0]  # (B, K)
     near = report.obstacle_clearance < multi.config.distance_cutoff  # exact there
@@ -113,3 +113,14 @@ def test_body_points_lie_on_the_arm_at_the_reported_clearance(robots):
     assert (gap[near] >= report.obstacle_clearance[near] - 1e-4).all()
     assert (gap[near] <= report.obstacle_clearance[near] + max_radius + 1e-4).all()
     assert ((report.obstacle_body_point.norm(dim=-1)) < 2.0).all()  # on the arm, not at a padded capsule
+
+
+def test_obstacles_repeat_tiles_or_interleaves_the_batch():
+    g = torch.Generator().manual_seed(1)
+    obstacles = random_obstacles(3, 2, g, reach=0.8, centre_z=0.4)
+    tiled, inter = obstacles.repeat(4), obstacles.repeat(4, interleave=True)
+    assert tiled.batch == inter.batch == 12 and tiled.count == 2
+    for name in ("kind", "pose", "size", "valid"):
+        src = getattr(obstacles, name)
+        assert torch.equal(getattr(tiled, name)[7], src[7 % 3])
+        assert torch.equal(getattr(inter, name)[7], src[7 // 4])

@@ -131,6 +131,7 @@ class MultiRobotCollision:
         obstacles: Obstacles | None = None,
         position_error: torch.Tensor | None = None,
         angle_error: torch.Tensor | None = None,
+        body_points: bool = False,
     ) -> FeasibilityReport:
         """Flags and minimum distances of B configurations, as `check_feasibility` per robot.
 
@@ -139,6 +140,7 @@ class MultiRobotCollision:
             q: (B, n) padded joints, or None (no joint-limit check).
             obstacles: (B or 1, K) obstacles, or None.
             position_error, angle_error: (B,) IK residuals (m, rad), or None.
+            body_points: also fill `obstacle_body_point` (B, K, 3) (else it stays None).
         """
         cfg = self.config
         batch = link_poses.shape[0]
@@ -164,11 +166,12 @@ class MultiRobotCollision:
             min_tool = torch.minimum(min_tool, _row_min(obs_d.masked_fill(~self.tool_capsule[..., None], BIG).flatten(1)))
             per_obstacle, nearest = obs_d.min(dim=1)  # (B, K)
             per_obstacle = per_obstacle.masked_fill(per_obstacle > 0.5 * BIG, INF)
-            body_point = _nearest_segment_points(a, b, nearest, obstacles.expand(batch).pose[..., :3, 3].to(dev, dt))
+            body_point = (_nearest_segment_points(a, b, nearest, obstacles.expand(batch).pose[..., :3, 3].to(dev, dt))
+                          if body_points else None)
         else:
             min_obstacle = link_poses.new_full((batch,), INF)
             per_obstacle = link_poses.new_zeros(batch, 0)
-            body_point = link_poses.new_zeros(batch, 0, 3)
+            body_point = link_poses.new_zeros(batch, 0, 3) if body_points else None
 
         if cfg.floor_z is not None:
             lowest = (torch.minimum(a[2], b[2]) - radius).masked_fill(~self.floor_capsule, INF)

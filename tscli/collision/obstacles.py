@@ -126,6 +126,13 @@ class Obstacles:
             self.valid.to(device),
         )
 
+    def repeat(self, times: int, interleave: bool = False) -> "Obstacles":
+        """The batch repeated `times` times (B → times·B): tiled (element t·B + b is env b), or
+        with `interleave` each env `times` times in a row (element b·times + t is env b)."""
+        rep = (lambda t: t.repeat_interleave(times, 0)) if interleave else (
+            lambda t: t.repeat(times, *([1] * (t.dim() - 1))))
+        return Obstacles(rep(self.kind), rep(self.pose), rep(self.size), rep(self.valid))
+
     def expand(self, batch: int) -> "Obstacles":
         """Broadcast a single obstacle set (B = 1) to `batch` envs (views, no copy)."""
         if self.batch == batch:

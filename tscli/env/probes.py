@@ -58,9 +58,7 @@ class DirectionProbes:
         target[:, :3, 3] += offset
         result = self.ik.solve(q.repeat(D, 1), target, dt=dt)
         poses = self.ik.kin.link_poses(result.joints)
-        rep = Obstacles(obstacles.kind.repeat(D, 1), obstacles.pose.repeat(D, 1, 1, 1),
-                        obstacles.size.repeat(D, 1, 1), obstacles.valid.repeat(D, 1))
-        report = self.collision.check(poses, None, rep)
+        report = self.collision.check(poses, None, obstacles.repeat(D))
         blocked = report.collision | report.workspace_violation | report.floor_violation
         clearance = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                  report.min_self_distance]).amin(dim=0).nan_to_num(posinf=1e3)

@@ -232,7 +232,8 @@ class ReachEnv(VecEnv):
         with times.stage("feasibility"):
             # one heterogeneous check for all robots, like the IK solve
             link_poses = self.ik.kin.link_poses(joints)
-            report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error)
+            report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error,
+                                          body_points=cfg.observe_body_points)
             tool = self.collision.tool_poses(link_poses)
             events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                                   report.workspace_violation | report.floor_violation,
@@ -249,7 +250,8 @@ class ReachEnv(VecEnv):
                                            report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
             if report.obstacle_clearance.shape[1]:
                 self.obstacle_clearance = report.obstacle_clearance.nan_to_num(posinf=1e3)
-                self.obstacle_body_point = report.obstacle_body_point
+                if report.obstacle_body_point is not None:
+                    self.obstacle_body_point = report.obstacle_body_point
         if self.verifier is not None:
             with times.stage("pybullet"):
                 self.verifier.check(self, events, proposed)

@@ -152,9 +152,7 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
                            valid=torch.ones(M, 1, dtype=torch.bool))
     # start and target configurations in one call (per-call overhead dominates these batches)
     q = torch.cat([start_q.repeat_interleave(K * tries, 0), target_q.repeat_interleave(K * tries, 0)])
-    both = Obstacles(*(torch.cat([t, t]) for t in (candidates.kind, candidates.pose, candidates.size,
-                                                  candidates.valid)))
-    report, _ = robot.check(q, both, scene=True)
+    report, _ = robot.check(q, candidates.repeat(2), scene=True)
     # distance from the whole body (links and tool) to the candidate; not min_tool_distance, which
     # also holds the tool's distance to its own arm (under 3 cm on every UR5e configuration)
     ok = report.obstacle_clearance[:, 0] >= cfg.clearance_m
@@ -178,8 +176,5 @@ def joint_path_blocked(robot: RobotRuntime, start_q: torch.Tensor, target_q: tor
         return torch.zeros(0, dtype=torch.bool)
     s = torch.linspace(0.0, 1.0, samples)
     q = (start_q[:, None] + s[None, :, None] * (target_q - start_q)[:, None]).reshape(B * samples, n)
-    repeat = lambda t: t.repeat_interleave(samples, 0)
-    along = Obstacles(kind=repeat(obstacles.kind), pose=repeat(obstacles.pose), size=repeat(obstacles.size),
-                      valid=repeat(obstacles.valid))
-    report, _ = robot.check(q, along, scene=True)
+    report, _ = robot.check(q, obstacles.repeat(samples, interleave=True), scene=True)
     return report.collision.reshape(B, samples).any(dim=1)
