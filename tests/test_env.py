@@ -283,3 +283,23 @@ def test_scenes_hold_obstacles_on_every_robot(registry, robot_id):
         rep, _ = robot.check(q[:, : robot.kinematics.dof], env.obstacles)
         clearance = rep.obstacle_clearance.masked_fill(~env.obstacles.valid, float("inf"))
         assert (clearance >= env.cfg.obstacles.clearance_m - 1e-4).all()
+
+
+def test_success_margin_tightens_training_tolerances_and_eval_drops_it(registry):
+    from tscli.eval.recipe_for_eval import robot_env_config
+    from tscli.recipe.load import recipe_from_dict
+
+    done = {}
+    for margin in (0.0, 0.5):
+        env = make_env(registry, num_envs=4, robots=["crx10ia"], success_margin=margin)
+        env.obstacles.valid[:] = False
+        # target 0.7 × the position tolerance beyond the tool, same orientation
+        env.target = env.tool.clone()
+        env.target[:, 0, 3] += 0.7 * env.cfg.pos_tolerance_m
+        _, _, d, _ = env.step(torch.zeros(4, 6))
+        done[margin] = d
+    assert done[0.0].all(), "inside the tolerance: success"
+    assert not done[0.5].any(), "outside 0.5 × the tolerance: training goes on"
+    recipe = recipe_from_dict({"env": {"success_margin": 0.5}}, "<test>", [], default_name="t")
+    assert recipe.env.success_margin == 0.5
+    assert robot_env_config(recipe, "crx10ia", 4, 0).success_margin == 0.0

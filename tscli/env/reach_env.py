@@ -29,6 +29,7 @@ from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
+from tscli.env.limit_margins import joint_limit_margins, limit_margin_features
 from tscli.env.probes import DirectionProbes
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
@@ -188,11 +189,18 @@ class ReachEnv(VecEnv):
         max_translation, max_rotation = self._scales()
         probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
                   if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
+        if self.cfg.observe_limit_margins:
+            kin = self.ik.kin
+            _, J = kin.fk_and_jacobian(self.q)
+            margins = limit_margin_features(joint_limit_margins(J, self.q, kin.lower, kin.upper, kin.joint_mask))
+        else:
+            margins = self.q.new_zeros(self.num_envs, 0)
         inputs = ObservationInputs(
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
             obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point, probes=probes,
+            limit_margins=margins,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
         )
@@ -259,7 +267,9 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
-            success = (distance <= cfg.pos_tolerance_m) & (angle <= math.radians(cfg.angle_tolerance_deg))
+            tighten = 1.0 - cfg.success_margin
+            success = ((distance <= tighten * cfg.pos_tolerance_m)
+                       & (angle <= tighten * math.radians(cfg.angle_tolerance_deg)))
             event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}
             # obstacles only: the tool's distance to its own wrist is always small
             clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]

@@ -20,11 +20,12 @@ def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Reci
 
 def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) -> EnvConfig:
     """A copy of the recipe's env config for `num_envs` envs of one robot, seeded with `seed`,
-    with the scene diagnostics on."""
+    with the scene diagnostics on and the success tolerances as written (no training margin)."""
     cfg = copy.deepcopy(recipe.env)
     cfg.robots = [robot_id]
     cfg.robot_weights = []
     cfg.num_envs = num_envs
     cfg.seed = seed
+    cfg.success_margin = 0.0
     cfg.scene_diagnostics = True  # does not draw random numbers: scenes stay those of the seed
     return cfg

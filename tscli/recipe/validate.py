@@ -105,6 +105,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.ik_iterations", env.ik_iterations, 1, 3)
     c.above("env.ik_tolerance_m", env.ik_tolerance_m, 0, 0.005)
     c.within("env.ik_tolerance_deg", env.ik_tolerance_deg, 0, 180, 2.0, open_low=True)
+    c.within("env.success_margin", env.success_margin, 0, 0.9, 0.2)
     c.above("env.obs_fine_distance_m", env.obs_fine_distance_m, 0, 0.02)
     c.above("env.obs_fine_angle_deg", env.obs_fine_angle_deg, 0, 5.0)
     c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
