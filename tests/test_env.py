@@ -291,7 +291,8 @@ def test_success_margin_tightens_training_tolerances_and_eval_drops_it(registry)
 
     done = {}
     for margin in (0.0, 0.5):
-        env = make_env(registry, num_envs=4, robots=["crx10ia"], success_margin=margin)
+        env = make_env(registry, num_envs=4, robots=["crx10ia"],
+                       phases=[PhaseConfig("fine", 0.03, 6.0, 10**9, success_margin=margin)])
         env.obstacles.valid[:] = False
         # target 0.7 × the position tolerance beyond the tool, same orientation
         env.target = env.tool.clone()
@@ -300,6 +301,40 @@ def test_success_margin_tightens_training_tolerances_and_eval_drops_it(registry)
         done[margin] = d
     assert done[0.0].all(), "inside the tolerance: success"
     assert not done[0.5].any(), "outside 0.5 × the tolerance: training goes on"
-    recipe = recipe_from_dict({"env": {"success_margin": 0.5}}, "<test>", [], default_name="t")
-    assert recipe.env.success_margin == 0.5
-    assert robot_env_config(recipe, "crx10ia", 4, 0).success_margin == 0.0
+    phases = [{"name": "fine", "max_translation_m": 0.03, "max_rotation_deg": 6.0, "until_step": 1000},
+              {"name": "precise", "max_translation_m": 0.03, "max_rotation_deg": 6.0, "until_step": 2000,
+               "success_margin": 0.5}]
+    recipe = recipe_from_dict({"phases": phases}, "<test>", [], default_name="t")
+    assert recipe.env.phases[1].success_margin == 0.5
+    assert all(p.success_margin == 0.0 for p in robot_env_config(recipe, "crx10ia", 4, 0).phases)
+
+
+def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_target(registry):
+    from tscli.env.probes import ACTION_PROBE_FEATURES
+
+    env = make_env(registry, num_envs=3, robots=["gofa5"], observe_action_probes=True)
+    max_translation, max_rotation = env._scales()
+    step = float(max_translation[0])
+    env.obstacles.valid[:] = False
+    env.obstacles.valid[:, 0] = True
+    env.obstacles.kind[:, 0] = SPHERE
+    env.obstacles.size[:, 0] = torch.tensor([0.02, 0.0, 0.0])
+    env.obstacles.pose[:, 0] = torch.eye(4)
+    # a sphere just beyond one full step along +y: the last action went +x, the target lies along +y
+    env.obstacles.pose[:, 0, :3, 3] = env.tool[:, :3, 3] + torch.tensor([0.0, step + 0.01, 0.0])
+    env.target = env.tool.clone()
+    env.target[:, 1, 3] += 0.5
+    last = torch.zeros(3, 6)
+    last[:, 0] = 1.0
+    features = env.action_probes(env.q, env.tool, env.target, last, env.obstacles, max_translation, max_rotation)
+    assert features.shape == (3, ACTION_PROBE_FEATURES)
+    assert (features[:, 0] == 0).all() and (features[:, 1] == 1).all(), features
+    assert (features[:, 3] < features[:, 2]).all()
+    env.previous_action = torch.zeros(3, 6)
+    env.previous_action[:, 1] = 1.0  # now the last action also heads for the sphere
+    obs = env._observe()["policy"]
+    plain = make_env(registry, num_envs=3, robots=["gofa5"])
+    assert obs.shape[1] == plain.get_observations()["policy"].shape[1] + ACTION_PROBE_FEATURES
+    features = env.action_probes(env.q, env.tool, env.target, env.previous_action, env.obstacles,
+                                 max_translation, max_rotation)
+    assert (features[:, :2] == 1).all()

@@ -23,12 +23,18 @@ class PhaseConfig:
         max_rotation_deg: rotation per step at action ±1, per axis (deg).
         until_step: total env steps (all envs together) at which this phase ends; the last
             phase's value is the training length.
+        success_margin: in this phase, training tightens both success tolerances by this
+            fraction (0.2: success needs ≤ 0.8 × pos_tolerance_m and ≤ 0.8 × angle_tolerance_deg),
+            so that the deterministic policy, which stops where the noisy training policy was
+            still rewarded, stops inside the tolerances; evaluation uses the tolerances as written.
+            From the start of training a margin slows learning badly: use it in a last phase.
     """
 
     name: str
     max_translation_m: float
     max_rotation_deg: float
     until_step: int
+    success_margin: float = 0.0
 
 
 @dataclass
@@ -184,13 +190,12 @@ class EnvConfig:
         scene_diagnostics: at each reset, record whether the straight joint-space path from the
             start to the target's IK solution is blocked (`joint_path_blocked` per episode;
             costs a 24-configuration check per reset, so eval turns it on, training leaves it off).
+        observe_action_probes: add the action probes (`tscli.env.probes`): whether repeating the
+            last action, and whether the step straight at the target, would collide, and the
+            clearance there (observation term `action_probes`; two more probe poses per env).
         observe_limit_margins: add, for each of the 12 signed tool twists (±x, ±y, ±z translation
             and rotation), how far the tool can move before a joint limit stops it, linearised
             (observation term `joint_limit_margins`, `tscli.env.limit_margins`).
-        success_margin: training tightens both success tolerances by this fraction (0.2: success
-            needs ≤ 0.8 × pos_tolerance_m and ≤ 0.8 × angle_tolerance_deg), so that the
-            deterministic policy, which stops where the stochastic one was still rewarded, stops
-            inside the tolerances; evaluation always uses the tolerances themselves.
         observe_body_points: add, per observed obstacle, where on the arm it is closest
             (observation term `obstacle_body_points`; off keeps the observation of older runs).
     """
@@ -218,8 +223,8 @@ class EnvConfig:
     observe_body_points: bool = False
     scene_diagnostics: bool = False
     observe_probes: bool = False
+    observe_action_probes: bool = False
     observe_limit_margins: bool = False
-    success_margin: float = 0.0
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

@@ -31,7 +31,8 @@ class ObservationInputs:
         last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
         last step's distance from the whole body to each obstacle slot. obstacle_body_point:
         (B, K, 3) m, the last step's body point nearest to each slot. probes: (B, 12) direction
-        probe features, or (B, 0) when off. limit_margins: (B, 12) joint-limit margin features,
+        probe features, or (B, 0) when off. action_probes: (B, 4) action probe features, or
+        (B, 0) when off. limit_margins: (B, 12) joint-limit margin features,
         or (B, 0) when off. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
     """
@@ -49,6 +50,7 @@ class ObservationInputs:
     obstacle_clearance: torch.Tensor
     obstacle_body_point: torch.Tensor
     probes: torch.Tensor
+    action_probes: torch.Tensor
     limit_margins: torch.Tensor
     max_translation: torch.Tensor
     max_rotation: float
@@ -183,6 +185,13 @@ def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return x.probes
 
 
+def action_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+    """Whether repeating the last action, and whether the step straight at the target (clipped to
+    the phase's scale), would be blocked (2), and tanh(clearance there / 5 cm) (2)
+    (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
+    return x.action_probes
+
+
 def joint_limit_margins(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """For each signed tool twist (+x, −x, +y, −y, +z, −z, then the rotations), tanh(linearised
     motion to the first joint limit / (0.1 m or 20°)) (12) (`tscli.env.limit_margins`); width 0
@@ -238,6 +247,7 @@ OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tens
     "nearest_obstacles": nearest_obstacles,
     "obstacle_body_points": obstacle_body_points,
     "direction_probes": direction_probes,
+    "action_probes": action_probes,
     "joint_limit_margins": joint_limit_margins,
     "clearances": clearances,
     "previous_action": previous_action,

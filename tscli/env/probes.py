@@ -1,12 +1,17 @@
-"""Direction probes: what the whole body would touch if the tool moved along ±x, ±y, ±z.
+"""Probes: what the whole body would touch if the tool took a given step from where it is.
 
 The policy sees no joint angles, so it cannot know where its elbow is; most collisions of the
 best policy were links far from the tool (eval scene diagnostics). A probe answers, in task
-space, the question the policy needs: "would a step this way collide?" For each env, the tool
-pose is shifted by ±`step` along each base axis (orientation kept), the incremental IK runs
-from the current joints, and the feasibility check runs on the result — one heterogeneous
-batch of 6·B for all robots. Off by default (`env.observe_probes`): it costs about one more
-IK solve and feasibility check per step, at six times the batch.
+space, the question the policy needs: "would this step collide?" For each env and probe step,
+the incremental IK runs from the current joints and the feasibility check runs on the result,
+one heterogeneous batch for all robots and probes. Two sets, both off by default:
+
+- direction probes (`env.observe_probes`): the tool shifted by ±`step` along each base axis,
+  orientation kept (6 probes; about one more IK solve and check per step, at six times the batch);
+- action probes (`env.observe_action_probes`): the last action repeated, and the step straight
+  at the target (the pose error clipped to the phase's action scale) — the two steps the policy
+  is most likely to take next, rotation included; most collisions of the direction-probe policy
+  came from full diagonal steps with a rotation, which no axis probe tries (2 probes).
 """
 
 from __future__ import annotations
@@ -15,37 +20,70 @@ import torch
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
+from tscli.env.actions import commanded_pose
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
+from tscli.kinematics.rotations import pose_error
 
 DIRECTIONS = torch.tensor([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
 """Probe directions (6, 3) in the base frame: +x, −x, +y, −y, +z, −z."""
 
 PROBE_FEATURES = 12
-"""Observation width: 6 blocked flags, 6 clearances."""
+"""Direction probe observation width: 6 blocked flags, 6 clearances."""
+
+ACTION_PROBE_FEATURES = 4
+"""Action probe observation width: 2 blocked flags (last action, straight at the target), 2 clearances."""
 
 
-class DirectionProbes:
-    """Probe IK and feasibility for B envs (see the module docstring).
+class PoseProbes:
+    """IK and feasibility of D probe poses per env, for B envs, in one batch of D·B.
 
     Attributes:
-        ik: incremental IK over the 6·B probe batch (element d·B + b is env b, direction d).
+        count: D, probes per env (element d·B + b of the batch is env b, probe d).
+        ik: incremental IK over the D·B probe batch.
         collision: the matching heterogeneous feasibility check.
         clearance_scale_m: clearances are reported as tanh(clearance / clearance_scale_m).
     """
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 clearance_scale_m: float = 0.05):
-        index = kinematics.robot_index.repeat(len(DIRECTIONS))
+                 count: int, clearance_scale_m: float = 0.05):
+        index = kinematics.robot_index.repeat(count)
+        self.count = count
         self.ik = IncrementalIK(MultiRobotKinematics(kinematics.kinematics, index),
                                 IncrementalIKConfig(max_iterations=ik_iterations))
         self.collision = MultiRobotCollision(collision.models, index)
         self.clearance_scale_m = clearance_scale_m
 
+    def probe(self, q: torch.Tensor, poses: torch.Tensor, obstacles: Obstacles,
+              dt: float | None = None) -> torch.Tensor:
+        """Features (B, 2·D): per probe 1.0 if its body is blocked (a collision, workspace or floor
+        violation) else 0.0, then per probe tanh(smallest obstacle, tool or self clearance / scale).
+
+        Args:
+            q: (B, n) current padded joints. poses: (D·B, 4, 4) probe tool poses, probe-major.
+            obstacles: (B, K) obstacles.
+        """
+        D, B = self.count, q.shape[0]
+        result = self.ik.solve(q.repeat(D, 1), poses, dt=dt)
+        link_poses = self.ik.kin.link_poses(result.joints)
+        report = self.collision.check(link_poses, None, obstacles.repeat(D))
+        blocked = report.collision | report.workspace_violation | report.floor_violation
+        clearance = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
+                                 report.min_self_distance]).amin(dim=0).nan_to_num(posinf=1e3)
+        return torch.cat([blocked.float().reshape(D, B).T,
+                          torch.tanh(clearance / self.clearance_scale_m).reshape(D, B).T], dim=1)
+
+
+class DirectionProbes(PoseProbes):
+    """Tool steps along ±x, ±y, ±z (see the module docstring)."""
+
+    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
+                 clearance_scale_m: float = 0.05):
+        super().__init__(kinematics, collision, ik_iterations, len(DIRECTIONS), clearance_scale_m)
+
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, obstacles: Obstacles, step: torch.Tensor,
                  dt: float | None = None) -> torch.Tensor:
-        """Probe features (B, 12): per direction 1.0 if the probe step is blocked (a collision,
-        workspace or floor violation) else 0.0, then tanh(clearance / scale) of the probe pose.
+        """Direction probe features (B, 12): blocked flags of +x, −x, +y, −y, +z, −z, then their clearances.
 
         Args:
             q: (B, n) current padded joints. tool: (B, 4, 4) current tool poses.
@@ -53,15 +91,29 @@ class DirectionProbes:
         """
         D = len(DIRECTIONS)
         B = q.shape[0]
-        target = tool.repeat(D, 1, 1)
-        offset = (DIRECTIONS[:, None, :] * step[None, :, None]).reshape(D * B, 3)
-        target[:, :3, 3] += offset
-        result = self.ik.solve(q.repeat(D, 1), target, dt=dt)
-        poses = self.ik.kin.link_poses(result.joints)
-        report = self.collision.check(poses, None, obstacles.repeat(D))
-        blocked = report.collision | report.workspace_violation | report.floor_violation
-        clearance = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
-                                 report.min_self_distance]).amin(dim=0).nan_to_num(posinf=1e3)
-        features = torch.cat([blocked.float().reshape(D, B).T,
-                              torch.tanh(clearance / self.clearance_scale_m).reshape(D, B).T], dim=1)
-        return features
+        poses = tool.repeat(D, 1, 1)
+        poses[:, :3, 3] += (DIRECTIONS[:, None, :] * step[None, :, None]).reshape(D * B, 3)
+        return self.probe(q, poses, obstacles, dt)
+
+
+class ActionProbes(PoseProbes):
+    """The last action repeated and the step straight at the target (see the module docstring)."""
+
+    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
+                 clearance_scale_m: float = 0.05):
+        super().__init__(kinematics, collision, ik_iterations, 2, clearance_scale_m)
+
+    def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, shaped_action: torch.Tensor,
+                 obstacles: Obstacles, max_translation: torch.Tensor, max_rotation: float,
+                 dt: float | None = None) -> torch.Tensor:
+        """Action probe features (B, 4): blocked flags of (last action, straight at the target), then clearances.
+
+        Args:
+            q: (B, n) joints. tool, target: (B, 4, 4). shaped_action: (B, 6) the last applied action
+            after the action curve. max_translation: (B,) m; max_rotation: rad (the phase's scale).
+        """
+        e, _, _ = pose_error(tool, target)
+        toward = torch.cat([e[:, :3] / max_translation[:, None], e[:, 3:] / max_rotation], dim=-1).clamp(-1.0, 1.0)
+        poses = torch.cat([commanded_pose(tool, shaped_action, max_translation, max_rotation),
+                           commanded_pose(tool, toward, max_translation, max_rotation)])
+        return self.probe(q, poses, obstacles, dt)

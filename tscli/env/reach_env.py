@@ -30,7 +30,7 @@ from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.limit_margins import joint_limit_margins, limit_margin_features
-from tscli.env.probes import DirectionProbes
+from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
@@ -67,6 +67,7 @@ class ReachEnv(VecEnv):
         ik: one incremental IK over all envs (a heterogeneous `MultiRobotKinematics` batch).
         collision: one feasibility check over all envs (`MultiRobotCollision`, same robot_index).
         probes: the direction probes of the observation (`env.observe_probes`), or None.
+        action_probes: the action probes of the observation (`env.observe_action_probes`), or None.
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
@@ -100,6 +101,8 @@ class ReachEnv(VecEnv):
         self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
         self.probes = (DirectionProbes(self.ik.kin, self.collision, cfg.ik_iterations) if cfg.observe_probes
                        else None)
+        self.action_probes = (ActionProbes(self.ik.kin, self.collision, cfg.ik_iterations)
+                              if cfg.observe_action_probes else None)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
@@ -189,6 +192,10 @@ class ReachEnv(VecEnv):
         max_translation, max_rotation = self._scales()
         probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
                   if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
+        action_probes = (self.action_probes(self.q, self.tool, self.target,
+                                            shape_action(self.previous_action, self.cfg.action_curve), self.obstacles,
+                                            max_translation, max_rotation, self.ik_dt)
+                         if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
         if self.cfg.observe_limit_margins:
             kin = self.ik.kin
             _, J = kin.fk_and_jacobian(self.q)
@@ -200,7 +207,7 @@ class ReachEnv(VecEnv):
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
             obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point, probes=probes,
-            limit_margins=margins,
+            action_probes=action_probes, limit_margins=margins,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
         )
@@ -267,7 +274,7 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
-            tighten = 1.0 - cfg.success_margin
+            tighten = 1.0 - cfg.phases[self.phase_index].success_margin
             success = ((distance <= tighten * cfg.pos_tolerance_m)
                        & (angle <= tighten * math.radians(cfg.angle_tolerance_deg)))
             event_map = {kind: events[:, i] for i, kind in enumerate(EVENT_KINDS)}

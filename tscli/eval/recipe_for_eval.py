@@ -26,6 +26,7 @@ def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) ->
     cfg.robot_weights = []
     cfg.num_envs = num_envs
     cfg.seed = seed
-    cfg.success_margin = 0.0
+    for phase in cfg.phases:
+        phase.success_margin = 0.0
     cfg.scene_diagnostics = True  # does not draw random numbers: scenes stay those of the seed
     return cfg

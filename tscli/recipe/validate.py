@@ -105,7 +105,6 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.ik_iterations", env.ik_iterations, 1, 3)
     c.above("env.ik_tolerance_m", env.ik_tolerance_m, 0, 0.005)
     c.within("env.ik_tolerance_deg", env.ik_tolerance_deg, 0, 180, 2.0, open_low=True)
-    c.within("env.success_margin", env.success_margin, 0, 0.9, 0.2)
     c.above("env.obs_fine_distance_m", env.obs_fine_distance_m, 0, 0.02)
     c.above("env.obs_fine_angle_deg", env.obs_fine_angle_deg, 0, 5.0)
     c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
@@ -182,6 +181,7 @@ def _check_phases(c: _Checks, recipe: Recipe) -> None:
                   "give each phase its own name")
         c.above(f"{key}.max_translation_m", phase.max_translation_m, 0, 0.3)
         c.within(f"{key}.max_rotation_deg", phase.max_rotation_deg, 0, 180, 20.0, open_low=True)
+        c.within(f"{key}.success_margin", phase.success_margin, 0, 0.9, 0.2)
         if phase.until_step <= previous:
             what = "must be > 0" if i == 0 else f"must be larger than phases[{i - 1}].until_step = {previous}"
             c.add(f"{key}.until_step", f"= {phase.until_step} {what}",
