@@ -49,9 +49,18 @@ def main() -> None:
         err_console.print("[yellow]aborted[/]")
         sys.exit(1)
     except Exception as exc:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(exc, click.ClickException):
+        if isinstance(exc, _click_exception()):
             exc.show()
             sys.exit(exc.exit_code)
         raise
+
+
+def _click_exception() -> type:
+    """Click's usage-error base class: from click where typer depends on it, else typer's vendored copy
+    (typer >= 0.2x ships `typer._click` and no longer installs click)."""
+    try:
+        import click
+    except ImportError:
+        from typer._click import ClickException
+        return ClickException
+    return click.ClickException

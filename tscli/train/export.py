@@ -7,6 +7,7 @@ a user of the export needs: observation width and term names, action meaning, ro
 
 from __future__ import annotations
 
+import inspect
 import warnings
 from pathlib import Path
 
@@ -35,7 +36,10 @@ def export_policy(runner, env, run_dir: Path) -> dict:
     scripted.save(str(tmp_ts))
     tmp_ts.replace(out / POLICY_TS)
 
-    onnx_model = policy.as_onnx(verbose=False).to("cpu").eval()
+    # rsl-rl 5.0-5.4 take as_onnx(verbose=...), 5.5 takes no arguments
+    as_onnx = policy.as_onnx
+    onnx_model = (as_onnx(verbose=False) if "verbose" in inspect.signature(as_onnx).parameters else as_onnx())
+    onnx_model = onnx_model.to("cpu").eval()
     tmp_onnx = out / f".{POLICY_ONNX}.tmp"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
