@@ -22,6 +22,10 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 
+from tscli.collision.config import FeasibilityConfig
+from tscli.collision.model import CollisionModel
+from tscli.errors import PackError
+from tscli.kinematics import Kinematics
 from tscli.robots import registry
 from tscli.robots.pack import load_pack
 from tscli.robots.registry import PATH_ENV, discover
@@ -33,6 +37,8 @@ PACKS = PLUGIN / "taskspace_ur" / "packs"
 DH = tomllib.loads((DATA / "ur_dh.toml").read_text())
 UR_IDS = ("ur5e", "ur10e")
 BUILTINS = ("lrmate200id4s", "crx10ia", "gofa5")
+SIDE_OFFSETS = {"ur5e": (0.138, 0.007), "ur10e": (0.1762, 0.0393)}
+"""ur_description's (shoulder_offset, elbow_offset): upper arm tube and forearm tube beside the DH line (m)."""
 
 
 def plugin_installed() -> bool:
@@ -151,6 +157,96 @@ def test_generator_builds_a_loadable_pack(tmp_path):
     upper_arm = capsules["upper_arm_link"]
     assert upper_arm.radius == pytest.approx(0.06, abs=1e-3)
     assert math.dist(upper_arm.p0, upper_arm.p1) == pytest.approx(abs(DH["ur5e"]["a"][1]), abs=1e-3)
+    # the tubes sit beside the DH line, as on the real arm: upper arm at z = shoulder_offset,
+    # forearm at z = elbow_offset of their link frames; each link keeps its own capsules
+    shoulder, elbow = SIDE_OFFSETS["ur5e"]
+    assert upper_arm.p0[2] == pytest.approx(shoulder) and upper_arm.p1[2] == pytest.approx(shoulder)
+    forearm = capsules["forearm_link"]
+    assert forearm.p0[2] == pytest.approx(elbow) and forearm.p1[2] == pytest.approx(elbow)
+    assert math.dist(forearm.p0, forearm.p1) == pytest.approx(abs(DH["ur5e"]["a"][2]), abs=1e-6)
+    assert [len(link.capsules) for link in pack.links] == [1, 1, 2, 1, 2, 1, 1]
+
+
+@needs_plugin
+def test_generator_refuses_capsules_that_do_not_enclose_the_mesh(tmp_path):
+    import dataclasses
+
+    from taskspace_ur.dh import load_dh
+    from taskspace_ur import generate
+    from tscli.robots.pack_builder import finish_pack
+
+    params = load_dh(DATA / "ur_dh.toml")["ur5e"]
+    capsules = {link: generate.link_capsules(link, segments, generate.RADII_M["ur5e"][link])
+                for link, segments in generate.link_segments(params).items()}
+    (tmp_path / "meshes").mkdir()
+    for link, caps in capsules.items():
+        generate.link_mesh(caps).export(tmp_path / generate.MESH_PATHS[link])
+    (tmp_path / "robot.urdf").write_text(generate.urdf_text(params))
+    thin = dict(capsules, forearm_link=tuple(dataclasses.replace(c, radius=c.radius - 0.01)
+                                             for c in capsules["forearm_link"]))
+    with pytest.raises(PackError, match="forearm_link.*do not enclose its mesh"):
+        finish_pack(tmp_path, generate.pack_spec(params, acm_samples=20, capsules=thin))
+
+
+def _self_check(robot_id: str, q_deg, pairs=None) -> tuple[torch.Tensor, torch.Tensor, dict, torch.Tensor]:
+    """On the committed pack: self-collision flags, minimum self distances, the capsule distances of
+    `pairs` (default: the checked pairs) and the floor flags, all (B,), for configurations q_deg (B, 6)."""
+    from tscli.collision.geometry import segment_segment_distance
+
+    pack = load_pack(PACKS / robot_id)
+    kin = Kinematics.from_pack(pack, dtype=torch.float64)
+    model = CollisionModel.from_pack(pack, kin.link_names, config=FeasibilityConfig(floor_z=0.0), dtype=torch.float64)
+    q = torch.as_tensor(np.radians(np.asarray(q_deg, dtype=np.float64)).reshape(-1, 6))
+    poses = kin.link_poses(q)
+    report = model.check(poses, q=q)
+    index = {name: i for i, name in enumerate(kin.link_names)}
+
+    def world(link):
+        T = poses[:, index[link.link]]
+        return [(T[:, :3, :3] @ torch.tensor(c.p0, dtype=T.dtype) + T[:, :3, 3],
+                 T[:, :3, :3] @ torch.tensor(c.p1, dtype=T.dtype) + T[:, :3, 3], c.radius) for c in link.capsules]
+
+    caps = {link.link: world(link) for link in pack.links}
+    distances = {}
+    for a, b in pairs or pack.checked_pairs():
+        distances[(a, b)] = torch.stack([segment_segment_distance(p0.T, p1.T, q0.T, q1.T) - ra - rb
+                                         for p0, p1, ra in caps[a] for q0, q1, rb in caps[b]]).amin(dim=0)
+    return report.self_collision, report.min_self_distance, distances, report.floor_violation
+
+
+@pytest.mark.parametrize("robot_id", UR_IDS)
+def test_folded_elbow_passes_beside_the_upper_arm(robot_id):
+    """Elbow at +-150 deg with the wrist-2 housing turned back over the forearm: free on the real arm
+    (the wrist sits d_4 beside the forearm tube). The planar DH-line capsules flagged it
+    (forearm-wrist_2 overlap of 63 mm on the UR5e); the offset tubes leave > 2 cm."""
+    flags, distance, _, floor = _self_check(robot_id, [[0, -90, 150, 90, 0, 0], [0, -90, -150, 90, 0, 0],
+                                                       [0, -90, 150, -90, -90, 0], [0, -90, 90, -90, -90, 0]])
+    assert not flags.any() and not floor.any()
+    assert (distance > 0.02).all()
+
+
+@pytest.mark.parametrize("robot_id", UR_IDS)
+def test_forearm_folded_onto_the_base_is_a_self_collision(robot_id):
+    """Elbow at 175 deg with the upper arm up: the forearm and wrist come down onto the shoulder and base."""
+    flags, distance, pairs, floor = _self_check(robot_id, [[0, -90, 175, 0, -90, 0], [0, -180, 170, 0, -90, 0]])
+    assert flags.all() and (distance < -0.03).all() and not floor.any()
+    assert (pairs[("base_link", "forearm_link")] < 0).all()
+
+
+@pytest.mark.parametrize("robot_id", UR_IDS)
+def test_allowed_pairs_follow_the_offset_geometry(robot_id):
+    pack = load_pack(PACKS / robot_id)
+    allowed = pack.allowed_pairs
+    assert ("forearm_link", "upper_arm_link") in allowed  # adjacent
+    assert ("base_link", "upper_arm_link") in allowed  # never: the tube runs shoulder_offset beside the base axis
+    # the folded forearm and wrist reach the base, shoulder and upper arm: these pairs are checked
+    for pair in [("base_link", "forearm_link"), ("base_link", "wrist_1_link"), ("forearm_link", "shoulder_link"),
+                 ("shoulder_link", "wrist_1_link"), ("upper_arm_link", "wrist_1_link"),
+                 ("forearm_link", "wrist_2_link"), ("forearm_link", "wrist_3_link")]:
+        assert pair not in allowed, pair
+    q = np.degrees(np.random.default_rng(7).uniform(pack.lower, pack.upper, size=(2000, 6)))
+    _, _, pairs, _ = _self_check(robot_id, q, pairs=[("base_link", "upper_arm_link")])
+    assert (pairs[("base_link", "upper_arm_link")] > 0).all()  # the planar capsules overlapped in every one
 
 
 @needs_plugin

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tscli.collision.capsule_fit import fit_capsule
+from tscli.collision.capsule_fit import DEFAULT_MARGIN, fit_capsule, point_capsule_distance
 from tscli.errors import PackError
 from tscli.robots.analysis import (
     AllowedPairs,
@@ -28,7 +28,7 @@ from tscli.robots.analysis import (
     load_link_meshes,
     measured_reach,
 )
-from tscli.robots.pack import FORMAT_VERSION, PACK_FILE, RobotPack, load_pack
+from tscli.robots.pack import FORMAT_VERSION, PACK_FILE, Capsule, RobotPack, load_pack
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,9 @@ class PackSpec:
         home: preferred home configuration, used if collision-free.
         acm_samples: random samples for the allowed-collision matrix.
         notes: free-text lines written as comments at the top of robot.toml.
+        capsules: link → the capsules its mesh was built from (a generator's triangulated
+            capsules), kept as that link's collision capsules (radius + the fit margin) instead
+            of one capsule fitted around the whole mesh; they must enclose the mesh.
     """
 
     id: str
@@ -64,6 +67,7 @@ class PackSpec:
     home: tuple[float, ...] | None = None
     acm_samples: int = 5000
     notes: tuple[str, ...] = ()
+    capsules: dict[str, tuple[Capsule, ...]] | None = None
 
 
 def _num(x: float) -> str:
@@ -147,9 +151,26 @@ def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
     except ValueError as exc:
         raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
     reach = measured_reach(model)
-    capsules = {link: [fit_capsule(np.asarray(mesh.vertices))] for link, mesh in model.meshes.items()}
+    capsules = {link: _link_capsules(spec, link, mesh.vertices, staging) for link, mesh in model.meshes.items()}
     (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
     return load_pack(staging)
+
+
+def _link_capsules(spec: PackSpec, link: str, vertices, staging: Path) -> list[Capsule]:
+    """The given capsules of `link` (inflated by the fit margin) or one capsule fitted to its mesh.
+
+    Raises PackError when given capsules leave a mesh vertex outside all of them.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    given = (spec.capsules or {}).get(link)
+    if not given:
+        return [fit_capsule(vertices)]
+    caps = [Capsule(tuple(map(float, c.p0)), tuple(map(float, c.p1)), float(c.radius) + DEFAULT_MARGIN) for c in given]
+    outside = float(np.min([point_capsule_distance(vertices, c) for c in caps], axis=0).max())
+    if outside > 0.0:
+        raise PackError(f"{staging / spec.mesh_paths[link]}: the capsules given for {link!r} do not enclose its mesh "
+                        f"(a vertex {outside * 1000:.3f} mm outside them)")
+    return caps
 
 
 def staging_folder(destination: Path) -> Path:

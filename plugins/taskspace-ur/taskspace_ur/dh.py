@@ -126,15 +126,67 @@ def urdf_joints(p: URParams) -> list[JointSpec]:
     return joints
 
 
-def link_segments(p: URParams) -> dict[str, list[tuple[tuple[float, float, float], tuple[float, float, float]]]]:
-    """Per link, the segment (p0, p1) in its frame from its origin to the next joint's origin.
+Segment = tuple[tuple[float, float, float], tuple[float, float, float]]
 
-    The next origin of link i (1..5) is Tx(a_i) * Rx(alpha_i) * Tz(d_{i+1}) applied to the
-    origin; the base's is Tz(d_1); the last link's is tool0, Tx(a_6). One straight segment per
-    link (the forearm's runs diagonally across the d_4 offset), so one capsule fits it tightly.
-    A zero-length segment is dropped: that link gets [] (the caller decides its volume).
+
+@dataclass(frozen=True)
+class SideOffsets:
+    """Where the real arm's tubes sit beside the DH line, along the parallel lift/elbow/wrist-1 axes (m).
+
+    The DH model puts the upper arm and the forearm on one line through the shoulder; the real
+    arm has them side by side: the upper arm tube `shoulder` along the shoulder-lift axis (z of
+    `upper_arm_link`), the forearm tube `elbow` along the elbow axis (z of `forearm_link`), and
+    the wrist-1 housing bridging from the forearm out to d_4. Both are ur_description's
+    `offsets` (its collision meshes sit at exactly these z in the same DH-aligned link frames).
     """
-    out = {}
+
+    shoulder: float
+    elbow: float
+
+
+SIDE_OFFSETS_M = {
+    # UniversalRobots/Universal_Robots_ROS2_Description, config/<id>/physical_parameters.yaml `offsets`
+    # (identical in ros-industrial/universal_robot, ur_description/config/<id>/physical_parameters.yaml),
+    # "measured from model". ur_description/urdf/ur_macro.xacro places the upper arm mesh at
+    # z = shoulder_offset in upper_arm_link and the forearm mesh at z = elbow_offset in forearm_link,
+    # so elbow_offset is the forearm's own offset (the older per-arm xacros gave the step between the
+    # two tubes instead: shoulder - elbow = 0.131 m on the UR5e, 0.1369 m on the UR10e).
+    "ur5e": SideOffsets(shoulder=0.138, elbow=0.007),
+    "ur10e": SideOffsets(shoulder=0.1762, elbow=0.0393),
+}
+"""Per arm id: the tube offsets of `SideOffsets` (data, not kinematics: the joints do not move)."""
+
+
+def side_offsets(p: URParams) -> SideOffsets:
+    """The arm's `SIDE_OFFSETS_M` entry; PackError for an arm without one."""
+    try:
+        return SIDE_OFFSETS_M[p.id]
+    except KeyError:
+        raise PackError(f"no shoulder/elbow offsets for {p.id!r}; known: {', '.join(SIDE_OFFSETS_M)}") from None
+
+
+def link_segments(p: URParams, offsets: SideOffsets | None = None) -> dict[str, list[Segment]]:
+    """Per link, the segments (p0, p1) in its frame that its volume follows (capsules along them).
+
+    The DH line of link i runs from its origin to the next joint's origin (Tx(a_i) * Rx(alpha_i)
+    * Tz(d_{i+1}) applied to the origin). The base, the wrist 2 link and the last link follow it;
+    the middle of the arm follows the real tubes instead, `offsets` (default `side_offsets(p)`)
+    beside the DH line along the parallel shoulder-lift, elbow and wrist-1 axes:
+      shoulder_link: the lift housing, along the lift axis from the pan axis to the upper arm tube;
+      upper_arm_link: the tube at z = shoulder, then the elbow housing along the elbow axis down to
+        the forearm tube at z = elbow;
+      forearm_link: the tube at z = elbow, elbow to wrist-1 axis;
+      wrist_1_link: the wrist-1 housing along its axis from the forearm tube (z = elbow - d_4) to
+        its origin, then the DH line to wrist 2.
+    A segment along a joint axis is the same volume in the parent and the child link; each is
+    given to the link the real housing belongs to (ur_description's meshes). A zero-length DH
+    segment is dropped: the last link gets [] (the caller decides its volume).
+    """
+    sides = offsets or side_offsets(p)
+    s, e = sides.shoulder, sides.elbow
+    if any(abs(x) > 1e-12 for x in (p.alpha[1], p.alpha[2], p.d[1], p.d[2], p.a[0])):
+        raise PackError(f"{p.id}: not a UR-shaped chain (a_1 = d_2 = d_3 = 0, parallel joints 2-4 expected)")
+    out: dict[str, list[Segment]] = {}
     for i, link in enumerate(LINK_NAMES):
         if i == 0:
             nxt = (0.0, 0.0, p.d[0])
@@ -144,6 +196,11 @@ def link_segments(p: URParams) -> dict[str, list[tuple[tuple[float, float, float
             nxt = _clean((p.a[-1], 0.0, 0.0))
         origin = (0.0, 0.0, 0.0)
         out[link] = [(origin, nxt)] if math.dist(origin, nxt) > 1e-9 else []
+    lift_axis = _clean((0.0, -math.sin(p.alpha[0]), math.cos(p.alpha[0])))  # z of upper_arm_link in shoulder_link
+    out["shoulder_link"] = [((0.0, 0.0, 0.0), _clean(tuple(s * c for c in lift_axis)))]
+    out["upper_arm_link"] = [((0.0, 0.0, s), (p.a[1], 0.0, s)), ((p.a[1], 0.0, s), (p.a[1], 0.0, e))]
+    out["forearm_link"] = [((0.0, 0.0, e), (p.a[2], 0.0, e))]
+    out["wrist_1_link"] = [((0.0, 0.0, round(e - p.d[3], 12)), (0.0, 0.0, 0.0))] + out["wrist_1_link"]
     return out
 
 
