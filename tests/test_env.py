@@ -338,3 +338,20 @@ def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_
     features = env.action_probes(env.q, env.tool, env.target, env.previous_action, env.obstacles,
                                  max_translation, max_rotation)
     assert (features[:, :2] == 1).all()
+
+
+def test_action_probe_lookahead_of_two_is_the_probe_of_a_step_twice_as_long(registry):
+    """Lookahead k probes exactly what a lookahead-1 probe sees in a phase with k times the step."""
+    def env_with(step: float, turn: float, lookaheads: list[float]) -> ReachEnv:
+        return make_env(registry, num_envs=6, robots=["gofa5", "crx10ia"], observe_action_probes=True,
+                        action_probe_lookaheads=lookaheads, phases=[PhaseConfig("fine", step, turn, 10**9)])
+
+    near, far = env_with(0.05, 6.0, [1.0, 2.0]), env_with(0.10, 12.0, [1.0])
+    assert torch.equal(near.q, far.q) and torch.equal(near.target, far.target)
+    last = torch.tensor([[0.3, -1.0, 0.5, 0.2, 0.0, -0.4]]).repeat(6, 1)
+    both = near.action_probes(near.q, near.tool, near.target, last, near.obstacles, *near._scales())
+    single = far.action_probes(far.q, far.tool, far.target, last, far.obstacles, *far._scales())
+    assert both.shape == (6, 8) and single.shape == (6, 4)
+    # layout: blocked (last, toward) × lookaheads 1, 2, then clearances in the same order
+    assert torch.allclose(both[:, [2, 3, 6, 7]], single, atol=1e-5)
+    assert near.get_observations()["policy"].shape[1] == far.get_observations()["policy"].shape[1] + 4

@@ -193,6 +193,8 @@ class EnvConfig:
         observe_action_probes: add the action probes (`tscli.env.probes`): whether repeating the
             last action, and whether the step straight at the target, would collide, and the
             clearance there (observation term `action_probes`; two more probe poses per env).
+        action_probe_lookaheads: multiples of the step that the action probes try (two probe
+            poses per entry; [1.0, 2.0] also looks two steps ahead).
         observe_limit_margins: add, for each of the 12 signed tool twists (±x, ±y, ±z translation
             and rotation), how far the tool can move before a joint limit stops it, linearised
             (observation term `joint_limit_margins`, `tscli.env.limit_margins`).
@@ -224,6 +226,7 @@ class EnvConfig:
     scene_diagnostics: bool = False
     observe_probes: bool = False
     observe_action_probes: bool = False
+    action_probe_lookaheads: list[float] = field(default_factory=lambda: [1.0])
     observe_limit_margins: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])

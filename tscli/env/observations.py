@@ -31,7 +31,7 @@ class ObservationInputs:
         last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
         last step's distance from the whole body to each obstacle slot. obstacle_body_point:
         (B, K, 3) m, the last step's body point nearest to each slot. probes: (B, 12) direction
-        probe features, or (B, 0) when off. action_probes: (B, 4) action probe features, or
+        probe features, or (B, 0) when off. action_probes: (B, 4 L) action probe features, or
         (B, 0) when off. limit_margins: (B, 12) joint-limit margin features,
         or (B, 0) when off. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
@@ -187,8 +187,8 @@ def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 
 def action_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """Whether repeating the last action, and whether the step straight at the target (clipped to
-    the phase's scale), would be blocked (2), and tanh(clearance there / 5 cm) (2)
-    (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
+    the phase's scale), would be blocked (2 per lookahead), and tanh(clearance there / 5 cm) (2 per
+    lookahead) (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
     return x.action_probes
 
 

@@ -32,7 +32,7 @@ PROBE_FEATURES = 12
 """Direction probe observation width: 6 blocked flags, 6 clearances."""
 
 ACTION_PROBE_FEATURES = 4
-"""Action probe observation width: 2 blocked flags (last action, straight at the target), 2 clearances."""
+"""Action probe observation width per lookahead: 2 blocked flags (last action, straight at the target), 2 clearances."""
 
 
 class PoseProbes:
@@ -97,23 +97,34 @@ class DirectionProbes(PoseProbes):
 
 
 class ActionProbes(PoseProbes):
-    """The last action repeated and the step straight at the target (see the module docstring)."""
+    """The last action repeated and the step straight at the target (see the module docstring),
+    each at one or more lookaheads: a lookahead of 2 probes the pose two such steps ahead.
+
+    Attributes:
+        lookaheads: step multiples probed, in order (default (1.0,)).
+    """
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 clearance_scale_m: float = 0.05):
-        super().__init__(kinematics, collision, ik_iterations, 2, clearance_scale_m)
+                 lookaheads: tuple[float, ...] = (1.0,), clearance_scale_m: float = 0.05):
+        self.lookaheads = tuple(float(k) for k in lookaheads)
+        super().__init__(kinematics, collision, ik_iterations, 2 * len(self.lookaheads), clearance_scale_m)
 
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, shaped_action: torch.Tensor,
                  obstacles: Obstacles, max_translation: torch.Tensor, max_rotation: float,
                  dt: float | None = None) -> torch.Tensor:
-        """Action probe features (B, 4): blocked flags of (last action, straight at the target), then clearances.
+        """Action probe features (B, 4·L): blocked flags of (last action, straight at the target) for each
+        lookahead in turn, then the clearances in the same order.
 
         Args:
             q: (B, n) joints. tool, target: (B, 4, 4). shaped_action: (B, 6) the last applied action
             after the action curve. max_translation: (B,) m; max_rotation: rad (the phase's scale).
         """
         e, _, _ = pose_error(tool, target)
-        toward = torch.cat([e[:, :3] / max_translation[:, None], e[:, 3:] / max_rotation], dim=-1).clamp(-1.0, 1.0)
-        poses = torch.cat([commanded_pose(tool, shaped_action, max_translation, max_rotation),
-                           commanded_pose(tool, toward, max_translation, max_rotation)])
-        return self.probe(q, poses, obstacles, dt)
+        poses = []
+        for k in self.lookaheads:
+            translation, rotation = k * max_translation, k * max_rotation
+            # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
+            toward = torch.cat([e[:, :3] / translation[:, None], e[:, 3:] / rotation], dim=-1).clamp(-1.0, 1.0)
+            poses += [commanded_pose(tool, shaped_action, translation, rotation),
+                      commanded_pose(tool, toward, translation, rotation)]
+        return self.probe(q, torch.cat(poses), obstacles, dt)

@@ -116,6 +116,10 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
         c.add("env.verify_with_pybullet", f"= {env.verify_with_pybullet} is more than env.num_envs = {env.num_envs}",
               f"set it to at most {env.num_envs}")
     c.at_least("env.obstacle_observations", env.obstacle_observations, 0, 3)
+    lookaheads = env.action_probe_lookaheads
+    if not lookaheads or any(not isinstance(k, (int, float)) or k <= 0 for k in lookaheads):
+        c.add("env.action_probe_lookaheads", f"= {toml_value(lookaheads)} needs one or more positive step multiples",
+              "e.g. env.action_probe_lookaheads = [1.0, 2.0]")
     obstacles = env.obstacles
     if env.obstacle_observations > obstacles.max_count >= 0:
         c.add("env.obstacle_observations",
