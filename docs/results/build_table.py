@@ -46,10 +46,28 @@ NOTES = """
   UR10e 11.05 → 8.80 %; success 0.907 → 0.912 (trained robots), 0.85 → 0.90 (URs); time-outs rose
   to 4–7 % (the policy stops more often). An observation of where on the arm each obstacle is
   nearest (`env.observe_body_points`) did not help within the same budget.
-- **What limits the best recipe now**: collisions (2–5 % of episodes on the trained robots) and
-  time-outs (4–7 %). `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in
-  4–5 % of scenes the straight joint-space path from the start to the target's IK solution is
-  blocked, and most of the remaining collisions happen there.
+- **Action probes and a precise last phase** (2026-12-15): traces of the probe policy's eval
+  (500 episodes per robot) sorted its failures into time-outs parked 5–7 mm from the target with
+  zero action (0.6–2.8 % of episodes: the noisy training policy still drifted in, training success
+  0.954 against 0.91 in eval), time-outs against a joint limit (base or wrist roll on CRX / GoFa,
+  wrist bend on the LR Mate; 2–3 %) and collisions, mostly on full diagonal steps with a rotation
+  that no axis probe tries (2–4 %). Action probes (`env.observe_action_probes`: would repeating
+  the last action, or the step straight at the target, collide?) raised success at 5 mm / 2° from
+  0.9145 / 0.908 / 0.914 to 0.9415 / 0.9345 / 0.910 (LR Mate / CRX / GoFa); a last phase whose
+  success needs 0.7 × the tolerances (`phases[].success_margin = 0.3` from 1.5 M steps) took it
+  to 0.9515 / 0.935 / 0.9175 and removed the parking (1–3 of 500 episodes). A margin from the
+  start of training stalls learning (0.07–0.11 success at 1.6 M steps). Joint-limit margins in the
+  observation (`env.observe_limit_margins`) did not help (LR Mate time-outs 6.7 → 20.9 %).
+- **What limits the best recipe now**: collisions (1.2–4.1 % of episodes on the trained robots;
+  on GoFa mostly the tool touching its own forearm) and time-outs (3.6–4.2 %), most of them
+  against a joint limit the policy cannot see. `taskspace eval` splits episodes by scene
+  (`scenes` in the eval JSON): in 4–6 % of scenes the straight joint-space path from the start to
+  the target's IK solution is blocked, and a large share of the collisions happen there.
+- **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
+  diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
+  configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
+  offsets (kinematics unchanged): 22 %, and UR self-collision episodes of the old best policy
+  3.9 → 1.7 % (UR5e), 4.8 → 1.8 % (UR10e). Every UR eval file here was re-measured on the new packs.
 - **Scene bug fixed (2026-12-14)**: obstacle candidates were rejected when the tool was within
   3 cm of *its own arm*, not only of the obstacle: every UR5e scene was empty and GoFa scenes held
   fewer obstacles (1.0 instead of 1.4 per scene). Every eval file in this table was re-measured on
@@ -58,10 +76,10 @@ NOTES = """
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
-- **Transfer**: the policy trained on the two FANUC arms reaches 0.913 on the unseen GoFa at
-  1 cm / 5° (0.935 on the trained CRX); the UR arms' collision rates (7–9 %; self collisions
-  4–5 % of episodes, flagged by the plugin's DH-built collision model, more than obstacle
-  contacts 2–3 %) keep them at 0.89–0.91.
+- **Transfer**: the policy trained on the two FANUC arms reaches, at 1 cm / 5°, 0.952 on the
+  unseen UR10e, 0.9445 on the UR5e and 0.9115 on the GoFa (0.954 / 0.939 on the trained LR Mate /
+  CRX); GoFa's collisions (4.65 %, mostly its tool against its own forearm) hold it back. The
+  best policy, trained on GoFa too, reads 0.952 / 0.943 on the URs.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
