@@ -355,3 +355,18 @@ def test_action_probe_lookahead_of_two_is_the_probe_of_a_step_twice_as_long(regi
     # layout: blocked (last, toward) × lookaheads 1, 2, then clearances in the same order
     assert torch.allclose(both[:, [2, 3, 6, 7]], single, atol=1e-5)
     assert near.get_observations()["policy"].shape[1] == far.get_observations()["policy"].shape[1] + 4
+
+
+def test_steps_without_progress_count_a_stall_and_reset_on_progress(registry):
+    env = make_env(registry, num_envs=4, robots=["crx10ia"], observe_stall=True,
+                   phases=[PhaseConfig("fine", 0.03, 6.0, 10**9)])
+    env.obstacles.valid[:] = False
+    plain = make_env(registry, num_envs=4, robots=["crx10ia"], phases=[PhaseConfig("fine", 0.03, 6.0, 10**9)])
+    assert env.get_observations()["policy"].shape[1] == plain.get_observations()["policy"].shape[1] + 1
+    for k in range(1, 4):
+        obs, _, done, _ = env.step(torch.zeros(4, 6))  # standing still is no progress
+        assert not done.any()
+        assert (env.steps_without_progress == k).all()
+        assert torch.allclose(obs["policy"][:, -1], torch.full((4,), k / 20))
+    env.step(scripted_action(env))  # a full step at the target is
+    assert (env.steps_without_progress == 0).all()

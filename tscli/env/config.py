@@ -195,6 +195,10 @@ class EnvConfig:
             clearance there (observation term `action_probes`; two more probe poses per env).
         action_probe_lookaheads: multiples of the step that the action probes try (two probe
             poses per entry; [1.0, 2.0] also looks two steps ahead).
+        observe_stall: add the steps since the tool last came closer to the target than ever
+            before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
+            `steps_without_progress`): a deterministic policy that repeats a blocked step sees the
+            same observation forever; this one changes while it is stuck.
         observe_limit_margins: add, for each of the 12 signed tool twists (±x, ±y, ±z translation
             and rotation), how far the tool can move before a joint limit stops it, linearised
             (observation term `joint_limit_margins`, `tscli.env.limit_margins`).
@@ -228,6 +232,7 @@ class EnvConfig:
     observe_action_probes: bool = False
     action_probe_lookaheads: list[float] = field(default_factory=lambda: [1.0])
     observe_limit_margins: bool = False
+    observe_stall: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

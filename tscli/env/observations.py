@@ -35,6 +35,7 @@ class ObservationInputs:
         (B, 0) when off. limit_margins: (B, 12) joint-limit margin features,
         or (B, 0) when off. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
+        steps_without_progress: (B,) steps since the episode's best distance or angle last improved.
     """
 
     tool: torch.Tensor
@@ -55,6 +56,7 @@ class ObservationInputs:
     max_translation: torch.Tensor
     max_rotation: float
     time_left: torch.Tensor
+    steps_without_progress: torch.Tensor
 
 
 def _six_d(R: torch.Tensor) -> torch.Tensor:
@@ -230,6 +232,18 @@ def robot_scale(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return x.reach[:, None]
 
 
+STALL_STEPS = 20
+"""`steps_without_progress` saturates at this many steps."""
+
+
+def steps_without_progress(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+    """Steps since the tool last came closer to the target than ever before in the episode (by
+    1 mm or 0.5°), min(steps, 20) / 20 (1); width 0 unless `env.observe_stall`."""
+    if not cfg.observe_stall:
+        return x.tool.new_zeros(x.tool.shape[0], 0)
+    return (x.steps_without_progress.float().clamp(max=STALL_STEPS) / STALL_STEPS)[:, None]
+
+
 def time_left(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """Fraction of the episode still left (1)."""
     return x.time_left[:, None]
@@ -256,6 +270,7 @@ OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tens
     "action_scale": action_scale,
     "robot_scale": robot_scale,
     "time_left": time_left,
+    "steps_without_progress": steps_without_progress,
 }
 """Term name → function, in the order of the observation vector."""
 

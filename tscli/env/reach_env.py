@@ -42,6 +42,10 @@ from tscli.robots.pack import RobotPack
 
 NUM_ACTIONS = 6
 
+PROGRESS_DISTANCE_M = 0.001
+PROGRESS_ANGLE = math.radians(0.5)
+"""What counts as progress for `steps_without_progress`: a new best distance or angle by this much."""
+
 
 def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
     """Envs per robot: proportional to weights (equal if empty), each at least one."""
@@ -123,6 +127,9 @@ class ReachEnv(VecEnv):
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
+        self.best_distance = torch.zeros(B)
+        self.best_angle = torch.zeros(B)
+        self.steps_without_progress = torch.zeros(B, dtype=torch.long)
         self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
         self.total_steps = 0
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
@@ -187,6 +194,9 @@ class ReachEnv(VecEnv):
         _, distance, angle = pose_error(self.tool[mask], self.target[mask])
         self.distance[mask] = distance
         self.angle[mask] = angle
+        self.best_distance[mask] = distance
+        self.best_angle[mask] = angle
+        self.steps_without_progress[mask] = 0
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
@@ -211,6 +221,7 @@ class ReachEnv(VecEnv):
             action_probes=action_probes, limit_margins=margins,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
+            steps_without_progress=self.steps_without_progress,
         )
         obs = compute_observations(inputs, self.cfg)
         noise = self.cfg.sim2real.observation_noise
@@ -275,6 +286,10 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
+            progress = (distance < self.best_distance - PROGRESS_DISTANCE_M) | (angle < self.best_angle - PROGRESS_ANGLE)
+            self.best_distance = torch.where(progress, torch.minimum(self.best_distance, distance), self.best_distance)
+            self.best_angle = torch.where(progress, torch.minimum(self.best_angle, angle), self.best_angle)
+            self.steps_without_progress = torch.where(progress, 0, self.steps_without_progress + 1)
             tighten = 1.0 - cfg.phases[self.phase_index].success_margin
             success = ((distance <= tighten * cfg.pos_tolerance_m)
                        & (angle <= tighten * math.radians(cfg.angle_tolerance_deg)))
@@ -330,10 +345,11 @@ class ReachEnv(VecEnv):
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
                      "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
-                     "distance", "angle",
+                     "distance", "angle", "best_distance", "best_angle", "steps_without_progress",
                      "action_queue")
 
-    OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked")
+    OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
+                      "steps_without_progress")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""
