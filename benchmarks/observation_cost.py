@@ -1,0 +1,75 @@
+"""Cost of the optional observation terms: env steps/s with each option, as a ratio to the plain env.
+
+    python benchmarks/observation_cost.py [--envs 512] [--steps 100]
+
+All variants run in this one process, interleaved (plain, probes, ..., plain, probes, ...) so
+that load changes on a shared machine hit them alike; each figure is the median over rounds.
+The policy is a fixed random MLP with noise, as in `taskspace bench env`; scenes, robots and
+action scale are those of recipes/best.toml (three built-in arms, 0.03 m / 6° steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import torch
+
+from tscli.env.config import EnvConfig, PhaseConfig
+from tscli.env.reach_env import ReachEnv
+from tscli.robots.registry import discover
+
+VARIANTS = {
+    "plain": {},
+    "direction_probes": {"observe_probes": True},
+    "direction+action_probes (best.toml)": {"observe_probes": True, "observe_action_probes": True},
+    "+ lookahead 2": {"observe_probes": True, "observe_action_probes": True, "action_probe_lookaheads": [1.0, 2.0]},
+    "+ joint_limit_margins": {"observe_probes": True, "observe_action_probes": True, "observe_limit_margins": True},
+    "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
+}
+
+
+def build(num_envs: int, options: dict) -> tuple[ReachEnv, torch.nn.Module]:
+    registry = discover()
+    cfg = EnvConfig(num_envs=num_envs, episode_length=100, phases=[PhaseConfig("fine", 0.03, 6.0, 10**12)],
+                    **options)
+    env = ReachEnv(cfg, [registry.get(r) for r in cfg.robots])
+    dim = env.get_observations()["policy"].shape[1]
+    torch.manual_seed(0)
+    policy = torch.nn.Sequential(torch.nn.Linear(dim, 128), torch.nn.ELU(), torch.nn.Linear(128, 6), torch.nn.Tanh())
+    return env, policy
+
+
+def steps_per_s(env: ReachEnv, policy: torch.nn.Module, steps: int) -> float:
+    obs = env.get_observations()["policy"]
+    with torch.inference_mode():
+        start = time.perf_counter()
+        for _ in range(steps):
+            obs = env.step(policy(obs) + 0.3 * torch.randn(env.num_envs, 6))[0]["policy"]
+        return steps * env.num_envs / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=512)
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--rounds", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    envs = {name: build(args.envs, options) for name, options in VARIANTS.items()}
+    for env, policy in envs.values():
+        steps_per_s(env, policy, 5)  # warm-up
+    samples: dict[str, list[float]] = {name: [] for name in envs}
+    for _ in range(args.rounds):
+        for name, (env, policy) in envs.items():
+            samples[name].append(steps_per_s(env, policy, args.steps))
+    plain = statistics.median(samples["plain"])
+    result = {name: {"env_steps_per_s": round(statistics.median(s)), "vs_plain": round(statistics.median(s) / plain, 3)}
+              for name, s in samples.items()}
+    print(json.dumps({"envs": args.envs, "steps": args.steps, "rounds": args.rounds, "variants": result}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
