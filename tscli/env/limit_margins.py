@@ -60,3 +60,9 @@ def limit_margin_features(margins: torch.Tensor, scale_m: float = SCALE_M, scale
     """(B, 12) margins → tanh(margin / scale) in [0, 1]: 0 against a limit, 1 far from all."""
     scale = margins.new_tensor([scale_m] * 6 + [scale_rad] * 6)
     return torch.tanh(margins / scale)
+
+
+def observed_limit_margins(kinematics, q: torch.Tensor) -> torch.Tensor:
+    """The observation features (B, 12) at joints q (B, n) of a `MultiRobotKinematics` batch."""
+    _, J = kinematics.fk_and_jacobian(q)
+    return limit_margin_features(joint_limit_margins(J, q, kinematics.lower, kinematics.upper, kinematics.joint_mask))

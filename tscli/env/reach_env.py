@@ -29,7 +29,7 @@ from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.limit_margins import joint_limit_margins, limit_margin_features
+from tscli.env.limit_margins import observed_limit_margins
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
@@ -207,12 +207,8 @@ class ReachEnv(VecEnv):
                                             shape_action(self.previous_action, self.cfg.action_curve), self.obstacles,
                                             max_translation, max_rotation, self.ik_dt)
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
-        if self.cfg.observe_limit_margins:
-            kin = self.ik.kin
-            _, J = kin.fk_and_jacobian(self.q)
-            margins = limit_margin_features(joint_limit_margins(J, self.q, kin.lower, kin.upper, kin.joint_mask))
-        else:
-            margins = self.q.new_zeros(self.num_envs, 0)
+        margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
+                   else self.q.new_zeros(self.num_envs, 0))
         inputs = ObservationInputs(
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
