@@ -57,12 +57,19 @@ NOTES = """
   success needs 0.7 × the tolerances (`phases[].success_margin = 0.3` from 1.5 M steps) took it
   to 0.9515 / 0.935 / 0.9175 and removed the parking (1–3 of 500 episodes). A margin from the
   start of training stalls learning (0.07–0.11 success at 1.6 M steps). Joint-limit margins in the
-  observation (`env.observe_limit_margins`) did not help (LR Mate time-outs 6.7 → 20.9 %).
-- **What limits the best recipe now**: collisions (1.2–4.1 % of episodes on the trained robots;
-  on GoFa mostly the tool touching its own forearm) and time-outs (3.6–4.2 %), most of them
-  against a joint limit the policy cannot see. `taskspace eval` splits episodes by scene
-  (`scenes` in the eval JSON): in 4–6 % of scenes the straight joint-space path from the start to
-  the target's IK solution is blocked, and a large share of the collisions happen there.
+  observation (`env.observe_limit_margins`) did not help (LR Mate time-outs 6.7 → 20.9 %, twice).
+- **Joint velocity limits** (`env.sim2real.limit_joint_velocity`, 2026-12-15): the joint-limit
+  stalls began where the tool passed near the base axis (shoulder singularity) and the IK spun
+  the base or wrist roll by up to 1.5 rad in three steps into its limit, faster than the arm can
+  move. Boxing each IK step to velocity limit × 0.1 s: 0.9515 / 0.935 / 0.9175 → 0.950 / 0.9445 /
+  0.947 at 5 mm / 2° (GoFa time-outs 4.2 → 1.8 %). A second seed of the recipe without it read
+  0.932 / 0.9215 / 0.9225: differences under ~1 point are seed noise.
+- **What limits the best recipe now**: collisions (1.2–3.5 % of episodes on the trained robots;
+  on GoFa mostly the tool touching its own forearm) and time-outs (1.8–3.8 %), most of them
+  against the wrist-roll or wrist-bend limit the policy cannot see. `taskspace eval` splits
+  episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the straight joint-space path
+  from the start to the target's IK solution is blocked, and a large share of the collisions
+  happen there.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
@@ -76,10 +83,10 @@ NOTES = """
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
-- **Transfer**: the policy trained on the two FANUC arms reaches, at 1 cm / 5°, 0.952 on the
-  unseen UR10e, 0.9445 on the UR5e and 0.9115 on the GoFa (0.954 / 0.939 on the trained LR Mate /
-  CRX); GoFa's collisions (4.65 %, mostly its tool against its own forearm) hold it back. The
-  best policy, trained on GoFa too, reads 0.952 / 0.943 on the URs.
+- **Transfer**: the policy trained on the two FANUC arms reaches, at 1 cm / 5°, 0.9505 on the
+  unseen UR5e, 0.948 on the UR10e and 0.9325 on the GoFa (0.9535 / 0.9565 on the trained LR Mate /
+  CRX); GoFa's collisions (4.35 %, mostly its tool against its own forearm) hold it back. The
+  best policy, trained on GoFa too, reads 0.9625 / 0.939 on the URs.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
