@@ -282,10 +282,8 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
-            progress = (distance < self.best_distance - PROGRESS_DISTANCE_M) | (angle < self.best_angle - PROGRESS_ANGLE)
-            self.best_distance = torch.where(progress, torch.minimum(self.best_distance, distance), self.best_distance)
-            self.best_angle = torch.where(progress, torch.minimum(self.best_angle, angle), self.best_angle)
-            self.steps_without_progress = torch.where(progress, 0, self.steps_without_progress + 1)
+            if cfg.observe_stall:
+                self._count_steps_without_progress(distance, angle)
             tighten = 1.0 - cfg.phases[self.phase_index].success_margin
             success = ((distance <= tighten * cfg.pos_tolerance_m)
                        & (angle <= tighten * math.radians(cfg.angle_tolerance_deg)))
@@ -321,6 +319,13 @@ class ReachEnv(VecEnv):
         with times.stage("observation"):
             self._obs = self._observe()
         return self._obs, reward, done, extras
+
+    def _count_steps_without_progress(self, distance: torch.Tensor, angle: torch.Tensor) -> None:
+        """Reset the counter (B,) where distance or angle (B,) beat the episode's best by the progress step."""
+        progress = (distance < self.best_distance - PROGRESS_DISTANCE_M) | (angle < self.best_angle - PROGRESS_ANGLE)
+        self.best_distance = torch.where(progress, torch.minimum(self.best_distance, distance), self.best_distance)
+        self.best_angle = torch.where(progress, torch.minimum(self.best_angle, angle), self.best_angle)
+        self.steps_without_progress = torch.where(progress, 0, self.steps_without_progress + 1)
 
     def _record(self, done, success, distance, angle, log: dict) -> None:
         """Store the finished episodes' metrics and add their per-robot means to the log."""
