@@ -9,6 +9,7 @@ import torch
 from tensordict import TensorDict
 
 from tscli.collision.obstacles import SPHERE
+from tscli.env.actions import error_in_action_units
 from tscli.env.config import EVENT_KINDS, EnvConfig, PhaseConfig
 from tscli.env.reach_env import ReachEnv, split_envs
 from tscli.kinematics.rotations import pose_error
@@ -32,7 +33,7 @@ def scripted_action(env: ReachEnv) -> torch.Tensor:
     """Proportional controller through the env's own action interface (base-frame deltas)."""
     e, _, _ = pose_error(env.tool, env.target)
     max_translation, max_rotation = env._scales()
-    return torch.cat([e[:, :3] / max_translation[:, None], e[:, 3:] / max_rotation], dim=-1).clamp(-1, 1)
+    return error_in_action_units(e, max_translation, max_rotation)
 
 
 def test_split_envs():

@@ -66,3 +66,13 @@ def commanded_pose(tool_pose: torch.Tensor, action: torch.Tensor, max_translatio
     out[:, :3, 3] += a[:, :3] * max_translation[:, None]
     out[:, :3, :3] = so3_exp(a[:, 3:] * max_rotation) @ tool_pose[:, :3, :3]
     return out
+
+
+def error_in_action_units(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
+    """A pose error (B, 6) (position; rotation vector, base frame) as the linear action that would
+    close it in one step, clipped to [-1, 1] (B, 6): the inverse of `commanded_pose`.
+
+    Args:
+        max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
+    """
+    return torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1).clamp(-1.0, 1.0)

@@ -15,6 +15,7 @@ from typing import Callable
 import torch
 
 from tscli.collision.obstacles import Obstacles
+from tscli.env.actions import error_in_action_units
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.kinematics.rotations import pose_error
 
@@ -79,7 +80,7 @@ def target_in_action_units(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor
     the action that would close the gap in one step if the IK followed exactly (for the
     quadratic action curve, the signed square root of that fraction)."""
     e, _, _ = pose_error(x.tool, x.target)
-    u = torch.cat([e[:, :3] / x.max_translation[:, None], e[:, 3:] / x.max_rotation], dim=-1).clamp(-1.0, 1.0)
+    u = error_in_action_units(e, x.max_translation, x.max_rotation)
     return u.sign() * u.abs().sqrt() if cfg.action_curve == "quadratic" else u
 
 
@@ -214,7 +215,7 @@ def previous_action(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 def ik_tracking_error(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """Commanded minus achieved pose of the last step, / the phase's action scale (6)."""
     e, _, _ = pose_error(x.tool, x.commanded)
-    return torch.cat([e[:, :3] / x.max_translation[:, None], e[:, 3:] / x.max_rotation], dim=-1).clamp(-1.0, 1.0)
+    return error_in_action_units(e, x.max_translation, x.max_rotation)
 
 
 def last_events(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:

@@ -20,7 +20,7 @@ import torch
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import commanded_pose
+from tscli.env.actions import commanded_pose, error_in_action_units
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
@@ -124,7 +124,7 @@ class ActionProbes(PoseProbes):
         for k in self.lookaheads:
             translation, rotation = k * max_translation, k * max_rotation
             # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
-            toward = torch.cat([e[:, :3] / translation[:, None], e[:, 3:] / rotation], dim=-1).clamp(-1.0, 1.0)
+            toward = error_in_action_units(e, translation, rotation)
             poses += [commanded_pose(tool, shaped_action, translation, rotation),
                       commanded_pose(tool, toward, translation, rotation)]
         return self.probe(q, torch.cat(poses), obstacles, dt)
