@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 
 from tscli.collision.obstacles import SPHERE
-from tscli.env.actions import error_in_action_units
+from tscli.env.actions import error_in_action_units, straight_step
 from tscli.env.config import EVENT_KINDS, EnvConfig, PhaseConfig
 from tscli.env.reach_env import ReachEnv, split_envs
 from tscli.kinematics.rotations import pose_error
@@ -371,3 +371,39 @@ def test_steps_without_progress_count_a_stall_and_reset_on_progress(registry):
         assert torch.allclose(obs["policy"][:, -1], torch.full((4,), k / 20))
     env.step(scripted_action(env))  # a full step at the target is
     assert (env.steps_without_progress == 0).all()
+
+
+def test_straight_step_moves_along_the_line_and_arrives_in_one_step_when_close():
+    error = torch.tensor([[0.30, -0.15, 0.0, 0.0, 0.0, math.radians(12.0)],
+                          [0.004, 0.0, -0.002, math.radians(1.0), 0.0, 0.0]])
+    max_translation, max_rotation = torch.tensor([0.03, 0.03]), math.radians(6.0)
+    step = straight_step(error, max_translation, max_rotation)
+    units = torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1)
+    assert step.abs().amax(dim=1)[0] == pytest.approx(1.0)
+    # the far step is the error shrunk as a whole (a per-axis clip would give (1, -1, 0, 0, 0, 1))
+    assert torch.allclose(step[0], units[0] / 10.0)
+    # the near error fits in one step: the step is exactly the error, so the tool lands on the target
+    assert torch.allclose(step[1], units[1])
+
+
+def test_residual_policy_with_zero_action_goes_straight_and_can_cancel_the_step(registry):
+    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    env = make_env(registry, num_envs=30, phases=phases, episode_length=100, action_base="straight",
+                   robots=["crx10ia"])
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    start = env.tool.clone()
+    max_translation, max_rotation = env._scales()
+    error, _, _ = pose_error(env.tool, env.target)
+    cancel = -straight_step(error, max_translation, max_rotation) / env.cfg.residual_gain
+    env.step(cancel)
+    assert torch.allclose(env.tool, start, atol=1e-5)  # the action took the straight step back out
+    for _ in range(150):
+        env.step(torch.zeros(env.num_envs, 6))
+    summary = env.metrics.summary()["crx10ia"]
+    assert summary["episodes"] >= 40 and summary["success_rate"] >= 0.95, summary
+    plain = make_env(registry, num_envs=30, phases=phases, robots=["crx10ia"])
+    before = plain.tool.clone()
+    plain.step(torch.zeros(plain.num_envs, 6))
+    assert torch.allclose(plain.tool, before, atol=1e-6)  # without a base a zero action stays put
+

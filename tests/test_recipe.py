@@ -143,6 +143,8 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
     ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
+    ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, straight"),
+    ("[env]\nresidual_gain = 0.0\n", "env.residual_gain", "must be > 0"),
     ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
     ("[env.obstacles]\nmin_count = 4\nmax_count = 3\n", "env.obstacles.min_count", "more than env.obstacles.max_count"),
     ("[reward]\nsuccess_bonus = -1.0\n", "reward.success_bonus", "negative"),

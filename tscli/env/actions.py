@@ -17,6 +17,10 @@ from tscli.env.config import PhaseConfig
 ACTION_CURVES = ("linear", "quadratic")
 """How an action in [-1, 1] maps onto a fraction of the phase's maximum step."""
 
+ACTION_BASES = ("none", "straight")
+"""What the policy's action is added to: nothing (the paper's), or the straight step at the target
+(a residual policy: `env.action_base`)."""
+
 
 def shape_action(action: torch.Tensor, curve: str) -> torch.Tensor:
     """Actions (B, 6) clipped to [-1, 1], then a (linear) or a·|a| (quadratic)."""
@@ -76,3 +80,24 @@ def error_in_action_units(error: torch.Tensor, max_translation: torch.Tensor, ma
         max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
     """
     return torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1).clamp(-1.0, 1.0)
+
+
+def straight_step(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
+    """The step straight at the target (B, 6) in linear action units for a pose error (B, 6):
+    translation and rotation scaled together so that both arrive on the same step and the tool
+    moves along the straight line (a per-axis clip would bend the path); at most 1 on every axis.
+
+    Args:
+        max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
+    """
+    units = torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1)
+    return units / units.abs().amax(dim=1, keepdim=True).clamp_min(1.0)
+
+
+def residual_step(policy_step: torch.Tensor, error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+                  gain: float) -> torch.Tensor:
+    """The executed step (B, 6) of a residual policy: the straight step at the target plus `gain` ×
+    the policy's shaped action (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a
+    full straight step; a zero action follows the straight line).
+    """
+    return (straight_step(error, max_translation, max_rotation) + gain * policy_step).clamp(-1.0, 1.0)

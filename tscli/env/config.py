@@ -183,6 +183,12 @@ class EnvConfig:
         scale_actions_by_reach: translation per step scales with reach / 1 m.
         action_curve: "linear" (step = a · max, the paper's) or "quadratic" (step = a·|a| · max:
             the same range, finer resolution near zero for the last millimetres).
+        action_base: "none" (the step is the policy's action, the paper's) or "straight" (a
+            residual policy: the step is the straight step at the target plus `residual_gain` ×
+            the action, clipped; a zero action goes straight at the target, the policy learns
+            the detours; `tscli.env.actions.residual_step`).
+        residual_gain: how strongly the action moves the step away from the straight one
+            (`action_base = "straight"` only).
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -225,6 +231,8 @@ class EnvConfig:
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
     action_curve: str = "linear"
+    action_base: str = "none"
+    residual_gain: float = 2.0
     obstacle_observations: int = 3
     observe_body_points: bool = False
     scene_diagnostics: bool = False

@@ -22,7 +22,7 @@ from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import action_scales, commanded_pose, phase_at, shape_action
+from tscli.env.actions import action_scales, commanded_pose, phase_at, residual_step, shape_action
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
@@ -117,6 +117,7 @@ class ReachEnv(VecEnv):
         self.obstacles = Obstacles(kind=torch.zeros(B, K, dtype=torch.long), pose=eye[:, None].repeat(1, K, 1, 1),
                                    size=torch.zeros(B, K, 3), valid=torch.zeros(B, K, dtype=torch.bool))
         self.previous_action = torch.zeros(B, NUM_ACTIONS)
+        self.previous_step = torch.zeros(B, NUM_ACTIONS)
         self.events = torch.zeros(B, len(EVENT_KINDS))
         self.clearances = torch.ones(B, 3)
         self.obstacle_clearance = torch.ones(B, K)
@@ -178,6 +179,7 @@ class ReachEnv(VecEnv):
             if self.cfg.scene_diagnostics:
                 self.joint_path_blocked[ids] = joint_path_blocked(robot, start_q, target_q, obstacles)
         self.previous_action[mask] = 0.0
+        self.previous_step[mask] = 0.0
         self.events[mask] = 0.0
         self.clearances[mask] = 1.0
         self.obstacle_clearance[mask] = 1.0
@@ -204,7 +206,7 @@ class ReachEnv(VecEnv):
         probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
                   if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
         action_probes = (self.action_probes(self.q, self.tool, self.target,
-                                            shape_action(self.previous_action, self.cfg.action_curve), self.obstacles,
+                                            self.previous_step, self.obstacles,
                                             max_translation, max_rotation, self.ik_dt)
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
         margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
@@ -240,8 +242,11 @@ class ReachEnv(VecEnv):
             else:
                 applied = actions
             max_translation, max_rotation = self._scales()
-            self.commanded = commanded_pose(self.tool, shape_action(applied, cfg.action_curve), max_translation,
-                                            max_rotation)
+            step = shape_action(applied, cfg.action_curve)
+            if cfg.action_base == "straight":
+                step = residual_step(step, pose_error(self.tool, self.target)[0], max_translation, max_rotation,
+                                     cfg.residual_gain)
+            self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
         with times.stage("ik"):
@@ -300,6 +305,7 @@ class ReachEnv(VecEnv):
             self.episode_return += reward
             self.events_seen |= events
             self.previous_action = applied
+            self.previous_step = step
             self.events = events.float()
             self.total_steps += self.num_envs
 
@@ -343,14 +349,14 @@ class ReachEnv(VecEnv):
                 log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()
 
     # ------------------------------------------------------------------ checkpointing
-    STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "events", "clearances",
+    STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "previous_step", "events", "clearances",
                      "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle", "best_distance", "best_angle", "steps_without_progress",
                      "action_queue")
 
     OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
-                      "steps_without_progress")
+                      "steps_without_progress", "previous_step")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""
@@ -372,6 +378,8 @@ class ReachEnv(VecEnv):
             setattr(self, name, state[name].clone())
         for k, v in state["obstacles"].items():
             setattr(self.obstacles, k, v.clone())
+        if "previous_step" not in state:  # written before residual actions: the step was the shaped action
+            self.previous_step = shape_action(self.previous_action, self.cfg.action_curve)
         self.generator.set_state(state["generator"])
         self.total_steps = int(state["total_steps"])
         self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])

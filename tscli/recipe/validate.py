@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from tscli.env.actions import ACTION_CURVES
+from tscli.env.actions import ACTION_BASES, ACTION_CURVES
 from tscli.env.config import EVENT_KINDS
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
@@ -110,6 +110,8 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
     c.one_of("env.mode", env.mode, MODES)
     c.one_of("env.action_curve", env.action_curve, ACTION_CURVES)
+    c.one_of("env.action_base", env.action_base, ACTION_BASES)
+    c.above("env.residual_gain", env.residual_gain, 0, 2.0)
     c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
