@@ -407,3 +407,52 @@ def test_residual_policy_with_zero_action_goes_straight_and_can_cancel_the_step(
     plain.step(torch.zeros(plain.num_envs, 6))
     assert torch.allclose(plain.tool, before, atol=1e-6)  # without a base a zero action stays put
 
+
+
+def _sphere_ahead_along_x(env, distance_m: float) -> None:
+    env.obstacles.valid[:] = False
+    env.obstacles.valid[:, 0] = True
+    env.obstacles.kind[:, 0] = SPHERE
+    env.obstacles.size[:, 0] = torch.tensor([0.02, 0.0, 0.0])
+    env.obstacles.pose[:, 0] = torch.eye(4)
+    env.obstacles.pose[:, 0, :3, 3] = env.tool[:, :3, 3] + torch.tensor([distance_m, 0.0, 0.0])
+    env.target = env.tool.clone()
+    env.target[:, 2, 3] -= 0.4  # far away below: no episode ends by success
+    env._obs = env._observe()  # the probes see the new sphere
+
+
+@pytest.mark.parametrize("safety_filter", [False, True])
+def test_safety_filter_replaces_a_colliding_step_by_the_closest_feasible_probe_step(registry, safety_filter):
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True, safety_filter=safety_filter,
+                   phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    _sphere_ahead_along_x(env, 0.06)
+    before = env.tool[:, :3, 3].clone()
+    action = torch.tensor([[1.0, 0.3, 0.0, 0.0, 0.0, 0.0]]).repeat(3, 1)  # mostly into the sphere, a bit +y
+    _, _, done, _ = env.step(action)
+    record = env.metrics.episodes_of("crx10ia")
+    if not safety_filter:  # the paper's env: the collision is counted and ends the episode
+        assert done.all() and (record["collision"] == 1).all() and (record["safety_filter"] == 0).all()
+        return
+    # +y is the only unblocked probe step within 90° of the action: the tool took it, nothing collided
+    assert not done.any() and env.filtered_seen.all()
+    assert (env.events[:, :3] == 0).all()
+    assert torch.allclose(env.tool[:, :3, 3] - before, torch.tensor([0.0, 0.05, 0.0]).expand(3, 3), atol=2e-3)
+    # a step with no feasible probe step within 90° (straight into the sphere) is rejected as before
+    _sphere_ahead_along_x(env, 0.06)
+    _, _, done, _ = env.step(torch.tensor([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]).repeat(3, 1))
+    record = env.metrics.episodes_of("crx10ia")
+    assert done.all() and (record["collision"] == 1).all() and (record["safety_filter"] == 1).all()
+
+
+def test_choose_fallback_takes_the_feasible_step_with_the_largest_cosine():
+    from tscli.env.probes import ProbeResult
+    from tscli.env.safety_filter import choose_fallback
+    steps = torch.tensor([[[1.0, 0, 0, 0, 0, 0]], [[0.0, 1, 0, 0, 0, 0]], [[0.7, 0.7, 0, 0, 0, 0]],
+                          [[2.0, 0, 0, 0, 0, 0]]])  # (C=4, B=1, 6); the last is a lookahead-2 step
+    probes = ProbeResult(poses=torch.eye(4).expand(4, 1, 4, 4), joints=torch.arange(4.0).reshape(4, 1, 1),
+                         blocked=torch.tensor([[True], [False], [False], [False]]), steps=steps)
+    q = torch.zeros(1, 1)
+    pick = choose_fallback(torch.tensor([[1.0, 0.1, 0, 0, 0, 0]]), [probes], q)
+    assert pick.available.item() and pick.joints.item() == 2.0  # +x is blocked, 2x is too long: the diagonal
+    none = choose_fallback(torch.tensor([[0.0, -1.0, 0, 0, 0, 0]]), [probes], q)
+    assert not none.available.item()  # nothing feasible within 90° of −y

@@ -31,6 +31,8 @@ def robot_table(robot_id: str, r: dict) -> Table:
                        ("ik_failure_rate", "IK-failure rate"), ("workspace_violation_rate", "workspace-violation rate"),
                        ("time_out_rate", "time-out rate")):
         table.add_row(label, _pct(r[key]))
+    if "safety_filter_rate" in r and r.get("safety_filter"):
+        table.add_row("episodes the safety filter stepped in", _pct(r["safety_filter_rate"]))
     scenes = r.get("scenes")
     if scenes:
         table.add_row("scenes with a blocked straight joint path", _pct(scenes["joint_path_blocked_rate"]))

@@ -17,13 +17,13 @@ from tscli.env.config import EVENT_KINDS
 EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "return",
                   "collision", "self_collision", "obstacle_collision", "tool_collision",
                   "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s",
-                  "joint_path_blocked")
+                  "joint_path_blocked", "safety_filter")
 """Per-episode values recorded when an episode ends (`joint_path_blocked` is 0 unless
-`env.scene_diagnostics`)."""
+`env.scene_diagnostics`; `safety_filter` is 1 if `env.safety_filter` replaced a step)."""
 
 
 def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time,
-                   joint_path_blocked=None) -> dict[str, torch.Tensor]:
+                   joint_path_blocked=None, filtered=None) -> dict[str, torch.Tensor]:
     """The EPISODE_FIELDS of the finished episodes, each (E,) float.
 
     Args:
@@ -32,6 +32,7 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         cycle_time: (E,) estimated motion time (s): per step, the largest |Δq_j| / v_j (joints
             moving synchronously, the slowest at its velocity limit), summed over the episode.
         joint_path_blocked: (E,) bool, the scene's straight joint path was blocked (None: zeros).
+        filtered: (E,) bool, the safety filter replaced at least one step (None: zeros).
     """
     seen = {kind: events_seen[:, i].float() for i, kind in enumerate(EVENT_KINDS)}
     collision = (events_seen[:, :3].any(dim=1)).float()
@@ -41,6 +42,7 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         "cycle_time_s": cycle_time,
         "joint_path_blocked": (torch.zeros_like(path_length) if joint_path_blocked is None
                                else joint_path_blocked.float()),
+        "safety_filter": torch.zeros_like(path_length) if filtered is None else filtered.float(),
     }
 
 

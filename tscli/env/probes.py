@@ -16,6 +16,8 @@ one heterogeneous batch for all robots and probes. Two sets, both off by default
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from tscli.collision.multi import MultiRobotCollision
@@ -35,6 +37,24 @@ ACTION_PROBE_FEATURES = 4
 """Action probe observation width per lookahead: 2 blocked flags (last action, straight at the target), 2 clearances."""
 
 
+@dataclass
+class ProbeResult:
+    """The probe steps of one call, probe-major (D probes × B envs).
+
+    Attributes:
+        poses: (D, B, 4, 4) commanded tool poses.
+        joints: (D, B, n) their IK solutions from the current joints.
+        blocked: (D, B) the body at those joints collides or leaves the workspace.
+        steps: (D, B, 6) each step in action units of the current phase (a lookahead-k step has
+            entries up to k).
+    """
+
+    poses: torch.Tensor
+    joints: torch.Tensor
+    blocked: torch.Tensor
+    steps: torch.Tensor
+
+
 class PoseProbes:
     """IK and feasibility of D probe poses per env, for B envs, in one batch of D·B.
 
@@ -43,6 +63,7 @@ class PoseProbes:
         ik: incremental IK over the D·B probe batch.
         collision: the matching heterogeneous feasibility check.
         clearance_scale_m: clearances are reported as tanh(clearance / clearance_scale_m).
+        last: what the latest call tried and found (`ProbeResult`), kept for the safety filter.
     """
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
@@ -53,6 +74,7 @@ class PoseProbes:
                                 IncrementalIKConfig(max_iterations=ik_iterations))
         self.collision = MultiRobotCollision(collision.models, index)
         self.clearance_scale_m = clearance_scale_m
+        self.last: ProbeResult | None = None
 
     def probe(self, q: torch.Tensor, poses: torch.Tensor, obstacles: Obstacles,
               dt: float | None = None) -> torch.Tensor:
@@ -68,6 +90,8 @@ class PoseProbes:
         link_poses = self.ik.kin.link_poses(result.joints)
         report = self.collision.check(link_poses, None, obstacles.repeat(D))
         blocked = report.collision | report.workspace_violation | report.floor_violation
+        self.last = ProbeResult(poses=poses.reshape(D, B, 4, 4), joints=result.joints.reshape(D, B, -1),
+                                blocked=blocked.reshape(D, B), steps=torch.zeros(D, B, 6))
         clearance = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                  report.min_self_distance]).amin(dim=0).nan_to_num(posinf=1e3)
         return torch.cat([blocked.float().reshape(D, B).T,
@@ -93,7 +117,9 @@ class DirectionProbes(PoseProbes):
         B = q.shape[0]
         poses = tool.repeat(D, 1, 1)
         poses[:, :3, 3] += (DIRECTIONS[:, None, :] * step[None, :, None]).reshape(D * B, 3)
-        return self.probe(q, poses, obstacles, dt)
+        features = self.probe(q, poses, obstacles, dt)
+        self.last.steps[:, :, :3] = DIRECTIONS[:, None, :]  # a full step of the phase along the axis
+        return features
 
 
 class ActionProbes(PoseProbes):
@@ -120,11 +146,14 @@ class ActionProbes(PoseProbes):
             after the action curve. max_translation: (B,) m; max_rotation: rad (the phase's scale).
         """
         e, _, _ = pose_error(tool, target)
-        poses = []
+        poses, steps = [], []
         for k in self.lookaheads:
             translation, rotation = k * max_translation, k * max_rotation
             # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
             toward = error_in_action_units(e, translation, rotation)
             poses += [commanded_pose(tool, shaped_action, translation, rotation),
                       commanded_pose(tool, toward, translation, rotation)]
-        return self.probe(q, torch.cat(poses), obstacles, dt)
+            steps += [k * shaped_action, k * toward]  # in units of one step of the phase
+        features = self.probe(q, torch.cat(poses), obstacles, dt)
+        self.last.steps = torch.stack(steps)
+        return features

@@ -31,6 +31,7 @@ from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.limit_margins import observed_limit_margins
 from tscli.env.probes import ActionProbes, DirectionProbes
+from tscli.env.safety_filter import choose_fallback
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
@@ -128,6 +129,8 @@ class ReachEnv(VecEnv):
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
+        self.filtered_seen = torch.zeros(B, dtype=torch.bool)
+        self.probes_match_state = False
         self.best_distance = torch.zeros(B)
         self.best_angle = torch.zeros(B)
         self.steps_without_progress = torch.zeros(B, dtype=torch.long)
@@ -187,6 +190,7 @@ class ReachEnv(VecEnv):
         self.episode_length_buf[mask] = 0
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
+        self.filtered_seen[mask] = False
         self.path_length[mask] = 0.0
         self.motion_time[mask] = 0.0
         if self.action_queue.shape[0]:
@@ -221,6 +225,7 @@ class ReachEnv(VecEnv):
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
             steps_without_progress=self.steps_without_progress,
         )
+        self.probes_match_state = True
         obs = compute_observations(inputs, self.cfg)
         noise = self.cfg.sim2real.observation_noise
         if noise > 0:
@@ -258,14 +263,24 @@ class ReachEnv(VecEnv):
             with times.stage("pybullet"):
                 joints = self.dynamics.track(proposed)
         with times.stage("feasibility"):
-            # one heterogeneous check for all robots, like the IK solve
-            link_poses = self.ik.kin.link_poses(joints)
-            report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error,
-                                          body_points=cfg.observe_body_points)
-            tool = self.collision.tool_poses(link_poses)
-            events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
-                                  report.workspace_violation | report.floor_violation,
-                                  report.joint_limit_violation, report.ik_failure], dim=1)
+            link_poses, report, tool, events = self._check(joints, position_error, angle_error)
+            if cfg.safety_filter and self.dynamics is None and self.probes_match_state:
+                infeasible = events[:, :5].any(dim=1)
+                if infeasible.any():
+                    fallback = choose_fallback(step, [p.last for p in (self.probes, self.action_probes)
+                                                      if p is not None], self.q)
+                    filtered = infeasible & fallback.available
+                    if filtered.any():
+                        joints = torch.where(filtered[:, None], fallback.joints.to(joints.dtype), joints)
+                        self.commanded = torch.where(filtered[:, None, None], fallback.pose, self.commanded)
+                        step = torch.where(filtered[:, None], fallback.step, step)
+                        reached = self.collision.tool_poses(self.ik.kin.link_poses(joints))
+                        _, fb_position_error, fb_angle_error = pose_error(reached, self.commanded)
+                        position_error = torch.where(filtered, fb_position_error, position_error)
+                        angle_error = torch.where(filtered, fb_angle_error, angle_error)
+                        link_poses, report, tool, events = self._check(joints, position_error, angle_error)
+                        self.filtered_seen |= filtered
+            self.probes_match_state = False
             # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
             reject = cfg.reject_infeasible and self.dynamics is None
             move = ~events[:, :5].any(dim=1) if reject else torch.ones_like(events[:, 0])
@@ -282,7 +297,7 @@ class ReachEnv(VecEnv):
                     self.obstacle_body_point = report.obstacle_body_point
         if self.verifier is not None:
             with times.stage("pybullet"):
-                self.verifier.check(self, events, proposed)
+                self.verifier.check(self, events, joints)  # the configurations the events are of
         with times.stage("reward"):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
@@ -326,6 +341,18 @@ class ReachEnv(VecEnv):
             self._obs = self._observe()
         return self._obs, reward, done, extras
 
+    def _check(self, joints: torch.Tensor, position_error: torch.Tensor, angle_error: torch.Tensor):
+        """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),
+        one heterogeneous check for all robots, like the IK solve."""
+        link_poses = self.ik.kin.link_poses(joints)
+        report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error,
+                                      body_points=self.cfg.observe_body_points)
+        tool = self.collision.tool_poses(link_poses)
+        events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
+                              report.workspace_violation | report.floor_violation,
+                              report.joint_limit_violation, report.ik_failure], dim=1)
+        return link_poses, report, tool, events
+
     def _count_steps_without_progress(self, distance: torch.Tensor, angle: torch.Tensor) -> None:
         """Reset the counter (B,) where distance or angle (B,) beat the episode's best by the progress step."""
         progress = (distance < self.best_distance - PROGRESS_DISTANCE_M) | (angle < self.best_angle - PROGRESS_ANGLE)
@@ -342,7 +369,7 @@ class ReachEnv(VecEnv):
                 continue
             record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
                                     self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d],
-                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d])
+                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d], self.filtered_seen[sl][d])
             self.metrics.add(robot.pack.id, record)
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
@@ -352,11 +379,11 @@ class ReachEnv(VecEnv):
     STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "previous_step", "events", "clearances",
                      "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
-                     "distance", "angle", "best_distance", "best_angle", "steps_without_progress",
+                     "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "filtered_seen",
                      "action_queue")
 
     OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
-                      "steps_without_progress", "previous_step")
+                      "steps_without_progress", "previous_step", "filtered_seen")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

@@ -112,6 +112,9 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.one_of("env.action_curve", env.action_curve, ACTION_CURVES)
     c.one_of("env.action_base", env.action_base, ACTION_BASES)
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
+    if env.safety_filter and not (env.observe_probes or env.observe_action_probes):
+        c.add("env.safety_filter", "= true needs probe steps to fall back on, and no probes are observed",
+              "set env.observe_probes = true or env.observe_action_probes = true, or env.safety_filter = false")
     c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:

@@ -1,0 +1,57 @@
+"""Safety filter (`env.safety_filter`): an infeasible step is replaced by a step already checked.
+
+A real cell checks a motion before it sends it; the paper's env ends the episode instead. The
+probes of the observation (`tscli.env.probes`) have already run the IK and the whole-body check
+for a few steps from the current joints (±x, ±y, ±z; the last step repeated; the step straight
+at the target). When the policy's own step would collide or leave the workspace, the filter
+executes the unblocked probe step that points most in the policy's direction (largest cosine in
+action units, 6-D), or keeps the robot where it is when none is within 90° of it. Steps longer
+than one step of the phase (lookaheads > 1) are never executed.
+
+Collisions are then counted only where the filter found no alternative; how often it stepped
+in is its own per-episode rate (`safety_filter_rate` in the eval).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from tscli.env.probes import ProbeResult
+
+
+@dataclass
+class Fallback:
+    """The replacement step per env (all leading dimension B).
+
+    Attributes:
+        available: (B,) a feasible probe step within 90° of the policy's step exists.
+        joints: (B, n) its IK solution (the current joints' row where not available).
+        pose: (B, 4, 4) its commanded tool pose.
+        step: (B, 6) the step in action units.
+    """
+
+    available: torch.Tensor
+    joints: torch.Tensor
+    pose: torch.Tensor
+    step: torch.Tensor
+
+
+def choose_fallback(policy_step: torch.Tensor, probes: list[ProbeResult], q: torch.Tensor) -> Fallback:
+    """The feasible probe step closest in direction to `policy_step` (B, 6), for every env.
+
+    Args:
+        policy_step: (B, 6) the step the policy asked for, in action units.
+        probes: the latest `ProbeResult` of each probe set, all from the joints q (B, n).
+    """
+    steps = torch.cat([p.steps for p in probes])  # (C, B, 6)
+    blocked = torch.cat([p.blocked for p in probes])
+    joints = torch.cat([p.joints for p in probes])
+    poses = torch.cat([p.poses for p in probes])
+    too_long = steps.abs().amax(dim=-1) > 1.0 + 1e-6
+    cosine = torch.nn.functional.cosine_similarity(steps, policy_step[None].expand_as(steps), dim=-1, eps=1e-9)
+    cosine = cosine.masked_fill(blocked | too_long, -2.0)
+    best, pick = cosine.max(dim=0)
+    envs = torch.arange(q.shape[0])
+    return Fallback(available=best > 0.0, joints=joints[pick, envs], pose=poses[pick, envs], step=steps[pick, envs])
