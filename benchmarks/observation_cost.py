@@ -1,4 +1,4 @@
-"""Cost of the optional observation terms: env steps/s with each option, as a ratio to the plain env.
+"""Cost of the optional env options: env steps/s with each, as a ratio to the plain env.
 
     python benchmarks/observation_cost.py [--envs 512] [--steps 100]
 
@@ -28,6 +28,8 @@ VARIANTS = {
     "+ lookahead 2": {"observe_probes": True, "observe_action_probes": True, "action_probe_lookaheads": [1.0, 2.0]},
     "+ joint_limit_margins": {"observe_probes": True, "observe_action_probes": True, "observe_limit_margins": True},
     "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
+    "+ residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
+                                           "action_base": "straight", "safety_filter": True},
 }
 
 

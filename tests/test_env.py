@@ -423,7 +423,8 @@ def _sphere_ahead_along_x(env, distance_m: float) -> None:
 
 @pytest.mark.parametrize("safety_filter", [False, True])
 def test_safety_filter_replaces_a_colliding_step_by_the_closest_feasible_probe_step(registry, safety_filter):
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True, safety_filter=safety_filter,
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True,
+                   safety_filter="always" if safety_filter else "off",
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     _sphere_ahead_along_x(env, 0.06)
     before = env.tool[:, :3, 3].clone()
@@ -456,3 +457,16 @@ def test_choose_fallback_takes_the_feasible_step_with_the_largest_cosine():
     assert pick.available.item() and pick.joints.item() == 2.0  # +x is blocked, 2x is too long: the diagonal
     none = choose_fallback(torch.tensor([[0.0, -1.0, 0, 0, 0, 0]]), [probes], q)
     assert not none.available.item()  # nothing feasible within 90° of −y
+
+
+def test_safety_filter_in_eval_mode_is_off_in_training_and_on_in_the_eval_env(registry):
+    from tscli.eval.recipe_for_eval import robot_env_config
+    from tscli.recipe.load import recipe_from_dict
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True, safety_filter="eval",
+                   phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    _sphere_ahead_along_x(env, 0.06)
+    _, _, done, _ = env.step(torch.tensor([[1.0, 0.3, 0.0, 0.0, 0.0, 0.0]]).repeat(3, 1))
+    assert done.all() and not env.filtered_seen.any()  # a training env: the collision ends the episode
+    recipe = recipe_from_dict({"env": {"observe_probes": True, "safety_filter": "eval"}}, "<test>")
+    assert robot_env_config(recipe, "crx10ia", 4, 0).safety_filter == "always"
+    assert recipe.env.safety_filter == "eval"  # the recipe itself is left as it was

@@ -208,10 +208,12 @@ class EnvConfig:
         observe_limit_margins: add, for each of the 12 signed tool twists (±x, ±y, ±z translation
             and rotation), how far the tool can move before a joint limit stops it, linearised
             (observation term `joint_limit_margins`, `tscli.env.limit_margins`).
-        safety_filter: a step whose body would collide or leave the workspace is replaced by the
-            probe step (direction or action probes, which must be observed) that is feasible and
-            closest in direction to it, instead of being rejected (`tscli.env.safety_filter`);
-            the episode goes on and the eval reports how often it stepped in.
+        safety_filter: "off", "eval" or "always". When on, a step whose body would collide or
+            leave the workspace is replaced by the probe step (direction or action probes, which
+            must be observed) that is feasible and closest in direction to it, instead of being
+            rejected (`tscli.env.safety_filter`); the eval reports how often it stepped in.
+            "eval": on in `taskspace eval`, off in training (where a policy trained with it
+            leaned on it: more blocked steps, lower success).
         observe_body_points: add, per observed obstacle, where on the arm it is closest
             (observation term `obstacle_body_points`; off keeps the observation of older runs).
     """
@@ -245,7 +247,7 @@ class EnvConfig:
     action_probe_lookaheads: list[float] = field(default_factory=lambda: [1.0])
     observe_limit_margins: bool = False
     observe_stall: bool = False
-    safety_filter: bool = False
+    safety_filter: str = "off"
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

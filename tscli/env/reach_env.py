@@ -264,7 +264,7 @@ class ReachEnv(VecEnv):
                 joints = self.dynamics.track(proposed)
         with times.stage("feasibility"):
             link_poses, report, tool, events = self._check(joints, position_error, angle_error)
-            if cfg.safety_filter and self.dynamics is None and self.probes_match_state:
+            if cfg.safety_filter == "always" and self.dynamics is None and self.probes_match_state:
                 infeasible = events[:, :5].any(dim=1)
                 if infeasible.any():
                     fallback = choose_fallback(step, [p.last for p in (self.probes, self.action_probes)

@@ -1,5 +1,8 @@
 """Safety filter (`env.safety_filter`): an infeasible step is replaced by a step already checked.
 
+The env applies it when `env.safety_filter = "always"`; the eval turns "eval" into "always" for
+its own env copy, so a recipe can train without the filter and be evaluated with it.
+
 A real cell checks a motion before it sends it; the paper's env ends the episode instead. The
 probes of the observation (`tscli.env.probes`) have already run the IK and the whole-body check
 for a few steps from the current joints (±x, ±y, ±z; the last step repeated; the step straight
@@ -19,6 +22,9 @@ from dataclasses import dataclass
 import torch
 
 from tscli.env.probes import ProbeResult
+
+SAFETY_FILTER_MODES = ("off", "eval", "always")
+"""`env.safety_filter`: never, in `taskspace eval` only (not in training), or always."""
 
 
 @dataclass

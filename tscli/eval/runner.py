@@ -162,7 +162,7 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
         "num_envs": num_envs, "episodes_per_env": per_env, "episode_length_limit": cfg.episode_length,
         "phase": phase.name, "max_translation_m": phase.max_translation_m, "max_rotation_deg": phase.max_rotation_deg,
         "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminate_on),
-        "safety_filter": cfg.safety_filter,
+        "safety_filter": cfg.safety_filter == "always",
         "trained_on": pack.id in policy.robots_trained,
     })
     trajectories = _trajectories(recorder, all_env, all_ep, full)

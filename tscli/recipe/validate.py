@@ -11,6 +11,7 @@ from typing import Any
 
 from tscli.env.actions import ACTION_BASES, ACTION_CURVES
 from tscli.env.config import EVENT_KINDS
+from tscli.env.safety_filter import SAFETY_FILTER_MODES
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
 from tscli.recipe.toml_text import toml_value
@@ -112,9 +113,11 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.one_of("env.action_curve", env.action_curve, ACTION_CURVES)
     c.one_of("env.action_base", env.action_base, ACTION_BASES)
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
-    if env.safety_filter and not (env.observe_probes or env.observe_action_probes):
-        c.add("env.safety_filter", "= true needs probe steps to fall back on, and no probes are observed",
-              "set env.observe_probes = true or env.observe_action_probes = true, or env.safety_filter = false")
+    c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
+    if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
+        c.add("env.safety_filter", f"= {toml_value(env.safety_filter)} needs probe steps to fall back on, and no "
+              "probes are observed", "set env.observe_probes = true or env.observe_action_probes = true, "
+              "or env.safety_filter = \"off\"")
     c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
