@@ -29,7 +29,7 @@ VARIANTS = {
     "+ joint_limit_margins": {"observe_probes": True, "observe_action_probes": True, "observe_limit_margins": True},
     "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
     "+ residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
-                                           "action_base": "straight", "safety_filter": True},
+                                           "action_base": "straight", "safety_filter": "always"},
 }
 
 

@@ -297,3 +297,14 @@ def test_scene_split_separates_blocked_scenes():
     assert split["joint_path_blocked_rate"] == 0.5
     assert split["success_rate_free_path"] == 1.0 and split["success_rate_blocked_path"] == 0.5
     assert split["collision_rate_free_path"] == 0.0 and split["collision_rate_blocked_path"] == 0.5
+
+
+def test_an_eval_with_a_safety_filter_override_gets_its_own_file(tmp_path):
+    from tscli.eval.results import save_in_run
+    m = {"episodes": 5, "safety_filter": False, "pos_tolerance_m": 0.01, "angle_tolerance_deg": 5.0}
+    doc = {"seed": 1000, "robots": {"crx10ia": m}, "timing": {}}
+    assert save_in_run({**doc, "overrides": []}, tmp_path)[0].name == "crx10ia-seed1000-n5.json"
+    off = save_in_run({**doc, "overrides": ["env.safety_filter=off"]}, tmp_path)[0]
+    assert off.name == "crx10ia-seed1000-n5-filteroff.json"  # the recipe's own eval is not replaced
+    both = save_in_run({**doc, "overrides": ["env.safety_filter=off", "env.pos_tolerance_m=0.01"]}, tmp_path)[0]
+    assert both.name == "crx10ia-seed1000-n5-tol10mm5deg-filteroff.json"

@@ -101,8 +101,10 @@ def rows() -> list[str]:
             trained = set(doc.get("robots_trained") or [])
             for robot_id, m in doc["robots"].items():
                 seen = "trained on" if robot_id in trained or not trained else "never trained on"
+                how = label + (" + safety filter" if m.get("safety_filter") else
+                               ", policy alone (no safety filter)" if "safety_filter" in m else "")
                 out.append(
-                    f"| {label} | {robot_id} ({seen}) | {m['success_rate']:.4f} | {m['final_distance_m']['mean']:.4f} "
+                    f"| {how} | {robot_id} ({seen}) | {m['success_rate']:.4f} | {m['final_distance_m']['mean']:.4f} "
                     f"| {m['final_angle_deg']['mean']:.3f} | {m['episode_length_mean']:.2f} | {m['collision_rate']:.4f} "
                     f"| {m['pos_tolerance_m'] * 1000:g} mm, {m['angle_tolerance_deg']:g}° | {m['episodes']} "
                     f"| `{path.relative_to(HERE)}` |")

@@ -78,13 +78,18 @@ def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSetti
     return finite_or_none(doc)
 
 
-def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None) -> str:
-    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg].json`, the name of a one-robot eval in RUN/eval/.
+def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None,
+                   safety_filter: bool | None = None) -> str:
+    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff].json`, the name of a
+    one-robot eval in RUN/eval/.
 
     The tolerance suffix is added when the eval's success tolerances differ from the run's
-    recipe (an `--set env.pos_tolerance_m=...` eval), so it never replaces the recipe's own.
+    recipe (an `--set env.pos_tolerance_m=...` eval), the filter suffix when `--set
+    env.safety_filter=...` was given (whether the filter ran), so neither replaces the recipe's own.
     """
     suffix = f"-tol{tolerance[0] * 1000:g}mm{tolerance[1]:g}deg" if tolerance else ""
+    if safety_filter is not None:
+        suffix += "-filteron" if safety_filter else "-filteroff"
     return f"{robot_id}-seed{seed}-n{episodes}{suffix}.json"
 
 
@@ -97,12 +102,14 @@ def one_robot(doc: dict, robot_id: str) -> dict:
 def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
     """Write one file per robot into RUN/eval/ (same name: overwritten); return the paths."""
     out = []
-    tolerance_changed = any(o.split("=")[0].strip() in ("env.pos_tolerance_m", "env.angle_tolerance_deg")
-                            for o in doc.get("overrides") or [])
+    keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
+    tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
+    filter_changed = "env.safety_filter" in keys
     for robot_id in doc["robots"]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None
-        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance)
+        safety_filter = bool(m.get("safety_filter")) if filter_changed else None
+        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance, safety_filter)
         atomic_write_text(path, dumps(one_robot(doc, robot_id)))
         out.append(path)
     return out

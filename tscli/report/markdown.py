@@ -112,10 +112,12 @@ def feasibility_section(robots: dict) -> str:
     """Per-episode event rates per robot (the paper's missing feasibility table)."""
     rows = [(rid, r["episodes"], pct(r["success_rate"]), pct(r["collision_rate"]), pct(r["self_collision_rate"]),
              pct(r["obstacle_collision_rate"]), pct(r["tool_collision_rate"]), pct(r["ik_failure_rate"]),
-             pct(r["workspace_violation_rate"]), pct(r["joint_limit_rate"]), pct(r["time_out_rate"]))
+             pct(r["workspace_violation_rate"]), pct(r["joint_limit_rate"]), pct(r["time_out_rate"]),
+             pct(r["safety_filter_rate"]) if r.get("safety_filter") else "off")
             for rid, r in robots.items()]
     return table(("robot", "episodes", "success", "any collision", "self collision", "obstacle collision",
-                  "tool collision", "IK failure", "workspace violation", "joint limit", "time-out"), rows)
+                  "tool collision", "IK failure", "workspace violation", "joint limit", "time-out",
+                  "safety filter stepped in"), rows)
 
 
 def production_section(robots: dict) -> str:
