@@ -470,3 +470,16 @@ def test_safety_filter_in_eval_mode_is_off_in_training_and_on_in_the_eval_env(re
     recipe = recipe_from_dict({"env": {"observe_probes": True, "safety_filter": "eval"}}, "<test>")
     assert robot_env_config(recipe, "crx10ia", 4, 0).safety_filter == "always"
     assert recipe.env.safety_filter == "eval"  # the recipe itself is left as it was
+
+
+def test_straight_action_probe_tries_the_residual_policys_zero_action_step(registry):
+    env = make_env(registry, num_envs=3, robots=["gofa5"], observe_action_probes=True,
+                   action_probe_toward="straight")
+    env.target = env.tool.clone()
+    env.target[:, 0, 3] += 0.5
+    env.target[:, 1, 3] += 0.1  # far and diagonal: a per-axis clip would step (1, 1, 0)
+    max_translation, max_rotation = env._scales()
+    env.action_probes(env.q, env.tool, env.target, torch.zeros(3, 6), env.obstacles, max_translation, max_rotation)
+    error, _, _ = pose_error(env.tool, env.target)
+    assert torch.allclose(env.action_probes.last.steps[1], straight_step(error, max_translation, max_rotation))
+    assert torch.allclose(env.action_probes.last.steps[1, :, :2], torch.tensor([1.0, 0.2]).expand(3, 2), atol=1e-4)

@@ -201,6 +201,9 @@ class EnvConfig:
             clearance there (observation term `action_probes`; two more probe poses per env).
         action_probe_lookaheads: multiples of the step that the action probes try (two probe
             poses per entry; [1.0, 2.0] also looks two steps ahead).
+        action_probe_toward: the action probes' step at the target: "clipped" (the pose error in
+            action units, each axis clipped) or "straight" (the straight-line step, which is what a
+            residual policy with `action_base = "straight"` does with a zero action).
         observe_stall: add the steps since the tool last came closer to the target than ever
             before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
             `steps_without_progress`): a deterministic policy that repeats a blocked step sees the
@@ -245,6 +248,7 @@ class EnvConfig:
     observe_probes: bool = False
     observe_action_probes: bool = False
     action_probe_lookaheads: list[float] = field(default_factory=lambda: [1.0])
+    action_probe_toward: str = "clipped"
     observe_limit_margins: bool = False
     observe_stall: bool = False
     safety_filter: str = "off"

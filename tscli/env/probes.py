@@ -22,7 +22,7 @@ import torch
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import commanded_pose, error_in_action_units
+from tscli.env.actions import commanded_pose, error_in_action_units, straight_step
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
@@ -128,11 +128,15 @@ class ActionProbes(PoseProbes):
 
     Attributes:
         lookaheads: step multiples probed, in order (default (1.0,)).
+        toward: how the step at the target is formed: "clipped" (the pose error in action units,
+            each axis clipped to ±1) or "straight" (`actions.straight_step`: the straight line, the
+            zero-action step of a residual policy).
     """
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 lookaheads: tuple[float, ...] = (1.0,), clearance_scale_m: float = 0.05):
+                 lookaheads: tuple[float, ...] = (1.0,), clearance_scale_m: float = 0.05, toward: str = "clipped"):
         self.lookaheads = tuple(float(k) for k in lookaheads)
+        self.toward = toward
         super().__init__(kinematics, collision, ik_iterations, 2 * len(self.lookaheads), clearance_scale_m)
 
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, shaped_action: torch.Tensor,
@@ -150,7 +154,8 @@ class ActionProbes(PoseProbes):
         for k in self.lookaheads:
             translation, rotation = k * max_translation, k * max_rotation
             # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
-            toward = error_in_action_units(e, translation, rotation)
+            toward = (straight_step(e, translation, rotation) if self.toward == "straight"
+                      else error_in_action_units(e, translation, rotation))
             poses += [commanded_pose(tool, shaped_action, translation, rotation),
                       commanded_pose(tool, toward, translation, rotation)]
             steps += [k * shaped_action, k * toward]  # in units of one step of the phase

@@ -107,7 +107,7 @@ class ReachEnv(VecEnv):
         self.probes = (DirectionProbes(self.ik.kin, self.collision, cfg.ik_iterations) if cfg.observe_probes
                        else None)
         self.action_probes = (ActionProbes(self.ik.kin, self.collision, cfg.ik_iterations,
-                                           tuple(cfg.action_probe_lookaheads))
+                                           tuple(cfg.action_probe_lookaheads), toward=cfg.action_probe_toward)
                               if cfg.observe_action_probes else None)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
