@@ -122,3 +122,19 @@ def test_render_gif_of_one_episode(tiny_run, tmp_path):
         assert getattr(im, "n_frames", 1) >= min(2, result.frames)
     with pytest.raises(EvalError, match="--force"):
         render_episode_gif(load_run(tiny_run), "crx10ia", discover(), out, seed=4, overrides=SHORT)
+
+
+def test_report_prefers_the_recipes_own_eval_over_a_newer_filter_or_tolerance_override(tmp_path):
+    import json
+    import os
+    from tscli.eval.results import SCHEMA
+    from tscli.report.build import pick_eval_files
+    eval_dir = tmp_path / "eval"
+    eval_dir.mkdir()
+    for i, (name, overrides) in enumerate([("own", []), ("filteroff", ["env.safety_filter=off"]),
+                                           ("tol", ["env.pos_tolerance_m=0.01"])]):
+        path = eval_dir / f"crx10ia-{name}.json"
+        path.write_text(json.dumps({"schema": SCHEMA, "overrides": overrides,
+                                    "robots": {"crx10ia": {"episodes": 2000}}}))
+        os.utime(path, (1000 + i, 1000 + i))  # the overrides are the newer files
+    assert pick_eval_files(tmp_path)["crx10ia"][0].name == "crx10ia-own.json"

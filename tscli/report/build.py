@@ -57,16 +57,19 @@ def figure_dir(report_path: Path) -> Path:
     return report_path.parent / f"{report_path.stem}-figures"
 
 
+OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg", "env.safety_filter")
+"""An eval that overrides one of these is not the recipe's own (its file name has a suffix)."""
+
+
 def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
-    """Robot → (file, document) of RUN/eval/*.json: evals at the recipe's own tolerances first,
-    then the most episodes, then the newest file."""
+    """Robot → (file, document) of RUN/eval/*.json: evals at the recipe's own tolerances and
+    safety filter first, then the most episodes, then the newest file."""
     best: dict[str, tuple[tuple, Path, dict]] = {}
     for path in sorted((run_dir / EVAL_DIR).glob("*.json")):
         doc = read_eval_json(path)
-        own_tolerance = not any(o.split("=")[0].strip() in ("env.pos_tolerance_m", "env.angle_tolerance_deg")
-                                for o in doc.get("overrides") or [])
+        own_settings = not any(o.split("=")[0].strip() in OWN_SETTING_KEYS for o in doc.get("overrides") or [])
         for rid, r in doc["robots"].items():
-            key = (own_tolerance, r.get("episodes", 0), path.stat().st_mtime)
+            key = (own_settings, r.get("episodes", 0), path.stat().st_mtime)
             if rid not in best or key > best[rid][0]:
                 best[rid] = (key, path, {**doc, "robots": {rid: r}})
     return {rid: (p, d) for rid, (_, p, d) in best.items()}
