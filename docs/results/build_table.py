@@ -64,12 +64,28 @@ NOTES = """
   move. Boxing each IK step to velocity limit × 0.1 s: 0.9515 / 0.935 / 0.9175 → 0.950 / 0.9445 /
   0.947 at 5 mm / 2° (GoFa time-outs 4.2 → 1.8 %). A second seed of the recipe without it read
   0.932 / 0.9215 / 0.9225: differences under ~1 point are seed noise.
-- **What limits the best recipe now**: collisions (1.2–3.5 % of episodes on the trained robots;
-  on GoFa mostly the tool touching its own forearm) and time-outs (1.8–3.8 %), most of them
-  against the wrist-roll or wrist-bend limit the policy cannot see. `taskspace eval` splits
-  episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the straight joint-space path
-  from the start to the target's IK solution is blocked, and a large share of the collisions
-  happen there.
+- **Residual actions and a safety filter** (2026-12-15, session 4). The best policy's training
+  success had sat at ~0.95 from 1 M steps on, whatever was changed: 256-unit layers (0.950 / 0.952 /
+  0.932, 13.5 min), no termination on collision attempts (0.856 / 0.915), a cylinder-coordinate base
+  path (worse than the straight one for a zero-action controller, not trained). Two changes moved it:
+  *residual actions* (`env.action_base = "straight"`: the executed step is the straight-line step at
+  the target plus 2 × the action; action std 0.25) — time-outs 3.8 / 3.1 / 1.8 % → 2.4 / 2.1 / 2.1 %,
+  median final distance 3.0 → 2.0 mm, collisions up; and a *safety filter* in the eval
+  (`env.safety_filter = "eval"`: a step whose body would collide is replaced by the feasible probe
+  step closest to it in direction, instead of ending the episode). Both together, 5 mm / 2°:
+  0.9715 / 0.973 / 0.967 (URs 0.9725 / 0.963), collisions 0.05 / 0.15 / 0.45 %, the filter stepping
+  in in 1.5–4.8 % of episodes. The same policy without the filter (`-filteroff` files): 0.9585 /
+  0.952 / 0.934; the previous best policy with the filter: 0.966 / 0.964 / 0.955. Trained with the
+  filter on, a policy leaned on it (filter in 7–10 % of episodes, 0.9555 / 0.9565 / 0.9485), so the
+  recipe trains without it. Probing the straight-line step instead of the per-axis clipped one
+  (`env.action_probe_toward = "straight"`): 0.9745 / 0.9665 / 0.9585, not adopted.
+- **What limits the best recipe now**: time-outs (2.5–3 % of episodes); traces of the residual
+  policy (500 CRX episodes) put 7 of 12 against the wrist-roll or base limit after the base had
+  turned far the wrong way (e.g. base at −93° for a target at +13°, start −32°), and the tool of the
+  time-outs passed a median 0.13 m from the base axis (successes 0.25 m): the shoulder singularity.
+  A straight-line controller without the policy times out in 1–3 % of the obstacle-free scenes.
+  `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the
+  straight joint-space path from the start to the target's IK solution is blocked.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
@@ -83,10 +99,11 @@ NOTES = """
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
-- **Transfer**: the policy trained on the two FANUC arms reaches, at 1 cm / 5°, 0.9505 on the
-  unseen UR5e, 0.948 on the UR10e and 0.9325 on the GoFa (0.9535 / 0.9565 on the trained LR Mate /
-  CRX); GoFa's collisions (4.35 %, mostly its tool against its own forearm) hold it back. The
-  best policy, trained on GoFa too, reads 0.9625 / 0.939 on the URs.
+- **Transfer**: the policy trained on the two FANUC arms (residual actions, safety filter in the
+  eval) reaches, at 1 cm / 5°, 0.9705 on the unseen GoFa, 0.980 on the UR5e and 0.971 on the UR10e
+  (0.970 / 0.9695 on the trained LR Mate / CRX); without the filter 0.938 / 0.958 / 0.940 (measured
+  on a copy, not committed). The best policy, trained on GoFa too, reads 0.9715 / 0.969 on the URs
+  at 1 cm / 5° (0.957 / 0.938 without the filter).
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
