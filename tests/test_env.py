@@ -483,3 +483,18 @@ def test_straight_action_probe_tries_the_residual_policys_zero_action_step(regis
     error, _, _ = pose_error(env.tool, env.target)
     assert torch.allclose(env.action_probes.last.steps[1], straight_step(error, max_translation, max_rotation))
     assert torch.allclose(env.action_probes.last.steps[1, :, :2], torch.tensor([1.0, 0.2]).expand(3, 2), atol=1e-4)
+
+
+def test_axis_proximity_penalty_grows_towards_the_base_axis(registry):
+    from tscli.env.config import RewardConfig
+    from tscli.env.rewards import StepOutcome, axis_proximity
+    zeros = torch.zeros(3)
+    s = StepOutcome(zeros, zeros, zeros, zeros, torch.ones(3), {}, zeros.bool(),
+                    axis_distance=torch.tensor([0.30, 0.075, 0.0]))
+    cfg = RewardConfig(axis_proximity=1.0, axis_distance_m=0.15)
+    assert torch.allclose(axis_proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))
+    env = make_env(registry, num_envs=4, robots=["crx10ia"], reward=cfg)
+    env.step(torch.zeros(4, 6))
+    radius = torch.linalg.norm(env.tool[:, :2, 3], dim=-1)
+    expected = -(1.0 - radius / 0.15).clamp(0.0, 1.0)
+    assert torch.allclose(env.last_reward_terms["axis_proximity"], expected)  # the env passes the tool's radius

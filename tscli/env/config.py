@@ -123,6 +123,9 @@ class RewardConfig:
         fine_distance_m, fine_angle_deg: length scales of the two fine terms.
         proximity: weight of the obstacle-proximity penalty (0 = off).
         proximity_distance_m: clearance below which the proximity penalty starts.
+        axis_proximity: weight of the base-axis penalty (0 = off): the tool near the base z axis
+            (the first joint's axis: the shoulder singularity, where the base joint swings).
+        axis_distance_m: distance from the base z axis below which the axis penalty starts.
         step_cost: subtracted every step.
     """
 
@@ -141,6 +144,8 @@ class RewardConfig:
     fine_angle_deg: float = 5.0
     proximity: float = 0.0
     proximity_distance_m: float = 0.05
+    axis_proximity: float = 0.0
+    axis_distance_m: float = 0.15
     step_cost: float = 0.01
 
 

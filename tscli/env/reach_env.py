@@ -312,7 +312,7 @@ class ReachEnv(VecEnv):
             clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]
                          else torch.full_like(distance, float("inf")))
             outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
-                                  clearance)
+                                  clearance, torch.linalg.norm(self.tool[:, :2, 3], dim=-1))
             reward, terms = compute_reward(outcome, cfg.reward)
             self.last_reward_terms = terms
 

@@ -168,13 +168,14 @@ def _check_reward(c: _Checks, recipe: Recipe) -> None:
     reward = recipe.env.reward
     for name in ("position_progress", "orientation_progress", "self_collision", "obstacle_collision",
                  "tool_collision", "workspace_violation", "joint_limit", "ik_failure", "success_bonus",
-                 "fine_shaping", "fine_progress", "proximity", "step_cost"):
+                 "fine_shaping", "fine_progress", "proximity", "axis_proximity", "step_cost"):
         value = getattr(reward, name)
         if not value >= 0:
             c.add(f"reward.{name}", f"= {toml_value(value)} is negative",
                   "weights are magnitudes (the env applies the sign of each term); use a value >= 0, 0 turns the term off")
     c.above("reward.fine_distance_m", reward.fine_distance_m, 0, 0.02)
     c.above("reward.proximity_distance_m", reward.proximity_distance_m, 0, 0.05)
+    c.above("reward.axis_distance_m", reward.axis_distance_m, 0, 0.15)
     c.above("reward.fine_angle_deg", reward.fine_angle_deg, 0, 5.0)
 
 
