@@ -451,11 +451,13 @@ def test_choose_fallback_takes_the_feasible_step_with_the_largest_cosine():
     steps = torch.tensor([[[1.0, 0, 0, 0, 0, 0]], [[0.0, 1, 0, 0, 0, 0]], [[0.7, 0.7, 0, 0, 0, 0]],
                           [[2.0, 0, 0, 0, 0, 0]]])  # (C=4, B=1, 6); the last is a lookahead-2 step
     probes = ProbeResult(poses=torch.eye(4).expand(4, 1, 4, 4), joints=torch.arange(4.0).reshape(4, 1, 1),
-                         blocked=torch.tensor([[True], [False], [False], [False]]), steps=steps)
-    q = torch.zeros(1, 1)
-    pick = choose_fallback(torch.tensor([[1.0, 0.1, 0, 0, 0, 0]]), [probes], q)
+                         blocked=torch.tensor([[True], [False], [False], [False]]),
+                         position_error=torch.arange(4.0).reshape(4, 1) / 1000, angle_error=torch.zeros(4, 1),
+                         steps=steps)
+    pick = choose_fallback(torch.tensor([[1.0, 0.1, 0, 0, 0, 0]]), [probes])
     assert pick.available.item() and pick.joints.item() == 2.0  # +x is blocked, 2x is too long: the diagonal
-    none = choose_fallback(torch.tensor([[0.0, -1.0, 0, 0, 0, 0]]), [probes], q)
+    assert pick.position_error.item() == pytest.approx(0.002)  # and that probe's own IK residual
+    none = choose_fallback(torch.tensor([[0.0, -1.0, 0, 0, 0, 0]]), [probes])
     assert not none.available.item()  # nothing feasible within 90° of −y
 
 

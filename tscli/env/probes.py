@@ -45,6 +45,7 @@ class ProbeResult:
         poses: (D, B, 4, 4) commanded tool poses.
         joints: (D, B, n) their IK solutions from the current joints.
         blocked: (D, B) the body at those joints collides or leaves the workspace.
+        position_error, angle_error: (D, B) how far the IK solutions miss the poses (m, rad).
         steps: (D, B, 6) each step in action units of the current phase (a lookahead-k step has
             entries up to k).
     """
@@ -52,6 +53,8 @@ class ProbeResult:
     poses: torch.Tensor
     joints: torch.Tensor
     blocked: torch.Tensor
+    position_error: torch.Tensor
+    angle_error: torch.Tensor
     steps: torch.Tensor
 
 
@@ -91,7 +94,8 @@ class PoseProbes:
         report = self.collision.check(link_poses, None, obstacles.repeat(D))
         blocked = report.collision | report.workspace_violation | report.floor_violation
         self.last = ProbeResult(poses=poses.reshape(D, B, 4, 4), joints=result.joints.reshape(D, B, -1),
-                                blocked=blocked.reshape(D, B), steps=torch.zeros(D, B, 6))
+                                blocked=blocked.reshape(D, B), position_error=result.position_error.reshape(D, B),
+                                angle_error=result.angle_error.reshape(D, B), steps=torch.zeros(D, B, 6))
         clearance = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                  report.min_self_distance]).amin(dim=0).nan_to_num(posinf=1e3)
         return torch.cat([blocked.float().reshape(D, B).T,

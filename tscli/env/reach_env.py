@@ -265,21 +265,16 @@ class ReachEnv(VecEnv):
         with times.stage("feasibility"):
             link_poses, report, tool, events = self._check(joints, position_error, angle_error)
             if cfg.safety_filter == "always" and self.dynamics is None and self.probes_match_state:
-                infeasible = events[:, :5].any(dim=1)
-                if infeasible.any():
-                    fallback = choose_fallback(step, [p.last for p in (self.probes, self.action_probes)
-                                                      if p is not None], self.q)
-                    filtered = infeasible & fallback.available
-                    if filtered.any():
-                        joints = torch.where(filtered[:, None], fallback.joints.to(joints.dtype), joints)
-                        self.commanded = torch.where(filtered[:, None, None], fallback.pose, self.commanded)
-                        step = torch.where(filtered[:, None], fallback.step, step)
-                        reached = self.collision.tool_poses(self.ik.kin.link_poses(joints))
-                        _, fb_position_error, fb_angle_error = pose_error(reached, self.commanded)
-                        position_error = torch.where(filtered, fb_position_error, position_error)
-                        angle_error = torch.where(filtered, fb_angle_error, angle_error)
-                        link_poses, report, tool, events = self._check(joints, position_error, angle_error)
-                        self.filtered_seen |= filtered
+                filtered = self._safety_fallback(events, step)
+                if filtered is not None:
+                    fallback, use = filtered
+                    joints = torch.where(use[:, None], fallback.joints.to(joints.dtype), joints)
+                    self.commanded = torch.where(use[:, None, None], fallback.pose, self.commanded)
+                    step = torch.where(use[:, None], fallback.step, step)
+                    position_error = torch.where(use, fallback.position_error, position_error)
+                    angle_error = torch.where(use, fallback.angle_error, angle_error)
+                    link_poses, report, tool, events = self._check(joints, position_error, angle_error)
+                    self.filtered_seen |= use
             self.probes_match_state = False
             # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
             reject = cfg.reject_infeasible and self.dynamics is None
@@ -340,6 +335,16 @@ class ReachEnv(VecEnv):
         with times.stage("observation"):
             self._obs = self._observe()
         return self._obs, reward, done, extras
+
+    def _safety_fallback(self, events: torch.Tensor, step: torch.Tensor):
+        """(fallback, use (B,)) for the envs whose step (B, 6) had an infeasible event (B, 6) and a
+        probe step to fall back on (`tscli.env.safety_filter`), or None where there are none."""
+        infeasible = events[:, :5].any(dim=1)
+        if not infeasible.any():
+            return None
+        fallback = choose_fallback(step, [p.last for p in (self.probes, self.action_probes) if p is not None])
+        use = infeasible & fallback.available
+        return (fallback, use) if use.any() else None
 
     def _check(self, joints: torch.Tensor, position_error: torch.Tensor, angle_error: torch.Tensor):
         """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),

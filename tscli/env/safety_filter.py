@@ -33,31 +33,37 @@ class Fallback:
 
     Attributes:
         available: (B,) a feasible probe step within 90° of the policy's step exists.
-        joints: (B, n) its IK solution (the current joints' row where not available).
+        joints: (B, n) its IK solution (meaningless where not available).
         pose: (B, 4, 4) its commanded tool pose.
+        position_error, angle_error: (B,) how far its IK solution misses that pose (m, rad).
         step: (B, 6) the step in action units.
     """
 
     available: torch.Tensor
     joints: torch.Tensor
     pose: torch.Tensor
+    position_error: torch.Tensor
+    angle_error: torch.Tensor
     step: torch.Tensor
 
 
-def choose_fallback(policy_step: torch.Tensor, probes: list[ProbeResult], q: torch.Tensor) -> Fallback:
+def choose_fallback(policy_step: torch.Tensor, probes: list[ProbeResult]) -> Fallback:
     """The feasible probe step closest in direction to `policy_step` (B, 6), for every env.
 
     Args:
         policy_step: (B, 6) the step the policy asked for, in action units.
-        probes: the latest `ProbeResult` of each probe set, all from the joints q (B, n).
+        probes: the latest `ProbeResult` of each probe set, all from the current joints.
     """
     steps = torch.cat([p.steps for p in probes])  # (C, B, 6)
     blocked = torch.cat([p.blocked for p in probes])
-    joints = torch.cat([p.joints for p in probes])
-    poses = torch.cat([p.poses for p in probes])
     too_long = steps.abs().amax(dim=-1) > 1.0 + 1e-6
     cosine = torch.nn.functional.cosine_similarity(steps, policy_step[None].expand_as(steps), dim=-1, eps=1e-9)
     cosine = cosine.masked_fill(blocked | too_long, -2.0)
     best, pick = cosine.max(dim=0)
-    envs = torch.arange(q.shape[0])
-    return Fallback(available=best > 0.0, joints=joints[pick, envs], pose=poses[pick, envs], step=steps[pick, envs])
+    envs = torch.arange(policy_step.shape[0])
+
+    def chosen(name: str) -> torch.Tensor:
+        return torch.cat([getattr(p, name) for p in probes])[pick, envs]
+
+    return Fallback(available=best > 0.0, joints=chosen("joints"), pose=chosen("poses"),
+                    position_error=chosen("position_error"), angle_error=chosen("angle_error"), step=steps[pick, envs])
