@@ -79,7 +79,12 @@ def error_in_action_units(error: torch.Tensor, max_translation: torch.Tensor, ma
     Args:
         max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
     """
-    return torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1).clamp(-1.0, 1.0)
+    return _in_action_units(error, max_translation, max_rotation).clamp(-1.0, 1.0)
+
+
+def _in_action_units(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
+    """A pose error (B, 6) divided by the phase's step per axis, unclipped (B, 6)."""
+    return torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1)
 
 
 def straight_step(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
@@ -90,7 +95,7 @@ def straight_step(error: torch.Tensor, max_translation: torch.Tensor, max_rotati
     Args:
         max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
     """
-    units = torch.cat([error[:, :3] / max_translation[:, None], error[:, 3:] / max_rotation], dim=-1)
+    units = _in_action_units(error, max_translation, max_rotation)
     return units / units.abs().amax(dim=1, keepdim=True).clamp_min(1.0)
 
 
