@@ -79,6 +79,14 @@ NOTES = """
   filter on, a policy leaned on it (filter in 7–10 % of episodes, 0.9555 / 0.9565 / 0.9485), so the
   recipe trains without it. Probing the straight-line step instead of the per-axis clipped one
   (`env.action_probe_toward = "straight"`): 0.9745 / 0.9665 / 0.9585, not adopted.
+- **Straight-line baseline** (`benchmarks/straight_line_baseline.py`, same scenes and metrics, no
+  learning): 0.9505 / 0.9325 / 0.9085 (URs 0.9305 / 0.9265) alone, 0.9755 / 0.968 / 0.955 (URs
+  0.9645 / 0.9575) with the safety filter, collisions 0.65–2.05 %. The best policy adds 0.8–2.6
+  points alone and −0.4 to +1.2 with the filter, and 3–13× fewer collisions; the session-3 best
+  policy was no better than the straight line on the LR Mate. Gain 1 or 1.5 instead of 2
+  (`env.residual_gain`): 0.970 / 0.973 / 0.968 and 0.972 / 0.963 / 0.959, within noise. A penalty
+  near the base axis (`reward.axis_proximity = 1`): 0.964 / 0.980 / 0.9575, not adopted; at 2
+  within 0.2 m the training collapsed (ending the episode early beat the per-step penalty).
 - **What limits the best recipe now**: time-outs (2.5–3 % of episodes); traces of the residual
   policy (500 CRX episodes) put 7 of 12 against the wrist-roll or base limit after the base had
   turned far the wrong way (e.g. base at −93° for a target at +13°, start −32°), and the tool of the
