@@ -91,7 +91,8 @@ NOTES = """
   policy (500 CRX episodes) put 7 of 12 against the wrist-roll or base limit after the base had
   turned far the wrong way (e.g. base at −93° for a target at +13°, start −32°), and the tool of the
   time-outs passed a median 0.13 m from the base axis (successes 0.25 m): the shoulder singularity.
-  A straight-line controller without the policy times out in 1–3 % of the obstacle-free scenes.
+  In obstacle-free scenes (300 envs, 100 steps) a straight-line controller succeeds in 0.993 /
+  0.994 / 0.964 of the episodes at 5 mm / 2° (GoFa: 3.1 % collisions), time-outs 0.1–0.5 %.
   `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the
   straight joint-space path from the start to the target's IK solution is blocked.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
