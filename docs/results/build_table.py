@@ -91,6 +91,8 @@ NOTES = """
   policy (500 CRX episodes) put 7 of 12 against the wrist-roll or base limit after the base had
   turned far the wrong way (e.g. base at −93° for a target at +13°, start −32°), and the tool of the
   time-outs passed a median 0.13 m from the base axis (successes 0.25 m): the shoulder singularity.
+  They are stalls, not slow approaches: with 300 instead of 100 steps the time-outs stay at
+  2.2 / 2.8 / 3.5 %.
   In obstacle-free scenes (300 envs, 100 steps) a straight-line controller succeeds in 0.993 /
   0.994 / 0.964 of the episodes at 5 mm / 2° (GoFa: 3.1 % collisions), time-outs 0.1–0.5 %.
   `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the
@@ -110,8 +112,8 @@ NOTES = """
   it now uses at most one obstacle per scene.
 - **Transfer**: the policy trained on the two FANUC arms (residual actions, safety filter in the
   eval) reaches, at 1 cm / 5°, 0.9705 on the unseen GoFa, 0.980 on the UR5e and 0.971 on the UR10e
-  (0.970 / 0.9695 on the trained LR Mate / CRX); without the filter 0.938 / 0.958 / 0.940 (measured
-  on a copy, not committed). The best policy, trained on GoFa too, reads 0.9715 / 0.969 on the URs
+  (0.970 / 0.9695 on the trained LR Mate / CRX; a second seed: 0.967 / 0.970 / 0.964); without the
+  filter 0.938 / 0.958 / 0.940 (measured on a copy, not committed). The best policy, trained on GoFa too, reads 0.9715 / 0.969 on the URs
   at 1 cm / 5° (0.957 / 0.938 without the filter).
 """
 
