@@ -37,10 +37,12 @@ def main() -> None:
     parser.add_argument("--robot", default="lrmate200id4s,crx10ia,gofa5")
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--base", default="straight", choices=("straight", "joint_path"),
+                        help="env.action_base: the straight tool path, or the joint-space line to the target's IK solution")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     settings = EvalSettings(episodes=args.episodes, seed=args.seed,
-                            overrides=[*args.overrides, 'env.action_base="straight"'], record_episodes=0)
+                            overrides=[*args.overrides, f'env.action_base="{args.base}"'], record_episodes=0)
     doc = evaluate(straight_line_policy(args.recipe), args.robot.split(","), settings)
     for robot_id, m in doc["robots"].items():
         print(json.dumps({"robot": robot_id, "overrides": settings.overrides,

@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 
 from tscli.collision.obstacles import SPHERE
-from tscli.env.actions import error_in_action_units, straight_step
+from tscli.env.actions import commanded_pose, error_in_action_units, joint_path_step, straight_step
 from tscli.env.config import EVENT_KINDS, EnvConfig, PhaseConfig
 from tscli.env.reach_env import ReachEnv, split_envs
 from tscli.kinematics.rotations import pose_error
@@ -407,6 +407,44 @@ def test_residual_policy_with_zero_action_goes_straight_and_can_cancel_the_step(
     plain.step(torch.zeros(plain.num_envs, 6))
     assert torch.allclose(plain.tool, before, atol=1e-6)  # without a base a zero action stays put
 
+
+
+def test_joint_path_step_moves_the_tool_to_the_pose_of_a_point_on_the_joint_line(registry):
+    env = make_env(registry, num_envs=4, robots=["crx10ia"])
+    kin = env.ik.kin
+    q, goal = env.q.clone(), env.target_q.clone()
+    error, _, _ = pose_error(env.tool, env.target)
+    far = (torch.full((4,), 0.01), math.radians(2.0))  # small steps: many steps along the line
+    steps_needed = torch.cat([error[:, :3] / 0.01, error[:, 3:] / far[1]], dim=1).abs().amax(dim=1)
+    step = joint_path_step(q, goal, env.tool, error, kin.fk, *far)
+    via = kin.fk(q + (goal - q) / steps_needed[:, None])
+    # the commanded pose is the pose of the point 1/steps along the joint line (unless clipped to one step)
+    commanded = commanded_pose(env.tool, step, far[0], far[1])
+    clipped = step.abs().amax(dim=1) >= 1.0 - 1e-6
+    _, d, a = pose_error(commanded[~clipped], via[~clipped])
+    assert (~clipped).any() and (d <= 1e-4).all() and (a <= 1e-3).all()
+    # a step large enough for the whole move lands on the goal's pose, the target
+    big = joint_path_step(q, goal, env.tool, error, kin.fk, torch.full((4,), 10.0), math.radians(360.0))
+    _, d, a = pose_error(commanded_pose(env.tool, big, torch.full((4,), 10.0), math.radians(360.0)), env.target)
+    assert (d <= 1e-4).all() and (a <= 1e-3).all()
+
+
+def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_scenes(registry):
+    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    env = make_env(registry, num_envs=30, phases=phases, episode_length=100, action_base="joint_path",
+                   robots=["crx10ia"], observe_action_probes=True, action_probe_toward="base")
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    _, d, a = pose_error(env.ik.kin.fk(env.goal_q), env.target)
+    assert (d <= 1e-3).all() and (a <= math.radians(0.5)).all()  # the goal joints solve the target
+    # the probe tries the step a zero action takes
+    max_translation, max_rotation = env._scales()
+    env._observe()
+    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(max_translation, max_rotation))
+    for _ in range(150):
+        env.step(torch.zeros(env.num_envs, 6))
+    summary = env.metrics.summary()["crx10ia"]
+    assert summary["episodes"] >= 40 and summary["success_rate"] >= 0.97, summary
 
 
 def _sphere_ahead_along_x(env, distance_m: float) -> None:

@@ -145,6 +145,7 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
     ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, straight"),
     ("[env]\nresidual_gain = 0.0\n", "env.residual_gain", "must be > 0"),
+    ('[env]\naction_probe_toward = "base"\n', "env.action_probe_toward", 'env.action_base = "none"'),
     ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "not one of off, eval, always"),
     ('[env]\nsafety_filter = "eval"\nobserve_probes = false\nobserve_action_probes = false\n', "env.safety_filter",
      "needs probe steps"),

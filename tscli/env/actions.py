@@ -13,13 +13,14 @@ import math
 import torch
 
 from tscli.env.config import PhaseConfig
+from tscli.kinematics.rotations import pose_error
 
 ACTION_CURVES = ("linear", "quadratic")
 """How an action in [-1, 1] maps onto a fraction of the phase's maximum step."""
 
-ACTION_BASES = ("none", "straight")
-"""What the policy's action is added to: nothing (the paper's), or the straight step at the target
-(a residual policy: `env.action_base`)."""
+ACTION_BASES = ("none", "straight", "joint_path")
+"""What the policy's action is added to: nothing (the paper's), the straight step at the target, or
+the step along the joint-space line to the target's IK solution (a residual policy: `env.action_base`)."""
 
 
 def shape_action(action: torch.Tensor, curve: str) -> torch.Tensor:
@@ -99,10 +100,35 @@ def straight_step(error: torch.Tensor, max_translation: torch.Tensor, max_rotati
     return units / units.abs().amax(dim=1, keepdim=True).clamp_min(1.0)
 
 
-def residual_step(policy_step: torch.Tensor, error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
-                  gain: float) -> torch.Tensor:
-    """The executed step (B, 6) of a residual policy: the straight step at the target plus `gain` ×
-    the policy's shaped action (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a
-    full straight step; a zero action follows the straight line).
+def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, error: torch.Tensor, fk,
+                    max_translation: torch.Tensor,
+                    max_rotation: float, joint_reach: torch.Tensor | None = None) -> torch.Tensor:
+    """The step (B, 6) in linear action units that follows the joint-space line from q (B, n) to
+    goal_q (B, n), a joint solution of the target: the tool moves to the pose of q + α·(goal_q − q),
+    with α = 1 / (the steps the straight step would need, or the joints' reach per step would
+    need, whichever is more), so the tool arrives when the straight line would (or when the
+    joints can) and lands on the target's pose on the last step. A joint-space line stays inside
+    the joint limits (both ends are) and keeps the arm's configuration, where a straight tool path
+    near a singularity can spin a joint to its limit.
+
+    Args:
+        tool: (B, 4, 4) the tool pose at q. error: (B, 6) pose error tool → target (`pose_error`).
+        fk: joints (B, n) → tool poses (B, 4, 4).
+        max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
+        joint_reach: (B, n) how far each joint can move in one step, or None (no limit).
     """
-    return (straight_step(error, max_translation, max_rotation) + gain * policy_step).clamp(-1.0, 1.0)
+    delta = goal_q - q
+    steps = _in_action_units(error, max_translation, max_rotation).abs().amax(dim=1)
+    if joint_reach is not None:
+        steps = torch.maximum(steps, (delta.abs() / joint_reach).amax(dim=1))
+    alpha = 1.0 / steps.clamp_min(1.0)
+    via = fk(q + alpha[:, None] * delta)
+    return straight_step(pose_error(tool, via)[0], max_translation, max_rotation)
+
+
+def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: float) -> torch.Tensor:
+    """The executed step (B, 6) of a residual policy: the base step (B, 6; `straight_step` or
+    `joint_path_step`) plus `gain` × the policy's shaped action (B, 6), clipped to [-1, 1] (a gain
+    of 2 lets the policy reverse a full base step; a zero action follows the base path).
+    """
+    return (base_step + gain * policy_step).clamp(-1.0, 1.0)

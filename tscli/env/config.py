@@ -188,12 +188,16 @@ class EnvConfig:
         scale_actions_by_reach: translation per step scales with reach / 1 m.
         action_curve: "linear" (step = a · max, the paper's) or "quadratic" (step = a·|a| · max:
             the same range, finer resolution near zero for the last millimetres).
-        action_base: "none" (the step is the policy's action, the paper's) or "straight" (a
-            residual policy: the step is the straight step at the target plus `residual_gain` ×
-            the action, clipped; a zero action goes straight at the target, the policy learns
-            the detours; `tscli.env.actions.residual_step`).
-        residual_gain: how strongly the action moves the step away from the straight one
-            (`action_base = "straight"` only).
+        action_base: "none" (the step is the policy's action, the paper's), "straight" or
+            "joint_path" (a residual policy: the step is a base step plus `residual_gain` × the
+            action, clipped; `tscli.env.actions.residual_step`). "straight": the straight step at
+            the target. "joint_path": the tool follows the poses of the joint-space line from the
+            current joints to the target's IK solution nearest the start (solved at each reset,
+            `GlobalIK.solve_nearest`), which keeps the arm's configuration where a straight tool
+            path near a singularity can spin a joint to its limit. A zero action reaches the
+            target; the policy learns the detours.
+        residual_gain: how strongly the action moves the step away from the base one
+            (`action_base` other than "none").
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -207,8 +211,8 @@ class EnvConfig:
         action_probe_lookaheads: multiples of the step that the action probes try (two probe
             poses per entry; [1.0, 2.0] also looks two steps ahead).
         action_probe_toward: the action probes' step at the target: "clipped" (the pose error in
-            action units, each axis clipped) or "straight" (the straight-line step, which is what a
-            residual policy with `action_base = "straight"` does with a zero action).
+            action units, each axis clipped), "straight" (the straight-line step) or "base" (the
+            base step of `action_base`: what a residual policy does with a zero action).
         observe_stall: add the steps since the tool last came closer to the target than ever
             before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
             `steps_without_progress`): a deterministic policy that repeats a blocked step sees the

@@ -137,8 +137,8 @@ class ActionProbes(PoseProbes):
     Attributes:
         lookaheads: step multiples probed, in order (default (1.0,)).
         toward: how the step at the target is formed: "clipped" (the pose error in action units,
-            each axis clipped to ±1) or "straight" (`actions.straight_step`: the straight line, the
-            zero-action step of a residual policy).
+            each axis clipped to ±1), "straight" (`actions.straight_step`: the straight line) or
+            "base" (the `base_step` the caller passes: a residual policy's zero-action step).
     """
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
@@ -149,21 +149,26 @@ class ActionProbes(PoseProbes):
 
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, shaped_action: torch.Tensor,
                  obstacles: Obstacles, max_translation: torch.Tensor, max_rotation: float,
-                 dt: float | None = None) -> torch.Tensor:
+                 dt: float | None = None, base_step: torch.Tensor | None = None) -> torch.Tensor:
         """Action probe features (B, 4·L): blocked flags of (last action, straight at the target) for each
         lookahead in turn, then the clearances in the same order.
 
         Args:
             q: (B, n) joints. tool, target: (B, 4, 4). shaped_action: (B, 6) the last applied action
             after the action curve. max_translation: (B,) m; max_rotation: rad (the phase's scale).
+            base_step: (B, 6) the step at the target for `toward = "base"` (lookahead k: k such steps).
         """
         e, _, _ = pose_error(tool, target)
         poses, steps = [], []
         for k in self.lookaheads:
             translation, rotation = k * max_translation, k * max_rotation
             # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
-            toward = (straight_step(e, translation, rotation) if self.toward == "straight"
-                      else error_in_action_units(e, translation, rotation))
+            if self.toward == "base":
+                toward = base_step
+            elif self.toward == "straight":
+                toward = straight_step(e, translation, rotation)
+            else:
+                toward = error_in_action_units(e, translation, rotation)
             poses += [commanded_pose(tool, shaped_action, translation, rotation),
                       commanded_pose(tool, toward, translation, rotation)]
             steps += [k * shaped_action, k * toward]  # in units of one step of the phase

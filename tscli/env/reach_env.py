@@ -22,7 +22,8 @@ from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import action_scales, commanded_pose, phase_at, residual_step, shape_action
+from tscli.env.actions import (action_scales, commanded_pose, joint_path_step, phase_at, residual_step, shape_action,
+                               straight_step)
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
@@ -36,6 +37,7 @@ from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
 from tscli.errors import TaskspaceError
+from tscli.ik.global_ik import GlobalIK
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
@@ -113,6 +115,10 @@ class ReachEnv(VecEnv):
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
         self.target_q = torch.zeros(B, self.n_max)
+        self.goal_q = torch.zeros(B, self.n_max)
+        # its own stream: the scenes stay those of the same seed under every action base
+        self.goal_generator = torch.Generator().manual_seed(cfg.seed + 1)
+        self.goal_ik = ([GlobalIK(r.kinematics) for r in self.robots] if cfg.action_base == "joint_path" else None)
         self.tool, self.target, self.commanded = eye.clone(), eye.clone(), eye.clone()
         K = cfg.obstacles.max_count
         self.obstacles = Obstacles(kind=torch.zeros(B, K, dtype=torch.long), pose=eye[:, None].repeat(1, K, 1, 1),
@@ -174,6 +180,10 @@ class ReachEnv(VecEnv):
                                          self.cfg.obstacles, self.generator, slots=self.obstacles.count)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
+            if self.goal_ik is not None:
+                # the solution a user's target pose gives (nearest the start), not the sampled target_q
+                self.goal_q[ids, :n] = self.goal_ik[i].solve_nearest(target_pose, start_q,
+                                                             generator=self.goal_generator).joints
             self.tool[ids] = start_tool
             self.commanded[ids] = start_tool
             self.target[ids] = target_pose
@@ -211,7 +221,9 @@ class ReachEnv(VecEnv):
                   if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
         action_probes = (self.action_probes(self.q, self.tool, self.target,
                                             self.previous_step, self.obstacles,
-                                            max_translation, max_rotation, self.ik_dt)
+                                            max_translation, max_rotation, self.ik_dt,
+                                            base_step=(self._base_step(max_translation, max_rotation)
+                                                       if self.cfg.action_probe_toward == "base" else None))
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
         margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
                    else self.q.new_zeros(self.num_envs, 0))
@@ -248,9 +260,8 @@ class ReachEnv(VecEnv):
                 applied = actions
             max_translation, max_rotation = self._scales()
             step = shape_action(applied, cfg.action_curve)
-            if cfg.action_base == "straight":
-                step = residual_step(step, pose_error(self.tool, self.target)[0], max_translation, max_rotation,
-                                     cfg.residual_gain)
+            if cfg.action_base != "none":
+                step = residual_step(step, self._base_step(max_translation, max_rotation), cfg.residual_gain)
             self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
@@ -336,6 +347,15 @@ class ReachEnv(VecEnv):
             self._obs = self._observe()
         return self._obs, reward, done, extras
 
+    def _base_step(self, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
+        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`)."""
+        error = pose_error(self.tool, self.target)[0]
+        if self.cfg.action_base == "straight":
+            return straight_step(error, max_translation, max_rotation)
+        reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
+        return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
+                               reach)
+
     def _safety_fallback(self, events: torch.Tensor, step: torch.Tensor):
         """(fallback, use (B,)) for the envs whose step (B, 6) had an infeasible event (B, 6) and a
         probe step to fall back on (`tscli.env.safety_filter`), or None where there are none."""
@@ -381,14 +401,14 @@ class ReachEnv(VecEnv):
                 log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()
 
     # ------------------------------------------------------------------ checkpointing
-    STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "previous_step", "events", "clearances",
+    STATE_TENSORS = ("q", "target_q", "goal_q", "tool", "target", "commanded", "previous_action", "previous_step", "events", "clearances",
                      "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "filtered_seen",
                      "action_queue")
 
     OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
-                      "steps_without_progress", "previous_step", "filtered_seen")
+                      "steps_without_progress", "previous_step", "filtered_seen", "goal_q")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

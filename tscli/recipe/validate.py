@@ -112,7 +112,11 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.one_of("env.mode", env.mode, MODES)
     c.one_of("env.action_curve", env.action_curve, ACTION_CURVES)
     c.one_of("env.action_base", env.action_base, ACTION_BASES)
-    c.one_of("env.action_probe_toward", env.action_probe_toward, ("clipped", "straight"))
+    c.one_of("env.action_probe_toward", env.action_probe_toward, ("clipped", "straight", "base"))
+    if env.action_probe_toward == "base" and env.action_base == "none":
+        c.add("env.action_probe_toward", '= "base" probes the zero action\'s step of a residual policy, and '
+              'env.action_base = "none"', 'set env.action_base = "straight" or "joint_path", or '
+              'env.action_probe_toward = "clipped"')
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
     c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
     if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
