@@ -409,16 +409,28 @@ def test_residual_policy_with_zero_action_goes_straight_and_can_cancel_the_step(
 
 
 
+def test_residual_share_is_nothing_in_the_last_step_and_all_from_two_steps_out():
+    from tscli.env.actions import residual_share
+    max_translation, max_rotation = torch.full((4,), 0.03), math.radians(6.0)
+    error = torch.zeros(4, 6)
+    error[:, 0] = torch.tensor([0.02, 0.03, 0.045, 0.09])  # 2/3, 1, 1.5 and 3 steps left
+    assert torch.allclose(residual_share(error, max_translation, max_rotation, 1.0), torch.tensor([0.0, 0.0, 0.5, 1.0]))
+    assert torch.allclose(residual_share(error, max_translation, max_rotation, 0.0), torch.ones(4))
+    error[:, 5] = math.radians(18.0)  # the rotation needs 3 steps: it sets the steps left
+    assert torch.allclose(residual_share(error, max_translation, max_rotation, 1.0), torch.ones(4))
+
+
 def test_joint_path_step_moves_the_tool_to_the_pose_of_a_point_on_the_joint_line(registry):
     env = make_env(registry, num_envs=4, robots=["crx10ia"])
     kin = env.ik.kin
     q, goal = env.q.clone(), env.target_q.clone()
     error, _, _ = pose_error(env.tool, env.target)
     far = (torch.full((4,), 0.01), math.radians(2.0))  # small steps: many steps along the line
-    steps_needed = torch.cat([error[:, :3] / 0.01, error[:, 3:] / far[1]], dim=1).abs().amax(dim=1)
+    steps_needed = torch.cat([error[:, :3] / 0.01, error[:, 3:] / far[1]], dim=1).abs().amax(dim=1).ceil()
     step = joint_path_step(q, goal, env.tool, error, kin.fk, *far)
     via = kin.fk(q + (goal - q) / steps_needed[:, None])
-    # the commanded pose is the pose of the point 1/steps along the joint line (unless clipped to one step)
+    # the commanded pose is the pose of the point 1/k along the joint line, k the whole steps the
+    # straight step would need (unless the tool path bulges past one step)
     commanded = commanded_pose(env.tool, step, far[0], far[1])
     clipped = step.abs().amax(dim=1) >= 1.0 - 1e-6
     _, d, a = pose_error(commanded[~clipped], via[~clipped])
@@ -427,6 +439,31 @@ def test_joint_path_step_moves_the_tool_to_the_pose_of_a_point_on_the_joint_line
     big = joint_path_step(q, goal, env.tool, error, kin.fk, torch.full((4,), 10.0), math.radians(360.0))
     _, d, a = pose_error(commanded_pose(env.tool, big, torch.full((4,), 10.0), math.radians(360.0)), env.target)
     assert (d <= 1e-4).all() and (a <= 1e-3).all()
+
+
+def test_goal_joints_are_the_targets_solution_in_the_starts_configuration():
+    from tscli.env.goal import GoalJoints
+    from tscli.ik.global_ik import GlobalIK
+    from tscli.kinematics import Kinematics, MultiRobotKinematics
+    from tscli.robots.registry import get_pack
+    kins = [Kinematics.from_pack(get_pack(r)) for r in ("crx10ia", "lrmate200id4s")]
+    index = torch.tensor([0] * 300 + [1] * 40)
+    multi = MultiRobotKinematics(kins, index)
+    g = torch.Generator().manual_seed(15)
+    start = torch.cat([kins[0].random_q(300, g), kins[1].random_q(40, g)])
+    goal = start + math.radians(45.0) * (2 * torch.rand(340, 6, generator=g) - 1)
+    goal = torch.cat([kins[0].clamp(goal[:300]), kins[1].clamp(goal[300:])])
+    target = multi.fk(goal)
+    ids = torch.arange(340)
+    found = GoalJoints(multi, [GlobalIK(k) for k in kins]).solve(ids, target, start, torch.Generator().manual_seed(16))
+    _, d, a = pose_error(multi.fk(found), target)
+    assert (d <= 1e-3).float().mean() >= 0.99 and (a <= 1e-2).float().mean() >= 0.99
+    assert ((found >= multi.lower) & (found <= multi.upper)).all()
+    # the solution a controller moving from the start would find: the sampled goal, not another branch
+    same = ((found[:300] - goal[:300]).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
+    first = GlobalIK(kins[0]).solve(target[:300], q_seed=start[:300], generator=torch.Generator().manual_seed(16))
+    same_first = ((first.joints - goal[:300]).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
+    assert same >= 0.88 and same >= same_first + 0.1, (same, same_first)  # measured 0.92 against 0.73
 
 
 def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_scenes(registry):

@@ -246,23 +246,6 @@ def test_global_ik_prefers_the_seed(kins):
     assert res.converged.all() and (res.joints[0] - home).abs().max() <= 1e-3
 
 
-def test_global_ik_nearest_solution_keeps_the_seeds_configuration(kins):
-    kin = kins["crx10ia"]
-    g = gen(15)
-    start = kin.random_q(300, g)
-    goal = kin.clamp(start + math.radians(45.0) * (2 * torch.rand(300, kin.dof, generator=g) - 1))
-    target = kin.fk(goal)
-    nearest = GlobalIK(kin).solve_nearest(target, start, generator=gen(16))
-    assert nearest.converged.float().mean() >= 0.99
-    assert_residuals_true(kin, nearest, target)
-    assert kin.within_limits(nearest.joints).all()
-    # the solution a controller moving from the start would find: the sampled goal, not another branch
-    same = ((nearest.joints - goal).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
-    first = GlobalIK(kin).solve(target, q_seed=start, generator=gen(16))
-    same_first = ((first.joints - goal).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
-    assert same >= 0.9 and same >= same_first + 0.1, (same, same_first)  # measured 0.92 against 0.73
-
-
 # -------------------------------------------------------------------------------------- CLI
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, COLUMNS="200")

@@ -105,9 +105,10 @@ def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, e
                     max_rotation: float, joint_reach: torch.Tensor | None = None) -> torch.Tensor:
     """The step (B, 6) in linear action units that follows the joint-space line from q (B, n) to
     goal_q (B, n), a joint solution of the target: the tool moves to the pose of q + α·(goal_q − q),
-    with α = 1 / (the steps the straight step would need, or the joints' reach per step would
-    need, whichever is more), so the tool arrives when the straight line would (or when the
-    joints can) and lands on the target's pose on the last step. A joint-space line stays inside
+    with α = 1 / k and k the steps the straight step would need, or the joints' reach per step
+    would need, whichever is more, rounded up: the tool arrives when the straight line would (or
+    when the joints can), in equal steps, and lands on the target's pose on the last one (rather
+    than stopping a fraction of a step short, inside the tolerance, as a full step would). A joint-space line stays inside
     the joint limits (both ends are) and keeps the arm's configuration, where a straight tool path
     near a singularity can spin a joint to its limit.
 
@@ -121,14 +122,30 @@ def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, e
     steps = _in_action_units(error, max_translation, max_rotation).abs().amax(dim=1)
     if joint_reach is not None:
         steps = torch.maximum(steps, (delta.abs() / joint_reach).amax(dim=1))
-    alpha = 1.0 / steps.clamp_min(1.0)
+    alpha = 1.0 / steps.clamp_min(1.0).ceil()
     via = fk(q + alpha[:, None] * delta)
     return straight_step(pose_error(tool, via)[0], max_translation, max_rotation)
 
 
-def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: float) -> torch.Tensor:
-    """The executed step (B, 6) of a residual policy: the base step (B, 6; `straight_step` or
-    `joint_path_step`) plus `gain` × the policy's shaped action (B, 6), clipped to [-1, 1] (a gain
-    of 2 lets the policy reverse a full base step; a zero action follows the base path).
+def residual_share(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+                   fade_steps: float) -> torch.Tensor:
+    """How much of the policy's action a residual step takes (B,), for the pose error (B, 6) to the
+    target: clamp((k − 1) / fade_steps, 0, 1) with k the straight steps left (fractional), so
+    nothing within one step of the target (the base step lands on it) and all of it from
+    1 + fade_steps steps out; fade_steps = 0: all of it everywhere.
     """
-    return (base_step + gain * policy_step).clamp(-1.0, 1.0)
+    if fade_steps <= 0:
+        return torch.ones(error.shape[0], dtype=error.dtype)
+    steps_left = _in_action_units(error, max_translation, max_rotation).abs().amax(dim=1)
+    return ((steps_left - 1.0) / fade_steps).clamp(0.0, 1.0)
+
+
+def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: float,
+                  share: torch.Tensor | None = None) -> torch.Tensor:
+    """The executed step (B, 6) of a residual policy: the base step (B, 6; `straight_step` or
+    `joint_path_step`) plus `gain` × share (B,; `residual_share`, default 1) × the policy's shaped
+    action (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a full base step; a
+    zero action follows the base path).
+    """
+    residual = gain * policy_step if share is None else gain * share[:, None] * policy_step
+    return (base_step + residual).clamp(-1.0, 1.0)

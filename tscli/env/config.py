@@ -193,11 +193,15 @@ class EnvConfig:
             action, clipped; `tscli.env.actions.residual_step`). "straight": the straight step at
             the target. "joint_path": the tool follows the poses of the joint-space line from the
             current joints to the target's IK solution nearest the start (solved at each reset,
-            `GlobalIK.solve_nearest`), which keeps the arm's configuration where a straight tool
+            `tscli.env.goal`), which keeps the arm's configuration where a straight tool
             path near a singularity can spin a joint to its limit. A zero action reaches the
             target; the policy learns the detours.
         residual_gain: how strongly the action moves the step away from the base one
             (`action_base` other than "none").
+        residual_fade_steps: the policy's share of a residual step fades out near the target:
+            × clamp((k − 1) / residual_fade_steps, 0, 1), k the straight steps left to the target,
+            so with 1 none of it in the last step (the base step lands on the target) and all of
+            it from two steps out; 0: all of it everywhere (`tscli.env.actions.residual_share`).
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -251,6 +255,7 @@ class EnvConfig:
     action_curve: str = "linear"
     action_base: str = "none"
     residual_gain: float = 2.0
+    residual_fade_steps: float = 0.0
     obstacle_observations: int = 3
     observe_body_points: bool = False
     scene_diagnostics: bool = False

@@ -22,14 +22,15 @@ from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import (action_scales, commanded_pose, joint_path_step, phase_at, residual_step, shape_action,
-                               straight_step)
+from tscli.env.actions import (action_scales, commanded_pose, joint_path_step, phase_at, residual_share, residual_step,
+                               shape_action, straight_step)
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
+from tscli.env.goal import GoalJoints
 from tscli.env.limit_margins import observed_limit_margins
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.safety_filter import choose_fallback
@@ -118,7 +119,8 @@ class ReachEnv(VecEnv):
         self.goal_q = torch.zeros(B, self.n_max)
         # its own stream: the scenes stay those of the same seed under every action base
         self.goal_generator = torch.Generator().manual_seed(cfg.seed + 1)
-        self.goal_ik = ([GlobalIK(r.kinematics) for r in self.robots] if cfg.action_base == "joint_path" else None)
+        self.goals = (GoalJoints(self.ik.kin, [GlobalIK(r.kinematics) for r in self.robots])
+                      if cfg.action_base == "joint_path" else None)
         self.tool, self.target, self.commanded = eye.clone(), eye.clone(), eye.clone()
         K = cfg.obstacles.max_count
         self.obstacles = Obstacles(kind=torch.zeros(B, K, dtype=torch.long), pose=eye[:, None].repeat(1, K, 1, 1),
@@ -180,10 +182,6 @@ class ReachEnv(VecEnv):
                                          self.cfg.obstacles, self.generator, slots=self.obstacles.count)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
-            if self.goal_ik is not None:
-                # the solution a user's target pose gives (nearest the start), not the sampled target_q
-                self.goal_q[ids, :n] = self.goal_ik[i].solve_nearest(target_pose, start_q,
-                                                             generator=self.goal_generator).joints
             self.tool[ids] = start_tool
             self.commanded[ids] = start_tool
             self.target[ids] = target_pose
@@ -191,6 +189,9 @@ class ReachEnv(VecEnv):
                 getattr(self.obstacles, name)[ids] = getattr(obstacles, name)
             if self.cfg.scene_diagnostics:
                 self.joint_path_blocked[ids] = joint_path_blocked(robot, start_q, target_q, obstacles)
+        if self.goals is not None and mask.any():
+            ids = mask.nonzero().flatten()
+            self.goal_q[ids] = self.goals.solve(ids, self.target[ids], self.q[ids], self.goal_generator)
         self.previous_action[mask] = 0.0
         self.previous_step[mask] = 0.0
         self.events[mask] = 0.0
@@ -261,7 +262,9 @@ class ReachEnv(VecEnv):
             max_translation, max_rotation = self._scales()
             step = shape_action(applied, cfg.action_curve)
             if cfg.action_base != "none":
-                step = residual_step(step, self._base_step(max_translation, max_rotation), cfg.residual_gain)
+                share = residual_share(pose_error(self.tool, self.target)[0], max_translation, max_rotation,
+                                       cfg.residual_fade_steps)
+                step = residual_step(step, self._base_step(max_translation, max_rotation), cfg.residual_gain, share)
             self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle

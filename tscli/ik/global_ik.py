@@ -185,33 +185,6 @@ class GlobalIK:
             iterations=done,
         )
 
-    def solve_nearest(self, target: torch.Tensor, q_seed: torch.Tensor, generator: torch.Generator | None = None,
-                      local_iterations: int = 40) -> IKResult:
-        """The solution of each target pose (B, 4, 4) that the LM iteration reaches from q_seed (B, n)
-        (the same configuration branch, as a controller moving from q_seed would expect), and the
-        global solve (`solve`, nearest converged seed) only for targets it does not reach.
-        A global solve alone harvests whichever seed converges first, which is a far branch for
-        about 5 % of targets within ±45° per joint of the seed (CRX-10iA)."""
-        kin = self.kin
-        C, p = target_t(target, None, None, kin.dtype)
-        q0 = kin.clamp(q_seed.to(kin.dtype)).T.contiguous()
-        n, B = q0.shape
-        prob = LMProblem(C, p, kin.lower[:, None].expand(n, B).contiguous(), kin.upper[:, None].expand(n, B).contiguous())
-        state = lm_solve(kin.fk_jacobian_t, init_state(kin.fk_jacobian_t, q0, prob, self.config.lm), prob,
-                         self.config.lm, local_iterations)
-        result = IKResult(joints=state.q.T.contiguous(), pose=to_pose(state.R, state.p), position_error=state.pos_err,
-                          angle_error=state.ang_err, converged=state.converged,
-                          limited_by_joint_limit=torch.zeros(B, dtype=torch.bool),
-                          limited_by_velocity=torch.zeros(B, dtype=torch.bool),
-                          singular=manipulability_t(state.J) < self.config.singular_threshold, iterations=local_iterations)
-        missed = (~state.converged).nonzero()[:, 0]
-        if missed.numel():
-            rest = self.solve(target[missed], q_seed=q_seed[missed], generator=generator)
-            for name in ("joints", "pose", "position_error", "angle_error", "converged", "limited_by_joint_limit",
-                         "singular"):
-                getattr(result, name)[missed] = getattr(rest, name)
-        return result
-
     @staticmethod
     def _take(state, tid, rows_mask, pref, best_q) -> None:
         """For targets with rows in rows_mask, copy the row closest to pref into best_q."""

@@ -206,9 +206,10 @@ def evaluate(fkj: FkJacobian, q: torch.Tensor, prob: LMProblem, cfg: LMConfig, i
     return R, p, J, e, pos_err, ang_err, E, converged
 
 
-def init_state(fkj: FkJacobian, q: torch.Tensor, prob: LMProblem, cfg: LMConfig) -> LMState:
-    """Evaluate the starting joints q (n, B) and build the iteration state."""
-    R, p, J, e, pe, ae, E, conv = evaluate(fkj, q, prob, cfg)
+def init_state(fkj: FkJacobian, q: torch.Tensor, prob: LMProblem, cfg: LMConfig,
+               index: torch.Tensor | None = None) -> LMState:
+    """Evaluate the starting joints q (n, B) and build the iteration state (index: as in `lm_solve`)."""
+    R, p, J, e, pe, ae, E, conv = evaluate(fkj, q, prob, cfg, index)
     blocked = torch.zeros_like(q, dtype=torch.bool)
     return LMState(q.clone(), R, p, J, e, pe, ae, E, torch.ones_like(E), conv, blocked, blocked.clone())
 

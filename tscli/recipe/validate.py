@@ -118,6 +118,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
               'env.action_base = "none"', 'set env.action_base = "straight" or "joint_path", or '
               'env.action_probe_toward = "clipped"')
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
+    c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
     c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
     if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
         c.add("env.safety_filter", f"= {toml_value(env.safety_filter)} needs probe steps to fall back on, and no "
