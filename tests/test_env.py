@@ -427,8 +427,9 @@ def test_joint_path_step_moves_the_tool_to_the_pose_of_a_point_on_the_joint_line
     error, _, _ = pose_error(env.tool, env.target)
     far = (torch.full((4,), 0.01), math.radians(2.0))  # small steps: many steps along the line
     steps_needed = torch.cat([error[:, :3] / 0.01, error[:, 3:] / far[1]], dim=1).abs().amax(dim=1).ceil()
-    step = joint_path_step(q, goal, env.tool, error, kin.fk, *far)
-    via = kin.fk(q + (goal - q) / steps_needed[:, None])
+    step, via_q = joint_path_step(q, goal, env.tool, error, kin.fk, *far)
+    assert torch.allclose(via_q, q + (goal - q) / steps_needed[:, None])
+    via = kin.fk(via_q)
     # the commanded pose is the pose of the point 1/k along the joint line, k the whole steps the
     # straight step would need (unless the tool path bulges past one step)
     commanded = commanded_pose(env.tool, step, far[0], far[1])
@@ -436,7 +437,8 @@ def test_joint_path_step_moves_the_tool_to_the_pose_of_a_point_on_the_joint_line
     _, d, a = pose_error(commanded[~clipped], via[~clipped])
     assert (~clipped).any() and (d <= 1e-4).all() and (a <= 1e-3).all()
     # a step large enough for the whole move lands on the goal's pose, the target
-    big = joint_path_step(q, goal, env.tool, error, kin.fk, torch.full((4,), 10.0), math.radians(360.0))
+    big, via_q = joint_path_step(q, goal, env.tool, error, kin.fk, torch.full((4,), 10.0), math.radians(360.0))
+    assert torch.allclose(via_q, goal)
     _, d, a = pose_error(commanded_pose(env.tool, big, torch.full((4,), 10.0), math.radians(360.0)), env.target)
     assert (d <= 1e-4).all() and (a <= 1e-3).all()
 
@@ -477,7 +479,7 @@ def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_sc
     # the probe tries the step a zero action takes
     max_translation, max_rotation = env._scales()
     env._observe()
-    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(max_translation, max_rotation))
+    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(max_translation, max_rotation)[0])
     for _ in range(150):
         env.step(torch.zeros(env.num_envs, 6))
     summary = env.metrics.summary()["crx10ia"]

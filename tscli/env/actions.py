@@ -102,7 +102,7 @@ def straight_step(error: torch.Tensor, max_translation: torch.Tensor, max_rotati
 
 def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, error: torch.Tensor, fk,
                     max_translation: torch.Tensor,
-                    max_rotation: float, joint_reach: torch.Tensor | None = None) -> torch.Tensor:
+                    max_rotation: float, joint_reach: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """The step (B, 6) in linear action units that follows the joint-space line from q (B, n) to
     goal_q (B, n), a joint solution of the target: the tool moves to the pose of q + α·(goal_q − q),
     with α = 1 / k and k the steps the straight step would need, or the joints' reach per step
@@ -117,14 +117,19 @@ def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, e
         fk: joints (B, n) → tool poses (B, 4, 4).
         max_translation: (B,) metres at action ±1. max_rotation: radians at action ±1.
         joint_reach: (B, n) how far each joint can move in one step, or None (no limit).
+
+    Returns:
+        The step (B, 6) and the joints on the line it is the tool motion of (B, n): the IK starts
+        from them, since near a singularity a small tool motion has many joint motions and
+        the IK from q would take the smallest, not the line's.
     """
     delta = goal_q - q
     steps = _in_action_units(error, max_translation, max_rotation).abs().amax(dim=1)
     if joint_reach is not None:
         steps = torch.maximum(steps, (delta.abs() / joint_reach).amax(dim=1))
     alpha = 1.0 / steps.clamp_min(1.0).ceil()
-    via = fk(q + alpha[:, None] * delta)
-    return straight_step(pose_error(tool, via)[0], max_translation, max_rotation)
+    via_q = q + alpha[:, None] * delta
+    return straight_step(pose_error(tool, fk(via_q))[0], max_translation, max_rotation), via_q
 
 
 def residual_share(error: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,

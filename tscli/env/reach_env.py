@@ -223,7 +223,7 @@ class ReachEnv(VecEnv):
         action_probes = (self.action_probes(self.q, self.tool, self.target,
                                             self.previous_step, self.obstacles,
                                             max_translation, max_rotation, self.ik_dt,
-                                            base_step=(self._base_step(max_translation, max_rotation)
+                                            base_step=(self._base_step(max_translation, max_rotation)[0]
                                                        if self.cfg.action_probe_toward == "base" else None))
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
         margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
@@ -261,16 +261,18 @@ class ReachEnv(VecEnv):
                 applied = actions
             max_translation, max_rotation = self._scales()
             step = shape_action(applied, cfg.action_curve)
+            warm_start = None
             if cfg.action_base != "none":
                 share = residual_share(pose_error(self.tool, self.target)[0], max_translation, max_rotation,
                                        cfg.residual_fade_steps)
-                step = residual_step(step, self._base_step(max_translation, max_rotation), cfg.residual_gain, share)
+                base, warm_start = self._base_step(max_translation, max_rotation)
+                step = residual_step(step, base, cfg.residual_gain, share)
             self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
             previous_tool = self.tool.clone()
             distance_before, angle_before = self.distance, self.angle
         with times.stage("ik"):
             # one heterogeneous solve for all robots: per-call overhead dominates small batches
-            result = self.ik.solve(self.q, self.commanded, dt=self.ik_dt)
+            result = self.ik.solve(self.q, self.commanded, dt=self.ik_dt, warm_start=warm_start)
             proposed, position_error, angle_error = result.joints, result.position_error, result.angle_error
         joints = proposed
         if self.dynamics is not None:
@@ -350,11 +352,12 @@ class ReachEnv(VecEnv):
             self._obs = self._observe()
         return self._obs, reward, done, extras
 
-    def _base_step(self, max_translation: torch.Tensor, max_rotation: float) -> torch.Tensor:
-        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`)."""
+    def _base_step(self, max_translation: torch.Tensor, max_rotation: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`), and the
+        joints (B, n) the IK starts from for it (None: the current joints)."""
         error = pose_error(self.tool, self.target)[0]
         if self.cfg.action_base == "straight":
-            return straight_step(error, max_translation, max_rotation)
+            return straight_step(error, max_translation, max_rotation), None
         reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
         return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
                                reach)

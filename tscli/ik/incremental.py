@@ -87,6 +87,7 @@ class IncrementalIK:
         quat_xyzw: torch.Tensor | None = None,
         dt: float | torch.Tensor | None = None,
         max_iterations: int | None = None,
+        warm_start: torch.Tensor | None = None,
     ) -> IKResult:
         """Move q (B, n) towards the target tool poses.
 
@@ -96,6 +97,9 @@ class IncrementalIK:
             position, quat_xyzw: (B, 3) and (B, 4) (x, y, z, w) instead of target.
             dt: control period (s), scalar or (B,); None: no velocity limit.
             max_iterations: overrides config.max_iterations.
+            warm_start: (B, n) joints to start the iteration from instead of q (clamped into the
+                limits and q's velocity box): near a singularity many joint motions give the same
+                tool motion, and the iteration keeps the one it starts on.
 
         Returns:
             `IKResult` (joints, reached pose, residuals, flags).
@@ -120,7 +124,8 @@ class IncrementalIK:
             vel_lo, vel_hi = q0 - reach > lower, q0 + reach < upper  # velocity bound is the binding one
         fkj = kin.fk_jacobian_t
         prob = LMProblem(R_tgt, p_tgt, lo, hi, mask)
-        state = init_state(fkj, q0, prob, cfg.lm)
+        start = q0 if warm_start is None else torch.minimum(torch.maximum(warm_start.to(dtype).T, lo), hi).contiguous()
+        state = init_state(fkj, start, prob, cfg.lm)
         iters = cfg.max_iterations if max_iterations is None else max_iterations
         state = lm_solve(fkj, state, prob, cfg.lm, iters)
         conv = state.converged
