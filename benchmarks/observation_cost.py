@@ -30,6 +30,9 @@ VARIANTS = {
     "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
     "+ residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
                                            "action_base": "straight", "safety_filter": "always"},
+    "+ joint-path residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
+                                                      "action_base": "joint_path", "residual_fade_steps": 1.0,
+                                                      "safety_filter": "always"},
 }
 
 

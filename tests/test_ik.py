@@ -100,6 +100,24 @@ def test_incremental_already_at_target_does_not_move(kins):
     assert torch.equal(res.joints, q)
 
 
+def test_incremental_warm_start_keeps_its_joints_where_they_reach_the_pose(kins):
+    kin = kins["lrmate200id4s"]  # a spherical wrist (the CRX's and GoFa's are offset)
+    q = kin.random_q(20, gen(5))
+    q[:, 3], q[:, 4], q[:, 5] = 0.1, 0.0, 0.2  # wrist singular: J4 + δ with J6 − δ gives the same tool pose
+    other = q.clone()
+    other[:, 3] += 0.3
+    other[:, 5] -= 0.3
+    target = kin.fk(q)
+    assert torch.allclose(kin.fk(other), target, atol=1e-5)
+    from_q = IncrementalIK(kin).solve(q, target, dt=None)
+    warm = IncrementalIK(kin).solve(q, target, dt=None, warm_start=other)
+    assert torch.equal(from_q.joints, q) and warm.converged.all()
+    assert (warm.joints - other).abs().max() <= 1e-4
+    # the warm start is clamped into q's velocity box
+    boxed = IncrementalIK(kin).solve(q, target, dt=0.1, warm_start=other)
+    assert ((boxed.joints - q).abs() <= kin.velocity * 0.1 + 1e-6).all()
+
+
 def test_incremental_respects_velocity_limits_and_flags_them(kins):
     kin = kins["lrmate200id4s"]
     q, _, target = reachable_steps(kin, 200, generator=gen(4))
