@@ -87,16 +87,29 @@ NOTES = """
   (`env.residual_gain`): 0.970 / 0.973 / 0.968 and 0.972 / 0.963 / 0.959, within noise. A penalty
   near the base axis (`reward.axis_proximity = 1`): 0.964 / 0.980 / 0.9575, not adopted; at 2
   within 0.2 m the training collapsed (ending the episode early beat the per-step penalty).
-- **What limits the best recipe now**: time-outs (2.5–3 % of episodes); traces of the residual
-  policy (500 CRX episodes) put 7 of 12 against the wrist-roll or base limit after the base had
-  turned far the wrong way (e.g. base at −93° for a target at +13°, start −32°), and the tool of the
-  time-outs passed a median 0.13 m from the base axis (successes 0.25 m): the shoulder singularity.
-  They are stalls, not slow approaches: with 300 instead of 100 steps the time-outs stay at
-  2.2 / 2.8 / 3.5 %.
-  In obstacle-free scenes (300 envs, 100 steps) a straight-line controller succeeds in 0.993 /
-  0.994 / 0.964 of the episodes at 5 mm / 2° (GoFa: 3.1 % collisions), time-outs 0.1–0.5 %.
-  `taskspace eval` splits episodes by scene (`scenes` in the eval JSON): in 4–6 % of scenes the
-  straight joint-space path from the start to the target's IK solution is blocked.
+  The joint-path controller (a zero action under `env.action_base = "joint_path"`,
+  `python benchmarks/straight_line_baseline.py --base joint_path`): 0.993 / 0.981 / 0.9795 (URs
+  0.986 / 0.9775) with the filter, collisions 0.45–1.95 %, time-outs 0.15–0.4 %; 0.9625 / 0.9415 /
+  0.9475 alone (collisions 3.75–5.75 %). The best joint-path policy adds 0.3–1.7 points with the
+  filter (collisions to 0–0.05 %) and 3.0–3.8 points alone.
+- **Joint-path residual actions** (2026-12-15, session 5). What limited the straight-base recipe:
+  time-outs (2.5–3 %), 7 of 12 traced CRX ones against the wrist-roll or base limit after the base
+  had turned far the wrong way (the straight tool path passing near the base axis, the shoulder
+  singularity); with 300 instead of 100 steps they stayed (stalls, not slow approaches). The
+  targets are the tool poses of joints within ±45° of the start, so the straight *joint-space*
+  line to them stays inside the limits. `env.action_base = "joint_path"`: each reset solves the
+  target pose for the joints nearest the start (LM from the start, global IK where that fails;
+  the sampled target joints are never used), and each base step commands the tool pose 1/k of the
+  way along the joint line (k the whole steps left), the IK warm-started on that line. As a
+  zero-action controller, obstacle-free: 1.000 / 0.999 / 1.000 against the straight line's 0.977 /
+  0.988 / 0.959 (1 000 episodes). Trained (3 M steps, one training each, 5 mm / 2°): joint path
+  alone 0.9855 / 0.9825 / 0.985; its deterministic policy parked 9–12 mm short, cancelling the base
+  step, so *the base step alone makes the last step* (`env.residual_fade_steps = 1`); near a wrist
+  singularity the IK from the current joints did not follow the line (it takes the smallest joint
+  motion for the tiny tool motion), hence the warm start — together 0.995 / 0.9925 / 0.994,
+  collisions 0 %, mean distance 0.7 / 1.5 / 1.6 mm, mean angle 0.08–0.11°. 2.4 M steps read the
+  same (0.996 / 0.9915 / 0.9935; seed 1 0.9985 / 0.9875 / 0.994) in 8:21 instead of 11:19, and the
+  stall counter in the observation (`env.observe_stall`) 0.996 / 0.9935 / 0.9965 (within noise).
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
@@ -110,11 +123,12 @@ NOTES = """
 - **Quickstart**: with 0–3 obstacles it reached 0.87–0.92 success at 1 cm / 5° on 2 000 episodes
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
-- **Transfer**: the policy trained on the two FANUC arms (residual actions, safety filter in the
-  eval) reaches, at 1 cm / 5°, 0.9705 on the unseen GoFa, 0.980 on the UR5e and 0.971 on the UR10e
-  (0.970 / 0.9695 on the trained LR Mate / CRX; a second seed: 0.967 / 0.970 / 0.964); without the
-  filter 0.938 / 0.958 / 0.940 (measured on a copy, not committed). The best policy, trained on GoFa too, reads 0.9715 / 0.969 on the URs
-  at 1 cm / 5° (0.957 / 0.938 without the filter).
+- **Transfer**: the policy trained on the two FANUC arms (joint-path residual actions, safety filter
+  in the eval, `recipes/transfer.toml`) reaches, at 1 cm / 5°, 0.994 on the unseen GoFa, 0.986 on the
+  UR5e and 0.986 on the UR10e (0.9965 / 0.9905 on the trained LR Mate / CRX); at 5 mm / 2° 0.995 /
+  0.986 / 0.9865; without the filter (5 mm / 2°, `-filteroff` files) 0.974 / 0.978 / 0.9765. The
+  best policy, trained on GoFa too, reads 0.985 / 0.9805 on the URs at 1 cm / 5°. The session-4
+  straight-base transfer policy read 0.9705 / 0.980 / 0.971 at 1 cm / 5°.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
