@@ -479,7 +479,7 @@ def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_sc
     # the probe tries the step a zero action takes
     max_translation, max_rotation = env._scales()
     env._observe()
-    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(max_translation, max_rotation)[0])
+    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(pose_error(env.tool, env.target)[0], max_translation, max_rotation)[0])
     for _ in range(150):
         env.step(torch.zeros(env.num_envs, 6))
     summary = env.metrics.summary()["crx10ia"]

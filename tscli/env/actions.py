@@ -108,9 +108,9 @@ def joint_path_step(q: torch.Tensor, goal_q: torch.Tensor, tool: torch.Tensor, e
     with α = 1 / k and k the steps the straight step would need, or the joints' reach per step
     would need, whichever is more, rounded up: the tool arrives when the straight line would (or
     when the joints can), in equal steps, and lands on the target's pose on the last one (rather
-    than stopping a fraction of a step short, inside the tolerance, as a full step would). A joint-space line stays inside
-    the joint limits (both ends are) and keeps the arm's configuration, where a straight tool path
-    near a singularity can spin a joint to its limit.
+    than stopping a fraction of a step short, inside the tolerance, as a full step would). A
+    joint-space line stays inside the joint limits (both ends are) and keeps the arm's
+    configuration, where a straight tool path near a singularity can spin a joint to its limit.
 
     Args:
         tool: (B, 4, 4) the tool pose at q. error: (B, 6) pose error tool → target (`pose_error`).

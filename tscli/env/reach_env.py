@@ -223,7 +223,8 @@ class ReachEnv(VecEnv):
         action_probes = (self.action_probes(self.q, self.tool, self.target,
                                             self.previous_step, self.obstacles,
                                             max_translation, max_rotation, self.ik_dt,
-                                            base_step=(self._base_step(max_translation, max_rotation)[0]
+                                            base_step=(self._base_step(pose_error(self.tool, self.target)[0],
+                                                                       max_translation, max_rotation)[0]
                                                        if self.cfg.action_probe_toward == "base" else None))
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
         margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
@@ -263,9 +264,9 @@ class ReachEnv(VecEnv):
             step = shape_action(applied, cfg.action_curve)
             warm_start = None
             if cfg.action_base != "none":
-                share = residual_share(pose_error(self.tool, self.target)[0], max_translation, max_rotation,
-                                       cfg.residual_fade_steps)
-                base, warm_start = self._base_step(max_translation, max_rotation)
+                error = pose_error(self.tool, self.target)[0]
+                share = residual_share(error, max_translation, max_rotation, cfg.residual_fade_steps)
+                base, warm_start = self._base_step(error, max_translation, max_rotation)
                 step = residual_step(step, base, cfg.residual_gain, share)
             self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
             previous_tool = self.tool.clone()
@@ -352,10 +353,11 @@ class ReachEnv(VecEnv):
             self._obs = self._observe()
         return self._obs, reward, done, extras
 
-    def _base_step(self, max_translation: torch.Tensor, max_rotation: float) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`), and the
-        joints (B, n) the IK starts from for it (None: the current joints)."""
-        error = pose_error(self.tool, self.target)[0]
+    def _base_step(self, error: torch.Tensor, max_translation: torch.Tensor,
+                   max_rotation: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`) for the pose
+        error tool → target (B, 6), and the joints (B, n) the IK starts from for it (None: the
+        current joints)."""
         if self.cfg.action_base == "straight":
             return straight_step(error, max_translation, max_rotation), None
         reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
