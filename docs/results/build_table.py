@@ -109,7 +109,11 @@ NOTES = """
   motion for the tiny tool motion), hence the warm start — together 0.995 / 0.9925 / 0.994,
   collisions 0 %, mean distance 0.7 / 1.5 / 1.6 mm, mean angle 0.08–0.11°. 2.4 M steps read the
   same (0.996 / 0.9915 / 0.9935; seed 1 0.9985 / 0.9875 / 0.994) in 8:21 instead of 11:19, and the
-  stall counter in the observation (`env.observe_stall`) 0.996 / 0.9935 / 0.9965 (within noise).
+  stall counter in the observation (`env.observe_stall`) 0.996 / 0.9935 / 0.9965 (within noise) —
+  today's recipes/best.toml (seed 1: 0.994 / 0.989 / 0.995). The CRX-10iA is the last robot short
+  of 0.995: its remaining time-outs (0.65 %) are the deterministic policy overriding the base step
+  for the whole episode (drifting away or cycling). Twice the CRX envs (`env.robot_weights =
+  [1, 2, 1]`) read 0.9945 / 0.9835 / 0.996, not adopted.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
