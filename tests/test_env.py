@@ -465,7 +465,7 @@ def test_goal_joints_are_the_targets_solution_in_the_starts_configuration():
     same = ((found[:300] - goal[:300]).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
     first = GlobalIK(kins[0]).solve(target[:300], q_seed=start[:300], generator=torch.Generator().manual_seed(16))
     same_first = ((first.joints - goal[:300]).abs().amax(dim=1) <= math.radians(1.0)).float().mean()
-    assert same >= 0.88 and same >= same_first + 0.1, (same, same_first)  # measured 0.92 against 0.73
+    assert same >= 0.88 and same >= same_first + 0.1, (same, same_first)  # measured 0.93 against 0.73
 
 
 def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_scenes(registry):

@@ -10,7 +10,7 @@ First the LM iteration runs from the start joints, for all robots in one heterog
 reset touches a few envs of each robot; per-call overhead dominates such batches): it stays in
 the start's configuration branch, as a controller moving from there would. A global solve
 alone harvests whichever random seed converges first: for targets within ±45° per joint of
-random CRX-10iA starts it returned the start's branch for 0.73 of them, this solve for 0.92
+random CRX-10iA starts it returned the start's branch for 0.73 of them, this solve for 0.93
 (tests/test_env.py). The few targets that LM misses (1–2 % at 20 iterations) go to the robot's
 global solve, nearest converged seed.
 """
