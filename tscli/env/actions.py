@@ -146,11 +146,10 @@ def residual_share(error: torch.Tensor, max_translation: torch.Tensor, max_rotat
 
 
 def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: float,
-                  share: torch.Tensor | None = None) -> torch.Tensor:
+                  share: torch.Tensor) -> torch.Tensor:
     """The executed step (B, 6) of a residual policy: the base step (B, 6; `straight_step` or
-    `joint_path_step`) plus `gain` × share (B,; `residual_share`, default 1) × the policy's shaped
-    action (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a full base step; a
-    zero action follows the base path).
+    `joint_path_step`) plus `gain` × share (B,; `residual_share`) × the policy's shaped action
+    (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a full base step; a zero
+    action follows the base path).
     """
-    residual = gain * policy_step if share is None else gain * share[:, None] * policy_step
-    return (base_step + residual).clamp(-1.0, 1.0)
+    return (base_step + gain * share[:, None] * policy_step).clamp(-1.0, 1.0)

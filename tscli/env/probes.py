@@ -9,8 +9,8 @@ one heterogeneous batch for all robots and probes. Two sets, both off by default
 - direction probes (`env.observe_probes`): the tool shifted by ±`step` along each base axis,
   orientation kept (6 probes; about one more IK solve and check per step, at six times the batch);
 - action probes (`env.observe_action_probes`): the last step repeated, and the step straight
-  at the target (the pose error clipped to the phase's action scale, or the straight-line step
-  with `env.action_probe_toward = "straight"`) — the two steps the policy is most likely to take
+  at the target (the pose error clipped to the phase's action scale, the straight-line step
+  with `env.action_probe_toward = "straight"`, or the residual base step with `"base"`) — the two steps the policy is most likely to take
   next, rotation included; most collisions of the direction-probe policy came from full diagonal
   steps with a rotation, which no axis probe tries (2 probes).
 
