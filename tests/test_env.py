@@ -577,3 +577,57 @@ def test_axis_proximity_penalty_grows_towards_the_base_axis(registry):
     radius = torch.linalg.norm(env.tool[:, :2, 3], dim=-1)
     expected = -(1.0 - radius / 0.15).clamp(0.0, 1.0)
     assert torch.allclose(env.last_reward_terms["axis_proximity"], expected)  # the env passes the tool's radius
+
+
+def _stalling_policy(env: ReachEnv) -> torch.Tensor:
+    """The action (B, 6) that cancels the base step: a residual policy that never moves."""
+    max_translation, max_rotation = env._scales()
+    base, _ = env._base_step(pose_error(env.tool, env.target)[0], max_translation, max_rotation)
+    return -base / env.cfg.residual_gain
+
+
+@pytest.mark.parametrize("handover", ["off", "always"])
+def test_stall_handover_gives_a_stalled_episode_to_the_base_step(registry, handover):
+    # a policy that cancels the base step forever times out; with the handover the base step
+    # takes over after `stall_handover_steps` steps without progress and reaches the target
+    env = make_env(registry, num_envs=12, robots=["crx10ia"], episode_length=60, action_base="joint_path",
+                   stall_handover=handover, stall_handover_steps=5,
+                   phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    finished = torch.zeros(env.num_envs, dtype=torch.bool)
+    for _ in range(59):
+        _, _, done, _ = env.step(_stalling_policy(env))
+        finished |= done
+    record = env.metrics.episodes_of("crx10ia")
+    if handover == "off":
+        assert not finished.any() and not env.handed_over.any()  # stalled to the end
+        return
+    assert finished.all()
+    assert record["success"].mean() >= 0.9 and (record["stall_handover"] == 1).all(), record
+    assert (record["length"] >= 6).all()  # not before the stall: 5 steps standing still first
+
+
+def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(registry):
+    from tscli.env.scene import joint_path_blocked
+
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path",
+                   stall_handover="always", stall_handover_steps=2, phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    robot = env.robots[0]
+    env.obstacles.valid[:] = False
+    # a sphere at the wrist half-way along the joint line to the goal joints, clear of the arm now
+    wrist = robot.kinematics.link_poses((env.q[:, :6] + env.goal_q[:, :6]) / 2)[:, -1, :3, 3]
+    env.obstacles.valid[:, 0] = True
+    env.obstacles.kind[:, 0] = SPHERE
+    env.obstacles.size[:, 0] = torch.tensor([0.03, 0.0, 0.0])
+    env.obstacles.pose[:, 0] = torch.eye(4)
+    env.obstacles.pose[:, 0, :3, 3] = wrist
+    assert joint_path_blocked(robot, env.q[:, :6], env.goal_q[:, :6], env.obstacles).all()
+    assert not joint_path_blocked(robot, env.q[:, :6], env.q[:, :6], env.obstacles).any()
+    for _ in range(4):
+        _, _, done, _ = env.step(_stalling_policy(env))
+        assert not done.any()
+    assert (env.steps_without_progress >= 2).all() and not env.handed_over.any()
+    env.obstacles.valid[:] = False  # the line clears: the next stalled step hands over
+    env.step(_stalling_policy(env))
+    assert env.handed_over.all()

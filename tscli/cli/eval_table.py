@@ -33,6 +33,9 @@ def robot_table(robot_id: str, r: dict) -> Table:
         table.add_row(label, _pct(r[key]))
     if "safety_filter_rate" in r and r.get("safety_filter"):
         table.add_row("episodes the safety filter stepped in", _pct(r["safety_filter_rate"]))
+    if "stall_handover_rate" in r and r.get("stall_handover"):
+        table.add_row(f"episodes handed to the base step (stalled {r['stall_handover_steps']} steps)",
+                      _pct(r["stall_handover_rate"]))
     scenes = r.get("scenes")
     if scenes:
         table.add_row("scenes with a blocked straight joint path", _pct(scenes["joint_path_blocked_rate"]))

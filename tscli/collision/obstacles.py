@@ -126,6 +126,10 @@ class Obstacles:
             self.valid.to(device),
         )
 
+    def select(self, index: torch.Tensor) -> "Obstacles":
+        """The obstacles of the envs `index` (E,) (a copy, batch E)."""
+        return Obstacles(self.kind[index], self.pose[index], self.size[index], self.valid[index])
+
     def repeat(self, times: int, interleave: bool = False) -> "Obstacles":
         """The batch repeated `times` times (B → times·B): tiled (element t·B + b is env b), or
         with `interleave` each env `times` times in a row (element b·times + t is env b)."""

@@ -12,6 +12,9 @@ EVENT_KINDS = ("self_collision", "obstacle_collision", "tool_collision", "worksp
                "joint_limit", "ik_failure")
 """Feasibility events, in the order used by flags, penalties and metrics."""
 
+STALL_HANDOVER_MODES = ("off", "eval", "always")
+"""`env.stall_handover`: never, in `taskspace eval` only (not in training), or always."""
+
 
 @dataclass
 class PhaseConfig:
@@ -202,6 +205,15 @@ class EnvConfig:
             × clamp((k − 1) / residual_fade_steps, 0, 1), k the straight steps left to the target,
             so with 1 none of it in the last step (the base step lands on the target) and all of
             it from two steps out; 0: all of it everywhere (`tscli.env.actions.residual_share`).
+        stall_handover: "off", "eval" or "always" (like `safety_filter`). When on, once the tool
+            has made no progress for `stall_handover_steps` steps (no new best distance by 1 mm
+            or angle by 0.5°, as `observe_stall` counts) and the joint-space line from the
+            current joints to the goal joints is clear, the base step takes over for the rest of
+            the episode: the residual policy's share is 0. A deterministic policy that overrides
+            a base step that would reach the target (drifting away, or cycling between two
+            poses) would otherwise do so until the time-out. Needs `action_base` other than
+            "none"; the eval reports how often it happened.
+        stall_handover_steps: the steps without progress after which `stall_handover` acts.
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -256,6 +268,8 @@ class EnvConfig:
     action_base: str = "none"
     residual_gain: float = 2.0
     residual_fade_steps: float = 0.0
+    stall_handover: str = "off"
+    stall_handover_steps: int = 20
     obstacle_observations: int = 3
     observe_body_points: bool = False
     scene_diagnostics: bool = False

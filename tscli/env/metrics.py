@@ -17,13 +17,14 @@ from tscli.env.config import EVENT_KINDS
 EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "return",
                   "collision", "self_collision", "obstacle_collision", "tool_collision",
                   "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s",
-                  "joint_path_blocked", "safety_filter")
+                  "joint_path_blocked", "safety_filter", "stall_handover")
 """Per-episode values recorded when an episode ends (`joint_path_blocked` is 0 unless
-`env.scene_diagnostics`; `safety_filter` is 1 if `env.safety_filter` replaced a step)."""
+`env.scene_diagnostics`; `safety_filter` is 1 if `env.safety_filter` replaced a step;
+`stall_handover` is 1 if `env.stall_handover_steps` handed the episode over to the base step)."""
 
 
 def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time,
-                   joint_path_blocked=None, filtered=None) -> dict[str, torch.Tensor]:
+                   joint_path_blocked=None, filtered=None, handed_over=None) -> dict[str, torch.Tensor]:
     """The EPISODE_FIELDS of the finished episodes, each (E,) float.
 
     Args:
@@ -33,6 +34,7 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
             moving synchronously, the slowest at its velocity limit), summed over the episode.
         joint_path_blocked: (E,) bool, the scene's straight joint path was blocked (None: zeros).
         filtered: (E,) bool, the safety filter replaced at least one step (None: zeros).
+        handed_over: (E,) bool, the base step took over from a stalled policy (None: zeros).
     """
     seen = {kind: events_seen[:, i].float() for i, kind in enumerate(EVENT_KINDS)}
     collision = (events_seen[:, :3].any(dim=1)).float()
@@ -43,6 +45,7 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         "joint_path_blocked": (torch.zeros_like(path_length) if joint_path_blocked is None
                                else joint_path_blocked.float()),
         "safety_filter": torch.zeros_like(path_length) if filtered is None else filtered.float(),
+        "stall_handover": torch.zeros_like(path_length) if handed_over is None else handed_over.float(),
     }
 
 

@@ -142,6 +142,7 @@ class ReachEnv(VecEnv):
         self.best_distance = torch.zeros(B)
         self.best_angle = torch.zeros(B)
         self.steps_without_progress = torch.zeros(B, dtype=torch.long)
+        self.handed_over = torch.zeros(B, dtype=torch.bool)
         self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
         self.total_steps = 0
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
@@ -214,6 +215,7 @@ class ReachEnv(VecEnv):
         self.best_distance[mask] = distance
         self.best_angle[mask] = angle
         self.steps_without_progress[mask] = 0
+        self.handed_over[mask] = False
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
@@ -266,6 +268,9 @@ class ReachEnv(VecEnv):
             if cfg.action_base != "none":
                 error = pose_error(self.tool, self.target)[0]
                 share = residual_share(error, max_translation, max_rotation, cfg.residual_fade_steps)
+                if cfg.stall_handover == "always":
+                    self._hand_over_stalled()
+                    share = torch.where(self.handed_over, 0.0, share)
                 base, warm_start = self._base_step(error, max_translation, max_rotation)
                 step = residual_step(step, base, cfg.residual_gain, share)
             self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
@@ -314,7 +319,7 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
-            if cfg.observe_stall:
+            if cfg.observe_stall or cfg.stall_handover == "always":
                 self._count_steps_without_progress(distance, angle)
             tighten = 1.0 - cfg.phases[self.phase_index].success_margin
             success = ((distance <= tighten * cfg.pos_tolerance_m)
@@ -364,6 +369,24 @@ class ReachEnv(VecEnv):
         return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
                                reach)
 
+    def _hand_over_stalled(self) -> None:
+        """Mark `handed_over` (B,) where the policy has stalled `env.stall_handover_steps` steps and
+        the joint-space line from the current joints to the goal joints (what the base step follows)
+        is clear of obstacles and self-collision: a base step into a blocked line ends in a
+        collision where the stalled policy would only time out, so those envs wait (and are
+        checked again each step)."""
+        stalled = (self.steps_without_progress >= self.cfg.stall_handover_steps) & ~self.handed_over
+        if not stalled.any():
+            return
+        goal_q = self.goal_q if self.goals is not None else self.target_q
+        for robot in self.robots:
+            ids = stalled[robot.envs].nonzero().flatten() + robot.envs.start
+            if ids.numel() == 0:
+                continue
+            n = robot.kinematics.dof
+            blocked = joint_path_blocked(robot, self.q[ids, :n], goal_q[ids, :n], self.obstacles.select(ids))
+            self.handed_over[ids[~blocked]] = True
+
     def _safety_fallback(self, events: torch.Tensor, step: torch.Tensor):
         """(fallback, use (B,)) for the envs whose step (B, 6) had an infeasible event (B, 6) and a
         probe step to fall back on (`tscli.env.safety_filter`), or None where there are none."""
@@ -402,7 +425,8 @@ class ReachEnv(VecEnv):
                 continue
             record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
                                     self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d],
-                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d], self.filtered_seen[sl][d])
+                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d], self.filtered_seen[sl][d],
+                                    self.handed_over[sl][d])
             self.metrics.add(robot.pack.id, record)
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
@@ -413,10 +437,10 @@ class ReachEnv(VecEnv):
                      "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "filtered_seen",
-                     "action_queue")
+                     "handed_over", "action_queue")
 
     OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
-                      "steps_without_progress", "previous_step", "filtered_seen", "goal_q")
+                      "steps_without_progress", "previous_step", "filtered_seen", "goal_q", "handed_over")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

@@ -21,7 +21,7 @@ def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Reci
 def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) -> EnvConfig:
     """A copy of the recipe's env config for `num_envs` envs of one robot, seeded with `seed`,
     with the scene diagnostics on, the success tolerances as written (no training margin) and a
-    safety filter of mode "eval" switched on."""
+    safety filter and a stall handover of mode "eval" switched on."""
     cfg = copy.deepcopy(recipe.env)
     cfg.robots = [robot_id]
     cfg.robot_weights = []
@@ -32,4 +32,6 @@ def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) ->
     cfg.scene_diagnostics = True  # does not draw random numbers: scenes stay those of the seed
     if cfg.safety_filter == "eval":
         cfg.safety_filter = "always"
+    if cfg.stall_handover == "eval":
+        cfg.stall_handover = "always"
     return cfg

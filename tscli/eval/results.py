@@ -79,17 +79,21 @@ def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSetti
 
 
 def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None,
-                   safety_filter: bool | None = None) -> str:
-    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff].json`, the name of a
-    one-robot eval in RUN/eval/.
+                   safety_filter: bool | None = None, handover: int | None = None) -> str:
+    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff][-handover<K>|-handoveroff].json`,
+    the name of a one-robot eval in RUN/eval/.
 
     The tolerance suffix is added when the eval's success tolerances differ from the run's
     recipe (an `--set env.pos_tolerance_m=...` eval), the filter suffix when `--set
-    env.safety_filter=...` was given (whether the filter ran), so neither replaces the recipe's own.
+    env.safety_filter=...` was given (whether the filter ran), the handover suffix when `--set
+    env.stall_handover...` was given (after how many stalled steps, 0: off), so none replaces the
+    recipe's own.
     """
     suffix = f"-tol{tolerance[0] * 1000:g}mm{tolerance[1]:g}deg" if tolerance else ""
     if safety_filter is not None:
         suffix += "-filteron" if safety_filter else "-filteroff"
+    if handover is not None:
+        suffix += f"-handover{handover}" if handover else "-handoveroff"
     return f"{robot_id}-seed{seed}-n{episodes}{suffix}.json"
 
 
@@ -105,11 +109,14 @@ def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
     keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
     tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
     filter_changed = "env.safety_filter" in keys
+    handover_changed = bool(keys & {"env.stall_handover", "env.stall_handover_steps"})
     for robot_id in doc["robots"]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None
         safety_filter = bool(m.get("safety_filter")) if filter_changed else None
-        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance, safety_filter)
+        handover = (int(m.get("stall_handover_steps", 0)) if m.get("stall_handover") else 0) if handover_changed else None
+        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance, safety_filter,
+                                                         handover)
         atomic_write_text(path, dumps(one_robot(doc, robot_id)))
         out.append(path)
     return out

@@ -163,6 +163,7 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
         "phase": phase.name, "max_translation_m": phase.max_translation_m, "max_rotation_deg": phase.max_rotation_deg,
         "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminate_on),
         "safety_filter": cfg.safety_filter == "always",
+        "stall_handover": cfg.stall_handover == "always", "stall_handover_steps": cfg.stall_handover_steps,
         "trained_on": pack.id in policy.robots_trained,
     })
     trajectories = _trajectories(recorder, all_env, all_ep, full)

@@ -12,6 +12,7 @@ from typing import Any
 from tscli.env.actions import ACTION_BASES, ACTION_CURVES
 from tscli.env.config import EVENT_KINDS
 from tscli.env.safety_filter import SAFETY_FILTER_MODES
+from tscli.env.config import STALL_HANDOVER_MODES
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
 from tscli.recipe.toml_text import toml_value
@@ -119,6 +120,12 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
               'env.action_probe_toward = "clipped"')
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
     c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
+    c.one_of("env.stall_handover", env.stall_handover, STALL_HANDOVER_MODES)
+    c.at_least("env.stall_handover_steps", env.stall_handover_steps, 1, 20)
+    if env.stall_handover in ("eval", "always") and env.action_base == "none":
+        c.add("env.stall_handover", f"= {toml_value(env.stall_handover)} hands a stalled episode over to the base "
+              'step of a residual policy, and env.action_base = "none"',
+              'set env.action_base = "joint_path" (or "straight"), or env.stall_handover = "off"')
     c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
     if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
         c.add("env.safety_filter", f"= {toml_value(env.safety_filter)} needs probe steps to fall back on, and no "

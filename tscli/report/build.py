@@ -57,7 +57,8 @@ def figure_dir(report_path: Path) -> Path:
     return report_path.parent / f"{report_path.stem}-figures"
 
 
-OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg", "env.safety_filter")
+OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg", "env.safety_filter", "env.stall_handover",
+                    "env.stall_handover_steps")
 """An eval that overrides one of these is not the recipe's own (its file name has a suffix)."""
 
 

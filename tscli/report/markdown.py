@@ -113,11 +113,12 @@ def feasibility_section(robots: dict) -> str:
     rows = [(rid, r["episodes"], pct(r["success_rate"]), pct(r["collision_rate"]), pct(r["self_collision_rate"]),
              pct(r["obstacle_collision_rate"]), pct(r["tool_collision_rate"]), pct(r["ik_failure_rate"]),
              pct(r["workspace_violation_rate"]), pct(r["joint_limit_rate"]), pct(r["time_out_rate"]),
-             pct(r["safety_filter_rate"]) if r.get("safety_filter") else "off")
+             pct(r["safety_filter_rate"]) if r.get("safety_filter") else "off",
+             pct(r["stall_handover_rate"]) if r.get("stall_handover") else "off")
             for rid, r in robots.items()]
     return table(("robot", "episodes", "success", "any collision", "self collision", "obstacle collision",
                   "tool collision", "IK failure", "workspace violation", "joint limit", "time-out",
-                  "safety filter stepped in"), rows)
+                  "safety filter stepped in", "handed to the base step"), rows)
 
 
 def production_section(robots: dict) -> str:
