@@ -608,14 +608,12 @@ def test_stall_handover_gives_a_stalled_episode_to_the_base_step(registry, hando
     assert (record["length"] >= 6).all()  # not before the stall: 5 steps standing still first
 
 
-def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(registry):
+def _block_the_joint_line(env: ReachEnv) -> None:
+    """One sphere at the wrist half-way along each env's joint line to its goal, clear of the arm now."""
     from tscli.env.scene import joint_path_blocked
 
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path",
-                   stall_handover="always", stall_handover_steps=2, phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     robot = env.robots[0]
     env.obstacles.valid[:] = False
-    # a sphere at the wrist half-way along the joint line to the goal joints, clear of the arm now
     wrist = robot.kinematics.link_poses((env.q[:, :6] + env.goal_q[:, :6]) / 2)[:, -1, :3, 3]
     env.obstacles.valid[:, 0] = True
     env.obstacles.kind[:, 0] = SPHERE
@@ -624,6 +622,16 @@ def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(regist
     env.obstacles.pose[:, 0, :3, 3] = wrist
     assert joint_path_blocked(robot, env.q[:, :6], env.goal_q[:, :6], env.obstacles).all()
     assert not joint_path_blocked(robot, env.q[:, :6], env.q[:, :6], env.obstacles).any()
+
+
+def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(registry):
+    from tscli.env.scene import joint_path_blocked
+
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path", stall_handover="always",
+                   stall_handover_steps=2, stall_handover_branches=0, phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    robot = env.robots[0]
+    env.obstacles.valid[:] = False
+    _block_the_joint_line(env)
     for _ in range(4):
         _, _, done, _ = env.step(_stalling_policy(env))
         assert not done.any()
@@ -631,3 +639,22 @@ def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(regist
     env.obstacles.valid[:] = False  # the line clears: the next stalled step hands over
     env.step(_stalling_policy(env))
     assert env.handed_over.all()
+
+
+def test_stall_handover_takes_another_ik_branch_when_the_line_to_the_goal_is_blocked(registry):
+    from tscli.env.scene import joint_path_blocked
+
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path", stall_handover="always",
+                   stall_handover_steps=2, episode_length=200, phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    _block_the_joint_line(env)
+    first_goal = env.goal_q.clone()
+    for _ in range(3):
+        env.step(_stalling_policy(env))
+    switched = env.handed_over
+    assert switched.sum() >= 2, switched  # these scenes have another branch with a clear line
+    goal = env.goal_q[switched, :6]
+    assert not torch.allclose(goal, first_goal[switched, :6])
+    _, d, a = pose_error(env.robots[0].kinematics.fk(goal), env.target[switched])
+    assert (d <= 2e-3).all() and (a <= math.radians(1.0)).all()  # the new goal still solves the target
+    assert not joint_path_blocked(env.robots[0], env.q[switched, :6], goal, env.obstacles.select(switched.nonzero().flatten()),
+                                  workspace=True).any()

@@ -151,6 +151,8 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
      "needs probe steps"),
     ('[env]\nstall_handover = "on"\n', "env.stall_handover", "not one of off, eval, always"),
     ('[env]\nstall_handover = "eval"\n', "env.stall_handover", 'env.action_base = "none"'),
+    ('[env]\nstall_handover = "eval"\naction_base = "straight"\n', "env.stall_handover", "joint-path base step"),
+    ('[env]\nstall_handover_branches = -1\n', "env.stall_handover_branches", "must be >= 0"),
     ('[env]\nstall_handover_steps = 0\n', "env.stall_handover_steps", "must be >= 1"),
     ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
     ("[env.obstacles]\nmin_count = 4\nmax_count = 3\n", "env.obstacles.min_count", "more than env.obstacles.max_count"),

@@ -139,6 +139,16 @@ HEADER = ("| model | robot | success rate | mean end distance (m) | mean end ang
           "| collision rate | tolerances | episodes | eval file |")
 
 
+def supervision(m: dict) -> str:
+    """What ran beside the policy in an eval: the safety filter, the stall handover, or neither."""
+    on = [name for key, name in (("safety_filter", "safety filter"), ("stall_handover", "stall handover"))
+          if m.get(key)]
+    if on:
+        return " + " + " + ".join(on)
+    off = [name for key, name in (("safety_filter", "safety filter"), ("stall_handover", "stall handover")) if key in m]
+    return f", policy alone (no {', no '.join(off)})" if off else ""
+
+
 def rows() -> list[str]:
     out = [f"| {m} | {r} | {s} | {d} | {a} | {l} | {c} | – | – | Table 4 |" for m, r, s, d, a, l, c in PAPER_ROWS]
     for folder, label in FOLDERS.items():
@@ -147,8 +157,7 @@ def rows() -> list[str]:
             trained = set(doc.get("robots_trained") or [])
             for robot_id, m in doc["robots"].items():
                 seen = "trained on" if robot_id in trained or not trained else "never trained on"
-                how = label + (" + safety filter" if m.get("safety_filter") else
-                               ", policy alone (no safety filter)" if "safety_filter" in m else "")
+                how = label + supervision(m)
                 out.append(
                     f"| {how} | {robot_id} ({seen}) | {m['success_rate']:.4f} | {m['final_distance_m']['mean']:.4f} "
                     f"| {m['final_angle_deg']['mean']:.3f} | {m['episode_length_mean']:.2f} | {m['collision_rate']:.4f} "

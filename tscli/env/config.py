@@ -214,6 +214,10 @@ class EnvConfig:
             poses) would otherwise do so until the time-out. Needs `action_base` other than
             "none"; the eval reports how often it happened.
         stall_handover_steps: the steps without progress after which `stall_handover` acts.
+        stall_handover_branches: where the joint line to the goal joints is blocked, the stall
+            handover tries this many other IK solutions of the target (random seeds, once every
+            `stall_handover_steps` stalled steps) and hands over along the quickest clear line
+            to one of them; 0: it waits for the line to clear.
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -270,6 +274,7 @@ class EnvConfig:
     residual_fade_steps: float = 0.0
     stall_handover: str = "off"
     stall_handover_steps: int = 20
+    stall_handover_branches: int = 8
     obstacle_observations: int = 3
     observe_body_points: bool = False
     scene_diagnostics: bool = False

@@ -30,7 +30,7 @@ from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.goal import GoalJoints
+from tscli.env.goal import GoalJoints, clear_branch
 from tscli.env.limit_margins import observed_limit_margins
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.safety_filter import choose_fallback
@@ -372,20 +372,35 @@ class ReachEnv(VecEnv):
     def _hand_over_stalled(self) -> None:
         """Mark `handed_over` (B,) where the policy has stalled `env.stall_handover_steps` steps and
         the joint-space line from the current joints to the goal joints (what the base step follows)
-        is clear of obstacles and self-collision: a base step into a blocked line ends in a
-        collision where the stalled policy would only time out, so those envs wait (and are
-        checked again each step)."""
-        stalled = (self.steps_without_progress >= self.cfg.stall_handover_steps) & ~self.handed_over
+        is clear of obstacles, self-collision, the floor and the workspace bounds: a base step into
+        a blocked line ends in a
+        collision where the stalled policy would only time out. Where it is blocked, every
+        `stall_handover_steps` stalled steps `env.stall_handover_branches` other IK solutions of
+        the target are tried (`clear_branch`); the quickest with a clear line becomes the goal.
+        Envs with neither stay with the policy and are checked again the next step."""
+        cfg = self.cfg
+        stalled = (self.steps_without_progress >= cfg.stall_handover_steps) & ~self.handed_over
         if not stalled.any():
             return
-        goal_q = self.goal_q if self.goals is not None else self.target_q
-        for robot in self.robots:
+        for r, robot in enumerate(self.robots):
             ids = stalled[robot.envs].nonzero().flatten() + robot.envs.start
             if ids.numel() == 0:
                 continue
             n = robot.kinematics.dof
-            blocked = joint_path_blocked(robot, self.q[ids, :n], goal_q[ids, :n], self.obstacles.select(ids))
+            blocked = joint_path_blocked(robot, self.q[ids, :n], self.goal_q[ids, :n], self.obstacles.select(ids),
+                                         workspace=True)
             self.handed_over[ids[~blocked]] = True
+            retry = ids[blocked & (self.steps_without_progress[ids] % cfg.stall_handover_steps == 0)]
+            if retry.numel() == 0 or cfg.stall_handover_branches == 0:
+                continue
+            max_translation, max_rotation = self._scales()
+            reach = None if self.ik_dt is None else robot.kinematics.velocity.to(self.q.dtype) * self.ik_dt
+            goal, found = clear_branch(robot, self.goals.global_ik[r], self.q[retry, :n], self.target[retry],
+                                       self.obstacles.select(retry), max_translation[retry], max_rotation, reach,
+                                       self.max_episode_length - self.episode_length_buf[retry],
+                                       cfg.stall_handover_branches, self.goal_generator)
+            self.goal_q[retry[found], :n] = goal[found].to(self.goal_q.dtype)
+            self.handed_over[retry[found]] = True
 
     def _safety_fallback(self, events: torch.Tensor, step: torch.Tensor):
         """(fallback, use (B,)) for the envs whose step (B, 6) had an infeasible event (B, 6) and a

@@ -122,10 +122,11 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
     c.one_of("env.stall_handover", env.stall_handover, STALL_HANDOVER_MODES)
     c.at_least("env.stall_handover_steps", env.stall_handover_steps, 1, 20)
-    if env.stall_handover in ("eval", "always") and env.action_base == "none":
-        c.add("env.stall_handover", f"= {toml_value(env.stall_handover)} hands a stalled episode over to the base "
-              'step of a residual policy, and env.action_base = "none"',
-              'set env.action_base = "joint_path" (or "straight"), or env.stall_handover = "off"')
+    c.at_least("env.stall_handover_branches", env.stall_handover_branches, 0, 8)
+    if env.stall_handover in ("eval", "always") and env.action_base != "joint_path":
+        c.add("env.stall_handover", f"= {toml_value(env.stall_handover)} hands a stalled episode over to the "
+              f"joint-path base step, and env.action_base = {toml_value(env.action_base)}",
+              'set env.action_base = "joint_path", or env.stall_handover = "off"')
     c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
     if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
         c.add("env.safety_filter", f"= {toml_value(env.safety_filter)} needs probe steps to fall back on, and no "
