@@ -114,6 +114,23 @@ NOTES = """
   of 0.995: its remaining time-outs (0.65 %) are the deterministic policy overriding the base step
   for the whole episode (drifting away or cycling). Twice the CRX envs (`env.robot_weights =
   [1, 2, 1]`) read 0.9945 / 0.9835 / 0.996, not adopted.
+- **Stall handover** (2026-12-15, session 6; `env.stall_handover = "eval"`,
+  docs/environment.md). The last time-outs were the deterministic policy overriding, for the whole
+  episode, a base step that would have reached the target. After 20 steps without progress the
+  base step now takes over — along a joint line to the goal joints checked clear of obstacles,
+  self-collision, floor and workspace (24 samples), or, where that line is blocked, to the
+  quickest other IK branch of the target with a clear line that fits in the episode (8 global-IK
+  tries). Same weights (it is off in training; the retrained run's weights are bit-identical to
+  the session-5 run's), 2 000 episodes at 5 mm / 2°, eval seeds 1000 / 2000 / 3000, without →
+  with: LR Mate 0.996 / 0.9965 / 0.996 → 0.9975 / 0.9985 / 0.999, CRX 0.9935 / 0.994 / 0.992 →
+  0.997 / 0.9975 / 0.995, GoFa 0.9965 / 0.995 / 0.995 → 0.998 / 0.997 / 0.9965; UR5e 0.9855 →
+  0.995, UR10e 0.9815 → 0.9915 (seed 1000). Handed over: 0.25–0.4 % of the trained robots'
+  episodes, 1.2 % of the URs'. A first version without the line check handed over into obstacles:
+  6 of 15 handed-over CRX episodes collided (collisions 0 → 0.3 %); without the other branches,
+  CRX read 0.9955. Trained with the handover on (`"always"`, two training seeds × three eval
+  seeds) it read the same within noise (CRX 0.9959 against 0.9951, GoFa 0.9968 against 0.9969),
+  so it stays out of training. Rows "+ safety filter" alone are the `-handoveroff` files; "policy
+  alone" rows have neither.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
@@ -128,11 +145,13 @@ NOTES = """
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
 - **Transfer**: the policy trained on the two FANUC arms (joint-path residual actions, safety filter
-  in the eval, `recipes/transfer.toml`) reaches, at 1 cm / 5°, 0.994 on the unseen GoFa, 0.986 on the
-  UR5e and 0.986 on the UR10e (0.9965 / 0.9905 on the trained LR Mate / CRX); at 5 mm / 2° 0.995 /
-  0.986 / 0.9865; without the filter (5 mm / 2°, `-filteroff` files) 0.974 / 0.978 / 0.9765. The
-  best policy, trained on GoFa too, reads 0.985 / 0.9805 on the URs at 1 cm / 5°. The session-4
-  straight-base transfer policy read 0.9705 / 0.980 / 0.971 at 1 cm / 5°.
+  and the stall handover in the eval, `recipes/transfer.toml`) reaches, at 1 cm / 5°, 0.996 on the
+  unseen GoFa, 0.9935 on the UR5e and 0.9945 on the UR10e (0.9985 / 0.996 on the trained LR Mate /
+  CRX); at 5 mm / 2° 0.9985 / 0.992 / 0.993; without the handover (`-handoveroff` files, 5 mm / 2°)
+  0.995 / 0.986 / 0.9865 (at 1 cm / 5°, session 5: 0.994 / 0.986 / 0.986); the policy alone
+  (`-filteroff-handoveroff`) 0.974 / 0.978 / 0.9765. The best policy, trained on GoFa too, reads
+  0.992 / 0.9905 on the URs at 1 cm / 5°. The session-4 straight-base transfer policy read 0.9705 /
+  0.980 / 0.971 at 1 cm / 5°.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
