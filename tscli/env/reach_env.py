@@ -373,11 +373,11 @@ class ReachEnv(VecEnv):
         """Mark `handed_over` (B,) where the policy has stalled `env.stall_handover_steps` steps and
         the joint-space line from the current joints to the goal joints (what the base step follows)
         is clear of obstacles, self-collision, the floor and the workspace bounds: a base step into
-        a blocked line ends in a
-        collision where the stalled policy would only time out. Where it is blocked, every
-        `stall_handover_steps` stalled steps `env.stall_handover_branches` other IK solutions of
-        the target are tried (`clear_branch`); the quickest with a clear line becomes the goal.
-        Envs with neither stay with the policy and are checked again the next step."""
+        a blocked line ends in a collision where the stalled policy would only time out. Where it
+        is blocked, every `stall_handover_steps` stalled steps `env.stall_handover_branches` other
+        IK solutions of the target are tried (`clear_branch`); the quickest with a clear line that
+        fits in the episode becomes the goal. Envs with neither stay with the policy and are
+        checked again the next step."""
         cfg = self.cfg
         stalled = (self.steps_without_progress >= cfg.stall_handover_steps) & ~self.handed_over
         if not stalled.any():
