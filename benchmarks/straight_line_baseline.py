@@ -22,7 +22,7 @@ from tscli.eval.policy import LoadedPolicy
 from tscli.eval.results import evaluate
 from tscli.eval.settings import EvalSettings
 
-KEYS = ("success_rate", "collision_rate", "time_out_rate", "safety_filter_rate", "episode_length_mean")
+KEYS = ("success_rate", "collision_rate", "time_out_rate", "safety_filter_rate", "stall_handover_rate", "episode_length_mean")
 
 
 def straight_line_policy(recipe: Path) -> LoadedPolicy:
@@ -41,8 +41,11 @@ def main() -> None:
                         help="env.action_base: the straight tool path, or the joint-space line to the target's IK solution")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
+    # the stall handover follows the joint line: a straight-line controller runs without it
+    handover = [] if args.base == "joint_path" else ['env.stall_handover="off"']
     settings = EvalSettings(episodes=args.episodes, seed=args.seed,
-                            overrides=[*args.overrides, f'env.action_base="{args.base}"'], record_episodes=0)
+                            overrides=[*args.overrides, f'env.action_base="{args.base}"', *handover],
+                            record_episodes=0)
     doc = evaluate(straight_line_policy(args.recipe), args.robot.split(","), settings)
     for robot_id, m in doc["robots"].items():
         print(json.dumps({"robot": robot_id, "overrides": settings.overrides,
