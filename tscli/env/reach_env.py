@@ -382,6 +382,7 @@ class ReachEnv(VecEnv):
         stalled = (self.steps_without_progress >= cfg.stall_handover_steps) & ~self.handed_over
         if not stalled.any():
             return
+        max_translation, max_rotation = self._scales()
         for r, robot in enumerate(self.robots):
             ids = stalled[robot.envs].nonzero().flatten() + robot.envs.start
             if ids.numel() == 0:
@@ -393,7 +394,6 @@ class ReachEnv(VecEnv):
             retry = ids[blocked & (self.steps_without_progress[ids] % cfg.stall_handover_steps == 0)]
             if retry.numel() == 0 or cfg.stall_handover_branches == 0:
                 continue
-            max_translation, max_rotation = self._scales()
             reach = None if self.ik_dt is None else robot.kinematics.velocity.to(self.q.dtype) * self.ik_dt
             goal, found = clear_branch(robot, self.goals.global_ik[r], self.q[retry, :n], self.target[retry],
                                        self.obstacles.select(retry), max_translation[retry], max_rotation, reach,

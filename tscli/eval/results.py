@@ -109,7 +109,7 @@ def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
     keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
     tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
     filter_changed = "env.safety_filter" in keys
-    handover_changed = bool(keys & {"env.stall_handover", "env.stall_handover_steps"})
+    handover_changed = bool(keys & {"env.stall_handover", "env.stall_handover_steps", "env.stall_handover_branches"})
     for robot_id in doc["robots"]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None

@@ -58,7 +58,7 @@ def figure_dir(report_path: Path) -> Path:
 
 
 OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg", "env.safety_filter", "env.stall_handover",
-                    "env.stall_handover_steps")
+                    "env.stall_handover_steps", "env.stall_handover_branches")
 """An eval that overrides one of these is not the recipe's own (its file name has a suffix)."""
 
 
