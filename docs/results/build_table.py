@@ -129,8 +129,11 @@ NOTES = """
   6 of 15 handed-over CRX episodes collided (collisions 0 → 0.3 %); without the other branches,
   CRX read 0.9955. Trained with the handover on (`"always"`, two training seeds × three eval
   seeds) it read the same within noise (CRX 0.9959 against 0.9951, GoFa 0.9968 against 0.9969),
-  so it stays out of training. Rows "+ safety filter" alone are the `-handoveroff` files; "policy
-  alone" rows have neither.
+  so it stays out of training. Other training seeds of the recipe, with the handover, eval seeds
+  1000 / 2000 / 3000: seed 1 LR Mate 0.9975 / 0.9985 / 0.9985, CRX 0.994 / 0.995 / 0.992, GoFa
+  0.997 / 0.995 / 0.998; seed 2 0.999 / 0.999 / 0.999, 0.9955 / 0.9955 / 0.997, 0.9975 / 0.997 /
+  0.998 (the CRX over 9 evals of 3 training seeds: 0.9954). Rows "+ safety filter" alone are the
+  `-handoveroff` files; "policy alone" rows have neither.
 - **UR collision model fixed (2026-12-15)**: the plugin's capsules followed the DH line; its
   diagonal forearm capsule overlapped the wrist housings (self collision in 44 % of random UR5e
   configurations). The tubes now sit beside the DH line by ur_description's shoulder / elbow
