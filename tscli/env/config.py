@@ -208,16 +208,17 @@ class EnvConfig:
         stall_handover: "off", "eval" or "always" (like `safety_filter`). When on, once the tool
             has made no progress for `stall_handover_steps` steps (no new best distance by 1 mm
             or angle by 0.5°, as `observe_stall` counts) and the joint-space line from the
-            current joints to the goal joints is clear, the base step takes over for the rest of
-            the episode: the residual policy's share is 0. A deterministic policy that overrides
-            a base step that would reach the target (drifting away, or cycling between two
-            poses) would otherwise do so until the time-out. Needs `action_base` other than
-            "none"; the eval reports how often it happened.
+            current joints to the goal joints is clear (obstacles, self-collision, floor,
+            workspace), the base step takes over for the rest of the episode: the residual
+            policy's share is 0. A deterministic policy that overrides a base step that would
+            reach the target (drifting away, or cycling between two poses) would otherwise do so
+            until the time-out. Needs `action_base = "joint_path"`; the eval reports how often it
+            happened.
         stall_handover_steps: the steps without progress after which `stall_handover` acts.
         stall_handover_branches: where the joint line to the goal joints is blocked, the stall
             handover tries this many other IK solutions of the target (random seeds, once every
             `stall_handover_steps` stalled steps) and hands over along the quickest clear line
-            to one of them; 0: it waits for the line to clear.
+            to one of them that fits in the steps left; 0: it waits for the line to clear.
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
