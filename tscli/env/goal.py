@@ -20,6 +20,7 @@ from __future__ import annotations
 import torch
 
 from tscli.collision.obstacles import Obstacles
+from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.scene import joint_line
 from tscli.ik.global_ik import GlobalIK
 from tscli.ik.lm import LMConfig, LMProblem, init_state, lm_solve
@@ -67,7 +68,7 @@ class GoalJoints:
         return goal
 
 
-def clear_branch(robot, global_ik: GlobalIK, q: torch.Tensor, target: torch.Tensor, obstacles: Obstacles,
+def clear_branch(robot: RobotRuntime, global_ik: GlobalIK, q: torch.Tensor, target: torch.Tensor, obstacles: Obstacles,
                  max_translation: torch.Tensor, max_rotation: float, joint_reach: torch.Tensor | None,
                  steps_left: torch.Tensor, tries: int, generator: torch.Generator | None = None
                  ) -> tuple[torch.Tensor, torch.Tensor]:

@@ -10,9 +10,10 @@ one heterogeneous batch for all robots and probes. Two sets, both off by default
   orientation kept (6 probes; about one more IK solve and check per step, at six times the batch);
 - action probes (`env.observe_action_probes`): the last step repeated, and the step straight
   at the target (the pose error clipped to the phase's action scale, the straight-line step
-  with `env.action_probe_toward = "straight"`, or the residual base step with `"base"`) — the two steps the policy is most likely to take
-  next, rotation included; most collisions of the direction-probe policy came from full diagonal
-  steps with a rotation, which no axis probe tries (2 probes).
+  with `env.action_probe_toward = "straight"`, or the residual base step with `"base"`) — the
+  two steps the policy is most likely to take next, rotation included; most collisions of the
+  direction-probe policy came from full diagonal steps with a rotation, which no axis probe tries
+  (2 probes).
 
 Each call keeps what it tried in `last` (`ProbeResult`), which the safety filter
 (`tscli.env.safety_filter`) falls back on.

@@ -185,5 +185,7 @@ def joint_line(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tenso
     s = torch.linspace(0.0, 1.0, samples)
     q = (start_q[:, None] + s[None, :, None] * (target_q - start_q)[:, None]).reshape(B * samples, n)
     report, tool = robot.check(q, obstacles.repeat(samples, interleave=True), scene=True)
-    blocked = (report.collision | report.workspace_violation | report.floor_violation) if workspace else report.collision
+    blocked = report.collision
+    if workspace:
+        blocked = blocked | report.workspace_violation | report.floor_violation
     return blocked.reshape(B, samples).any(dim=1), tool.reshape(B, samples, 4, 4)

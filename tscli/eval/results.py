@@ -114,7 +114,9 @@ def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None
         safety_filter = bool(m.get("safety_filter")) if filter_changed else None
-        handover = (int(m.get("stall_handover_steps", 0)) if m.get("stall_handover") else 0) if handover_changed else None
+        handover = None
+        if handover_changed:
+            handover = int(m.get("stall_handover_steps", 0)) if m.get("stall_handover") else 0
         path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance, safety_filter,
                                                          handover)
         atomic_write_text(path, dumps(one_robot(doc, robot_id)))
