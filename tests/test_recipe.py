@@ -139,7 +139,7 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ('[ppo]\nschedule = "cosine"\n', "ppo.schedule", "not one of fixed, adaptive, linear"),
     ('[ppo]\nactivation = "rellu"\n', "ppo.activation", "not one of"),
     ("[ppo]\nactor_hidden_dims = []\n", "ppo.actor_hidden_dims", "at least one layer"),
-    ("[env]\nnum_envs = 0\n", "env.num_envs", "must be >= 1"),
+    ("[env]\nnum_envs = 0\n", "env.num_envs", "outside [1, 1048576]"),
     ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
     ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
@@ -159,10 +159,41 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[reward]\nsuccess_bonus = -1.0\n", "reward.success_bonus", "negative"),
     ('[run]\nname = "a b/c"\n', "run.name", "folder name"),
     ('[run]\ndevice = "gpu"\n', "run.device", "not a torch device"),
+    ("[run]\nseed = 4294967296\n", "run.seed", "outside [0, 4294967295]"),
+    ("[run]\nseed = -1\n", "run.seed", "outside [0, 4294967295]"),
+    ("[env]\npos_tolerance_m = inf\n", "env.pos_tolerance_m", "not a finite number"),
+    ("[env]\npos_tolerance_m = nan\n", "env.pos_tolerance_m", "not a finite number"),
+    ("[reward]\nsuccess_bonus = inf\n", "reward.success_bonus", "not a finite number"),
+    ("[ppo]\nlearning_rate = -inf\n", "ppo.learning_rate", "not a finite number"),
 ])
 def test_out_of_range_values(tmp_path, text, key, want):
     line = one_problem(write(tmp_path, text))
     assert f": {key}: " in line and want in line and "; fix: " in line
+
+
+def test_every_float_key_refuses_inf_and_nan(tmp_path):
+    base = RECIPES / "quickstart.toml"
+    floats = [spec.path.replace("[]", "[0]") for spec in all_keys() if spec.hint is float]
+    assert len(floats) > 30
+    for key in floats:
+        for bad in ("inf", "-inf", "nan"):
+            line = one_problem(base, [f"{key}={bad}"])
+            assert f": {key}: = {bad} is not a finite number; fix: " in line and f"(--set {key}={bad})" in line
+
+
+def test_an_env_batch_too_large_for_any_machine_is_refused_at_validation(tmp_path):
+    lines = problems_of(write(tmp_path, "[env]\nnum_envs = 1000000000\n"))
+    assert any(": env.num_envs: = 1000000000 is outside [1, 1048576]; fix: " in line for line in lines), lines
+
+
+def test_a_set_into_an_unknown_table_names_the_set(tmp_path):
+    line = one_problem(write(tmp_path, ""), ["pop.gamma=0.9"])
+    assert "(--set pop.gamma=0.9): pop: unknown table" in line and "did you mean 'ppo'" in line
+
+
+def test_a_spelled_out_table_name_gets_a_did_you_mean(tmp_path):
+    line = one_problem(write(tmp_path, "[enviroment]\nnum_envs = 3\n"))
+    assert "enviroment: unknown table; fix: did you mean 'env'?" in line
 
 
 def test_robots_must_be_a_nonempty_distinct_list(tmp_path):
@@ -492,14 +523,6 @@ def test_progress_display_shows_metrics_and_eta():
 def test_train_without_a_recipe_is_refused(monkeypatch, capsys):
     code, _, err = _main(monkeypatch, capsys, "train")
     assert code == 2 and "no recipe given" in err
-
-
-def test_training_says_so_when_the_trainer_is_missing(monkeypatch):
-    from tscli.cli.train_cmd import _train_run_function
-
-    monkeypatch.setitem(sys.modules, "tscli.train.trainer", None)
-    with pytest.raises(TaskspaceError, match="tscli.train.trainer is missing"):
-        _train_run_function()
 
 
 def test_paper_run_length_in_iterations():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import typing
 from typing import Any
 
@@ -22,6 +23,8 @@ _INVALID = object()
 def _suggest(key: str, table: str, valid: list[str]) -> str:
     """The fix for an unknown key: the closest key of the table, or where a key of that name lives."""
     close = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
+    if not close:  # an abbreviation spelled out: [enviroment] for [env]
+        close = [name for name in valid if len(name) >= 3 and key.lower().startswith(name)][:1]
     prefix = f"{table}." if table else ""
     if close:
         return f"did you mean '{prefix}{close[0]}'?"
@@ -70,6 +73,10 @@ def convert_value(value: Any, hint: Any, path: str, default: Any, problems: list
         return wrong()
     if hint is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                problems.append(Problem(path, f"= {toml_value(value)} is not a finite number",
+                                        f"write a finite number, e.g. {_example(path, hint, default)}"))
+                return _INVALID
             return float(value)
         return wrong()
     if hint is str:

@@ -45,7 +45,8 @@ def raise_problems(problems: list[Problem], source: str, origins: dict[str, str]
     origins = origins or {}
     lines = []
     for problem in problems:
-        origin = next((f"--set {arg}" for path, arg in origins.items() if is_under(problem.key, path)), "")
+        origin = next((f"--set {arg}" for path, arg in origins.items()
+                       if is_under(problem.key, path) or is_under(path, problem.key)), "")
         lines.append(problem.line(source, origin))
     count = f"{len(lines)} problem" + ("s" if len(lines) > 1 else "")
     raise RecipeError(f"invalid recipe {source} ({count}):\n" + "\n".join(lines), lines)

@@ -23,8 +23,19 @@ OBSTACLE_KINDS = ("box", "sphere", "cylinder")
 MODES = ("kinematic", "dynamic")
 """Env modes: the robot takes the IK solution, or PyBullet position control tracks it."""
 
+SEED_MAX = 2**32 - 1
+"""Largest seed: numpy's legacy seeding (which training seeds too) takes 32-bit seeds."""
+
+NUM_ENVS_MAX = 1 << 20
+"""Largest env batch a recipe may ask for; the trainer also checks the memory it needs before allocating."""
+
 _NAME = re.compile(r"^[A-Za-z0-9._-]*$")
 _DEVICE = re.compile(r"^(cpu|cuda(:\d+)?)$")
+
+
+def _number(x: float) -> str:
+    """A bound as written in messages: integers in full, floats in %g."""
+    return str(x) if isinstance(x, int) else f"{x:g}"
 
 
 class _Checks:
@@ -48,8 +59,9 @@ class _Checks:
         ok = (value > low if open_low else value >= low) and value <= high
         if not ok:
             bracket = "(" if open_low else "["
-            self.add(key, f"= {toml_value(value)} is outside {bracket}{low:g}, {high:g}]",
-                     f"set a value in {bracket}{low:g}, {high:g}], e.g. {key} = {toml_value(example)}")
+            span = f"{bracket}{_number(low)}, {_number(high)}]"
+            self.add(key, f"= {toml_value(value)} is outside {span}",
+                     f"set a value in {span}, e.g. {key} = {toml_value(example)}")
 
     def one_of(self, key: str, value: str, choices: tuple[str, ...]) -> None:
         if value not in choices:
@@ -69,7 +81,7 @@ def _check_run(c: _Checks, recipe: Recipe) -> None:
     if not _NAME.match(run.name):
         c.add("run.name", f"= {toml_value(run.name)} is not usable in a folder name",
               'use letters, digits, ".", "_" and "-" only, e.g. run.name = "paper-seed1"')
-    c.at_least("run.seed", run.seed, 0, 0)
+    c.within("run.seed", run.seed, 0, SEED_MAX, 0)
     if not run.output_dir.strip():
         c.add("run.output_dir", "is empty", 'name a folder, e.g. run.output_dir = "runs"')
     if not _DEVICE.match(run.device):
@@ -96,7 +108,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
         if any(not w > 0 for w in env.robot_weights):
             c.add("env.robot_weights", f"= {toml_value(env.robot_weights)} has a weight <= 0",
                   "use positive weights (a robot you do not want goes out of env.robots)")
-    c.at_least("env.num_envs", env.num_envs, 1, 64)
+    c.within("env.num_envs", env.num_envs, 1, NUM_ENVS_MAX, 512)
     if env.num_envs >= 1 and robots and env.num_envs < len(robots):
         c.add("env.num_envs", f"= {env.num_envs} is smaller than the {len(robots)} robots in env.robots",
               f"set env.num_envs >= {len(robots)} so that every robot gets an env")
