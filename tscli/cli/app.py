@@ -5,9 +5,8 @@ from __future__ import annotations
 import sys
 
 import typer
-from rich.console import Console
-from rich.markup import escape
 
+from tscli.cli.console import make_console, plain
 from tscli.errors import TaskspaceError
 
 app = typer.Typer(
@@ -17,7 +16,7 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-err_console = Console(stderr=True)
+err_console = make_console(stderr=True)
 
 
 def _register_commands() -> None:
@@ -33,26 +32,40 @@ def _register_commands() -> None:
 _register_commands()
 
 
+INTERRUPTED_EXIT = 130
+"""Exit code after Ctrl-C (128 + SIGINT), also when a command stops cleanly on it (`train`)."""
+
+
 def main() -> None:
-    """Console-script entry: run the app, turning TaskspaceError into one red line and exit 2."""
+    """Console-script entry: run the app, turning TaskspaceError into one red line and exit 2.
+
+    With `standalone_mode=False` click *returns* the code of a `typer.Exit(code)` instead of
+    exiting, so the return value is the exit code; and it turns Ctrl-C into `Abort` (its cause
+    is the KeyboardInterrupt), which exits 130 like a Ctrl-C outside click.
+    """
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)
     except TaskspaceError as exc:
-        err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        err_console.print(f"[bold red]error:[/] {plain(exc)}", highlight=False, soft_wrap=True)
         sys.exit(2)
     except KeyboardInterrupt:
-        err_console.print("[yellow]interrupted[/]")
-        sys.exit(130)
+        err_console.print("[yellow]interrupted[/]", highlight=False)
+        sys.exit(INTERRUPTED_EXIT)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
-    except typer.Abort:
-        err_console.print("[yellow]aborted[/]")
+    except typer.Abort as exc:
+        if isinstance(exc.__cause__, KeyboardInterrupt) or isinstance(exc.__context__, KeyboardInterrupt):
+            err_console.print("[yellow]interrupted[/]", highlight=False)
+            sys.exit(INTERRUPTED_EXIT)
+        err_console.print("[yellow]aborted[/]", highlight=False)
         sys.exit(1)
     except Exception as exc:  # click usage errors carry their own exit code
         if isinstance(exc, _click_exception()):
             exc.show()
             sys.exit(exc.exit_code)
         raise
+    if isinstance(code, int) and code:
+        sys.exit(code)
 
 
 def _click_exception() -> type:

@@ -6,16 +6,15 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from tscli.cli.console import make_console
 from tscli.cli.eval_table import robot_table
-from tscli.errors import TaskspaceError
-from tscli.eval.settings import DEFAULT_SEED, EvalSettings
+from tscli.eval.settings import DEFAULT_SEED, SEED_MAX, EvalSettings
 from tscli.robots.registry import discover
 
-console = Console()
+console = make_console()
 
 
 def robot_list(robot: str, registry) -> list[str]:
@@ -44,7 +43,8 @@ def eval_command(
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH",
                                               help="A TorchScript export (.pt) or an rsl-rl checkpoint (RUN/checkpoints/model_<i>.pt)."),
     episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per robot."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Scene seed (start pool, targets, obstacles)."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX,
+                             help="Scene seed (start pool, targets, obstacles), 0 to 2^32 - 1."),
     json_out: Optional[Path] = typer.Option(None, "--json", metavar="OUT", help="Also write the results as JSON to OUT."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
                                              help="Override a key of the policy's recipe (repeatable), e.g. --set env.episode_length=200."),
@@ -52,14 +52,20 @@ def eval_command(
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
 ) -> None:
     """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
-    from tscli.eval.results import evaluate, save_in_run, write_eval_json  # torch and the env: imported on use
+    from tscli.eval.output import check_output_file, check_writable_folder
+    from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
     from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
 
-    if json_out is not None and json_out.exists() and not force:
-        raise TaskspaceError(f"{json_out} exists; fix: pass --force to overwrite it, or choose another --json path")
+    if json_out is not None:  # every output is checked before the evaluation starts
+        check_output_file(json_out, "--json", force, example="eval.json")
     registry = discover(robot_path or ())
     robots = robot_list(robot, registry)
     choice = choose_policy(run, checkpoint)
+    run_dir = choice.policy.run_dir
+    save_run = run_dir is not None and Path(run_dir).resolve() != SHARED_POLICY_DIR
+    if save_run:
+        check_writable_folder(Path(run_dir) / EVAL_DIR, f"the eval is saved in {Path(run_dir) / EVAL_DIR}",
+                              "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
     with Progress(TextColumn("[bold]{task.fields[robot]}[/]"), BarColumn(), MofNCompleteColumn(),
@@ -79,8 +85,7 @@ def eval_command(
             progress.console.print(f"  {result.wall_time_s:.1f} s, {result.env_steps:,} env steps", style="dim")
 
         doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result)
-    run_dir = choice.policy.run_dir
-    if run_dir is not None and Path(run_dir).resolve() != SHARED_POLICY_DIR:
+    if save_run:
         for path in save_in_run(doc, run_dir):
             console.print(f"saved {escape(str(path))}", highlight=False)
     if json_out is not None:

@@ -8,13 +8,18 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
+from tscli.cli.console import make_console
 from tscli.errors import TaskspaceError
+from tscli.eval.settings import SEED_MAX
 from tscli.robots.registry import get_pack
 
-console = Console()
+console = make_console()
+
+UNSOLVED_EXIT = 1
+"""Exit code when a pose is not solved (unless --allow-unsolved)."""
 
 
 def ik_command(
@@ -26,11 +31,16 @@ def ik_command(
         None, "--poses", help='JSON file: a list of {"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}.'
     ),
     link: Optional[str] = typer.Option(None, "--link", help="Frame the poses are for (default: the pack's tool link)."),
-    seed: int = typer.Option(0, "--seed", help="Random seed of the restarts."),
+    seed: int = typer.Option(0, "--seed", min=0, max=SEED_MAX, help="Random seed of the restarts (0 to 2^32 - 1)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one entry per pose, in order."),
+    allow_unsolved: bool = typer.Option(False, "--allow-unsolved",
+                                        help="Exit 0 even if a pose is not solved (default: exit 1)."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
 ) -> None:
-    """Solve inverse kinematics (random restarts, joint limits enforced) for target poses."""
+    """Solve inverse kinematics (random restarts, joint limits enforced) for target poses.
+
+    Exits 1 when a pose is not solved (the results are printed all the same), unless --allow-unsolved.
+    """
     from tscli.ik.user_poses import check_pose, read_pose_file, solve_poses  # torch: only when run
 
     if (pose is None) == (poses is None):
@@ -42,11 +52,14 @@ def ik_command(
         positions, quats = read_pose_file(poses)
     pack = get_pack(robot, robot_path or ())
     solutions = solve_poses(pack, positions, quats, link=link, seed=seed)
+    failed = sum(not s.converged for s in solutions)
     if as_json:
         print(json.dumps([s.to_json() for s in solutions], indent=2))
+        if failed and not allow_unsolved:
+            raise typer.Exit(UNSOLVED_EXIT)
         return
     frame = link or pack.tool_link
-    table = Table(title=f"IK for {pack.id} ({frame} in {pack.base_link})")
+    table = Table(title=escape(f"IK for {pack.id} ({frame} in {pack.base_link})"))
     table.add_column("#", justify="right")
     table.add_column("converged")
     table.add_column("joints (deg, " + " ".join(pack.joint_names) + ")")
@@ -64,9 +77,11 @@ def ik_command(
             ", ".join(flags) or "-",
         )
     console.print(table)
-    failed = sum(not s.converged for s in solutions)
     if failed:
-        console.print(f"[yellow]{failed} of {len(solutions)} poses not solved[/] (unreachable, or out of joint limits)")
+        console.print(f"[yellow]{failed} of {len(solutions)} poses not solved[/] (unreachable, or out of joint limits)"
+                      + ("" if allow_unsolved else "; exit code 1 (--allow-unsolved: 0)"), highlight=False)
+        if not allow_unsolved:
+            raise typer.Exit(UNSOLVED_EXIT)
 
 
 def register(app: typer.Typer) -> None:

@@ -6,13 +6,13 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 
+from tscli.cli.console import make_console
 from tscli.cli.eval_cmd import describe_choice
-from tscli.eval.settings import DEFAULT_SEED
+from tscli.eval.settings import DEFAULT_SEED, SEED_MAX
 
-console = Console()
+console = make_console()
 
 
 def render_command(
@@ -21,7 +21,7 @@ def render_command(
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose export/policy.pt to use."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH",
                                               help="A TorchScript export or an rsl-rl checkpoint."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Scene seed."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX, help="Scene seed (0 to 2^32 - 1)."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help="Override a recipe key (repeatable)."),
     fps: float = typer.Option(10.0, "--fps", min=0.5, help="GIF frames per second."),
     every: int = typer.Option(1, "--every", min=1, help="Keep every k-th step as a frame."),
@@ -32,15 +32,14 @@ def render_command(
     """Render one evaluation episode (robot, obstacles, target frame, tool path) as an animated GIF."""
     from tscli.errors import TaskspaceError
     from tscli.eval.source import choose_policy
-    from tscli.report.gif import render_episode_gif
+    from tscli.report.gif import check_gif_path, render_episode_gif
     from tscli.robots.registry import discover
 
     try:
         width, height = (int(v) for v in size.lower().split("x"))
     except ValueError:
         raise TaskspaceError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 480x360") from None
-    if out.exists() and not force:
-        raise TaskspaceError(f"{out} exists; fix: pass --force to overwrite it, or -o another file")
+    check_gif_path(out, force)  # before the episode runs
     registry = discover(robot_path or ())
     registry.get(robot)
     choice = choose_policy(run, checkpoint)

@@ -6,12 +6,12 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 
-from tscli.eval.settings import DEFAULT_SEED
+from tscli.cli.console import make_console
+from tscli.eval.settings import DEFAULT_SEED, SEED_MAX
 
-console = Console()
+console = make_console()
 
 
 def report_command(
@@ -20,7 +20,7 @@ def report_command(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing report and its figure folder."),
     episodes: int = typer.Option(100, "--episodes", min=1,
                                  help="Episodes of the short eval run for trained robots that have no RUN/eval/ file."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", help="Seed of that short eval."),
+    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX, help="Seed of that short eval (0 to 2^32 - 1)."),
 ) -> None:
     """Write a markdown report of a run: provenance, Table-4-style results, feasibility, Figs. 6-7, renders."""
     from tscli.errors import TaskspaceError
@@ -37,6 +37,8 @@ def report_command(
     with console.status("writing the report") as status:
         result = write_report(run, out, force=force, seed=seed, short_eval_episodes=episodes,
                               on_status=lambda msg: status.update(msg))
+    for warning in result.warnings:
+        console.print(f"[yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
     if result.ran_eval:
         console.print(f"no eval file for {', '.join(result.ran_eval)}: ran a {episodes}-episode eval and saved it "
                       f"in {escape(str(Path(run) / 'eval'))}/", highlight=False)

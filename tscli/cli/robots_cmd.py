@@ -8,13 +8,13 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
+from tscli.cli.console import make_console
 from tscli.robots.describe import pack_details, pack_summary
 from tscli.robots.registry import discover
 
-console = Console()
+console = make_console()
 RobotPathOption = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs.")
 
 

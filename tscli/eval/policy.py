@@ -23,7 +23,7 @@ import torch
 
 from tscli.env.reach_env import NUM_ACTIONS
 from tscli.eval.errors import EvalError
-from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, RECIPE_FILE, RUN_FILE
+from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, LATEST_CHECKPOINT, RECIPE_FILE, RUN_FILE
 
 POLICY_FILE = f"{EXPORT_DIR}/policy.pt"
 POLICY_META_FILE = f"{EXPORT_DIR}/policy.json"
@@ -65,16 +65,37 @@ class LoadedPolicy:
         return self.module(obs)
 
 
+def checkpoint_hint(run_dir: Path) -> str:
+    """What to do with a run folder that has no export: resume it, evaluate a checkpoint that
+    exists, or (with no checkpoint at all) train again."""
+    run_dir = Path(run_dir)
+    ckpt_dir = run_dir / CHECKPOINT_DIR
+    if (ckpt_dir / LATEST_CHECKPOINT).is_file():
+        return (f"the run has not finished (the export is written at the end); fix: finish it with "
+                f"taskspace train --resume {run_dir}, or pass --checkpoint {ckpt_dir / LATEST_CHECKPOINT}")
+    models = sorted(ckpt_dir.glob("model_*.pt"), key=lambda p: (_iteration(p), p.name)) if ckpt_dir.is_dir() else []
+    if models:
+        return (f"the run has not finished and has no {CHECKPOINT_DIR}/{LATEST_CHECKPOINT} to resume from; "
+                f"fix: pass --checkpoint {models[-1]}")
+    return (f"the run has no checkpoints either (nothing in {ckpt_dir}); fix: train it again with "
+            f"taskspace train {run_dir / RECIPE_FILE}")
+
+
+def _iteration(path: Path) -> int:
+    digits = path.stem.removeprefix("model_")
+    return int(digits) if digits.isdigit() else -1
+
+
 def check_run_folder(run_dir: Path, needed: tuple[str, ...] = RUN_FILES_FOR_EVAL) -> None:
     """Raise EvalError naming the first missing file of `needed` in run folder `run_dir`."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
-        raise EvalError(f"{run_dir}: no such run folder; fix: pass a folder under runs/ (taskspace train writes them)")
+        what = "is a file, not a run folder" if run_dir.exists() else "no such run folder"
+        raise EvalError(f"{run_dir}: {what}; fix: pass a folder under runs/ (taskspace train writes them)")
     for name in needed:
         if not (run_dir / name).is_file():
-            hint = ("the run has not finished (the export is written at the end); fix: finish it with "
-                    f"taskspace train --resume {run_dir}, or pass --checkpoint {run_dir / CHECKPOINT_DIR / 'latest.pt'}"
-                    if name.startswith(EXPORT_DIR) else "fix: pass a complete run folder (runs/<name>-<time>/)")
+            hint = (checkpoint_hint(run_dir) if name.startswith(EXPORT_DIR)
+                    else "fix: pass a complete run folder (runs/<name>-<time>/)")
             raise EvalError(f"run folder {run_dir} is incomplete: {name} is missing; {hint}")
 
 
@@ -83,7 +104,7 @@ def is_torchscript(path: Path) -> bool:
     try:
         with zipfile.ZipFile(path) as zf:
             return any("/code/" in name for name in zf.namelist())
-    except zipfile.BadZipFile:
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError):
         return False
 
 
@@ -105,12 +126,46 @@ def _dims_from_state(state: dict) -> tuple[int | None, int | None]:
 
 
 def _read_meta(run_dir: Path | None) -> dict:
+    """export/policy.json of a run folder ({} when there is none); EvalError if it is unreadable."""
     if run_dir is None or not (run_dir / POLICY_META_FILE).is_file():
         return {}
+    path = run_dir / POLICY_META_FILE
+    fix = "fix: restore it, or delete it (eval then takes the sizes from the weights)"
     try:
-        return json.loads((run_dir / POLICY_META_FILE).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise EvalError(f"{run_dir / POLICY_META_FILE}: unreadable ({exc}); fix: re-export or delete it") from None
+        meta = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{path}: unreadable ({exc}); {fix}") from None
+    if not isinstance(meta, dict):
+        raise EvalError(f"{path}: expected a JSON object, got {type(meta).__name__}; {fix}")
+    for key in ("observation_dim", "action_dim"):
+        if key in meta and (not isinstance(meta[key], int) or isinstance(meta[key], bool) or meta[key] < 1):
+            raise EvalError(f"{path}: {key} = {meta[key]!r} is not a positive integer; {fix}")
+    for key in ("robots_trained", "observation_terms"):
+        if key in meta and not (isinstance(meta[key], list) and all(isinstance(v, str) for v in meta[key])):
+            raise EvalError(f"{path}: {key} must be a list of strings, got {meta[key]!r}; {fix}")
+    return meta
+
+
+ACCEPTED = ("a TorchScript export (RUN/export/policy.pt) or an rsl-rl checkpoint "
+            "(RUN/checkpoints/model_<i>.pt or latest.pt)")
+"""What --checkpoint accepts, for error messages."""
+
+
+def _unreadable(path: Path, why: str) -> EvalError:
+    """The error for a policy file that is neither format: what is accepted, what to pass instead."""
+    run_dir = run_folder_of(path)
+    export = run_dir / POLICY_FILE if run_dir is not None else None
+    if export is not None and export.resolve() == path.resolve():  # the run's own export is damaged
+        ckpt_dir = run_dir / CHECKPOINT_DIR
+        models = sorted(ckpt_dir.glob("model_*.pt"), key=lambda p: (_iteration(p), p.name)) if ckpt_dir.is_dir() else []
+        ckpt = ckpt_dir / LATEST_CHECKPOINT if (ckpt_dir / LATEST_CHECKPOINT).is_file() else (models[-1] if models else None)
+        instead = (f"restore it, or evaluate a checkpoint of the run: --checkpoint {ckpt}" if ckpt is not None
+                   else "restore it from a backup, or train the run again")
+    elif export is not None and export.is_file():
+        instead = f"pass --run {run_dir} (its export) or --checkpoint {export}"
+    else:
+        instead = "pass RUN/export/policy.pt of the run that trained it"
+    return EvalError(f"{path}: {why}; eval accepts {ACCEPTED}; fix: {instead}")
 
 
 def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
@@ -118,8 +173,9 @@ def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
     path = Path(path)
     try:
         module = torch.jit.load(str(path), map_location="cpu").eval()
-    except (RuntimeError, ValueError) as exc:
-        raise EvalError(f"{path}: not a loadable TorchScript policy ({str(exc).splitlines()[0]})") from None
+    except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, OSError, ... on a bad file
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise _unreadable(path, f"not a loadable TorchScript policy, truncated or corrupt? ({first})") from None
     obs_dim, act_dim = _dims_from_state(module.state_dict())
     run_dir = run_dir if run_dir is not None else run_folder_of(path)
     meta = _read_meta(run_dir) if run_dir is not None and path.resolve() == (run_dir / POLICY_FILE).resolve() else {}
@@ -139,22 +195,25 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
+    from tscli.eval.recipe_for_eval import check_run_recipe
     from tscli.recipe.load import load_recipe
     from tscli.recipe.rsl_rl_config import OBS_GROUP, to_rsl_rl_config
 
     path = Path(path)
     try:
         state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # torch raises many kinds on a corrupt file
-        raise EvalError(f"{path}: cannot read the checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
-    if not isinstance(state, dict) or "actor_state_dict" not in state:
-        raise EvalError(f"{path}: neither a TorchScript policy nor an rsl-rl checkpoint (no actor_state_dict); "
-                        f"fix: pass RUN/export/policy.pt or RUN/checkpoints/model_<i>.pt")
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds on a corrupt file
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise _unreadable(path, f"cannot be read as a checkpoint, truncated or corrupt? ({type(exc).__name__}: "
+                                f"{first})") from None
+    if not isinstance(state, dict) or not isinstance(state.get("actor_state_dict"), dict):
+        raise _unreadable(path, "neither a TorchScript policy nor an rsl-rl checkpoint (no actor_state_dict)")
     run_dir = run_folder_of(path)
     if run_dir is None:
         raise EvalError(f"{path}: an rsl-rl checkpoint needs the {RECIPE_FILE} of its run folder (actor layout and "
                         f"env settings), looked in {path.parent} and {path.parent.parent}; fix: keep it in "
                         f"RUN/{CHECKPOINT_DIR}/ or pass RUN/export/policy.pt")
+    check_run_recipe(run_dir / RECIPE_FILE)
     recipe = load_recipe(run_dir / RECIPE_FILE)
     actor_state = state["actor_state_dict"]
     obs_dim, act_dim = _dims_from_state(actor_state)
@@ -179,24 +238,52 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
                         observation_terms=tuple(meta.get("observation_terms", ())))
 
 
+FOREIGN_SUFFIXES = {".onnx": "an ONNX export (for deployment; taskspace evaluates with torch)",
+                    ".json": "a JSON file", ".toml": "a TOML file", ".jsonl": "a JSON-lines log"}
+"""Files --checkpoint is sometimes given by mistake, and what they are."""
+
+
 def load_checkpoint(path: Path) -> LoadedPolicy:
     """A TorchScript `.pt` or an rsl-rl checkpoint, told apart by the archive's contents."""
     path = Path(path)
+    if path.is_dir():
+        what = "a run folder" if (path / RECIPE_FILE).is_file() else "a folder"
+        raise EvalError(f"--checkpoint {path}: {path} is {what}, not a file; fix: pass --run {path}, "
+                        f"or --checkpoint {path / POLICY_FILE}")
     if not path.is_file():
-        raise EvalError(f"{path}: no such checkpoint file; fix: pass RUN/export/policy.pt or RUN/checkpoints/model_<i>.pt")
+        raise EvalError(f"{path}: no such checkpoint file; fix: pass {ACCEPTED}")
+    kind = FOREIGN_SUFFIXES.get(path.suffix.lower())
+    if kind is not None:
+        raise _unreadable(path, f"this is {kind}")
     if is_torchscript(path):
         return load_torchscript(path)
     return load_rsl_rl_checkpoint(path)
 
 
+def read_run_info(run_dir: Path) -> dict:
+    """RUN/run.json as a dict; EvalError naming the file if it is not a readable JSON object."""
+    path = Path(run_dir) / RUN_FILE
+    fix = "fix: restore it from a backup (taskspace train writes it when the run starts and ends)"
+    try:
+        info = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{path}: unreadable ({exc}); {fix}") from None
+    if not isinstance(info, dict):
+        raise EvalError(f"{path}: expected a JSON object, got {type(info).__name__}; {fix}")
+    for key in ("versions", "machine"):
+        if key in info and not isinstance(info[key], dict):
+            raise EvalError(f"{path}: {key} must be an object, got {info[key]!r}; {fix}")
+    if "robots" in info and not (isinstance(info["robots"], list) and all(isinstance(r, str) for r in info["robots"])):
+        raise EvalError(f"{path}: robots must be a list of robot ids, got {info['robots']!r}; {fix}")
+    return info
+
+
 def load_run(run_dir: Path) -> LoadedPolicy:
-    """The exported policy of a finished run folder (raises naming a missing file)."""
+    """The exported policy of a finished run folder (raises naming a missing or unreadable file)."""
     run_dir = Path(run_dir)
     check_run_folder(run_dir)
+    info = read_run_info(run_dir)
     policy = load_torchscript(run_dir / POLICY_FILE, run_dir)
     if not policy.robots_trained:
-        try:
-            policy.robots_trained = tuple(json.loads((run_dir / RUN_FILE).read_text()).get("robots", ()))
-        except (OSError, json.JSONDecodeError):
-            pass
+        policy.robots_trained = tuple(info.get("robots", ()))
     return policy

@@ -3,18 +3,49 @@
 from __future__ import annotations
 
 import copy
+import tomllib
 from pathlib import Path
 from typing import Iterable
 
 from tscli.env.config import EnvConfig
+from tscli.eval.errors import EvalError
+from tscli.recipe.layout import TOP_TABLES
 from tscli.recipe.load import load_recipe, recipe_from_dict
 from tscli.recipe.schema import Recipe
 
 
+def check_run_recipe(path: Path) -> None:
+    """EvalError if a run folder's recipe.toml is cut short.
+
+    A run stores its resolved recipe (every table and key, written atomically, ending in a
+    newline); a copy cut at a line boundary would still be valid TOML and silently fall back to
+    defaults for what is missing. So: it must end with a newline and hold every top-level
+    table. Syntax errors are left to `load_recipe`, which names the line.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise EvalError(f"{path}: cannot read the run's recipe ({exc.strerror or exc})") from None
+    fix = "fix: restore it from a backup (taskspace train writes it when the run starts)"
+    if not data.strip():
+        raise EvalError(f"{path}: the run's resolved recipe is empty; {fix}")
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return  # load_recipe says where
+    missing = [t for t in TOP_TABLES if t not in doc]
+    if missing or not data.endswith(b"\n"):
+        what = f"lacks the table(s) {', '.join(missing)}" if missing else "does not end with a newline"
+        raise EvalError(f"{path}: the run's resolved recipe is cut short (it {what}); {fix}")
+
+
 def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Recipe:
-    """The recipe at `recipe_path` (defaults when None) with `--set` overrides, validated."""
+    """The recipe at `recipe_path` (defaults when None) with `--set` overrides, validated; a run
+    folder's recipe.toml (the only kind a policy names) is checked for truncation first."""
     if recipe_path is None:
         return recipe_from_dict({}, "<recipe defaults>", overrides, default_name="eval")
+    check_run_recipe(recipe_path)
     return load_recipe(recipe_path, overrides)
 
 

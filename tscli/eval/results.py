@@ -19,6 +19,7 @@ import torch
 
 from tscli.eval.errors import EvalError
 from tscli.eval.json_text import dumps
+from tscli.eval.output import check_output_file
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
@@ -103,9 +104,9 @@ def one_robot(doc: dict, robot_id: str) -> dict:
             "timing": {robot_id: doc["timing"].get(robot_id)}}
 
 
-def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
-    """Write one file per robot into RUN/eval/ (same name: overwritten); return the paths."""
-    out = []
+def eval_paths(doc: dict, run_dir: Path) -> dict[str, Path]:
+    """Robot → the file of RUN/eval/ that `save_in_run` writes its part of `doc` to (nothing is written)."""
+    out = {}
     keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
     tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
     filter_changed = "env.safety_filter" in keys
@@ -117,28 +118,39 @@ def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
         handover = None
         if handover_changed:
             handover = int(m.get("stall_handover_steps", 0)) if m.get("stall_handover") else 0
-        path = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance, safety_filter,
-                                                         handover)
+        out[robot_id] = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance,
+                                                                  safety_filter, handover)
+    return out
+
+
+def save_in_run(doc: dict, run_dir: Path) -> list[Path]:
+    """Write one file per robot into RUN/eval/ (same name: overwritten); return the paths."""
+    out = []
+    for robot_id, path in eval_paths(doc, run_dir).items():
         atomic_write_text(path, dumps(one_robot(doc, robot_id)))
         out.append(path)
     return out
 
 
 def write_eval_json(doc: dict, path: Path, force: bool = False) -> Path:
-    """Write the eval document to `path`; refuse to replace an existing file unless `force`."""
-    path = Path(path)
-    if path.exists() and not force:
-        raise EvalError(f"{path} exists; fix: pass --force to overwrite it, or choose another --json path")
+    """Write the eval document to `path`; refuse a folder, or an existing file unless `force`."""
+    path = check_output_file(Path(path), "--json", force, example="eval.json")
     atomic_write_text(path, dumps(doc))
     return path
 
 
 def read_eval_json(path: Path) -> dict:
-    """An eval document written by `write_eval_json` / `save_in_run`."""
+    """An eval document written by `write_eval_json` / `save_in_run` (EvalError naming the file if not)."""
     try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise EvalError(f"{path}: not a readable eval JSON ({exc})") from None
-    if doc.get("schema") != SCHEMA or "robots" not in doc:
-        raise EvalError(f"{path}: not a taskspace eval file (schema {doc.get('schema')!r}, expected {SCHEMA!r})")
+        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise EvalError(f"{path}: not a readable eval JSON ({exc}); fix: delete it, or run the eval again "
+                        f"(taskspace eval --run RUN)") from None
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA or not isinstance(doc.get("robots"), dict):
+        schema = doc.get("schema") if isinstance(doc, dict) else None
+        raise EvalError(f"{path}: not a taskspace eval file (schema {schema!r}, expected {SCHEMA!r} and a "
+                        f"\"robots\" object); fix: delete it, or run the eval again")
+    bad = [rid for rid, r in doc["robots"].items() if not isinstance(r, dict)]
+    if bad:
+        raise EvalError(f"{path}: robots.{bad[0]} is not an object; fix: delete the file, or run the eval again")
     return doc

@@ -27,7 +27,7 @@ from tscli.eval.metrics import robot_metrics
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import robot_env_config
 from tscli.eval.selection import episodes_per_env, select_episodes
-from tscli.eval.settings import EvalSettings
+from tscli.eval.settings import SEED_MAX, EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory, TrajectoryRecorder
 from tscli.recipe.schema import Recipe
 from tscli.robots.pack import RobotPack
@@ -103,6 +103,8 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     n_wanted = int(settings.episodes)
     if n_wanted < 1:
         raise EvalError(f"--episodes must be at least 1, got {n_wanted}")
+    if not 0 <= int(settings.seed) <= SEED_MAX:
+        raise EvalError(f"--seed {settings.seed}: out of range; fix: pass a seed from 0 to {SEED_MAX}")
     num_envs = min(n_wanted, int(settings.max_envs))
     per_env = episodes_per_env(n_wanted, num_envs)
     cfg = robot_env_config(recipe, pack.id, num_envs, settings.seed)

@@ -10,6 +10,10 @@ MAX_EVAL_ENVS = 500
 DEFAULT_SEED = 1000
 """Default evaluation seed: away from the small seeds recipes train with, so scenes are fresh."""
 
+SEED_MAX = 2**32 - 1
+"""Largest scene seed of `eval` / `report` / `render` / `ik --seed` (the range of `run.seed`: numpy's
+legacy seeding takes 32-bit seeds); the CLI refuses others with the valid range."""
+
 
 @dataclass
 class EvalSettings:

@@ -11,15 +11,19 @@ announced in the report.
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 from tscli.eval.errors import EvalError
-from tscli.eval.policy import check_run_folder, load_run
-from tscli.eval.recipe_for_eval import eval_recipe
-from tscli.eval.results import EVAL_DIR, evaluate, read_eval_json, save_in_run
+from tscli.eval.output import check_output_file, check_writable_folder, nearest_existing
+from tscli.eval.policy import check_run_folder, load_run, read_run_info
+from tscli.eval.recipe_for_eval import check_run_recipe, eval_recipe
+from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json
 from tscli.eval.settings import DEFAULT_SEED, EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.recipe.load import load_recipe
@@ -28,6 +32,7 @@ from tscli.report.plots import plot_final_errors, plot_pose_error, plot_training
 from tscli.report.snapshots import render_snapshots
 from tscli.report.training_log import read_training_log
 from tscli.robots.registry import discover
+from tscli.eval.json_text import dumps
 from tscli.train.run_folder import METRICS_FILE, RECIPE_FILE, RUN_FILE, atomic_write_text
 
 REPORT_FILE = "report.md"
@@ -44,12 +49,14 @@ class ReportResult:
         path: the markdown file.
         figures: PNG files (in the figure folder next to it).
         eval_files: eval JSON files used; ran_eval: robots evaluated by the report itself.
+        warnings: damage that was tolerated (a cut-short last line of metrics.jsonl), one sentence each.
     """
 
     path: Path
     figures: list[Path] = field(default_factory=list)
     eval_files: dict[str, Path] = field(default_factory=dict)
     ran_eval: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
 
 def figure_dir(report_path: Path) -> Path:
@@ -76,10 +83,28 @@ def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
     return {rid: (p, d) for rid, (_, p, d) in best.items()}
 
 
+def check_report_paths(run_dir: Path, out: Path | None, force: bool) -> tuple[Path, Path]:
+    """(report file, figure folder) after checking they may be written (EvalError naming the path)."""
+    out = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
+    check_output_file(out, "-o", force, example=REPORT_FILE)
+    figs = figure_dir(out)
+    if figs.exists() and not figs.is_dir():
+        raise EvalError(f"{figs} is a file, but the report's figures go into a folder of that name; fix: move it, "
+                        f"or -o another file")
+    if figs.exists() and not force:
+        raise EvalError(f"{figs} exists; fix: pass --force to overwrite it, or -o another file")
+    return out, figs
+
+
 def write_report(run_dir: Path, out: Path | None = None, force: bool = False, seed: int = DEFAULT_SEED,
                  short_eval_episodes: int = SHORT_EVAL_EPISODES, snapshot_episodes: int = SNAPSHOT_EPISODES,
                  on_status: Status | None = None) -> ReportResult:
     """Write the report of `run_dir` (default RUN/report.md); refuse to overwrite without `force`.
+
+    All or nothing: the inputs (recipe.toml, run.json, metrics.jsonl, eval/*.json) are read and
+    the outputs checked before any work; figures are drawn into a temporary folder, and only
+    when everything succeeded are the short-eval files saved, the figure folder put in place and
+    the markdown written. A failed report leaves nothing behind.
 
     Args:
         snapshot_episodes: recorded evaluation episodes rendered per robot (0: no renders).
@@ -87,61 +112,96 @@ def write_report(run_dir: Path, out: Path | None = None, force: bool = False, se
     status = on_status or (lambda _msg: None)
     run_dir = Path(run_dir)
     check_run_folder(run_dir, (RECIPE_FILE, RUN_FILE, METRICS_FILE))
-    out = Path(out) if out is not None else run_dir / REPORT_FILE
-    figs = figure_dir(out)
-    for existing in (out, figs):
-        if existing.exists() and not force:
-            raise EvalError(f"{existing} exists; fix: pass --force to overwrite it, or -o another file")
-    figs.mkdir(parents=True, exist_ok=True)
+    out, figs = check_report_paths(run_dir, out, force)
+    check_run_recipe(run_dir / RECIPE_FILE)
     recipe = load_recipe(run_dir / RECIPE_FILE)
-    info = json.loads((run_dir / RUN_FILE).read_text())
+    info = read_run_info(run_dir)
     log = read_training_log(run_dir / METRICS_FILE)
-    result = ReportResult(out)
-
     chosen = pick_eval_files(run_dir)
     missing = [rid for rid in recipe.env.robots if rid not in chosen]
+    policy = load_run(run_dir) if missing else None
     if missing:
-        policy = load_run(run_dir)
-        status(f"no eval file for {', '.join(missing)}: running a {short_eval_episodes}-episode eval (seed {seed})")
-        doc = evaluate(policy, missing, EvalSettings(episodes=short_eval_episodes, seed=seed))
-        for path in save_in_run(doc, run_dir):
-            d = read_eval_json(path)
-            rid = next(iter(d["robots"]))
-            chosen[rid] = (path, d)
-        result.ran_eval = missing
-    order = [r for r in recipe.env.robots if r in chosen] + sorted(r for r in chosen if r not in recipe.env.robots)
-    robots = {rid: chosen[rid][1]["robots"][rid] for rid in order}
-    result.eval_files = {rid: chosen[rid][0] for rid in order}
+        check_writable_folder(run_dir / EVAL_DIR, f"the short eval is saved in {run_dir / EVAL_DIR}",
+                              "make the run folder writable, or report a copy of it")
+    result = ReportResult(out, warnings=list(log.warnings))
 
-    status("plotting")
-    title = run_dir.name
-    result.figures.append(plot_training(log, figs / "fig6_training.png", title))
-    result.figures.append(plot_pose_error(log, figs / "fig7_pose_error.png", title, recipe.env.pos_tolerance_m,
-                                          recipe.env.angle_tolerance_deg))
-    details = {rid: r["episodes_detail"] for rid, r in robots.items() if r.get("episodes_detail")}
-    hist = plot_final_errors(details, figs / "final_errors.png", recipe.env.pos_tolerance_m,
-                             recipe.env.angle_tolerance_deg, f"Final errors of the evaluation episodes: {title}")
-    result.figures.append(hist)
-    registry = discover()
-    snapshots: dict[str, Path] = {}
-    for rid, r in robots.items():
-        trajs = [EpisodeTrajectory.from_json(t) for t in r.get("trajectories", [])][:snapshot_episodes]
-        if not trajs or rid not in registry.packs:
-            continue
-        status(f"rendering {rid}")
-        doc = chosen[rid][1]
-        recipe_file = Path(doc.get("recipe") or "-")
-        env_cfg = eval_recipe(recipe_file if recipe_file.suffix == ".toml" and recipe_file.is_file() else None,
-                              doc.get("overrides", [])).env
-        path = render_snapshots(trajs, registry.get(rid), env_cfg, figs / f"snapshots-{rid}.png",
-                                f"{rid}: evaluation episodes (seed {doc['seed']})")
-        if path:
-            snapshots[rid] = path
-            result.figures.append(path)
+    first_new = nearest_existing(out.parent)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp_figs = Path(tempfile.mkdtemp(prefix=f".{figs.name}.", dir=out.parent))
+    try:
+        new_evals: dict[Path, str] = {}
+        if missing:
+            status(f"no eval file for {', '.join(missing)}: running a {short_eval_episodes}-episode eval (seed {seed})")
+            doc = evaluate(policy, missing, EvalSettings(episodes=short_eval_episodes, seed=seed))
+            for rid, path in eval_paths(doc, run_dir).items():
+                new_evals[path] = dumps(one_robot(doc, rid))
+                chosen[rid] = (path, json.loads(new_evals[path]))  # as read back from the file
+            result.ran_eval = missing
+        order = [r for r in recipe.env.robots if r in chosen] + sorted(r for r in chosen if r not in recipe.env.robots)
+        robots = {rid: chosen[rid][1]["robots"][rid] for rid in order}
+        result.eval_files = {rid: chosen[rid][0] for rid in order}
 
-    text = _markdown(run_dir, out, recipe, info, robots, chosen, result, snapshots, log)
-    atomic_write_text(out, text)
+        status("plotting")
+        title = run_dir.name
+        drawn = [plot_training(log, tmp_figs / "fig6_training.png", title),
+                 plot_pose_error(log, tmp_figs / "fig7_pose_error.png", title, recipe.env.pos_tolerance_m,
+                                 recipe.env.angle_tolerance_deg)]
+        details = {rid: r["episodes_detail"] for rid, r in robots.items() if r.get("episodes_detail")}
+        drawn.append(plot_final_errors(details, tmp_figs / "final_errors.png", recipe.env.pos_tolerance_m,
+                                       recipe.env.angle_tolerance_deg,
+                                       f"Final errors of the evaluation episodes: {title}"))
+        registry = discover()
+        snapshots: dict[str, Path] = {}
+        for rid, r in robots.items():
+            trajs = [EpisodeTrajectory.from_json(t) for t in r.get("trajectories", [])][:snapshot_episodes]
+            if not trajs or rid not in registry.packs:
+                continue
+            status(f"rendering {rid}")
+            doc = chosen[rid][1]
+            recipe_file = Path(doc.get("recipe") or "-")
+            env_cfg = eval_recipe(recipe_file if recipe_file.suffix == ".toml" and recipe_file.is_file() else None,
+                                  doc.get("overrides", [])).env
+            path = render_snapshots(trajs, registry.get(rid), env_cfg, tmp_figs / f"snapshots-{rid}.png",
+                                    f"{rid}: evaluation episodes (seed {doc['seed']})")
+            if path:
+                snapshots[rid] = figs / path.name
+                drawn.append(path)
+        result.figures = [figs / p.name for p in drawn]
+        text = _markdown(run_dir, out, recipe, info, robots, chosen, result, snapshots, log)
+
+        for path, eval_text in new_evals.items():  # everything worked: put it in place
+            atomic_write_text(path, eval_text)
+        _replace_folder(tmp_figs, figs)
+        atomic_write_text(out, text)
+    except BaseException:
+        shutil.rmtree(tmp_figs, ignore_errors=True)
+        if first_new != out.parent and first_new.resolve() != out.parent.resolve():
+            _remove_created(out.parent, first_new)
+        raise
     return result
+
+
+def _replace_folder(new: Path, dest: Path) -> None:
+    """Move folder `new` to `dest`, replacing an existing `dest` (renamed aside first, then deleted)."""
+    old = None
+    if dest.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.old.", dir=dest.parent))
+        os.replace(dest, old / dest.name)
+    os.replace(new, dest)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _remove_created(folder: Path, existing: Path) -> None:
+    """Remove the empty folders from `folder` up to (not including) `existing`, made by the failed report."""
+    folder = folder.resolve()
+    existing = existing.resolve()
+    while folder != existing and existing in folder.parents:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+        folder = folder.parent
 
 
 def _rel(path: Path, out: Path) -> str:
@@ -181,7 +241,9 @@ def _markdown(run_dir, out, recipe, info, robots, chosen, result, snapshots, log
               "Tool path: summed tool-origin displacement. Cycle time: per step the slowest joint at its "
               "velocity limit, max_j |Δq_j| / v_max,j, summed over the episode (no acceleration limits: a lower "
               "bound of the motion time).", "", md.production_section(robots), ""]
-    parts += ["## Figures", "", "### Training convergence (Fig. 6 analogue)", "",
+    parts += ["## Figures", ""]
+    parts += [f"Note: {w}." for w in result.warnings] + ([""] if result.warnings else [])
+    parts += ["### Training convergence (Fig. 6 analogue)", "",
               f"![Fig. 6 analogue]({_rel(figs / 'fig6_training.png', out)})", "",
               "### Final pose error during training (Fig. 7 analogue)", "",
               f"![Fig. 7 analogue]({_rel(figs / 'fig7_pose_error.png', out)})", "",

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tscli.eval.errors import EvalError
+from tscli.eval.output import check_output_file
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.eval.runner import evaluate_robot
@@ -37,6 +38,15 @@ class RenderResult:
     metrics: dict
 
 
+def check_gif_path(out: Path, force: bool) -> Path:
+    """`out` if a GIF may be written there (EvalError naming the path if not: a folder, an existing
+    file without force, not .gif, a folder that cannot be written)."""
+    out = Path(out)
+    if not out.is_dir() and out.suffix.lower() != ".gif":
+        raise EvalError(f"-o {out}: the output must be a .gif file; fix: -o {out.with_suffix('.gif')}")
+    return check_output_file(out, "-o", force, example="episode.gif")
+
+
 def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, out: Path, seed: int,
                        overrides: list[str] = (), force: bool = False, width: int = 480, height: int = 360,
                        fps: float = 10.0, every: int = 1) -> RenderResult:
@@ -45,11 +55,7 @@ def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, 
     Args:
         every: keep every this-many-th step as a frame (the start and end frames are always kept).
     """
-    out = Path(out)
-    if out.exists() and not force:
-        raise EvalError(f"{out} exists; fix: pass --force to overwrite it, or -o another file")
-    if out.suffix.lower() != ".gif":
-        raise EvalError(f"{out}: the output must be a .gif file")
+    out = check_gif_path(out, force)
     if every < 1:
         raise EvalError(f"--every must be at least 1, got {every}")
     pack = registry.get(robot_id)

@@ -79,14 +79,32 @@ def _candidates(extra_paths: Iterable[str | Path]) -> Iterable[tuple[str, Path |
             yield f"folder {folder}", folder
 
 
+def _same_folder_key(folder: Path) -> Path:
+    """A pack folder's identity: its resolved path (`P`, `./P/`, a symlink to it are one folder)."""
+    try:
+        return folder.resolve()
+    except OSError:
+        return folder.absolute()
+
+
 def discover(extra_paths: Iterable[str | Path] = ()) -> Registry:
-    """Load every pack that can be found; raise RegistryError if two share one id."""
+    """Load every pack that can be found; raise RegistryError if two different folders share one id.
+
+    A folder reached more than once (`--robot-path P --robot-path ./P/`, `P` both in
+    `TASKSPACE_ROBOT_PATH` and on the command line, an entry point's folder also on the path) is
+    loaded once, from its first (highest-priority) source.
+    """
     registry = Registry()
     sources: dict[str, str] = {}
+    seen: set[Path] = set()
     for source, folder in _candidates(extra_paths):
         if isinstance(folder, Exception):
             registry.broken.append((source, f"{source}: {type(folder).__name__}: {folder}"))
             continue
+        key = _same_folder_key(folder)
+        if key in seen:
+            continue
+        seen.add(key)
         try:
             pack = load_pack(folder, source=source)
         except PackError as exc:
