@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -123,3 +124,146 @@ def test_linear_schedule_decays_to_the_final_rate():
     assert all(a > b for a, b in zip(rates, rates[1:]))
     fixed = recipe_from_dict({"ppo": {"schedule": "fixed"}}, "<test>")
     assert scheduled_learning_rate(fixed, 3) is None
+
+
+def _copy_run(run_dir, tmp_path):
+    import shutil
+
+    return Path(shutil.copytree(run_dir, tmp_path / run_dir.name))
+
+
+def _snapshot_bytes(folder) -> dict:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _resume_cli(capsys, monkeypatch, run_dir) -> tuple[int, str, str]:
+    from conftest import run_main
+
+    return run_main(capsys, monkeypatch, "train", "--resume", run_dir)
+
+
+def test_resume_of_a_finished_run_is_refused_and_changes_nothing(tiny_run, tmp_path, capsys, monkeypatch):
+    run = _copy_run(tiny_run.run_dir, tmp_path)
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and "finished at 23,040 steps; nothing to resume; fix: " in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert _snapshot_bytes(run) == before
+
+
+def test_resume_of_the_published_best_run_is_refused(tmp_path, capsys, monkeypatch):
+    run = _copy_run(Path(__file__).resolve().parents[1] / "docs/results/best", tmp_path)
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and "nothing to resume" in err and _snapshot_bytes(run) == before
+
+
+def _interrupted_run(tmp_path, iterations: int = 2):
+    calls = {"n": 0}
+
+    def interrupt(progress):
+        calls["n"] += 1
+        if calls["n"] == iterations:
+            raise KeyboardInterrupt
+
+    return train_run(tiny_recipe(tmp_path, 48 * 16 * 4), name="split", on_progress=interrupt)
+
+
+@pytest.mark.parametrize("old,new,named", [
+    ("actor_hidden_dims = [64, 64]", "actor_hidden_dims = [32, 32]", "ppo.actor_hidden_dims: [64, 64] → [32, 32]"),
+    ("learning_rate = 0.001", "learning_rate = 0.0003", "ppo.learning_rate: 0.001 → 0.0003"),
+])
+def test_resume_refuses_a_recipe_changed_since_the_checkpoint(tmp_path, capsys, monkeypatch, old, new, named):
+    run = _interrupted_run(tmp_path).run_dir
+    recipe = run / "recipe.toml"
+    assert old in recipe.read_text()
+    recipe.write_text(recipe.read_text().replace(old, new))
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and named in err and "differs from the recipe its checkpoint was trained with" in err, err
+    assert len(err.strip().splitlines()) == 1 and _snapshot_bytes(run) == before
+
+
+def test_resume_of_a_checkpoint_without_its_recipe_names_the_network_keys(tmp_path, capsys, monkeypatch):
+    run = _interrupted_run(tmp_path).run_dir
+    latest = run / CHECKPOINT_DIR / LATEST_CHECKPOINT
+    state = torch.load(latest, weights_only=False)
+    del state["infos"]["taskspace"]["recipe"]  # as checkpoints written before recipes were stored
+    torch.save(state, latest)
+    recipe = run / "recipe.toml"
+    recipe.write_text(recipe.read_text().replace("critic_hidden_dims = [64, 64]", "critic_hidden_dims = [64, 32]"))
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and "networks do not fit this recipe" in err and "ppo.critic_hidden_dims" in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_resume_may_rename_the_run(tmp_path):
+    run = _interrupted_run(tmp_path).run_dir
+    recipe = run / "recipe.toml"
+    recipe.write_text(recipe.read_text().replace('name = "tiny"', 'name = "renamed"'))
+    assert train_run(tiny_recipe(tmp_path, 48 * 16 * 4), resume=run).iterations == 4
+
+
+def test_a_damaged_latest_checkpoint_names_the_last_good_one(tmp_path, capsys, monkeypatch):
+    run = _interrupted_run(tmp_path, iterations=3).run_dir  # save_interval 5: only latest.pt
+    latest = run / CHECKPOINT_DIR / LATEST_CHECKPOINT
+    latest.write_bytes(latest.read_bytes()[:1000])
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and f"{latest}: not a readable checkpoint" in err and "Traceback" not in err, err
+
+
+def test_resume_with_a_damaged_run_json_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    run = _interrupted_run(tmp_path).run_dir
+    (run / "run.json").write_text('{"status": "inter')
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 2 and "run.json: damaged" in err and len(err.strip().splitlines()) == 1, err
+    assert _snapshot_bytes(run) == before
+
+
+def test_cuda_on_a_cpu_only_torch_is_refused_before_a_run_folder_exists(tmp_path, capsys, monkeypatch):
+    from conftest import run_main
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA: the run would train")
+    out = tmp_path / "runs"
+    code, _, err = run_main(capsys, monkeypatch, "train", Path(__file__).resolve().parents[1] / "recipes/quickstart.toml",
+                            "--set", "run.device=cuda", "--set", f"run.output_dir={json.dumps(str(out))}")
+    assert code == 2 and "run.device = 'cuda'" in err and "no usable CUDA device" in err, err
+    assert not out.exists()
+
+
+def test_an_env_batch_larger_than_memory_is_refused_before_allocating(tmp_path, monkeypatch):
+    from tscli.errors import TaskspaceError
+    from tscli.train import trainer
+
+    recipe = tiny_recipe(tmp_path / "runs", 48 * 16 * 4)
+    monkeypatch.setattr(trainer, "_available_memory", lambda: 2**30)
+    recipe.env.num_envs = 100_000
+    with pytest.raises(TaskspaceError, match=r"env.num_envs = 100000 .* needs ~[\d.]+ GiB, and this machine has 1.0 GiB"):
+        train_run(recipe)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_an_unknown_robot_at_train_time_names_the_recipe_and_key(tmp_path):
+    from tscli.errors import TaskspaceError
+
+    recipe = tiny_recipe(tmp_path / "runs", 48 * 16 * 4)
+    recipe.env.robots = ["no_such_robot"]
+    with pytest.raises(TaskspaceError, match=r"^recipe\.toml: env\.robots: .*no_such_robot"):
+        train_run(recipe, recipe_path=Path("recipe.toml"))
+    assert not (tmp_path / "runs").exists()
+
+
+def test_a_failure_during_training_marks_the_run_failed(tmp_path, monkeypatch):
+    from tscli.env.reach_env import ReachEnv as Env
+
+    def broken_step(self, actions):
+        raise FloatingPointError("simulated")
+
+    monkeypatch.setattr(Env, "step", broken_step)
+    with pytest.raises(FloatingPointError):
+        train_run(tiny_recipe(tmp_path, 48 * 16 * 4), name="broken")
+    (run,) = tmp_path.glob("broken-*")
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "failed" and "simulated" in info["error"]

@@ -62,18 +62,6 @@ def _print_dry_run(recipe: Recipe, source: Path) -> None:
                          background_color="default"))
 
 
-def _train_run_function():
-    """The lead's `tscli.train.trainer.train_run`, or a clear error while it does not exist."""
-    try:
-        from tscli.train.trainer import train_run
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("tscli.train"):
-            raise TaskspaceError("training is not available in this build (tscli.train.trainer is missing); "
-                                 "fix: use --dry-run to check a recipe") from None
-        raise
-    return train_run
-
-
 def train(
     recipe_path: Optional[Path] = typer.Argument(None, metavar="RECIPE",
                                                  help="Recipe TOML file, e.g. recipes/quickstart.toml."),
@@ -108,11 +96,15 @@ def train(
         return
 
     from tscli.cli.train_progress import TrainProgress
+    from tscli.train.resume import resume_point
+    from tscli.train.trainer import check_device, check_memory, train_run
 
-    train_run = _train_run_function()
+    check_device(recipe.run.device, str(source))
+    check_memory(recipe, str(source))
+    point = resume_point(resume, recipe) if resume is not None else None
     first_phase = recipe.env.phases[0].name
     with TrainProgress(console, recipe.total_steps, first_phase, every=recipe.run.log_interval) as progress:
-        result = train_run(recipe, source, name=name, resume=resume, on_progress=progress.update)
+        result = train_run(recipe, source, name=name, resume=point, on_progress=progress.update)
     run_dir = getattr(result, "run_dir", None)
     if getattr(result, "interrupted", False):
         console.print(f"[yellow]interrupted[/]: checkpoint written; continue with "

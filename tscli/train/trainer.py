@@ -24,12 +24,13 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from tscli.env.reach_env import ReachEnv
-from tscli.errors import TaskspaceError
-from tscli.recipe.dump import dump_recipe
+from tscli.errors import RegistryError, TaskspaceError
+from tscli.recipe.dump import dump_recipe, recipe_to_dict
 from tscli.recipe.rsl_rl_config import to_rsl_rl_config
 from tscli.recipe.schema import Recipe
 from tscli.robots.registry import discover
 from tscli.train.export import export_policy
+from tscli.train.resume import ResumePoint, remove_partial_writes, resume_point, trim_metrics
 from tscli.train.run_folder import (
     CHECKPOINT_DIR,
     LATEST_CHECKPOINT,
@@ -40,7 +41,6 @@ from tscli.train.run_folder import (
     atomic_write_text,
     new_run_dir,
     provenance,
-    read_json,
     write_json,
 )
 
@@ -81,12 +81,70 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def build_env(recipe: Recipe, robot_path=()) -> ReachEnv:
-    """The env of a recipe, robots resolved through the registry."""
+def build_env(recipe: Recipe, robot_path=(), source: str = "the recipe") -> ReachEnv:
+    """The env of a recipe, robots resolved through the registry.
+
+    Raises:
+        TaskspaceError: a robot of `env.robots` is not registered (naming `source` and the key).
+    """
     registry = discover(robot_path)
-    packs = [registry.get(robot_id) for robot_id in recipe.env.robots]
+    try:
+        packs = [registry.get(robot_id) for robot_id in recipe.env.robots]
+    except RegistryError as exc:
+        raise TaskspaceError(f"{source}: env.robots: {exc}") from None
     recipe.env.seed = recipe.run.seed
     return ReachEnv(recipe.env, packs, device=recipe.run.device)
+
+
+def check_device(device: str, source: str = "the recipe") -> None:
+    """Raise a one-line TaskspaceError when `run.device` names a device this torch build cannot use."""
+    if not device.startswith("cuda"):
+        return
+    if not torch.cuda.is_available():
+        raise TaskspaceError(f"{source}: run.device = {device!r}, and this torch build has no usable CUDA device "
+                             f"(torch {torch.__version__}, cuda {torch.version.cuda or 'none'}); fix: --set run.device=cpu, "
+                             "or install a CUDA build of torch on a machine with an NVIDIA GPU")
+    index = int(device.split(":")[1]) if ":" in device else 0
+    if index >= torch.cuda.device_count():
+        raise TaskspaceError(f"{source}: run.device = {device!r}, and this machine has {torch.cuda.device_count()} "
+                             f"CUDA device(s); fix: use cuda:0 .. cuda:{torch.cuda.device_count() - 1}")
+
+
+ENV_BYTES_PER_ENV = 64 * 1024
+"""Resident memory one env of the reach env takes (robot state, scene, IK and collision buffers):
+the resident-set growth per env between a 512- and a 4096-env env of recipes/best.toml (~37 kB),
+rounded up."""
+
+
+def check_memory(recipe: Recipe, source: str = "the recipe") -> None:
+    """Raise a one-line TaskspaceError when the env and rollout buffer cannot fit in available memory.
+
+    The estimate is ENV_BYTES_PER_ENV per env plus rsl-rl's rollout storage (float32 observations
+    for actor and critic, actions, means, stds, rewards, values, returns, log-probs per sample).
+    """
+    available = _available_memory()
+    if available is None:
+        return
+    obs_guess = 512  # more than any recipe's observation today (61 + 11 K floats)
+    per_sample = 4 * (2 * obs_guess + 3 * 6 + 8)
+    need = recipe.env.num_envs * (ENV_BYTES_PER_ENV + recipe.ppo.num_steps_per_env * per_sample)
+    if need > available:
+        raise TaskspaceError(
+            f"{source}: env.num_envs = {recipe.env.num_envs} with ppo.num_steps_per_env = "
+            f"{recipe.ppo.num_steps_per_env} needs ~{need / 2**30:.1f} GiB, and this machine has "
+            f"{available / 2**30:.1f} GiB available; fix: lower env.num_envs (or ppo.num_steps_per_env)")
+
+
+def _available_memory() -> int | None:
+    """MemAvailable from /proc/meminfo in bytes (None where it cannot be read)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 def _rng_state() -> dict:
@@ -99,12 +157,13 @@ def _set_rng_state(state: dict) -> None:
     random.setstate(state["python"])
 
 
-def _snapshot(runner: OnPolicyRunner, env: ReachEnv, iteration: int) -> dict:
-    """Runner + env + RNG state at an iteration boundary (deep copies: safe to keep)."""
+def _snapshot(runner: OnPolicyRunner, env: ReachEnv, iteration: int, recipe: dict) -> dict:
+    """Runner + env + RNG state and the resolved recipe at an iteration boundary (deep copies)."""
     saved = runner.alg.save()
     saved = torch.load(_to_buffer(saved), weights_only=False)  # deep copy of nested state dicts
     saved["iter"] = iteration
-    saved["infos"] = {"taskspace": {"env": env.state_dict(), "rng": _rng_state(), "iteration": iteration}}
+    saved["infos"] = {"taskspace": {"env": env.state_dict(), "rng": _rng_state(), "iteration": iteration,
+                                    "recipe": recipe}}
     return saved
 
 
@@ -132,27 +191,36 @@ def _iteration_record(iteration: int, env: ReachEnv, metrics: dict, fps: float, 
     }
 
 
-def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None, resume: Path | None = None,
+def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None,
+              resume: Path | ResumePoint | None = None,
               on_progress: ProgressCallback | None = None, robot_path=(), max_iterations: int | None = None
               ) -> TrainResult:
     """Train `recipe`; write the run folder; return where it is and how it ended.
 
     Args:
-        resume: a run folder with `checkpoints/latest.pt`: continue it (the recipe is the run's own).
+        resume: a run folder with `checkpoints/latest.pt` (or its checked `ResumePoint`): continue it
+            with its own recipe, after `resume_point`'s checks.
         on_progress: called after each iteration with a dict (step, total_steps, fps, success_rate,
             final_distance_m, final_angle_deg, phase, iteration, iterations).
         max_iterations: stop after this many iterations of this call (tests; the run stays resumable).
     """
+    resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
+    source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
+    check_device(recipe.run.device, source)
+    if isinstance(resume, ResumePoint):
+        point = resume
+    else:
+        point = resume_point(Path(resume), recipe) if resume is not None else None
+    check_memory(recipe, source)
     if recipe.run.torch_threads > 0:
         torch.set_num_threads(recipe.run.torch_threads)
     seed_everything(recipe.run.seed)
-    env = build_env(recipe, robot_path)
-    if resume is not None:
-        run_dir = Path(resume)
-        checkpoint = run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT
-        if not checkpoint.is_file():
-            raise TaskspaceError(f"{checkpoint}: no checkpoint to resume from; is {run_dir} a run folder?")
-        info = read_json(run_dir / RUN_FILE)
+    env = build_env(recipe, robot_path, source)
+    if point is not None:
+        run_dir = point.run_dir
+        info = point.info
+        remove_partial_writes(run_dir)
+        trim_metrics(run_dir / METRICS_FILE, point.iteration)
     else:
         run_dir = new_run_dir(Path(recipe.run.output_dir), name or recipe.run.name or
                               (recipe_path.stem if recipe_path else "run"))
@@ -168,13 +236,20 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         runner = OnPolicyRunner(env, cfg, log_dir=str(run_dir / "tensorboard"), device=recipe.run.device)
         runner.logger.init_logging_writer()
     start_iteration = 0
-    if resume is not None:
-        state = torch.load(checkpoint, weights_only=False)
-        runner.alg.load(state, None, strict=True)
-        extra = state["infos"]["taskspace"]
+    if point is not None:
+        try:
+            runner.alg.load(point.state, None, strict=True)
+        except (RuntimeError, KeyError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise TaskspaceError(
+                f"{source}: the checkpoint's networks do not fit this recipe ({first}); the network sizes "
+                "(ppo.actor_hidden_dims, ppo.critic_hidden_dims) or the observations (env.*) were changed; fix: "
+                "put them back to resume, or start a new run from the edited recipe") from None
+        extra = point.state["infos"]["taskspace"]
         env.load_state_dict(extra["env"])
         _set_rng_state(extra["rng"])
-        start_iteration = int(extra["iteration"])
+        start_iteration = point.iteration
+    recipe_dict = recipe_to_dict(recipe)
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
     wall_before = float(info.get("wall_time_s", 0.0))
@@ -182,7 +257,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     interrupted = False
     last_metrics: dict = {}
     iteration = start_iteration
-    snapshot = _snapshot(runner, env, iteration)
+    snapshot = _snapshot(runner, env, iteration, recipe_dict)
     obs = env.get_observations()
     runner.alg.train_mode()
     save_interval = max(1, recipe.ppo.save_interval)
@@ -218,7 +293,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
             with open(run_dir / METRICS_FILE, "a") as fh:
                 fh.write(json.dumps(record) + "\n")
             obs = env.get_observations()
-            snapshot = _snapshot(runner, env, iteration)
+            snapshot = _snapshot(runner, env, iteration, recipe_dict)
             if iteration % save_interval == 0 or iteration == stop_at:
                 atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / f"model_{iteration}.pt")
                 atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
@@ -231,6 +306,11 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         interrupted = True
         atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
         iteration = snapshot["iter"]
+    except Exception as exc:
+        info.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
+                     "wall_time_s": wall_before + time.time() - started})
+        write_json(run_dir / RUN_FILE, info)
+        raise
     wall = wall_before + time.time() - started
     finished = iteration >= total_iterations
     if finished:

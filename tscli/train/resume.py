@@ -1,0 +1,197 @@
+"""What `train --resume RUN` checks before it continues a run, and how it repairs the metrics log.
+
+A run is resumable when its `run.json` reads, it has not finished, its newest checkpoint
+(`checkpoints/latest.pt`, or a newer `model_<N>.pt` when the run was killed between the two) loads, and the recipe in `RUN/recipe.toml` trains what the checkpoint was trained with (the
+checkpoint stores its resolved recipe). Keys that do not change the training (`run.name`,
+`run.output_dir`, `run.log_interval`) may differ.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from tscli.errors import TaskspaceError
+from tscli.recipe.dump import recipe_to_dict
+from tscli.recipe.schema import Recipe
+from tscli.recipe.toml_text import toml_value
+from tscli.train.run_folder import (CHECKPOINT_DIR, LATEST_CHECKPOINT, METRICS_FILE, RECIPE_FILE, RUN_FILE,
+                                    atomic_write_text)
+
+UNTRAINED_KEYS = ("run.name", "run.output_dir", "run.log_interval")
+"""Recipe keys a resumed run may change: they name or log the run and do not change what it learns."""
+
+
+@dataclass
+class ResumePoint:
+    """A run folder ready to continue.
+
+    Attributes:
+        run_dir: the run folder.
+        info: its run.json.
+        state: the loaded `checkpoints/latest.pt` (runner, env and RNG state).
+        iteration: the iteration the checkpoint was written after.
+    """
+
+    run_dir: Path
+    info: dict
+    state: dict
+    iteration: int
+
+
+def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
+    """{"ppo": {"gamma": 0.99}, "phases": [{...}]} → {"ppo.gamma": 0.99, "phases[0].name": ...}."""
+    if isinstance(tree, dict):
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(flatten(value, f"{prefix}.{key}" if prefix else key))
+        return out
+    if isinstance(tree, list) and tree and all(isinstance(v, dict) for v in tree):
+        out = {}
+        for i, value in enumerate(tree):
+            out.update(flatten(value, f"{prefix}[{i}]"))
+        return out
+    return {prefix: tree}
+
+
+def recipe_changes(trained: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """ "key: old → new" for every key whose value differs between two resolved recipe dicts."""
+    a, b = flatten(trained), flatten(now)
+    changes = []
+    for key in sorted(set(a) | set(b)):
+        if key in UNTRAINED_KEYS or a.get(key) == b.get(key):
+            continue
+        old = toml_value(a[key]) if key in a else "(absent)"
+        new = toml_value(b[key]) if key in b else "(absent)"
+        changes.append(f"{key}: {old} → {new}")
+    return changes
+
+
+def newest_numbered_checkpoint(run_dir: Path) -> Path | None:
+    """The `model_<N>.pt` with the largest N, or None."""
+    numbered = []
+    for path in (run_dir / CHECKPOINT_DIR).glob("model_*.pt"):
+        match = re.fullmatch(r"model_(\d+)\.pt", path.name)
+        if match:
+            numbered.append((int(match.group(1)), path))
+    return max(numbered)[1] if numbered else None
+
+
+def _number(path: Path) -> int:
+    return int(re.fullmatch(r"model_(\d+)\.pt", path.name).group(1))
+
+
+def load_checkpoint(path: Path) -> dict:
+    """A checkpoint written by the trainer, or a one-line TaskspaceError saying what to do."""
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, OSError ... on damage
+        newest = newest_numbered_checkpoint(path.parent.parent)
+        fix = (f"copy the last good checkpoint over it (e.g. cp {newest} {path})" if newest and newest != path
+               else "the run cannot be continued; start a new run from its recipe.toml")
+        raise TaskspaceError(f"{path}: not a readable checkpoint ({type(exc).__name__}); fix: {fix}") from None
+    infos = state.get("infos") if isinstance(state, dict) else None
+    extra = infos.get("taskspace") if isinstance(infos, dict) else None
+    if not isinstance(extra, dict) or "iteration" not in extra:
+        raise TaskspaceError(f"{path}: not a taskspace training checkpoint (no env state); fix: pass a run folder "
+                             "written by `taskspace train`")
+    return state
+
+
+def read_run_info(run_dir: Path) -> dict:
+    """`RUN/run.json`, or a one-line TaskspaceError when it is missing or damaged."""
+    path = run_dir / RUN_FILE
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TaskspaceError(f"{path}: not found; fix: pass a run folder written by `taskspace train` "
+                             "(runs/<name>-<time>/)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TaskspaceError(f"{path}: damaged ({exc}); fix: restore it from a backup, or start a new run "
+                             f"from {run_dir / RECIPE_FILE}") from None
+    if not isinstance(info, dict):
+        raise TaskspaceError(f"{path}: damaged (not a JSON object); fix: restore it from a backup")
+    return info
+
+
+def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
+    """Check that `run_dir` can be continued with `recipe` (its own recipe.toml, as loaded).
+
+    Raises:
+        TaskspaceError: the run finished, its files are damaged, or the recipe was changed in a
+            key that changes the training (all such keys named, with old and new values).
+    """
+    run_dir = Path(run_dir)
+    info = read_run_info(run_dir)
+    checkpoint = run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT
+    if info.get("status") == "finished":
+        steps = info.get("steps", info.get("total_steps", "?"))
+        steps = f"{steps:,}" if isinstance(steps, int) else steps
+        raise TaskspaceError(
+            f"{run_dir}: finished at {steps} steps; nothing to resume; fix: to train longer, start a new run "
+            f"from its recipe with a larger last until_step, e.g. taskspace train {run_dir / RECIPE_FILE} "
+            f"--set 'phases[{len(recipe.env.phases) - 1}].until_step={2 * recipe.total_steps}'")
+    numbered = newest_numbered_checkpoint(run_dir)
+    if not checkpoint.is_file() and numbered is None:
+        raise TaskspaceError(f"{checkpoint}: no checkpoint to resume from (the run stopped before its first "
+                             f"checkpoint); fix: start it again: taskspace train {run_dir / RECIPE_FILE}")
+    state = load_checkpoint(checkpoint) if checkpoint.is_file() else None
+    if numbered is not None and (state is None or _number(numbered) > int(state["infos"]["taskspace"]["iteration"])):
+        state = load_checkpoint(numbered)  # killed between model_<N>.pt and latest.pt
+    extra = state["infos"]["taskspace"]
+    iteration = int(extra["iteration"])
+    if iteration >= recipe.num_iterations:
+        raise TaskspaceError(
+            f"{run_dir}: its checkpoint is at iteration {iteration} of {recipe.num_iterations}; nothing to resume; "
+            f"fix: to train longer, start a new run with a larger last until_step")
+    trained = extra.get("recipe")
+    if trained is not None:
+        changes = recipe_changes(trained, recipe_to_dict(recipe))
+        if changes:
+            raise TaskspaceError(
+                f"{run_dir / RECIPE_FILE}: differs from the recipe its checkpoint was trained with ("
+                + "; ".join(changes) + "); fix: put those values back to resume, or start a new run from the "
+                f"edited recipe: taskspace train {run_dir / RECIPE_FILE}")
+    return ResumePoint(run_dir, info, state, iteration)
+
+
+def trim_metrics(path: Path, iteration: int) -> int:
+    """Cut `metrics.jsonl` back to the records of iterations 1..`iteration` (atomically).
+
+    A run killed between checkpoints logged iterations that the resumed run trains again, and a
+    kill during a write leaves half a line; both go. Returns the number of lines dropped.
+    """
+    if not path.is_file():
+        return 0
+    kept, dropped = [], 0
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            record = json.loads(line)
+            keep = isinstance(record, dict) and int(record.get("iteration", 0)) <= iteration
+        except (json.JSONDecodeError, TypeError, ValueError):
+            keep = False
+        if keep:
+            kept.append(line)
+        else:
+            dropped += 1
+    if dropped or not path.read_bytes().endswith(b"\n") and kept:
+        atomic_write_text(path, "".join(line + "\n" for line in kept))
+    return dropped
+
+
+def remove_partial_writes(run_dir: Path) -> None:
+    """Delete the temporary files that a killed atomic write leaves (`.latest.pt.k3j_x9ab`)."""
+    names = re.compile(r"\.(run\.json|recipe\.toml|metrics\.jsonl|latest\.pt|model_\d+\.pt)\.[A-Za-z0-9_]{8}")
+    for folder in (run_dir, run_dir / CHECKPOINT_DIR):
+        for tmp in folder.glob(".*"):
+            if tmp.is_file() and names.fullmatch(tmp.name):
+                tmp.unlink(missing_ok=True)
+
+
+__all__ = ["ResumePoint", "resume_point", "trim_metrics", "remove_partial_writes", "recipe_changes",
+           "load_checkpoint", "read_run_info", "METRICS_FILE"]
