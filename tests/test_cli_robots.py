@@ -105,3 +105,42 @@ def test_table_with_robot_path_and_broken_pack(tmp_path):
         assert robot_id in out.stdout
     assert "FANUC LR Mate 200iD/4S" in out.stdout and "550 mm" in out.stdout and "±0.01 mm" in out.stdout
     assert "broken pack" in out.stdout and "robot.urdf" in out.stdout
+
+
+def copy_pack(template_id: str, folder: Path, robot_id: str) -> Path:
+    template = {p.name: p for p in robot_packs.pack_folders()}[template_id]
+    shutil.copytree(template, folder)
+    toml = folder / PACK_FILE
+    toml.write_text(re.sub(r'^id = ".*"$', f'id = "{robot_id}"', toml.read_text(), count=1, flags=re.M))
+    return folder
+
+
+def test_one_folder_given_three_ways_lists_its_pack_once(tmp_path):
+    """TASKSPACE_ROBOT_PATH=P, --robot-path P and --robot-path ./P/: one folder, not a duplicate id."""
+    copy_pack("gofa5", tmp_path / "packs" / "mybot", "mybot")
+    env = dict(os.environ, XDG_DATA_HOME=str(tmp_path / "xdg"), COLUMNS="200", **{PATH_ENV: str(tmp_path / "packs")})
+    out = subprocess.run([sys.executable, "-m", "tscli", "robots", "--json", "--robot-path", "packs",
+                          "--robot-path", "./packs/"], capture_output=True, text=True, env=env, cwd=tmp_path,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    ids = [r["id"] for r in json.loads(out.stdout)["robots"]]
+    assert ids.count("mybot") == 1 and set(BUILTINS) <= set(ids)
+
+
+def test_add_robot_into_a_searched_folder_that_holds_a_pack(tmp_path, capsys, monkeypatch):
+    """Issue 15 row 15: `add-robot --out Q` with Q in TASKSPACE_ROBOT_PATH once Q holds a pack (as after a
+    first add-robot), and `--out` the per-user pack folder once it holds one."""
+    from conftest import run_main
+    from tscli.robots.registry import discover, user_pack_dir
+
+    urdf = {p.name: p for p in robot_packs.pack_folders()}["gofa5"] / "robot.urdf"
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv(PATH_ENV, str(tmp_path / "Q"))
+    copy_pack("gofa5", tmp_path / "Q" / "arm_a", "arm_a")
+    copy_pack("gofa5", user_pack_dir() / "arm_c", "arm_c")
+    for robot_id, out in (("arm_b", tmp_path / "Q"), ("arm_d", user_pack_dir())):
+        code, stdout, err = run_main(capsys, monkeypatch, "add-robot", urdf, "--id", robot_id, "--out", out,
+                                     "--samples", "20")
+        assert code == 0, err
+        assert (out / robot_id / PACK_FILE).is_file()
+    assert {"arm_a", "arm_b", "arm_c", "arm_d"} <= set(discover().packs)

@@ -157,3 +157,39 @@ def test_installed_distribution_entry_point_is_discovered(tmp_path):
     robots = {r["id"]: r for r in json.loads(out.stdout)["robots"]}
     assert robots["fakebot6"]["source"] == "entry point fake (fakebot:pack_folders)"
     assert set(BUILTINS) <= set(robots)
+
+
+# ---------------------------------------------------------------- one folder reached twice (issue 15, row 14)
+
+
+def test_a_folder_reached_twice_is_loaded_once(tmp_path, monkeypatch):
+    folder = tmp_path / "packs"
+    make_pack(folder / "extra_a", "extra_a")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "alias").symlink_to(folder)
+    for extra, env in (([folder, folder], None),                   # --robot-path P --robot-path P
+                       ([folder, "./packs/"], None),               # P and ./P/
+                       ([folder], str(folder)),                    # TASKSPACE_ROBOT_PATH=P and --robot-path P
+                       ([folder, folder / "extra_a"], None),       # the folder of packs and the pack itself
+                       ([tmp_path / "alias", folder], None)):      # a symlink to P
+        if env is None:
+            monkeypatch.delenv(PATH_ENV, raising=False)
+        else:
+            monkeypatch.setenv(PATH_ENV, env)
+        reg = discover(extra)
+        assert reg.packs["extra_a"].source == f"folder {Path(extra[0]) / 'extra_a'}"  # the first source wins
+        assert not reg.broken
+
+
+def test_a_builtin_folder_on_the_search_path_is_not_a_duplicate():
+    reg = discover([TEMPLATE])
+    assert reg.packs["gofa5"].source.startswith("entry point builtin")
+
+
+def test_a_real_clash_names_two_different_folders(tmp_path):
+    one = make_pack(tmp_path / "a" / "twin", "twin")
+    two = make_pack(tmp_path / "b" / "twin", "twin")
+    with pytest.raises(RegistryError) as info:
+        discover([tmp_path / "a", tmp_path / "a", one, tmp_path / "b"])
+    assert str(info.value).startswith(f"two packs have the id 'twin': {one.resolve()} (folder {one}) and "
+                                      f"{two.resolve()} (folder {two});")

@@ -11,7 +11,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from tscli.cli.console import make_console
 from tscli.cli.eval_table import robot_table
-from tscli.eval.settings import DEFAULT_SEED, SEED_MAX, EvalSettings
+from tscli.cli.options import seed_option
+from tscli.eval.settings import DEFAULT_SEED, EvalSettings
 from tscli.robots.registry import discover
 
 console = make_console()
@@ -43,8 +44,7 @@ def eval_command(
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH",
                                               help="A TorchScript export (.pt) or an rsl-rl checkpoint (RUN/checkpoints/model_<i>.pt)."),
     episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per robot."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX,
-                             help="Scene seed (start pool, targets, obstacles), 0 to 2^32 - 1."),
+    seed: int = seed_option(DEFAULT_SEED, "Scene seed (start pool, targets, obstacles)."),
     json_out: Optional[Path] = typer.Option(None, "--json", metavar="OUT", help="Also write the results as JSON to OUT."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
                                              help="Override a key of the policy's recipe (repeatable), e.g. --set env.episode_length=200."),
@@ -68,7 +68,7 @@ def eval_command(
                               "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
-    with Progress(TextColumn("[bold]{task.fields[robot]}[/]"), BarColumn(), MofNCompleteColumn(),
+    with Progress(TextColumn("{task.fields[robot]}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
                   transient=True) as progress:
         tasks: dict[str, int] = {}

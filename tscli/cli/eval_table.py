@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from rich.markup import escape
 from rich.table import Table
 
 
@@ -16,7 +17,7 @@ def _pct(x) -> str:
 def robot_table(robot_id: str, r: dict) -> Table:
     """Table of one robot's eval entry (the JSON dict of `tscli.eval.results.robot_json`)."""
     trained = "trained on" if r.get("trained_on") else "not trained on"
-    table = Table(title=f"{robot_id}: {r['episodes']} episodes ({trained})", title_justify="left")
+    table = Table(title=escape(f"{robot_id}: {r['episodes']} episodes ({trained})"), title_justify="left")
     table.add_column("metric")
     table.add_column("value", justify="right")
     lo, hi = r["success_ci95"]

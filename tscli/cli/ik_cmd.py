@@ -12,8 +12,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from tscli.cli.console import make_console
+from tscli.cli.options import seed_option
 from tscli.errors import TaskspaceError
-from tscli.eval.settings import SEED_MAX
 from tscli.robots.registry import get_pack
 
 console = make_console()
@@ -31,7 +31,7 @@ def ik_command(
         None, "--poses", help='JSON file: a list of {"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}.'
     ),
     link: Optional[str] = typer.Option(None, "--link", help="Frame the poses are for (default: the pack's tool link)."),
-    seed: int = typer.Option(0, "--seed", min=0, max=SEED_MAX, help="Random seed of the restarts (0 to 2^32 - 1)."),
+    seed: int = seed_option(0, "Random seed of the restarts."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one entry per pose, in order."),
     allow_unsolved: bool = typer.Option(False, "--allow-unsolved",
                                         help="Exit 0 even if a pose is not solved (default: exit 1)."),

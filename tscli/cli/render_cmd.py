@@ -10,7 +10,8 @@ from rich.markup import escape
 
 from tscli.cli.console import make_console
 from tscli.cli.eval_cmd import describe_choice
-from tscli.eval.settings import DEFAULT_SEED, SEED_MAX
+from tscli.cli.options import seed_option
+from tscli.eval.settings import DEFAULT_SEED
 
 console = make_console()
 
@@ -21,7 +22,7 @@ def render_command(
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose export/policy.pt to use."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH",
                                               help="A TorchScript export or an rsl-rl checkpoint."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX, help="Scene seed (0 to 2^32 - 1)."),
+    seed: int = seed_option(DEFAULT_SEED, "Scene seed."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help="Override a recipe key (repeatable)."),
     fps: float = typer.Option(10.0, "--fps", min=0.5, help="GIF frames per second."),
     every: int = typer.Option(1, "--every", min=1, help="Keep every k-th step as a frame."),
@@ -44,12 +45,12 @@ def render_command(
     registry.get(robot)
     choice = choose_policy(run, checkpoint)
     console.print(escape(describe_choice(choice)), highlight=False)
-    with console.status(f"running and rendering one {robot} episode (seed {seed})"):
+    with console.status(f"running and rendering one {escape(robot)} episode (seed {seed})"):
         result = render_episode_gif(choice.policy, robot, registry, out, seed, list(set_ or []), force,
                                     width, height, fps, every)
     o = result.trajectory.outcome
     verdict = "success" if o.get("success") else "no success"
-    console.print(f"{robot}: {verdict} after {result.trajectory.steps} steps, final distance "
+    console.print(f"{escape(robot)}: {verdict} after {result.trajectory.steps} steps, final distance "
                   f"{o.get('final_distance_m', float('nan')):.4f} m, angle {o.get('final_angle_deg', float('nan')):.2f}°",
                   highlight=False)
     console.print(f"wrote {escape(str(out))} ({result.frames} frames)", highlight=False)

@@ -9,7 +9,8 @@ import typer
 from rich.markup import escape
 
 from tscli.cli.console import make_console
-from tscli.eval.settings import DEFAULT_SEED, SEED_MAX
+from tscli.cli.options import seed_option
+from tscli.eval.settings import DEFAULT_SEED
 
 console = make_console()
 
@@ -20,7 +21,7 @@ def report_command(
     force: bool = typer.Option(False, "--force", help="Overwrite an existing report and its figure folder."),
     episodes: int = typer.Option(100, "--episodes", min=1,
                                  help="Episodes of the short eval run for trained robots that have no RUN/eval/ file."),
-    seed: int = typer.Option(DEFAULT_SEED, "--seed", min=0, max=SEED_MAX, help="Seed of that short eval (0 to 2^32 - 1)."),
+    seed: int = seed_option(DEFAULT_SEED, "Seed of that short eval."),
 ) -> None:
     """Write a markdown report of a run: provenance, Table-4-style results, feasibility, Figs. 6-7, renders."""
     from tscli.errors import TaskspaceError

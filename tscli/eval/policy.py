@@ -151,6 +151,13 @@ ACCEPTED = ("a TorchScript export (RUN/export/policy.pt) or an rsl-rl checkpoint
 """What --checkpoint accepts, for error messages."""
 
 
+def _first_sentence(exc: BaseException) -> str:
+    """The first sentence of an exception's text (torch appends paragraphs of advice), at most 160 characters."""
+    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    text = text.split(". ")[0].rstrip(".")
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
 def _unreadable(path: Path, why: str) -> EvalError:
     """The error for a policy file that is neither format: what is accepted, what to pass instead."""
     run_dir = run_folder_of(path)
@@ -174,8 +181,7 @@ def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
     try:
         module = torch.jit.load(str(path), map_location="cpu").eval()
     except Exception as exc:  # noqa: BLE001 - torch raises RuntimeError, ValueError, OSError, ... on a bad file
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        raise _unreadable(path, f"not a loadable TorchScript policy, truncated or corrupt? ({first})") from None
+        raise _unreadable(path, f"not a loadable TorchScript policy, truncated or corrupt? ({_first_sentence(exc)})") from None
     obs_dim, act_dim = _dims_from_state(module.state_dict())
     run_dir = run_dir if run_dir is not None else run_folder_of(path)
     meta = _read_meta(run_dir) if run_dir is not None and path.resolve() == (run_dir / POLICY_FILE).resolve() else {}
@@ -203,9 +209,8 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
     try:
         state = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as exc:  # noqa: BLE001 - torch raises many kinds on a corrupt file
-        first = (str(exc).strip().splitlines() or [""])[0]
         raise _unreadable(path, f"cannot be read as a checkpoint, truncated or corrupt? ({type(exc).__name__}: "
-                                f"{first})") from None
+                                f"{_first_sentence(exc)})") from None
     if not isinstance(state, dict) or not isinstance(state.get("actor_state_dict"), dict):
         raise _unreadable(path, "neither a TorchScript policy nor an rsl-rl checkpoint (no actor_state_dict)")
     run_dir = run_folder_of(path)

@@ -19,8 +19,8 @@ def check_run_recipe(path: Path) -> None:
 
     A run stores its resolved recipe (every table and key, written atomically, ending in a
     newline); a copy cut at a line boundary would still be valid TOML and silently fall back to
-    defaults for what is missing. So: it must end with a newline and hold every top-level
-    table. Syntax errors are left to `load_recipe`, which names the line.
+    defaults for what is missing. So: it must be UTF-8 TOML, end with a newline and hold every
+    top-level table.
     """
     path = Path(path)
     try:
@@ -32,8 +32,8 @@ def check_run_recipe(path: Path) -> None:
         raise EvalError(f"{path}: the run's resolved recipe is empty; {fix}")
     try:
         doc = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return  # load_recipe says where
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise EvalError(f"{path}: the run's resolved recipe is damaged (not UTF-8 TOML: {exc}); {fix}") from None
     missing = [t for t in TOP_TABLES if t not in doc]
     if missing or not data.endswith(b"\n"):
         what = f"lacks the table(s) {', '.join(missing)}" if missing else "does not end with a newline"

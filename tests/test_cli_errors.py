@@ -1,0 +1,297 @@
+"""Issue 15 (reliability): exit codes, seed ranges, verbatim error text, output paths checked before the
+work, policy files of the wrong kind, `ik` on unsolved poses.
+
+The CLI runs through `tscli.cli.app.main`, the console script's entry (in-process with `run_main`, or
+as a real process where a signal or the process exit code itself is the point).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import run_main
+from test_eval import tiny_run_dir
+from tscli.robots.registry import PATH_ENV
+
+ROOT = Path(__file__).resolve().parent.parent
+HUGE_SEED = "99999999999999999999"
+EPISODE = ["--episodes", "1", "--set", "env.episode_length=5"]
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    return tiny_run_dir(tmp_path_factory)
+
+
+@pytest.fixture
+def run_copy(tiny_run, tmp_path) -> Path:
+    """A copy of the tiny run without eval/ files or reports."""
+    dst = tmp_path / "runs" / tiny_run.name
+    shutil.copytree(tiny_run, dst, ignore=shutil.ignore_patterns("eval", "report*"))
+    return dst
+
+
+@pytest.fixture(autouse=True)
+def isolated(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
+    monkeypatch.delenv(PATH_ENV, raising=False)
+
+
+def one_line_error(code: int, out: str, err: str) -> str:
+    """The error line of a failed command (asserting: exit != 0, one line on stderr, no traceback)."""
+    assert code != 0, out + err
+    assert "Traceback" not in out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def files_of(folder: Path) -> dict[str, bytes]:
+    """Every file (its bytes) and folder (b"<folder>") under `folder`, by relative path."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes() if p.is_file() else b"<folder>"
+            for p in sorted(folder.rglob("*"))}
+
+
+@contextlib.contextmanager
+def read_only(folder: Path):
+    """Make `folder` one in which no file can be created: mode 0555, and for root (which ignores the
+    mode) also the immutable attribute; the test is skipped where neither works."""
+    folder.chmod(0o555)
+    immutable = False
+    try:
+        if _writable(folder):
+            immutable = bool(shutil.which("chattr")) and subprocess.run(
+                ["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+            if not immutable or _writable(folder):
+                pytest.skip("cannot make a read-only folder here (root without chattr +i)")
+        yield folder
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", str(folder)], check=True)
+        folder.chmod(0o755)
+
+
+def _writable(folder: Path) -> bool:
+    probe = folder / ".probe"
+    try:
+        probe.touch()
+    except OSError:
+        return False
+    probe.unlink()
+    return True
+
+
+@pytest.fixture
+def read_only_dir(tmp_path):
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    with read_only(folder):
+        yield folder
+
+
+# ---------------------------------------------------------------- row 4: exit codes of typer.Exit
+
+
+def test_sigint_during_train_writes_a_checkpoint_and_exits_130(tmp_path):
+    """A real Ctrl-C (SIGINT to the process) once training has logged an iteration."""
+    out_dir = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "tscli", "train", str(ROOT / "recipes" / "quickstart.toml"),
+           "--set", f"run.output_dir={json.dumps(str(out_dir))}", "--set", "env.num_envs=8",
+           "--set", 'env.robots=["crx10ia"]', "--set", "ppo.num_steps_per_env=4", "--set", "ppo.num_mini_batches=1",
+           "--set", "ppo.actor_hidden_dims=[16]", "--set", "ppo.critic_hidden_dims=[16]",
+           "--set", "env.targets.pool_size=64", "--set", "ppo.save_interval=1"]
+    env = dict(os.environ, XDG_DATA_HOME=str(tmp_path / "xdg"), COLUMNS="200")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            logs = list(out_dir.glob("*/metrics.jsonl"))
+            if logs and logs[0].read_text().count("\n") >= 1:
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out + err
+    assert "interrupted" in out and "--resume" in out
+    [run] = list(out_dir.iterdir())
+    assert (run / "checkpoints" / "latest.pt").is_file()
+    assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
+
+
+# ---------------------------------------------------------------- row 11: seeds
+
+
+@pytest.mark.parametrize("args", [
+    ["eval", "--robot", "crx10ia", "--seed", HUGE_SEED],
+    ["eval", "--robot", "crx10ia", "--seed", "-1"],
+    ["render", "--robot", "crx10ia", "-o", "x.gif", "--seed", HUGE_SEED],
+    ["report", "--seed", HUGE_SEED],
+    ["ik", "--robot", "crx10ia", "--pose", "0.5", "0", "0.5", "0", "0", "0", "1", "--seed", HUGE_SEED],
+], ids=["eval", "eval-negative", "render", "report", "ik"])
+def test_seed_out_of_range_is_refused_with_the_range(args, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, *args)
+    line = one_line_error(code, out, err)
+    assert f"--seed {args[-1]}: out of range; fix: pass a seed from 0 to 4294967295" in line
+    assert not list(tmp_path.iterdir())  # nothing written (no x.gif, no runs/)
+
+
+# ---------------------------------------------------------------- row 12: text printed verbatim
+
+
+def test_error_text_with_emoji_codes_and_markup_is_printed_verbatim(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", ":fire:[bold]x.pt")
+    line = one_line_error(code, out, err)
+    assert ":fire:[bold]x.pt: no such checkpoint file" in line and "\N{FIRE}" not in err
+
+
+def test_stdout_prints_paths_with_emoji_codes_verbatim(tmp_path, capsys, monkeypatch):
+    """A non-error console: `robots` lists a broken pack under a folder named :smile:."""
+    import robot_packs
+
+    bad = tmp_path / ":smile:" / "bad"
+    shutil.copytree({p.name: p for p in robot_packs.pack_folders()}["gofa5"], bad)
+    (bad / "robot.urdf").unlink()
+    code, out, err = run_main(capsys, monkeypatch, "robots", "--robot-path", str(tmp_path / ":smile:"))
+    assert code == 0, err
+    flat = "".join(out.split())  # rich wraps long lines
+    assert f"brokenpack(folder{tmp_path}/:smile:/bad)" in flat and "\N{SMILING FACE WITH OPEN MOUTH}" not in out
+
+
+# ---------------------------------------------------------------- rows 16, 17: output paths
+
+
+def test_eval_json_into_a_read_only_folder_fails_before_the_eval(run_copy, read_only_dir, capsys, monkeypatch):
+    before = files_of(run_copy)
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy, *EPISODE,
+                              "--json", read_only_dir / "eval.json")
+    line = one_line_error(code, out, err)
+    assert f"--json {read_only_dir / 'eval.json'}: cannot write in {read_only_dir}" in line
+    assert "success rate" not in out  # refused before the evaluation ran
+    assert files_of(run_copy) == before  # and nothing saved in the run folder
+
+
+def test_eval_json_under_a_file_fails_before_the_eval(run_copy, tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a file, not a folder")
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy, *EPISODE,
+                              "--json", blocker / "eval.json")
+    line = one_line_error(code, out, err)
+    assert f"{blocker} is a file, not a folder" in line and "success rate" not in out
+    assert not (run_copy / "eval").exists()
+
+
+def test_eval_json_that_is_a_folder_is_refused_even_with_force(run_copy, tmp_path, capsys, monkeypatch):
+    folder = tmp_path / "results"
+    folder.mkdir()
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy, *EPISODE,
+                              "--json", folder, "--force")
+    line = one_line_error(code, out, err)
+    assert f"{folder} is a folder" in line and str(folder / "eval.json") in line
+    assert "success rate" not in out and not list(folder.iterdir())
+
+
+def test_eval_into_a_read_only_run_folder_fails_before_the_eval(run_copy, capsys, monkeypatch):
+    """The eval is also saved in RUN/eval/: a run folder that cannot take it is refused up front."""
+    (run_copy / "eval").mkdir()
+    with read_only(run_copy / "eval"):
+        code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy, *EPISODE)
+    line = one_line_error(code, out, err)
+    assert f"the eval is saved in {run_copy / 'eval'}: cannot write in {run_copy / 'eval'}" in line
+    assert "success rate" not in out
+
+
+def test_render_into_a_read_only_folder_fails_before_the_episode(run_copy, read_only_dir, capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--run", run_copy,
+                              "--set", "env.episode_length=5", "-o", read_only_dir / "episode.gif")
+    line = one_line_error(code, out, err)
+    assert f"cannot write in {read_only_dir}" in line and "policy:" not in out  # before the policy was loaded
+
+
+def test_render_to_a_folder_is_refused(run_copy, tmp_path, capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--run", run_copy,
+                              "-o", tmp_path, "--force")
+    line = one_line_error(code, out, err)
+    assert f"{tmp_path} is a folder" in line
+
+
+def test_report_into_a_read_only_folder_fails_before_the_work(run_copy, read_only_dir, capsys, monkeypatch):
+    before = files_of(run_copy)
+    code, out, err = run_main(capsys, monkeypatch, "report", run_copy, "--episodes", "1",
+                              "-o", read_only_dir / "report.md")
+    line = one_line_error(code, out, err)
+    assert f"cannot write in {read_only_dir}" in line
+    assert files_of(run_copy) == before  # no short eval saved, no figures
+
+
+# ---------------------------------------------------------------- row 19 and the hint: policy files
+
+
+def test_onnx_checkpoint_says_what_is_accepted_and_what_to_pass(run_copy, capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia",
+                              "--checkpoint", run_copy / "export" / "policy.onnx")
+    line = one_line_error(code, out, err)
+    assert "ONNX" in line and "TorchScript export (RUN/export/policy.pt)" in line and "rsl-rl checkpoint" in line
+    assert f"fix: pass --run {run_copy}" in line and "Unpickling" not in line
+
+
+def test_truncated_checkpoint_says_what_is_accepted_and_what_to_pass(run_copy, capsys, monkeypatch):
+    ckpt = run_copy / "checkpoints" / "latest.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", ckpt)
+    line = one_line_error(code, out, err)
+    assert "truncated or corrupt" in line and "eval accepts a TorchScript export" in line
+    assert f"--checkpoint {run_copy / 'export' / 'policy.pt'}" in line
+
+
+def test_a_run_folder_given_as_checkpoint_points_to_run(run_copy, capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", run_copy)
+    line = one_line_error(code, out, err)
+    assert f"{run_copy} is a run folder, not a file; fix: pass --run {run_copy}" in line
+
+
+def test_no_export_and_no_checkpoints_suggests_no_missing_file(run_copy, capsys, monkeypatch):
+    shutil.rmtree(run_copy / "export")
+    shutil.rmtree(run_copy / "checkpoints")
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy)
+    line = one_line_error(code, out, err)
+    assert "export/policy.pt is missing" in line and "no checkpoints either" in line
+    assert "latest.pt" not in line and "--resume" not in line
+    assert f"taskspace train {run_copy / 'recipe.toml'}" in line
+
+
+def test_no_export_with_only_numbered_checkpoints_names_the_newest(run_copy, capsys, monkeypatch):
+    shutil.rmtree(run_copy / "export")
+    (run_copy / "checkpoints" / "latest.pt").unlink()
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", run_copy)
+    line = one_line_error(code, out, err)
+    assert f"--checkpoint {run_copy / 'checkpoints' / 'model_3.pt'}" in line and "latest.pt" in line
+    assert "--resume" not in line
+
+
+# ---------------------------------------------------------------- ik
+
+
+def test_ik_exits_1_on_an_unsolved_pose_unless_allowed(capsys, monkeypatch):
+    far = ["ik", "--robot", "crx10ia", "--pose", "5", "0", "0.5", "0", "0", "0", "1"]
+    code, out, err = run_main(capsys, monkeypatch, *far)
+    assert code == 1 and "1 of 1 poses not solved" in out and "Traceback" not in out + err
+    code, out, err = run_main(capsys, monkeypatch, *far, "--json")
+    assert code == 1 and json.loads(out)[0]["converged"] is False
+    code, out, err = run_main(capsys, monkeypatch, *far, "--json", "--allow-unsolved")
+    assert code == 0 and json.loads(out)[0]["converged"] is False
