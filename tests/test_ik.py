@@ -280,7 +280,7 @@ def test_cli_ik_json_pose_file(tmp_path):
     path = tmp_path / "poses.json"
     path.write_text(json.dumps(poses))
     out = run_cli("ik", "--robot", "gofa5", "--poses", str(path), "--json")
-    assert out.returncode == 0, out.stderr
+    assert out.returncode == 1, out.stderr  # one pose is not solved (exit 0 with --allow-unsolved)
     doc = json.loads(out.stdout)
     assert [set(d) for d in doc] == [{"converged", "joints", "position_error_m", "angle_error_rad"}] * 4
     assert [d["converged"] for d in doc] == [True, True, True, False]
