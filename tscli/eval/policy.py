@@ -65,25 +65,33 @@ class LoadedPolicy:
         return self.module(obs)
 
 
-def checkpoint_hint(run_dir: Path) -> str:
-    """What to do with a run folder that has no export: resume it, evaluate a checkpoint that
-    exists, or (with no checkpoint at all) train again."""
-    run_dir = Path(run_dir)
-    ckpt_dir = run_dir / CHECKPOINT_DIR
+def newest_checkpoint(run_dir: Path) -> Path | None:
+    """RUN/checkpoints/latest.pt, else the model_<i>.pt with the largest i, else None."""
+    ckpt_dir = Path(run_dir) / CHECKPOINT_DIR
     if (ckpt_dir / LATEST_CHECKPOINT).is_file():
-        return (f"the run has not finished (the export is written at the end); fix: finish it with "
-                f"taskspace train --resume {run_dir}, or pass --checkpoint {ckpt_dir / LATEST_CHECKPOINT}")
+        return ckpt_dir / LATEST_CHECKPOINT
     models = sorted(ckpt_dir.glob("model_*.pt"), key=lambda p: (_iteration(p), p.name)) if ckpt_dir.is_dir() else []
-    if models:
-        return (f"the run has not finished and has no {CHECKPOINT_DIR}/{LATEST_CHECKPOINT} to resume from; "
-                f"fix: pass --checkpoint {models[-1]}")
-    return (f"the run has no checkpoints either (nothing in {ckpt_dir}); fix: train it again with "
-            f"taskspace train {run_dir / RECIPE_FILE}")
+    return models[-1] if models else None
 
 
 def _iteration(path: Path) -> int:
     digits = path.stem.removeprefix("model_")
     return int(digits) if digits.isdigit() else -1
+
+
+def checkpoint_hint(run_dir: Path) -> str:
+    """What to do with a run folder that has no export: resume it, evaluate a checkpoint that
+    exists, or (with no checkpoint at all) train again. Names only files that exist."""
+    run_dir = Path(run_dir)
+    ckpt = newest_checkpoint(run_dir)
+    if ckpt is not None and ckpt.name == LATEST_CHECKPOINT:
+        return (f"the run has not finished (the export is written at the end); fix: finish it with "
+                f"taskspace train --resume {run_dir}, or pass --checkpoint {ckpt}")
+    if ckpt is not None:
+        return (f"the run has not finished and has no {CHECKPOINT_DIR}/{LATEST_CHECKPOINT} to resume from; "
+                f"fix: pass --checkpoint {ckpt}")
+    return (f"the run has no checkpoints either (nothing in {run_dir / CHECKPOINT_DIR}); fix: train it again "
+            f"with taskspace train {run_dir / RECIPE_FILE}")
 
 
 def check_run_folder(run_dir: Path, needed: tuple[str, ...] = RUN_FILES_FOR_EVAL) -> None:
@@ -163,9 +171,7 @@ def _unreadable(path: Path, why: str) -> EvalError:
     run_dir = run_folder_of(path)
     export = run_dir / POLICY_FILE if run_dir is not None else None
     if export is not None and export.resolve() == path.resolve():  # the run's own export is damaged
-        ckpt_dir = run_dir / CHECKPOINT_DIR
-        models = sorted(ckpt_dir.glob("model_*.pt"), key=lambda p: (_iteration(p), p.name)) if ckpt_dir.is_dir() else []
-        ckpt = ckpt_dir / LATEST_CHECKPOINT if (ckpt_dir / LATEST_CHECKPOINT).is_file() else (models[-1] if models else None)
+        ckpt = newest_checkpoint(run_dir)
         instead = (f"restore it, or evaluate a checkpoint of the run: --checkpoint {ckpt}" if ckpt is not None
                    else "restore it from a backup, or train the run again")
     elif export is not None and export.is_file():
