@@ -1,13 +1,14 @@
-"""What a policy has to beat: the straight-line controller (no learning) in the eval's own scenes.
+"""What a policy has to beat: the joint-path controller (no learning) in the eval's own scenes.
 
-    python benchmarks/straight_line_baseline.py [--recipe recipes/best.toml] [--robot lrmate200id4s,crx10ia,gofa5]
-                                                [--episodes 2000] [--seed 1000] [--set key=value ...]
+    python benchmarks/joint_path_baseline.py [--recipe recipes/best.toml] [--robot lrmate200id4s,crx10ia,gofa5]
+                                             [--episodes 2000] [--seed 1000] [--set key=value ...]
 
-A policy that always outputs zero, evaluated by `tscli.eval` with `env.action_base = "straight"`:
-every step is the straight-line step at the target, so this is the straight-line controller,
-run through exactly the env, scenes (same seed, 500 envs × k episodes), safety filter and
-metrics of `taskspace eval --run RUN` for that recipe. Compare its success with the policy's
-eval JSON of the same recipe and seed. Prints one JSON object per robot.
+A policy that always outputs zero, evaluated by `tscli.eval` with `env.action_base = "joint_path"`:
+every step is the step along the joint-space line to the target's IK solution, so this is the
+joint-path controller, run through exactly the env, scenes (same seed, 500 envs × k episodes),
+safety filter, stall handover and metrics of `taskspace eval --run RUN` for that recipe. Compare
+its success with the policy's eval JSON of the same recipe and seed. Prints one JSON object per
+robot.
 """
 
 from __future__ import annotations
@@ -25,10 +26,10 @@ from tscli.eval.settings import EvalSettings
 KEYS = ("success_rate", "collision_rate", "time_out_rate", "safety_filter_rate", "stall_handover_rate", "episode_length_mean")
 
 
-def straight_line_policy(recipe: Path) -> LoadedPolicy:
+def zero_action_policy(recipe: Path) -> LoadedPolicy:
     """A deterministic zero-action policy that takes its env settings from `recipe`."""
     return LoadedPolicy(module=lambda obs: torch.zeros(obs.shape[0], 6), observation_dim=None, action_dim=6,
-                        source=Path("<straight-line controller>"), kind="scripted", recipe_path=recipe)
+                        source=Path("<joint-path controller>"), kind="scripted", recipe_path=recipe)
 
 
 def main() -> None:
@@ -37,16 +38,11 @@ def main() -> None:
     parser.add_argument("--robot", default="lrmate200id4s,crx10ia,gofa5")
     parser.add_argument("--episodes", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=1000)
-    parser.add_argument("--base", default="straight", choices=("straight", "joint_path"),
-                        help="env.action_base: the straight tool path, or the joint-space line to the target's IK solution")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
-    # the stall handover follows the joint line: a straight-line controller runs without it
-    handover = [] if args.base == "joint_path" else ['env.stall_handover="off"']
     settings = EvalSettings(episodes=args.episodes, seed=args.seed,
-                            overrides=[*args.overrides, f'env.action_base="{args.base}"', *handover],
-                            record_episodes=0)
-    doc = evaluate(straight_line_policy(args.recipe), args.robot.split(","), settings)
+                            overrides=[*args.overrides, 'env.action_base="joint_path"'], record_episodes=0)
+    doc = evaluate(zero_action_policy(args.recipe), args.robot.split(","), settings)
     for robot_id, m in doc["robots"].items():
         print(json.dumps({"robot": robot_id, "overrides": settings.overrides,
                           **{k: m.get(k) for k in KEYS}}))

@@ -187,18 +187,6 @@ def test_docs_list_every_observation_and_reward_term():
         assert f"`{name}`" in doc, name
 
 
-def test_quadratic_action_curve_scales_by_a_times_abs_a(registry):
-    env = make_env(registry, num_envs=3, phases=[PhaseConfig("fine", 0.02, 1.0, 10**9)], action_curve="quadratic")
-    env.cfg.obstacles.max_count = 0
-    before = env.tool[:, :3, 3].clone()
-    action = torch.zeros(3, 6)
-    action[:, 0] = -0.5  # −x by 0.25 × 2 cm
-    env.step(action)
-    moved = env.tool[:, :3, 3] - before
-    ok = env.events[:, :5].sum(1) == 0
-    assert torch.allclose(moved[ok], torch.tensor([-0.005, 0.0, 0.0]).expand_as(moved[ok]), atol=5e-4)
-
-
 def test_proximity_penalty_starts_below_its_distance():
     from tscli.env.config import RewardConfig
     from tscli.env.rewards import StepOutcome, proximity
@@ -207,25 +195,6 @@ def test_proximity_penalty_starts_below_its_distance():
     s = StepOutcome(z, z, z, z, torch.ones(3), {}, z.bool(), clearance=torch.tensor([0.1, 0.025, -0.01]))
     cfg = RewardConfig(proximity=1.0, proximity_distance_m=0.05)
     assert torch.allclose(proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))
-
-
-def test_body_point_observation_is_opt_in_and_follows_the_arm(registry):
-    from tscli.env.observations import BODY_POINT_FEATURES
-
-    plain = make_env(registry, num_envs=6)
-    body = make_env(registry, num_envs=6, observe_body_points=True)
-    K = body.cfg.obstacle_observations
-    width_plain = plain.get_observations()["policy"].shape[1]
-    assert body.get_observations()["policy"].shape[1] == width_plain + BODY_POINT_FEATURES * K
-    for _ in range(3):
-        obs, *_ = body.step(scripted_action(body))
-    # after a step, each valid obstacle's body point is a point of the arm: within reach of the base
-    valid = body.obstacles.valid
-    points = body.obstacle_body_point[valid]
-    assert points.numel() and (points.norm(dim=-1) <= body.reach[:, None].expand_as(valid)[valid] * 1.3).all()
-    state = body.state_dict()
-    del state["obstacle_body_point"]  # a checkpoint of an older version still loads
-    body.load_state_dict(state)
 
 
 def test_joint_path_diagnostic_finds_an_obstacle_on_the_way(registry):
@@ -341,23 +310,6 @@ def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_
     assert (features[:, :2] == 1).all()
 
 
-def test_action_probe_lookahead_of_two_is_the_probe_of_a_step_twice_as_long(registry):
-    """Lookahead k probes exactly what a lookahead-1 probe sees in a phase with k times the step."""
-    def env_with(step: float, turn: float, lookaheads: list[float]) -> ReachEnv:
-        return make_env(registry, num_envs=6, robots=["gofa5", "crx10ia"], observe_action_probes=True,
-                        action_probe_lookaheads=lookaheads, phases=[PhaseConfig("fine", step, turn, 10**9)])
-
-    near, far = env_with(0.05, 6.0, [1.0, 2.0]), env_with(0.10, 12.0, [1.0])
-    assert torch.equal(near.q, far.q) and torch.equal(near.target, far.target)
-    last = torch.tensor([[0.3, -1.0, 0.5, 0.2, 0.0, -0.4]]).repeat(6, 1)
-    both = near.action_probes(near.q, near.tool, near.target, last, near.obstacles, *near._scales())
-    single = far.action_probes(far.q, far.tool, far.target, last, far.obstacles, *far._scales())
-    assert both.shape == (6, 8) and single.shape == (6, 4)
-    # layout: blocked (last, toward) × lookaheads 1, 2, then clearances in the same order
-    assert torch.allclose(both[:, [2, 3, 6, 7]], single, atol=1e-5)
-    assert near.get_observations()["policy"].shape[1] == far.get_observations()["policy"].shape[1] + 4
-
-
 def test_steps_without_progress_count_a_stall_and_reset_on_progress(registry):
     env = make_env(registry, num_envs=4, robots=["crx10ia"], observe_stall=True,
                    phases=[PhaseConfig("fine", 0.03, 6.0, 10**9)])
@@ -384,29 +336,6 @@ def test_straight_step_moves_along_the_line_and_arrives_in_one_step_when_close()
     assert torch.allclose(step[0], units[0] / 10.0)
     # the near error fits in one step: the step is exactly the error, so the tool lands on the target
     assert torch.allclose(step[1], units[1])
-
-
-def test_residual_policy_with_zero_action_goes_straight_and_can_cancel_the_step(registry):
-    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
-    env = make_env(registry, num_envs=30, phases=phases, episode_length=100, action_base="straight",
-                   robots=["crx10ia"])
-    env.cfg.obstacles.max_count = 0
-    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
-    start = env.tool.clone()
-    max_translation, max_rotation = env._scales()
-    error, _, _ = pose_error(env.tool, env.target)
-    cancel = -straight_step(error, max_translation, max_rotation) / env.cfg.residual_gain
-    env.step(cancel)
-    assert torch.allclose(env.tool, start, atol=1e-5)  # the action took the straight step back out
-    for _ in range(150):
-        env.step(torch.zeros(env.num_envs, 6))
-    summary = env.metrics.summary()["crx10ia"]
-    assert summary["episodes"] >= 40 and summary["success_rate"] >= 0.95, summary
-    plain = make_env(registry, num_envs=30, phases=phases, robots=["crx10ia"])
-    before = plain.tool.clone()
-    plain.step(torch.zeros(plain.num_envs, 6))
-    assert torch.allclose(plain.tool, before, atol=1e-6)  # without a base a zero action stays put
-
 
 
 def test_residual_share_is_nothing_in_the_last_step_and_all_from_two_steps_out():
@@ -471,15 +400,11 @@ def test_goal_joints_are_the_targets_solution_in_the_starts_configuration():
 def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_scenes(registry):
     phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
     env = make_env(registry, num_envs=30, phases=phases, episode_length=100, action_base="joint_path",
-                   robots=["crx10ia"], observe_action_probes=True, action_probe_toward="base")
+                   robots=["crx10ia"])
     env.cfg.obstacles.max_count = 0
     env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
     _, d, a = pose_error(env.ik.kin.fk(env.goal_q), env.target)
     assert (d <= 1e-3).all() and (a <= math.radians(0.5)).all()  # the goal joints solve the target
-    # the probe tries the step a zero action takes
-    max_translation, max_rotation = env._scales()
-    env._observe()
-    assert torch.allclose(env.action_probes.last.steps[1], env._base_step(pose_error(env.tool, env.target)[0], max_translation, max_rotation)[0])
     for _ in range(150):
         env.step(torch.zeros(env.num_envs, 6))
     summary = env.metrics.summary()["crx10ia"]
@@ -526,13 +451,13 @@ def test_choose_fallback_takes_the_feasible_step_with_the_largest_cosine():
     from tscli.env.probes import ProbeResult
     from tscli.env.safety_filter import choose_fallback
     steps = torch.tensor([[[1.0, 0, 0, 0, 0, 0]], [[0.0, 1, 0, 0, 0, 0]], [[0.7, 0.7, 0, 0, 0, 0]],
-                          [[2.0, 0, 0, 0, 0, 0]]])  # (C=4, B=1, 6); the last is a lookahead-2 step
+                          [[-1.0, 0, 0, 0, 0, 0]]])  # (C=4, B=1, 6)
     probes = ProbeResult(poses=torch.eye(4).expand(4, 1, 4, 4), joints=torch.arange(4.0).reshape(4, 1, 1),
                          blocked=torch.tensor([[True], [False], [False], [False]]),
                          position_error=torch.arange(4.0).reshape(4, 1) / 1000, angle_error=torch.zeros(4, 1),
                          steps=steps)
     pick = choose_fallback(torch.tensor([[1.0, 0.1, 0, 0, 0, 0]]), [probes])
-    assert pick.available.item() and pick.joints.item() == 2.0  # +x is blocked, 2x is too long: the diagonal
+    assert pick.available.item() and pick.joints.item() == 2.0  # +x is blocked: the diagonal
     assert pick.position_error.item() == pytest.approx(0.002)  # and that probe's own IK residual
     none = choose_fallback(torch.tensor([[0.0, -1.0, 0, 0, 0, 0]]), [probes])
     assert not none.available.item()  # nothing feasible within 90° of −y
@@ -549,34 +474,6 @@ def test_safety_filter_in_eval_mode_is_off_in_training_and_on_in_the_eval_env(re
     recipe = recipe_from_dict({"env": {"observe_probes": True, "safety_filter": "eval"}}, "<test>")
     assert robot_env_config(recipe, "crx10ia", 4, 0).safety_filter == "always"
     assert recipe.env.safety_filter == "eval"  # the recipe itself is left as it was
-
-
-def test_straight_action_probe_tries_the_residual_policys_zero_action_step(registry):
-    env = make_env(registry, num_envs=3, robots=["gofa5"], observe_action_probes=True,
-                   action_probe_toward="straight")
-    env.target = env.tool.clone()
-    env.target[:, 0, 3] += 0.5
-    env.target[:, 1, 3] += 0.1  # far and diagonal: a per-axis clip would step (1, 1, 0)
-    max_translation, max_rotation = env._scales()
-    env.action_probes(env.q, env.tool, env.target, torch.zeros(3, 6), env.obstacles, max_translation, max_rotation)
-    error, _, _ = pose_error(env.tool, env.target)
-    assert torch.allclose(env.action_probes.last.steps[1], straight_step(error, max_translation, max_rotation))
-    assert torch.allclose(env.action_probes.last.steps[1, :, :2], torch.tensor([1.0, 0.2]).expand(3, 2), atol=1e-4)
-
-
-def test_axis_proximity_penalty_grows_towards_the_base_axis(registry):
-    from tscli.env.config import RewardConfig
-    from tscli.env.rewards import StepOutcome, axis_proximity
-    zeros = torch.zeros(3)
-    s = StepOutcome(zeros, zeros, zeros, zeros, torch.ones(3), {}, zeros.bool(),
-                    axis_distance=torch.tensor([0.30, 0.075, 0.0]))
-    cfg = RewardConfig(axis_proximity=1.0, axis_distance_m=0.15)
-    assert torch.allclose(axis_proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))
-    env = make_env(registry, num_envs=4, robots=["crx10ia"], reward=cfg)
-    env.step(torch.zeros(4, 6))
-    radius = torch.linalg.norm(env.tool[:, :2, 3], dim=-1)
-    expected = -(1.0 - radius / 0.15).clamp(0.0, 1.0)
-    assert torch.allclose(env.last_reward_terms["axis_proximity"], expected)  # the env passes the tool's radius
 
 
 def _stalling_policy(env: ReachEnv) -> torch.Tensor:

@@ -143,15 +143,13 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
     ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
-    ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, straight"),
+    ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, joint_path"),
     ("[env]\nresidual_gain = 0.0\n", "env.residual_gain", "must be > 0"),
-    ('[env]\naction_probe_toward = "base"\n', "env.action_probe_toward", 'env.action_base = "none"'),
     ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "not one of off, eval, always"),
     ('[env]\nsafety_filter = "eval"\nobserve_probes = false\nobserve_action_probes = false\n', "env.safety_filter",
      "needs probe steps"),
     ('[env]\nstall_handover = "on"\n', "env.stall_handover", "not one of off, eval, always"),
     ('[env]\nstall_handover = "eval"\n', "env.stall_handover", 'env.action_base = "none"'),
-    ('[env]\nstall_handover = "eval"\naction_base = "straight"\n', "env.stall_handover", "joint-path base step"),
     ('[env]\nstall_handover_branches = -1\n', "env.stall_handover_branches", "must be >= 0"),
     ('[env]\nstall_handover_steps = 0\n', "env.stall_handover_steps", "must be >= 1"),
     ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
@@ -363,6 +361,15 @@ def test_docs_list_every_key_with_type_unit_and_default():
         if row_prefix(spec) not in sections.get(title, ""):
             missing.append(f"{title} {row_prefix(spec)}")
     assert not missing, "docs/recipes.md is out of date (python -m tscli.recipe.doc):\n" + "\n".join(missing)
+    stale = []
+    for title, chunk in sections.items():
+        names = {s.name for s in all_keys() if ("[[phases]]" if s.table == "phases" else f"[{s.table}]") == title}
+        if not names:
+            continue
+        for line in chunk.splitlines():
+            if line.startswith("| `") and line.split("`")[1] not in names:
+                stale.append(f"{title} {line.split('`')[1]}")
+    assert not stale, "docs/recipes.md lists keys that do not exist:\n" + "\n".join(stale)
 
 
 # ---------------------------------------------------------------- rsl-rl
@@ -528,3 +535,49 @@ def test_train_without_a_recipe_is_refused(monkeypatch, capsys):
 def test_paper_run_length_in_iterations():
     r = load_recipe(RECIPES / "paper.toml")
     assert r.num_iterations == 49 and r.num_iterations * r.steps_per_iteration >= r.total_steps
+
+
+def test_a_run_recipe_with_keys_of_an_older_version_loads_with_one_notice():
+    recipe = load_recipe(ROOT / "docs/results/best/recipe.toml")
+    assert len(recipe.notices) == 1 and "env.action_curve" in recipe.notices[0]
+    assert recipe.notices[0].startswith(str(ROOT / "docs/results/best/recipe.toml") + ": keys of an older")
+    assert recipe == load_recipe(RECIPES / "best.toml", ['run.name="best"'])  # the same training
+
+
+def test_a_removed_option_at_another_value_is_refused(tmp_path):
+    line = one_problem(write(tmp_path, '[env]\naction_curve = "quadratic"\n'))
+    assert ': env.action_curve: = "quadratic": this option was removed (only "linear" remains' in line
+
+
+def test_extends_merges_tables_key_by_key_and_replaces_phases(tmp_path):
+    write(tmp_path, '[env]\nnum_envs = 96\nepisode_length = 77\n[ppo]\ngamma = 0.9\n'
+                    '[[phases]]\nname = "a"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 10000\n'
+                    '[[phases]]\nname = "b"\nmax_translation_m = 0.1\nmax_rotation_deg = 10.0\nuntil_step = 20000\n',
+          "base.toml")
+    (tmp_path / "sub").mkdir()
+    child = write(tmp_path, 'extends = "../base.toml"\n[env]\nnum_envs = 48\n'
+                            '[[phases]]\nname = "only"\nmax_translation_m = 0.05\nmax_rotation_deg = 5.0\n'
+                            'until_step = 30000\n', "sub/child.toml")
+    recipe = load_recipe(child)
+    assert recipe.env.num_envs == 48 and recipe.env.episode_length == 77 and recipe.ppo.gamma == 0.9
+    assert [p.name for p in recipe.env.phases] == ["only"] and recipe.run.name == "child"
+
+
+def test_transfer_states_only_what_differs_from_best():
+    transfer, best = load_recipe(RECIPES / "transfer.toml"), load_recipe(RECIPES / "best.toml")
+    assert transfer.env.robots == ["lrmate200id4s", "crx10ia"] and transfer.run.name == "transfer"
+    transfer.env.robots, transfer.run.name = best.env.robots, best.run.name
+    assert transfer == best
+    assert len([l for l in (RECIPES / "transfer.toml").read_text().splitlines() if l and not l.startswith("#")]) <= 6
+
+
+@pytest.mark.parametrize("text,want", [
+    ('extends = "missing.toml"\n', "extends: 'missing.toml' is not a file"),
+    ("extends = 3\n", "extends: expected the path of a recipe file"),
+    ('extends = "r.toml"\n', "extends: 'r.toml' leads back to r.toml"),
+])
+def test_bad_extends_is_a_one_line_error(tmp_path, text, want):
+    path = write(tmp_path, text)
+    with pytest.raises(RecipeError) as info:
+        load_recipe(path)
+    assert str(info.value).startswith(f"{path}: {want}") and "fix: " in str(info.value)

@@ -79,7 +79,7 @@ NOTES = """
   filter on, a policy leaned on it (filter in 7–10 % of episodes, 0.9555 / 0.9565 / 0.9485), so the
   recipe trains without it. Probing the straight-line step instead of the per-axis clipped one
   (`env.action_probe_toward = "straight"`): 0.9745 / 0.9665 / 0.9585, not adopted.
-- **Straight-line baseline** (`benchmarks/straight_line_baseline.py`, same scenes and metrics, no
+- **Straight-line baseline** (measured with the straight-line controller, since removed; same scenes and metrics, no
   learning): 0.9505 / 0.9325 / 0.9085 (URs 0.9305 / 0.9265) alone, 0.9755 / 0.968 / 0.955 (URs
   0.9645 / 0.9575) with the safety filter, collisions 0.65–2.05 %. The best policy adds 0.8–2.6
   points alone and −0.4 to +1.2 with the filter, and 3–13× fewer collisions; the session-3 best
@@ -88,7 +88,7 @@ NOTES = """
   near the base axis (`reward.axis_proximity = 1`): 0.964 / 0.980 / 0.9575, not adopted; at 2
   within 0.2 m the training collapsed (ending the episode early beat the per-step penalty).
   The joint-path controller (a zero action under `env.action_base = "joint_path"`,
-  `python benchmarks/straight_line_baseline.py --base joint_path`): 0.993 / 0.981 / 0.9795 (URs
+  `python benchmarks/joint_path_baseline.py`): 0.993 / 0.981 / 0.9795 (URs
   0.986 / 0.9775) with the filter, collisions 0.45–1.95 %, time-outs 0.15–0.4 %; 0.9625 / 0.9415 /
   0.9475 alone (collisions 3.75–5.75 %). The best joint-path policy adds 0.3–1.7 points with the
   filter (collisions to 0–0.05 %) and 3.0–3.8 points alone.

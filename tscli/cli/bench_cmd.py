@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 
 import typer
-from rich.console import Console
+from tscli.cli.console import make_console
 from rich.table import Table
 
-console = Console()
+console = make_console()
 bench_app = typer.Typer(help="Benchmarks, each against a baseline measured in the same run.", no_args_is_help=True)
 
 

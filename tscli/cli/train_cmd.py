@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.console import Console
+from tscli.cli.console import make_console
 from rich.markup import escape
 from rich.syntax import Syntax
 from rich.table import Table
@@ -15,7 +15,7 @@ from rich.table import Table
 from tscli.errors import TaskspaceError
 from tscli.recipe import Recipe, dump_recipe, load_recipe, to_rsl_rl_config
 
-console = Console()
+console = make_console()
 
 RUN_RECIPE_FILE = "recipe.toml"
 """The resolved recipe inside a run folder (what `--resume` continues with)."""
@@ -91,6 +91,8 @@ def train(
         source = recipe_path
         recipe = load_recipe(recipe_path, overrides)
 
+    for notice in recipe.notices:
+        console.print(f"[yellow]note[/]: {escape(notice)}", highlight=False)
     if dry_run:
         _print_dry_run(recipe, source)
         return

@@ -15,18 +15,9 @@ import torch
 from tscli.env.config import PhaseConfig
 from tscli.kinematics.rotations import pose_error
 
-ACTION_CURVES = ("linear", "quadratic")
-"""How an action in [-1, 1] maps onto a fraction of the phase's maximum step."""
-
-ACTION_BASES = ("none", "straight", "joint_path")
-"""What the policy's action is added to: nothing (the paper's), the straight step at the target, or
-the step along the joint-space line to the target's IK solution (a residual policy: `env.action_base`)."""
-
-
-def shape_action(action: torch.Tensor, curve: str) -> torch.Tensor:
-    """Actions (B, 6) clipped to [-1, 1], then a (linear) or a·|a| (quadratic)."""
-    a = action.clamp(-1.0, 1.0)
-    return a * a.abs() if curve == "quadratic" else a
+ACTION_BASES = ("none", "joint_path")
+"""What the policy's action is added to: nothing (the paper's), or the step along the joint-space
+line to the target's IK solution (a residual policy: `env.action_base`)."""
 
 
 def so3_exp(omega: torch.Tensor) -> torch.Tensor:
@@ -60,7 +51,7 @@ def action_scales(phase: PhaseConfig, reach: torch.Tensor, scale_by_reach: bool)
 
 def commanded_pose(tool_pose: torch.Tensor, action: torch.Tensor, max_translation: torch.Tensor,
                    max_rotation: float) -> torch.Tensor:
-    """The commanded tool pose (B, 4, 4) for shaped actions (B, 6) from the tool pose (B, 4, 4).
+    """The commanded tool pose (B, 4, 4) for actions (B, 6) in [-1, 1] from the tool pose (B, 4, 4).
 
     Args:
         max_translation: (B,) metres at action ±1.
@@ -147,9 +138,8 @@ def residual_share(error: torch.Tensor, max_translation: torch.Tensor, max_rotat
 
 def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: float,
                   share: torch.Tensor) -> torch.Tensor:
-    """The executed step (B, 6) of a residual policy: the base step (B, 6; `straight_step` or
-    `joint_path_step`) plus `gain` × share (B,; `residual_share`) × the policy's shaped action
-    (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a full base step; a zero
+    """The executed step (B, 6) of a residual policy: the base step (B, 6; `joint_path_step`) plus
+    `gain` × share (B,; `residual_share`) × the policy's action (B, 6), clipped to [-1, 1] (a gain of 2 lets the policy reverse a full base step; a zero
     action follows the base path).
     """
     return (base_step + gain * share[:, None] * policy_step).clamp(-1.0, 1.0)

@@ -126,9 +126,6 @@ class RewardConfig:
         fine_distance_m, fine_angle_deg: length scales of the two fine terms.
         proximity: weight of the obstacle-proximity penalty (0 = off).
         proximity_distance_m: clearance below which the proximity penalty starts.
-        axis_proximity: weight of the base-axis penalty (0 = off): the tool near the base z axis
-            (the first joint's axis: the shoulder singularity, where the base joint swings).
-        axis_distance_m: distance from the base z axis below which the axis penalty starts.
         step_cost: subtracted every step.
     """
 
@@ -147,8 +144,6 @@ class RewardConfig:
     fine_angle_deg: float = 5.0
     proximity: float = 0.0
     proximity_distance_m: float = 0.05
-    axis_proximity: float = 0.0
-    axis_distance_m: float = 0.15
     step_cost: float = 0.01
 
 
@@ -189,12 +184,9 @@ class EnvConfig:
         dynamic_substeps: physics steps per env step in dynamic mode.
         verify_with_pybullet: number of envs whose verdicts are cross-checked in PyBullet each step.
         scale_actions_by_reach: translation per step scales with reach / 1 m.
-        action_curve: "linear" (step = a · max, the paper's) or "quadratic" (step = a·|a| · max:
-            the same range, finer resolution near zero for the last millimetres).
-        action_base: "none" (the step is the policy's action, the paper's), "straight" or
-            "joint_path" (a residual policy: the step is a base step plus `residual_gain` × the
-            action, clipped; `tscli.env.actions.residual_step`). "straight": the straight step at
-            the target. "joint_path": the tool follows the poses of the joint-space line from the
+        action_base: "none" (the step is the policy's action, the paper's) or "joint_path" (a
+            residual policy: the step is a base step plus `residual_gain` × the action, clipped;
+            `tscli.env.actions.residual_step`): the tool follows the poses of the joint-space line from the
             current joints to the target's IK solution nearest the start (solved at each reset,
             `tscli.env.goal`), which keeps the arm's configuration where a straight tool
             path near a singularity can spin a joint to its limit. A zero action reaches the
@@ -229,26 +221,16 @@ class EnvConfig:
         observe_action_probes: add the action probes (`tscli.env.probes`): whether repeating the
             last action, and whether the step straight at the target, would collide, and the
             clearance there (observation term `action_probes`; two more probe poses per env).
-        action_probe_lookaheads: multiples of the step that the action probes try (two probe
-            poses per entry; [1.0, 2.0] also looks two steps ahead).
-        action_probe_toward: the action probes' step at the target: "clipped" (the pose error in
-            action units, each axis clipped), "straight" (the straight-line step) or "base" (the
-            base step of `action_base`: what a residual policy does with a zero action).
         observe_stall: add the steps since the tool last came closer to the target than ever
             before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
             `steps_without_progress`): a deterministic policy that repeats a blocked step sees the
             same observation forever; this one changes while it is stuck.
-        observe_limit_margins: add, for each of the 12 signed tool twists (±x, ±y, ±z translation
-            and rotation), how far the tool can move before a joint limit stops it, linearised
-            (observation term `joint_limit_margins`, `tscli.env.limit_margins`).
         safety_filter: "off", "eval" or "always". When on, a step whose body would collide or
             leave the workspace is replaced by the probe step (direction or action probes, which
             must be observed) that is feasible and closest in direction to it, instead of being
             rejected (`tscli.env.safety_filter`); the eval reports how often it stepped in.
             "eval": on in `taskspace eval`, off in training (where a policy trained with it
             leaned on it: more blocked steps, lower success).
-        observe_body_points: add, per observed obstacle, where on the arm it is closest
-            (observation term `obstacle_body_points`; off keeps the observation of older runs).
     """
 
     num_envs: int = 64
@@ -269,7 +251,6 @@ class EnvConfig:
     dynamic_substeps: int = 4
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
-    action_curve: str = "linear"
     action_base: str = "none"
     residual_gain: float = 2.0
     residual_fade_steps: float = 0.0
@@ -277,13 +258,9 @@ class EnvConfig:
     stall_handover_steps: int = 20
     stall_handover_branches: int = 8
     obstacle_observations: int = 3
-    observe_body_points: bool = False
     scene_diagnostics: bool = False
     observe_probes: bool = False
     observe_action_probes: bool = False
-    action_probe_lookaheads: list[float] = field(default_factory=lambda: [1.0])
-    action_probe_toward: str = "clipped"
-    observe_limit_margins: bool = False
     observe_stall: bool = False
     safety_filter: str = "off"
     phases: list[PhaseConfig] = field(default_factory=lambda: [

@@ -30,11 +30,9 @@ class ObservationInputs:
         obstacles: the env obstacles (K slots). previous_action: (B, 6). events: (B, 6) float,
         the last step's feasibility events (EVENT_KINDS order). clearances: (B, 3) m, the
         last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
-        last step's distance from the whole body to each obstacle slot. obstacle_body_point:
-        (B, K, 3) m, the last step's body point nearest to each slot. probes: (B, 12) direction
-        probe features, or (B, 0) when off. action_probes: (B, 4 L) action probe features, or
-        (B, 0) when off. limit_margins: (B, 12) joint-limit margin features,
-        or (B, 0) when off. max_translation: (B,) m;
+        last step's distance from the whole body to each obstacle slot. probes: (B, 12) direction
+        probe features, or (B, 0) when off. action_probes: (B, 4) action probe features, or
+        (B, 0) when off. max_translation: (B,) m;
         max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
         steps_without_progress: (B,) steps since the episode's best distance or angle last improved.
     """
@@ -50,10 +48,8 @@ class ObservationInputs:
     events: torch.Tensor
     clearances: torch.Tensor
     obstacle_clearance: torch.Tensor
-    obstacle_body_point: torch.Tensor
     probes: torch.Tensor
     action_probes: torch.Tensor
-    limit_margins: torch.Tensor
     max_translation: torch.Tensor
     max_rotation: float
     time_left: torch.Tensor
@@ -77,11 +73,9 @@ def target_position_fine(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 
 def target_in_action_units(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6):
-    the action that would close the gap in one step if the IK followed exactly (for the
-    quadratic action curve, the signed square root of that fraction)."""
+    the action that would close the gap in one step if the IK followed exactly."""
     e, _, _ = pose_error(x.tool, x.target)
-    u = error_in_action_units(e, x.max_translation, x.max_rotation)
-    return u.sign() * u.abs().sqrt() if cfg.action_curve == "quadratic" else u
+    return error_in_action_units(e, x.max_translation, x.max_rotation)
 
 
 def target_orientation(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
@@ -160,28 +154,6 @@ def nearest_obstacles(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     return _pad_slots(feats * valid[..., None], K)
 
 
-BODY_POINT_FEATURES = 6
-"""Features per obstacle slot in `obstacle_body_points` (when env.observe_body_points)."""
-
-
-def obstacle_body_points(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Where on the arm each of the K nearest obstacles (same slots as `nearest_obstacles`) is
-    closest, without joint angles: body point − tool / reach (3), obstacle centre − body point
-    / reach (3) → (6 K); width 0 unless `env.observe_body_points`."""
-    K = cfg.obstacle_observations
-    B = x.tool.shape[0]
-    if not cfg.observe_body_points or K == 0:
-        return x.tool.new_zeros(B, 0)
-    if x.obstacles.count == 0:
-        return x.tool.new_zeros(B, BODY_POINT_FEATURES * K)
-    order, valid = _nearest_slots(x, cfg)
-    body = _take(x.obstacle_body_point, order)
-    centre = _take(x.obstacles.pose[:, :, :3, 3], order)
-    scale = x.reach[:, None, None]
-    feats = torch.cat([(body - x.tool[:, None, :3, 3]) / scale, (centre - body) / scale], dim=-1)
-    return _pad_slots(feats * valid[..., None].float(), K)
-
-
 def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
     """Whether a step along ±x, ±y, ±z (base frame) would be blocked (6), and tanh(clearance of
     that probe pose / 5 cm) (6) (`tscli.env.probes`); width 0 unless `env.observe_probes`."""
@@ -189,17 +161,10 @@ def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
 
 
 def action_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Whether repeating the last action, and whether the step straight at the target (clipped to
-    the phase's scale), would be blocked (2 per lookahead), and tanh(clearance there / 5 cm) (2 per
-    lookahead) (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
+    """Whether repeating the last step, and whether the step straight at the target (clipped to
+    the phase's scale), would be blocked (2), and tanh(clearance there / 5 cm) (2)
+    (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
     return x.action_probes
-
-
-def joint_limit_margins(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """For each signed tool twist (+x, −x, +y, −y, +z, −z, then the rotations), tanh(linearised
-    motion to the first joint limit / (0.1 m or 20°)) (12) (`tscli.env.limit_margins`); width 0
-    unless `env.observe_limit_margins`."""
-    return x.limit_margins
 
 
 def clearances(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
@@ -260,10 +225,8 @@ OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tens
     "tool_orientation": tool_orientation,
     "workspace_bounds": workspace_bounds,
     "nearest_obstacles": nearest_obstacles,
-    "obstacle_body_points": obstacle_body_points,
     "direction_probes": direction_probes,
     "action_probes": action_probes,
-    "joint_limit_margins": joint_limit_margins,
     "clearances": clearances,
     "previous_action": previous_action,
     "ik_tracking_error": ik_tracking_error,

@@ -9,11 +9,8 @@ one heterogeneous batch for all robots and probes. Two sets, both off by default
 - direction probes (`env.observe_probes`): the tool shifted by ±`step` along each base axis,
   orientation kept (6 probes; about one more IK solve and check per step, at six times the batch);
 - action probes (`env.observe_action_probes`): the last step repeated, and the step straight
-  at the target (the pose error clipped to the phase's action scale, the straight-line step
-  with `env.action_probe_toward = "straight"`, or the residual base step with `"base"`) — the
-  two steps the policy is most likely to take next, rotation included; most collisions of the
-  direction-probe policy came from full diagonal steps with a rotation, which no axis probe tries
-  (2 probes).
+  at the target (the pose error in the phase's action units, each axis clipped) — the two steps
+  the policy is most likely to take next, rotation included, which no axis probe tries (2 probes).
 
 Each call keeps what it tried in `last` (`ProbeResult`), which the safety filter
 (`tscli.env.safety_filter`) falls back on.
@@ -27,7 +24,7 @@ import torch
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import commanded_pose, error_in_action_units, straight_step
+from tscli.env.actions import commanded_pose, error_in_action_units
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
@@ -39,7 +36,7 @@ PROBE_FEATURES = 12
 """Direction probe observation width: 6 blocked flags, 6 clearances."""
 
 ACTION_PROBE_FEATURES = 4
-"""Action probe observation width per lookahead: 2 blocked flags (last action, straight at the target), 2 clearances."""
+"""Action probe observation width: 2 blocked flags (last step, straight at the target), 2 clearances."""
 
 
 @dataclass
@@ -51,8 +48,7 @@ class ProbeResult:
         joints: (D, B, n) their IK solutions from the current joints.
         blocked: (D, B) the body at those joints collides or leaves the workspace.
         position_error, angle_error: (D, B) how far the IK solutions miss the poses (m, rad).
-        steps: (D, B, 6) each step in action units of the current phase (a lookahead-k step has
-            entries up to k).
+        steps: (D, B, 6) each step in action units of the current phase.
     """
 
     poses: torch.Tensor
@@ -132,47 +128,26 @@ class DirectionProbes(PoseProbes):
 
 
 class ActionProbes(PoseProbes):
-    """The last action repeated and the step straight at the target (see the module docstring),
-    each at one or more lookaheads: a lookahead of 2 probes the pose two such steps ahead.
-
-    Attributes:
-        lookaheads: step multiples probed, in order (default (1.0,)).
-        toward: how the step at the target is formed: "clipped" (the pose error in action units,
-            each axis clipped to ±1), "straight" (`actions.straight_step`: the straight line) or
-            "base" (the `base_step` the caller passes: a residual policy's zero-action step).
-    """
+    """The last step repeated and the step straight at the target (see the module docstring)."""
 
     def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 lookaheads: tuple[float, ...] = (1.0,), clearance_scale_m: float = 0.05, toward: str = "clipped"):
-        self.lookaheads = tuple(float(k) for k in lookaheads)
-        self.toward = toward
-        super().__init__(kinematics, collision, ik_iterations, 2 * len(self.lookaheads), clearance_scale_m)
+                 clearance_scale_m: float = 0.05):
+        super().__init__(kinematics, collision, ik_iterations, 2, clearance_scale_m)
 
-    def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, shaped_action: torch.Tensor,
+    def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, last_step: torch.Tensor,
                  obstacles: Obstacles, max_translation: torch.Tensor, max_rotation: float,
-                 dt: float | None = None, base_step: torch.Tensor | None = None) -> torch.Tensor:
-        """Action probe features (B, 4·L): blocked flags of (last action, straight at the target) for each
-        lookahead in turn, then the clearances in the same order.
+                 dt: float | None = None) -> torch.Tensor:
+        """Action probe features (B, 4): blocked flags of (last step, straight at the target), then
+        their clearances in the same order.
 
         Args:
-            q: (B, n) joints. tool, target: (B, 4, 4). shaped_action: (B, 6) the last applied action
-            after the action curve. max_translation: (B,) m; max_rotation: rad (the phase's scale).
-            base_step: (B, 6) the step at the target for `toward = "base"` (lookahead k: k such steps).
+            q: (B, n) joints. tool, target: (B, 4, 4). last_step: (B, 6) the last executed step in
+            action units. max_translation: (B,) m; max_rotation: rad (the phase's scale).
         """
         e, _, _ = pose_error(tool, target)
-        poses, steps = [], []
-        for k in self.lookaheads:
-            translation, rotation = k * max_translation, k * max_rotation
-            # k steps straight at the target stop at the target: clip to k steps, not k × one clipped step
-            if self.toward == "base":
-                toward = base_step
-            elif self.toward == "straight":
-                toward = straight_step(e, translation, rotation)
-            else:
-                toward = error_in_action_units(e, translation, rotation)
-            poses += [commanded_pose(tool, shaped_action, translation, rotation),
-                      commanded_pose(tool, toward, translation, rotation)]
-            steps += [k * shaped_action, k * toward]  # in units of one step of the phase
-        features = self.probe(q, torch.cat(poses), obstacles, dt)
-        self.last.steps = torch.stack(steps)
+        toward = error_in_action_units(e, max_translation, max_rotation)
+        poses = torch.cat([commanded_pose(tool, last_step, max_translation, max_rotation),
+                           commanded_pose(tool, toward, max_translation, max_rotation)])
+        features = self.probe(q, poses, obstacles, dt)
+        self.last.steps = torch.stack([last_step, toward])
         return features

@@ -22,8 +22,7 @@ from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import (action_scales, commanded_pose, joint_path_step, phase_at, residual_share, residual_step,
-                               shape_action, straight_step)
+from tscli.env.actions import action_scales, commanded_pose, joint_path_step, phase_at, residual_share, residual_step
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationInputs, compute_observations
@@ -31,7 +30,6 @@ from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.goal import GoalJoints, clear_branch
-from tscli.env.limit_margins import observed_limit_margins
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.safety_filter import choose_fallback
 from tscli.env.pybullet_check import PyBulletCheck
@@ -109,8 +107,7 @@ class ReachEnv(VecEnv):
         self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
         self.probes = (DirectionProbes(self.ik.kin, self.collision, cfg.ik_iterations) if cfg.observe_probes
                        else None)
-        self.action_probes = (ActionProbes(self.ik.kin, self.collision, cfg.ik_iterations,
-                                           tuple(cfg.action_probe_lookaheads), toward=cfg.action_probe_toward)
+        self.action_probes = (ActionProbes(self.ik.kin, self.collision, cfg.ik_iterations)
                               if cfg.observe_action_probes else None)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
@@ -130,7 +127,6 @@ class ReachEnv(VecEnv):
         self.events = torch.zeros(B, len(EVENT_KINDS))
         self.clearances = torch.ones(B, 3)
         self.obstacle_clearance = torch.ones(B, K)
-        self.obstacle_body_point = torch.zeros(B, K, 3)
         self.episode_length_buf = torch.zeros(B, dtype=torch.long)
         self.episode_return = torch.zeros(B)
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
@@ -198,7 +194,6 @@ class ReachEnv(VecEnv):
         self.events[mask] = 0.0
         self.clearances[mask] = 1.0
         self.obstacle_clearance[mask] = 1.0
-        self.obstacle_body_point[mask] = self.tool[mask][:, None, :3, 3]
         self.episode_length_buf[mask] = 0
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
@@ -222,21 +217,14 @@ class ReachEnv(VecEnv):
         max_translation, max_rotation = self._scales()
         probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
                   if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
-        action_probes = (self.action_probes(self.q, self.tool, self.target,
-                                            self.previous_step, self.obstacles,
-                                            max_translation, max_rotation, self.ik_dt,
-                                            base_step=(self._base_step(pose_error(self.tool, self.target)[0],
-                                                                       max_translation, max_rotation)[0]
-                                                       if self.cfg.action_probe_toward == "base" else None))
+        action_probes = (self.action_probes(self.q, self.tool, self.target, self.previous_step, self.obstacles,
+                                            max_translation, max_rotation, self.ik_dt)
                          if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
-        margins = (observed_limit_margins(self.ik.kin, self.q) if self.cfg.observe_limit_margins
-                   else self.q.new_zeros(self.num_envs, 0))
         inputs = ObservationInputs(
             tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
             workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
             previous_action=self.previous_action, events=self.events, clearances=self.clearances,
-            obstacle_clearance=self.obstacle_clearance, obstacle_body_point=self.obstacle_body_point, probes=probes,
-            action_probes=action_probes, limit_margins=margins,
+            obstacle_clearance=self.obstacle_clearance, probes=probes, action_probes=action_probes,
             max_translation=max_translation, max_rotation=max_rotation,
             time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
             steps_without_progress=self.steps_without_progress,
@@ -263,7 +251,7 @@ class ReachEnv(VecEnv):
             else:
                 applied = actions
             max_translation, max_rotation = self._scales()
-            step = shape_action(applied, cfg.action_curve)
+            step = applied
             warm_start = None
             if cfg.action_base != "none":
                 error = pose_error(self.tool, self.target)[0]
@@ -310,8 +298,6 @@ class ReachEnv(VecEnv):
                                            report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
             if report.obstacle_clearance.shape[1]:
                 self.obstacle_clearance = report.obstacle_clearance.nan_to_num(posinf=1e3)
-                if report.obstacle_body_point is not None:
-                    self.obstacle_body_point = report.obstacle_body_point
         if self.verifier is not None:
             with times.stage("pybullet"):
                 self.verifier.check(self, events, joints)  # the configurations the events are of
@@ -329,7 +315,7 @@ class ReachEnv(VecEnv):
             clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]
                          else torch.full_like(distance, float("inf")))
             outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
-                                  clearance, torch.linalg.norm(self.tool[:, :2, 3], dim=-1))
+                                  clearance)
             reward, terms = compute_reward(outcome, cfg.reward)
             self.last_reward_terms = terms
 
@@ -361,10 +347,7 @@ class ReachEnv(VecEnv):
     def _base_step(self, error: torch.Tensor, max_translation: torch.Tensor,
                    max_rotation: float) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The step (B, 6) a zero action of a residual policy takes (`env.action_base`) for the pose
-        error tool → target (B, 6), and the joints (B, n) the IK starts from for it (None: the
-        current joints)."""
-        if self.cfg.action_base == "straight":
-            return straight_step(error, max_translation, max_rotation), None
+        error tool → target (B, 6), and the joints (B, n) on the joint line the IK starts from."""
         reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
         return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
                                reach)
@@ -416,8 +399,7 @@ class ReachEnv(VecEnv):
         """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),
         one heterogeneous check for all robots, like the IK solve."""
         link_poses = self.ik.kin.link_poses(joints)
-        report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error,
-                                      body_points=self.cfg.observe_body_points)
+        report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error)
         tool = self.collision.tool_poses(link_poses)
         events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                               report.workspace_violation | report.floor_violation,
@@ -448,14 +430,11 @@ class ReachEnv(VecEnv):
                 log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()
 
     # ------------------------------------------------------------------ checkpointing
-    STATE_TENSORS = ("q", "target_q", "goal_q", "tool", "target", "commanded", "previous_action", "previous_step", "events", "clearances",
-                     "obstacle_clearance", "obstacle_body_point", "joint_path_blocked",
+    STATE_TENSORS = ("q", "target_q", "goal_q", "tool", "target", "commanded", "previous_action", "previous_step",
+                     "events", "clearances", "obstacle_clearance", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "filtered_seen",
                      "handed_over", "action_queue")
-
-    OPTIONAL_STATE = ("obstacle_body_point", "joint_path_blocked", "best_distance", "best_angle",
-                      "steps_without_progress", "previous_step", "filtered_seen", "goal_q", "handed_over")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""
@@ -469,16 +448,15 @@ class ReachEnv(VecEnv):
     def load_state_dict(self, state: dict) -> None:
         """Restore a `state_dict()` of an env built from the same config."""
         for name in self.STATE_TENSORS:
-            if name not in state and name in self.OPTIONAL_STATE:
-                continue  # a checkpoint written before the tensor existed
+            if name not in state:
+                raise TaskspaceError(f"checkpoint env state lacks {name!r}: it was written by another version of "
+                                     "taskspace; fix: start a new run from its recipe.toml")
             if getattr(self, name).shape != state[name].shape:
                 raise TaskspaceError(f"checkpoint env state {name!r} has shape {tuple(state[name].shape)}, "
                                      f"this env has {tuple(getattr(self, name).shape)}: was the recipe changed?")
             setattr(self, name, state[name].clone())
         for k, v in state["obstacles"].items():
             setattr(self.obstacles, k, v.clone())
-        if "previous_step" not in state:  # written before residual actions: the step was the shaped action
-            self.previous_step = shape_action(self.previous_action, self.cfg.action_curve)
         self.generator.set_state(state["generator"])
         self.total_steps = int(state["total_steps"])
         self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])

@@ -27,7 +27,6 @@ class StepOutcome:
         events: event kind → bool, the step's feasibility events (see config.EVENT_KINDS).
         success: reached the target within the tolerances this step.
         clearance: distance from the body (links and tool) to the nearest obstacle (m), +inf if none.
-        axis_distance: distance of the tool origin from the base z axis (m), None if not given.
     """
 
     distance_before: torch.Tensor
@@ -38,7 +37,6 @@ class StepOutcome:
     events: dict[str, torch.Tensor]
     success: torch.Tensor
     clearance: torch.Tensor | None = None
-    axis_distance: torch.Tensor | None = None
 
 
 def position_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
@@ -83,15 +81,6 @@ def proximity(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
     return -(1.0 - s.clearance / cfg.proximity_distance_m).clamp(0.0, 1.0)
 
 
-def axis_proximity(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
-    """−(1 − r / axis_distance_m) while the tool is closer than that to the base z axis (0 otherwise):
-    the first joint turns about that axis, and near it (the shoulder singularity) a small tool step
-    swings the base joint far; most time-outs of the residual best policy passed there."""
-    if s.axis_distance is None or cfg.axis_distance_m <= 0:
-        return torch.zeros_like(s.distance)
-    return -(1.0 - s.axis_distance / cfg.axis_distance_m).clamp(0.0, 1.0)
-
-
 def step_cost(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
@@ -114,7 +103,6 @@ REWARD_TERMS: dict[str, Callable[[StepOutcome, RewardConfig], torch.Tensor]] = {
     "fine_shaping": fine_shaping,
     "fine_progress": fine_progress,
     "proximity": proximity,
-    "axis_proximity": axis_proximity,
     "step_cost": step_cost,
 }
 """Term name → function; the name is also the RewardConfig field holding its weight."""

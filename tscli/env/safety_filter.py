@@ -8,8 +8,7 @@ probes of the observation (`tscli.env.probes`) have already run the IK and the w
 for a few steps from the current joints (±x, ±y, ±z; the last step repeated; the step straight
 at the target). When the policy's own step would collide or leave the workspace, the filter
 executes the unblocked probe step that points most in the policy's direction (largest cosine in
-action units, 6-D), or keeps the robot where it is when none is within 90° of it. Steps longer
-than one step of the phase (lookaheads > 1) are never executed.
+action units, 6-D), or keeps the robot where it is when none is within 90° of it.
 
 Collisions are then counted only where the filter found no alternative; how often it stepped
 in is its own per-episode rate (`safety_filter_rate` in the eval).
@@ -56,9 +55,8 @@ def choose_fallback(policy_step: torch.Tensor, probes: list[ProbeResult]) -> Fal
     """
     steps = torch.cat([p.steps for p in probes])  # (C, B, 6)
     blocked = torch.cat([p.blocked for p in probes])
-    too_long = steps.abs().amax(dim=-1) > 1.0 + 1e-6
     cosine = torch.nn.functional.cosine_similarity(steps, policy_step[None].expand_as(steps), dim=-1, eps=1e-9)
-    cosine = cosine.masked_fill(blocked | too_long, -2.0)
+    cosine = cosine.masked_fill(blocked, -2.0)
     best, pick = cosine.max(dim=0)
     envs = torch.arange(policy_step.shape[0])
 

@@ -20,7 +20,7 @@ import torch
 
 from tscli.env.actions import phase_at
 from tscli.env.metrics import EPISODE_FIELDS
-from tscli.env.observations import BODY_POINT_FEATURES, OBSERVATION_TERMS, OBSTACLE_FEATURES
+from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES
 from tscli.env.reach_env import ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
@@ -110,9 +110,8 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     cfg = robot_env_config(recipe, pack.id, num_envs, settings.seed)
     env = ReachEnv(cfg, [pack], device="cpu")
     obs = env.get_observations()["policy"]
-    per_obstacle = OBSTACLE_FEATURES + (BODY_POINT_FEATURES if cfg.observe_body_points else 0)
     problem = observation_mismatch(policy, int(obs.shape[1]), env.num_actions, pack.id, recipe_label,
-                                   cfg.obstacle_observations, per_obstacle)
+                                   cfg.obstacle_observations, OBSTACLE_FEATURES)
     if problem:
         raise EvalError(problem)
     # the action scaling of the phase the policy was trained in last

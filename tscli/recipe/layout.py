@@ -41,6 +41,19 @@ MOVED_KEYS: dict[str, str] = {
 }
 """EnvConfig fields that the recipe spells elsewhere, with the fix shown when found under [env]."""
 
+REMOVED_KEYS: dict[str, Any] = {
+    "env.action_curve": "linear",
+    "env.action_probe_lookaheads": [1.0],
+    "env.action_probe_toward": "clipped",
+    "env.observe_limit_margins": False,
+    "env.observe_body_points": False,
+    "reward.axis_proximity": 0.0,
+    "reward.axis_distance_m": 0.15,
+}
+"""Keys of older recipes that are gone, with the one value the code still implements: a recipe (a
+run folder's resolved recipe.toml) that has one at that value loads with a notice; any other value
+is refused (docs/results/README.md says what was measured)."""
+
 
 @dataclass(frozen=True)
 class KeySpec:

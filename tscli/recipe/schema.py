@@ -104,11 +104,14 @@ class Recipe:
         env: [env] with its sub-tables, [reward] (as `env.reward`) and [[phases]] (as
             `env.phases`); `env.seed` is always `run.seed`.
         ppo: [ppo] table.
+        notices: one-line remarks from loading (keys of an older version translated), for the CLI
+            to show; not part of the recipe.
     """
 
     run: RunConfig = field(default_factory=RunConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    notices: list[str] = field(default_factory=list, compare=False, repr=False)
 
     @property
     def total_steps(self) -> int:

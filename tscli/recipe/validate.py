@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from tscli.env.actions import ACTION_BASES, ACTION_CURVES
+from tscli.env.actions import ACTION_BASES
 from tscli.env.config import EVENT_KINDS
 from tscli.env.safety_filter import SAFETY_FILTER_MODES
 from tscli.env.config import STALL_HANDOVER_MODES
@@ -123,13 +123,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.above("env.obs_fine_angle_deg", env.obs_fine_angle_deg, 0, 5.0)
     c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
     c.one_of("env.mode", env.mode, MODES)
-    c.one_of("env.action_curve", env.action_curve, ACTION_CURVES)
     c.one_of("env.action_base", env.action_base, ACTION_BASES)
-    c.one_of("env.action_probe_toward", env.action_probe_toward, ("clipped", "straight", "base"))
-    if env.action_probe_toward == "base" and env.action_base == "none":
-        c.add("env.action_probe_toward", '= "base" probes the zero action\'s step of a residual policy, and '
-              'env.action_base = "none"', 'set env.action_base = "straight" or "joint_path", or '
-              'env.action_probe_toward = "clipped"')
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
     c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
     c.one_of("env.stall_handover", env.stall_handover, STALL_HANDOVER_MODES)
@@ -150,10 +144,6 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
         c.add("env.verify_with_pybullet", f"= {env.verify_with_pybullet} is more than env.num_envs = {env.num_envs}",
               f"set it to at most {env.num_envs}")
     c.at_least("env.obstacle_observations", env.obstacle_observations, 0, 3)
-    lookaheads = env.action_probe_lookaheads
-    if not lookaheads or any(not isinstance(k, (int, float)) or k <= 0 for k in lookaheads):
-        c.add("env.action_probe_lookaheads", f"= {toml_value(lookaheads)} needs one or more positive step multiples",
-              "e.g. env.action_probe_lookaheads = [1.0, 2.0]")
     obstacles = env.obstacles
     if env.obstacle_observations > obstacles.max_count >= 0:
         c.add("env.obstacle_observations",
@@ -193,14 +183,13 @@ def _check_reward(c: _Checks, recipe: Recipe) -> None:
     reward = recipe.env.reward
     for name in ("position_progress", "orientation_progress", "self_collision", "obstacle_collision",
                  "tool_collision", "workspace_violation", "joint_limit", "ik_failure", "success_bonus",
-                 "fine_shaping", "fine_progress", "proximity", "axis_proximity", "step_cost"):
+                 "fine_shaping", "fine_progress", "proximity", "step_cost"):
         value = getattr(reward, name)
         if not value >= 0:
             c.add(f"reward.{name}", f"= {toml_value(value)} is negative",
                   "weights are magnitudes (the env applies the sign of each term); use a value >= 0, 0 turns the term off")
     c.above("reward.fine_distance_m", reward.fine_distance_m, 0, 0.02)
     c.above("reward.proximity_distance_m", reward.proximity_distance_m, 0, 0.05)
-    c.above("reward.axis_distance_m", reward.axis_distance_m, 0, 0.15)
     c.above("reward.fine_angle_deg", reward.fine_angle_deg, 0, 5.0)
 
 
