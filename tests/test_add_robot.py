@@ -29,6 +29,7 @@ from tscli.robots.pack import load_pack
 from tscli.robots.registry import discover, user_pack_dir
 
 SAMPLES = "300"
+CHECK_SAMPLES = "100"
 ARM6 = {  # axis, link length (m), radius (m) per movable joint
     "axes": ["0 0 1", "0 1 0", "0 1 0", "0 0 1", "0 1 0", "0 0 1"],
     "lengths": [0.15, 0.40, 0.35, 0.12, 0.10, 0.08],
@@ -159,7 +160,7 @@ def run_cli(capsys, monkeypatch, *args: str) -> tuple[int, str, str]:
 
 
 def add(capsys, monkeypatch, urdf: Path, *args: str) -> tuple[int, str, str]:
-    return run_cli(capsys, monkeypatch, "add-robot", urdf, "--samples", SAMPLES, *args)
+    return run_cli(capsys, monkeypatch, "add-robot", urdf, "--samples", SAMPLES, "--check-samples", CHECK_SAMPLES, *args)
 
 
 def leftovers(folder: Path) -> list[str]:

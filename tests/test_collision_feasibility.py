@@ -166,9 +166,29 @@ def test_one_obstacle_set_broadcasts_over_the_batch(setup):
 
 
 def test_tool_skip_rule_and_floor_links(setup):
-    model = setup[2]
+    pack, fk, model, _ = setup
     assert model.tool_links == ("base_link", "link_1", "link_2", "link_3")  # wrist links touch the tool
-    assert "base_link" not in model.floor_links and "link_1" in model.floor_links
+    # the base stands on the floor, and link_1 turns about the vertical J1 axis above it: its
+    # height never changes, so neither is floor-checked
+    assert model.floor_links == ("link_2", "link_3", "link_4", "link_5", "link_6")
+
+
+def test_constant_height_link_below_the_floor_is_checked(setup):
+    """With the floor above link_1's lowest mesh point, link_1 violates in every configuration,
+    so it stays in the floor check and the home pose is flagged."""
+    import trimesh
+
+    pack, fk, _, _ = setup
+    mesh = trimesh.load(next(lc.mesh for lc in pack.links if lc.link == "link_1"), force="mesh")
+    q = torch.tensor([pack.home], dtype=torch.float64)
+    pose = fk(q)[0, fk.link_names.index("link_1")].numpy()
+    lowest = float((mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min())
+    below = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none(),
+                                     config=FeasibilityConfig(floor_z=lowest + 0.01))
+    above = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none(),
+                                     config=FeasibilityConfig(floor_z=lowest - 0.01))
+    assert "link_1" in below.floor_links and "link_1" not in above.floor_links
+    assert bool(below.check(fk(q).float()).floor_violation[0])
 
 
 def test_no_tool_reports_no_tool_collision(setup):

@@ -30,17 +30,24 @@ def add_robot(
     model: Optional[str] = typer.Option(None, "--model", help="Model name for robot.toml (default: robot name)."),
     robot_path: Optional[list[Path]] = typer.Option(
         None, "--robot-path", help="Extra pack folder(s) searched when checking that the id is new."),
+    max_capsules: Optional[int] = typer.Option(None, "--max-capsules", help="Most capsules fitted to one link (default 6)."),
+    check_samples: Optional[int] = typer.Option(
+        None, "--check-samples", help="Random configurations for the capsule-vs-FCL check (default 2000; 0: skip it)."),
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
-    from tscli.robots.import_simplify import DEFAULT_MAX_FACES  # heavy imports only when the command runs
-    from tscli.robots.importer import ImportOptions, import_robot
+    from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
+    from tscli.robots.describe import check_lines
+    from tscli.robots.import_simplify import DEFAULT_MAX_FACES
+    from tscli.robots.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
 
     max_faces = DEFAULT_MAX_FACES if max_faces is None else max_faces
+    max_capsules = DEFAULT_MAX_CAPSULES if max_capsules is None else max_capsules
+    check_samples = DEFAULT_CHECK_SAMPLES if check_samples is None else check_samples
     with console.status("importing, sampling collisions and reach..."):
         report = import_robot(ImportOptions(
             urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,
             acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
-            robot_paths=tuple(robot_path or ()),
+            robot_paths=tuple(robot_path or ()), max_capsules=max_capsules, check_samples=check_samples,
         ))
     pack = report.pack
     reach = pack.datasheet.reach_measured_m
@@ -58,6 +65,16 @@ def add_robot(
     console.print(f"reach measured: {reach * 1000:.0f} mm" if reach else "reach measured: -", highlight=False)
     console.print(f"self-collision: {len(pack.allowed_pairs)} allowed pairs, {len(pack.checked_pairs())} checked",
                   highlight=False)
+    capsules = ", ".join(f"{link.link} {len(link.capsules)}" for link in pack.links)
+    console.print(f"capsules per link: {capsules}", highlight=False)
+    hidden = report.allowed.hidden_by_capsules() if report.allowed is not None else {}
+    if hidden:
+        pairs = ", ".join(f"{a}-{b} (meshes touch in {100 * f:.1f} %)" for (a, b), f in sorted(hidden.items()))
+        console.print(f"[yellow]note:[/] allowed because their capsules touch in nearly every configuration, so "
+                      f"these mesh collisions are not checked: {pairs}", highlight=False)
+    if report.check is not None:
+        for line, warn in check_lines(report.check):
+            console.print(f"[yellow]warning:[/] {line}" if warn else line, highlight=False)
     for note in report.notes[2:]:
         console.print(f"[dim]note:[/] {note}", highlight=False)
     hint = f" (list it with: taskspace robots --robot-path {out})" if out is not None else ""

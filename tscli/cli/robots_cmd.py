@@ -11,7 +11,7 @@ import typer
 from rich.table import Table
 
 from tscli.cli.console import make_console
-from tscli.robots.describe import pack_details, pack_summary
+from tscli.robots.describe import check_lines, pack_details, pack_summary
 from tscli.robots.registry import discover
 
 console = make_console()
@@ -78,6 +78,11 @@ def show_robot(
     console.print(links)
     pairs = pack.checked_pairs()
     console.print(f"self-collision: {len(pairs)} checked pairs, {len(pack.allowed_pairs)} allowed")
+    if pack.fcl_check is None:
+        console.print("capsules vs FCL: not recorded in this pack (taskspace add-robot records it)")
+    else:
+        for line, warn in check_lines(pack.fcl_check):
+            console.print(f"[yellow]warning:[/] {line}" if warn else line, highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -1,10 +1,10 @@
 """Fit capsules that enclose a collision mesh (never smaller than it).
 
 `fit_capsule(vertices)` returns one capsule that contains every vertex, hence (a capsule being
-convex) every face and the whole volume of the mesh. `fit_capsules(vertices, faces)` may cut the
-mesh into slabs along its long axis and fit one capsule per slab when that is much tighter; the
-points where mesh edges cross a cut are added to both neighbouring slabs, so every clipped
-triangle is still a convex combination of points its capsule contains.
+convex) every face and the whole volume of the mesh. `fit_capsules(vertices, faces)` covers the
+mesh with up to a few capsules when one is much larger than the mesh: it cuts the mesh's convex
+pieces by planes and groups them (see its docstring); every capsule encloses the exact convex
+hull of its share, so the union encloses the mesh's volume.
 
 Method (one capsule): for a few candidate axes (the principal axes of the vertices and the
 coordinate axes) the line through the axis is placed at the centre of the smallest circle that
@@ -21,12 +21,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
+from tscli.collision.slabs import hull_vertices, slab_pieces
 from tscli.errors import TaskspaceError
 from tscli.robots.pack import Capsule
 
 DEFAULT_MARGIN = 1e-4
 """Safety margin added to every fitted radius (m): covers float32 rounding downstream."""
+DEFAULT_MAX_CAPSULES = 6
+"""Most capsules `fit_capsules` gives one link."""
+DEFAULT_GAIN = 0.85
+"""`fit_capsules` splits a capsule only when its two parts have under this share of its volume."""
+CUT_FRACTIONS = (1 / 8, 2 / 8, 3 / 8, 4 / 8, 5 / 8, 6 / 8, 7 / 8)
+"""Where (share of the extent along the normal) the plane cuts of the capsule search are tried."""
+MAX_PIECES = 8
+"""Most convex pieces (`slabs.slab_pieces`) a mesh is cut into before the capsules are grouped."""
 
 
 class CapsuleFitError(TaskspaceError):
@@ -52,16 +62,22 @@ def fit_capsule(vertices: np.ndarray, margin: float = DEFAULT_MARGIN) -> Capsule
 def fit_capsules(
     vertices: np.ndarray,
     faces: np.ndarray | None = None,
-    max_capsules: int = 3,
-    gain: float = 0.75,
+    max_capsules: int = DEFAULT_MAX_CAPSULES,
+    gain: float = DEFAULT_GAIN,
     margin: float = DEFAULT_MARGIN,
 ) -> tuple[Capsule, ...]:
-    """A few capsules whose union encloses the mesh (vertices (V, 3), faces (F, 3) int).
+    """Up to `max_capsules` capsules whose union encloses the mesh (vertices (V, 3), faces (F, 3) int).
 
-    The mesh is cut into k = 2..max_capsules equal slabs along the long axis of the single
-    capsule; a split is used only when its total volume is below `gain` times the single
-    capsule's volume (the tightest such k wins). Without faces only the single capsule is
-    returned (a split needs the edges to stay enclosing).
+    The mesh is taken as its face-connected components, each replaced by its convex hull
+    (which contains it). Greedy splitting: every group of convex pieces (at first one group
+    holding all of them) has a best binary split, either a plane cut through all its pieces
+    (normal along one of the group's principal axes or its capsule axis, at 1/6 ... 5/6 of its
+    extent) or a partition of its pieces (sorted along a principal axis); the split with the
+    largest volume saving is applied while the two new capsules' volume is below `gain` times
+    the volume of the one they replace. A plane cut of a convex piece keeps its vertices on
+    each side plus the points where its edges cross the plane: the convex hull of those is the
+    exact half-piece, so the capsules enclose the volume, not only the surface. Without faces
+    only the single capsule is returned (a cut needs the edges).
     """
     pts = _check_vertices(vertices)
     single = fit_capsule(pts, margin)
@@ -70,22 +86,147 @@ def fit_capsules(
     faces = np.asarray(faces, dtype=np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.min(initial=0) < 0 or faces.max(initial=0) >= len(pts):
         raise CapsuleFitError(f"faces must be (F, 3) indices into {len(pts)} vertices, got shape {faces.shape}")
-    edges = np.unique(np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1), axis=0)
-    p0, p1 = np.asarray(single.p0), np.asarray(single.p1)
-    axis = p1 - p0
-    if np.linalg.norm(axis) < 1e-9:
+    groups = [_Group(slab_pieces(pts, faces, max_pieces=MAX_PIECES))]
+    while True:
+        best = None
+        for k, group in enumerate(groups):
+            split = group.best_split()
+            if split is None or len(groups) - 1 + len(split) > max_capsules:
+                continue
+            total = sum(g.volume for g in split)
+            if total < gain * group.volume and (best is None or group.volume - total > best[0]):
+                best = (group.volume - total, k, split)
+        if best is None:
+            break
+        _, k, split = best
+        groups[k : k + 1] = list(split)
+    if len(groups) == 1:
         return (single,)
-    axis = axis / np.linalg.norm(axis)
-    t = pts @ axis
-    lo, hi = float(t.min()), float(t.max())
-    best_vol, best = capsule_volume(single) * gain, (single,)
-    for k in range(2, max_capsules + 1):
-        cuts = np.linspace(lo, hi, k + 1)[1:-1]
-        caps = tuple(fit_capsule(piece, margin) for piece in _slab_points(pts, edges, t, axis, cuts))
-        vol = sum(capsule_volume(c) for c in caps)
-        if vol < best_vol:
-            best_vol, best = vol, caps
-    return best
+    caps = tuple(fit_capsule(g.points, margin) for g in groups)
+    return caps if sum(map(capsule_volume, caps)) < capsule_volume(single) else (single,)
+
+
+class _Group:
+    """Convex pieces covered by one capsule while fitting (see fit_capsules)."""
+
+    def __init__(self, pieces: list[np.ndarray]):
+        self.pieces = pieces
+        self.points = np.concatenate(pieces)
+        p0, p1, r = _quick_capsule(self.points)
+        self.volume = math.pi * r**2 * float(np.linalg.norm(p1 - p0)) + 4.0 / 3.0 * math.pi * r**3
+        axis = p1 - p0
+        self.axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 1e-12 else np.array([0.0, 0.0, 1.0])
+        self._split: tuple[_Group, ...] | None | bool = False
+
+    def best_split(self) -> tuple[_Group, ...] | None:
+        """The split of this group with the smallest total capsule volume (cached), or None when
+        it cannot be split: a plane cut into two groups, or its pieces in two or three runs."""
+        if self._split is False:
+            self._split = self._search()
+        return self._split  # type: ignore[return-value]
+
+    def _search(self) -> tuple[_Group, ...] | None:
+        centred = self.points - self.points.mean(axis=0)
+        _, vecs = np.linalg.eigh(centred.T @ centred)
+        normals = [vecs[:, i] for i in (2, 1, 0)]
+        if min(abs(float(self.axis @ n)) for n in normals) < 0.99:
+            normals.append(self.axis)
+        best: tuple[float, tuple[_Group, ...]] | None = None
+
+        def consider(parts: list[list[np.ndarray]]) -> None:
+            nonlocal best
+            if any(not part for part in parts):
+                return
+            groups = tuple(_Group(part) for part in parts)
+            total = sum(g.volume for g in groups)
+            if best is None or total < best[0]:
+                best = (total, groups)
+
+        for normal in normals:
+            t = self.points @ normal
+            lo, hi = float(t.min()), float(t.max())
+            if hi - lo < 1e-9:
+                continue
+            for fraction in CUT_FRACTIONS:
+                cut = [_cut(piece, normal, lo + fraction * (hi - lo)) for piece in self.pieces]
+                consider([[a for a, _ in cut if a is not None], [b for _, b in cut if b is not None]])
+        n = len(self.pieces)
+        if n > 1:  # runs of pieces in their order along a principal axis: two or three groups
+            for normal in normals[:3]:
+                order = np.argsort([float(p.mean(axis=0) @ normal) for p in self.pieces])
+                ordered = [self.pieces[i] for i in order]
+                for i in range(1, n):
+                    consider([ordered[:i], ordered[i:]])
+                    for j in range(i + 1, n):
+                        consider([ordered[:i], ordered[i:j], ordered[j:]])
+        return None if best is None else best[1]
+
+
+def _edges(piece: np.ndarray) -> np.ndarray:
+    """Index pairs (E, 2) that include every edge of the convex hull of `piece` (N, 3)."""
+    n = len(piece)
+    if n >= 5:
+        try:
+            simplices = ConvexHull(piece).simplices
+            e = np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [2, 0]]])
+            return np.unique(np.sort(e, axis=1), axis=0)
+        except QhullError:
+            pass
+    i, j = np.triu_indices(n, 1)  # flat or tiny piece: every pair (crossings stay inside the hull)
+    return np.stack([i, j], axis=1)
+
+
+def _cut(piece: np.ndarray, normal: np.ndarray, offset: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The two halves of a convex piece (N, 3) cut by the plane normal . x = offset.
+
+    Each half is its vertices on that side plus the edge crossings (None when empty).
+    """
+    s = piece @ normal - offset
+    below, above = s <= 0.0, s >= 0.0
+    if above.all():
+        return None, piece
+    if below.all():
+        return piece, None
+    e = _edges(piece)
+    sa, sb = s[e[:, 0]], s[e[:, 1]]
+    cross = (sa < 0.0) & (sb > 0.0) | (sa > 0.0) & (sb < 0.0)
+    w = (sa[cross] / (sa[cross] - sb[cross]))[:, None]
+    points = piece[e[cross, 0]] + w * (piece[e[cross, 1]] - piece[e[cross, 0]])
+    return (hull_vertices(np.concatenate([piece[below], points])),
+            hull_vertices(np.concatenate([piece[above], points])))
+
+
+def _quick_capsule(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Segment ends and radius of an enclosing capsule along the best principal axis (fast, for
+    the search; it encloses the points, so the exact fit is never larger).
+
+    The circle centre is the bounding-box centre of the projected points refined by a few
+    Badoiu-Clarkson steps; the radius is the exact farthest distance from it.
+    """
+    centred = pts - pts.mean(axis=0)
+    _, vecs = np.linalg.eigh(centred.T @ centred)
+    best = None
+    for axis in (vecs[:, 2], vecs[:, 1], vecs[:, 0]):
+        u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(axis, u)
+        plane = np.stack([pts @ u, pts @ v], axis=1)
+        centre = 0.5 * (plane.min(axis=0) + plane.max(axis=0))
+        for k in range(1, 16):
+            far = plane[np.argmax(((plane - centre) ** 2).sum(axis=1))]
+            centre = centre + (far - centre) / (k + 1)
+        radial = np.linalg.norm(plane - centre, axis=1)
+        r = float(radial.max())
+        half = np.sqrt(np.maximum(r**2 - radial**2, 0.0))
+        t = pts @ axis
+        t0, t1 = float((t + half).min()), float((t - half).max())
+        if t0 > t1:
+            t0 = t1 = 0.5 * (t0 + t1)
+        volume = math.pi * r**2 * (t1 - t0) + 4.0 / 3.0 * math.pi * r**3
+        if best is None or volume < best[0]:
+            origin = centre[0] * u + centre[1] * v
+            best = (volume, origin + t0 * axis, origin + t1 * axis, r)
+    return best[1], best[2], best[3]
 
 
 def capsule_volume(cap: Capsule) -> float:
@@ -216,29 +357,6 @@ def _circumcentre(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     ux = (a2 * (b[1] - c[1]) + b2 * (c[1] - a[1]) + c2 * (a[1] - b[1])) / d
     uy = (a2 * (c[0] - b[0]) + b2 * (a[0] - c[0]) + c2 * (b[0] - a[0])) / d
     return np.array([ux, uy])
-
-
-def _slab_points(
-    pts: np.ndarray, edges: np.ndarray, t: np.ndarray, axis: np.ndarray, cuts: np.ndarray
-) -> list[np.ndarray]:
-    """Point sets of the slabs between cuts: own vertices plus edge/cut-plane crossings."""
-    crossings = []
-    ta, tb = t[edges[:, 0]], t[edges[:, 1]]
-    for s in cuts:
-        hit = (ta - s) * (tb - s) < 0
-        a, b = pts[edges[hit, 0]], pts[edges[hit, 1]]
-        w = ((s - ta[hit]) / (tb[hit] - ta[hit]))[:, None]
-        on_plane = pts[np.abs(t - s) < 1e-12]
-        crossings.append(np.concatenate([a + w * (b - a), on_plane]))
-    bounds = np.concatenate([[-np.inf], cuts, [np.inf]])
-    pieces = []
-    for k in range(len(bounds) - 1):
-        own = pts[(t >= bounds[k]) & (t <= bounds[k + 1])]
-        extra = [crossings[k - 1]] if k > 0 else []
-        extra += [crossings[k]] if k < len(cuts) else []
-        piece = np.concatenate([own] + extra)
-        pieces.append(piece if len(piece) else pts)
-    return pieces
 
 
 def _tup(x: np.ndarray) -> tuple[float, float, float]:

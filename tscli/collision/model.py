@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import torch
 
 from tscli.collision.config import FeasibilityConfig
+from tscli.collision.floor import floor_links as moving_floor_links
 from tscli.collision.kinematic_tree import movable_ancestry
 from tscli.collision.obstacles import Obstacles
 from tscli.collision.report import FeasibilityReport
@@ -43,12 +44,15 @@ class CollisionModel:
         self_pairs: robot capsule index pairs of the checked link pairs (P, 2) int64.
         tool_pairs: (tool capsule, robot capsule) index pairs (Q, 2) int64.
         all_pairs: self_pairs then tool_pairs (P + Q, 2), evaluated in one call.
-        floor_capsules: capsules checked against the floor (moving links and tool) (F,) int64.
+        floor_capsules: capsules checked against the floor (those of `floor_links`, and the
+            tool's) (F,) int64.
         tool_link_index: index into link_names of the tool link (workspace check).
         lower, upper: joint limits (dof,) rad.
         self_link_pairs: the checked link pairs, by name (for the FCL reference and reports).
         tool_links: robot links checked against the tool, by name.
-        floor_links: robot links checked against the floor, by name.
+        floor_links: robot links checked against the floor, by name: the links some joint moves,
+            minus those whose height is constant and whose mesh clears `config.floor_z`
+            (`tscli.collision.floor`); computed for that floor height.
         tool: the tool geometry.
         config: thresholds and search settings.
     """
@@ -89,7 +93,8 @@ class CollisionModel:
         by default (the MoveIt "adjacent" and "default" rules applied to the tool) the links
         moved by all but at most one of the tool link's joints (for a 6-axis arm: the flange
         link and the wrist link before it) and the links whose capsules the tool already
-        overlaps in the pack's home configuration.
+        overlaps in the pack's home configuration. The floor check covers the links some joint
+        moves, except those whose height never changes and whose mesh clears the floor.
         Raises CollisionModelError when a collision link or the tool link is not a frame.
         """
         tool = ToolGeometry.default() if tool is None else tool
@@ -138,7 +143,7 @@ class CollisionModel:
             skip = set(tool.skip_links)
         tool_links = tuple(name for name in pack.link_names if name not in skip) if tool_caps else ()
         tool_pairs = [(t, j) for t in tool_caps for name in tool_links for j in caps_of[name]]
-        floor_links = tuple(name for name in pack.link_names if ancestry[name])
+        floor_links = moving_floor_links(pack, ancestry, config.floor_z, config.margin)
         floor_caps = [i for name in floor_links for i in caps_of[name]] + tool_caps
 
         def long(rows, width=None) -> torch.Tensor:

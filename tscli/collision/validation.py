@@ -100,3 +100,28 @@ def validate_against_fcl(
     report = FeasibilityReport(**{k: torch.cat([r.as_dict()[k] for r in reports]) for k in reports[0].as_dict()})
     result = FclResult(**{k: np.concatenate([getattr(r, k) for r in results]) for k in FclResult.CATEGORIES})
     return compare(report, result)
+
+
+def capsule_agreement(pack: RobotPack, samples: int, seed: int = 0, chunk: int = 4096) -> dict[str, CategoryStats]:
+    """Self-collision and floor agreement of the pack's capsules with FCL on its meshes.
+
+    `samples` configurations uniform inside the joint limits (torch generator `seed`), no tool,
+    no obstacles, the floor at z = 0 and the pack's checked pairs, the capsule check in float32
+    as in the env. Returns {"self_collision": ..., "floor_violation": ...}.
+    """
+    from tscli.collision.config import FeasibilityConfig
+    from tscli.collision.tool import ToolGeometry
+
+    fk = PkLinkPoses(pack, dtype=torch.float64)
+    q = random_configurations(pack, samples, torch.Generator().manual_seed(seed))
+    model = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none(), config=FeasibilityConfig())
+    reference = FclReference(pack, model)
+    reports, results = [], []
+    for start in range(0, samples, chunk):
+        poses = fk(q[start : start + chunk])
+        reports.append(model.check(poses.to(model.dtype)))
+        results.append(reference.check(poses.numpy()))
+    report = FeasibilityReport(**{k: torch.cat([r.as_dict()[k] for r in reports]) for k in reports[0].as_dict()})
+    result = FclResult(**{k: np.concatenate([getattr(r, k) for r in results]) for k in FclResult.CATEGORIES})
+    stats = compare(report, result)
+    return {name: stats[name] for name in ("self_collision", "floor_violation")}

@@ -1,14 +1,17 @@
 """Facts about a robot model measured by sampling: allowed-collision pairs, reach, home pose.
 
 The allowed-collision pairs follow the MoveIt Setup Assistant idea: a pair is allowed (never
-checked) when the links are adjacent in the kinematic tree, collide in the default pose and at
+checked) when the links are adjacent in the kinematic tree, collide in the default pose, at
 almost every sample ("always"), or never collide in any of many random samples ("never").
-Collisions are exact mesh tests with FCL through trimesh's CollisionManager.
+Mesh collisions are exact tests with FCL through trimesh's CollisionManager. The same samples
+are run through the capsules that the batched check tests: a pair whose capsules touch in
+almost every sample is allowed too ("always (capsules)"), since checking it would reject
+nearly every configuration, and the home pose is chosen free for the capsules.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +19,7 @@ import pytorch_kinematics as pk
 import torch
 import trimesh
 
+from tscli.collision.model import CollisionModel
 from tscli.robots.pack import pair_key
 
 
@@ -87,18 +91,76 @@ def colliding_pairs(model: ChainModel, q: np.ndarray) -> list[set[tuple[str, str
 
 @dataclass(frozen=True)
 class AllowedPairs:
-    """Allowed-collision pairs with the reason each was allowed."""
+    """Allowed-collision pairs with the reason each was allowed.
+
+    Attributes:
+        reasons: pair -> "adjacent", "default", "always", "always (capsules)" or "never".
+        mesh_fraction: pair -> share of the samples in which the pair's meshes touch.
+        capsule_fraction: pair -> share of the samples in which the pair's capsules touch.
+    """
 
     reasons: dict[tuple[str, str], str]
+    mesh_fraction: dict[tuple[str, str], float] = field(default_factory=dict)
+    capsule_fraction: dict[tuple[str, str], float] = field(default_factory=dict)
 
     @property
     def pairs(self) -> frozenset[tuple[str, str]]:
         return frozenset(self.reasons)
 
+    def hidden_by_capsules(self) -> dict[tuple[str, str], float]:
+        """Pairs allowed because their capsules (not their meshes) always touch -> mesh fraction."""
+        return {p: self.mesh_fraction.get(p, 0.0) for p, why in self.reasons.items() if why == "always (capsules)"}
 
-def allowed_collision_pairs(model: ChainModel, default_q: np.ndarray, samples: int = 5000,
-                            always_fraction: float = 0.95, seed: int = 0) -> AllowedPairs:
-    """Sample the allowed-collision matrix (adjacent, default, always, never)."""
+    def comment(self, pair: tuple[str, str]) -> str:
+        """The reason with the sampled touch rates where they matter (for robot.toml)."""
+        why = self.reasons[pair]
+        if why.startswith("always") and pair in self.mesh_fraction:
+            return (f"{why}: meshes touch in {100 * self.mesh_fraction[pair]:.1f} %, capsules in "
+                    f"{100 * self.capsule_fraction[pair]:.1f} % of the samples")
+        return why
+
+
+def link_poses(model: ChainModel, link_names: tuple[str, ...], q: np.ndarray) -> torch.Tensor:
+    """Frames `link_names` of the chain (B, L, 4, 4) float64 for joints q (B, n)."""
+    poses = model.chain.forward_kinematics(torch.as_tensor(q, dtype=torch.float64), end_only=False)
+    return torch.stack([poses[name].get_matrix() for name in link_names], dim=1)
+
+
+def capsule_pair_hits(capsules: CollisionModel, poses: torch.Tensor) -> tuple[list[tuple[str, str]], np.ndarray]:
+    """Which link pairs of `capsules.self_link_pairs` have touching capsules.
+
+    Args:
+        capsules: a collision model over the links (its checked pairs are the pairs tested).
+        poses: its frames (B, L, 4, 4).
+
+    Returns the pairs and a (B, P) bool array, column j for pair j.
+    """
+    from tscli.collision.feasibility import capsule_segments, pair_distances
+
+    a, b = capsule_segments(capsules, poses.to(capsules.dtype))
+    d = pair_distances(a, b, capsules.capsule_radius, capsules.self_pairs)  # (B, capsule pairs)
+    pairs = list(capsules.self_link_pairs)
+    column = {pair: j for j, pair in enumerate(pairs)}
+    owner = capsules.capsule_owner
+    # (capsule pairs, link pairs) one-hot: a link pair touches when any of its capsule pairs does
+    member = torch.zeros(d.shape[1], len(pairs), dtype=d.dtype)
+    for row, (i, k) in enumerate(capsules.self_pairs.tolist()):
+        member[row, column[pair_key(owner[i], owner[k])]] = 1.0
+    return pairs, ((d < capsules.config.margin).to(d.dtype) @ member > 0).numpy()
+
+
+def allowed_collision_pairs(model: ChainModel, capsules: CollisionModel, default_q: np.ndarray,
+                            samples: int = 5000, always_fraction: float = 0.95, seed: int = 0) -> AllowedPairs:
+    """Sample the allowed-collision matrix on the meshes and on the capsules the hot path checks.
+
+    `capsules` must check every pair (a model of the pack without allowed pairs). A pair is
+    allowed when it is adjacent (a link and its nearest ancestor with a mesh, or two links no
+    joint moves), when its meshes touch in `default_q` ("default") or in at least
+    `always_fraction` of the samples ("always"), when its capsules touch that often ("always
+    (capsules)": checking it would reject nearly every configuration), or when its meshes
+    do not touch in any sample ("never": skipping it can miss no collision of the meshes in the
+    sample, however often its capsules touch).
+    """
     names = list(model.meshes)
     reasons: dict[tuple[str, str], str] = {}
     for child, parent in model.parents.items():
@@ -112,21 +174,27 @@ def allowed_collision_pairs(model: ChainModel, default_q: np.ndarray, samples: i
         reasons.setdefault(pair, "default")
     rng = np.random.default_rng(seed)
     q = rng.uniform(model.lower, model.upper, size=(samples, len(model.lower)))
-    counts: dict[tuple[str, str], int] = {}
+    mesh_counts: dict[tuple[str, str], int] = {}
     for pairs in colliding_pairs(model, q):
         for pair in pairs:
-            counts[pair] = counts.get(pair, 0) + 1
+            mesh_counts[pair] = mesh_counts.get(pair, 0) + 1
+    pairs, hits = capsule_pair_hits(capsules, link_poses(model, capsules.link_names, q))
+    capsule_counts = dict(zip(pairs, hits.sum(axis=0).tolist()))
+    mesh_fraction, capsule_fraction = {}, {}
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             key = pair_key(a, b)
+            n_mesh, n_caps = mesh_counts.get(key, 0), capsule_counts.get(key, 0)
+            mesh_fraction[key], capsule_fraction[key] = n_mesh / samples, n_caps / samples
             if key in reasons:
                 continue
-            n = counts.get(key, 0)
-            if n == 0:
-                reasons[key] = "never"
-            elif n >= always_fraction * samples:
+            if n_mesh >= always_fraction * samples:
                 reasons[key] = "always"
-    return AllowedPairs(reasons)
+            elif n_caps >= always_fraction * samples:
+                reasons[key] = "always (capsules)"
+            elif n_mesh == 0:
+                reasons[key] = "never"
+    return AllowedPairs(reasons, mesh_fraction, capsule_fraction)
 
 
 def measured_reach(model: ChainModel, samples: int = 20000, seed: int = 0) -> float:
@@ -149,12 +217,14 @@ def _child_of_joint(model: ChainModel, index: int) -> str:
     raise KeyError(joint)
 
 
-def choose_home(model: ChainModel, allowed: frozenset[tuple[str, str]], floor_z: float = 0.0,
-                candidates: list[np.ndarray] | None = None, samples: int = 2000, seed: int = 1) -> np.ndarray:
-    """First collision-free configuration among candidates, then random samples nearest to zero.
+def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np.ndarray] | None = None,
+                samples: int = 2000, seed: int = 1) -> np.ndarray:
+    """First configuration the capsule check finds free, among candidates, then random samples
+    nearest to zero.
 
-    Collision-free means no checked (not allowed) pair touches and no moving link goes below
-    `floor_z`. Raises ValueError when none of the samples is collision-free.
+    Free means: no checked pair of `capsules` touching and no floor violation (the floor rules
+    of `capsules.floor_links`). The capsules enclose the meshes, so the meshes are free too.
+    Raises ValueError when none of the samples is free.
     """
     n = len(model.lower)
     zero = np.clip(np.zeros(n), model.lower, model.upper)
@@ -164,20 +234,11 @@ def choose_home(model: ChainModel, allowed: frozenset[tuple[str, str]], floor_z:
     random = random[np.argsort(np.linalg.norm(random - zero, axis=1))]
     # the preferred poses first: the random samples are only checked if none of them is free
     for batch in (preferred, random):
-        pairs = colliding_pairs(model, batch)
-        transforms = model.link_transforms(batch)
-        for b, touching in enumerate(pairs):
-            if touching - allowed:
-                continue
-            if any(_lowest_z(model.meshes[name], transforms[name][b]) < floor_z
-                   for name in model.meshes if name not in model.fixed_to_base):
-                continue
-            return batch[b]
+        report = capsules.check(link_poses(model, capsules.link_names, batch).to(capsules.dtype))
+        free = (~report.self_collision & ~report.floor_violation).numpy()
+        if free.any():
+            return batch[int(np.argmax(free))]
     raise ValueError("no collision-free configuration found among the home candidates and samples")
-
-
-def _lowest_z(mesh: trimesh.Trimesh, pose: np.ndarray) -> float:
-    return float((mesh.vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min())
 
 
 def load_link_meshes(pack_root: Path, mesh_paths: dict[str, str]) -> dict[str, trimesh.Trimesh]:

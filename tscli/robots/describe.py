@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from tscli.robots.pack import RobotPack
+from tscli.robots.pack import FclCheck, RobotPack
 
 
 def pack_summary(pack: RobotPack) -> dict[str, Any]:
@@ -33,7 +33,8 @@ def pack_summary(pack: RobotPack) -> dict[str, Any]:
 
 
 def pack_details(pack: RobotPack) -> dict[str, Any]:
-    """Summary plus collision model and allowed pairs (`taskspace robots show ID --json`)."""
+    """Summary plus collision model, allowed pairs and the recorded capsule-vs-FCL check
+    (`taskspace robots show ID --json`; `fcl_check` is null when the pack has none)."""
     out = pack_summary(pack)
     out["collision"] = [
         {
@@ -45,4 +46,36 @@ def pack_details(pack: RobotPack) -> dict[str, Any]:
     ]
     out["allowed_pairs"] = sorted(list(p) for p in pack.allowed_pairs)
     out["checked_pairs"] = [list(p) for p in pack.checked_pairs()]
+    check = pack.fcl_check
+    out["fcl_check"] = None if check is None else {
+        "samples": check.samples,
+        "seed": check.seed,
+        **{category: {**vars(getattr(check, category)), "false_alarm_rate": check.false_alarm_rate(category)}
+           for category in check.CATEGORIES},
+    }
     return out
+
+
+FALSE_ALARM_LIMIT = 0.05
+"""`add-robot` and `robots show` warn when the capsules' false-alarm rate of a category is above this."""
+
+
+def check_lines(check: FclCheck) -> list[tuple[str, bool]]:
+    """The capsule-vs-FCL figures of a `FclCheck` as text lines, each with a warning flag (a
+    missed collision, or a false-alarm rate above FALSE_ALARM_LIMIT, with what to do)."""
+    lines = [(f"capsules vs FCL on the meshes, {check.samples} random configurations (no tool, floor z = 0):", False)]
+    for category, label in (("self_collision", "self-collision"), ("floor_violation", "floor")):
+        c = getattr(check, category)
+        rate = check.false_alarm_rate(category)
+        lines.append((f"  {label}: FCL {100 * c.fcl / check.samples:.1f} %, capsules "
+                      f"{100 * c.capsules / check.samples:.1f} %, missed {c.missed}, false alarms {c.false_alarms} "
+                      f"= {100 * rate:.1f} % of the configurations FCL finds free", False))
+        if c.missed:
+            lines.append((f"{label}: the capsules missed {c.missed} collisions that FCL found on the meshes; "
+                          f"the capsules must enclose the meshes: please report this", True))
+        if rate > FALSE_ALARM_LIMIT:
+            lines.append((f"{label}: {100 * rate:.1f} % false alarms (over {100 * FALSE_ALARM_LIMIT:.0f} %): the "
+                          f"capsules are much larger than the meshes; try more capsules per link (--max-capsules), "
+                          f"end the chain earlier (--tip-link, e.g. before a gripper), or meshes without thin "
+                          f"flat parts", True))
+    return lines

@@ -6,9 +6,12 @@ Rules (documented in docs/robot-packs.md, "Importing a URDF"):
 - tip: `--tip-link`, else the end of the unique longest chain of movable joints below the base.
   Joints in a mimic group (a joint that follows another, or one that is followed: gripper
   fingers) end the automatic search, so a gripper does not become part of the arm. Chains
-  are told apart by their last movable joint; more than one longest chain is refused with the
-  candidates listed. From the child of the last movable joint the tip goes on to `tool0` when
-  it is fixed below it, else down the fixed joints while there is exactly one.
+  are told apart by their last movable joint. A longest chain that ends in gripper-like joints
+  (prismatic, or a joint or child link named with finger, gripper or jaw) is stopped before
+  them, unless every joint looks like one; longest chains that still end at different joints
+  are refused with the candidates listed. From the child of the last movable joint the tip
+  goes on to `tool0` when it is fixed below it, else down the fixed joints while there is
+  exactly one.
 - the chain may contain fixed, revolute, continuous and prismatic joints; floating, planar and
   mimic joints on it are refused.
 - flange: a link named `flange` on the chain, else the tip.
@@ -21,6 +24,9 @@ from dataclasses import dataclass
 from tscli.errors import PackError
 from tscli.robots.import_urdf import MOVABLE_TYPES, UrdfJoint, UrdfModel
 
+GRIPPER_WORDS = ("finger", "gripper", "jaw")
+"""Joint or link names with these (lower case) mark a gripper's joint."""
+
 
 @dataclass(frozen=True)
 class ChainChoice:
@@ -32,6 +38,9 @@ class ChainChoice:
         movable: the movable joints of `joints` (the pack's joint_names, in order).
         links: base, then the child link of each joint in `joints`.
         auto: True when the tip was chosen automatically.
+        gripper_joints: movable joints at the end of the longest chain that the automatic
+            choice left out because they look like a gripper's (see `is_gripper_joint`).
+        gripper_tip: the tip that would include them, when there is one chain to name.
     """
 
     base: str
@@ -41,6 +50,8 @@ class ChainChoice:
     movable: tuple[UrdfJoint, ...]
     links: tuple[str, ...]
     auto: bool
+    gripper_joints: tuple[str, ...] = ()
+    gripper_tip: str | None = None
 
 
 def has_geometry(model: UrdfModel, link: str) -> bool:
@@ -59,8 +70,41 @@ def default_base(model: UrdfModel) -> str:
         link = children[0].child
 
 
-def _longest_tip(model: UrdfModel, base: str) -> str:
-    """The tip of the unique longest movable chain below `base` (see module docstring)."""
+def is_gripper_joint(joint: UrdfJoint) -> bool:
+    """A movable joint that looks like a gripper's: prismatic, or a joint or child link name
+    containing one of GRIPPER_WORDS."""
+    names = f"{joint.name} {joint.child}".lower()
+    return joint.kind == "prismatic" or any(word in names for word in GRIPPER_WORDS)
+
+
+def _without_gripper(model: UrdfModel, base: str, end: str) -> tuple[str, tuple[str, ...]]:
+    """The chain ending in joint `end`, stopped before its trailing gripper joints: (last joint
+    kept, gripper joints left out); nothing is left out when every movable joint looks like one."""
+    movable = [j for j in model.path_joints(base, model.joints[end].child) or [] if j.movable]
+    keep = len(movable)
+    while keep > 0 and is_gripper_joint(movable[keep - 1]):
+        keep -= 1
+    if keep == 0:
+        return end, ()
+    return movable[keep - 1].name, tuple(j.name for j in movable[keep:])
+
+
+def _tip_below(model: UrdfModel, joint: str) -> str:
+    """From the child of `joint`: tool0 when it is fixed below it, else down the fixed joints
+    while there is exactly one."""
+    tip = model.joints[joint].child
+    if "tool0" in _fixed_descendants(model, tip):
+        return "tool0"
+    while True:
+        fixed = [j for j in model.child_joints[tip] if j.kind == "fixed"]
+        if len(fixed) != 1:
+            return tip
+        tip = fixed[0].child
+
+
+def _longest_tip(model: UrdfModel, base: str) -> tuple[str, tuple[str, ...], str | None]:
+    """The tip of the unique longest movable chain below `base` (see module docstring), the
+    gripper joints left out at its end, and the tip that would include them (None if none)."""
     group = model.mimic_group()
     # (link, movable count, last movable joint) for every link reachable outside mimic groups.
     best: dict[str | None, int] = {}
@@ -80,19 +124,15 @@ def _longest_tip(model: UrdfModel, base: str) -> str:
         raise PackError(f"{model.path}: no movable joint below base link {base!r} "
                         f"(mimic-group joints are not counted); choose --base-link or --tip-link")
     ends = sorted(name for name, count in best.items() if count == longest and name is not None)
-    if len(ends) > 1:
+    trimmed = {end: _without_gripper(model, base, end) for end in ends}
+    kept = sorted({last for last, _ in trimmed.values()})
+    if len(kept) > 1:
         tips = ", ".join(model.joints[name].child for name in ends)
         raise PackError(f"{model.path}: {len(ends)} chains of {longest} movable joints start at {base!r}, "
                         f"ending at links {tips}; pick one with --tip-link")
-    tip = model.joints[ends[0]].child
-    fixed_below = _fixed_descendants(model, tip)
-    if "tool0" in fixed_below:
-        return "tool0"
-    while True:
-        fixed = [j for j in model.child_joints[tip] if j.kind == "fixed"]
-        if len(fixed) != 1:
-            return tip
-        tip = fixed[0].child
+    left_out = tuple(sorted({name for _, names in trimmed.values() for name in names}))
+    full_tip = _tip_below(model, ends[0]) if left_out and len(ends) == 1 else None
+    return _tip_below(model, kept[0]), left_out, full_tip
 
 
 def _fixed_descendants(model: UrdfModel, link: str) -> set[str]:
@@ -113,7 +153,12 @@ def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str |
             known = ", ".join(list(model.links)[:12])
             raise PackError(f"{model.path}: {option} {name!r} is not a link of the URDF (links: {known})")
     base = base_link or default_base(model)
-    tip = tip_link or _longest_tip(model, base)
+    left_out: tuple[str, ...] = ()
+    full_tip = None
+    if tip_link is None:
+        tip, left_out, full_tip = _longest_tip(model, base)
+    else:
+        tip = tip_link
     joints = model.path_joints(base, tip)
     if joints is None:
         raise PackError(f"{model.path}: tip link {tip!r} is not below base link {base!r}")
@@ -132,4 +177,4 @@ def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str |
     links = (base,) + tuple(j.child for j in joints)
     flange = "flange" if "flange" in links else tip
     return ChainChoice(base=base, tip=tip, flange=flange, joints=tuple(joints), movable=movable,
-                       links=links, auto=tip_link is None)
+                       links=links, auto=tip_link is None, gripper_joints=left_out, gripper_tip=full_tip)

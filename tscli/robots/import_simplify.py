@@ -1,11 +1,14 @@
 """Simplify a link's collision geometry into one small mesh that still encloses it.
 
 Each collision part (one `<collision>` element, or a part baked in from a link fixed below) is
-replaced by its convex hull. When a hull has more faces than its share of the link's budget, it
+replaced by convex pieces: the convex hulls of slabs cut along one axis
+(`tscli.collision.slabs`), one piece for a convex part, several for a concave one (a thin tube
+between two joint housings), so the result follows the part instead of filling its concavities.
+When a piece's hull has more faces than its share of the link's budget, it
 is replaced by a coarser convex polytope that still encloses it: the hull of a farthest-point
 subset of the hull's vertices gives the face directions, and each face plane is pushed out to
 the support plane of the original hull in that direction (the intersection of those half-spaces
-contains every original vertex). The parts are concatenated into one mesh per link.
+contains every original vertex). The pieces are concatenated into one mesh per link.
 
 trimesh's quadric decimation needs the extra package `fast_simplification`; the hulls need
 only scipy (qhull), which trimesh already uses.
@@ -17,10 +20,14 @@ import numpy as np
 import trimesh
 from scipy.spatial import HalfspaceIntersection, QhullError
 
+from tscli.collision.slabs import slab_pieces
+
 DEFAULT_MAX_FACES = 2000
 """Face budget per link mesh (FCL mesh checks stay in the tens of microseconds)."""
 MIN_PART_FACES = 64
 """No part's budget is cut below this; a link with many parts is hulled as a whole instead."""
+MAX_SLABS = 8
+"""Most convex pieces one collision part is cut into."""
 FLAT_THICKNESS = 1e-3
 """Thickness (m) given to flat or degenerate geometry so it has a volume."""
 
@@ -101,16 +108,21 @@ def enclosing_convex(points: np.ndarray, max_faces: int) -> trimesh.Trimesh:
 
 
 def simplify_parts(parts: list[trimesh.Trimesh], max_faces: int = DEFAULT_MAX_FACES) -> trimesh.Trimesh:
-    """One mesh (at most `max_faces` faces) that encloses every part: a convex piece per part.
+    """One mesh (at most `max_faces` faces) that encloses every part: convex pieces per part.
 
-    With more parts than `max_faces / MIN_PART_FACES`, the link becomes one convex piece.
+    Each part is cut into slabs whose hulls follow it (`tscli.collision.slabs.slab_pieces`, at
+    most MAX_SLABS and `max_faces / MIN_PART_FACES` pieces in all); a convex part stays one
+    piece. With more parts than `max_faces / MIN_PART_FACES`, the link becomes one convex piece.
     """
     if not parts:
         raise ValueError("simplify_parts needs at least one part")
-    if len(parts) * MIN_PART_FACES > max_faces:
+    budget = max_faces // MIN_PART_FACES
+    if len(parts) > budget:
         return enclosing_convex(np.vstack([p.vertices for p in parts]), max_faces)
-    share = max_faces // len(parts)
-    pieces = [enclosing_convex(part.vertices, share) for part in parts]
+    per_part = max(1, min(MAX_SLABS, budget // len(parts)))
+    convex = [slab_pieces(part.vertices, part.faces, max_pieces=per_part) for part in parts]
+    share = max_faces // sum(len(c) for c in convex)
+    pieces = [enclosing_convex(points, share) for c in convex for points in c]
     mesh = trimesh.util.concatenate(pieces)
     if len(mesh.faces) > max_faces:  # cannot happen with per-part budgets; kept as a guard
         return enclosing_convex(mesh.vertices, max_faces)

@@ -21,18 +21,22 @@ from pathlib import Path
 
 import numpy as np
 
+from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
+from tscli.robots.analysis import AllowedPairs
 from tscli.robots.import_chain import ChainChoice, choose_chain
 from tscli.robots.import_mesh import find_package
 from tscli.robots.import_pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
 from tscli.robots.import_simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
 from tscli.robots.import_urdf import UrdfModel, parse_urdf
-from tscli.robots.pack import RobotPack, load_pack
-from tscli.robots.pack_builder import PackSpec, commit_folder, finish_pack, staging_folder
+from tscli.robots.pack import FclCheck, RobotPack, load_pack
+from tscli.robots.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
 
 DEFAULT_VELOCITY = {"revolute": 1.0, "continuous": 1.0, "prismatic": 0.25}
 """Velocity limit (rad/s, m/s for prismatic) used when `<limit velocity>` is missing or zero."""
+DEFAULT_CHECK_SAMPLES = 2000
+"""Random configurations of the capsule-vs-FCL check that `add-robot` records and prints."""
 ID_PATTERN = re.compile(r"^[A-Za-z0-9_-]+$")
 NAME_PATTERN = re.compile(r'^[^"\\\x00-\x1f]+$')
 """Link and joint names that go into robot.toml must not need TOML escapes."""
@@ -52,6 +56,8 @@ class ImportOptions:
         max_faces: face budget of each link's simplified mesh.
         vendor, model: names for robot.toml; None gives "unknown" and the URDF's robot name.
         robot_paths: extra pack folders searched when checking that the id is new.
+        max_capsules: most capsules fitted to one link.
+        check_samples: random configurations for the capsule-vs-FCL check recorded in the pack.
     """
 
     urdf: Path
@@ -65,6 +71,8 @@ class ImportOptions:
     vendor: str | None = None
     model: str | None = None
     robot_paths: tuple[Path, ...] = ()
+    max_capsules: int = DEFAULT_MAX_CAPSULES
+    check_samples: int = DEFAULT_CHECK_SAMPLES
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,8 @@ class ImportReport:
         chain: the chosen chain.
         faces: link -> (faces read from the URDF's geometry, faces of the simplified mesh).
         notes: the lines written at the top of robot.toml (decisions a user should know).
+        allowed: the allowed-collision pairs with their reasons and sampled touch rates.
+        check: the capsule model's agreement with FCL on the meshes (None with check_samples 0).
     """
 
     pack: RobotPack
@@ -84,6 +94,8 @@ class ImportReport:
     chain: ChainChoice
     faces: dict[str, tuple[int, int]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    allowed: AllowedPairs | None = None
+    check: FclCheck | None = None
 
 
 def default_id(model: UrdfModel) -> str:
@@ -156,6 +168,10 @@ def import_robot(options: ImportOptions) -> ImportReport:
         raise PackError(f"--samples {options.acm_samples}: must be at least 1")
     if options.max_faces < MIN_PART_FACES:
         raise PackError(f"--max-faces {options.max_faces}: must be at least {MIN_PART_FACES}")
+    if options.max_capsules < 1:
+        raise PackError(f"--max-capsules {options.max_capsules}: must be at least 1")
+    if options.check_samples < 0:
+        raise PackError(f"--check-samples {options.check_samples}: must be 0 (no check) or more")
     destination = (options.out_dir or user_pack_dir()).expanduser().absolute() / robot_id
     _check_destination(options, robot_id, destination)
 
@@ -183,7 +199,8 @@ def import_robot(options: ImportOptions) -> ImportReport:
         model=_clean(options.model or model.name or model.path.stem),
         base_link=chain.base, flange_link=chain.flange, tool_link=chain.tip,
         joint_names=tuple(j.name for j in chain.movable), lower=lower, upper=upper, velocity=velocity,
-        mesh_paths=mesh_paths, acm_samples=options.acm_samples,
+        mesh_paths=mesh_paths, acm_samples=options.acm_samples, max_capsules=options.max_capsules,
+        check_samples=options.check_samples,
         notes=tuple(_clean(n) for n in notes + ["data sheet: payload and repeatability unknown (0); "
                                                 "reach_m is the measured reach"]),
     )
@@ -193,13 +210,14 @@ def import_robot(options: ImportOptions) -> ImportReport:
         for link, mesh in meshes.items():
             mesh.export(staging / mesh_paths[link])
         (staging / "robot.urdf").write_text(urdf_text)
-        finish_pack(staging, spec)
+        measured = measure_pack(staging, spec)
         commit_folder(staging, destination, force=options.force)
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
     pack = load_pack(destination, source=f"folder {destination}")
-    return ImportReport(pack=pack, destination=destination, chain=chain, faces=faces, notes=spec.notes)
+    return ImportReport(pack=pack, destination=destination, chain=chain, faces=faces, notes=spec.notes,
+                        allowed=measured.allowed, check=measured.check)
 
 
 def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: int) -> list[str]:

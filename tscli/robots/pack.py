@@ -56,6 +56,48 @@ class Datasheet:
 
 
 @dataclass(frozen=True)
+class CheckCounts:
+    """Agreement of the capsule check with FCL on the meshes for one category (configurations).
+
+    Attributes:
+        fcl: flagged by FCL on the meshes.
+        capsules: flagged by the capsule check.
+        missed: flagged by FCL, not by the capsules (0 for a sound model).
+        false_alarms: flagged by the capsules, not by FCL.
+    """
+
+    fcl: int
+    capsules: int
+    missed: int
+    false_alarms: int
+
+
+@dataclass(frozen=True)
+class FclCheck:
+    """The capsule model measured against FCL on the meshes (`taskspace add-robot` records it).
+
+    Attributes:
+        samples: uniform random configurations inside the joint limits.
+        seed: seed of those configurations (torch generator).
+        self_collision, floor_violation: counts for the checked pairs and the floor at z = 0
+            (no tool, no obstacles).
+    """
+
+    samples: int
+    seed: int
+    self_collision: CheckCounts
+    floor_violation: CheckCounts
+
+    CATEGORIES = ("self_collision", "floor_violation")
+
+    def false_alarm_rate(self, category: str) -> float:
+        """False alarms / configurations FCL finds free in `category` (0 when none is free)."""
+        counts: CheckCounts = getattr(self, category)
+        free = self.samples - counts.fcl
+        return counts.false_alarms / free if free else 0.0
+
+
+@dataclass(frozen=True)
 class RobotPack:
     """One robot, as loaded from its pack folder.
 
@@ -74,6 +116,8 @@ class RobotPack:
         links: collision geometry per link, chain order.
         allowed_pairs: link pairs that self-collision checks skip (sorted name pairs).
         source: where the pack was found (entry point or folder); set by the registry.
+        fcl_check: the capsule model's agreement with FCL on the meshes, as recorded when the
+            pack was written (`[collision.fcl_check]`); None when not recorded.
     """
 
     id: str
@@ -94,6 +138,7 @@ class RobotPack:
     links: tuple[LinkCollision, ...]
     allowed_pairs: frozenset[tuple[str, str]] = field(default_factory=frozenset)
     source: str = ""
+    fcl_check: FclCheck | None = None
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -183,6 +228,35 @@ def urdf_structure(urdf: Path) -> tuple[set[str], dict[str, str]]:
     links = {e.get("name", "") for e in root.findall("link")}
     joints = {e.get("name", ""): e.get("type", "") for e in root.findall("joint")}
     return links, joints
+
+
+def _fcl_check(r: _Reader) -> FclCheck | None:
+    """The optional `[collision.fcl_check]` table."""
+    if r.get("collision.fcl_check", dict, None) is None:
+        return None
+    key = "collision.fcl_check"
+
+    def count(field_key: str, node: Any, limit: int) -> int:
+        if isinstance(node, bool) or not isinstance(node, int) or not 0 <= node <= limit:
+            raise r.fail(field_key, f"expected a whole number in [0, {limit}], got {node!r}")
+        return node
+
+    samples = r.get(f"{key}.samples", int)
+    if samples < 1:
+        raise r.fail(f"{key}.samples", f"must be at least 1, got {samples}")
+    seed = r.get(f"{key}.seed", int)
+    counts = {}
+    for category in FclCheck.CATEGORIES:
+        table = r.get(f"{key}.{category}", dict)
+        values = {}
+        for name in ("fcl", "capsules", "missed", "false_alarms"):
+            if name not in table:
+                raise r.fail(f"{key}.{category}.{name}", "missing; add it (see docs/robot-packs.md)")
+            values[name] = count(f"{key}.{category}.{name}", table[name], samples)
+        if values["missed"] > values["fcl"] or values["false_alarms"] > values["capsules"]:
+            raise r.fail(f"{key}.{category}", "missed must not exceed fcl, nor false_alarms capsules")
+        counts[category] = CheckCounts(**values)
+    return FclCheck(samples=samples, seed=seed, **counts)
 
 
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:
@@ -300,4 +374,5 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         links=tuple(links),
         allowed_pairs=frozenset(allowed),
         source=source,
+        fcl_check=_fcl_check(r),
     )

@@ -1,9 +1,11 @@
 """Turn a staged folder (URDF + link-frame meshes) into a validated pack, written atomically.
 
 Both the built-in generator and `taskspace add-robot` end here: they stage `robot.urdf` and
-`meshes/<link>.stl` in a temporary folder beside the destination, then `finish_pack` measures
-what a pack needs (enclosing capsules, allowed-collision pairs, reach, home pose), writes
-`robot.toml`, loads the result with the normal validator and only then renames it into place.
+`meshes/<link>.stl` in a temporary folder beside the destination, then `finish_pack` (or
+`measure_pack`, which also returns what it found) measures what a pack needs (enclosing
+capsules, allowed-collision pairs, reach, home pose, optionally the capsules' agreement with
+FCL), writes `robot.toml`, loads the result with the normal validator and only then renames it
+into place.
 """
 
 from __future__ import annotations
@@ -13,12 +15,14 @@ import math
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from tscli.collision.capsule_fit import DEFAULT_MARGIN, fit_capsule, point_capsule_distance
+from tscli.collision.capsule_fit import DEFAULT_MARGIN, DEFAULT_MAX_CAPSULES, fit_capsules, point_capsule_distance
+from tscli.collision.model import CollisionModel
+from tscli.collision.tool import ToolGeometry
 from tscli.errors import PackError
 from tscli.robots.analysis import (
     AllowedPairs,
@@ -28,7 +32,17 @@ from tscli.robots.analysis import (
     load_link_meshes,
     measured_reach,
 )
-from tscli.robots.pack import FORMAT_VERSION, PACK_FILE, Capsule, RobotPack, load_pack
+from tscli.robots.pack import (
+    FORMAT_VERSION,
+    PACK_FILE,
+    Capsule,
+    CheckCounts,
+    Datasheet,
+    FclCheck,
+    LinkCollision,
+    RobotPack,
+    load_pack,
+)
 
 
 @dataclass(frozen=True)
@@ -47,7 +61,9 @@ class PackSpec:
         notes: free-text lines written as comments at the top of robot.toml.
         capsules: link → the capsules its mesh was built from (a generator's triangulated
             capsules), kept as that link's collision capsules (radius + the fit margin) instead
-            of one capsule fitted around the whole mesh; they must enclose the mesh.
+            of the fitted ones; they must enclose the mesh.
+        max_capsules: most capsules fitted to one link (`fit_capsules`).
+        check_samples: random configurations for the recorded capsule-vs-FCL check; 0: none.
     """
 
     id: str
@@ -68,6 +84,12 @@ class PackSpec:
     acm_samples: int = 5000
     notes: tuple[str, ...] = ()
     capsules: dict[str, tuple[Capsule, ...]] | None = None
+    max_capsules: int = DEFAULT_MAX_CAPSULES
+    check_samples: int = 0
+
+
+CHECK_SEED = 0
+"""Seed of the configurations of the recorded capsule-vs-FCL check."""
 
 
 def _num(x: float) -> str:
@@ -88,8 +110,8 @@ def _strs(values) -> str:
 
 
 def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
-               capsules: dict[str, list], allowed: AllowedPairs) -> str:
-    """The robot.toml text for a measured pack."""
+               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None) -> str:
+    """The robot.toml text for a measured pack (`check`: the FCL agreement to record)."""
     lines = [f"# {line}" for line in spec.notes]
     lines += [
         f"format_version = {FORMAT_VERSION}",
@@ -119,12 +141,22 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"reach_measured_m = {_num(reach_measured)}",
         "",
         "[collision]",
-        f"# allowed pairs sampled over {spec.acm_samples} random configurations (FCL on the meshes)",
+        f"# allowed pairs sampled over {spec.acm_samples} random configurations (FCL on the meshes, "
+        "and the capsules)",
         "allowed_pairs = [",
     ]
-    for (a, b), why in sorted(allowed.reasons.items()):
-        lines.append(f"  [{_str(a)}, {_str(b)}],  # {why}")
+    for (a, b) in sorted(allowed.reasons):
+        lines.append(f"  [{_str(a)}, {_str(b)}],  # {allowed.comment((a, b))}")
     lines.append("]")
+    if check is not None:
+        lines += ["", "[collision.fcl_check]",
+                  f"# the capsules against FCL on the meshes over {check.samples} random configurations "
+                  f"(no tool, floor at z = 0)",
+                  f"samples = {check.samples}", f"seed = {check.seed}"]
+        for category in FclCheck.CATEGORIES:
+            c = getattr(check, category)
+            lines.append(f"{category} = {{ fcl = {c.fcl}, capsules = {c.capsules}, missed = {c.missed}, "
+                         f"false_alarms = {c.false_alarms} }}")
     for link, caps in capsules.items():
         lines += ["", "[[collision.links]]", f"name = {_str(link)}", f"mesh = {_str(spec.mesh_paths[link])}",
                   "capsules = ["]
@@ -134,8 +166,32 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
     return "\n".join(lines) + "\n"
 
 
+@dataclass(frozen=True)
+class MeasuredPack:
+    """What `measure_pack` found.
+
+    Attributes:
+        pack: the validated pack as loaded from the staging folder.
+        allowed: the allowed-collision pairs with their reasons and sampled touch rates.
+        check: the capsule model's agreement with FCL (None when `spec.check_samples` is 0).
+    """
+
+    pack: RobotPack
+    allowed: AllowedPairs
+    check: FclCheck | None
+
+
 def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
     """Measure the staged robot, write robot.toml into `staging` and validate it."""
+    return measure_pack(staging, spec).pack
+
+
+def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
+    """Fit the capsules, sample the allowed pairs (meshes and capsules), reach and home, write
+    robot.toml into `staging`, validate it and, with `spec.check_samples`, record the capsules'
+    agreement with FCL on the meshes (`[collision.fcl_check]`)."""
+    from tscli.collision.validation import capsule_agreement
+
     urdf_text = (staging / "robot.urdf").read_text()
     meshes = load_link_meshes(staging, spec.mesh_paths)
     lower, upper = np.array(spec.lower), np.array(spec.upper)
@@ -145,26 +201,54 @@ def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
         raise PackError(f"{staging / 'robot.urdf'}: links {sorted(missing)} have meshes but are not on the "
                         f"chain {spec.base_link} -> {spec.tool_link}")
     home_guess = np.clip(np.array(spec.home if spec.home is not None else np.zeros(len(lower))), lower, upper)
-    allowed = allowed_collision_pairs(model, home_guess, samples=spec.acm_samples)
+    capsules = {link: _link_capsules(spec, link, mesh, staging) for link, mesh in model.meshes.items()}
+    reach = measured_reach(model)
+    draft = _draft(staging, spec, capsules, home_guess, reach)
+    frames = tuple(model.chain.get_frame_names(exclude_fixed=False))
+    every_pair = CollisionModel.from_pack(draft, frames, tool=ToolGeometry.none())
+    allowed = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
+    checked = CollisionModel.from_pack(replace(draft, allowed_pairs=allowed.pairs), frames, tool=ToolGeometry.none())
     try:
-        home = choose_home(model, allowed.pairs, candidates=[home_guess])
+        home = choose_home(model, checked, candidates=[home_guess])
     except ValueError as exc:
         raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
-    reach = measured_reach(model)
-    capsules = {link: _link_capsules(spec, link, mesh.vertices, staging) for link, mesh in model.meshes.items()}
     (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
-    return load_pack(staging)
+    pack = load_pack(staging)
+    check = None
+    if spec.check_samples > 0:
+        stats = capsule_agreement(pack, spec.check_samples, seed=CHECK_SEED)
+        check = FclCheck(spec.check_samples, CHECK_SEED, **{
+            name: CheckCounts(fcl=s.fcl_positive, capsules=s.torch_positive, missed=s.missed,
+                              false_alarms=s.false_alarms) for name, s in stats.items()})
+        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check))
+        pack = load_pack(staging)
+    return MeasuredPack(pack, allowed, check)
 
 
-def _link_capsules(spec: PackSpec, link: str, vertices, staging: Path) -> list[Capsule]:
-    """The given capsules of `link` (inflated by the fit margin) or one capsule fitted to its mesh.
+def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], home: np.ndarray,
+           reach: float) -> RobotPack:
+    """The pack in memory before its allowed pairs and home are known (every pair checked)."""
+    return RobotPack(
+        id=spec.id, vendor=spec.vendor, model=spec.model, dof=len(spec.joint_names), root=staging,
+        urdf=staging / "robot.urdf", base_link=spec.base_link, flange_link=spec.flange_link,
+        tool_link=spec.tool_link, joint_names=spec.joint_names, lower=spec.lower, upper=spec.upper,
+        velocity=spec.velocity, home=tuple(float(x) for x in home),
+        datasheet=Datasheet(spec.reach_m or reach, spec.payload_kg, spec.repeatability_mm, reach),
+        links=tuple(LinkCollision(link, (staging / spec.mesh_paths[link]).resolve(), tuple(caps))
+                    for link, caps in capsules.items()),
+    )
+
+
+def _link_capsules(spec: PackSpec, link: str, mesh, staging: Path) -> list[Capsule]:
+    """The given capsules of `link` (inflated by the fit margin), else capsules fitted to its mesh
+    (`fit_capsules`, at most `spec.max_capsules`).
 
     Raises PackError when given capsules leave a mesh vertex outside all of them.
     """
-    vertices = np.asarray(vertices, dtype=np.float64)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
     given = (spec.capsules or {}).get(link)
     if not given:
-        return [fit_capsule(vertices)]
+        return list(fit_capsules(vertices, np.asarray(mesh.faces), max_capsules=spec.max_capsules))
     caps = [Capsule(tuple(map(float, c.p0)), tuple(map(float, c.p1)), float(c.radius) + DEFAULT_MARGIN) for c in given]
     outside = float(np.min([point_capsule_distance(vertices, c) for c in caps], axis=0).max())
     if outside > 0.0:
