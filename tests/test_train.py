@@ -267,3 +267,43 @@ def test_a_failure_during_training_marks_the_run_failed(tmp_path, monkeypatch):
     (run,) = tmp_path.glob("broken-*")
     info = json.loads((run / "run.json").read_text())
     assert info["status"] == "failed" and "simulated" in info["error"]
+
+
+def test_the_loop_is_rsl_rls_learn(tmp_path, monkeypatch):
+    from rsl_rl.runners import OnPolicyRunner
+
+    calls = []
+    real_learn = OnPolicyRunner.learn
+
+    def counting_learn(self, num_learning_iterations, *args, **kwargs):
+        calls.append((self.current_learning_iteration, num_learning_iterations))
+        return real_learn(self, num_learning_iterations, *args, **kwargs)
+
+    monkeypatch.setattr(OnPolicyRunner, "learn", counting_learn)
+    recipe = tiny_recipe(tmp_path, 48 * 16 * 4)
+    first = train_run(recipe, name="split", max_iterations=3)
+    assert first.iterations == 3 and json.loads((first.run_dir / "run.json").read_text())["status"] == "paused"
+    assert train_run(tiny_recipe(tmp_path, 48 * 16 * 4), resume=first.run_dir).iterations == 4
+    assert calls == [(0, 3), (3, 1)]
+    lines = (first.run_dir / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["iteration"] for line in lines] == [1, 2, 3, 4]
+    checkpoints = sorted(p.name for p in (first.run_dir / CHECKPOINT_DIR).iterdir())
+    assert checkpoints == ["latest.pt", "model_3.pt", "model_4.pt"]  # 1-based, at the end of each call
+    assert not list((first.run_dir / "tensorboard").glob("*.pt"))  # rsl-rl's own save points write nothing
+
+
+def test_nan_rewards_stop_the_run_with_rsl_rls_check(tmp_path, monkeypatch):
+    from tscli.env.reach_env import ReachEnv as Env
+
+    real_step = Env.step
+
+    def nan_step(self, actions):
+        obs, rewards, dones, extras = real_step(self, actions)
+        return obs, torch.full_like(rewards, float("nan")), dones, extras
+
+    monkeypatch.setattr(Env, "step", nan_step)
+    with pytest.raises(ValueError, match="rewards returned by the environment contain NaN"):
+        train_run(tiny_recipe(tmp_path, 48 * 16 * 4), name="nan")
+    (run,) = tmp_path.glob("nan-*")
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "failed" and "contain NaN" in info["error"]

@@ -1,32 +1,26 @@
 """Train a recipe with rsl-rl's PPO: recipe → env → OnPolicyRunner → run folder.
 
-The loop is rsl-rl's `OnPolicyRunner.learn` unrolled one iteration at a time (same calls:
-`alg.act`, `env.step`, `alg.process_env_step`, `alg.compute_returns`, `alg.update`, the
-runner's logger for TensorBoard), so that we can report progress, write metrics.jsonl, switch
-phases (inside the env, by total step count, without restarting the runner), and checkpoint
-on Ctrl-C. A checkpoint holds the runner state plus the env state and every RNG state at an
-iteration boundary, so `--resume` continues exactly as an uninterrupted run would.
+The training loop is rsl-rl's own `OnPolicyRunner.learn`, run by `TaskspaceRunner`
+(tscli/train/runner.py), which after each iteration writes metrics.jsonl and the checkpoints,
+sets the "linear" learning rate and reports progress; phases switch inside the env by total
+step count. A checkpoint holds the runner state plus the env state and every RNG state at an
+iteration boundary, so `--resume` continues exactly as an uninterrupted run would; Ctrl-C writes
+the last boundary as `latest.pt`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
 import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch
-from rsl_rl.runners import OnPolicyRunner
 
 from tscli.env.reach_env import ReachEnv
 from tscli.errors import RegistryError, TaskspaceError
-from tscli.recipe.dump import dump_recipe, recipe_to_dict
-from tscli.recipe.rsl_rl_config import to_rsl_rl_config
+from tscli.recipe.dump import dump_recipe
 from tscli.recipe.schema import Recipe
 from tscli.robots.registry import discover
 from tscli.train.export import export_policy
@@ -43,8 +37,10 @@ from tscli.train.run_folder import (
     provenance,
     write_json,
 )
+from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
-ProgressCallback = Callable[[dict], None]
+__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "scheduled_learning_rate", "seed_everything",
+           "train_run"]
 
 
 @dataclass
@@ -57,21 +53,6 @@ class TrainResult:
     wall_time_s: float
     interrupted: bool
     final_metrics: dict
-
-
-def scheduled_learning_rate(recipe: Recipe, iteration: int) -> float | None:
-    """The "linear" schedule's rate for 0-based `iteration` (None for rsl-rl's own schedules)."""
-    ppo = recipe.ppo
-    if ppo.schedule != "linear":
-        return None
-    frac = iteration / max(1, recipe.num_iterations - 1)
-    return ppo.learning_rate + (ppo.final_learning_rate - ppo.learning_rate) * min(1.0, frac)
-
-
-def _set_learning_rate(runner: OnPolicyRunner, lr: float) -> None:
-    runner.alg.learning_rate = lr
-    for group in runner.alg.optimizer.param_groups:
-        group["lr"] = lr
 
 
 def seed_everything(seed: int) -> None:
@@ -147,50 +128,6 @@ def _available_memory() -> int | None:
     return None
 
 
-def _rng_state() -> dict:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
-
-
-def _set_rng_state(state: dict) -> None:
-    torch.set_rng_state(state["torch"])
-    np.random.set_state(state["numpy"])
-    random.setstate(state["python"])
-
-
-def _snapshot(runner: OnPolicyRunner, env: ReachEnv, iteration: int, recipe: dict) -> dict:
-    """Runner + env + RNG state and the resolved recipe at an iteration boundary (deep copies)."""
-    saved = runner.alg.save()
-    saved = torch.load(_to_buffer(saved), weights_only=False)  # deep copy of nested state dicts
-    saved["iter"] = iteration
-    saved["infos"] = {"taskspace": {"env": env.state_dict(), "rng": _rng_state(), "iteration": iteration,
-                                    "recipe": recipe}}
-    return saved
-
-
-def _to_buffer(obj) -> io.BytesIO:
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    buf.seek(0)
-    return buf
-
-
-def _iteration_record(iteration: int, env: ReachEnv, metrics: dict, fps: float, collect_s: float,
-                      learn_s: float, losses: dict, lr: float) -> dict:
-    robots = list(metrics.values())
-    def mean(key):
-        vals = [m[key] for m in robots]
-        return float(np.mean(vals)) if vals else None
-    return {
-        "iteration": iteration, "steps": env.total_steps, "phase": env.cfg.phases[env.phase_index].name,
-        "fps": fps, "collect_s": collect_s, "learn_s": learn_s, "learning_rate": lr,
-        "reward": mean("return"), "episode_length": mean("episode_length"), "success_rate": mean("success_rate"),
-        "final_distance_m": mean("final_distance_m"), "final_angle_deg": mean("final_angle_deg"),
-        "collision_rate": mean("collision_rate"), "self_collision_rate": mean("self_collision_rate"),
-        "ik_failure_rate": mean("ik_failure_rate"), "workspace_violation_rate": mean("workspace_violation_rate"),
-        "losses": {k: float(v) for k, v in losses.items()}, "robots": metrics,
-    }
-
-
 def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None,
               resume: Path | ResumePoint | None = None,
               on_progress: ProgressCallback | None = None, robot_path=(), max_iterations: int | None = None
@@ -203,6 +140,9 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         on_progress: called after each iteration with a dict (step, total_steps, fps, success_rate,
             final_distance_m, final_angle_deg, phase, iteration, iterations).
         max_iterations: stop after this many iterations of this call (tests; the run stays resumable).
+
+    A KeyboardInterrupt during training writes the last iteration boundary as `latest.pt` and ends
+    the run "interrupted"; any other exception marks run.json "failed" and propagates.
     """
     resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
     source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
@@ -231,10 +171,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
                      "robots": list(recipe.env.robots), "wall_time_s": 0.0})
         write_json(run_dir / RUN_FILE, info)
 
-    cfg = to_rsl_rl_config(recipe)
-    with contextlib.redirect_stdout(io.StringIO()):
-        runner = OnPolicyRunner(env, cfg, log_dir=str(run_dir / "tensorboard"), device=recipe.run.device)
-        runner.logger.init_logging_writer()
+    runner = TaskspaceRunner(env, recipe, run_dir, on_progress)
     start_iteration = 0
     if point is not None:
         try:
@@ -247,76 +184,32 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
                 "put them back to resume, or start a new run from the edited recipe") from None
         extra = point.state["infos"]["taskspace"]
         env.load_state_dict(extra["env"])
-        _set_rng_state(extra["rng"])
+        set_rng_state(extra["rng"])
         start_iteration = point.iteration
-    recipe_dict = recipe_to_dict(recipe)
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
     wall_before = float(info.get("wall_time_s", 0.0))
     started = time.time()
     interrupted = False
-    last_metrics: dict = {}
-    iteration = start_iteration
-    snapshot = _snapshot(runner, env, iteration, recipe_dict)
-    obs = env.get_observations()
-    runner.alg.train_mode()
-    save_interval = max(1, recipe.ppo.save_interval)
     try:
-        while iteration < stop_at:
-            t0 = time.time()
-            with torch.inference_mode():
-                for _ in range(recipe.ppo.num_steps_per_env):
-                    actions = runner.alg.act(obs)
-                    obs, rewards, dones, extras = env.step(actions)
-                    runner.alg.process_env_step(obs, rewards, dones, extras)
-                    runner.logger.process_env_step(rewards, dones, extras, None)
-                collect_s = time.time() - t0
-                runner.alg.compute_returns(obs)
-            t1 = time.time()
-            lr = scheduled_learning_rate(recipe, iteration)
-            if lr is not None:
-                _set_learning_rate(runner, lr)
-            losses = runner.alg.update()
-            learn_s = time.time() - t1
-            runner.current_learning_iteration = iteration
-            with contextlib.redirect_stdout(io.StringIO()):
-                runner.logger.log(it=iteration, start_it=start_iteration, total_it=total_iterations,
-                                  collect_time=collect_s, learn_time=learn_s, loss_dict=losses,
-                                  learning_rate=runner.alg.learning_rate,
-                                  action_std=runner.alg.get_policy().output_std, rnd_weight=None)
-            iteration += 1
-            metrics = env.metrics.drain()
-            last_metrics = metrics or last_metrics
-            fps = recipe.steps_per_iteration / max(collect_s + learn_s, 1e-9)
-            record = _iteration_record(iteration, env, metrics, fps, collect_s, learn_s, losses,
-                                       runner.alg.learning_rate)
-            with open(run_dir / METRICS_FILE, "a") as fh:
-                fh.write(json.dumps(record) + "\n")
-            obs = env.get_observations()
-            snapshot = _snapshot(runner, env, iteration, recipe_dict)
-            if iteration % save_interval == 0 or iteration == stop_at:
-                atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / f"model_{iteration}.pt")
-                atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
-            if on_progress:
-                on_progress({**{k: record[k] for k in ("fps", "success_rate", "final_distance_m", "final_angle_deg",
-                                                       "phase", "iteration")},
-                             "step": env.total_steps, "total_steps": recipe.total_steps,
-                             "iterations": total_iterations})
+        iteration = runner.train(start_iteration, stop_at)
     except KeyboardInterrupt:
         interrupted = True
-        atomic_torch_save(snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
-        iteration = snapshot["iter"]
+        atomic_torch_save(runner.snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
+        iteration = runner.snapshot["iter"]
     except Exception as exc:
         info.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
                      "wall_time_s": wall_before + time.time() - started})
         write_json(run_dir / RUN_FILE, info)
         raise
+    finally:
+        runner.close_writer()
     wall = wall_before + time.time() - started
+    last_metrics = runner.last_metrics
     finished = iteration >= total_iterations
     if finished:
         runner.alg.eval_mode()
         export_policy(runner, env, run_dir)
-    runner.logger.stop_logging_writer() if runner.logger.writer is not None else None
     info.update({"status": "finished" if finished else ("interrupted" if interrupted else "paused"),
                  "wall_time_s": wall, "iterations": iteration, "steps": iteration * recipe.steps_per_iteration,
                  "final_metrics": last_metrics})
