@@ -324,16 +324,155 @@ def test_mimic_gripper_off_the_chain_is_baked_into_the_tool(tmp_path, capsys, mo
     assert not (user_pack_dir() / "fr").exists()
 
 
+def branches_xml() -> str:
+    """Two revolute branches under tool0 whose names do not look like a gripper's."""
+    link = '<link name="{n}"><collision><geometry><box size="0.02 0.02 0.05"/></geometry></collision></link>'
+    joint = ('<joint name="{n}_joint" type="revolute"><parent link="tool0"/><child link="{n}"/>'
+             '<origin xyz="0 {y} 0.03"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="1" effort="1"/>'
+             '</joint>')
+    return "\n".join([link.format(n="branch_a"), link.format(n="branch_b"),
+                      joint.format(n="branch_a", y="0.04"), joint.format(n="branch_b", y="-0.04")])
+
+
 def test_ambiguous_chain_lists_candidates_then_tip_link_picks_five_dof(tmp_path, capsys, monkeypatch):
-    urdf = write_arm(tmp_path / "src", ARM6, name="two_fingers", tool_children=gripper_xml(mimic=False))
+    urdf = write_arm(tmp_path / "src", ARM6, name="two_branches", tool_children=branches_xml())
     code, _, err = add(capsys, monkeypatch, urdf)
-    assert_one_line_error(code, err, "2 chains of 7 movable joints", "finger_left", "finger_right", "--tip-link")
+    assert_one_line_error(code, err, "2 chains of 7 movable joints", "branch_a", "branch_b", "--tip-link")
     assert leftovers(tmp_path / "xdg") == []
     code, out, err = add(capsys, monkeypatch, urdf, "--tip-link", "link5", "--id", "five")
     assert code == 0, err
     pack = load_pack(user_pack_dir() / "five")
     assert pack.dof == 5 and pack.tool_link == "link5" and pack.flange_link == "link5"
     assert "link6" not in pack.urdf.read_text()
+
+
+def one_finger_xml() -> str:
+    """A gripper under tool0 with one prismatic finger and no mimic joint."""
+    return "\n".join(gripper_xml(mimic=False).split("\n")[:3] + [
+        '<joint name="slide" type="prismatic"><parent link="gripper_base"/><child link="finger_left"/>'
+        '<origin xyz="0 0 0.04"/><axis xyz="0 1 0"/><limit lower="0" upper="0.03" velocity="0.1" effort="10"/>'
+        '</joint>'])
+
+
+def test_gripper_joints_end_the_automatic_chain(tmp_path, capsys, monkeypatch):
+    """A 6-axis arm with a one-finger prismatic gripper (no mimic) is 6 DOF, not 7; two independent
+    fingers are not an ambiguous chain; --tip-link takes the finger in."""
+    urdf = write_arm(tmp_path / "src", ARM6, name="one_finger", tool_children=one_finger_xml())
+    code, out, err = add(capsys, monkeypatch, urdf)
+    assert code == 0, err
+    pack = load_pack(user_pack_dir() / "one_finger")
+    assert pack.dof == 6 and pack.tool_link == "tool0" and "slide" not in pack.joint_names
+    flat = " ".join(out.split())
+    assert "chain stopped before the gripper joints slide" in flat and "--tip-link finger_left" in flat
+    code, out, err = add(capsys, monkeypatch, urdf, "--tip-link", "finger_left", "--id", "with_finger")
+    assert code == 0, err
+    pack = load_pack(user_pack_dir() / "with_finger")
+    assert pack.dof == 7 and pack.joint_names[-1] == "slide" and "chain stopped" not in " ".join(out.split())
+
+    urdf = write_arm(tmp_path / "src2", ARM6, name="two_fingers", tool_children=gripper_xml(mimic=False))
+    code, out, err = add(capsys, monkeypatch, urdf)
+    assert code == 0, err
+    assert load_pack(user_pack_dir() / "two_fingers").dof == 6
+    assert "finger_left_joint, finger_right_joint" in " ".join(out.split())
+
+
+def test_jaw_joint_of_a_five_axis_arm_is_left_out(tmp_path, capsys, monkeypatch):
+    """A revolute joint named like a jaw ends the chain: a 5-axis arm with its jaw stays 5 DOF."""
+    five = {"axes": ARM6["axes"][:5] + ["1 0 0"], "lengths": ARM6["lengths"]}
+    urdf = write_arm(tmp_path / "src", five, name="jaw_arm")
+    text = urdf.read_text().replace('"joint6"', '"jaw_joint"')
+    urdf.write_text(text)
+    code, out, err = add(capsys, monkeypatch, urdf)
+    assert code == 0, err
+    pack = load_pack(user_pack_dir() / "jaw_arm")
+    assert pack.dof == 5 and pack.joint_names == tuple(f"joint{i}" for i in range(1, 6))
+    assert pack.tool_link == "link5"
+    assert "jaw_joint" in " ".join(out.split())
+
+
+PLATE_ARM = """<robot name="plate_arm">
+<link name="base_link"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.5 0.5 0.02"/></geometry></collision>
+</link>
+<link name="link1">
+  <collision><origin xyz="0 0 0.015"/><geometry><cylinder radius="0.2" length="0.02"/></geometry></collision>
+  <collision><origin xyz="0 0 0.15"/><geometry><box size="0.05 0.05 0.25"/></geometry></collision>
+</link>
+<link name="link2"><collision><origin xyz="0 0 0.2"/><geometry><box size="0.05 0.05 0.35"/></geometry></collision>
+</link>
+<joint name="j1" type="revolute"><parent link="base_link"/><child link="link1"/><origin xyz="0 0 0.02"/>
+  <axis xyz="0 0 1"/><limit lower="-2.9" upper="2.9" velocity="1" effort="1"/></joint>
+<joint name="j2" type="revolute"><parent link="link1"/><child link="link2"/><origin xyz="0 0 0.3"/>
+  <axis xyz="0 1 0"/><limit lower="-2.9" upper="2.9" velocity="1" effort="1"/></joint>
+</robot>
+"""
+"""A 2-axis arm on a wide flat plate (0.5 x 0.5 x 0.02 m): J1 (vertical) turns a flat disc
+(r 0.2 m, 5 mm above the plate) with a column, J2 (0.32 m up) a 0.35 m bar. One capsule per link
+puts the plate in a capsule of radius 0.25 m and lets the disc's reach below the floor."""
+
+
+def _plate_check(pack, q_rows):
+    """(capsule report, FCL result) of configurations q_rows on the pack, floor at z = 0, no tool."""
+    from tscli.collision.config import FeasibilityConfig
+    from tscli.collision.fcl_reference import FclReference
+    from tscli.collision.model import CollisionModel
+    from tscli.collision.pk_poses import PkLinkPoses
+    from tscli.collision.tool import ToolGeometry
+
+    fk = PkLinkPoses(pack)
+    model = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none(), config=FeasibilityConfig())
+    poses = fk(torch.tensor(q_rows, dtype=torch.float64))
+    return model, model.check(poses.float()), FclReference(pack, model).check(poses.numpy())
+
+
+def test_capsules_agree_with_fcl_and_the_check_is_recorded(tmp_path, capsys, monkeypatch):
+    urdf = tmp_path / "plate_arm.urdf"
+    urdf.write_text(PLATE_ARM)
+    out_dir = tmp_path / "packs"
+    code, out, err = add(capsys, monkeypatch, urdf, "--out", out_dir, "--check-samples", "400")
+    assert code == 0, err
+    pack = load_pack(out_dir / "plate_arm")
+    caps = {link.link: link.capsules for link in pack.links}
+    assert len(caps["base_link"]) > 1 and max(c.radius for c in caps["base_link"]) < 0.08  # slabs (one: 0.25)
+    check = pack.fcl_check
+    assert check is not None and check.samples == 400
+    for category in check.CATEGORIES:
+        assert getattr(check, category).missed == 0
+        assert getattr(check, category).fcl > 0  # the sample has real collisions to agree on
+        assert check.false_alarm_rate(category) <= 0.05, (category, check)
+    flat = " ".join(out.split())
+    assert "capsules vs FCL on the meshes, 400 random configurations" in flat and "warning" not in flat
+
+    # link1 turns about the vertical J1 above the floor: never floor-checked; the bar is.
+    model, report, ref = _plate_check(pack, [[0.0, 0.0], [0.0, 2.0], [0.0, 2.9]])
+    assert model.floor_links == ("link2",)
+    # bar up: free; bar 115 deg down (its lowest point 0.16 m up): free for FCL and the capsules,
+    # though a capsule around the whole plate reaches 0.26 m; bar nearly down: into plate and floor
+    assert ref.self_collision.tolist() == [False, False, True] == report.self_collision.tolist()
+    assert ref.floor_violation.tolist() == [False, False, True] == report.floor_violation.tolist()
+
+    # `robots show` prints the recorded figures, --json carries them
+    code, shown, _ = run_cli(capsys, monkeypatch, "robots", "show", "plate_arm", "--robot-path", out_dir)
+    assert code == 0 and "capsules vs FCL on the meshes, 400 random configurations" in " ".join(shown.split())
+    code, shown, _ = run_cli(capsys, monkeypatch, "robots", "show", "plate_arm", "--json", "--robot-path", out_dir)
+    doc = json.loads(shown)["fcl_check"]
+    assert doc["samples"] == 400 and doc["self_collision"]["missed"] == 0
+    assert doc["floor_violation"]["false_alarm_rate"] == pytest.approx(check.false_alarm_rate("floor_violation"))
+
+
+def test_coarse_capsules_are_warned_about(tmp_path, capsys, monkeypatch):
+    """One capsule per link: the plate's capsule false-alarms against the bar; add-robot warns
+    and names what to do."""
+    urdf = tmp_path / "plate_arm.urdf"
+    urdf.write_text(PLATE_ARM)
+    code, out, err = add(capsys, monkeypatch, urdf, "--out", tmp_path / "packs", "--max-capsules", "1",
+                         "--check-samples", "300")
+    assert code == 0, err
+    check = load_pack(tmp_path / "packs" / "plate_arm").fcl_check
+    assert check.false_alarm_rate("self_collision") > 0.05 and check.self_collision.missed == 0
+    flat = " ".join(out.split())
+    assert "warning: self-collision:" in flat and "--max-capsules" in flat and "--tip-link" in flat
+    code, shown, _ = run_cli(capsys, monkeypatch, "robots", "show", "plate_arm", "--robot-path", tmp_path / "packs")
+    assert "warning: self-collision:" in " ".join(shown.split())
 
 
 def test_force_replaces_an_existing_pack(tmp_path, capsys, monkeypatch):

@@ -110,3 +110,56 @@ def test_bad_vertices_raise(bad):
 def test_bad_faces_raise():
     with pytest.raises(CapsuleFitError):
         fit_capsules(np.zeros((3, 3)), np.array([[0, 1, 7]]))
+
+
+def _inside_samples(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
+    """Random points inside a closed mesh (rejection by the winding number)."""
+    from tscli.collision.fcl_reference import winding_number
+
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(mesh.bounds[0], mesh.bounds[1], size=(n, 3))
+    tri = mesh.vertices[mesh.faces]
+    inside = np.concatenate([np.abs(winding_number(pts[i : i + 500], tri)) > 0.5 for i in range(0, n, 500)])
+    return pts[inside]
+
+
+def _dumbbell() -> trimesh.Trimesh:
+    """Two 0.12 m cubes joined by a 0.3 m bar of 0.03 m: concave, its hull is a fat slab."""
+    ends = [trimesh.creation.box([0.12, 0.12, 0.12]).apply_translation([x, 0, 0]) for x in (-0.21, 0.21)]
+    bar = trimesh.creation.box([0.3, 0.03, 0.03])
+    return trimesh.util.concatenate(ends + [bar])
+
+
+def test_slab_pieces_follow_a_concave_part_and_enclose_it():
+    from tscli.collision.slabs import hull_volume, slab_pieces
+
+    mesh = _dumbbell()
+    pieces = slab_pieces(mesh.vertices, mesh.faces)
+    assert len(pieces) > 1
+    assert sum(hull_volume(p) for p in pieces) < 0.6 * hull_volume(mesh.vertices)
+    samples = np.concatenate([_inside_samples(mesh, 4000, 0), mesh.vertices])
+    inside = np.zeros(len(samples), dtype=bool)
+    for piece in pieces:
+        hull = trimesh.convex.convex_hull(piece)
+        inside |= (samples @ hull.face_normals.T - (hull.face_normals * hull.triangles[:, 0]).sum(1)).max(1) <= 1e-9
+    assert inside.all()
+
+
+def test_thin_plate_gets_several_thin_capsules_that_enclose_its_volume():
+    plate = trimesh.creation.box([0.5, 0.5, 0.02])
+    single = fit_capsule(plate.vertices)
+    caps = fit_capsules(plate.vertices, plate.faces)
+    assert single.radius > 0.25 and 1 < len(caps) <= 6
+    assert max(c.radius for c in caps) < 0.08
+    assert sum(capsule_volume(c) for c in caps) < 0.5 * capsule_volume(single)
+    samples = np.concatenate([_inside_samples(plate, 3000, 1), plate.vertices])
+    assert np.min([point_capsule_distance(samples, c) for c in caps], axis=0).max() <= -DEFAULT_MARGIN + 1e-9
+
+
+def test_capsules_of_a_concave_part_enclose_its_volume():
+    mesh = _dumbbell()
+    caps = fit_capsules(mesh.vertices, mesh.faces)
+    assert len(caps) > 1
+    assert sum(capsule_volume(c) for c in caps) < 0.75 * capsule_volume(fit_capsule(mesh.vertices))
+    samples = np.concatenate([_inside_samples(mesh, 4000, 2), mesh.vertices])
+    assert np.min([point_capsule_distance(samples, c) for c in caps], axis=0).max() <= -DEFAULT_MARGIN + 1e-9

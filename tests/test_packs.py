@@ -221,3 +221,35 @@ def test_home_outside_limits_names_joint(pack_copy):
           "home_rad = [0.0, 0.0, 0.0, 0.0, -1.570796327, 7.0]")
     message = _error(pack_copy)
     assert "joints.home_rad" in message and "joint_6" in message and "outside" in message
+
+
+FCL_CHECK = """
+[collision.fcl_check]
+samples = 100
+seed = 0
+self_collision = { fcl = 10, capsules = 12, missed = 0, false_alarms = 2 }
+floor_violation = { fcl = 20, capsules = 20, missed = 0, false_alarms = 0 }
+"""
+
+
+def test_recorded_fcl_check_loads(pack_copy):
+    assert load_pack(pack_copy).fcl_check is None  # the built-ins record none
+    with open(pack_copy / PACK_FILE, "a") as fh:
+        fh.write(FCL_CHECK)
+    check = load_pack(pack_copy).fcl_check
+    assert check.samples == 100 and check.self_collision.false_alarms == 2
+    assert check.false_alarm_rate("self_collision") == pytest.approx(2 / 90)
+
+
+@pytest.mark.parametrize("old, new, field, problem", [
+    ("samples = 100", "samples = 0", "collision.fcl_check.samples", "at least 1"),
+    ("missed = 0, false_alarms = 2", "missed = 11, false_alarms = 2", "collision.fcl_check.self_collision",
+     "must not exceed"),
+    ("fcl = 10, capsules", "capsules", "collision.fcl_check.self_collision.fcl", "missing"),
+    ("fcl = 20", "fcl = 200", "collision.fcl_check.floor_violation.fcl", "whole number in [0, 100]"),
+])
+def test_broken_fcl_check(pack_copy, old, new, field, problem):
+    with open(pack_copy / PACK_FILE, "a") as fh:
+        fh.write(FCL_CHECK.replace(old, new, 1))
+    message = _error(pack_copy)
+    assert f"field '{field}" in message and problem in message, message

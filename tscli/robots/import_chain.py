@@ -40,7 +40,7 @@ class ChainChoice:
         auto: True when the tip was chosen automatically.
         gripper_joints: movable joints at the end of the longest chain that the automatic
             choice left out because they look like a gripper's (see `is_gripper_joint`).
-        gripper_tip: the tip that would include them, when there is one chain to name.
+        gripper_tips: the tips that would include them (one per longest chain).
     """
 
     base: str
@@ -51,7 +51,7 @@ class ChainChoice:
     links: tuple[str, ...]
     auto: bool
     gripper_joints: tuple[str, ...] = ()
-    gripper_tip: str | None = None
+    gripper_tips: tuple[str, ...] = ()
 
 
 def has_geometry(model: UrdfModel, link: str) -> bool:
@@ -102,9 +102,9 @@ def _tip_below(model: UrdfModel, joint: str) -> str:
         tip = fixed[0].child
 
 
-def _longest_tip(model: UrdfModel, base: str) -> tuple[str, tuple[str, ...], str | None]:
+def _longest_tip(model: UrdfModel, base: str) -> tuple[str, tuple[str, ...], tuple[str, ...]]:
     """The tip of the unique longest movable chain below `base` (see module docstring), the
-    gripper joints left out at its end, and the tip that would include them (None if none)."""
+    gripper joints left out at its end, and the tips that would include them."""
     group = model.mimic_group()
     # (link, movable count, last movable joint) for every link reachable outside mimic groups.
     best: dict[str | None, int] = {}
@@ -131,8 +131,8 @@ def _longest_tip(model: UrdfModel, base: str) -> tuple[str, tuple[str, ...], str
         raise PackError(f"{model.path}: {len(ends)} chains of {longest} movable joints start at {base!r}, "
                         f"ending at links {tips}; pick one with --tip-link")
     left_out = tuple(sorted({name for _, names in trimmed.values() for name in names}))
-    full_tip = _tip_below(model, ends[0]) if left_out and len(ends) == 1 else None
-    return _tip_below(model, kept[0]), left_out, full_tip
+    full_tips = tuple(_tip_below(model, end) for end in ends) if left_out else ()
+    return _tip_below(model, kept[0]), left_out, full_tips
 
 
 def _fixed_descendants(model: UrdfModel, link: str) -> set[str]:
@@ -154,9 +154,9 @@ def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str |
             raise PackError(f"{model.path}: {option} {name!r} is not a link of the URDF (links: {known})")
     base = base_link or default_base(model)
     left_out: tuple[str, ...] = ()
-    full_tip = None
+    full_tips: tuple[str, ...] = ()
     if tip_link is None:
-        tip, left_out, full_tip = _longest_tip(model, base)
+        tip, left_out, full_tips = _longest_tip(model, base)
     else:
         tip = tip_link
     joints = model.path_joints(base, tip)
@@ -177,4 +177,4 @@ def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str |
     links = (base,) + tuple(j.child for j in joints)
     flange = "flange" if "flange" in links else tip
     return ChainChoice(base=base, tip=tip, flange=flange, joints=tuple(joints), movable=movable,
-                       links=links, auto=tip_link is None, gripper_joints=left_out, gripper_tip=full_tip)
+                       links=links, auto=tip_link is None, gripper_joints=left_out, gripper_tips=full_tips)

@@ -179,6 +179,10 @@ def import_robot(options: ImportOptions) -> ImportReport:
              f"{hashlib.sha256(model.path.read_bytes()).hexdigest()[:16]})",
              f"chain {chain.base} -> {chain.tip}, {len(chain.movable)} movable joints"
              + (" (chosen automatically: unique longest movable chain)" if chain.auto else "")]
+    if chain.gripper_joints:
+        notes.append(f"chain stopped before the gripper joints {', '.join(chain.gripper_joints)} (prismatic, or named "
+                     f"finger/gripper/jaw), baked in at rest; to include them pass --tip-link "
+                     f"{' or '.join(chain.gripper_tips)}")
     lower, upper, velocity = _limits(model, chain, notes)
     geometry = collect_geometry(model, chain)
     with_parts = [link for link in chain.links if geometry[link].parts]
@@ -221,8 +225,9 @@ def import_robot(options: ImportOptions) -> ImportReport:
 
 
 def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: int) -> list[str]:
-    notes = [f"collision meshes: convex hull per <collision> element (enclosing, <= {max_faces} faces per "
-             f"link), baked into meshes/<link>.stl in the link frame; the pack's visuals use the same meshes"]
+    notes = [f"collision meshes: convex pieces per <collision> element (its hull, or hulls of slabs where it is "
+             f"concave; enclosing, <= {max_faces} faces per link), baked into meshes/<link>.stl in the link frame; "
+             f"the pack's visuals use the same meshes"]
     rigid = sorted(name for g in geometry.values() for name in g.rigid)
     moving = sorted(name for g in geometry.values() for name in g.moving)
     if rigid:
