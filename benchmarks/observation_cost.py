@@ -20,6 +20,8 @@ import torch
 from tscli.env.config import EnvConfig, PhaseConfig
 from tscli.env.reach_env import ReachEnv
 from tscli.robots.registry import discover
+from tscli.runtime.config import EvalConfig
+from tscli.runtime.runtime import PolicyRuntime
 
 VARIANTS = {
     "plain": {},
@@ -28,28 +30,32 @@ VARIANTS = {
     "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
     "+ joint-path residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
                                                       "action_base": "joint_path", "residual_fade_steps": 1.0,
-                                                      "safety_filter": "always"},
+                                                      "eval": EvalConfig(safety_filter=True)},
 }
 
 
-def build(num_envs: int, options: dict) -> tuple[ReachEnv, torch.nn.Module]:
+def build(num_envs: int, options: dict) -> tuple[PolicyRuntime, torch.nn.Module]:
+    """The env of a variant, stepped through the runtime layers of its "eval" entry (none by default)."""
     registry = discover()
+    options = dict(options)
+    layers = options.pop("eval", EvalConfig())
     cfg = EnvConfig(num_envs=num_envs, episode_length=100, phases=[PhaseConfig("fine", 0.03, 6.0, 10**12)],
                     **options)
-    env = ReachEnv(cfg, [registry.get(r) for r in cfg.robots])
+    env = PolicyRuntime(ReachEnv(cfg, [registry.get(r) for r in cfg.robots]), layers)
     dim = env.get_observations()["policy"].shape[1]
     torch.manual_seed(0)
     policy = torch.nn.Sequential(torch.nn.Linear(dim, 128), torch.nn.ELU(), torch.nn.Linear(128, 6), torch.nn.Tanh())
     return env, policy
 
 
-def steps_per_s(env: ReachEnv, policy: torch.nn.Module, steps: int) -> float:
-    obs = env.get_observations()["policy"]
+def steps_per_s(runtime: PolicyRuntime, policy: torch.nn.Module, steps: int) -> float:
+    obs = runtime.get_observations()["policy"]
+    B = runtime.env.num_envs
     with torch.inference_mode():
         start = time.perf_counter()
         for _ in range(steps):
-            obs = env.step(policy(obs) + 0.3 * torch.randn(env.num_envs, 6))[0]["policy"]
-        return steps * env.num_envs / (time.perf_counter() - start)
+            obs = runtime.step(policy(obs) + 0.3 * torch.randn(B, 6))[0]["policy"]
+        return steps * B / (time.perf_counter() - start)
 
 
 def main() -> None:

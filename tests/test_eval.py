@@ -304,12 +304,12 @@ def test_an_eval_with_a_safety_filter_override_gets_its_own_file(tmp_path):
     m = {"episodes": 5, "safety_filter": False, "pos_tolerance_m": 0.01, "angle_tolerance_deg": 5.0}
     doc = {"seed": 1000, "robots": {"crx10ia": m}, "timing": {}}
     assert save_in_run({**doc, "overrides": []}, tmp_path)[0].name == "crx10ia-seed1000-n5.json"
-    off = save_in_run({**doc, "overrides": ["env.safety_filter=off"]}, tmp_path)[0]
+    off = save_in_run({**doc, "overrides": ["eval.safety_filter=false"]}, tmp_path)[0]
     assert off.name == "crx10ia-seed1000-n5-filteroff.json"  # the recipe's own eval is not replaced
     both = save_in_run({**doc, "overrides": ["env.safety_filter=off", "env.pos_tolerance_m=0.01"]}, tmp_path)[0]
     assert both.name == "crx10ia-seed1000-n5-tol10mm5deg-filteroff.json"
     handover = {**m, "stall_handover": True, "stall_handover_steps": 20}
-    on = save_in_run({**doc, "robots": {"crx10ia": handover}, "overrides": ["env.stall_handover=always"]}, tmp_path)[0]
+    on = save_in_run({**doc, "robots": {"crx10ia": handover}, "overrides": ["eval.stall_handover=true"]}, tmp_path)[0]
     assert on.name == "crx10ia-seed1000-n5-handover20.json"
-    no = save_in_run({**doc, "overrides": ["env.stall_handover=off"]}, tmp_path)[0]
+    no = save_in_run({**doc, "overrides": ["env.stall_handover=off"]}, tmp_path)[0]  # an older eval's file
     assert no.name == "crx10ia-seed1000-n5-handoveroff.json"

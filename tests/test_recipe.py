@@ -145,13 +145,14 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
     ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, joint_path"),
     ("[env]\nresidual_gain = 0.0\n", "env.residual_gain", "must be > 0"),
-    ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "not one of off, eval, always"),
-    ('[env]\nsafety_filter = "eval"\nobserve_probes = false\nobserve_action_probes = false\n', "env.safety_filter",
-     "needs probe steps"),
-    ('[env]\nstall_handover = "on"\n', "env.stall_handover", "not one of off, eval, always"),
-    ('[env]\nstall_handover = "eval"\n', "env.stall_handover", 'env.action_base = "none"'),
-    ('[env]\nstall_handover_branches = -1\n', "env.stall_handover_branches", "must be >= 0"),
-    ('[env]\nstall_handover_steps = 0\n', "env.stall_handover_steps", "must be >= 1"),
+    ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "the layer now runs in eval and render only"),
+    ('[env]\nsafety_filter = "always"\n', "env.safety_filter", "write [eval] safety_filter = true"),
+    ('[eval]\nsafety_filter = true\n[env]\nobserve_probes = false\nobserve_action_probes = false\n',
+     "eval.safety_filter", "needs probe steps"),
+    ('[eval]\nstall_handover = true\n', "eval.stall_handover", 'env.action_base = "none"'),
+    ('[eval]\nstall_handover_branches = -1\n', "eval.stall_handover_branches", "must be >= 0"),
+    ('[eval]\nstall_handover_steps = 0\n', "eval.stall_handover_steps", "must be >= 1"),
+    ('[eval]\nsafety_filter = "eval"\n', "eval.safety_filter", "expected a boolean"),
     ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
     ("[env.obstacles]\nmin_count = 4\nmax_count = 3\n", "env.obstacles.min_count", "more than env.obstacles.max_count"),
     ("[reward]\nsuccess_bonus = -1.0\n", "reward.success_bonus", "negative"),
@@ -542,6 +543,13 @@ def test_a_run_recipe_with_keys_of_an_older_version_loads_with_one_notice():
     assert len(recipe.notices) == 1 and "env.action_curve" in recipe.notices[0]
     assert recipe.notices[0].startswith(str(ROOT / "docs/results/best/recipe.toml") + ": keys of an older")
     assert recipe == load_recipe(RECIPES / "best.toml", ['run.name="best"'])  # the same training
+
+
+def test_old_layer_modes_move_to_the_eval_table(tmp_path):
+    recipe = load_recipe(write(tmp_path, '[env]\nsafety_filter = "eval"\nstall_handover = "off"\n'
+                                         'action_base = "joint_path"\nobserve_probes = true\n'))
+    assert recipe.eval.safety_filter and not recipe.eval.stall_handover
+    assert "env.safety_filter → eval.safety_filter" in recipe.notices[0]
 
 
 def test_a_removed_option_at_another_value_is_refused(tmp_path):

@@ -53,6 +53,7 @@ def eval_command(
 ) -> None:
     """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
     from tscli.eval.output import check_output_file, check_writable_folder
+    from tscli.eval.recipe_for_eval import eval_recipe
     from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
     from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
 
@@ -68,6 +69,8 @@ def eval_command(
                               "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
+    for notice in eval_recipe(choice.policy.recipe_path, settings.overrides).notices:
+        console.print(f"note: {escape(notice)}", style="yellow", highlight=False)
     with Progress(TextColumn("{task.fields[robot]}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
                   transient=True) as progress:

@@ -12,9 +12,6 @@ EVENT_KINDS = ("self_collision", "obstacle_collision", "tool_collision", "worksp
                "joint_limit", "ik_failure")
 """Feasibility events, in the order used by flags, penalties and metrics."""
 
-STALL_HANDOVER_MODES = ("off", "eval", "always")
-"""`env.stall_handover`: never, in `taskspace eval` only (not in training), or always."""
-
 
 @dataclass
 class PhaseConfig:
@@ -197,20 +194,6 @@ class EnvConfig:
             × clamp((k − 1) / residual_fade_steps, 0, 1), k the straight steps left to the target,
             so with 1 none of it in the last step (the base step lands on the target) and all of
             it from two steps out; 0: all of it everywhere (`tscli.env.actions.residual_share`).
-        stall_handover: "off", "eval" or "always" (like `safety_filter`). When on, once the tool
-            has made no progress for `stall_handover_steps` steps (no new best distance by 1 mm
-            or angle by 0.5°, as `observe_stall` counts) and the joint-space line from the
-            current joints to the goal joints is clear (obstacles, self-collision, floor,
-            workspace), the base step takes over for the rest of the episode: the residual
-            policy's share is 0. A deterministic policy that overrides a base step that would
-            reach the target (drifting away, or cycling between two poses) would otherwise do so
-            until the time-out. Needs `action_base = "joint_path"`; the eval reports how often it
-            happened.
-        stall_handover_steps: the steps without progress after which `stall_handover` acts.
-        stall_handover_branches: where the joint line to the goal joints is blocked, the stall
-            handover tries this many other IK solutions of the target (random seeds, once every
-            `stall_handover_steps` stalled steps) and hands over along the quickest clear line
-            to one of them that fits in the steps left; 0: it waits for the line to clear.
         obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
         observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
             current phase's max translation along ±x, ±y, ±z would collide, and the clearance
@@ -225,12 +208,6 @@ class EnvConfig:
             before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
             `steps_without_progress`): a deterministic policy that repeats a blocked step sees the
             same observation forever; this one changes while it is stuck.
-        safety_filter: "off", "eval" or "always". When on, a step whose body would collide or
-            leave the workspace is replaced by the probe step (direction or action probes, which
-            must be observed) that is feasible and closest in direction to it, instead of being
-            rejected (`tscli.env.safety_filter`); the eval reports how often it stepped in.
-            "eval": on in `taskspace eval`, off in training (where a policy trained with it
-            leaned on it: more blocked steps, lower success).
     """
 
     num_envs: int = 64
@@ -254,15 +231,11 @@ class EnvConfig:
     action_base: str = "none"
     residual_gain: float = 2.0
     residual_fade_steps: float = 0.0
-    stall_handover: str = "off"
-    stall_handover_steps: int = 20
-    stall_handover_branches: int = 8
     obstacle_observations: int = 3
     scene_diagnostics: bool = False
     observe_probes: bool = False
     observe_action_probes: bool = False
     observe_stall: bool = False
-    safety_filter: str = "off"
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

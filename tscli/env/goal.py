@@ -19,13 +19,9 @@ from __future__ import annotations
 
 import torch
 
-from tscli.collision.obstacles import Obstacles
-from tscli.env.robot_runtime import RobotRuntime
-from tscli.env.scene import joint_line
 from tscli.ik.global_ik import GlobalIK
 from tscli.ik.lm import LMConfig, LMProblem, init_state, lm_solve
 from tscli.ik.targets import target_t
-from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.multi import MultiRobotKinematics
 
 
@@ -66,42 +62,3 @@ class GoalJoints:
             goal[rows, :n] = self.global_ik[r].solve(target[rows], q_seed=start_q[rows, :n],
                                                      generator=generator).joints
         return goal
-
-
-def clear_branch(robot: RobotRuntime, global_ik: GlobalIK, q: torch.Tensor, target: torch.Tensor, obstacles: Obstacles,
-                 max_translation: torch.Tensor, max_rotation: float, joint_reach: torch.Tensor | None,
-                 steps_left: torch.Tensor, tries: int, generator: torch.Generator | None = None
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Another joint goal for envs whose joint line to their goal is blocked: of `tries` global IK
-    solutions of each target (random seeds, one batch), the one whose straight joint line from q
-    is clear of obstacles, self-collision, the floor and the workspace bounds (`joint_line`) and
-    takes the fewest steps, if that fits in the steps left. A line's steps: the tool motion
-    between its samples in units of the phase's step (translation or rotation, whichever is
-    more), summed, or the joints' steps at their velocity limits, whichever is more (another
-    branch can be a wrist turn of half a revolution: many steps at the phase's max rotation).
-
-    Args:
-        robot: the envs' `RobotRuntime`. q: (E, n) current joints. target: (E, 4, 4) target poses.
-        obstacles: (E, K) the envs' obstacles.
-        max_translation: (E,) metres per step. max_rotation: radians per step.
-        joint_reach: (n,) how far each joint moves in one step, or None (no limit).
-        steps_left: (E,) steps before the episode's time-out.
-
-    Returns:
-        goal (E, n) (meaningless where not found) and found (E,) bool.
-    """
-    E, n = q.shape
-    rows = torch.arange(E).repeat_interleave(tries)
-    solution = global_ik.solve(target[rows], generator=generator)
-    goals = solution.joints.to(q.dtype)
-    blocked, tool = joint_line(robot, q[rows], goals, obstacles.select(rows), workspace=True)
-    S = tool.shape[1]
-    _, moved, turned = pose_error(tool[:, :-1].reshape(-1, 4, 4), tool[:, 1:].reshape(-1, 4, 4))
-    steps = torch.maximum(moved.reshape(-1, S - 1) / max_translation[rows, None],
-                          turned.reshape(-1, S - 1) / max_rotation).sum(dim=1)
-    if joint_reach is not None:
-        steps = torch.maximum(steps, ((goals - q[rows]).abs() / joint_reach).amax(dim=1))
-    usable = solution.converged & ~blocked & (steps <= steps_left[rows])
-    steps = torch.where(usable, steps, torch.inf).reshape(E, tries)
-    best, pick = steps.min(dim=1)
-    return goals.reshape(E, tries, n)[torch.arange(E), pick], torch.isfinite(best)

@@ -19,12 +19,12 @@ EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "r
                   "ik_failure", "workspace_violation", "joint_limit", "path_length_m", "cycle_time_s",
                   "joint_path_blocked", "safety_filter", "stall_handover")
 """Per-episode values recorded when an episode ends (`joint_path_blocked` is 0 unless
-`env.scene_diagnostics`; `safety_filter` is 1 if `env.safety_filter` replaced a step;
-`stall_handover` is 1 if `env.stall_handover_steps` handed the episode over to the base step)."""
+`env.scene_diagnostics`; `safety_filter` is 1 if the runtime's safety filter replaced a step;
+`stall_handover` is 1 if the runtime's stall handover gave the episode to the base step)."""
 
 
 def episode_record(success, distance, angle, length, ret, events_seen, path_length, cycle_time,
-                   joint_path_blocked=None, filtered=None, handed_over=None) -> dict[str, torch.Tensor]:
+                   joint_path_blocked=None, flags: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """The EPISODE_FIELDS of the finished episodes, each (E,) float.
 
     Args:
@@ -33,8 +33,9 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         cycle_time: (E,) estimated motion time (s): per step, the largest |Δq_j| / v_j (joints
             moving synchronously, the slowest at its velocity limit), summed over the episode.
         joint_path_blocked: (E,) bool, the scene's straight joint path was blocked (None: zeros).
-        filtered: (E,) bool, the safety filter replaced at least one step (None: zeros).
-        handed_over: (E,) bool, the base step took over from a stalled policy (None: zeros).
+        flags: per-episode flags (E,) bool of the runtime layers by field name (`safety_filter`:
+            the filter replaced at least one step; `stall_handover`: the base step took over from a
+            stalled policy); a field without a flag is 0.
     """
     seen = {kind: events_seen[:, i].float() for i, kind in enumerate(EVENT_KINDS)}
     collision = (events_seen[:, :3].any(dim=1)).float()
@@ -44,8 +45,8 @@ def episode_record(success, distance, angle, length, ret, events_seen, path_leng
         "cycle_time_s": cycle_time,
         "joint_path_blocked": (torch.zeros_like(path_length) if joint_path_blocked is None
                                else joint_path_blocked.float()),
-        "safety_filter": torch.zeros_like(path_length) if filtered is None else filtered.float(),
-        "stall_handover": torch.zeros_like(path_length) if handed_over is None else handed_over.float(),
+        **{name: (flags[name].float() if flags and name in flags else torch.zeros_like(path_length))
+           for name in ("safety_filter", "stall_handover")},
     }
 
 

@@ -13,7 +13,7 @@ one heterogeneous batch for all robots and probes. Two sets, both off by default
   the policy is most likely to take next, rotation included, which no axis probe tries (2 probes).
 
 Each call keeps what it tried in `last` (`ProbeResult`), which the safety filter
-(`tscli.env.safety_filter`) falls back on.
+(`tscli.runtime.safety_filter`) falls back on.
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ mode and cross-checks.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import torch
 from rsl_rl.env import VecEnv
@@ -29,9 +30,8 @@ from tscli.env.observations import ObservationInputs, compute_observations
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.goal import GoalJoints, clear_branch
+from tscli.env.goal import GoalJoints
 from tscli.env.probes import ActionProbes, DirectionProbes
-from tscli.env.safety_filter import choose_fallback
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
@@ -47,6 +47,44 @@ NUM_ACTIONS = 6
 PROGRESS_DISTANCE_M = 0.001
 PROGRESS_ANGLE = math.radians(0.5)
 """What counts as progress for `steps_without_progress`: a new best distance or angle by this much."""
+
+
+@dataclass
+class StepPlan:
+    """What a step commands, per env.
+
+    Attributes:
+        applied: (B, 6) the policy action that takes effect (after the action delay).
+        step: (B, 6) the executed step in action units (the action, or base + residual).
+        commanded: (B, 4, 4) the commanded tool pose.
+        warm_start: (B, n) joints the IK starts from (joint-path base), or None (the current joints).
+    """
+
+    applied: torch.Tensor
+    step: torch.Tensor
+    commanded: torch.Tensor
+    warm_start: torch.Tensor | None
+
+
+@dataclass
+class StepMove:
+    """A planned step solved and checked, not yet taken.
+
+    Attributes:
+        plan: the `StepPlan` (a runtime layer may replace its step and pose).
+        joints: (B, n) the IK result (tracked joints in dynamic mode).
+        position_error, angle_error: (B,) how far the IK result misses the commanded pose.
+        report: the feasibility report of `joints`. tool: (B, 4, 4) tool poses at `joints`.
+        events: (B, 6) bool feasibility events (EVENT_KINDS order).
+    """
+
+    plan: StepPlan
+    joints: torch.Tensor
+    position_error: torch.Tensor
+    angle_error: torch.Tensor
+    report: object
+    tool: torch.Tensor
+    events: torch.Tensor
 
 
 def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
@@ -133,12 +171,10 @@ class ReachEnv(VecEnv):
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
-        self.filtered_seen = torch.zeros(B, dtype=torch.bool)
         self.probes_match_state = False
         self.best_distance = torch.zeros(B)
         self.best_angle = torch.zeros(B)
         self.steps_without_progress = torch.zeros(B, dtype=torch.long)
-        self.handed_over = torch.zeros(B, dtype=torch.bool)
         self.action_queue = torch.zeros(cfg.sim2real.action_delay_steps, B, NUM_ACTIONS)
         self.total_steps = 0
         self.metrics = EpisodeMetrics([r.pack.id for r in self.robots])
@@ -197,7 +233,6 @@ class ReachEnv(VecEnv):
         self.episode_length_buf[mask] = 0
         self.episode_return[mask] = 0.0
         self.events_seen[mask] = False
-        self.filtered_seen[mask] = False
         self.path_length[mask] = 0.0
         self.motion_time[mask] = 0.0
         if self.action_queue.shape[0]:
@@ -210,7 +245,6 @@ class ReachEnv(VecEnv):
         self.best_distance[mask] = distance
         self.best_angle[mask] = angle
         self.steps_without_progress[mask] = 0
-        self.handed_over[mask] = False
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
@@ -242,8 +276,17 @@ class ReachEnv(VecEnv):
     # ------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Advance every env by one step; see the module docstring for the pipeline."""
-        cfg, times = self.cfg, self.times
-        with times.stage("action"):
+        return self.finish(self.solve(self.plan(actions)))
+
+    def plan(self, actions: torch.Tensor, policy_share: torch.Tensor | None = None) -> StepPlan:
+        """The commanded tool poses of policy actions (B, 6) (the first stage of `step`).
+
+        Args:
+            policy_share: (B,) factor on the residual policy's share of the step (0: the base step
+                alone), for a runtime layer; None: 1.
+        """
+        cfg = self.cfg
+        with self.times.stage("action"):
             actions = actions.detach().to(torch.float32).clamp(-1.0, 1.0)
             if self.action_queue.shape[0]:
                 applied = self.action_queue[0].clone()
@@ -256,44 +299,49 @@ class ReachEnv(VecEnv):
             if cfg.action_base != "none":
                 error = pose_error(self.tool, self.target)[0]
                 share = residual_share(error, max_translation, max_rotation, cfg.residual_fade_steps)
-                if cfg.stall_handover == "always":
-                    self._hand_over_stalled()
-                    share = torch.where(self.handed_over, 0.0, share)
+                if policy_share is not None:
+                    share = share * policy_share
                 base, warm_start = self._base_step(error, max_translation, max_rotation)
                 step = residual_step(step, base, cfg.residual_gain, share)
-            self.commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
-            previous_tool = self.tool.clone()
-            distance_before, angle_before = self.distance, self.angle
-        with times.stage("ik"):
+            commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
+        return StepPlan(applied, step, commanded, warm_start)
+
+    def solve(self, plan: StepPlan) -> StepMove:
+        """IK of the plan's commanded poses and the feasibility of the result (no state changes)."""
+        with self.times.stage("ik"):
             # one heterogeneous solve for all robots: per-call overhead dominates small batches
-            result = self.ik.solve(self.q, self.commanded, dt=self.ik_dt, warm_start=warm_start)
-            proposed, position_error, angle_error = result.joints, result.position_error, result.angle_error
-        joints = proposed
+            result = self.ik.solve(self.q, plan.commanded, dt=self.ik_dt, warm_start=plan.warm_start)
+        joints = result.joints
         if self.dynamics is not None:
-            with times.stage("pybullet"):
-                joints = self.dynamics.track(proposed)
+            with self.times.stage("pybullet"):
+                joints = self.dynamics.track(result.joints)
+        with self.times.stage("feasibility"):
+            link_poses, report, tool, events = self._check(joints, result.position_error, result.angle_error)
+        return StepMove(plan, joints, result.position_error, result.angle_error, report, tool, events)
+
+    def finish(self, move: StepMove, episode_flags: dict[str, torch.Tensor] | None = None
+               ) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Take the move (rejecting infeasible ones), reward, terminate, reset and observe.
+
+        Args:
+            episode_flags: name → (B,) bool per-episode flags of runtime layers, recorded with the
+                episodes that end this step (EPISODE_FIELDS of the same name).
+        """
+        cfg, times = self.cfg, self.times
+        plan, joints, events, report, tool = move.plan, move.joints, move.events, move.report, move.tool
+        self.commanded = plan.commanded
+        previous_tool = self.tool.clone()
+        distance_before, angle_before = self.distance, self.angle
         with times.stage("feasibility"):
-            link_poses, report, tool, events = self._check(joints, position_error, angle_error)
-            if cfg.safety_filter == "always" and self.dynamics is None and self.probes_match_state:
-                filtered = self._safety_fallback(events, step)
-                if filtered is not None:
-                    fallback, use = filtered
-                    joints = torch.where(use[:, None], fallback.joints.to(joints.dtype), joints)
-                    self.commanded = torch.where(use[:, None, None], fallback.pose, self.commanded)
-                    step = torch.where(use[:, None], fallback.step, step)
-                    position_error = torch.where(use, fallback.position_error, position_error)
-                    angle_error = torch.where(use, fallback.angle_error, angle_error)
-                    link_poses, report, tool, events = self._check(joints, position_error, angle_error)
-                    self.filtered_seen |= use
             self.probes_match_state = False
             # a physical (dynamic-mode) robot cannot take a step back: only kinematic moves are rejected
             reject = cfg.reject_infeasible and self.dynamics is None
-            move = ~events[:, :5].any(dim=1) if reject else torch.ones_like(events[:, 0])
-            q_new = torch.where(move[:, None], joints, self.q)
+            take = ~events[:, :5].any(dim=1) if reject else torch.ones_like(events[:, 0])
+            q_new = torch.where(take[:, None], joints, self.q)
             # synchronous joint motion: the slowest joint at its velocity limit sets the step time
             self.motion_time += ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
             self.q = q_new
-            self.tool = torch.where(move[:, None, None], tool, self.tool)
+            self.tool = torch.where(take[:, None, None], tool, self.tool)
             self.clearances = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
                                            report.min_self_distance], dim=1).nan_to_num(posinf=1e3)
             if report.obstacle_clearance.shape[1]:
@@ -305,8 +353,7 @@ class ReachEnv(VecEnv):
             self.path_length += torch.linalg.norm(self.tool[:, :3, 3] - previous_tool[:, :3, 3], dim=-1)
             _, self.distance, self.angle = pose_error(self.tool, self.target)
             distance, angle = self.distance, self.angle
-            if cfg.observe_stall or cfg.stall_handover == "always":
-                self._count_steps_without_progress(distance, angle)
+            self._count_steps_without_progress(distance, angle)
             tighten = 1.0 - cfg.phases[self.phase_index].success_margin
             success = ((distance <= tighten * cfg.pos_tolerance_m)
                        & (angle <= tighten * math.radians(cfg.angle_tolerance_deg)))
@@ -322,8 +369,8 @@ class ReachEnv(VecEnv):
             self.episode_length_buf += 1
             self.episode_return += reward
             self.events_seen |= events
-            self.previous_action = applied
-            self.previous_step = step
+            self.previous_action = plan.applied
+            self.previous_step = plan.step
             self.events = events.float()
             self.total_steps += self.num_envs
 
@@ -335,7 +382,7 @@ class ReachEnv(VecEnv):
             extras: dict = {"time_outs": time_out, "log": {}}
         if done.any():
             with times.stage("reset"):
-                self._record(done, success, distance, angle, extras["log"])
+                self._record(done, success, distance, angle, extras["log"], episode_flags or {})
                 self._reset_envs(done)
         for name, value in terms.items():
             extras["log"][f"/reward/{name}"] = value.mean()
@@ -351,49 +398,6 @@ class ReachEnv(VecEnv):
         reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
         return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
                                reach)
-
-    def _hand_over_stalled(self) -> None:
-        """Mark `handed_over` (B,) where the policy has stalled `env.stall_handover_steps` steps and
-        the joint-space line from the current joints to the goal joints (what the base step follows)
-        is clear of obstacles, self-collision, the floor and the workspace bounds: a base step into
-        a blocked line ends in a collision where the stalled policy would only time out. Where it
-        is blocked, every `stall_handover_steps` stalled steps `env.stall_handover_branches` other
-        IK solutions of the target are tried (`clear_branch`); the quickest with a clear line that
-        fits in the episode becomes the goal. Envs with neither stay with the policy and are
-        checked again the next step."""
-        cfg = self.cfg
-        stalled = (self.steps_without_progress >= cfg.stall_handover_steps) & ~self.handed_over
-        if not stalled.any():
-            return
-        max_translation, max_rotation = self._scales()
-        for r, robot in enumerate(self.robots):
-            ids = stalled[robot.envs].nonzero().flatten() + robot.envs.start
-            if ids.numel() == 0:
-                continue
-            n = robot.kinematics.dof
-            blocked = joint_path_blocked(robot, self.q[ids, :n], self.goal_q[ids, :n], self.obstacles.select(ids),
-                                         workspace=True)
-            self.handed_over[ids[~blocked]] = True
-            retry = ids[blocked & (self.steps_without_progress[ids] % cfg.stall_handover_steps == 0)]
-            if retry.numel() == 0 or cfg.stall_handover_branches == 0:
-                continue
-            reach = None if self.ik_dt is None else robot.kinematics.velocity.to(self.q.dtype) * self.ik_dt
-            goal, found = clear_branch(robot, self.goals.global_ik[r], self.q[retry, :n], self.target[retry],
-                                       self.obstacles.select(retry), max_translation[retry], max_rotation, reach,
-                                       self.max_episode_length - self.episode_length_buf[retry],
-                                       cfg.stall_handover_branches, self.goal_generator)
-            self.goal_q[retry[found], :n] = goal[found].to(self.goal_q.dtype)
-            self.handed_over[retry[found]] = True
-
-    def _safety_fallback(self, events: torch.Tensor, step: torch.Tensor):
-        """(fallback, use (B,)) for the envs whose step (B, 6) had an infeasible event (B, 6) and a
-        probe step to fall back on (`tscli.env.safety_filter`), or None where there are none."""
-        infeasible = events[:, :5].any(dim=1)
-        if not infeasible.any():
-            return None
-        fallback = choose_fallback(step, [p.last for p in (self.probes, self.action_probes) if p is not None])
-        use = infeasible & fallback.available
-        return (fallback, use) if use.any() else None
 
     def _check(self, joints: torch.Tensor, position_error: torch.Tensor, angle_error: torch.Tensor):
         """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),
@@ -413,8 +417,9 @@ class ReachEnv(VecEnv):
         self.best_angle = torch.where(progress, torch.minimum(self.best_angle, angle), self.best_angle)
         self.steps_without_progress = torch.where(progress, 0, self.steps_without_progress + 1)
 
-    def _record(self, done, success, distance, angle, log: dict) -> None:
-        """Store the finished episodes' metrics and add their per-robot means to the log."""
+    def _record(self, done, success, distance, angle, log: dict, episode_flags: dict[str, torch.Tensor]) -> None:
+        """Store the finished episodes' metrics (with the runtime layers' per-episode flags (B,)) and
+        add their per-robot means to the log."""
         for robot in self.robots:
             sl = robot.envs
             d = done[sl]
@@ -422,8 +427,8 @@ class ReachEnv(VecEnv):
                 continue
             record = episode_record(success[sl][d], distance[sl][d], angle[sl][d], self.episode_length_buf[sl][d],
                                     self.episode_return[sl][d], self.events_seen[sl][d], self.path_length[sl][d],
-                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d], self.filtered_seen[sl][d],
-                                    self.handed_over[sl][d])
+                                    self.motion_time[sl][d], self.joint_path_blocked[sl][d],
+                                    {name: flag[sl][d] for name, flag in episode_flags.items()})
             self.metrics.add(robot.pack.id, record)
             for key in ("success", "final_distance_m", "final_angle_deg", "length", "collision",
                         "self_collision", "ik_failure", "workspace_violation"):
@@ -433,8 +438,7 @@ class ReachEnv(VecEnv):
     STATE_TENSORS = ("q", "target_q", "goal_q", "tool", "target", "commanded", "previous_action", "previous_step",
                      "events", "clearances", "obstacle_clearance", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
-                     "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "filtered_seen",
-                     "handed_over", "action_queue")
+                     "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "action_queue")
 
     def state_dict(self) -> dict:
         """Everything that changes while stepping (pools are rebuilt from the seed)."""

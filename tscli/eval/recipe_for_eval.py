@@ -34,7 +34,7 @@ def check_run_recipe(path: Path) -> None:
         doc = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise EvalError(f"{path}: the run's resolved recipe is damaged (not UTF-8 TOML: {exc}); {fix}") from None
-    missing = [t for t in TOP_TABLES if t not in doc]
+    missing = [t for t in TOP_TABLES if t not in doc and t != "eval"]  # runs written before [eval] lack it
     if missing or not data.endswith(b"\n"):
         what = f"lacks the table(s) {', '.join(missing)}" if missing else "does not end with a newline"
         raise EvalError(f"{path}: the run's resolved recipe is cut short (it {what}); {fix}")
@@ -51,8 +51,7 @@ def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Reci
 
 def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) -> EnvConfig:
     """A copy of the recipe's env config for `num_envs` envs of one robot, seeded with `seed`,
-    with the scene diagnostics on, the success tolerances as written (no training margin) and a
-    safety filter and a stall handover of mode "eval" switched on."""
+    with the scene diagnostics on and the success tolerances as written (no training margin)."""
     cfg = copy.deepcopy(recipe.env)
     cfg.robots = [robot_id]
     cfg.robot_weights = []
@@ -61,8 +60,4 @@ def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) ->
     for phase in cfg.phases:
         phase.success_margin = 0.0
     cfg.scene_diagnostics = True  # does not draw random numbers: scenes stay those of the seed
-    if cfg.safety_filter == "eval":
-        cfg.safety_filter = "always"
-    if cfg.stall_handover == "eval":
-        cfg.stall_handover = "always"
     return cfg

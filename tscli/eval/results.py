@@ -22,6 +22,7 @@ from tscli.eval.json_text import dumps
 from tscli.eval.output import check_output_file
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import eval_recipe
+from tscli.recipe.translate import MOVED_TO_EVAL
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
 from tscli.eval.settings import EvalSettings
 from tscli.robots.registry import Registry, discover
@@ -79,6 +80,11 @@ def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSetti
     return finite_or_none(doc)
 
 
+def setting_keys(key: str) -> set[str]:
+    """The `--set` paths of an `[eval]` key: `eval.<key>`, and the `env.<key>` of older evals' files."""
+    return {f"eval.{key}"} | {old for old, new in MOVED_TO_EVAL.items() if new == key}
+
+
 def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None,
                    safety_filter: bool | None = None, handover: int | None = None) -> str:
     """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff][-handover<K>|-handoveroff].json`,
@@ -86,8 +92,8 @@ def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[flo
 
     The tolerance suffix is added when the eval's success tolerances differ from the run's
     recipe (an `--set env.pos_tolerance_m=...` eval), the filter suffix when `--set
-    env.safety_filter=...` was given (whether the filter ran), the handover suffix when `--set
-    env.stall_handover...` was given (after how many stalled steps, 0: off), so none replaces the
+    eval.safety_filter=...` was given (whether the filter ran), the handover suffix when `--set
+    eval.stall_handover...` was given (after how many stalled steps, 0: off), so none replaces the
     recipe's own.
     """
     suffix = f"-tol{tolerance[0] * 1000:g}mm{tolerance[1]:g}deg" if tolerance else ""
@@ -109,8 +115,9 @@ def eval_paths(doc: dict, run_dir: Path) -> dict[str, Path]:
     out = {}
     keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
     tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
-    filter_changed = "env.safety_filter" in keys
-    handover_changed = bool(keys & {"env.stall_handover", "env.stall_handover_steps", "env.stall_handover_branches"})
+    filter_changed = bool(keys & setting_keys("safety_filter"))
+    handover_changed = bool(keys & (setting_keys("stall_handover") | setting_keys("stall_handover_steps")
+                                    | setting_keys("stall_handover_branches")))
     for robot_id in doc["robots"]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None

@@ -1,8 +1,9 @@
 """Run a policy deterministically on N fresh seeded scenes of one robot and summarise the episodes.
 
 Per robot: a `ReachEnv` with `env.robots = [robot]`, E = min(N, max_envs) envs, seeded with the
-evaluation seed, the action scaling of the phase the policy was trained in last. It steps all E
-envs with the policy's action mean until every env has finished ceil(N / E) episodes; the first
+evaluation seed, the action scaling of the phase the policy was trained in last, driven through
+the runtime layers of the recipe's `[eval]` table (`tscli.runtime`). It steps all E envs with the
+policy's action mean until every env has finished ceil(N / E) episodes; the first
 ceil(N / E) episodes of each env are kept, the first N by (env, episode index)
 (`tscli.eval.selection`). Finished episodes are read from `env.metrics` (one record per step in
 which episodes ended, in env order) and attributed to envs with the `done` mask of that step.
@@ -28,6 +29,7 @@ from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import robot_env_config
 from tscli.eval.selection import episodes_per_env, select_episodes
 from tscli.eval.settings import SEED_MAX, EvalSettings
+from tscli.runtime.runtime import PolicyRuntime
 from tscli.eval.trajectory import EpisodeTrajectory, TrajectoryRecorder
 from tscli.recipe.schema import Recipe
 from tscli.robots.pack import RobotPack
@@ -109,6 +111,7 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     per_env = episodes_per_env(n_wanted, num_envs)
     cfg = robot_env_config(recipe, pack.id, num_envs, settings.seed)
     env = ReachEnv(cfg, [pack], device="cpu")
+    runtime = PolicyRuntime(env, recipe.eval)
     obs = env.get_observations()["policy"]
     problem = observation_mismatch(policy, int(obs.shape[1]), env.num_actions, pack.id, recipe_label,
                                    cfg.obstacle_observations, OBSTACLE_FEATURES)
@@ -135,7 +138,7 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
             except RuntimeError as exc:
                 raise EvalError(f"policy {policy.source} fails on the observations of robot {pack.id!r} "
                                 f"({tuple(obs.shape)}): {str(exc).splitlines()[0]}") from None
-            obs_td, _, done, _ = env.step(actions)
+            obs_td, _, done, _ = runtime.step(actions)
             obs = obs_td["policy"]
             steps += 1
             recorder.after_step(done)
@@ -163,8 +166,8 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
         "num_envs": num_envs, "episodes_per_env": per_env, "episode_length_limit": cfg.episode_length,
         "phase": phase.name, "max_translation_m": phase.max_translation_m, "max_rotation_deg": phase.max_rotation_deg,
         "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminate_on),
-        "safety_filter": cfg.safety_filter == "always",
-        "stall_handover": cfg.stall_handover == "always", "stall_handover_steps": cfg.stall_handover_steps,
+        "safety_filter": recipe.eval.safety_filter,
+        "stall_handover": recipe.eval.stall_handover, "stall_handover_steps": recipe.eval.stall_handover_steps,
         "trained_on": pack.id in policy.robots_trained,
     })
     trajectories = _trajectories(recorder, all_env, all_ep, full)

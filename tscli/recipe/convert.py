@@ -12,11 +12,11 @@ import math
 import typing
 from typing import Any
 
-from tscli.recipe.layout import (MOVED_KEYS, REMOVED_KEYS, TOP_TABLES, all_keys, field_default, is_table_type,
-                                 table_fields, type_name)
+from tscli.recipe.layout import MOVED_KEYS, TOP_TABLES, all_keys, field_default, is_table_type, table_fields, type_name
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import toml_value
+from tscli.recipe.translate import translate
 
 _INVALID = object()
 
@@ -99,8 +99,7 @@ def convert_value(value: Any, hint: Any, path: str, default: Any, problems: list
     raise TypeError(f"recipe layout has no converter for {hint!r} at {path}")
 
 
-def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Problem],
-                  notices: list[str] | None = None) -> Any:
+def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Problem]) -> Any:
     """A dataclass instance from a TOML table; missing keys take defaults, required ones are reported.
 
     Args:
@@ -108,9 +107,7 @@ def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Pro
         cls: the dataclass it fills.
         table: the table's layout name ("env.obstacles", "phases"), for moved-key lookups.
         path: the key path shown in messages ("env.obstacles", "phases[2]").
-        notices: collects the paths of removed keys found at the value the code still has.
     """
-    notices = [] if notices is None else notices
     if not isinstance(raw, dict):
         problems.append(Problem(path, f"expected a table, got {toml_value(raw)}",
                                 f"write it as a [{table}] table" if table != "phases" else
@@ -124,21 +121,12 @@ def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Pro
         if f"{table}.{key}" in MOVED_KEYS:
             problems.append(Problem(key_path, "is not a key of this table", MOVED_KEYS[f"{table}.{key}"]))
             continue
-        if f"{table}.{key}" in REMOVED_KEYS:
-            kept = REMOVED_KEYS[f"{table}.{key}"]
-            if value != kept:
-                problems.append(Problem(key_path, f"= {toml_value(value)}: this option was removed (only "
-                                        f"{toml_value(kept)} remains, what the code does now)",
-                                        "remove the key (docs/results/README.md has what was measured)"))
-            else:
-                notices.append(key_path)
-            continue
         if key not in names:
             problems.append(Problem(key_path, "unknown key", _suggest(key, table, names)))
             continue
         f, hint = fields[names.index(key)]
         if is_table_type(hint):
-            converted = convert_table(value, hint, f"{table}.{key}", key_path, problems, notices)
+            converted = convert_table(value, hint, f"{table}.{key}", key_path, problems)
         else:
             converted = convert_value(value, hint, key_path, field_default(f), problems)
         if converted is not _INVALID:
@@ -155,14 +143,13 @@ def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Pro
 def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
     """A Recipe from a parsed TOML document, and the key/type problems found on the way.
 
-    Removed keys at the value the code still implements are dropped and listed in
-    `Recipe.notices` (as one line).
+    Keys of older versions are translated first (`tscli.recipe.translate`), in one line of
+    `Recipe.notices`.
 
     Tables are applied in layout order ([run], [env], [reward], [[phases]], [ppo]) whatever
     their order in the file, so [reward] and [[phases]] land in the final `env`.
     """
-    problems: list[Problem] = []
-    notices: list[str] = []
+    raw, notices, problems = translate(raw)
     recipe = Recipe()
     for table in raw:
         if table not in TOP_TABLES:
@@ -178,7 +165,7 @@ def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
                 continue
             converted = convert_value(value, list[cls], "phases", dataclasses.MISSING, problems)  # type: ignore[valid-type]
         else:
-            converted = convert_table(value, cls, table, table, problems, notices)
+            converted = convert_table(value, cls, table, table, problems)
         if converted is _INVALID:
             continue
         target: Any = recipe
@@ -186,6 +173,6 @@ def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
             target = getattr(target, attr)
         setattr(target, attrs[-1], converted)
     if notices:
-        recipe.notices.append(f"keys of an older taskspace dropped (their values are what the code does now): "
-                              f"{', '.join(notices)}")
+        recipe.notices.append(f"keys of an older taskspace translated (dropped ones hold what the code does "
+                              f"now): {', '.join(notices)}")
     return recipe, problems

@@ -9,6 +9,7 @@ Recipe layout (TOML):
     [reward]         → Recipe.env.reward     (RewardConfig)
     [[phases]]       → Recipe.env.phases     (list of PhaseConfig, in order)
     [ppo]            → Recipe.ppo            (PPOConfig)
+    [eval]           → Recipe.eval           (EvalConfig: runtime layers of eval and render)
 
 Key paths in messages and `--set` use the recipe's spelling: "reward.success_bonus",
 "phases[1].until_step" (0-based), "env.obstacles.max_count".
@@ -24,6 +25,7 @@ from typing import Any
 
 from tscli.env.config import EnvConfig, PhaseConfig, RewardConfig
 from tscli.recipe.schema import PPOConfig, Recipe, RunConfig
+from tscli.runtime.config import EvalConfig
 
 TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
     "run": (RunConfig, ("run",)),
@@ -31,6 +33,7 @@ TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
     "reward": (RewardConfig, ("env", "reward")),
     "phases": (PhaseConfig, ("env", "phases")),
     "ppo": (PPOConfig, ("ppo",)),
+    "eval": (EvalConfig, ("eval",)),
 }
 """Top-level recipe table → (dataclass, attribute path in `Recipe`). `phases` is an array of tables."""
 
@@ -41,18 +44,6 @@ MOVED_KEYS: dict[str, str] = {
 }
 """EnvConfig fields that the recipe spells elsewhere, with the fix shown when found under [env]."""
 
-REMOVED_KEYS: dict[str, Any] = {
-    "env.action_curve": "linear",
-    "env.action_probe_lookaheads": [1.0],
-    "env.action_probe_toward": "clipped",
-    "env.observe_limit_margins": False,
-    "env.observe_body_points": False,
-    "reward.axis_proximity": 0.0,
-    "reward.axis_distance_m": 0.15,
-}
-"""Keys of older recipes that are gone, with the one value the code still implements: a recipe (a
-run folder's resolved recipe.toml) that has one at that value loads with a notice; any other value
-is refused (docs/results/README.md says what was measured)."""
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from tscli.env.config import EnvConfig
+from tscli.runtime.config import EvalConfig
 
 ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish",
                "mish", "identity")
@@ -104,6 +105,7 @@ class Recipe:
         env: [env] with its sub-tables, [reward] (as `env.reward`) and [[phases]] (as
             `env.phases`); `env.seed` is always `run.seed`.
         ppo: [ppo] table.
+        eval: [eval] table: the runtime layers of `taskspace eval` and `render` (not of training).
         notices: one-line remarks from loading (keys of an older version translated), for the CLI
             to show; not part of the recipe.
     """
@@ -111,6 +113,7 @@ class Recipe:
     run: RunConfig = field(default_factory=RunConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
     notices: list[str] = field(default_factory=list, compare=False, repr=False)
 
     @property

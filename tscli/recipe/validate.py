@@ -11,8 +11,6 @@ from typing import Any
 
 from tscli.env.actions import ACTION_BASES
 from tscli.env.config import EVENT_KINDS
-from tscli.env.safety_filter import SAFETY_FILTER_MODES
-from tscli.env.config import STALL_HANDOVER_MODES
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
 from tscli.recipe.toml_text import toml_value
@@ -126,18 +124,6 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.one_of("env.action_base", env.action_base, ACTION_BASES)
     c.above("env.residual_gain", env.residual_gain, 0, 2.0)
     c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
-    c.one_of("env.stall_handover", env.stall_handover, STALL_HANDOVER_MODES)
-    c.at_least("env.stall_handover_steps", env.stall_handover_steps, 1, 20)
-    c.at_least("env.stall_handover_branches", env.stall_handover_branches, 0, 8)
-    if env.stall_handover in ("eval", "always") and env.action_base != "joint_path":
-        c.add("env.stall_handover", f"= {toml_value(env.stall_handover)} hands a stalled episode over to the "
-              f"joint-path base step, and env.action_base = {toml_value(env.action_base)}",
-              'set env.action_base = "joint_path", or env.stall_handover = "off"')
-    c.one_of("env.safety_filter", env.safety_filter, SAFETY_FILTER_MODES)
-    if env.safety_filter in ("eval", "always") and not (env.observe_probes or env.observe_action_probes):
-        c.add("env.safety_filter", f"= {toml_value(env.safety_filter)} needs probe steps to fall back on, and no "
-              "probes are observed", "set env.observe_probes = true or env.observe_action_probes = true, "
-              "or env.safety_filter = \"off\"")
     c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
@@ -259,6 +245,19 @@ def _check_ppo(c: _Checks, recipe: Recipe) -> None:
                   "raise the last until_step, or lower env.num_envs or ppo.num_steps_per_env")
 
 
+def _check_eval(c: _Checks, recipe: Recipe) -> None:
+    ev, env = recipe.eval, recipe.env
+    c.at_least("eval.stall_handover_steps", ev.stall_handover_steps, 1, 20)
+    c.at_least("eval.stall_handover_branches", ev.stall_handover_branches, 0, 8)
+    if ev.stall_handover and env.action_base != "joint_path":
+        c.add("eval.stall_handover", f"= true hands a stalled episode over to the joint-path base step, and "
+              f"env.action_base = {toml_value(env.action_base)}",
+              'set env.action_base = "joint_path", or eval.stall_handover = false')
+    if ev.safety_filter and not (env.observe_probes or env.observe_action_probes):
+        c.add("eval.safety_filter", "= true needs probe steps to fall back on, and no probes are observed",
+              "set env.observe_probes = true or env.observe_action_probes = true, or eval.safety_filter = false")
+
+
 def check_recipe(recipe: Recipe) -> list[Problem]:
     """Every range and consistency problem of a typed recipe, table by table."""
     c = _Checks()
@@ -267,4 +266,5 @@ def check_recipe(recipe: Recipe) -> list[Problem]:
     _check_reward(c, recipe)
     _check_phases(c, recipe)
     _check_ppo(c, recipe)
+    _check_eval(c, recipe)
     return c.problems

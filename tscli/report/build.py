@@ -23,7 +23,7 @@ from tscli.eval.errors import EvalError
 from tscli.eval.output import check_output_file, check_writable_folder, nearest_existing
 from tscli.eval.policy import check_run_folder, load_run, read_run_info
 from tscli.eval.recipe_for_eval import check_run_recipe, eval_recipe
-from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json
+from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json, setting_keys
 from tscli.eval.settings import DEFAULT_SEED, EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.recipe.load import load_recipe
@@ -64,8 +64,9 @@ def figure_dir(report_path: Path) -> Path:
     return report_path.parent / f"{report_path.stem}-figures"
 
 
-OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg", "env.safety_filter", "env.stall_handover",
-                    "env.stall_handover_steps", "env.stall_handover_branches")
+OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg",
+                    *(key for name in ("safety_filter", "stall_handover", "stall_handover_steps",
+                                       "stall_handover_branches") for key in sorted(setting_keys(name))))
 """An eval that overrides one of these is not the recipe's own (its file name has a suffix)."""
 
 

@@ -145,10 +145,11 @@ def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
         state = load_checkpoint(numbered)  # killed between model_<N>.pt and latest.pt
     extra = state["infos"]["taskspace"]
     iteration = int(extra["iteration"])
-    if iteration >= recipe.num_iterations:
+    if iteration > recipe.num_iterations:
         raise TaskspaceError(
             f"{run_dir}: its checkpoint is at iteration {iteration} of {recipe.num_iterations}; nothing to resume; "
             f"fix: to train longer, start a new run with a larger last until_step")
+    # at the last iteration but not finished (killed before the export): resuming exports and finishes
     trained = extra.get("recipe")
     if trained is not None:
         changes = recipe_changes(trained, recipe_to_dict(recipe))

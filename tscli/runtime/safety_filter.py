@@ -1,7 +1,7 @@
-"""Safety filter (`env.safety_filter`): an infeasible step is replaced by a step already checked.
+"""Safety filter (`[eval] safety_filter`): an infeasible step is replaced by a step already checked.
 
-The env applies it when `env.safety_filter = "always"`; the eval turns "eval" into "always" for
-its own env copy, so a recipe can train without the filter and be evaluated with it.
+A runtime layer (`tscli.runtime.runtime.PolicyRuntime`): the eval and render stack it on a
+policy; training never runs it.
 
 A real cell checks a motion before it sends it; the paper's env ends the episode instead. The
 probes of the observation (`tscli.env.probes`) have already run the IK and the whole-body check
@@ -21,10 +21,7 @@ from dataclasses import dataclass
 import torch
 
 from tscli.env.probes import ProbeResult
-
-SAFETY_FILTER_MODES = ("off", "eval", "always")
-"""`env.safety_filter`: never, in `taskspace eval` only (not in training), or always."""
-
+from tscli.env.reach_env import ReachEnv, StepMove, StepPlan
 
 @dataclass
 class Fallback:
@@ -65,3 +62,47 @@ def choose_fallback(policy_step: torch.Tensor, probes: list[ProbeResult]) -> Fal
 
     return Fallback(available=best > 0.0, joints=chosen("joints"), pose=chosen("poses"),
                     position_error=chosen("position_error"), angle_error=chosen("angle_error"), step=steps[pick, envs])
+
+
+class SafetyFilter:
+    """The layer: replaces infeasible moves by probe steps and flags the episodes where it did.
+
+    Attributes:
+        stepped_in: (B,) bool, the filter replaced a step in the env's current episode.
+    """
+
+    name = "safety_filter"
+
+    def __init__(self, env: ReachEnv):
+        self.stepped_in = torch.zeros(env.num_envs, dtype=torch.bool)
+
+    def filter(self, env: ReachEnv, move: StepMove) -> StepMove:
+        """The move with each infeasible step that has a feasible probe step within 90° replaced by
+        it (re-checked); unchanged in dynamic mode (a tracked robot has already moved) or where the
+        probes were not computed for the current state."""
+        if env.dynamics is not None or not env.probes_match_state:
+            return move
+        infeasible = move.events[:, :5].any(dim=1)
+        if not infeasible.any():
+            return move
+        probes = [p.last for p in (env.probes, env.action_probes) if p is not None]
+        fallback = choose_fallback(move.plan.step, probes)
+        use = infeasible & fallback.available
+        if not use.any():
+            return move
+        plan = move.plan
+        joints = torch.where(use[:, None], fallback.joints.to(move.joints.dtype), move.joints)
+        position_error = torch.where(use, fallback.position_error, move.position_error)
+        angle_error = torch.where(use, fallback.angle_error, move.angle_error)
+        with env.times.stage("feasibility"):
+            _, report, tool, events = env._check(joints, position_error, angle_error)
+        self.stepped_in |= use
+        new_plan = StepPlan(plan.applied, torch.where(use[:, None], fallback.step, plan.step),
+                            torch.where(use[:, None, None], fallback.pose, plan.commanded), plan.warm_start)
+        return StepMove(new_plan, joints, position_error, angle_error, report, tool, events)
+
+    def flags(self) -> torch.Tensor:
+        return self.stepped_in
+
+    def episodes_ended(self, env: ReachEnv, done: torch.Tensor) -> None:
+        self.stepped_in[done] = False
