@@ -68,16 +68,17 @@ def fit_capsules(
 ) -> tuple[Capsule, ...]:
     """Up to `max_capsules` capsules whose union encloses the mesh (vertices (V, 3), faces (F, 3) int).
 
-    The mesh is taken as its face-connected components, each replaced by its convex hull
-    (which contains it). Greedy splitting: every group of convex pieces (at first one group
-    holding all of them) has a best binary split, either a plane cut through all its pieces
-    (normal along one of the group's principal axes or its capsule axis, at 1/6 ... 5/6 of its
-    extent) or a partition of its pieces (sorted along a principal axis); the split with the
-    largest volume saving is applied while the two new capsules' volume is below `gain` times
-    the volume of the one they replace. A plane cut of a convex piece keeps its vertices on
-    each side plus the points where its edges cross the plane: the convex hull of those is the
-    exact half-piece, so the capsules enclose the volume, not only the surface. Without faces
-    only the single capsule is returned (a cut needs the edges).
+    The mesh is first cut into convex pieces (`slabs.slab_pieces`, at most MAX_PIECES), whose
+    union contains it. Greedy splitting: every group of pieces (at first one group holding all
+    of them) has a best split, either a plane cut through all its pieces into two groups
+    (normal along one of the group's principal axes or its capsule axis, at CUT_FRACTIONS of
+    its extent) or its pieces in two or three runs along a principal axis; the split that saves
+    the most capsule volume is applied while the new capsules' volume is below `gain` times the
+    volume of the one they replace. A plane cut of a convex piece keeps its vertices on each
+    side plus the points where its edges cross the plane: the convex hull of those is the exact
+    half-piece, so the capsules enclose the volume, not only the surface. The search sizes
+    capsules with a fast enclosing fit (`_quick_capsule`); each final group gets the exact
+    `fit_capsule`. Without faces only the single capsule is returned (a cut needs the edges).
     """
     pts = _check_vertices(vertices)
     single = fit_capsule(pts, margin)
@@ -197,8 +198,9 @@ def _cut(piece: np.ndarray, normal: np.ndarray, offset: float) -> tuple[np.ndarr
 
 
 def _quick_capsule(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Segment ends and radius of an enclosing capsule along the best principal axis (fast, for
-    the search; it encloses the points, so the exact fit is never larger).
+    """Segment ends and radius of a capsule that encloses `pts` (N, 3), along the best (smallest
+    volume) of the principal and the coordinate axes: a fast estimate for the search; the final
+    capsules come from `fit_capsule`, which tries the same axes with the smallest circles.
 
     The circle centre is the bounding-box centre of the projected points refined by a few
     Badoiu-Clarkson steps; the radius is the exact farthest distance from it.
@@ -206,7 +208,7 @@ def _quick_capsule(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     centred = pts - pts.mean(axis=0)
     _, vecs = np.linalg.eigh(centred.T @ centred)
     best = None
-    for axis in (vecs[:, 2], vecs[:, 1], vecs[:, 0]):
+    for axis in (vecs[:, 2], vecs[:, 1], vecs[:, 0], *np.eye(3)):
         u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
         u /= np.linalg.norm(u)
         v = np.cross(axis, u)

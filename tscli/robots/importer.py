@@ -4,9 +4,10 @@
 
 Steps: parse and clean the URDF (`import_urdf`), pick the chain (`import_chain`), read each
 chain link's collision geometry and bake off-chain links into it (`import_pack_urdf`,
-`import_mesh`), simplify it to one enclosing mesh per link (`import_simplify`), write the
-pack's URDF and meshes into a staging folder, let `finish_pack` measure capsules, allowed
-pairs, reach and home and validate the result, then rename the folder into place. Every check
+`import_mesh`), simplify it to one enclosing mesh of convex pieces per link
+(`import_simplify`), write the pack's URDF and meshes into a staging folder, let
+`measure_pack` fit the capsules, sample the allowed pairs, reach and home, validate the result
+and record the capsules' agreement with FCL on the meshes, then rename the folder into place. Every check
 on the input runs before anything is written; a failure later removes the staging folder, so
 an error never leaves a half-written pack.
 """
