@@ -5,8 +5,11 @@
   (`feasibility.py`, `report.py`): one batched call per env step.
 - `Obstacles` (`obstacles.py`): boxes, spheres, cylinders, K slots per env with a mask.
 - `ToolGeometry` (`tool.py`), `FeasibilityConfig` (`config.py`).
-- `fit_capsule` / `fit_capsules` (`capsule_fit.py`): enclosing capsules for robot packs.
-- `FclReference` (`fcl_reference.py`): exact mesh checks; `validation.py` compares the two.
+- `fit_capsule` / `fit_capsules` (`capsule_fit.py`): enclosing capsules for robot packs, several
+  per link over convex slab pieces of the mesh (`slabs.py`).
+- `floor.py`: which links the floor check covers (moving ones, minus constant-height links above it).
+- `FclReference` (`fcl_reference.py`): exact mesh checks; `validation.py` compares the two
+  (`capsule_agreement`: the figures `add-robot` records).
 - `geometry.py`: the batched distance primitives (coordinates-first tensors).
 """
 
