@@ -14,6 +14,8 @@ which enclose the meshes, is never missed.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 
 from tscli.collision.config import FeasibilityConfig
@@ -24,9 +26,12 @@ from tscli.collision.geometry import (
     segment_sdf_lower_bound,
     segment_segment_distance,
 )
-from tscli.collision.model import CollisionModel, CollisionModelError
+from tscli.collision.errors import CollisionModelError
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.collision.report import FeasibilityReport
+
+if TYPE_CHECKING:
+    from tscli.collision.model import CollisionModel
 
 INF = float("inf")
 assert (BOX, SPHERE, CYLINDER) == (0, 1, 2), "obstacle_distances derives 0/1 flags from these codes"

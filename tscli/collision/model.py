@@ -13,20 +13,17 @@ from dataclasses import dataclass, field
 import torch
 
 from tscli.collision.config import FeasibilityConfig
+from tscli.collision.feasibility import check_feasibility
+from tscli.collision.errors import CollisionModelError
 from tscli.collision.floor import floor_links as moving_floor_links
 from tscli.collision.kinematic_tree import movable_ancestry
 from tscli.collision.obstacles import Obstacles
 from tscli.collision.report import FeasibilityReport
 from tscli.collision.tool import ToolGeometry
-from tscli.errors import TaskspaceError
 from tscli.robots.pack import RobotPack, pair_key
 
 TOOL = "<tool>"
 """Owner name of tool capsules in `CollisionModel.capsule_owner`."""
-
-
-class CollisionModelError(TaskspaceError):
-    """The pack, link names or tool do not fit together."""
 
 
 @dataclass
@@ -194,8 +191,6 @@ class CollisionModel:
         angle_error: torch.Tensor | None = None,
     ) -> FeasibilityReport:
         """Feasibility of B configurations: see `tscli.collision.feasibility.check_feasibility`."""
-        from tscli.collision.feasibility import check_feasibility
-
         return check_feasibility(self, link_poses, q, obstacles, position_error, angle_error)
 
 
