@@ -3,7 +3,7 @@
     python benchmarks/joint_path_baseline.py [--recipe recipes/best.toml] [--robot lrmate200id4s,crx10ia,gofa5]
                                              [--episodes 2000] [--seed 1000] [--set key=value ...]
 
-A policy that always outputs zero, evaluated by `tscli.eval` with `env.action_base = "joint_path"`:
+A policy that always outputs zero, evaluated by `tscli.eval` with the `joint_path_residual` action:
 every step is the step along the joint-space line to the target's IK solution, so this is the
 joint-path controller, run through exactly the env, scenes (same seed, 500 envs × k episodes),
 safety filter, stall handover and metrics of `taskspace eval --run RUN` for that recipe. Compare
@@ -41,7 +41,8 @@ def main() -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     settings = EvalSettings(episodes=args.episodes, seed=args.seed,
-                            overrides=[*args.overrides, 'env.action_base="joint_path"'], record_episodes=0)
+                            overrides=['actions={joint_path_residual = {fade_steps = 1.0}}', *args.overrides],
+                            record_episodes=0)
     doc = evaluate(zero_action_policy(args.recipe), args.robot.split(","), settings)
     for robot_id, m in doc["robots"].items():
         print(json.dumps({"robot": robot_id, "overrides": settings.overrides,

@@ -17,19 +17,23 @@ import time
 
 import torch
 
+from tscli.env.actions import ResidualParams
 from tscli.env.config import EnvConfig, PhaseConfig
+from tscli.env.terms import NoParams
 from tscli.env.reach_env import ReachEnv
 from tscli.robots.registry import discover
 from tscli.runtime.config import EvalConfig
 from tscli.runtime.runtime import PolicyRuntime
 
+PROBES = ("direction_probes", "action_probes")
+
 VARIANTS = {
     "plain": {},
-    "direction_probes": {"observe_probes": True},
-    "direction+action_probes (best.toml)": {"observe_probes": True, "observe_action_probes": True},
-    "+ steps_without_progress": {"observe_probes": True, "observe_action_probes": True, "observe_stall": True},
-    "+ joint-path residual actions + safety filter": {"observe_probes": True, "observe_action_probes": True,
-                                                      "action_base": "joint_path", "residual_fade_steps": 1.0,
+    "direction_probes": {"observe": ("direction_probes",)},
+    "direction+action_probes (best.toml)": {"observe": PROBES},
+    "+ steps_without_progress": {"observe": (*PROBES, "steps_without_progress")},
+    "+ joint-path residual actions + safety filter": {"observe": PROBES,
+                                                      "actions": {"joint_path_residual": ResidualParams(fade_steps=1.0)},
                                                       "eval": EvalConfig(safety_filter=True)},
 }
 
@@ -39,8 +43,11 @@ def build(num_envs: int, options: dict) -> tuple[PolicyRuntime, torch.nn.Module]
     registry = discover()
     options = dict(options)
     layers = options.pop("eval", EvalConfig())
+    observe = options.pop("observe", ())
     cfg = EnvConfig(num_envs=num_envs, episode_length=100, phases=[PhaseConfig("fine", 0.03, 6.0, 10**12)],
                     **options)
+    for name in observe:
+        cfg.observations[name] = NoParams()
     env = PolicyRuntime(ReachEnv(cfg, [registry.get(r) for r in cfg.robots]), layers)
     dim = env.get_observations()["policy"].shape[1]
     torch.manual_seed(0)

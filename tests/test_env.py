@@ -23,8 +23,17 @@ def registry():
     return discover()
 
 
-def make_env(registry, **overrides) -> ReachEnv:
+def make_env(registry, observe: tuple[str, ...] = (), joint_path: bool = False, **overrides) -> ReachEnv:
+    """An env of EnvConfig(**overrides) with the default terms, plus the observation terms `observe`
+    and, with `joint_path`, the joint_path_residual action term."""
+    from tscli.env.actions import ResidualParams
+    from tscli.env.observations import OBSERVATION_TERMS
+
     cfg = EnvConfig(num_envs=overrides.pop("num_envs", 24), **overrides)
+    for name in observe:
+        cfg.observations[name] = OBSERVATION_TERMS[name].params()
+    if joint_path:
+        cfg.actions = {"joint_path_residual": ResidualParams()}
     cfg.targets.pool_size = 256
     return ReachEnv(cfg, [registry.get(r) for r in cfg.robots])
 
@@ -188,12 +197,12 @@ def test_docs_list_every_observation_and_reward_term():
 
 
 def test_proximity_penalty_starts_below_its_distance():
-    from tscli.env.config import RewardConfig
+    from tscli.env.rewards import ProximityWeight
     from tscli.env.rewards import StepOutcome, proximity
 
     z = torch.zeros(3)
     s = StepOutcome(z, z, z, z, torch.ones(3), {}, z.bool(), clearance=torch.tensor([0.1, 0.025, -0.01]))
-    cfg = RewardConfig(proximity=1.0, proximity_distance_m=0.05)
+    cfg = ProximityWeight(weight=1.0, distance_m=0.05)
     assert torch.allclose(proximity(s, cfg), torch.tensor([0.0, -0.5, -1.0]))
 
 
@@ -219,7 +228,7 @@ def test_joint_path_diagnostic_finds_an_obstacle_on_the_way(registry):
 
 
 def test_direction_probes_see_an_obstacle_on_one_side(registry):
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True)
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe=("direction_probes",))
     env.obstacles.valid[:] = False
     step = 0.05
     # a sphere 4 cm beyond the tool along +x: a 5 cm probe step that way touches it, −x does not
@@ -228,7 +237,7 @@ def test_direction_probes_see_an_obstacle_on_one_side(registry):
     env.obstacles.size[:, 0] = torch.tensor([0.02, 0.0, 0.0])
     env.obstacles.pose[:, 0] = torch.eye(4)
     env.obstacles.pose[:, 0, :3, 3] = env.tool[:, :3, 3] + torch.tensor([0.06, 0.0, 0.0])
-    features = env.probes(env.q, env.tool, env.obstacles, torch.full((3,), step))
+    features = env.observation.get("direction_probes").probes(env.q, env.tool, env.obstacles, torch.full((3,), step))
     assert features.shape == (3, 12)
     blocked, clearance = features[:, :6], features[:, 6:]
     assert (blocked[:, 0] == 1).all() and (blocked[:, 1] == 0).all()
@@ -282,7 +291,7 @@ def test_success_margin_tightens_training_tolerances_and_eval_drops_it(registry)
 def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_target(registry):
     from tscli.env.probes import ACTION_PROBE_FEATURES
 
-    env = make_env(registry, num_envs=3, robots=["gofa5"], observe_action_probes=True)
+    env = make_env(registry, num_envs=3, robots=["gofa5"], observe=("action_probes",))
     max_translation, max_rotation = env._scales()
     step = float(max_translation[0])
     env.obstacles.valid[:] = False
@@ -296,7 +305,7 @@ def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_
     env.target[:, 1, 3] += 0.5
     last = torch.zeros(3, 6)
     last[:, 0] = 1.0
-    features = env.action_probes(env.q, env.tool, env.target, last, env.obstacles, max_translation, max_rotation)
+    features = env.observation.get("action_probes").probes(env.q, env.tool, env.target, last, env.obstacles, max_translation, max_rotation)
     assert features.shape == (3, ACTION_PROBE_FEATURES)
     assert (features[:, 0] == 0).all() and (features[:, 1] == 1).all(), features
     assert (features[:, 3] < features[:, 2]).all()
@@ -305,13 +314,13 @@ def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_
     obs = env._observe()["policy"]
     plain = make_env(registry, num_envs=3, robots=["gofa5"])
     assert obs.shape[1] == plain.get_observations()["policy"].shape[1] + ACTION_PROBE_FEATURES
-    features = env.action_probes(env.q, env.tool, env.target, env.previous_action, env.obstacles,
+    features = env.observation.get("action_probes").probes(env.q, env.tool, env.target, env.previous_action, env.obstacles,
                                  max_translation, max_rotation)
     assert (features[:, :2] == 1).all()
 
 
 def test_steps_without_progress_count_a_stall_and_reset_on_progress(registry):
-    env = make_env(registry, num_envs=4, robots=["crx10ia"], observe_stall=True,
+    env = make_env(registry, num_envs=4, robots=["crx10ia"], observe=("steps_without_progress",),
                    phases=[PhaseConfig("fine", 0.03, 6.0, 10**9)])
     env.obstacles.valid[:] = False
     plain = make_env(registry, num_envs=4, robots=["crx10ia"], phases=[PhaseConfig("fine", 0.03, 6.0, 10**9)])
@@ -399,11 +408,11 @@ def test_goal_joints_are_the_targets_solution_in_the_starts_configuration():
 
 def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_scenes(registry):
     phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
-    env = make_env(registry, num_envs=30, phases=phases, episode_length=100, action_base="joint_path",
+    env = make_env(registry, num_envs=30, phases=phases, episode_length=100, joint_path=True,
                    robots=["crx10ia"])
     env.cfg.obstacles.max_count = 0
     env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
-    _, d, a = pose_error(env.ik.kin.fk(env.goal_q), env.target)
+    _, d, a = pose_error(env.ik.kin.fk(env.action.goal_q), env.target)
     assert (d <= 1e-3).all() and (a <= math.radians(0.5)).all()  # the goal joints solve the target
     for _ in range(150):
         env.step(torch.zeros(env.num_envs, 6))

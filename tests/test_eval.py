@@ -195,11 +195,14 @@ def test_rsl_rl_checkpoint_matches_the_export(tiny_run):
 def test_observation_size_mismatch_is_named(tiny_run):
     policy = load_run(tiny_run)
     with pytest.raises(EvalError) as err:
-        evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["env.obstacle_observations=0"]))
+        evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["observations.nearest_obstacles=false"]))
     msg = str(err.value)
     width = policy.observation_dim  # one obstacle slot fewer is OBSTACLE_FEATURES features fewer
     assert f"size {width}" in msg and f"gives {width - OBSTACLE_FEATURES}" in msg and "'gofa5'" in msg and "recipe.toml" in msg
-    assert "obstacle_observations = 1" in msg
+    assert "lacks ['nearest_obstacles']" in msg
+    with pytest.raises(EvalError) as err:  # the same terms, another obstacle count
+        evaluate(policy, ["gofa5"], EvalSettings(episodes=2, overrides=["observations.nearest_obstacles.count=0"]))
+    assert "the policy's width matches observations.nearest_obstacles.count = 1, this env uses 0" in str(err.value)
 
 
 def test_incomplete_run_folder_names_the_missing_file(tiny_run, tmp_path):
@@ -279,7 +282,8 @@ def test_mismatch_message_names_differing_observation_terms(tiny_run):
     policy = load_run(tiny_run)
     old = replace(policy, observation_dim=policy.observation_dim - 6,
                   observation_terms=tuple(t for t in policy.observation_terms if t != "previous_action"))
-    msg = observation_mismatch(old, policy.observation_dim, 6, "ur5e", "r.toml", 3)
+    terms = list(policy.observation_terms)
+    msg = observation_mismatch(old, policy.observation_dim, 6, "ur5e", "r.toml", 3, env_terms=terms)
     assert f"size {policy.observation_dim - 6}" in msg and f"gives {policy.observation_dim}" in msg
     assert "adds ['previous_action']" in msg and "'ur5e'" in msg
     assert observation_mismatch(policy, policy.observation_dim, 6, "ur5e", "r.toml", 3) is None

@@ -86,8 +86,13 @@ def test_unknown_key_suggests_the_closest(tmp_path):
 
 
 def test_unknown_table_suggests_the_closest(tmp_path):
+    line = one_problem(write(tmp_path, "[rewrds]\nsuccess_bonus = { weight = 1.0 }\n"))
+    assert "rewrds: unknown table" in line and "did you mean 'rewards'?" in line
+
+
+def test_a_reward_weight_written_as_a_number_shows_the_term_table(tmp_path):
     line = one_problem(write(tmp_path, "[rewards]\nsuccess_bonus = 1.0\n"))
-    assert "rewards: unknown table" in line and "did you mean 'reward'?" in line
+    assert "rewards.success_bonus: expected a table" in line and "success_bonus = { weight = 1.0 }" in line
 
 
 def test_key_in_the_wrong_table_names_its_table(tmp_path):
@@ -101,9 +106,9 @@ def test_nested_unknown_key(tmp_path):
 
 
 def test_moved_keys_say_where_they_go(tmp_path):
-    problems = problems_of(write(tmp_path, "[env]\nseed = 3\n[env.reward]\nstep_cost = 0.1\n"))
+    problems = problems_of(write(tmp_path, "[env]\nseed = 3\n[env.rewards]\nstep_cost = { weight = 0.1 }\n"))
     assert any("env.seed" in p and "run.seed" in p for p in problems)
-    assert any("env.reward" in p and "[reward]" in p for p in problems)
+    assert any("env.rewards" in p and "[rewards.<name>]" in p for p in problems)
 
 
 @pytest.mark.parametrize("text,key,want", [
@@ -143,26 +148,38 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
     ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
-    ('[env]\naction_base = "oracle"\n', "env.action_base", "not one of none, joint_path"),
-    ("[env]\nresidual_gain = 0.0\n", "env.residual_gain", "must be > 0"),
+    ('[env]\naction_base = "oracle"\n', "env.action_base", "this action base was removed"),
+    ("[actions]\njoint_path_residual = { gain = 0.0 }\n", "actions.joint_path_residual.gain", "must be > 0"),
+    ("[actions]\njoint_path = {}\n", "actions.joint_path", "did you mean 'actions.joint_path_residual'?"),
+    ("[actions]\n", "actions", "lists 0 action terms"),
+    ("[rewards]\nproximity = { weight = -1.0 }\n", "rewards.proximity.weight", "is negative"),
+    ("[rewards]\nproximity = { weight = 1.0, distance_m = 0.0 }\n", "rewards.proximity.distance_m", "must be > 0"),
+    ("[rewards]\nproximity = {}\n", "rewards.proximity.weight", "is required"),
+    ("[rewards]\nproximity = { weight = 1.0, distance = 0.1 }\n", "rewards.proximity.distance",
+     "did you mean 'rewards.proximity.distance_m'?"),
+    ("[observations]\nnearest_obstacles = { count = 4 }\n", "observations.nearest_obstacles.count",
+     "more than env.obstacles.max_count"),
+    ("[observations]\ntarget_position_fine = { scale_m = -0.01 }\n", "observations.target_position_fine.scale_m",
+     "must be > 0"),
+    ("[terminations]\nself_colision = {}\n", "terminations.self_colision",
+     "did you mean 'terminations.self_collision'?"),
     ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "the layer now runs in eval and render only"),
     ('[env]\nsafety_filter = "always"\n', "env.safety_filter", "write [eval] safety_filter = true"),
-    ('[eval]\nsafety_filter = true\n[env]\nobserve_probes = false\nobserve_action_probes = false\n',
+    ('[eval]\nsafety_filter = true\n',
      "eval.safety_filter", "needs probe steps"),
-    ('[eval]\nstall_handover = true\n', "eval.stall_handover", 'env.action_base = "none"'),
+    ('[eval]\nstall_handover = true\n', "eval.stall_handover", "the action term is task_space_delta"),
     ('[eval]\nstall_handover_branches = -1\n', "eval.stall_handover_branches", "must be >= 0"),
     ('[eval]\nstall_handover_steps = 0\n', "eval.stall_handover_steps", "must be >= 1"),
     ('[eval]\nsafety_filter = "eval"\n', "eval.safety_filter", "expected a boolean"),
-    ('[env]\nterminate_on = ["self_colision"]\n', "env.terminate_on", "unknown entries"),
     ("[env.obstacles]\nmin_count = 4\nmax_count = 3\n", "env.obstacles.min_count", "more than env.obstacles.max_count"),
-    ("[reward]\nsuccess_bonus = -1.0\n", "reward.success_bonus", "negative"),
+    ("[rewards]\nsuccess_bonus = { weight = -1.0 }\n", "rewards.success_bonus.weight", "negative"),
     ('[run]\nname = "a b/c"\n', "run.name", "folder name"),
     ('[run]\ndevice = "gpu"\n', "run.device", "not a torch device"),
     ("[run]\nseed = 4294967296\n", "run.seed", "outside [0, 4294967295]"),
     ("[run]\nseed = -1\n", "run.seed", "outside [0, 4294967295]"),
     ("[env]\npos_tolerance_m = inf\n", "env.pos_tolerance_m", "not a finite number"),
     ("[env]\npos_tolerance_m = nan\n", "env.pos_tolerance_m", "not a finite number"),
-    ("[reward]\nsuccess_bonus = inf\n", "reward.success_bonus", "not a finite number"),
+    ("[rewards]\nsuccess_bonus = { weight = inf }\n", "rewards.success_bonus.weight", "not a finite number"),
     ("[ppo]\nlearning_rate = -inf\n", "ppo.learning_rate", "not a finite number"),
 ])
 def test_out_of_range_values(tmp_path, text, key, want):
@@ -283,11 +300,17 @@ def test_overrides_change_values():
     r = load_recipe(RECIPES / "quickstart.toml", [
         "ppo.learning_rate=5e-4", 'env.robots=["crx10ia"]', "phases[1].max_rotation_deg=7.5",
         "phases.0.until_step=400000", "run.name=my-run", "run.device=cuda:0", "env.obstacles.max_count=5",
-        "reward.success_bonus=3"])
+        "rewards.success_bonus.weight=3", "observations.time_left=false"])
     assert r.ppo.learning_rate == 5e-4 and r.env.robots == ["crx10ia"]
     assert r.env.phases[1].max_rotation_deg == 7.5 and r.env.phases[0].until_step == 400_000
     assert r.run.name == "my-run" and r.run.device == "cuda:0"
-    assert r.env.obstacles.max_count == 5 and r.env.reward.success_bonus == 3.0
+    assert r.env.obstacles.max_count == 5 and r.env.rewards["success_bonus"].weight == 3.0
+    assert "time_left" not in r.env.observations and "clearances" in r.env.observations
+
+
+def test_a_set_of_a_term_keeps_the_default_terms():
+    r = load_recipe(RECIPES / "paper.toml", ["rewards.proximity.weight=2.0"])
+    assert r.env.rewards["proximity"].weight == 2.0 and r.env.rewards["position_progress"].weight == 10.0
 
 
 def test_override_replaces_a_whole_list_of_tables():

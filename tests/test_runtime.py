@@ -38,7 +38,7 @@ def _sphere_ahead_along_x(env, distance_m: float) -> None:
 
 @pytest.mark.parametrize("safety_filter", [False, True])
 def test_safety_filter_replaces_a_colliding_step_by_the_closest_feasible_probe_step(registry, safety_filter):
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe_probes=True,
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], observe=("direction_probes",),
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     runtime = PolicyRuntime(env, EvalConfig(safety_filter=safety_filter))
     _sphere_ahead_along_x(env, 0.06)
@@ -81,7 +81,8 @@ def test_the_eval_table_turns_the_layers_on_for_eval_only(registry):
     from tscli.recipe.load import recipe_from_dict
     from tscli.train.trainer import build_env
 
-    recipe = recipe_from_dict({"env": {"observe_probes": True, "num_envs": 3, "robots": ["crx10ia"]},
+    recipe = recipe_from_dict({"env": {"num_envs": 3, "robots": ["crx10ia"]},
+                               "observations": {"direction_probes": {}},
                                "phases": [{"name": "fine", "max_translation_m": 0.05, "max_rotation_deg": 10.0,
                                            "until_step": 10**9}],
                                "eval": {"safety_filter": True}}, "<test>")
@@ -102,15 +103,15 @@ def test_training_imports_no_runtime_layer():
 def _stalling_policy(env: ReachEnv) -> torch.Tensor:
     """The action (B, 6) that cancels the base step: a residual policy that never moves."""
     max_translation, max_rotation = env._scales()
-    base, _ = env._base_step(pose_error(env.tool, env.target)[0], max_translation, max_rotation)
-    return -base / env.cfg.residual_gain
+    base, _ = env.action.base_step(env, pose_error(env.tool, env.target)[0], max_translation, max_rotation)
+    return -base / env.action.gain
 
 
 @pytest.mark.parametrize("handover", [False, True])
 def test_stall_handover_gives_a_stalled_episode_to_the_base_step(registry, handover):
     # a policy that cancels the base step forever times out; with the handover the base step
     # takes over after `stall_handover_steps` steps without progress and reaches the target
-    env = make_env(registry, num_envs=12, robots=["crx10ia"], episode_length=60, action_base="joint_path",
+    env = make_env(registry, num_envs=12, robots=["crx10ia"], episode_length=60, joint_path=True,
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     runtime = PolicyRuntime(env, EvalConfig(stall_handover=handover, stall_handover_steps=5))
     env.cfg.obstacles.max_count = 0
@@ -134,20 +135,20 @@ def _block_the_joint_line(env: ReachEnv) -> None:
 
     robot = env.robots[0]
     env.obstacles.valid[:] = False
-    wrist = robot.kinematics.link_poses((env.q[:, :6] + env.goal_q[:, :6]) / 2)[:, -1, :3, 3]
+    wrist = robot.kinematics.link_poses((env.q[:, :6] + env.action.goal_q[:, :6]) / 2)[:, -1, :3, 3]
     env.obstacles.valid[:, 0] = True
     env.obstacles.kind[:, 0] = SPHERE
     env.obstacles.size[:, 0] = torch.tensor([0.03, 0.0, 0.0])
     env.obstacles.pose[:, 0] = torch.eye(4)
     env.obstacles.pose[:, 0, :3, 3] = wrist
-    assert joint_path_blocked(robot, env.q[:, :6], env.goal_q[:, :6], env.obstacles).all()
+    assert joint_path_blocked(robot, env.q[:, :6], env.action.goal_q[:, :6], env.obstacles).all()
     assert not joint_path_blocked(robot, env.q[:, :6], env.q[:, :6], env.obstacles).any()
 
 
 def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(registry):
     from tscli.env.scene import joint_path_blocked
 
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path",
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], joint_path=True,
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     runtime = PolicyRuntime(env, EvalConfig(stall_handover=True, stall_handover_steps=2, stall_handover_branches=0))
     robot = env.robots[0]
@@ -165,16 +166,16 @@ def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(regist
 def test_stall_handover_takes_another_ik_branch_when_the_line_to_the_goal_is_blocked(registry):
     from tscli.env.scene import joint_path_blocked
 
-    env = make_env(registry, num_envs=3, robots=["crx10ia"], action_base="joint_path", episode_length=200,
+    env = make_env(registry, num_envs=3, robots=["crx10ia"], joint_path=True, episode_length=200,
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     runtime = PolicyRuntime(env, EvalConfig(stall_handover=True, stall_handover_steps=2))
     _block_the_joint_line(env)
-    first_goal = env.goal_q.clone()
+    first_goal = env.action.goal_q.clone()
     for _ in range(3):
         runtime.step(_stalling_policy(env))
     switched = runtime.stall_handover.handed_over
     assert switched.sum() >= 2, switched  # these scenes have another branch with a clear line
-    goal = env.goal_q[switched, :6]
+    goal = env.action.goal_q[switched, :6]
     assert not torch.allclose(goal, first_goal[switched, :6])
     _, d, a = pose_error(env.robots[0].kinematics.fk(goal), env.target[switched])
     assert (d <= 2e-3).all() and (a <= math.radians(1.0)).all()  # the new goal still solves the target

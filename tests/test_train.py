@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from tscli.env.observations import DEFAULT_OBSERVATIONS
 from tscli.env.reach_env import ReachEnv
 from tscli.recipe.load import recipe_from_dict
 from tscli.robots.registry import discover
@@ -18,9 +19,11 @@ from tscli.train.trainer import train_run
 def tiny_recipe(tmp_path, total_steps: int, seed: int = 0):
     raw = {
         "run": {"name": "tiny", "seed": seed, "output_dir": str(tmp_path), "torch_threads": 1},
-        "env": {"num_envs": 48, "robots": ["lrmate200id4s"], "episode_length": 40, "obstacle_observations": 0,
+        "env": {"num_envs": 48, "robots": ["lrmate200id4s"], "episode_length": 40,
                 "obstacles": {"max_count": 0}, "targets": {"pool_size": 256, "min_distance": 0.1}},
         "phases": [{"name": "fine", "max_translation_m": 0.05, "max_rotation_deg": 10.0, "until_step": total_steps}],
+        # the default observation without obstacles (the scenes have none)
+        "observations": {name: {} for name in DEFAULT_OBSERVATIONS if name != "nearest_obstacles"},
         "ppo": {"num_steps_per_env": 16, "num_mini_batches": 4, "num_learning_epochs": 4, "learning_rate": 1e-3,
                 "actor_hidden_dims": [64, 64], "critic_hidden_dims": [64, 64], "save_interval": 5,
                 "init_noise_std": 0.5},

@@ -70,7 +70,7 @@ def eval_command(
     console.print(escape(describe_choice(choice)), highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
     for notice in eval_recipe(choice.policy.recipe_path, settings.overrides).notices:
-        console.print(f"note: {escape(notice)}", style="yellow", highlight=False)
+        console.print(f"note: {escape(notice)}", style="yellow", highlight=False, soft_wrap=True)
     with Progress(TextColumn("{task.fields[robot]}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
                   transient=True) as progress:

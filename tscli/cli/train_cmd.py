@@ -92,7 +92,7 @@ def train(
         recipe = load_recipe(recipe_path, overrides)
 
     for notice in recipe.notices:
-        console.print(f"[yellow]note[/]: {escape(notice)}", highlight=False)
+        console.print(f"[yellow]note[/]: {escape(notice)}", highlight=False, soft_wrap=True)
     if dry_run:
         _print_dry_run(recipe, source)
         return

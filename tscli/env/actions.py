@@ -1,4 +1,9 @@
-"""Action scaling: the policy's (dx, dy, dz, droll, dpitch, dyaw) in [-1, 1] → a commanded tool pose.
+"""Actions: the policy's (dx, dy, dz, droll, dpitch, dyaw) in [-1, 1] → a commanded tool pose.
+
+An action term turns the policy's action into the executed step in action units (and the joints
+the IK starts from); the env scales the step by the current phase into the commanded pose. A
+recipe names one term in an `[actions.<name>]` table: `task_space_delta` (the paper's: the step
+is the action) or `joint_path_residual` (a residual policy on a joint-path base step).
 
 Frame (documented in docs/environment.md): translation is along the axes of the robot's base
 frame; the rotation (droll, dpitch, dyaw) is a rotation vector in the base frame applied about
@@ -9,15 +14,20 @@ actually has (not to the last command), so IK shortfalls never accumulate.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import torch
 
 from tscli.env.config import PhaseConfig
+from tscli.env.goal import GoalJoints
+from tscli.env.terms import NoParams
+from tscli.ik.global_ik import GlobalIK
 from tscli.kinematics.rotations import pose_error
 
-ACTION_BASES = ("none", "joint_path")
-"""What the policy's action is added to: nothing (the paper's), or the step along the joint-space
-line to the target's IK solution (a residual policy: `env.action_base`)."""
+if TYPE_CHECKING:
+    from tscli.env.reach_env import ReachEnv
+
 
 
 def so3_exp(omega: torch.Tensor) -> torch.Tensor:
@@ -143,3 +153,111 @@ def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: floa
     action follows the base path).
     """
     return (base_step + gain * share[:, None] * policy_step).clamp(-1.0, 1.0)
+
+
+class TaskSpaceDelta:
+    """The paper's action: the executed step is the policy's action, from the current joints."""
+
+    def __init__(self, env: ReachEnv, p: NoParams):
+        pass
+
+    def reset(self, env: ReachEnv, ids: torch.Tensor) -> None:
+        """Nothing to prepare for new episodes."""
+
+    def plan(self, env: ReachEnv, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+             policy_share: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The step (B, 6) for actions (B, 6), and None: the IK starts from the current joints."""
+        return action, None
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
+@dataclass
+class ResidualParams:
+    """Parameters of `joint_path_residual`.
+
+    Attributes:
+        gain: how strongly the action moves the step away from the base step (2 lets an action
+            cancel or reverse a full base step).
+        fade_steps: the policy's share fades out near the target: × clamp((k − 1) / fade_steps,
+            0, 1), k the straight steps left, so with 1 the base step alone makes the last step
+            (it lands on the target) and the policy has all of it from two steps out; 0: all of
+            it everywhere (`residual_share`).
+    """
+
+    gain: float = 2.0
+    fade_steps: float = 0.0
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        out = []
+        if not self.gain > 0:
+            out.append(("gain", f"= {self.gain} must be > 0", "e.g. gain = 2.0"))
+        if not self.fade_steps >= 0:
+            out.append(("fade_steps", f"= {self.fade_steps} must be >= 0", "e.g. fade_steps = 1.0"))
+        return out
+
+
+class JointPathResidual:
+    """A residual policy on the joint-path base step: the executed step is the base step plus
+    gain × share × the action, clipped (`residual_step`). At each reset the target pose is solved for
+    the joints nearest the start (`tscli.env.goal`); the base step follows the joint-space line from
+    the current joints to them (`joint_path_step`), which keeps the arm's configuration where a
+    straight tool path near a singularity spins a joint to its limit. A zero action reaches the
+    target; the policy learns the detours.
+
+    Attributes:
+        gain, fade_steps: see `ResidualParams`.
+        goals: the goal solver. goal_q: (B, n_max) each env's goal joints.
+        generator: the goal solver's random stream (its own: the scenes stay those of the seed).
+    """
+
+    def __init__(self, env: ReachEnv, p: ResidualParams):
+        self.gain, self.fade_steps = p.gain, p.fade_steps
+        self.goals = GoalJoints(env.ik.kin, [GlobalIK(r.kinematics) for r in env.robots])
+        self.goal_q = torch.zeros(env.num_envs, env.n_max)
+        self.generator = torch.Generator().manual_seed(env.cfg.seed + 1)
+
+    def reset(self, env: ReachEnv, ids: torch.Tensor) -> None:
+        """Solve the goal joints of the envs `ids` (R,) that start new episodes."""
+        self.goal_q[ids] = self.goals.solve(ids, env.target[ids], env.q[ids], self.generator)
+
+    def base_step(self, env: ReachEnv, error: torch.Tensor, max_translation: torch.Tensor,
+                  max_rotation: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """The step (B, 6) a zero action takes for the pose error tool → target (B, 6), and the joints
+        (B, n) on the joint line the IK starts from."""
+        reach = None if env.ik_dt is None else env.ik.kin.velocity * env.ik_dt
+        return joint_path_step(env.q, self.goal_q, env.tool, error, env.ik.kin.fk, max_translation, max_rotation,
+                               reach)
+
+    def plan(self, env: ReachEnv, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+             policy_share: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The step (B, 6) and the IK's start joints (B, n) for actions (B, 6); `policy_share` (B,)
+        scales the policy's share (a runtime layer's; None: 1)."""
+        error = pose_error(env.tool, env.target)[0]
+        share = residual_share(error, max_translation, max_rotation, self.fade_steps)
+        if policy_share is not None:
+            share = share * policy_share
+        base, warm_start = self.base_step(env, error, max_translation, max_rotation)
+        return residual_step(action, base, self.gain, share), warm_start
+
+    def state_dict(self) -> dict:
+        return {"goal_q": self.goal_q.clone(), "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.goal_q = state["goal_q"].clone()
+        self.generator.set_state(state["generator"])
+
+
+ACTION_TERMS: dict[str, tuple[type, type]] = {
+    "task_space_delta": (TaskSpaceDelta, NoParams),
+    "joint_path_residual": (JointPathResidual, ResidualParams),
+}
+"""Action term name → (class built as `cls(env, params)`, parameter dataclass)."""
+
+
+def default_actions() -> dict[str, Any]:
+    return {"task_space_delta": NoParams()}

@@ -7,6 +7,7 @@ are the defaults of a recipe that leaves the key out. Units are in the field nam
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 EVENT_KINDS = ("self_collision", "obstacle_collision", "tool_collision", "workspace_violation",
                "joint_limit", "ik_failure")
@@ -107,44 +108,6 @@ class TargetConfig:
 
 
 @dataclass
-class RewardConfig:
-    """Weights of the reward terms (paper Fig. 4c), each logged separately.
-
-    Attributes:
-        position_progress: per unit of (previous − current distance) / reach.
-        orientation_progress: per radian of (previous − current angle error).
-        self_collision, obstacle_collision, tool_collision, workspace_violation,
-        joint_limit, ik_failure: penalties (positive numbers, subtracted) per step with the event.
-        success_bonus: once, on reaching the target.
-        fine_shaping: weight of exp(−d/fine_distance_m − θ/fine_angle_deg) near the target,
-            paid every step.
-        fine_progress: weight of the change of that exponential this step (potential-based:
-            no reward for staying near the target without reaching it).
-        fine_distance_m, fine_angle_deg: length scales of the two fine terms.
-        proximity: weight of the obstacle-proximity penalty (0 = off).
-        proximity_distance_m: clearance below which the proximity penalty starts.
-        step_cost: subtracted every step.
-    """
-
-    position_progress: float = 10.0
-    orientation_progress: float = 2.0
-    self_collision: float = 1.0
-    obstacle_collision: float = 1.0
-    tool_collision: float = 1.0
-    workspace_violation: float = 0.5
-    joint_limit: float = 0.5
-    ik_failure: float = 0.1
-    success_bonus: float = 10.0
-    fine_shaping: float = 0.1
-    fine_progress: float = 0.0
-    fine_distance_m: float = 0.02
-    fine_angle_deg: float = 5.0
-    proximity: float = 0.0
-    proximity_distance_m: float = 0.05
-    step_cost: float = 0.01
-
-
-@dataclass
 class Sim2RealConfig:
     """Sim-to-real options (the paper's future work), all off by default.
 
@@ -172,42 +135,18 @@ class EnvConfig:
         ik_iterations: damped-least-squares iterations per step.
         ik_tolerance_m, ik_tolerance_deg: a step whose IK misses the commanded pose by more
             than these counts as an IK failure (the command was not reachable).
-        obs_fine_distance_m, obs_fine_angle_deg: length scales of the "fine" observation
-            features, tanh(error / scale), that resolve the last millimetres and degrees.
-        terminate_on: event kinds that end the episode ("self_collision", "obstacle_collision",
-            "tool_collision", "workspace_violation", "joint_limit", "ik_failure").
         reject_infeasible: a step whose IK result is infeasible leaves the robot where it was.
         mode: "kinematic" (robot takes the IK solution) or "dynamic" (PyBullet position control).
         dynamic_substeps: physics steps per env step in dynamic mode.
         verify_with_pybullet: number of envs whose verdicts are cross-checked in PyBullet each step.
         scale_actions_by_reach: translation per step scales with reach / 1 m.
-        action_base: "none" (the step is the policy's action, the paper's) or "joint_path" (a
-            residual policy: the step is a base step plus `residual_gain` × the action, clipped;
-            `tscli.env.actions.residual_step`): the tool follows the poses of the joint-space line from the
-            current joints to the target's IK solution nearest the start (solved at each reset,
-            `tscli.env.goal`), which keeps the arm's configuration where a straight tool
-            path near a singularity can spin a joint to its limit. A zero action reaches the
-            target; the policy learns the detours.
-        residual_gain: how strongly the action moves the step away from the base one
-            (`action_base` other than "none").
-        residual_fade_steps: the policy's share of a residual step fades out near the target:
-            × clamp((k − 1) / residual_fade_steps, 0, 1), k the straight steps left to the target,
-            so with 1 none of it in the last step (the base step lands on the target) and all of
-            it from two steps out; 0: all of it everywhere (`tscli.env.actions.residual_share`).
-        obstacle_observations: K nearest obstacles in the observation (≤ obstacles.max_count).
-        observe_probes: add the direction probes (`tscli.env.probes`): whether a step of the
-            current phase's max translation along ±x, ±y, ±z would collide, and the clearance
-            there (observation term `direction_probes`; costs about one more IK and check per step).
         scene_diagnostics: at each reset, record whether the straight joint-space path from the
             start to the target's IK solution is blocked (`joint_path_blocked` per episode;
             costs a 24-configuration check per reset, so eval turns it on, training leaves it off).
-        observe_action_probes: add the action probes (`tscli.env.probes`): whether repeating the
-            last action, and whether the step straight at the target, would collide, and the
-            clearance there (observation term `action_probes`; two more probe poses per env).
-        observe_stall: add the steps since the tool last came closer to the target than ever
-            before in the episode (by 1 mm or 0.5°), min(steps, 20) / 20 (observation term
-            `steps_without_progress`): a deterministic policy that repeats a blocked step sees the
-            same observation forever; this one changes while it is stuck.
+        actions: the action term, one entry: name → parameters (`tscli.env.actions`).
+        observations: the observation terms: name → parameters (`tscli.env.observations`).
+        rewards: the reward terms: name → parameters with the weight (`tscli.env.rewards`).
+        terminations: the termination terms besides success and time-out (`tscli.env.terminations`).
     """
 
     num_envs: int = 64
@@ -220,28 +159,37 @@ class EnvConfig:
     ik_iterations: int = 3
     ik_tolerance_m: float = 0.005
     ik_tolerance_deg: float = 2.0
-    obs_fine_distance_m: float = 0.02
-    obs_fine_angle_deg: float = 5.0
-    terminate_on: list[str] = field(default_factory=lambda: ["self_collision", "obstacle_collision", "tool_collision"])
     reject_infeasible: bool = True
     mode: str = "kinematic"
     dynamic_substeps: int = 4
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
-    action_base: str = "none"
-    residual_gain: float = 2.0
-    residual_fade_steps: float = 0.0
-    obstacle_observations: int = 3
     scene_diagnostics: bool = False
-    observe_probes: bool = False
-    observe_action_probes: bool = False
-    observe_stall: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
     workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
     tool: ToolConfig = field(default_factory=ToolConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
-    reward: RewardConfig = field(default_factory=RewardConfig)
     sim2real: Sim2RealConfig = field(default_factory=Sim2RealConfig)
+    actions: dict[str, Any] = field(default_factory=lambda: _default_terms("actions"))
+    observations: dict[str, Any] = field(default_factory=lambda: _default_terms("observations"))
+    rewards: dict[str, Any] = field(default_factory=lambda: _default_terms("rewards"))
+    terminations: dict[str, Any] = field(default_factory=lambda: _default_terms("terminations"))
     seed: int = 0
+
+
+def _default_terms(kind: str) -> dict[str, Any]:
+    """The terms of a recipe that leaves out the [actions], [observations], [rewards] or
+    [terminations] table (imported here: the term modules import this one)."""
+    if kind == "actions":
+        from tscli.env.actions import default_actions
+        return default_actions()
+    if kind == "observations":
+        from tscli.env.observations import default_observations
+        return default_observations()
+    if kind == "rewards":
+        from tscli.env.rewards import default_rewards
+        return default_rewards()
+    from tscli.env.terminations import default_terminations
+    return default_terminations()

@@ -1,6 +1,6 @@
 """The joint goal of an episode: the target pose's IK solution nearest the start joints.
 
-`env.action_base = "joint_path"` steers along the joint-space line to it. The goal is solved
+The `joint_path_residual` action term steers along the joint-space line to it. The goal is solved
 from the target pose (what a user gives), never taken from the sampled target joints:
 
     goals = GoalJoints(multi_kin, [GlobalIK(k) for k in multi_kin.kinematics])

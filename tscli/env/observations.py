@@ -1,59 +1,61 @@
-"""Observation terms: robot-agnostic features, no joint angles (docs/environment.md lists each).
+"""Observation terms: robot-agnostic features of the env's state, no joint angles.
 
-Each term is a small pure function of the env's `ObservationInputs` returning (B, width);
-`OBSERVATION_TERMS` fixes their order in the policy input. Lengths are divided by the robot's
-reach so one policy serves a 0.55 m and a 1.25 m arm; "fine" features, tanh(error / scale),
-resolve the last millimetres and degrees that reach-scaled features squash.
+A term is a function `term(env, params) -> (B, width)` of the env's state, or, where it keeps
+state of its own, a class built once per env as `Term(env, params)` and called as `term(env)`.
+`params` is the term's parameter dataclass, filled from the recipe's `[observations.<name>]`
+table (an empty table for a term without parameters). A recipe lists the terms it uses; a term
+not listed is not computed. The policy input is the listed terms concatenated in the order of
+`OBSERVATION_TERMS` (not the file's), so the layout does not depend on how a recipe orders its
+tables. Lengths are divided by the robot's reach so one policy serves a 0.55 m and a 1.25 m arm;
+"fine" features, tanh(error / scale), resolve the last millimetres and degrees that reach-scaled
+features squash. docs/environment.md lists each term; `register_observation_term` adds one.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import torch
 
-from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import error_in_action_units
-from tscli.env.config import EVENT_KINDS, EnvConfig
+from tscli.env.probes import ActionProbes, DirectionProbes
+from tscli.env.terms import NoParams
 from tscli.kinematics.rotations import pose_error
+
+if TYPE_CHECKING:
+    from tscli.env.reach_env import ReachEnv
 
 
 @dataclass
-class ObservationInputs:
-    """What the observation terms read, per env.
+class FinePosition:
+    """Attributes: scale_m: length scale of tanh(error / scale) (m)."""
 
-    Attributes:
-        tool: (B, 4, 4) tool pose. target: (B, 4, 4) target pose. commanded: (B, 4, 4) the
-        last commanded pose. reach: (B,) m. workspace_lo, workspace_hi: (B, 3) m.
-        obstacles: the env obstacles (K slots). previous_action: (B, 6). events: (B, 6) float,
-        the last step's feasibility events (EVENT_KINDS order). clearances: (B, 3) m, the
-        last step's min obstacle, tool and self distances. obstacle_clearance: (B, K) m, the
-        last step's distance from the whole body to each obstacle slot. probes: (B, 12) direction
-        probe features, or (B, 0) when off. action_probes: (B, 4) action probe features, or
-        (B, 0) when off. max_translation: (B,) m;
-        max_rotation: rad, the current phase's action scale. time_left: (B,) in [0, 1].
-        steps_without_progress: (B,) steps since the episode's best distance or angle last improved.
-    """
+    scale_m: float = 0.02
 
-    tool: torch.Tensor
-    target: torch.Tensor
-    commanded: torch.Tensor
-    reach: torch.Tensor
-    workspace_lo: torch.Tensor
-    workspace_hi: torch.Tensor
-    obstacles: Obstacles
-    previous_action: torch.Tensor
-    events: torch.Tensor
-    clearances: torch.Tensor
-    obstacle_clearance: torch.Tensor
-    probes: torch.Tensor
-    action_probes: torch.Tensor
-    max_translation: torch.Tensor
-    max_rotation: float
-    time_left: torch.Tensor
-    steps_without_progress: torch.Tensor
+    def problems(self) -> list[tuple[str, str, str]]:
+        return [] if self.scale_m > 0 else [("scale_m", f"= {self.scale_m} must be > 0", "e.g. scale_m = 0.02")]
+
+
+@dataclass
+class FineRotation:
+    """Attributes: scale_deg: angle scale of tanh(error / scale) (deg)."""
+
+    scale_deg: float = 5.0
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        return [] if self.scale_deg > 0 else [("scale_deg", f"= {self.scale_deg} must be > 0", "e.g. scale_deg = 5.0")]
+
+
+@dataclass
+class NearestObstacleCount:
+    """Attributes: count: K, the obstacles nearest the tool that are observed (≤ env.obstacles.max_count)."""
+
+    count: int = 3
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        return [] if self.count >= 0 else [("count", f"= {self.count} must be >= 0", "e.g. count = 3")]
 
 
 def _six_d(R: torch.Tensor) -> torch.Tensor:
@@ -61,63 +63,55 @@ def _six_d(R: torch.Tensor) -> torch.Tensor:
     return torch.cat([R[:, :, 0], R[:, :, 1]], dim=-1)
 
 
-def target_position(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def target_position(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Target minus tool position in the base frame / reach (3)."""
-    return (x.target[:, :3, 3] - x.tool[:, :3, 3]) / x.reach[:, None]
+    return (env.target[:, :3, 3] - env.tool[:, :3, 3]) / env.reach[:, None]
 
 
-def target_position_fine(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """tanh((target − tool position) / obs_fine_distance_m) (3)."""
-    return torch.tanh((x.target[:, :3, 3] - x.tool[:, :3, 3]) / cfg.obs_fine_distance_m)
+def target_position_fine(env: ReachEnv, p: FinePosition) -> torch.Tensor:
+    """tanh((target − tool position) / scale_m) (3)."""
+    return torch.tanh((env.target[:, :3, 3] - env.tool[:, :3, 3]) / p.scale_m)
 
 
-def target_in_action_units(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6):
-    the action that would close the gap in one step if the IK followed exactly."""
-    e, _, _ = pose_error(x.tool, x.target)
-    return error_in_action_units(e, x.max_translation, x.max_rotation)
+def target_in_action_units(env: ReachEnv, p: NoParams) -> torch.Tensor:
+    """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6): the
+    action that would close the gap in one step if the IK followed exactly."""
+    e, _, _ = pose_error(env.tool, env.target)
+    return error_in_action_units(e, *env._scales())
 
 
-def target_orientation(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def target_orientation(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """6-D representation of R_target · R_toolᵀ (identity = 1 0 0 0 1 0) (6)."""
-    return _six_d(x.target[:, :3, :3] @ x.tool[:, :3, :3].transpose(1, 2))
+    return _six_d(env.target[:, :3, :3] @ env.tool[:, :3, :3].transpose(1, 2))
 
 
-def target_rotation_fine(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """tanh(log(R_target · R_toolᵀ) / obs_fine_angle) (3), base frame."""
-    e, _, _ = pose_error(x.tool, x.target)
-    return torch.tanh(e[:, 3:] / math.radians(cfg.obs_fine_angle_deg))
+def target_rotation_fine(env: ReachEnv, p: FineRotation) -> torch.Tensor:
+    """tanh(log(R_target · R_toolᵀ) / scale_deg) (3), base frame."""
+    e, _, _ = pose_error(env.tool, env.target)
+    return torch.tanh(e[:, 3:] / math.radians(p.scale_deg))
 
 
-def tool_in_workspace(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def tool_in_workspace(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Tool position mapped to [−1, 1] across the workspace box (3)."""
-    centre = (x.workspace_lo + x.workspace_hi) / 2
-    half = (x.workspace_hi - x.workspace_lo) / 2
-    return (x.tool[:, :3, 3] - centre) / half
+    centre = (env.workspace_lo + env.workspace_hi) / 2
+    half = (env.workspace_hi - env.workspace_lo) / 2
+    return (env.tool[:, :3, 3] - centre) / half
 
 
-def tool_orientation(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def tool_orientation(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """6-D representation of the tool orientation in the base frame (6)."""
-    return _six_d(x.tool[:, :3, :3])
+    return _six_d(env.tool[:, :3, :3])
 
 
-def workspace_bounds(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def workspace_bounds(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Distance to each of the 6 workspace faces / reach, clipped to [0, 1] (6)."""
-    p = x.tool[:, :3, 3]
-    d = torch.cat([p - x.workspace_lo, x.workspace_hi - p], dim=-1) / x.reach[:, None]
+    pos = env.tool[:, :3, 3]
+    d = torch.cat([pos - env.workspace_lo, env.workspace_hi - pos], dim=-1) / env.reach[:, None]
     return d.clamp(0.0, 1.0)
 
 
 OBSTACLE_FEATURES = 11
 """Features per obstacle slot in `nearest_obstacles`."""
-
-
-def _nearest_slots(x: ObservationInputs, cfg: EnvConfig) -> tuple[torch.Tensor, torch.Tensor]:
-    """Slot order (B, K') of the K' = min(K, slots) obstacles nearest to the tool, their valid flags."""
-    rel = x.obstacles.pose[:, :, :3, 3] - x.tool[:, None, :3, 3]
-    dist = torch.where(x.obstacles.valid, rel.norm(dim=-1), torch.full_like(rel[..., 0], float("inf")))
-    order = dist.argsort(dim=1)[:, : cfg.obstacle_observations]
-    return order, torch.gather(x.obstacles.valid, 1, order)
 
 
 def _take(t: torch.Tensor, order: torch.Tensor) -> torch.Tensor:
@@ -134,112 +128,190 @@ def _pad_slots(feats: torch.Tensor, K: int) -> torch.Tensor:
     return feats.reshape(B, K * F)
 
 
-def nearest_obstacles(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """K nearest obstacles to the tool, padded: rel. centre / reach (3), size / reach (3),
-    kind one-hot (3), present flag (1), body clearance / reach clipped to [−1, 1] (1) → (11 K)."""
-    K = cfg.obstacle_observations
-    obs = x.obstacles
-    B = x.tool.shape[0]
+def nearest_obstacles(env: ReachEnv, p: NearestObstacleCount) -> torch.Tensor:
+    """The K = count obstacles nearest to the tool, padded: rel. centre / reach (3), size / reach
+    (3), kind one-hot (3), present flag (1), body clearance / reach clipped to [−1, 1] (1) → (11 K)."""
+    K = p.count
+    obs = env.obstacles
+    B = env.tool.shape[0]
     if K == 0:
-        return x.tool.new_zeros(B, 0)
+        return env.tool.new_zeros(B, 0)
     if obs.count == 0:
-        return x.tool.new_zeros(B, OBSTACLE_FEATURES * K)
-    order, valid = _nearest_slots(x, cfg)
-    valid = valid.float()
-    rel = (obs.pose[:, :, :3, 3] - x.tool[:, None, :3, 3]) / x.reach[:, None, None]
+        return env.tool.new_zeros(B, OBSTACLE_FEATURES * K)
+    rel = obs.pose[:, :, :3, 3] - env.tool[:, None, :3, 3]
+    dist = torch.where(obs.valid, rel.norm(dim=-1), torch.full_like(rel[..., 0], float("inf")))
+    order = dist.argsort(dim=1)[:, :K]
+    valid = torch.gather(obs.valid, 1, order).float()
+    rel = rel / env.reach[:, None, None]
     kinds = torch.nn.functional.one_hot(_take(obs.kind, order), 3).float()
-    clearance = (_take(x.obstacle_clearance, order) / x.reach[:, None]).clamp(-1.0, 1.0)
-    feats = torch.cat([_take(rel, order), _take(obs.size, order) / x.reach[:, None, None], kinds, valid[..., None],
+    clearance = (_take(env.obstacle_clearance, order) / env.reach[:, None]).clamp(-1.0, 1.0)
+    feats = torch.cat([_take(rel, order), _take(obs.size, order) / env.reach[:, None, None], kinds, valid[..., None],
                        clearance[..., None]], dim=-1)
     return _pad_slots(feats * valid[..., None], K)
 
 
-def direction_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Whether a step along ±x, ±y, ±z (base frame) would be blocked (6), and tanh(clearance of
-    that probe pose / 5 cm) (6) (`tscli.env.probes`); width 0 unless `env.observe_probes`."""
-    return x.probes
+class DirectionProbeTerm:
+    """Whether a step of the current phase's max translation along ±x, ±y, ±z (base frame) would be
+    blocked (6), and tanh(clearance of that probe pose / 5 cm) (6) (`tscli.env.probes`).
+
+    Attributes:
+        probes: the `DirectionProbes`; its `last` result is a fallback of the safety filter.
+    """
+
+    def __init__(self, env: ReachEnv, p: NoParams):
+        self.probes = DirectionProbes(env.ik.kin, env.collision, env.cfg.ik_iterations)
+
+    def __call__(self, env: ReachEnv) -> torch.Tensor:
+        return self.probes(env.q, env.tool, env.obstacles, env._scales()[0], env.ik_dt)
 
 
-def action_probes(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Whether repeating the last step, and whether the step straight at the target (clipped to
-    the phase's scale), would be blocked (2), and tanh(clearance there / 5 cm) (2)
-    (`tscli.env.probes`); width 0 unless `env.observe_action_probes`."""
-    return x.action_probes
+class ActionProbeTerm:
+    """Whether repeating the last step, and whether the step straight at the target (clipped to the
+    phase's scale), would be blocked (2), and tanh(clearance there / 5 cm) (2) (`tscli.env.probes`).
+
+    Attributes:
+        probes: the `ActionProbes`; its `last` result is a fallback of the safety filter.
+    """
+
+    def __init__(self, env: ReachEnv, p: NoParams):
+        self.probes = ActionProbes(env.ik.kin, env.collision, env.cfg.ik_iterations)
+
+    def __call__(self, env: ReachEnv) -> torch.Tensor:
+        max_translation, max_rotation = env._scales()
+        return self.probes(env.q, env.tool, env.target, env.previous_step, env.obstacles, max_translation,
+                           max_rotation, env.ik_dt)
 
 
-def clearances(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def clearances(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Last step's min obstacle, tool and self distances / reach, clipped to [−1, 1] (3)."""
-    return (x.clearances / x.reach[:, None]).clamp(-1.0, 1.0)
+    return (env.clearances / env.reach[:, None]).clamp(-1.0, 1.0)
 
 
-def previous_action(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def previous_action(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """The action of the last step (6)."""
-    return x.previous_action
+    return env.previous_action
 
 
-def ik_tracking_error(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def ik_tracking_error(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Commanded minus achieved pose of the last step, / the phase's action scale (6)."""
-    e, _, _ = pose_error(x.tool, x.commanded)
-    return error_in_action_units(e, x.max_translation, x.max_rotation)
+    e, _, _ = pose_error(env.tool, env.commanded)
+    return error_in_action_units(e, *env._scales())
 
 
-def last_events(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def last_events(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """Feasibility events of the last step, 0/1 in EVENT_KINDS order (6)."""
-    return x.events
+    return env.events
 
 
-def action_scale(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def action_scale(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """The phase's max translation / reach and max rotation / π (2)."""
-    return torch.stack([x.max_translation / x.reach, torch.full_like(x.reach, x.max_rotation / math.pi)], dim=-1)
+    max_translation, max_rotation = env._scales()
+    return torch.stack([max_translation / env.reach, torch.full_like(env.reach, max_rotation / math.pi)], dim=-1)
 
 
-def robot_scale(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
+def robot_scale(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """The robot's reach in metres (1): the only robot-specific number the policy sees."""
-    return x.reach[:, None]
+    return env.reach[:, None]
+
+
+def time_left(env: ReachEnv, p: NoParams) -> torch.Tensor:
+    """Fraction of the episode still left (1)."""
+    return (1.0 - env.episode_length_buf.float() / env.max_episode_length)[:, None]
 
 
 STALL_STEPS = 20
 """`steps_without_progress` saturates at this many steps."""
 
 
-def steps_without_progress(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Steps since the tool last came closer to the target than ever before in the episode (by
-    1 mm or 0.5°), min(steps, 20) / 20 (1); width 0 unless `env.observe_stall`."""
-    if not cfg.observe_stall:
-        return x.tool.new_zeros(x.tool.shape[0], 0)
-    return (x.steps_without_progress.float().clamp(max=STALL_STEPS) / STALL_STEPS)[:, None]
+def steps_without_progress(env: ReachEnv, p: NoParams) -> torch.Tensor:
+    """Steps since the tool last came closer to the target than ever before in the episode (by 1 mm
+    or 0.5°), min(steps, 20) / 20 (1): a deterministic policy that repeats a blocked step sees the
+    same observation forever; this one changes while it is stuck."""
+    return (env.steps_without_progress.float().clamp(max=STALL_STEPS) / STALL_STEPS)[:, None]
 
 
-def time_left(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """Fraction of the episode still left (1)."""
-    return x.time_left[:, None]
+@dataclass(frozen=True)
+class ObservationTerm:
+    """A registered term: `fn(env, params)`, or a class built as `fn(env, params)` and called with
+    the env (`stateful`), and its parameter dataclass."""
+
+    fn: Callable[..., Any]
+    params: type = NoParams
+    stateful: bool = False
 
 
-OBSERVATION_TERMS: dict[str, Callable[[ObservationInputs, EnvConfig], torch.Tensor]] = {
-    "target_position": target_position,
-    "target_position_fine": target_position_fine,
-    "target_in_action_units": target_in_action_units,
-    "target_orientation": target_orientation,
-    "target_rotation_fine": target_rotation_fine,
-    "tool_in_workspace": tool_in_workspace,
-    "tool_orientation": tool_orientation,
-    "workspace_bounds": workspace_bounds,
-    "nearest_obstacles": nearest_obstacles,
-    "direction_probes": direction_probes,
-    "action_probes": action_probes,
-    "clearances": clearances,
-    "previous_action": previous_action,
-    "ik_tracking_error": ik_tracking_error,
-    "last_events": last_events,
-    "action_scale": action_scale,
-    "robot_scale": robot_scale,
-    "time_left": time_left,
-    "steps_without_progress": steps_without_progress,
+OBSERVATION_TERMS: dict[str, ObservationTerm] = {
+    "target_position": ObservationTerm(target_position),
+    "target_position_fine": ObservationTerm(target_position_fine, FinePosition),
+    "target_in_action_units": ObservationTerm(target_in_action_units),
+    "target_orientation": ObservationTerm(target_orientation),
+    "target_rotation_fine": ObservationTerm(target_rotation_fine, FineRotation),
+    "tool_in_workspace": ObservationTerm(tool_in_workspace),
+    "tool_orientation": ObservationTerm(tool_orientation),
+    "workspace_bounds": ObservationTerm(workspace_bounds),
+    "nearest_obstacles": ObservationTerm(nearest_obstacles, NearestObstacleCount),
+    "direction_probes": ObservationTerm(DirectionProbeTerm, stateful=True),
+    "action_probes": ObservationTerm(ActionProbeTerm, stateful=True),
+    "clearances": ObservationTerm(clearances),
+    "previous_action": ObservationTerm(previous_action),
+    "ik_tracking_error": ObservationTerm(ik_tracking_error),
+    "last_events": ObservationTerm(last_events),
+    "action_scale": ObservationTerm(action_scale),
+    "robot_scale": ObservationTerm(robot_scale),
+    "time_left": ObservationTerm(time_left),
+    "steps_without_progress": ObservationTerm(steps_without_progress),
 }
-"""Term name → function, in the order of the observation vector."""
+"""Term name → term, in the order of the observation vector."""
+
+DEFAULT_OBSERVATIONS = ("target_position", "target_position_fine", "target_in_action_units", "target_orientation",
+                        "target_rotation_fine", "tool_in_workspace", "tool_orientation", "workspace_bounds",
+                        "nearest_obstacles", "clearances", "previous_action", "ik_tracking_error", "last_events",
+                        "action_scale", "robot_scale", "time_left")
+"""The terms of a recipe without an [observations] table (each with its default parameters)."""
 
 
+def register_observation_term(name: str, fn: Callable[..., Any], params: type = NoParams,
+                              stateful: bool = False) -> None:
+    """Add a term (appended last in the observation order); a recipe then lists it as
+    `[observations.<name>]`. Raises ValueError if the name is taken."""
+    if name in OBSERVATION_TERMS:
+        raise ValueError(f"observation term {name!r} exists already")
+    OBSERVATION_TERMS[name] = ObservationTerm(fn, params, stateful)
 
-def compute_observations(x: ObservationInputs, cfg: EnvConfig) -> torch.Tensor:
-    """The policy observation (B, D): every term of OBSERVATION_TERMS, concatenated."""
-    return torch.cat([fn(x, cfg) for fn in OBSERVATION_TERMS.values()], dim=-1)
+
+def observed_obstacle_count(observations: dict[str, Any]) -> int:
+    """K of the `nearest_obstacles` term, 0 when it is not listed."""
+    term = observations.get("nearest_obstacles")
+    return term.count if term is not None else 0
+
+
+def default_observations() -> dict[str, Any]:
+    """DEFAULT_OBSERVATIONS with default parameters, as a recipe's `observations`."""
+    return {name: OBSERVATION_TERMS[name].params() for name in DEFAULT_OBSERVATIONS}
+
+
+class ObservationManager:
+    """The env's observation: its recipe's terms, built once, computed in OBSERVATION_TERMS order.
+
+    Attributes:
+        terms: (name, callable env → (B, w)) in observation order.
+    """
+
+    def __init__(self, env: ReachEnv, observations: dict[str, Any]):
+        self.terms: list[tuple[str, Callable[[ReachEnv], torch.Tensor]]] = []
+        for name, term in OBSERVATION_TERMS.items():
+            if name not in observations:
+                continue
+            params = observations[name]
+            if term.stateful:
+                self.terms.append((name, term.fn(env, params)))
+            else:
+                self.terms.append((name, lambda e, fn=term.fn, p=params: fn(e, p)))
+
+    def get(self, name: str) -> Any:
+        """The built term of that name (a stateful term's object), or None if not listed."""
+        return next((fn for n, fn in self.terms if n == name), None)
+
+    def compute(self, env: ReachEnv) -> torch.Tensor:
+        """The policy observation (B, D): the listed terms concatenated."""
+        return torch.cat([fn(env) for _, fn in self.terms], dim=-1)

@@ -6,9 +6,9 @@ space, the question the policy needs: "would this step collide?" For each env an
 the incremental IK runs from the current joints and the feasibility check runs on the result,
 one heterogeneous batch for all robots and probes. Two sets, both off by default:
 
-- direction probes (`env.observe_probes`): the tool shifted by ±`step` along each base axis,
+- direction probes (observation term `direction_probes`): the tool shifted by ±`step` along each base axis,
   orientation kept (6 probes; about one more IK solve and check per step, at six times the batch);
-- action probes (`env.observe_action_probes`): the last step repeated, and the step straight
+- action probes (observation term `action_probes`): the last step repeated, and the step straight
   at the target (the pose error in the phase's action units, each axis clipped) — the two steps
   the policy is most likely to take next, rotation included, which no axis probe tries (2 probes).
 

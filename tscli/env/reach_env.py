@@ -23,20 +23,18 @@ from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import action_scales, commanded_pose, joint_path_step, phase_at, residual_share, residual_step
+from tscli.env.actions import ACTION_TERMS, action_scales, commanded_pose, phase_at
 from tscli.env.config import EVENT_KINDS, EnvConfig
 from tscli.env.metrics import EpisodeMetrics, episode_record
-from tscli.env.observations import ObservationInputs, compute_observations
+from tscli.env.observations import ObservationManager
 from tscli.env.rewards import StepOutcome, compute_reward
+from tscli.env.terminations import terminated as terminated_by
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.goal import GoalJoints
-from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
 from tscli.errors import TaskspaceError
-from tscli.ik.global_ik import GlobalIK
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
@@ -110,8 +108,8 @@ class ReachEnv(VecEnv):
         q: (B, n_max) joints, padded with zeros past each robot's dof.
         ik: one incremental IK over all envs (a heterogeneous `MultiRobotKinematics` batch).
         collision: one feasibility check over all envs (`MultiRobotCollision`, same robot_index).
-        probes: the direction probes of the observation (`env.observe_probes`), or None.
-        action_probes: the action probes of the observation (`env.observe_action_probes`), or None.
+        action: the action term (`tscli.env.actions`, the recipe's [actions]).
+        observation: the observation terms (`ObservationManager`, the recipe's [observations]).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
@@ -143,19 +141,12 @@ class ReachEnv(VecEnv):
         self.ik = IncrementalIK(MultiRobotKinematics([r.kinematics for r in self.robots], self.robot_index),
                                 IncrementalIKConfig(max_iterations=cfg.ik_iterations))
         self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
-        self.probes = (DirectionProbes(self.ik.kin, self.collision, cfg.ik_iterations) if cfg.observe_probes
-                       else None)
-        self.action_probes = (ActionProbes(self.ik.kin, self.collision, cfg.ik_iterations)
-                              if cfg.observe_action_probes else None)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
         self.q = torch.zeros(B, self.n_max)
         self.target_q = torch.zeros(B, self.n_max)
-        self.goal_q = torch.zeros(B, self.n_max)
-        # its own stream: the scenes stay those of the same seed under every action base
-        self.goal_generator = torch.Generator().manual_seed(cfg.seed + 1)
-        self.goals = (GoalJoints(self.ik.kin, [GlobalIK(r.kinematics) for r in self.robots])
-                      if cfg.action_base == "joint_path" else None)
+        ((action_name, action_params),) = cfg.actions.items()
+        self.action = ACTION_TERMS[action_name][0](self, action_params)
         self.tool, self.target, self.commanded = eye.clone(), eye.clone(), eye.clone()
         K = cfg.obstacles.max_count
         self.obstacles = Obstacles(kind=torch.zeros(B, K, dtype=torch.long), pose=eye[:, None].repeat(1, K, 1, 1),
@@ -186,6 +177,7 @@ class ReachEnv(VecEnv):
         self.dynamics = None
         self.distance = torch.zeros(B)
         self.angle = torch.zeros(B)
+        self.observation = ObservationManager(self, cfg.observations)
         self._reset_envs(torch.ones(B, dtype=torch.bool))
         if cfg.mode == "dynamic":
             self.dynamics = PyBulletDynamics(self)
@@ -222,9 +214,8 @@ class ReachEnv(VecEnv):
                 getattr(self.obstacles, name)[ids] = getattr(obstacles, name)
             if self.cfg.scene_diagnostics:
                 self.joint_path_blocked[ids] = joint_path_blocked(robot, start_q, target_q, obstacles)
-        if self.goals is not None and mask.any():
-            ids = mask.nonzero().flatten()
-            self.goal_q[ids] = self.goals.solve(ids, self.target[ids], self.q[ids], self.goal_generator)
+        if mask.any():
+            self.action.reset(self, mask.nonzero().flatten())
         self.previous_action[mask] = 0.0
         self.previous_step[mask] = 0.0
         self.events[mask] = 0.0
@@ -248,23 +239,8 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ observation
     def _observe(self) -> TensorDict:
-        max_translation, max_rotation = self._scales()
-        probes = (self.probes(self.q, self.tool, self.obstacles, max_translation, self.ik_dt)
-                  if self.probes is not None else self.q.new_zeros(self.num_envs, 0))
-        action_probes = (self.action_probes(self.q, self.tool, self.target, self.previous_step, self.obstacles,
-                                            max_translation, max_rotation, self.ik_dt)
-                         if self.action_probes is not None else self.q.new_zeros(self.num_envs, 0))
-        inputs = ObservationInputs(
-            tool=self.tool, target=self.target, commanded=self.commanded, reach=self.reach,
-            workspace_lo=self.workspace_lo, workspace_hi=self.workspace_hi, obstacles=self.obstacles,
-            previous_action=self.previous_action, events=self.events, clearances=self.clearances,
-            obstacle_clearance=self.obstacle_clearance, probes=probes, action_probes=action_probes,
-            max_translation=max_translation, max_rotation=max_rotation,
-            time_left=1.0 - self.episode_length_buf.float() / self.max_episode_length,
-            steps_without_progress=self.steps_without_progress,
-        )
+        obs = self.observation.compute(self)
         self.probes_match_state = True
-        obs = compute_observations(inputs, self.cfg)
         noise = self.cfg.sim2real.observation_noise
         if noise > 0:
             obs = obs + noise * torch.randn(obs.shape, generator=self.generator)
@@ -294,15 +270,7 @@ class ReachEnv(VecEnv):
             else:
                 applied = actions
             max_translation, max_rotation = self._scales()
-            step = applied
-            warm_start = None
-            if cfg.action_base != "none":
-                error = pose_error(self.tool, self.target)[0]
-                share = residual_share(error, max_translation, max_rotation, cfg.residual_fade_steps)
-                if policy_share is not None:
-                    share = share * policy_share
-                base, warm_start = self._base_step(error, max_translation, max_rotation)
-                step = residual_step(step, base, cfg.residual_gain, share)
+            step, warm_start = self.action.plan(self, applied, max_translation, max_rotation, policy_share)
             commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
         return StepPlan(applied, step, commanded, warm_start)
 
@@ -362,8 +330,8 @@ class ReachEnv(VecEnv):
             clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]
                          else torch.full_like(distance, float("inf")))
             outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
-                                  clearance)
-            reward, terms = compute_reward(outcome, cfg.reward)
+                                  clearance, self)
+            reward, terms = compute_reward(outcome, cfg.rewards)
             self.last_reward_terms = terms
 
             self.episode_length_buf += 1
@@ -374,9 +342,7 @@ class ReachEnv(VecEnv):
             self.events = events.float()
             self.total_steps += self.num_envs
 
-            terminated = success.clone()
-            for kind in cfg.terminate_on:
-                terminated |= event_map[kind]
+            terminated = terminated_by(outcome, cfg.terminations)
             time_out = (self.episode_length_buf >= self.max_episode_length) & ~terminated
             done = terminated | time_out
             extras: dict = {"time_outs": time_out, "log": {}}
@@ -390,14 +356,6 @@ class ReachEnv(VecEnv):
         with times.stage("observation"):
             self._obs = self._observe()
         return self._obs, reward, done, extras
-
-    def _base_step(self, error: torch.Tensor, max_translation: torch.Tensor,
-                   max_rotation: float) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The step (B, 6) a zero action of a residual policy takes (`env.action_base`) for the pose
-        error tool → target (B, 6), and the joints (B, n) on the joint line the IK starts from."""
-        reach = None if self.ik_dt is None else self.ik.kin.velocity * self.ik_dt
-        return joint_path_step(self.q, self.goal_q, self.tool, error, self.ik.kin.fk, max_translation, max_rotation,
-                               reach)
 
     def _check(self, joints: torch.Tensor, position_error: torch.Tensor, angle_error: torch.Tensor):
         """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),
@@ -435,7 +393,7 @@ class ReachEnv(VecEnv):
                 log[f"/robot/{robot.pack.id}/{key}"] = record[key].mean()
 
     # ------------------------------------------------------------------ checkpointing
-    STATE_TENSORS = ("q", "target_q", "goal_q", "tool", "target", "commanded", "previous_action", "previous_step",
+    STATE_TENSORS = ("q", "target_q", "tool", "target", "commanded", "previous_action", "previous_step",
                      "events", "clearances", "obstacle_clearance", "joint_path_blocked",
                      "episode_length_buf", "episode_return", "events_seen", "path_length", "motion_time",
                      "distance", "angle", "best_distance", "best_angle", "steps_without_progress", "action_queue")
@@ -447,6 +405,7 @@ class ReachEnv(VecEnv):
         state["generator"] = self.generator.get_state()
         state["total_steps"] = self.total_steps
         state["observations"] = self._obs["policy"].clone()
+        state["action"] = self.action.state_dict()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -462,5 +421,6 @@ class ReachEnv(VecEnv):
         for k, v in state["obstacles"].items():
             setattr(self.obstacles, k, v.clone())
         self.generator.set_state(state["generator"])
+        self.action.load_state_dict(state["action"])
         self.total_steps = int(state["total_steps"])
         self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])

@@ -1,19 +1,21 @@
-"""Reward terms (paper Fig. 4c), each a small pure function with its weight in `RewardConfig`.
+"""Reward terms (paper Fig. 4c): each a small function `term(step, params)` with its weight and
+parameters in the recipe's `[rewards.<name>]` table.
 
-The reward of a step is Σ weight_k · term_k(step); penalties are terms with negative sign so
-that every weight in a recipe is a positive number. Each weighted term is also logged on its
-own (`Episode_Reward/<name>` in TensorBoard).
+The reward of a step is Σ weight_k · term_k(step) over the terms the recipe lists (a term not
+listed is not computed), in the order of `REWARD_TERMS`; penalties are terms with negative sign
+so that every weight is a positive number. Each weighted term is also logged on its own
+(`/reward/<name>` in TensorBoard). `register_reward_term` adds one.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import torch
 
-from tscli.env.config import EVENT_KINDS, RewardConfig
+from tscli.env.config import EVENT_KINDS
 
 
 @dataclass
@@ -27,6 +29,7 @@ class StepOutcome:
         events: event kind → bool, the step's feasibility events (see config.EVENT_KINDS).
         success: reached the target within the tolerances this step.
         clearance: distance from the body (links and tool) to the nearest obstacle (m), +inf if none.
+        env: the env after the step, for terms that need more of its state (None in unit tests).
     """
 
     distance_before: torch.Tensor
@@ -37,57 +40,103 @@ class StepOutcome:
     events: dict[str, torch.Tensor]
     success: torch.Tensor
     clearance: torch.Tensor | None = None
+    env: Any = None
 
 
-def position_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+def _weight_problems(weight: float) -> list[tuple[str, str, str]]:
+    if weight >= 0:
+        return []
+    return [("weight", f"= {weight} is negative",
+             "weights are magnitudes (the term carries its sign); use a value >= 0, or leave the term out")]
+
+
+@dataclass
+class Weight:
+    """Attributes: weight: the term's weight (≥ 0)."""
+
+    weight: float
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        return _weight_problems(self.weight)
+
+
+@dataclass
+class FineWeight:
+    """Attributes: weight (≥ 0); distance_m, angle_deg: the scales d₀, θ₀ of exp(−d/d₀ − θ/θ₀)."""
+
+    weight: float
+    distance_m: float = 0.02
+    angle_deg: float = 5.0
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        out = _weight_problems(self.weight)
+        if not self.distance_m > 0:
+            out.append(("distance_m", f"= {self.distance_m} must be > 0", "e.g. distance_m = 0.02"))
+        if not self.angle_deg > 0:
+            out.append(("angle_deg", f"= {self.angle_deg} must be > 0", "e.g. angle_deg = 5.0"))
+        return out
+
+
+@dataclass
+class ProximityWeight:
+    """Attributes: weight (≥ 0); distance_m: the clearance below which the penalty starts (m)."""
+
+    weight: float
+    distance_m: float = 0.05
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        out = _weight_problems(self.weight)
+        if not self.distance_m > 0:
+            out.append(("distance_m", f"= {self.distance_m} must be > 0", "e.g. distance_m = 0.05"))
+        return out
+
+
+def position_progress(s: StepOutcome, p: Weight) -> torch.Tensor:
     """Distance gained this step, in units of the robot's reach."""
     return (s.distance_before - s.distance) / s.reach
 
 
-def orientation_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+def orientation_progress(s: StepOutcome, p: Weight) -> torch.Tensor:
     """Orientation error removed this step (rad)."""
     return s.angle_before - s.angle
 
 
-def success_bonus(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+def success_bonus(s: StepOutcome, p: Weight) -> torch.Tensor:
     """1 on the step that reaches the target."""
     return s.success.float()
 
 
-def _fine_potential(distance: torch.Tensor, angle: torch.Tensor, cfg: RewardConfig) -> torch.Tensor:
-    return torch.exp(-distance / cfg.fine_distance_m - angle / math.radians(cfg.fine_angle_deg))
+def _fine_potential(distance: torch.Tensor, angle: torch.Tensor, p: FineWeight) -> torch.Tensor:
+    return torch.exp(-distance / p.distance_m - angle / math.radians(p.angle_deg))
 
 
-def fine_shaping(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
-    """Dense reward that peaks at the target pose: exp(−d/d0 − θ/θ0).
-
-    Paid every step, so a policy can earn it by parking just outside the tolerances until the
-    time-out instead of finishing (measured: the best policy of 2026-12-13 did exactly that in
-    most of its time-outs); `fine_progress` is the potential-based form without that optimum."""
-    return _fine_potential(s.distance, s.angle, cfg)
+def fine_shaping(s: StepOutcome, p: FineWeight) -> torch.Tensor:
+    """Dense reward that peaks at the target pose: exp(−d/d₀ − θ/θ₀), paid every step (a policy can
+    earn it by parking just outside the tolerances; `fine_progress` has no such optimum)."""
+    return _fine_potential(s.distance, s.angle, p)
 
 
-def fine_progress(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
-    """Change of the fine potential exp(−d/d0 − θ/θ0) this step (potential-based shaping: its sum
+def fine_progress(s: StepOutcome, p: FineWeight) -> torch.Tensor:
+    """Change of the fine potential exp(−d/d₀ − θ/θ₀) this step (potential-based shaping: its sum
     over an episode is φ(end) − φ(start) ≤ 1, whatever the path, so hovering earns nothing)."""
-    return _fine_potential(s.distance, s.angle, cfg) - _fine_potential(s.distance_before, s.angle_before, cfg)
+    return _fine_potential(s.distance, s.angle, p) - _fine_potential(s.distance_before, s.angle_before, p)
 
 
-def proximity(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
-    """−(1 − clearance / proximity_distance_m) while an obstacle is closer than that (0 otherwise):
-    warns before a collision, which the collision penalty alone only punishes after."""
-    if s.clearance is None or cfg.proximity_distance_m <= 0:
+def proximity(s: StepOutcome, p: ProximityWeight) -> torch.Tensor:
+    """−(1 − clearance / distance_m) while an obstacle is closer than that (0 otherwise): warns
+    before a collision, which the collision penalty alone only punishes after."""
+    if s.clearance is None:
         return torch.zeros_like(s.distance)
-    return -(1.0 - s.clearance / cfg.proximity_distance_m).clamp(0.0, 1.0)
+    return -(1.0 - s.clearance / p.distance_m).clamp(0.0, 1.0)
 
 
-def step_cost(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+def step_cost(s: StepOutcome, p: Weight) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
 
 
-def _event_penalty(kind: str) -> Callable[[StepOutcome, RewardConfig], torch.Tensor]:
-    def penalty(s: StepOutcome, cfg: RewardConfig) -> torch.Tensor:
+def _event_penalty(kind: str) -> Callable[[StepOutcome, Weight], torch.Tensor]:
+    def penalty(s: StepOutcome, p: Weight) -> torch.Tensor:
         return -s.events[kind].float()
 
     penalty.__name__ = kind
@@ -95,21 +144,52 @@ def _event_penalty(kind: str) -> Callable[[StepOutcome, RewardConfig], torch.Ten
     return penalty
 
 
-REWARD_TERMS: dict[str, Callable[[StepOutcome, RewardConfig], torch.Tensor]] = {
-    "position_progress": position_progress,
-    "orientation_progress": orientation_progress,
-    **{kind: _event_penalty(kind) for kind in EVENT_KINDS},
-    "success_bonus": success_bonus,
-    "fine_shaping": fine_shaping,
-    "fine_progress": fine_progress,
-    "proximity": proximity,
-    "step_cost": step_cost,
+@dataclass(frozen=True)
+class RewardTerm:
+    """A registered term: `fn(step, params)` and its parameter dataclass (with a `weight`)."""
+
+    fn: Callable[[StepOutcome, Any], torch.Tensor]
+    params: type = Weight
+
+
+REWARD_TERMS: dict[str, RewardTerm] = {
+    "position_progress": RewardTerm(position_progress),
+    "orientation_progress": RewardTerm(orientation_progress),
+    **{kind: RewardTerm(_event_penalty(kind)) for kind in EVENT_KINDS},
+    "success_bonus": RewardTerm(success_bonus),
+    "fine_shaping": RewardTerm(fine_shaping, FineWeight),
+    "fine_progress": RewardTerm(fine_progress, FineWeight),
+    "proximity": RewardTerm(proximity, ProximityWeight),
+    "step_cost": RewardTerm(step_cost),
 }
-"""Term name → function; the name is also the RewardConfig field holding its weight."""
+"""Term name → term, in the order the weighted terms are summed."""
+
+DEFAULT_REWARDS: dict[str, dict[str, float]] = {
+    "position_progress": {"weight": 10.0}, "orientation_progress": {"weight": 2.0},
+    "self_collision": {"weight": 1.0}, "obstacle_collision": {"weight": 1.0}, "tool_collision": {"weight": 1.0},
+    "workspace_violation": {"weight": 0.5}, "joint_limit": {"weight": 0.5}, "ik_failure": {"weight": 0.1},
+    "success_bonus": {"weight": 10.0}, "fine_shaping": {"weight": 0.1, "distance_m": 0.02, "angle_deg": 5.0},
+    "step_cost": {"weight": 0.01},
+}
+"""The terms of a recipe without a [rewards] table, with their parameters."""
 
 
-def compute_reward(s: StepOutcome, cfg: RewardConfig) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Total reward (B,) and each weighted term (B,) by name."""
-    terms = {name: getattr(cfg, name) * fn(s, cfg) for name, fn in REWARD_TERMS.items()}
-    total = torch.stack(list(terms.values())).sum(dim=0)
+def register_reward_term(name: str, fn: Callable[[StepOutcome, Any], torch.Tensor], params: type = Weight) -> None:
+    """Add a term (summed last); a recipe then lists it as `[rewards.<name>]` with its weight.
+    Raises ValueError if the name is taken."""
+    if name in REWARD_TERMS:
+        raise ValueError(f"reward term {name!r} exists already")
+    REWARD_TERMS[name] = RewardTerm(fn, params)
+
+
+def default_rewards() -> dict[str, Any]:
+    """DEFAULT_REWARDS as a recipe's `rewards` (parameter dataclasses)."""
+    return {name: REWARD_TERMS[name].params(**values) for name, values in DEFAULT_REWARDS.items()}
+
+
+def compute_reward(s: StepOutcome, rewards: dict[str, Any]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Total reward (B,) and each weighted term (B,) by name, for the listed terms (name → params)."""
+    terms = {name: rewards[name].weight * term.fn(s, rewards[name])
+             for name, term in REWARD_TERMS.items() if name in rewards}
+    total = torch.stack(list(terms.values())).sum(dim=0) if terms else torch.zeros_like(s.distance)
     return total, terms

@@ -30,7 +30,7 @@ RATE_FIELDS = {
 
 TERMINATING_FLAGS = ("self_collision", "obstacle_collision", "tool_collision", "workspace_violation",
                      "joint_limit", "ik_failure")
-"""Event flags that can end an episode (when listed in `env.terminate_on`)."""
+"""Event flags that can end an episode (when listed in the recipe's [terminations])."""
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:

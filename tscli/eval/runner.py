@@ -21,7 +21,7 @@ import torch
 
 from tscli.env.actions import phase_at
 from tscli.env.metrics import EPISODE_FIELDS
-from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES
+from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES, observed_obstacle_count
 from tscli.env.reach_env import ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
@@ -67,21 +67,26 @@ class RobotEval:
 
 
 def observation_mismatch(policy: LoadedPolicy, env_dim: int, env_actions: int, robot_id: str, recipe_label: str,
-                         obstacle_observations: int, per_obstacle: int = OBSTACLE_FEATURES) -> str | None:
-    """A one-line explanation if the policy's input/output sizes differ from the env's, else None."""
+                         obstacle_observations: int, per_obstacle: int = OBSTACLE_FEATURES,
+                         env_terms: list[str] | None = None) -> str | None:
+    """A one-line explanation if the policy's input/output sizes differ from the env's, else None.
+
+    Args:
+        env_terms: the env's observation terms, in order (default: every registered term).
+    """
     if policy.observation_dim is not None and policy.observation_dim != env_dim:
         head = (f"policy {policy.source} takes observations of size {policy.observation_dim}, but the env of robot "
                 f"{robot_id!r} with recipe {recipe_label} gives {env_dim}")
-        terms = list(OBSERVATION_TERMS)
+        terms = list(OBSERVATION_TERMS) if env_terms is None else list(env_terms)
         if policy.observation_terms and list(policy.observation_terms) != terms:
             added = [t for t in terms if t not in policy.observation_terms]
             lacks = [t for t in policy.observation_terms if t not in terms]
-            return (f"{head}: the policy was exported with other observation terms (this build adds "
-                    f"{added or 'none'}, lacks {lacks or 'none'}); fix: retrain with this version of taskspace, "
-                    f"or evaluate with the version that trained it")
+            return (f"{head}: the policy was exported with other observation terms (this env adds "
+                    f"{added or 'none'}, lacks {lacks or 'none'}); fix: evaluate with the recipe the policy was "
+                    f"trained with (drop the --set that changes [observations])")
         base = env_dim - per_obstacle * obstacle_observations
         k = (policy.observation_dim - base) / per_obstacle
-        hint = (f" (the policy's width matches env.obstacle_observations = {int(k)}, this env uses "
+        hint = (f" (the policy's width matches observations.nearest_obstacles.count = {int(k)}, this env uses "
                 f"{obstacle_observations})" if k >= 0 and k == int(k) else "")
         return (f"{head}{hint}; fix: evaluate with the recipe the policy was trained with (drop the --set that "
                 f"changes it)")
@@ -114,7 +119,8 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     runtime = PolicyRuntime(env, recipe.eval)
     obs = env.get_observations()["policy"]
     problem = observation_mismatch(policy, int(obs.shape[1]), env.num_actions, pack.id, recipe_label,
-                                   cfg.obstacle_observations, OBSTACLE_FEATURES)
+                                   observed_obstacle_count(cfg.observations), OBSTACLE_FEATURES,
+                                   [name for name, _ in env.observation.terms])
     if problem:
         raise EvalError(problem)
     # the action scaling of the phase the policy was trained in last
@@ -161,11 +167,11 @@ def evaluate_robot(policy: LoadedPolicy, recipe: Recipe, pack: RobotPack, settin
     keep = select_episodes(all_env, all_ep, per_env, n_wanted)
     full = _log_of(parts)
     log = {k: v[keep] for k, v in full.items()}
-    metrics = robot_metrics(log, cfg.pos_tolerance_m, cfg.angle_tolerance_deg, cfg.terminate_on)
+    metrics = robot_metrics(log, cfg.pos_tolerance_m, cfg.angle_tolerance_deg, list(cfg.terminations))
     metrics.update({
         "num_envs": num_envs, "episodes_per_env": per_env, "episode_length_limit": cfg.episode_length,
         "phase": phase.name, "max_translation_m": phase.max_translation_m, "max_rotation_deg": phase.max_rotation_deg,
-        "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminate_on),
+        "control_period_s": cfg.control_period_s, "terminate_on": list(cfg.terminations),
         "safety_filter": recipe.eval.safety_filter,
         "stall_handover": recipe.eval.stall_handover, "stall_handover_steps": recipe.eval.stall_handover_steps,
         "trained_on": pack.id in policy.robots_trained,

@@ -12,7 +12,9 @@ import math
 import typing
 from typing import Any
 
-from tscli.recipe.layout import MOVED_KEYS, TOP_TABLES, all_keys, field_default, is_table_type, table_fields, type_name
+from tscli.env.terms import term_problems
+from tscli.recipe.layout import (MOVED_KEYS, TERM_TABLES, TOP_TABLES, all_keys, field_default, is_table_type,
+                                 table_fields, term_registry, type_name)
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import toml_value
@@ -140,20 +142,56 @@ def convert_table(raw: Any, cls: type, table: str, path: str, problems: list[Pro
     return cls(**values)
 
 
+def convert_terms(raw: Any, kind: str, problems: list[Problem]) -> Any:
+    """A term table (`[rewards]`: name → its parameter table) as name → parameter dataclass, in the
+    term order; unknown names get a did-you-mean, each term's parameters are type-checked and then
+    checked by the term itself. A term set to `false` is left out (how `--set` removes one)."""
+    if not isinstance(raw, dict):
+        problems.append(Problem(kind, f"expected a table of terms, got {toml_value(raw)}",
+                                f"write each term as its own [{kind}.<name>] table"))
+        return _INVALID
+    registry = term_registry(kind)
+    found: dict[str, Any] = {}
+    for name, value in raw.items():
+        path = f"{kind}.{name}"
+        if value is False:
+            continue
+        if name not in registry:
+            close = difflib.get_close_matches(name, list(registry), n=1, cutoff=0.6)
+            problems.append(Problem(path, f"is not a known {kind[:-1]} term",
+                                    f"did you mean '{kind}.{close[0]}'?" if close else
+                                    f"use one of: {', '.join(registry)}"))
+            continue
+        if kind == "rewards" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            problems.append(Problem(path, f"expected a table, got {toml_value(value)}",
+                                    f"write {name} = {{ weight = {toml_value(float(value))} }}"))
+            continue
+        params = convert_table(value, registry[name], path, path, problems)
+        if params is _INVALID:
+            continue
+        problems.extend(Problem(f"{path}.{key}", message, fix) for key, message, fix in term_problems(params))
+        found[name] = params
+    if kind == "actions" and len(found) != 1 and not any(p.key.startswith("actions.") for p in problems):
+        problems.append(Problem("actions", f"lists {len(found)} action terms",
+                                f"list exactly one, e.g. [actions.task_space_delta] (terms: {', '.join(registry)})"))
+        return _INVALID
+    return {name: found[name] for name in registry if name in found}
+
+
 def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
     """A Recipe from a parsed TOML document, and the key/type problems found on the way.
 
     Keys of older versions are translated first (`tscli.recipe.translate`), in one line of
     `Recipe.notices`.
 
-    Tables are applied in layout order ([run], [env], [reward], [[phases]], [ppo]) whatever
-    their order in the file, so [reward] and [[phases]] land in the final `env`.
+    Tables are applied in layout order ([run], [env], [[phases]], [ppo], [eval], then the term
+    tables) whatever their order in the file, so [[phases]] and the terms land in the final `env`.
     """
     raw, notices, problems = translate(raw)
     recipe = Recipe()
     for table in raw:
-        if table not in TOP_TABLES:
-            problems.append(Problem(table, "unknown table", _suggest(table, "", list(TOP_TABLES))))
+        if table not in TOP_TABLES and table not in TERM_TABLES:
+            problems.append(Problem(table, "unknown table", _suggest(table, "", [*TOP_TABLES, *TERM_TABLES])))
     for table, (cls, attrs) in TOP_TABLES.items():
         if table not in raw:
             continue
@@ -172,6 +210,11 @@ def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
         for attr in attrs[:-1]:
             target = getattr(target, attr)
         setattr(target, attrs[-1], converted)
+    for kind in TERM_TABLES:  # after [env], which they are part of
+        if kind in raw:
+            terms = convert_terms(raw[kind], kind, problems)
+            if terms is not _INVALID:
+                setattr(recipe.env, kind, terms)
     if notices:
         recipe.notices.append(f"keys of an older taskspace translated (dropped ones hold what the code does "
                               f"now): {', '.join(notices)}")

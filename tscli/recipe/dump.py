@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
-from tscli.recipe.layout import MOVED_KEYS, TOP_TABLES, get_path, is_table_type, table_fields
+from tscli.recipe.layout import MOVED_KEYS, TERM_TABLES, TOP_TABLES, get_path, is_table_type, table_fields
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import dumps
 
@@ -32,6 +33,8 @@ def recipe_to_dict(recipe: Recipe) -> dict[str, Any]:
             out[table] = [_table_dict(phase, table) for phase in value]
         else:
             out[table] = _table_dict(value, table)
+    for kind in TERM_TABLES:
+        out[kind] = {name: dataclasses.asdict(params) for name, params in getattr(recipe.env, kind).items()}
     assert all(key.split(".")[-1] not in out["env"] for key in MOVED_KEYS)
     return out
 

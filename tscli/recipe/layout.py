@@ -6,7 +6,8 @@ Recipe layout (TOML):
     [env]            → Recipe.env            (EnvConfig, scalar and list fields)
     [env.obstacles]  → Recipe.env.obstacles  (ObstacleConfig), likewise workspace, tool,
                        targets, sim2real
-    [reward]         → Recipe.env.reward     (RewardConfig)
+    [actions.<name>], [observations.<name>], [rewards.<name>], [terminations.<name>]
+                     → Recipe.env.actions etc.: the MDP's terms, name → parameters (TERM_TABLES)
     [[phases]]       → Recipe.env.phases     (list of PhaseConfig, in order)
     [ppo]            → Recipe.ppo            (PPOConfig)
     [eval]           → Recipe.eval           (EvalConfig: runtime layers of eval and render)
@@ -23,22 +24,48 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-from tscli.env.config import EnvConfig, PhaseConfig, RewardConfig
+from tscli.env.config import EnvConfig, PhaseConfig
 from tscli.recipe.schema import PPOConfig, Recipe, RunConfig
 from tscli.runtime.config import EvalConfig
 
 TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
     "run": (RunConfig, ("run",)),
     "env": (EnvConfig, ("env",)),
-    "reward": (RewardConfig, ("env", "reward")),
     "phases": (PhaseConfig, ("env", "phases")),
     "ppo": (PPOConfig, ("ppo",)),
     "eval": (EvalConfig, ("eval",)),
 }
 """Top-level recipe table → (dataclass, attribute path in `Recipe`). `phases` is an array of tables."""
 
+TERM_TABLES = ("actions", "observations", "rewards", "terminations")
+"""Top-level tables of MDP terms (each `Recipe.env.<table>`, a dict name → parameter dataclass)."""
+
+
+def term_registry(kind: str) -> dict[str, type]:
+    """Term name → parameter dataclass of one TERM_TABLES kind, in the term order."""
+    if kind == "actions":
+        from tscli.env.actions import ACTION_TERMS
+        return {name: params for name, (_, params) in ACTION_TERMS.items()}
+    if kind == "observations":
+        from tscli.env.observations import OBSERVATION_TERMS
+        return {name: term.params for name, term in OBSERVATION_TERMS.items()}
+    if kind == "rewards":
+        from tscli.env.rewards import REWARD_TERMS
+        return {name: term.params for name, term in REWARD_TERMS.items()}
+    from tscli.env.terminations import TERMINATION_TERMS
+    return {name: term.params for name, term in TERMINATION_TERMS.items()}
+
+
+def default_term_tables(kind: str) -> dict[str, dict[str, Any]]:
+    """The TOML tables of a kind's default terms (what a recipe without that table gets)."""
+    return {name: dataclasses.asdict(params) for name, params in getattr(EnvConfig(), kind).items()}
+
+
 MOVED_KEYS: dict[str, str] = {
-    "env.reward": "write the weights in a top-level [reward] table",
+    "env.actions": "write the action term as a top-level [actions.<name>] table",
+    "env.observations": "write the observation terms as top-level [observations.<name>] tables",
+    "env.rewards": "write the reward terms as top-level [rewards.<name>] tables",
+    "env.terminations": "write the termination terms as top-level [terminations.<name>] tables",
     "env.phases": "write the phases as top-level [[phases]] tables",
     "env.seed": "the seed is set once, as run.seed",
 }

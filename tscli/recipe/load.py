@@ -9,6 +9,7 @@ from typing import Any, Iterable
 
 from tscli.errors import RecipeError
 from tscli.recipe.convert import build_recipe
+from tscli.recipe.layout import TERM_TABLES, default_term_tables
 from tscli.recipe.overrides import apply_overrides, parse_override
 from tscli.recipe.problem import is_under, raise_problems
 from tscli.recipe.schema import Recipe
@@ -31,6 +32,9 @@ def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: I
     """
     raw = copy.deepcopy(raw)
     parsed = [parse_override(arg) for arg in overrides]
+    for kind in TERM_TABLES:  # `--set rewards.proximity.weight=1` on a recipe that keeps the defaults
+        if kind not in raw and any(o.tokens[0] == kind for o in parsed):
+            raw[kind] = default_term_tables(kind)
     origins = apply_overrides(raw, parsed)
     recipe, problems = build_recipe(raw)
     typed = [p.key for p in problems]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from tscli.env.actions import ACTION_BASES
+from tscli.env.observations import observed_obstacle_count
 from tscli.env.config import EVENT_KINDS
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
@@ -117,23 +117,17 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.ik_iterations", env.ik_iterations, 1, 3)
     c.above("env.ik_tolerance_m", env.ik_tolerance_m, 0, 0.005)
     c.within("env.ik_tolerance_deg", env.ik_tolerance_deg, 0, 180, 2.0, open_low=True)
-    c.above("env.obs_fine_distance_m", env.obs_fine_distance_m, 0, 0.02)
-    c.above("env.obs_fine_angle_deg", env.obs_fine_angle_deg, 0, 5.0)
-    c.subset("env.terminate_on", env.terminate_on, EVENT_KINDS)
     c.one_of("env.mode", env.mode, MODES)
-    c.one_of("env.action_base", env.action_base, ACTION_BASES)
-    c.above("env.residual_gain", env.residual_gain, 0, 2.0)
-    c.at_least("env.residual_fade_steps", env.residual_fade_steps, 0, 1.0)
     c.at_least("env.dynamic_substeps", env.dynamic_substeps, 1, 4)
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
         c.add("env.verify_with_pybullet", f"= {env.verify_with_pybullet} is more than env.num_envs = {env.num_envs}",
               f"set it to at most {env.num_envs}")
-    c.at_least("env.obstacle_observations", env.obstacle_observations, 0, 3)
     obstacles = env.obstacles
-    if env.obstacle_observations > obstacles.max_count >= 0:
-        c.add("env.obstacle_observations",
-              f"= {env.obstacle_observations} is more than env.obstacles.max_count = {obstacles.max_count}",
+    observed = observed_obstacle_count(env.observations)
+    if observed > obstacles.max_count >= 0:
+        c.add("observations.nearest_obstacles.count",
+              f"= {observed} is more than env.obstacles.max_count = {obstacles.max_count}",
               f"set it to at most {obstacles.max_count}, or raise env.obstacles.max_count")
 
     c.at_least("env.obstacles.max_count", obstacles.max_count, 0, 3)
@@ -163,20 +157,6 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.targets.pool_size", env.targets.pool_size, 1, 2048)
     c.at_least("env.sim2real.observation_noise", env.sim2real.observation_noise, 0, 0.0)
     c.at_least("env.sim2real.action_delay_steps", env.sim2real.action_delay_steps, 0, 0)
-
-
-def _check_reward(c: _Checks, recipe: Recipe) -> None:
-    reward = recipe.env.reward
-    for name in ("position_progress", "orientation_progress", "self_collision", "obstacle_collision",
-                 "tool_collision", "workspace_violation", "joint_limit", "ik_failure", "success_bonus",
-                 "fine_shaping", "fine_progress", "proximity", "step_cost"):
-        value = getattr(reward, name)
-        if not value >= 0:
-            c.add(f"reward.{name}", f"= {toml_value(value)} is negative",
-                  "weights are magnitudes (the env applies the sign of each term); use a value >= 0, 0 turns the term off")
-    c.above("reward.fine_distance_m", reward.fine_distance_m, 0, 0.02)
-    c.above("reward.proximity_distance_m", reward.proximity_distance_m, 0, 0.05)
-    c.above("reward.fine_angle_deg", reward.fine_angle_deg, 0, 5.0)
 
 
 def _check_phases(c: _Checks, recipe: Recipe) -> None:
@@ -249,13 +229,13 @@ def _check_eval(c: _Checks, recipe: Recipe) -> None:
     ev, env = recipe.eval, recipe.env
     c.at_least("eval.stall_handover_steps", ev.stall_handover_steps, 1, 20)
     c.at_least("eval.stall_handover_branches", ev.stall_handover_branches, 0, 8)
-    if ev.stall_handover and env.action_base != "joint_path":
-        c.add("eval.stall_handover", f"= true hands a stalled episode over to the joint-path base step, and "
-              f"env.action_base = {toml_value(env.action_base)}",
-              'set env.action_base = "joint_path", or eval.stall_handover = false')
-    if ev.safety_filter and not (env.observe_probes or env.observe_action_probes):
+    if ev.stall_handover and "joint_path_residual" not in env.actions:
+        c.add("eval.stall_handover", f"= true hands a stalled episode over to the joint-path base step, and the "
+              f"action term is {', '.join(env.actions)}",
+              "use [actions.joint_path_residual], or eval.stall_handover = false")
+    if ev.safety_filter and not ({"direction_probes", "action_probes"} & set(env.observations)):
         c.add("eval.safety_filter", "= true needs probe steps to fall back on, and no probes are observed",
-              "set env.observe_probes = true or env.observe_action_probes = true, or eval.safety_filter = false")
+              "add [observations.direction_probes] or [observations.action_probes], or eval.safety_filter = false")
 
 
 def check_recipe(recipe: Recipe) -> list[Problem]:
@@ -263,7 +243,6 @@ def check_recipe(recipe: Recipe) -> list[Problem]:
     c = _Checks()
     _check_run(c, recipe)
     _check_env(c, recipe)
-    _check_reward(c, recipe)
     _check_phases(c, recipe)
     _check_ppo(c, recipe)
     _check_eval(c, recipe)

@@ -59,7 +59,7 @@ def recipe_section(recipe: Recipe) -> str:
         ("episode length", f"{e.episode_length} steps"),
         ("success tolerance", f"{e.pos_tolerance_m:g} m and {e.angle_tolerance_deg:g}°"),
         ("obstacles per scene", f"{e.obstacles.min_count}–{e.obstacles.max_count} ({', '.join(e.obstacles.kinds)})"),
-        ("episode ends on", ", ".join(e.terminate_on) or "success / time-out only"),
+        ("episode ends on", ", ".join(e.terminations) or "success / time-out only"),
         ("IK", f"{e.ik_iterations} damped-least-squares iterations per step"),
         ("infeasible moves", "rejected (robot stays)" if e.reject_infeasible else "executed"),
     ]

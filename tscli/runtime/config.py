@@ -12,13 +12,13 @@ class EvalConfig:
     Attributes:
         safety_filter: a step whose body would collide or leave the workspace is replaced by the
             feasible probe step closest in direction to it (`tscli.runtime.safety_filter`); needs
-            `env.observe_probes` or `env.observe_action_probes` (the probes are the fallbacks).
+            the `direction_probes` or `action_probes` observation (the probes are the fallbacks).
             The eval reports how often it stepped in.
         stall_handover: once the tool has made no progress for `stall_handover_steps` steps (no
             new best distance by 1 mm or angle by 0.5°) and the joint-space line from the current
             joints to the goal joints is clear (obstacles, self-collision, floor, workspace), the
             joint-path base step takes over for the rest of the episode: the policy's share is 0
-            (`tscli.runtime.stall_handover`). Needs `env.action_base = "joint_path"`; the eval
+            (`tscli.runtime.stall_handover`). Needs the `joint_path_residual` action term; the eval
             reports how often it happened.
         stall_handover_steps: the steps without progress after which the handover acts.
         stall_handover_branches: where the joint line to the goal joints is blocked, the handover

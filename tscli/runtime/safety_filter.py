@@ -85,7 +85,8 @@ class SafetyFilter:
         infeasible = move.events[:, :5].any(dim=1)
         if not infeasible.any():
             return move
-        probes = [p.last for p in (env.probes, env.action_probes) if p is not None]
+        probes = [term.probes.last for term in (env.observation.get("direction_probes"),
+                                                env.observation.get("action_probes")) if term is not None]
         fallback = choose_fallback(move.plan.step, probes)
         use = infeasible & fallback.available
         if not use.any():

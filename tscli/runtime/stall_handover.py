@@ -1,7 +1,7 @@
 """Stall handover (`[eval] stall_handover`): a stalled residual policy hands over to its base step.
 
 A runtime layer (`tscli.runtime.runtime.PolicyRuntime`) for policies with joint-path residual
-actions (`env.action_base = "joint_path"`). A deterministic policy that overrides a base step
+actions (the `joint_path_residual` action term). A deterministic policy that overrides a base step
 that would reach the target (drifting away, or cycling between two poses) would otherwise do so
 until the time-out. Once an episode has made no progress for `stall_handover_steps` steps (the
 env's `steps_without_progress`: no new best distance by 1 mm or angle by 0.5°) and the
@@ -18,6 +18,7 @@ from __future__ import annotations
 import torch
 
 from tscli.collision.obstacles import Obstacles
+from tscli.env.actions import JointPathResidual
 from tscli.env.reach_env import ReachEnv
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.scene import joint_line, joint_path_blocked
@@ -37,8 +38,8 @@ class StallHandover:
     name = "stall_handover"
 
     def __init__(self, env: ReachEnv, cfg: EvalConfig):
-        if env.goals is None:
-            raise ValueError("the stall handover needs env.action_base = \"joint_path\"")
+        if not isinstance(env.action, JointPathResidual):
+            raise ValueError("the stall handover needs the joint_path_residual action term")
         self.steps = cfg.stall_handover_steps
         self.branches = cfg.stall_handover_branches
         self.handed_over = torch.zeros(env.num_envs, dtype=torch.bool)
@@ -59,18 +60,19 @@ class StallHandover:
             if ids.numel() == 0:
                 continue
             n = robot.kinematics.dof
-            blocked = joint_path_blocked(robot, env.q[ids, :n], env.goal_q[ids, :n], env.obstacles.select(ids),
+            action = env.action
+            blocked = joint_path_blocked(robot, env.q[ids, :n], action.goal_q[ids, :n], env.obstacles.select(ids),
                                          workspace=True)
             self.handed_over[ids[~blocked]] = True
             retry = ids[blocked & (env.steps_without_progress[ids] % self.steps == 0)]
             if retry.numel() == 0 or self.branches == 0:
                 continue
             reach = None if env.ik_dt is None else robot.kinematics.velocity.to(env.q.dtype) * env.ik_dt
-            goal, found = clear_branch(robot, env.goals.global_ik[r], env.q[retry, :n], env.target[retry],
+            goal, found = clear_branch(robot, action.goals.global_ik[r], env.q[retry, :n], env.target[retry],
                                        env.obstacles.select(retry), max_translation[retry], max_rotation, reach,
                                        env.max_episode_length - env.episode_length_buf[retry],
-                                       self.branches, env.goal_generator)
-            env.goal_q[retry[found], :n] = goal[found].to(env.goal_q.dtype)
+                                       self.branches, action.generator)
+            action.goal_q[retry[found], :n] = goal[found].to(action.goal_q.dtype)
             self.handed_over[retry[found]] = True
 
     def flags(self) -> torch.Tensor:

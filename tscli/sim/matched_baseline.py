@@ -31,7 +31,7 @@ the tool capsule vs obstacles, floor and its checked robot links via `getClosest
 in numpy the workspace box and joint-limit checks, the IK-failure check (reached vs commanded
 pose, 5 mm / 2°), rejection of an infeasible move (joints reset back, as ours does), and the
 reward (position and orientation progress, event penalties, success bonus, fine shaping, step
-cost; `RewardConfig` weights). Envs, obstacles (random boxes), IK settings and action scale
+cost; the default reward terms). Envs, obstacles (random boxes), IK settings and action scale
 are those of the minimal loop (`_env_setup`); targets are tool poses at random joints within
 ±0.8 rad of home.
 
@@ -53,7 +53,8 @@ import numpy as np
 import pybullet as p
 import torch
 
-from tscli.env.config import RewardConfig, WorkspaceConfig
+from tscli.env.config import WorkspaceConfig
+from tscli.env.rewards import default_rewards
 from tscli.robots.pack import RobotPack
 from tscli.sim.errors import SimError
 from tscli.sim.naive_baseline import NaiveBaselineResult, _env_setup
@@ -143,7 +144,7 @@ def run_matched_baseline(
     d_in = next(m.in_features for m in policy.modules() if isinstance(m, torch.nn.Linear))
     rng = np.random.default_rng(seed)
     world = PyBulletWorld([packs[i % len(packs)] for i in range(num_envs)], contact_queries=False)
-    rw, max_rot, c = RewardConfig(), math.radians(max_rotation_deg), world.client
+    rw, max_rot, c = default_rewards(), math.radians(max_rotation_deg), world.client
     self_hits = [0] * num_envs
     try:
         envs = [_setup(world, i, rng, obstacles_per_env) for i in range(num_envs)]
@@ -327,16 +328,20 @@ def _checks(e: _Env, q: list[float], hit: dict[str, bool]) -> np.ndarray:
     return np.array([hit["self"], hit["obstacle"], hit["tool"], outside, limits, ik_miss], dtype=float)
 
 
-def _reward(e: _Env, events: np.ndarray, rw: RewardConfig) -> float:
+def _reward(e: _Env, events: np.ndarray, rw: dict) -> float:
+    """The default reward terms (`tscli.env.rewards.DEFAULT_REWARDS`) for one env, in numpy."""
     d_before, a_before = e.distance, e.angle
     e.distance = float(np.linalg.norm(e.target[:3, 3] - e.pos))
     e.angle = float(np.linalg.norm(_log(e.target[:3, :3] @ e.R.T)))
     success = e.distance <= 0.01 and e.angle <= math.radians(5.0)
-    penalties = np.array([rw.self_collision, rw.obstacle_collision, rw.tool_collision, rw.workspace_violation,
-                          rw.joint_limit, rw.ik_failure])
-    return (rw.position_progress * (d_before - e.distance) / e.reach + rw.orientation_progress * (a_before - e.angle)
-            - float(penalties @ events) + rw.success_bonus * success - rw.step_cost
-            + rw.fine_shaping * math.exp(-e.distance / rw.fine_distance_m - e.angle / math.radians(rw.fine_angle_deg)))
+    w = {name: p.weight for name, p in rw.items()}
+    fine = rw["fine_shaping"]
+    penalties = np.array([w["self_collision"], w["obstacle_collision"], w["tool_collision"], w["workspace_violation"],
+                          w["joint_limit"], w["ik_failure"]])
+    return (w["position_progress"] * (d_before - e.distance) / e.reach
+            + w["orientation_progress"] * (a_before - e.angle)
+            - float(penalties @ events) + w["success_bonus"] * success - w["step_cost"]
+            + fine.weight * math.exp(-e.distance / fine.distance_m - e.angle / math.radians(fine.angle_deg)))
 
 
 def _pose(pos: np.ndarray, R: np.ndarray) -> np.ndarray:

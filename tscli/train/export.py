@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tscli.env.observations import OBSERVATION_TERMS
+from tscli.env.observations import observed_obstacle_count
 from tscli.errors import TaskspaceError
 from tscli.train.run_folder import EXPORT_DIR, write_json
 
@@ -52,11 +52,11 @@ def export_policy(runner, env, run_dir: Path) -> dict:
     meta = {
         "observation_dim": obs_dim,
         "action_dim": env.num_actions,
-        "observation_terms": list(OBSERVATION_TERMS),
+        "observation_terms": [name for name, _ in env.observation.terms],
         "actions": ["dx", "dy", "dz", "droll", "dpitch", "dyaw"],
         "robots_trained": [r.pack.id for r in env.robots],
         "onnx_vs_torchscript_max_abs_diff": max_diff,
-        "obstacle_observations": env.cfg.obstacle_observations,
+        "obstacle_observations": observed_obstacle_count(env.cfg.observations),
     }
     write_json(out / POLICY_JSON, meta)
     return meta
