@@ -6,8 +6,8 @@ import pytest
 
 from tscli.robots.registry import get_pack
 from tscli.sim.errors import SimError
-from tscli.sim.matched_baseline import STAGES, run_matched_baseline
-from tscli.sim.naive_baseline import naive_steps_per_s, run_naive_baseline
+from tscli.bench.matched_baseline import STAGES, run_matched_baseline
+from tscli.bench.naive_baseline import naive_steps_per_s, run_naive_baseline
 
 
 def test_naive_baseline_runs_on_mixed_robots():

@@ -6,12 +6,12 @@ What is timed: policy inference (an rsl-rl-sized MLP actor, 256×256 by default)
 drawn from the pre-sampled pools as in training. No PPO update.
 
 Two baselines, each measured in the same run, each a per-env Python loop over one PyBullet world:
-- minimal (`tscli.sim.naive_baseline`; `baseline_steps_per_s`, `speedup_vs_baseline`,
+- minimal (`tscli.bench.naive_baseline`; `baseline_steps_per_s`, `speedup_vs_baseline`,
   `baseline_stage_ms`): per env `getLinkState`, a random action, `calculateInverseKinematics`,
   `setJointMotorControlArray`; one `stepSimulation`; per env `getContactPoints`. It does much
   less than our step (no policy, no self/tool collision, no workspace or joint-limit check, no
   observation, no reward), so its ratio is not like-for-like;
-- matched work (`tscli.sim.matched_baseline`; `matched_baseline_steps_per_s`,
+- matched work (`tscli.bench.matched_baseline`; `matched_baseline_steps_per_s`,
   `speedup_vs_matched_baseline`, `matched_baseline_stage_ms`): our step's job done naively per
   env: numpy observation (with `getClosestPoints` obstacle features), this bench's MLP on a
   (1, D) vector, the same IK, `resetJointState` (kinematic mode), `performCollisionDetection`,
@@ -25,6 +25,7 @@ import time
 
 import torch
 
+from tscli.bench.policy import bench_policy
 from tscli.env.config import EnvConfig, PhaseConfig
 from tscli.env.reach_env import ReachEnv
 from tscli.robots.registry import discover
@@ -41,11 +42,6 @@ def default_threads(num_envs: int) -> int:
     return 1
 
 
-def _policy(obs_dim: int, hidden: int = 256) -> torch.nn.Module:
-    return torch.nn.Sequential(torch.nn.Linear(obs_dim, hidden), torch.nn.ELU(), torch.nn.Linear(hidden, hidden),
-                               torch.nn.ELU(), torch.nn.Linear(hidden, 6), torch.nn.Tanh())
-
-
 def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = None, threads: int | None = None,
               verify: int = 0, baseline_steps: int = 50, seed: int = 0, robot_path=()) -> dict:
     """Measure steps/s of the batched env (+ policy inference) and of the two naive baselines."""
@@ -60,7 +56,7 @@ def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = N
             cfg.robots = list(robots)
         packs = [registry.get(r) for r in cfg.robots]
         env = ReachEnv(cfg, packs)
-        policy = _policy(env.get_observations()["policy"].shape[1])
+        policy = bench_policy(env.get_observations()["policy"].shape[1])
         obs = env.get_observations()
         with torch.inference_mode():
             for _ in range(10):  # warm-up: first calls allocate
@@ -79,8 +75,8 @@ def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = N
         stage_ms.update({name: 1000 * sec / steps for name, sec in env.times.seconds.items()})
         accounted = sum(stage_ms.values())
         stage_ms["other"] = max(0.0, 1000 * wall / steps - accounted)
-        from tscli.sim.matched_baseline import run_matched_baseline
-        from tscli.sim.naive_baseline import run_naive_baseline
+        from tscli.bench.matched_baseline import run_matched_baseline
+        from tscli.bench.naive_baseline import run_naive_baseline
 
         minimal = run_naive_baseline(packs, num_envs, baseline_steps, seed=seed)
         matched = run_matched_baseline(packs, num_envs, baseline_steps, policy=policy, seed=seed)

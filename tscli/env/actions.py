@@ -19,13 +19,13 @@ from typing import TYPE_CHECKING, Any
 
 import torch
 
-from tscli.env.config import PhaseConfig
 from tscli.env.goal import GoalJoints
 from tscli.env.terms import NoParams
 from tscli.ik.global_ik import GlobalIK
 from tscli.kinematics.rotations import pose_error
 
 if TYPE_CHECKING:
+    from tscli.env.config import PhaseConfig
     from tscli.env.reach_env import ReachEnv
 
 

@@ -9,9 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-EVENT_KINDS = ("self_collision", "obstacle_collision", "tool_collision", "workspace_violation",
-               "joint_limit", "ik_failure")
-"""Feasibility events, in the order used by flags, penalties and metrics."""
+from tscli.env.actions import default_actions
+from tscli.env.events import EVENT_KINDS
+from tscli.env.observations import default_observations
+from tscli.env.rewards import default_rewards
+from tscli.env.terminations import default_terminations
+
+__all__ = ["EVENT_KINDS", "EnvConfig", "ObstacleConfig", "PhaseConfig", "Sim2RealConfig", "TargetConfig",
+           "ToolConfig", "WorkspaceConfig"]
 
 
 @dataclass
@@ -172,24 +177,8 @@ class EnvConfig:
     tool: ToolConfig = field(default_factory=ToolConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
     sim2real: Sim2RealConfig = field(default_factory=Sim2RealConfig)
-    actions: dict[str, Any] = field(default_factory=lambda: _default_terms("actions"))
-    observations: dict[str, Any] = field(default_factory=lambda: _default_terms("observations"))
-    rewards: dict[str, Any] = field(default_factory=lambda: _default_terms("rewards"))
-    terminations: dict[str, Any] = field(default_factory=lambda: _default_terms("terminations"))
+    actions: dict[str, Any] = field(default_factory=default_actions)
+    observations: dict[str, Any] = field(default_factory=default_observations)
+    rewards: dict[str, Any] = field(default_factory=default_rewards)
+    terminations: dict[str, Any] = field(default_factory=default_terminations)
     seed: int = 0
-
-
-def _default_terms(kind: str) -> dict[str, Any]:
-    """The terms of a recipe that leaves out the [actions], [observations], [rewards] or
-    [terminations] table (imported here: the term modules import this one)."""
-    if kind == "actions":
-        from tscli.env.actions import default_actions
-        return default_actions()
-    if kind == "observations":
-        from tscli.env.observations import default_observations
-        return default_observations()
-    if kind == "rewards":
-        from tscli.env.rewards import default_rewards
-        return default_rewards()
-    from tscli.env.terminations import default_terminations
-    return default_terminations()

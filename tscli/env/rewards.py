@@ -15,7 +15,7 @@ from typing import Any, Callable
 
 import torch
 
-from tscli.env.config import EVENT_KINDS
+from tscli.env.events import EVENT_KINDS
 
 
 @dataclass

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import torch
 
-from tscli.env.config import EVENT_KINDS
+from tscli.env.events import EVENT_KINDS
 from tscli.env.rewards import StepOutcome
 from tscli.env.terms import NoParams
 

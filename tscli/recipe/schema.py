@@ -32,7 +32,8 @@ class RunConfig:
             file's stem (`paper` for `recipes/paper.toml`).
         seed: seeds Python, numpy, torch and the env before anything is built.
         output_dir: folder that holds run folders, relative to the working directory.
-        device: torch device of the policy and the env ("cpu", "cuda", "cuda:N").
+        device: torch device of the actor, critic and PPO update ("cpu", "cuda", "cuda:N"); the
+            env always runs on the CPU.
         torch_threads: `torch.set_num_threads` value; 0 leaves torch's default.
         log_interval: iterations between console progress updates (metrics.jsonl gets every one).
     """

@@ -74,7 +74,9 @@ def build_env(recipe: Recipe, robot_path=(), source: str = "the recipe") -> Reac
     except RegistryError as exc:
         raise TaskspaceError(f"{source}: env.robots: {exc}") from None
     recipe.env.seed = recipe.run.seed
-    return ReachEnv(recipe.env, packs, device=recipe.run.device)
+    # the env's batched kernels run on the CPU; run.device places the networks (rsl-rl moves the
+    # observations there and the actions back)
+    return ReachEnv(recipe.env, packs, device="cpu")
 
 
 def check_device(device: str, source: str = "the recipe") -> None:

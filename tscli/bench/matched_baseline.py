@@ -1,6 +1,6 @@
 """The "matched work" baseline of `taskspace bench env`: our env step's job, as a naive per-env PyBullet loop.
 
-`tscli.sim.naive_baseline` is a minimal loop (random action, IK, motors, one physics step, one
+`tscli.bench.naive_baseline` is a minimal loop (random action, IK, motors, one physics step, one
 contact query per env): far less than `ReachEnv.step` does. This loop does, per env and in the
 same naive one-env-at-a-time Python style, the work of our env step in its default kinematic
 mode, with PyBullet for the geometry and numpy for the rest:
@@ -14,10 +14,11 @@ mode, with PyBullet for the geometry and numpy for the rest:
    step's clearances, previous action, IK tracking error, last events, action scale, reach and
    time left. The tool pose read after last step's move serves here (one `getLinkState` per
    env and step, like the minimal loop);
-2. policy: the bench's MLP (`tscli.bench.env_bench._policy`, 256×256 ELU, tanh) on that single
+2. policy: the bench's MLP (`tscli.bench.policy.bench_policy`, 256×256 ELU, tanh) on that single
    (1, D) vector under `torch.inference_mode`, one call per env, plus N(0, 0.3²) noise as the
-   bench adds to ours. The vector is 61 + 11 K wide, as ours with K obstacle slots; should the
-   policy's input width differ, it is zero-padded or cut to fit;
+   bench adds to ours. D is the width of our env's default observation with K obstacle slots
+   (`default_observation_width`, from the env's own terms); should the policy's input width
+   differ, the vector is zero-padded or cut to fit;
 3. `calculateInverseKinematics` toward the commanded pose, exactly as the minimal loop;
 4. `resetJointState` per joint to the IK solution (kinematic mode: the robot takes the IK
    solution, so no `stepSimulation` and no motors are needed);
@@ -53,17 +54,19 @@ import numpy as np
 import pybullet as p
 import torch
 
-from tscli.env.config import WorkspaceConfig
+from tscli.env.config import EnvConfig, PhaseConfig, WorkspaceConfig
+from tscli.env.observations import NearestObstacleCount
+from tscli.env.reach_env import ReachEnv
 from tscli.env.rewards import default_rewards
 from tscli.robots.pack import RobotPack
 from tscli.sim.errors import SimError
-from tscli.sim.naive_baseline import NaiveBaselineResult, _env_setup
+from tscli.bench.naive_baseline import NaiveBaselineResult, _env_setup
+from tscli.bench.policy import bench_policy
 from tscli.sim.shapes import CAPSULE
 from tscli.sim.transforms import matrix_to_pose, segment_frame
 from tscli.sim.world import PyBulletWorld
 
 STAGES = ("observation", "policy", "ik", "joints", "collision_detection", "pose", "contacts", "checks", "reward")
-OBSTACLE_FEATURES = 11
 CLEARANCE_QUERY_M = 0.05
 """`getClosestPoints` distance of the observation's obstacle query (m)."""
 
@@ -129,18 +132,16 @@ def run_matched_baseline(
 ) -> MatchedBaselineResult:
     """Time the matched-work loop (module docstring) on `num_envs` envs for `steps` steps.
 
-    policy: the MLP to run per env (default: `env_bench._policy` of this loop's observation width).
+    policy: the MLP to run per env (default: `bench_policy` of this loop's observation width).
     folded: env → joints to place it at before the first step (for tests: a self-colliding pose).
     """
     if num_envs < 1 or steps < 1:
         raise SimError(f"matched baseline needs num_envs >= 1 and steps >= 1, got {num_envs}, {steps}")
     if not packs:
         raise SimError("matched baseline needs at least one robot pack")
-    width = 61 + OBSTACLE_FEATURES * obstacles_per_env
+    width = default_observation_width(packs[0], obstacles_per_env)
     if policy is None:
-        from tscli.bench.env_bench import _policy
-
-        policy = _policy(width)
+        policy = bench_policy(width)
     d_in = next(m.in_features for m in policy.modules() if isinstance(m, torch.nn.Linear))
     rng = np.random.default_rng(seed)
     world = PyBulletWorld([packs[i % len(packs)] for i in range(num_envs)], contact_queries=False)
@@ -260,6 +261,19 @@ def _read_tool(c: int, e: _Env) -> None:
     e.R = np.reshape(p.getMatrixFromQuaternion(state[5]), (3, 3))
     pos, orn = matrix_to_pose(_pose(np.asarray(state[4]), e.R) @ e.tool_offset)
     p.resetBasePositionAndOrientation(e.tool_body, pos, orn, physicsClientId=c)
+
+
+def default_observation_width(pack: RobotPack, obstacles: int) -> int:
+    """The width of `ReachEnv`'s default observation (its default terms) with `obstacles` obstacle
+    slots observed, measured on a one-env env of `pack`."""
+    cfg = EnvConfig(num_envs=1, robots=[pack.id], phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
+    cfg.obstacles.max_count = obstacles
+    cfg.targets.pool_size = 8
+    if obstacles:
+        cfg.observations["nearest_obstacles"] = NearestObstacleCount(obstacles)
+    else:
+        cfg.observations.pop("nearest_obstacles", None)
+    return int(ReachEnv(cfg, [pack]).get_observations()["policy"].shape[1])
 
 
 def _observe(c: int, e: _Env, max_t: float, max_rot: float, episode_length: int, width: int) -> np.ndarray:
