@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
+from pathlib import Path
+
+import pytest
 
 
 def run_main(capsys, monkeypatch, *args) -> tuple[int, str, str]:
@@ -17,3 +21,19 @@ def run_main(capsys, monkeypatch, *args) -> tuple[int, str, str]:
         code = exc.code if isinstance(exc.code, int) else 1
     out = capsys.readouterr()
     return code, out.out, out.err
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory) -> Path:
+    """A tiny trained run folder (`test_eval.tiny_run_dir`), shared by the modules that read runs."""
+    from test_eval import tiny_run_dir
+
+    return tiny_run_dir(tmp_path_factory)
+
+
+@pytest.fixture
+def run_copy(tiny_run, tmp_path) -> Path:
+    """A copy of the tiny run without eval/ files or reports."""
+    dst = tmp_path / "runs" / tiny_run.name
+    shutil.copytree(tiny_run, dst, ignore=shutil.ignore_patterns("eval", "report*"))
+    return dst

@@ -20,25 +20,12 @@ from pathlib import Path
 import pytest
 
 from conftest import run_main
-from test_eval import tiny_run_dir
+
 from tscli.robots.registry import PATH_ENV
 
 ROOT = Path(__file__).resolve().parent.parent
 HUGE_SEED = "99999999999999999999"
 EPISODE = ["--episodes", "1", "--set", "env.episode_length=5"]
-
-
-@pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    return tiny_run_dir(tmp_path_factory)
-
-
-@pytest.fixture
-def run_copy(tiny_run, tmp_path) -> Path:
-    """A copy of the tiny run without eval/ files or reports."""
-    dst = tmp_path / "runs" / tiny_run.name
-    shutil.copytree(tiny_run, dst, ignore=shutil.ignore_patterns("eval", "report*"))
-    return dst
 
 
 @pytest.fixture(autouse=True)

@@ -42,11 +42,6 @@ def tiny_run_dir(tmp_path_factory) -> Path:
     return _TINY["run"]
 
 
-@pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    return tiny_run_dir(tmp_path_factory)
-
-
 SHORT = ["env.episode_length=25"]
 """Test evaluations use 25-step episodes (the run's recipe has 100) to stay fast."""
 

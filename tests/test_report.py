@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -11,25 +10,12 @@ import pytest
 from PIL import Image
 from typer.testing import CliRunner
 
-from test_eval import SHORT, tiny_run_dir
+from test_eval import SHORT
 from tscli.eval import EvalError, load_run
 from tscli.report import write_report
 from tscli.report.markdown import table
 from tscli.report.plots import plot_training
 from tscli.report.training_log import read_training_log
-
-
-@pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    return tiny_run_dir(tmp_path_factory)
-
-
-@pytest.fixture
-def run_copy(tiny_run, tmp_path) -> Path:
-    """The tiny run without any eval/ files or report."""
-    dst = tmp_path / "runs" / tiny_run.name
-    shutil.copytree(tiny_run, dst, ignore=shutil.ignore_patterns("eval", "report*"))
-    return dst
 
 
 def image_links(markdown: str) -> list[str]:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from conftest import run_main
-from test_eval import tiny_run_dir
+
 from tscli.robots.registry import PATH_ENV
 
 FILES = ("run.json", "recipe.toml", "metrics.jsonl", "checkpoints/latest.pt", "export/policy.pt",
@@ -25,11 +25,6 @@ DAMAGE = ("truncated", "empty", "junk")
 # (file, damage) → what each command does: "error" (names the file) or "ok" (tolerated)
 EVAL_RUN_OK = {"metrics.jsonl", "checkpoints/latest.pt"}  # eval --run does not read them
 REPORT_OK = {("checkpoints/latest.pt", d) for d in DAMAGE} | {("metrics.jsonl", "truncated")}
-
-
-@pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory) -> Path:
-    return tiny_run_dir(tmp_path_factory)
 
 
 @pytest.fixture(autouse=True)

@@ -146,12 +146,9 @@ def _block_the_joint_line(env: ReachEnv) -> None:
 
 
 def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(registry):
-    from tscli.env.scene import joint_path_blocked
-
     env = make_env(registry, num_envs=3, robots=["crx10ia"], joint_path=True,
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])
     runtime = PolicyRuntime(env, EvalConfig(stall_handover=True, stall_handover_steps=2, stall_handover_branches=0))
-    robot = env.robots[0]
     env.obstacles.valid[:] = False
     _block_the_joint_line(env)
     for _ in range(4):

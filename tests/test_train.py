@@ -220,7 +220,7 @@ def test_resume_with_a_damaged_run_json_is_a_one_line_error(tmp_path, capsys, mo
     (run / "run.json").write_text('{"status": "inter')
     before = _snapshot_bytes(run)
     code, _, err = _resume_cli(capsys, monkeypatch, run)
-    assert code == 2 and "run.json: damaged" in err and len(err.strip().splitlines()) == 1, err
+    assert code == 2 and "run.json: unreadable" in err and len(err.strip().splitlines()) == 1, err
     assert _snapshot_bytes(run) == before
 
 

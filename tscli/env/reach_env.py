@@ -261,7 +261,6 @@ class ReachEnv(VecEnv):
             policy_share: (B,) factor on the residual policy's share of the step (0: the base step
                 alone), for a runtime layer; None: 1.
         """
-        cfg = self.cfg
         with self.times.stage("action"):
             actions = actions.detach().to(torch.float32).clamp(-1.0, 1.0)
             if self.action_queue.shape[0]:

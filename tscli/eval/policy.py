@@ -13,7 +13,6 @@ Sources:
 
 from __future__ import annotations
 
-import json
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ import torch
 
 from tscli.env.reach_env import NUM_ACTIONS
 from tscli.eval.errors import EvalError
-from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, LATEST_CHECKPOINT, RECIPE_FILE, RUN_FILE
+from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, LATEST_CHECKPOINT, RECIPE_FILE, RUN_FILE, read_json_object
 
 POLICY_FILE = f"{EXPORT_DIR}/policy.pt"
 POLICY_META_FILE = f"{EXPORT_DIR}/policy.json"
@@ -139,12 +138,7 @@ def _read_meta(run_dir: Path | None) -> dict:
         return {}
     path = run_dir / POLICY_META_FILE
     fix = "fix: restore it, or delete it (eval then takes the sizes from the weights)"
-    try:
-        meta = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise EvalError(f"{path}: unreadable ({exc}); {fix}") from None
-    if not isinstance(meta, dict):
-        raise EvalError(f"{path}: expected a JSON object, got {type(meta).__name__}; {fix}")
+    meta = read_json_object(path, fix, EvalError)
     for key in ("observation_dim", "action_dim"):
         if key in meta and (not isinstance(meta[key], int) or isinstance(meta[key], bool) or meta[key] < 1):
             raise EvalError(f"{path}: {key} = {meta[key]!r} is not a positive integer; {fix}")
@@ -275,12 +269,7 @@ def read_run_info(run_dir: Path) -> dict:
     """RUN/run.json as a dict; EvalError naming the file if it is not a readable JSON object."""
     path = Path(run_dir) / RUN_FILE
     fix = "fix: restore it from a backup (taskspace train writes it when the run starts and ends)"
-    try:
-        info = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise EvalError(f"{path}: unreadable ({exc}); {fix}") from None
-    if not isinstance(info, dict):
-        raise EvalError(f"{path}: expected a JSON object, got {type(info).__name__}; {fix}")
+    info = read_json_object(path, fix, EvalError)
     for key in ("versions", "machine"):
         if key in info and not isinstance(info[key], dict):
             raise EvalError(f"{path}: {key} must be an object, got {info[key]!r}; {fix}")

@@ -21,7 +21,7 @@ from tscli.recipe.dump import recipe_to_dict
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import toml_value
 from tscli.train.run_folder import (CHECKPOINT_DIR, LATEST_CHECKPOINT, METRICS_FILE, RECIPE_FILE, RUN_FILE,
-                                    atomic_write_text)
+                                    atomic_write_text, read_json_object)
 
 UNTRAINED_KEYS = ("run.name", "run.output_dir", "run.log_interval")
 """Recipe keys a resumed run may change: they name or log the run and do not change what it learns."""
@@ -106,17 +106,10 @@ def load_checkpoint(path: Path) -> dict:
 def read_run_info(run_dir: Path) -> dict:
     """`RUN/run.json`, or a one-line TaskspaceError when it is missing or damaged."""
     path = run_dir / RUN_FILE
-    try:
-        info = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
+    if not path.is_file():
         raise TaskspaceError(f"{path}: not found; fix: pass a run folder written by `taskspace train` "
-                             "(runs/<name>-<time>/)") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise TaskspaceError(f"{path}: damaged ({exc}); fix: restore it from a backup, or start a new run "
-                             f"from {run_dir / RECIPE_FILE}") from None
-    if not isinstance(info, dict):
-        raise TaskspaceError(f"{path}: damaged (not a JSON object); fix: restore it from a backup")
-    return info
+                             "(runs/<name>-<time>/)")
+    return read_json_object(path, f"fix: restore it from a backup, or start a new run from {run_dir / RECIPE_FILE}")
 
 
 def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:

@@ -23,6 +23,8 @@ from typing import Any
 
 import torch
 
+from tscli.errors import TaskspaceError
+
 RECIPE_FILE = "recipe.toml"
 RUN_FILE = "run.json"
 METRICS_FILE = "metrics.jsonl"
@@ -115,6 +117,12 @@ def write_json(path: Path, data: dict) -> None:
     atomic_write_text(path, json.dumps(data, indent=2) + "\n")
 
 
-def read_json(path: Path) -> dict:
-    with open(path) as fh:
-        return json.load(fh)
+def read_json_object(path: Path, fix: str, error: type[Exception] = TaskspaceError) -> dict:
+    """The JSON object in `path`, or `error` naming the file, what is wrong and `fix` ("fix: ...")."""
+    try:
+        data = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise error(f"{path}: unreadable ({exc}); {fix}") from None
+    if not isinstance(data, dict):
+        raise error(f"{path}: expected a JSON object, got {type(data).__name__}; {fix}")
+    return data
