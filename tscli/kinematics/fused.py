@@ -88,7 +88,7 @@ class FusedChain:
                 P = np.eye(4)
                 P[:3, :3] = axis_to_z_frame(joint.axis)
                 joint_tfs.append(pending @ joint.origin @ P)
-                revolute.append(joint.type != "prismatic")
+                revolute.append(joint.kind != "prismatic")
                 pending = np.eye(4)
                 pending[:3, :3] = P[:3, :3].T
             else:

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 import torch
 
 from tscli.kinematics.fused import FusedChain, attach, joint_frames, joint_operands, point_jacobian, to_pose
-from tscli.kinematics.urdf_chain import ChainSpec, KinematicsError, pk_urdf_text, read_chain
+from tscli.kinematics.urdf_chain import ChainSpec, KinematicsError, joint_limits, pk_urdf_text, read_chain
 
 if TYPE_CHECKING:
     from tscli.robots.pack import RobotPack
@@ -84,9 +84,9 @@ class Kinematics:
     def from_urdf(cls, urdf: str | Path, base_link: str, tip_link: str, dtype: torch.dtype = torch.float32) -> "Kinematics":
         """Chain base_link → tip_link of a URDF, with the URDF's limits."""
         spec = read_chain(urdf, base_link, tip_link)
-        joints = spec.movable_joints
-        return cls(spec, Path(urdf), [j.lower for j in joints], [j.upper for j in joints],
-                   [j.velocity for j in joints], dtype=dtype)
+        limits = [joint_limits(j) for j in spec.movable_joints]
+        return cls(spec, Path(urdf), [lim[0] for lim in limits], [lim[1] for lim in limits],
+                   [lim[2] for lim in limits], dtype=dtype)
 
     @classmethod
     def from_pack(cls, pack: "RobotPack", tool_link: str | None = None, dtype: torch.dtype = torch.float32) -> "Kinematics":

@@ -1,14 +1,12 @@
-"""Read a serial chain out of a URDF, in float64, without pytorch-kinematics.
+"""The serial chain of a URDF, in float64, read through the one URDF parser (`tscli.kinematics.urdf`).
 
-`read_chain(urdf, base_link, tip_link)` returns a `ChainSpec`: the joints on the path
-base_link → tip_link (fixed ones included) with their origins as float64 4x4 matrices, and the
-list of link frames whose pose the chain determines: every link on the path plus every link
+`read_chain(urdf, base_link, tip_link)` returns a `ChainSpec`: the joints (`UrdfJoint`) on the
+path base_link → tip_link (fixed ones included) with their origins as float64 4x4 matrices, and
+the list of link frames whose pose the chain determines: every link on the path plus every link
 hung off a path link through fixed joints only (e.g. a `base` frame below `base_link`, a
-`tool0` frame next to the flange). `pk_urdf_text(urdf)` strips the tags pytorch-kinematics'
-parser cannot read (`<transmission>`, `<gazebo>`) for the reference chain.
-
-Conventions (URDF): child = parent · Trans(xyz) · Rot(rpy) · Rot(axis, q), rpy fixed-axis
-roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)).
+`tool0` frame next to the flange). `joint_limits(joint)` gives the position and velocity limits
+the kinematics uses. `pk_urdf_text(urdf)` is the cleaned URDF text (`UrdfModel.root`) for the
+pytorch-kinematics reference chain, whose parser cannot read `<transmission>` or `<gazebo>`.
 """
 
 from __future__ import annotations
@@ -21,41 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from tscli.errors import TaskspaceError
-
-MOVABLE = ("revolute", "continuous", "prismatic")
+from tscli.kinematics.urdf import MOVABLE_TYPES, UrdfJoint, parse_urdf
 
 
 class KinematicsError(TaskspaceError):
-    """A URDF chain cannot be built (unknown link, no path, bad number)."""
-
-
-@dataclass(frozen=True)
-class JointSpec:
-    """One URDF joint on the chain.
-
-    Attributes:
-        name: URDF joint name.
-        type: 'revolute', 'continuous', 'prismatic' or 'fixed'.
-        parent, child: link names.
-        origin: (4, 4) float64 transform parent → joint frame (before the joint motion).
-        axis: (3,) unit axis in the joint frame.
-        lower, upper: position limits (rad or m); ±inf for continuous joints.
-        velocity: velocity limit (rad/s or m/s), inf if the URDF gives none.
-    """
-
-    name: str
-    type: str
-    parent: str
-    child: str
-    origin: np.ndarray
-    axis: np.ndarray
-    lower: float
-    upper: float
-    velocity: float
-
-    @property
-    def movable(self) -> bool:
-        return self.type in MOVABLE
+    """A URDF chain cannot be built (unknown link, no path, unsupported joint)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +32,8 @@ class ChainSpec:
 
     Attributes:
         base_link, tip_link: end frames of the chain.
-        joints: joints on the path, root first (fixed ones included).
+        joints: joints on the path, root first (fixed ones included; revolute, continuous,
+            prismatic or fixed).
         link_names: every link frame the chain determines, chain order (path links, each
             followed by the links fixed to it off the path).
         link_parent: for every name in link_names, the name of the path link it is fixed to
@@ -74,127 +43,58 @@ class ChainSpec:
 
     base_link: str
     tip_link: str
-    joints: tuple[JointSpec, ...]
+    joints: tuple[UrdfJoint, ...]
     link_names: tuple[str, ...]
     link_parent: tuple[str, ...]
     link_offset: tuple[np.ndarray, ...]
 
     @property
-    def movable_joints(self) -> tuple[JointSpec, ...]:
+    def movable_joints(self) -> tuple[UrdfJoint, ...]:
         return tuple(j for j in self.joints if j.movable)
 
 
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """(3, 3) rotation Rz(yaw) Ry(pitch) Rx(roll), float64."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def _floats(text: str | None, n: int, default: tuple[float, ...], where: str) -> np.ndarray:
-    if text is None:
-        return np.array(default, dtype=np.float64)
-    try:
-        values = [float(v) for v in text.split()]
-    except ValueError:
-        raise KinematicsError(f"{where}: expected {n} numbers, got {text!r}") from None
-    if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise KinematicsError(f"{where}: expected {n} finite numbers, got {text!r}")
-    return np.array(values, dtype=np.float64)
-
-
-def _limit(elem: ET.Element | None, key: str, default: float, where: str) -> float:
-    if elem is None or elem.get(key) is None:
-        return default
-    try:
-        return float(elem.get(key))
-    except ValueError:
-        raise KinematicsError(f"{where}: <limit {key}> is not a number: {elem.get(key)!r}") from None
-
-
-def _parse_joint(elem: ET.Element, urdf: str) -> JointSpec:
-    name = elem.get("name", "")
-    where = f"{urdf}: joint {name!r}"
-    jtype = elem.get("type", "")
-    if jtype not in MOVABLE + ("fixed",):
-        raise KinematicsError(f"{where}: type {jtype!r} is not supported (revolute, continuous, prismatic, fixed)")
-    parent, child = elem.find("parent"), elem.find("child")
-    if parent is None or child is None:
-        raise KinematicsError(f"{where}: needs <parent link=...> and <child link=...>")
-    origin = elem.find("origin")
-    xyz = _floats(origin.get("xyz") if origin is not None else None, 3, (0.0, 0.0, 0.0), f"{where} origin xyz")
-    rpy = _floats(origin.get("rpy") if origin is not None else None, 3, (0.0, 0.0, 0.0), f"{where} origin rpy")
-    T = np.eye(4)
-    T[:3, :3] = rpy_matrix(*rpy)
-    T[:3, 3] = xyz
-    axis_elem = elem.find("axis")
-    axis = _floats(axis_elem.get("xyz") if axis_elem is not None else None, 3, (1.0, 0.0, 0.0), f"{where} axis")
-    if jtype != "fixed":
-        norm = float(np.linalg.norm(axis))
-        if norm < 1e-12:
-            raise KinematicsError(f"{where}: axis is zero; give a unit vector")
-        axis = axis / norm
-    limit = elem.find("limit")
-    if jtype == "continuous":
+def joint_limits(joint: UrdfJoint) -> tuple[float, float, float]:
+    """(lower, upper, velocity) of a chain joint: ±inf for continuous joints, 0 for missing
+    position limits, inf for a missing or non-positive velocity limit."""
+    if joint.kind == "continuous":
         lower, upper = -math.inf, math.inf
-    elif jtype == "fixed":
+    elif joint.kind == "fixed":
         lower = upper = 0.0
     else:
-        lower = _limit(limit, "lower", 0.0, where)
-        upper = _limit(limit, "upper", 0.0, where)
-    velocity = _limit(limit, "velocity", math.inf, where)
-    if velocity <= 0:
-        velocity = math.inf
-    return JointSpec(name, jtype, parent.get("link", ""), child.get("link", ""), T, axis, lower, upper, velocity)
+        lower = 0.0 if joint.lower is None else joint.lower
+        upper = 0.0 if joint.upper is None else joint.upper
+    velocity = math.inf if joint.velocity is None or joint.velocity <= 0 else joint.velocity
+    return lower, upper, velocity
 
 
-def parse_urdf(urdf: str | Path) -> tuple[set[str], list[JointSpec]]:
-    """All link names and joints of a URDF file (KinematicsError on I/O or syntax problems)."""
-    path = Path(urdf)
-    try:
-        root = ET.parse(path).getroot()
-    except FileNotFoundError:
-        raise KinematicsError(f"{path}: URDF not found") from None
-    except ET.ParseError as exc:
-        raise KinematicsError(f"{path}: not valid XML: {exc}") from None
-    links = {e.get("name", "") for e in root.findall("link")}
-    joints = [_parse_joint(e, str(path)) for e in root.findall("joint")]
-    return links, joints
+def read_chain(urdf: str | Path, base_link: str, tip_link: str, text: str | None = None) -> ChainSpec:
+    """The chain base_link → tip_link of a URDF, in float64 (see module docstring).
 
+    `text`: the URDF's text, parsed instead of reading `urdf` (which then only names it).
 
-def read_chain(urdf: str | Path, base_link: str, tip_link: str) -> ChainSpec:
-    """The chain base_link → tip_link of a URDF, in float64 (see module docstring)."""
-    links, joints = parse_urdf(urdf)
+    Raises PackError (from the parser) for a URDF that does not parse, KinematicsError for an
+    unknown link, a tip not below the base or a floating/planar joint on the chain.
+    """
+    model = parse_urdf(urdf, text)
+    links = model.links
     for role, name in (("base link", base_link), ("link", tip_link)):
         if name not in links:
             raise KinematicsError(f"{urdf}: {role} {name!r} is not a link of the URDF; links: {', '.join(sorted(links))}")
-    by_child = {j.child: j for j in joints}
-    path: list[JointSpec] = []
-    link = tip_link
-    while link != base_link:
-        if link not in by_child:
-            raise KinematicsError(f"{urdf}: link {tip_link!r} is not below {base_link!r}; pick a base link above it")
-        path.append(by_child[link])
-        link = by_child[link].parent
-    path.reverse()
+    path = model.path_joints(base_link, tip_link)
+    if path is None:
+        raise KinematicsError(f"{urdf}: link {tip_link!r} is not below {base_link!r}; pick a base link above it")
+    for joint in path:
+        if joint.kind not in MOVABLE_TYPES + ("fixed",):
+            raise KinematicsError(f"{urdf}: joint {joint.name!r}: type {joint.kind!r} is not supported "
+                                  f"(revolute, continuous, prismatic, fixed)")
     path_links = [base_link] + [j.child for j in path]
 
-    children: dict[str, list[JointSpec]] = {}
-    for j in joints:
-        children.setdefault(j.parent, []).append(j)
     on_path = set(path_links)
     names, parents, offsets = [], [], []
 
     def hang(link_name: str, anchor: str, offset: np.ndarray) -> None:
-        for j in children.get(link_name, []):
-            if j.type == "fixed" and j.child not in on_path:
+        for j in model.child_joints.get(link_name, []):
+            if j.kind == "fixed" and j.child not in on_path:
                 T = offset @ j.origin
                 names.append(j.child)
                 parents.append(anchor)
@@ -210,9 +110,5 @@ def read_chain(urdf: str | Path, base_link: str, tip_link: str) -> ChainSpec:
 
 
 def pk_urdf_text(urdf: str | Path) -> str:
-    """URDF text without the `<transmission>` and `<gazebo>` tags pytorch-kinematics cannot parse."""
-    root = ET.parse(Path(urdf)).getroot()
-    for tag in ("transmission", "gazebo"):
-        for elem in root.findall(tag):
-            root.remove(elem)
-    return ET.tostring(root, encoding="unicode")
+    """The cleaned URDF text (only links, joints and materials) for pytorch-kinematics' parser."""
+    return ET.tostring(parse_urdf(urdf).root, encoding="unicode")

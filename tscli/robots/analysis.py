@@ -3,10 +3,12 @@
 The allowed-collision pairs follow the MoveIt Setup Assistant idea: a pair is allowed (never
 checked) when the links are adjacent in the kinematic tree, collide in the default pose, at
 almost every sample ("always"), or never collide in any of many random samples ("never").
-Mesh collisions are exact tests with FCL through trimesh's CollisionManager. The same samples
-are run through the capsules that the batched check tests: a pair whose capsules touch in
-almost every sample is allowed too ("always (capsules)"), since checking it would reject
-nearly every configuration, and the home pose is chosen free for the capsules.
+The chain is read through the one URDF parser (`tscli.kinematics.urdf`) and posed by the
+float64 `Kinematics` (fused kernel). Mesh collisions are exact tests with FCL through trimesh's
+CollisionManager. The same samples are run through the capsules that the batched check tests:
+a pair whose capsules touch in almost every sample is allowed too ("always (capsules)"), since
+checking it would reject nearly every configuration, and the home pose is chosen free for the
+capsules.
 """
 
 from __future__ import annotations
@@ -15,11 +17,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pytorch_kinematics as pk
 import torch
 import trimesh
 
 from tscli.collision.model import CollisionModel
+from tscli.kinematics.kinematics import Kinematics
+from tscli.kinematics.urdf_chain import joint_limits, read_chain
 from tscli.robots.pack import pair_key
 
 
@@ -28,7 +31,8 @@ class ChainModel:
     """The serial chain of a URDF, with meshes per link, for sampling.
 
     Attributes:
-        chain: pytorch-kinematics serial chain base → tip, float64.
+        kinematics: float64 kinematics of the chain base → tip.
+        frames: the links on the chain, base first.
         joint_names: movable joints, chain order.
         lower, upper: joint limits (rad) as float64 arrays (n,).
         meshes: link name → trimesh mesh in the link frame.
@@ -36,7 +40,8 @@ class ChainModel:
         fixed_to_base: links that no movable joint moves.
     """
 
-    chain: pk.SerialChain
+    kinematics: Kinematics
+    frames: tuple[str, ...]
     joint_names: list[str]
     lower: np.ndarray
     upper: np.ndarray
@@ -46,31 +51,35 @@ class ChainModel:
 
     def link_transforms(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """Link name → (B, 4, 4) pose in the base frame for joint batch q (B, n)."""
-        poses = self.chain.forward_kinematics(torch.as_tensor(q, dtype=torch.float64), end_only=False)
-        return {name: poses[name].get_matrix().numpy() for name in self.meshes if name in poses}
+        names = list(self.meshes)
+        poses = link_poses(self, tuple(names), q).numpy()
+        return {name: poses[:, i] for i, name in enumerate(names)}
 
 
 def load_chain_model(urdf_text: str, base_link: str, tip_link: str, meshes: dict[str, trimesh.Trimesh],
-                     lower: np.ndarray, upper: np.ndarray) -> ChainModel:
-    """Build the chain and the link bookkeeping needed by the samplers below."""
-    chain = pk.build_serial_chain_from_urdf(urdf_text, tip_link, base_link).to(dtype=torch.float64)
-    joint_names = chain.get_joint_parameter_names()
-    frames = chain.get_frame_names(exclude_fixed=False)
+                     lower: np.ndarray, upper: np.ndarray, urdf: Path = Path("robot.urdf")) -> ChainModel:
+    """Build the chain of the URDF text (`urdf` names it in errors) and the link bookkeeping
+    needed by the samplers below; lower, upper: (n,) joint limits."""
+    spec = read_chain(urdf, base_link, tip_link, text=urdf_text)
+    velocity = [joint_limits(j)[2] for j in spec.movable_joints]
+    kinematics = Kinematics(spec, urdf, [float(x) for x in lower], [float(x) for x in upper], velocity,
+                            dtype=torch.float64)
+    joint_names = list(kinematics.joint_names)
+    frames = (base_link,) + tuple(j.child for j in spec.joints)
     parents: dict[str, str | None] = {}
     fixed_to_base = set()
     last_mesh_link: str | None = None
     moved = False
-    # The serial chain lists frames root → tip; a frame is moved once a movable joint precedes it.
-    for name in frames:
-        frame = chain.find_frame(name)
-        if frame is not None and frame.joint.joint_type != "fixed":
+    # frames run base → tip; a frame is moved once a movable joint precedes it.
+    for name, joint in zip(frames, (None,) + spec.joints):
+        if joint is not None and joint.movable:
             moved = True
         if name in meshes:
             parents[name] = last_mesh_link
             last_mesh_link = name
             if not moved:
                 fixed_to_base.add(name)
-    return ChainModel(chain, joint_names, lower, upper,
+    return ChainModel(kinematics, frames, joint_names, lower, upper,
                       {k: v for k, v in meshes.items() if k in parents}, parents, frozenset(fixed_to_base))
 
 
@@ -122,8 +131,8 @@ class AllowedPairs:
 
 def link_poses(model: ChainModel, link_names: tuple[str, ...], q: np.ndarray) -> torch.Tensor:
     """Frames `link_names` of the chain (B, L, 4, 4) float64 for joints q (B, n)."""
-    poses = model.chain.forward_kinematics(torch.as_tensor(q, dtype=torch.float64), end_only=False)
-    return torch.stack([poses[name].get_matrix() for name in link_names], dim=1)
+    kin = model.kinematics
+    return kin.link_poses(torch.as_tensor(q, dtype=torch.float64))[:, kin.link_index(link_names)]
 
 
 def capsule_pair_hits(capsules: CollisionModel, poses: torch.Tensor) -> tuple[list[tuple[str, str]], np.ndarray]:
@@ -200,21 +209,10 @@ def allowed_collision_pairs(model: ChainModel, capsules: CollisionModel, default
 def measured_reach(model: ChainModel, samples: int = 20000, seed: int = 0) -> float:
     """Max distance (m) from the second movable joint's origin (the shoulder) to the tip link."""
     rng = np.random.default_rng(seed)
-    q = torch.as_tensor(rng.uniform(model.lower, model.upper, size=(samples, len(model.lower))))
-    poses = model.chain.forward_kinematics(q, end_only=False)
-    tip = poses[model.chain.get_frame_names(exclude_fixed=False)[-1]].get_matrix()[:, :3, 3]
-    shoulder_frame = _child_of_joint(model, min(1, len(model.joint_names) - 1))
-    shoulder = poses[shoulder_frame].get_matrix()[:, :3, 3]
-    return float(torch.linalg.norm(tip - shoulder, dim=-1).max())
-
-
-def _child_of_joint(model: ChainModel, index: int) -> str:
-    joint = model.joint_names[index]
-    for name in model.chain.get_frame_names(exclude_fixed=False):
-        frame = model.chain.find_frame(name)
-        if frame is not None and frame.joint.name == joint:
-            return name
-    raise KeyError(joint)
+    q = rng.uniform(model.lower, model.upper, size=(samples, len(model.lower)))
+    shoulder_frame = model.kinematics.spec.movable_joints[min(1, len(model.joint_names) - 1)].child
+    poses = link_poses(model, (model.frames[-1], shoulder_frame), q)
+    return float(torch.linalg.norm(poses[:, 0, :3, 3] - poses[:, 1, :3, 3], dim=-1).max())
 
 
 def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np.ndarray] | None = None,

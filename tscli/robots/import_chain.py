@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from tscli.errors import PackError
-from tscli.robots.import_urdf import MOVABLE_TYPES, UrdfJoint, UrdfModel
+from tscli.kinematics.urdf import MOVABLE_TYPES, UrdfJoint, UrdfModel
 
 GRIPPER_WORDS = ("finger", "gripper", "jaw")
 """Joint or link names with these (lower case) mark a gripper's joint."""
@@ -56,8 +56,7 @@ class ChainChoice:
 
 def has_geometry(model: UrdfModel, link: str) -> bool:
     """True when the link has a visual or collision element."""
-    element = model.links[link]
-    return element.find("collision") is not None or element.find("visual") is not None
+    return model.links[link].has_geometry
 
 
 def default_base(model: UrdfModel) -> str:

@@ -25,7 +25,7 @@ import numpy as np
 import trimesh
 
 from tscli.errors import PackError
-from tscli.robots.import_urdf import floats_attr, origin_matrix
+from tscli.kinematics.urdf import floats_attr, origin_matrix
 
 PACKAGE_SEARCH_DEPTH = 3
 """How many folder levels below each ROS_PACKAGE_PATH entry are searched for a package."""

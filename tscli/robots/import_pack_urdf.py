@@ -25,7 +25,7 @@ import trimesh
 
 from tscli.robots.import_chain import ChainChoice
 from tscli.robots.import_mesh import link_collision_parts
-from tscli.robots.import_urdf import UrdfJoint, UrdfModel, floats_attr
+from tscli.kinematics.urdf import UrdfJoint, UrdfModel, floats_attr
 
 DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
 KEPT_JOINT_CHILDREN = ("parent", "child", "origin", "axis", "limit", "dynamics", "safety_controller", "calibration")
@@ -64,14 +64,14 @@ def collect_geometry(model: UrdfModel, chain: ChainChoice) -> dict[str, LinkGeom
     on_chain = {j.name for j in chain.joints}
     out: dict[str, LinkGeometry] = {}
     for link in chain.links:
-        geometry = LinkGeometry(parts=[p.mesh for p in link_collision_parts(model.links[link], model.path)])
+        geometry = LinkGeometry(parts=[p.mesh for p in link_collision_parts(model.links[link].element, model.path)])
         stack = [(j, np.eye(4), False) for j in model.child_joints[link] if j.name not in on_chain]
         while stack:
             joint, above, moved = stack.pop()
             pose = above @ joint.origin @ joint.motion(rest_position(model, joint))
             moved = moved or joint.movable
             (geometry.moving if moved else geometry.rigid).append(joint.child)
-            for part in link_collision_parts(model.links[joint.child], model.path):
+            for part in link_collision_parts(model.links[joint.child].element, model.path):
                 geometry.parts.append(part.mesh.copy().apply_transform(pose))
             stack += [(j, pose, moved) for j in model.child_joints[joint.child]]
         out[link] = geometry
@@ -95,7 +95,7 @@ def mesh_file_names(links: list[str]) -> dict[str, str]:
 
 def _rgba(model: UrdfModel, link: str) -> tuple[float, ...]:
     """Colour of the link's first visual (inline or named top-level material), else a grey."""
-    visual = model.links[link].find("visual")
+    visual = model.links[link].element.find("visual")
     material = visual.find("material") if visual is not None else None
     if material is None:
         return DEFAULT_RGBA
@@ -131,7 +131,7 @@ def _number(x: float) -> str:
 
 def _link_element(model: UrdfModel, link: str, mesh: str | None) -> ET.Element:
     element = ET.Element("link", {"name": link})
-    inertial = model.links[link].find("inertial")
+    inertial = model.links[link].element.find("inertial")
     if inertial is not None:
         element.append(copy.deepcopy(inertial))
     elif mesh is not None:

@@ -2,7 +2,7 @@
 
     report = import_robot(ImportOptions(urdf=Path("ur5e.urdf")))
 
-Steps: parse and clean the URDF (`import_urdf`), pick the chain (`import_chain`), read each
+Steps: parse and clean the URDF (`tscli.kinematics.urdf`), pick the chain (`import_chain`), read each
 chain link's collision geometry and bake off-chain links into it (`import_pack_urdf`,
 `import_mesh`), simplify it to one enclosing mesh of convex pieces per link
 (`import_simplify`), write the pack's URDF and meshes into a staging folder, let
@@ -24,12 +24,12 @@ import numpy as np
 
 from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
+from tscli.kinematics.urdf import UrdfModel, parse_urdf
 from tscli.robots.analysis import AllowedPairs
 from tscli.robots.import_chain import ChainChoice, choose_chain
 from tscli.robots.import_mesh import find_package
 from tscli.robots.import_pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
 from tscli.robots.import_simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
-from tscli.robots.import_urdf import UrdfModel, parse_urdf
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
 from tscli.robots.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
@@ -237,7 +237,7 @@ def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: i
         notes.append(f"off-chain movable links (e.g. gripper, mimic joints) baked at rest position "
                      f"(0 clamped to limits) into the chain link above them, not in robot.urdf: {', '.join(moving)}")
     bare = [link for link in chain.links
-            if not geometry[link].parts and model.links[link].find("visual") is not None]
+            if not geometry[link].parts and model.links[link].visual_meshes]
     if bare:
         notes.append(f"chain links with a <visual> but no <collision> (not collision-checked): {', '.join(bare)}")
     large = [link for link, g in geometry.items() if g.parts and

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 import tomllib
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tscli.errors import PackError
+from tscli.kinematics.urdf import parse_urdf
 
 PACK_FILE = "robot.toml"
 FORMAT_VERSION = 1
@@ -218,16 +218,9 @@ def read_toml(path: Path) -> dict[str, Any]:
 
 
 def urdf_structure(urdf: Path) -> tuple[set[str], dict[str, str]]:
-    """Links and joints (name → type) of a URDF, or PackError if it does not parse."""
-    try:
-        root = ET.parse(urdf).getroot()
-    except ET.ParseError as exc:
-        raise PackError(f"{urdf}: not valid XML: {exc}") from None
-    if root.tag != "robot":
-        raise PackError(f"{urdf}: root element is <{root.tag}>, expected <robot>")
-    links = {e.get("name", "") for e in root.findall("link")}
-    joints = {e.get("name", ""): e.get("type", "") for e in root.findall("joint")}
-    return links, joints
+    """Links and joints (name → type) of a URDF (the one URDF parser), or PackError if it does not parse."""
+    model = parse_urdf(urdf)
+    return set(model.links), {name: joint.kind for name, joint in model.joints.items()}
 
 
 def _fcl_check(r: _Reader) -> FclCheck | None:

@@ -195,7 +195,8 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     urdf_text = (staging / "robot.urdf").read_text()
     meshes = load_link_meshes(staging, spec.mesh_paths)
     lower, upper = np.array(spec.lower), np.array(spec.upper)
-    model = load_chain_model(urdf_text, spec.base_link, spec.tool_link, meshes, lower, upper)
+    model = load_chain_model(urdf_text, spec.base_link, spec.tool_link, meshes, lower, upper,
+                             staging / "robot.urdf")
     missing = set(spec.mesh_paths) - set(model.meshes)
     if missing:
         raise PackError(f"{staging / 'robot.urdf'}: links {sorted(missing)} have meshes but are not on the "
@@ -204,7 +205,7 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     capsules = {link: _link_capsules(spec, link, mesh, staging) for link, mesh in model.meshes.items()}
     reach = measured_reach(model)
     draft = _draft(staging, spec, capsules, home_guess, reach)
-    frames = tuple(model.chain.get_frame_names(exclude_fixed=False))
+    frames = model.frames
     every_pair = CollisionModel.from_pack(draft, frames, tool=ToolGeometry.none())
     allowed = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
     checked = CollisionModel.from_pack(replace(draft, allowed_pairs=allowed.pairs), frames, tool=ToolGeometry.none())

@@ -1,10 +1,16 @@
-"""Read a third-party URDF for `taskspace add-robot`: parse, clean and index its kinematic tree.
+"""The one URDF parser: a URDF file (or its text) → a `UrdfModel` description.
 
 `parse_urdf(path)` reads the file with `xml.etree`, removes the elements that break URDF parsers
 (`<transmission>`, `<gazebo>`, `<ros2_control>` and anything else that is not a link, joint or
 material at the top level; non-standard children of links and joints) and returns a `UrdfModel`:
-links, joints with their origins, axes, limits and mimic relations, and the tree structure.
-Every problem raises `PackError` with a one-line message naming the file and what is wrong.
+links with their collision/visual mesh references, joints with their origins, axes, types,
+limits, velocities and mimic relations, and the tree structure. The importer
+(`tscli.robots.importer`), the chain reader of the kinematics (`urdf_chain.read_chain`), the pack
+loader and the collision model's joint tree all read URDFs through it. Every problem raises
+`PackError` with a one-line message naming the file, the element and what is wrong.
+
+Conventions (URDF): child = parent · Trans(xyz) · Rot(rpy) · Rot(axis, q), rpy fixed-axis
+roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)).
 """
 
 from __future__ import annotations
@@ -33,11 +39,34 @@ XACRO_NAMESPACES = ("http://www.ros.org/wiki/xacro", "http://ros.org/wiki/xacro"
 
 
 @dataclass(frozen=True)
+class UrdfLink:
+    """One link of the URDF.
+
+    Attributes:
+        name: the link's name.
+        element: the cleaned `<link>` element (its `<inertial>`, `<visual>` and `<collision>`).
+        collision_meshes, visual_meshes: per `<collision>` / `<visual>` element, file order, the
+            `<mesh filename>` as written, or "" for a primitive shape or a missing `<geometry>`.
+    """
+
+    name: str
+    element: ET.Element
+    collision_meshes: tuple[str, ...] = ()
+    visual_meshes: tuple[str, ...] = ()
+
+    @property
+    def has_geometry(self) -> bool:
+        """True when the link has a visual or collision element."""
+        return bool(self.collision_meshes or self.visual_meshes)
+
+
+@dataclass(frozen=True)
 class UrdfJoint:
     """One joint of the URDF.
 
     Attributes:
-        name, kind, parent, child: as in the URDF (`kind` is the `type` attribute).
+        name, kind, parent, child: as in the URDF (`kind` is the `type` attribute: revolute,
+            continuous, prismatic, fixed, floating or planar).
         origin: (4, 4) transform parent link frame -> joint frame at q = 0.
         axis: (3,) unit axis in the joint frame (URDF default x).
         lower, upper: position limits (rad or m) or None when the URDF gives none.
@@ -70,7 +99,7 @@ class UrdfJoint:
         """(4, 4) motion of the child relative to the joint frame at position q (floating/planar: identity)."""
         out = np.eye(4)
         if self.kind in ("revolute", "continuous"):
-            out[:3, :3] = _axis_angle(self.axis, q)
+            out[:3, :3] = axis_angle(self.axis, q)
         elif self.kind == "prismatic":
             out[:3, 3] = self.axis * q
         return out
@@ -84,7 +113,7 @@ class UrdfModel:
         path: the URDF file (absolute).
         name: the robot's `name` attribute (may be empty).
         root: the cleaned XML tree's root element.
-        links: link name -> `<link>` element, file order.
+        links: link name -> UrdfLink, file order.
         joints: joint name -> UrdfJoint, file order.
         root_link: the one link that is no joint's child.
         parent_joint: child link name -> the joint above it.
@@ -95,7 +124,7 @@ class UrdfModel:
     path: Path
     name: str
     root: ET.Element
-    links: dict[str, ET.Element]
+    links: dict[str, UrdfLink]
     joints: dict[str, UrdfJoint]
     root_link: str
     parent_joint: dict[str, UrdfJoint] = field(default_factory=dict)
@@ -124,20 +153,26 @@ class UrdfModel:
         return group
 
 
-def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """(3, 3) rotation by `angle` (rad) about the unit `axis` (3,) (Rodrigues)."""
     x, y, z = axis
     c, s = math.cos(angle), math.sin(angle)
     k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
     return np.eye(3) + s * k + (1 - c) * (k @ k)
 
 
-def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    """(3, 3) rotation of URDF roll-pitch-yaw (fixed axes x, y, z): Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """(3, 3) rotation of URDF roll-pitch-yaw (fixed axes x, y, z): Rz(yaw) Ry(pitch) Rx(roll), float64."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def floats_attr(element: ET.Element | None, attr: str, n: int, default: tuple[float, ...], where: str,
@@ -160,7 +195,7 @@ def origin_matrix(element: ET.Element | None, where: str, path: Path) -> np.ndar
     xyz = floats_attr(element, "xyz", 3, (0.0, 0.0, 0.0), f"{where} <origin>", path)
     rpy = floats_attr(element, "rpy", 3, (0.0, 0.0, 0.0), f"{where} <origin>", path)
     out = np.eye(4)
-    out[:3, :3] = rpy_matrix(rpy)
+    out[:3, :3] = rpy_matrix(*rpy)
     out[:3, 3] = xyz
     return out
 
@@ -181,13 +216,14 @@ def _default(value: float | None, default: float) -> float:
     return default if value is None else value
 
 
-def _read_xml(path: Path) -> ET.Element:
-    if not path.exists():
+def _read_xml(path: Path, text: str | None = None) -> ET.Element:
+    """The XML root of the file at `path`, or of `text` when given (`path` then names it in errors)."""
+    if text is None and not path.exists():
         raise PackError(f"{path}: URDF file not found")
-    if not path.is_file():
+    if text is None and not path.is_file():
         raise PackError(f"{path}: is not a file; give the path of a .urdf file")
     try:
-        root = ET.parse(path).getroot()
+        root = ET.parse(path).getroot() if text is None else ET.fromstring(text)
     except ET.ParseError as exc:
         raise PackError(f"{path}: not valid XML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -219,7 +255,16 @@ def _strip(root: ET.Element) -> list[str]:
     return sorted(set(stripped))
 
 
-def _joint(element: ET.Element, links: dict[str, ET.Element], path: Path) -> UrdfJoint:
+def _mesh_references(element: ET.Element, tag: str) -> tuple[str, ...]:
+    """The `<mesh filename>` of each `<tag>` child of a link ("" for other shapes)."""
+    out = []
+    for child in element.findall(tag):
+        mesh = child.find("geometry/mesh")
+        out.append((mesh.get("filename") or "") if mesh is not None else "")
+    return tuple(out)
+
+
+def _joint(element: ET.Element, links: dict[str, UrdfLink], path: Path) -> UrdfJoint:
     name = element.get("name") or ""
     if not name:
         raise PackError(f"{path}: a <joint> has no name attribute")
@@ -261,19 +306,23 @@ def _joint(element: ET.Element, links: dict[str, ET.Element], path: Path) -> Urd
     )
 
 
-def parse_urdf(path: str | Path) -> UrdfModel:
-    """Parse, clean and index a URDF; PackError (one line, naming the file) on any problem."""
+def parse_urdf(path: str | Path, text: str | None = None) -> UrdfModel:
+    """Parse, clean and index a URDF; PackError (one line, naming the file) on any problem.
+
+    `text`: the URDF's text, parsed instead of reading `path` (which then only names it).
+    """
     path = Path(path).expanduser().absolute()
-    root = _read_xml(path)
+    root = _read_xml(path, text)
     stripped = _strip(root)
-    links: dict[str, ET.Element] = {}
+    links: dict[str, UrdfLink] = {}
     for element in root.findall("link"):
         name = element.get("name") or ""
         if not name:
             raise PackError(f"{path}: a <link> has no name attribute")
         if name in links:
             raise PackError(f"{path}: link {name!r} is defined twice")
-        links[name] = element
+        links[name] = UrdfLink(name, element, _mesh_references(element, "collision"),
+                               _mesh_references(element, "visual"))
     if not links:
         raise PackError(f"{path}: the <robot> has no <link>")
     joints: dict[str, UrdfJoint] = {}
