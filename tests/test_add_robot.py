@@ -22,9 +22,9 @@ import trimesh
 
 import pytorch_kinematics as pk
 from conftest import run_main
-from tscli.robots.analysis import colliding_pairs, load_chain_model, load_link_meshes
-from tscli.robots.import_mesh import resolve_mesh
-from tscli.robots.import_simplify import enclosing_convex, simplify_parts
+from tscli.robots.importer.analysis import colliding_pairs, load_chain_model, load_link_meshes
+from tscli.robots.importer.meshes import resolve_mesh
+from tscli.robots.importer.simplify import enclosing_convex, simplify_parts
 from tscli.robots.pack import load_pack
 from tscli.robots.registry import discover, user_pack_dir
 

@@ -37,8 +37,8 @@ def add_robot(
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
     from tscli.robots.describe import check_lines
-    from tscli.robots.import_simplify import DEFAULT_MAX_FACES
     from tscli.robots.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
+    from tscli.robots.importer.simplify import DEFAULT_MAX_FACES
 
     max_faces = DEFAULT_MAX_FACES if max_faces is None else max_faces
     max_capsules = DEFAULT_MAX_CAPSULES if max_capsules is None else max_capsules

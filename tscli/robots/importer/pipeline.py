@@ -1,17 +1,15 @@
-"""Import a third-party URDF as a robot pack (`taskspace add-robot`).
+"""`import_robot`: a third-party URDF → a robot pack (`taskspace add-robot`), the stages in order.
 
     report = import_robot(ImportOptions(urdf=Path("ur5e.urdf")))
 
-Steps: parse and clean the URDF (`tscli.kinematics.urdf`), pick the chain (`import_chain`), read each
-chain link's collision geometry and bake off-chain links into it (`import_pack_urdf`,
-`import_mesh`), simplify it to one enclosing mesh of convex pieces per link
-(`import_simplify`), write the pack's URDF and meshes into a staging folder, let
-`measure_pack` fit the capsules, sample the allowed pairs, reach and home, validate the result
-and record the capsules' agreement with FCL on the meshes, then rename the folder into place. Every check
-on the input runs before anything is written; a failure later removes the staging folder, so
-an error never leaves a half-written pack.
+Parse and clean the URDF (`tscli.kinematics.urdf`), pick the chain (`chain`), read each chain
+link's collision geometry and bake off-chain links into it (`pack_urdf`, `meshes`), simplify it
+to one enclosing mesh of convex pieces per link (`simplify`), write the pack's URDF and meshes
+into a staging folder, let `pack_builder.measure_pack` fit the capsules, sample the allowed pairs,
+reach and home (`analysis`), validate the result and record the capsules' agreement with FCL on
+the meshes, then rename the folder into place. Every check on the input runs before anything is
+written; a failure later removes the staging folder, so an error never leaves a half-written pack.
 """
-
 from __future__ import annotations
 
 import hashlib
@@ -25,13 +23,13 @@ import numpy as np
 from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
 from tscli.kinematics.urdf import UrdfModel, parse_urdf
-from tscli.robots.analysis import AllowedPairs
-from tscli.robots.import_chain import ChainChoice, choose_chain
-from tscli.robots.import_mesh import find_package
-from tscli.robots.import_pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
-from tscli.robots.import_simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
+from tscli.robots.importer.analysis import AllowedPairs
+from tscli.robots.importer.chain import ChainChoice, choose_chain
+from tscli.robots.importer.meshes import find_package
+from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
+from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
-from tscli.robots.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
+from tscli.robots.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
 
 DEFAULT_VELOCITY = {"revolute": 1.0, "continuous": 1.0, "prismatic": 0.25}
@@ -50,7 +48,7 @@ class ImportOptions:
     Attributes:
         urdf: the URDF file.
         robot_id: pack id; None derives it from the robot's name (or the file name).
-        base_link, tip_link: chain ends; None picks them (see import_chain).
+        base_link, tip_link: chain ends; None picks them (see `chain`).
         out_dir: folder that receives `<id>/`; None means the per-user pack folder.
         force: replace an existing pack folder at the destination.
         acm_samples: random configurations for the allowed-collision matrix.
