@@ -15,7 +15,7 @@ from tscli.collision.obstacles import BOX, CYLINDER, SPHERE
 from tscli.kinematics.kinematics import Kinematics
 from tscli.robots.registry import get_pack
 from tscli.sim.errors import SimError
-from tscli.sim.transforms import quat_to_matrix
+from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.sim.world import PyBulletWorld
 
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")

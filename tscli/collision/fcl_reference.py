@@ -17,6 +17,7 @@ import trimesh
 from tscli.collision.model import CollisionModel
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.errors import PackError
+from tscli.kinematics.rotations_np import rotation_z_to
 from tscli.robots.pack import RobotPack
 
 FLOOR_SIZE = 100.0
@@ -34,17 +35,6 @@ class FclResult:
     workspace_violation: np.ndarray
 
     CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation", "workspace_violation")
-
-
-def rotation_z_to(direction: np.ndarray) -> np.ndarray:
-    """A rotation (3, 3) that maps +z onto the unit vector `direction`."""
-    z = np.array([0.0, 0.0, 1.0])
-    v = np.cross(z, direction)
-    c = float(z @ direction)
-    if np.linalg.norm(v) < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + vx + vx @ vx * (1.0 / (1.0 + c))
 
 
 def _transform(pose: np.ndarray) -> fcl.Transform:

@@ -22,25 +22,12 @@ import torch
 from tscli.env.goal import GoalJoints
 from tscli.env.terms import NoParams
 from tscli.ik.global_ik import GlobalIK
-from tscli.kinematics.rotations import pose_error
+from tscli.kinematics.rotations import pose_error, so3_exp
 
 if TYPE_CHECKING:
     from tscli.env.config import PhaseConfig
     from tscli.env.reach_env import ReachEnv
 
-
-
-def so3_exp(omega: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices (B, 3, 3) of rotation vectors (B, 3) (Rodrigues, stable near zero)."""
-    theta = torch.linalg.norm(omega, dim=-1, keepdim=True).clamp_min(1e-12)
-    k = omega / theta
-    K = torch.zeros(omega.shape[0], 3, 3, dtype=omega.dtype, device=omega.device)
-    K[:, 0, 1], K[:, 0, 2] = -k[:, 2], k[:, 1]
-    K[:, 1, 0], K[:, 1, 2] = k[:, 2], -k[:, 0]
-    K[:, 2, 0], K[:, 2, 1] = -k[:, 1], k[:, 0]
-    s, c = torch.sin(theta)[..., None], torch.cos(theta)[..., None]
-    eye = torch.eye(3, dtype=omega.dtype, device=omega.device).expand_as(K)
-    return eye + s * K + (1 - c) * (K @ K)
 
 
 def phase_at(phases: list[PhaseConfig], step: int) -> int:

@@ -7,7 +7,9 @@
   to the largest dof with a mask.
 - `urdf.py`: the one URDF parser (`parse_urdf` → `UrdfModel`), used by the importer, the pack
   loader, the collision model and `urdf_chain.py`, the float64 serial-chain reader;
-  `fused.py`: the fused FK/Jacobian kernel; `rotations.py`: quaternions, rotation log, pose errors.
+  `fused.py`: the fused FK/Jacobian kernel; `rotations.py`: the torch rotation maths (quaternions,
+  SO(3) exp and log, pose errors); `rotations_np.py`: its numpy counterpart (URDF rpy, axis-angle,
+  quaternions, one rotation at a time).
 
 The names above are loaded on first use, so importing `tscli.kinematics.urdf` (the pack loader
 does) does not import torch.

@@ -1,6 +1,8 @@
-"""Batched rotation helpers: quaternions (x, y, z, w), rotation logarithm, pose errors.
+"""Batched rotation maths in torch: quaternions (x, y, z, w) ↔ matrices, SO(3) exp and log, pose errors.
 
-All functions work in float32 or float64 and keep the batch dimension first.
+All functions work in float32 or float64 and keep the batch dimension first (the `*_t` forms:
+batch last). The numpy counterpart (one rotation at a time: URDF rpy, axis-angle, quaternions) is
+`tscli.kinematics.rotations_np`.
 """
 
 from __future__ import annotations
@@ -44,6 +46,19 @@ def matrix_to_quat(R: torch.Tensor) -> torch.Tensor:
     q = torch.gather(cand, -2, best[..., None, None].expand(best.shape + (1, 4))).squeeze(-2)
     q = q / q.norm(dim=-1, keepdim=True)
     return torch.where(q[..., 3:4] < 0, -q, q)
+
+
+def so3_exp(omega: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices (B, 3, 3) of rotation vectors (B, 3) (Rodrigues, stable near zero)."""
+    theta = torch.linalg.norm(omega, dim=-1, keepdim=True).clamp_min(1e-12)
+    k = omega / theta
+    K = torch.zeros(omega.shape[0], 3, 3, dtype=omega.dtype, device=omega.device)
+    K[:, 0, 1], K[:, 0, 2] = -k[:, 2], k[:, 1]
+    K[:, 1, 0], K[:, 1, 2] = k[:, 2], -k[:, 0]
+    K[:, 2, 0], K[:, 2, 1] = -k[:, 1], k[:, 0]
+    s, c = torch.sin(theta)[..., None], torch.cos(theta)[..., None]
+    eye = torch.eye(3, dtype=omega.dtype, device=omega.device).expand_as(K)
+    return eye + s * K + (1 - c) * (K @ K)
 
 
 def rotation_log(R: torch.Tensor) -> torch.Tensor:

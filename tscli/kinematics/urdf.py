@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tscli.errors import PackError
+from tscli.kinematics.rotations_np import axis_angle, rpy_matrix
 
 MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
 """Joint types a serial chain may contain."""
@@ -151,28 +152,6 @@ class UrdfModel:
                 group.add(joint.name)
                 group.add(joint.mimic)
         return group
-
-
-def axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    """(3, 3) rotation by `angle` (rad) about the unit `axis` (3,) (Rodrigues)."""
-    x, y, z = axis
-    c, s = math.cos(angle), math.sin(angle)
-    k = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
-    return np.eye(3) + s * k + (1 - c) * (k @ k)
-
-
-def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """(3, 3) rotation of URDF roll-pitch-yaw (fixed axes x, y, z): Rz(yaw) Ry(pitch) Rx(roll), float64."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 def floats_attr(element: ET.Element | None, attr: str, n: int, default: tuple[float, ...], where: str,

@@ -1,7 +1,7 @@
 """Small numpy helpers between 4x4 homogeneous transforms and PyBullet's (position, quaternion).
 
-PyBullet quaternions are (x, y, z, w). Everything here is per pose (set-up and per-slot code,
-not a batched hot path).
+PyBullet quaternions are (x, y, z, w); the quaternion maths is `tscli.kinematics.rotations_np`.
+Everything here is per pose (set-up and per-slot code, not a batched hot path).
 """
 
 from __future__ import annotations
@@ -10,41 +10,10 @@ from typing import Sequence
 
 import numpy as np
 
+from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
-
-
-def matrix_to_quat(rot: np.ndarray) -> Quat:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (3, 3) (Shepperd's method)."""
-    m = np.asarray(rot, dtype=np.float64)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
-    qa = np.asarray(q)
-    qa /= np.linalg.norm(qa)
-    return (float(qa[0]), float(qa[1]), float(qa[2]), float(qa[3]))
-
-
-def quat_to_matrix(quat: Sequence[float]) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion (x, y, z, w), normalised first."""
-    x, y, z, w = np.asarray(quat, dtype=np.float64) / np.linalg.norm(quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def pose_to_matrix(position: Sequence[float], quat: Sequence[float]) -> np.ndarray:
