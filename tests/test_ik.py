@@ -356,4 +356,12 @@ def test_bench_ik_small_run_reports_the_required_fields():
     assert 0.9 <= glo["solve_rate"] <= 1.0 and glo["solves_per_s"] > 0 and glo["limit_violations"] == 0
     assert r["speedup_vs_pseudoinverse"] > 0
     assert r["baseline_pseudoinverse"]["converged_rate"] > 0.5  # the baseline really ran
+    trac = r["tracik"]  # same poses, solved only where our FK confirms (tests/test_ik_bench.py)
+    assert trac["available"] and set(trac["per_robot"]) == set(glo["per_robot"])
+    assert trac["solve_rate"] >= 0.8  # its 5 ms timeout is wall clock: a loaded machine loses a few
+    for name, e in trac["per_robot"].items():
+        assert e["reported_but_not_confirmed"] == 0 and e["solves_per_s"] > 0
+        assert 0 < e["median_ms"] <= e["p99_ms"] and e["speedup_vs_tracik"] > 0
+        assert e["hard"]["poses"] == glo["per_robot"][name]["hard"]["poses"]
+    assert r["speedup_vs_tracik"] > 0
     json.dumps(r)

@@ -20,7 +20,7 @@ def bench_ik(
     seed: int = typer.Option(0, "--seed"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Incremental and global IK vs pytorch-kinematics' PseudoInverseIK."""
+    """Incremental and global IK vs pytorch-kinematics' PseudoInverseIK, global IK vs TRAC-IK (if installed)."""
     from tscli.bench.ik_bench import run_ik_bench
 
     r = run_ik_bench(batch=batch, global_poses=poses, baseline_global_poses=baseline_poses, seed=seed)
@@ -44,6 +44,43 @@ def bench_ik(
                   f"{b['solves_per_s']:,.0f} solves/s")
     console.print(t)
     console.print(f"incremental speedup vs PseudoInverseIK: [bold]{r['speedup_vs_pseudoinverse']:.1f}x[/]")
+    _print_tracik(r)
+
+
+def _num(value, fmt: str, none: str = "-") -> str:
+    return none if value is None else format(value, fmt)
+
+
+def _print_tracik(r: dict) -> None:
+    """The global IK vs TRAC-IK table of `bench ik`, or one line saying why TRAC-IK did not run."""
+    trac, glo, hs = r["tracik"], r["global"], r["hard_subset"]
+    if not trac["available"]:
+        console.print(f"TRAC-IK: not run: {trac['reason']}", markup=False, highlight=False, soft_wrap=True)
+        return
+    t = Table(title=f"global IK vs TRAC-IK {trac['version']} ({glo['poses_per_robot']} uniform poses per robot, "
+                    f"from zeros, 1 thread; TRAC-IK {trac['solve_type']}, timeout {trac['timeout_s'] * 1e3:g} ms, "
+                    f"eps {trac['eps']:g}; solved: our FK within 1e-4 m / 1e-3 rad, inside the limits)")
+    for col in ("robot", "solver", "solved", "solves/s", "median ms", "p99 ms", "hard poses", "hard solved",
+                "hard solves/s", "speedup"):
+        t.add_column(col, justify="right")
+    for name, ours in glo["per_robot"].items():
+        tr = trac["per_robot"][name]
+        oh, th = ours["hard"], tr["hard"]
+        t.add_row(name, "ours (batch)", f"{ours['solve_rate']:.2%}", f"{ours['solves_per_s']:,.0f}",
+                  f"{ours['ms_per_solve']:.3f} (mean)", "n/a", str(oh["poses"]), _num(oh["solve_rate"], ".2%"),
+                  _num(oh.get("solves_per_s_alone"), ",.0f") + " (alone)", f"{tr['speedup_vs_tracik']:.2f}x")
+        t.add_row("", "TRAC-IK", f"{tr['solve_rate']:.2%}", f"{tr['solves_per_s']:,.0f}", _num(tr["median_ms"], ".3f"),
+                  _num(tr["p99_ms"], ".3f"), str(th["poses"]), _num(th["solve_rate"], ".2%"),
+                  _num(th["solves_per_s"], ",.0f"), _num(tr["hard_speedup_vs_tracik"], ".2f", "-") + "x hard")
+    console.print(t)
+    console.print(f"hard: a joint within {hs['joint_limit_margin_deg']:g}° of a limit, J4/J6 axes within "
+                  f"{hs['wrist_axes_within_deg']:.3g}° of parallel (wrist), or the J4/J5 wrist point within "
+                  f"{hs['shoulder_radius_m'] * 100:g} cm of the J1 axis (shoulder); ours per pose is batch time / "
+                  f"poses (a pose's own time is not observable), 'alone': the hard poses as their own batch",
+                  highlight=False)
+    console.print(f"global speedup vs TRAC-IK: [bold]{r['speedup_vs_tracik']:.2f}x[/] wall clock, "
+                  f"{_num(r['cpu_speedup_vs_tracik'], '.2f')}x process CPU time (1-min load average "
+                  f"{r['load_average_1min']:.1f}; TRAC-IK's 5 ms timeout is wall clock)")
 
 
 @bench_app.command("collision")

@@ -39,9 +39,10 @@ def ik_command(
 ) -> None:
     """Solve inverse kinematics (random restarts, joint limits enforced) for target poses.
 
-    Exits 1 when a pose is not solved (the results are printed all the same), unless --allow-unsolved.
+    The poses are solved as one batch on one torch thread. Exits 1 when a pose is not solved (the
+    results are printed all the same), unless --allow-unsolved.
     """
-    from tscli.ik.user_poses import check_pose, read_pose_file, solve_poses  # torch: only when run
+    from tscli.ik.user_poses import check_pose, read_pose_file
 
     if (pose is None) == (poses is None):
         raise TaskspaceError("give exactly one of --pose X Y Z QX QY QZ QW or --poses FILE.json")
@@ -51,7 +52,7 @@ def ik_command(
     else:
         positions, quats = read_pose_file(poses)
     pack = get_pack(robot, robot_path or ())
-    solutions = solve_poses(pack, positions, quats, link=link, seed=seed)
+    solutions = _solve_one_thread(pack, positions, quats, link, seed)
     failed = sum(not s.converged for s in solutions)
     if as_json:
         print(json.dumps([s.to_json() for s in solutions], indent=2))
@@ -82,6 +83,25 @@ def ik_command(
                       + ("" if allow_unsolved else "; exit code 1 (--allow-unsolved: 0)"), highlight=False)
         if not allow_unsolved:
             raise typer.Exit(UNSOLVED_EXIT)
+
+
+def _solve_one_thread(pack, positions, quats, link, seed):
+    """`solve_poses` at 1 torch thread (the caller's thread count restored after).
+
+    The batched solve is hundreds of small torch ops, whose cost is per-op overhead: a second
+    thread only adds synchronisation, and with another job on the second core of the 2-core
+    development machine 1 000 poses took 4.2-4.9 s at 2 threads against 1.1-1.5 s at 1.
+    """
+    import torch
+
+    from tscli.ik.user_poses import solve_poses
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return solve_poses(pack, positions, quats, link=link, seed=seed)
+    finally:
+        torch.set_num_threads(previous)
 
 
 def register(app: typer.Typer) -> None:

@@ -3,7 +3,8 @@
 Pose file format: a JSON list of objects `{"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}`
 (metres, unit quaternion, in the robot's base frame). `read_pose_file` and `check_pose` raise
 `PoseInputError` naming the file, entry and field, and the fix. `solve_poses` runs the global IK
-in float64 and returns one `PoseSolution` per pose, in order.
+in float64 and returns one `PoseSolution` per pose, in order. torch and the solver are imported
+by `solve_poses` only, so reading and checking a pose file costs no torch import.
 """
 
 from __future__ import annotations
@@ -14,11 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-import torch
-
 from tscli.errors import TaskspaceError
-from tscli.ik.global_ik import GlobalIK
-from tscli.kinematics.kinematics import Kinematics
 
 QUAT_NORM_TOLERANCE = 1e-3
 FIELDS = ("position", "quat_xyzw")
@@ -121,6 +118,11 @@ def solve_poses(
     Raises a `TaskspaceError` naming the link and the valid ones when `link` is not below the
     base link.
     """
+    import torch
+
+    from tscli.ik.global_ik import GlobalIK
+    from tscli.kinematics.kinematics import Kinematics
+
     kin = Kinematics.from_pack(pack, tool_link=link, dtype=torch.float64)
     home = torch.tensor(pack.home, dtype=torch.float64)
     on_chain = [pack.joint_names.index(name) for name in kin.joint_names]
