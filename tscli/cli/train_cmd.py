@@ -6,14 +6,18 @@ import json
 from pathlib import Path
 from typing import Optional
 
+from typing import TYPE_CHECKING
+
 import typer
-from tscli.cli.console import make_console
 from rich.markup import escape
 from rich.syntax import Syntax
 from rich.table import Table
 
+from tscli.cli.console import make_console
 from tscli.errors import TaskspaceError
-from tscli.recipe import Recipe, dump_recipe, load_recipe, to_rsl_rl_config
+
+if TYPE_CHECKING:  # the recipe code imports torch and the env: loaded when a command runs
+    from tscli.recipe import Recipe
 
 console = make_console()
 
@@ -50,6 +54,8 @@ def _env_split(recipe: Recipe) -> str:
 
 
 def _print_dry_run(recipe: Recipe, source: Path) -> None:
+    from tscli.recipe import dump_recipe, to_rsl_rl_config
+
     console.print(f"[green]valid[/] recipe {escape(str(source))}", highlight=False)
     console.print(_summary(recipe))
     split = _env_split(recipe)
@@ -75,6 +81,8 @@ def train(
                                           help="Continue an interrupted run folder with its own recipe."),
 ) -> None:
     """Train a policy with rsl-rl PPO from a recipe (see docs/recipes.md)."""
+    from tscli.recipe import load_recipe
+
     overrides = list(set_ or [])
     if name is not None:
         overrides.append(f"run.name={json.dumps(name)}")
