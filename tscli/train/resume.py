@@ -34,14 +34,16 @@ class ResumePoint:
     Attributes:
         run_dir: the run folder.
         info: its run.json.
-        state: the loaded `checkpoints/latest.pt` (runner, env and RNG state).
+        state: the loaded newest checkpoint (runner, env and RNG state).
         iteration: the iteration the checkpoint was written after.
+        source: the file it was loaded from (`latest.pt`, or a newer `model_<N>.pt`).
     """
 
     run_dir: Path
     info: dict
     state: dict
     iteration: int
+    source: Path
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -134,8 +136,9 @@ def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
         raise TaskspaceError(f"{checkpoint}: no checkpoint to resume from (the run stopped before its first "
                              f"checkpoint); fix: start it again: taskspace train {run_dir / RECIPE_FILE}")
     state = load_checkpoint(checkpoint) if checkpoint.is_file() else None
+    source = checkpoint
     if numbered is not None and (state is None or _number(numbered) > int(state["infos"]["taskspace"]["iteration"])):
-        state = load_checkpoint(numbered)  # killed between model_<N>.pt and latest.pt
+        state, source = load_checkpoint(numbered), numbered  # killed between model_<N>.pt and latest.pt
     extra = state["infos"]["taskspace"]
     iteration = int(extra["iteration"])
     if iteration > recipe.num_iterations:
@@ -151,7 +154,7 @@ def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
                 f"{run_dir / RECIPE_FILE}: differs from the recipe its checkpoint was trained with ("
                 + "; ".join(changes) + "); fix: put those values back to resume, or start a new run from the "
                 f"edited recipe: taskspace train {run_dir / RECIPE_FILE}")
-    return ResumePoint(run_dir, info, state, iteration)
+    return ResumePoint(run_dir, info, state, iteration, source)
 
 
 def trim_metrics(path: Path, iteration: int) -> int:

@@ -32,6 +32,7 @@ from tscli.train.run_folder import (
     RECIPE_FILE,
     RUN_FILE,
     atomic_torch_save,
+    atomic_write_bytes,
     atomic_write_text,
     new_run_dir,
     provenance,
@@ -163,6 +164,8 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         info = point.info
         remove_partial_writes(run_dir)
         trim_metrics(run_dir / METRICS_FILE, point.iteration)
+        if point.source.name != LATEST_CHECKPOINT:  # latest.pt is the checkpoint the run continues from
+            atomic_write_bytes(run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT, point.source.read_bytes())
     else:
         run_dir = new_run_dir(Path(recipe.run.output_dir), name or recipe.run.name or
                               (recipe_path.stem if recipe_path else "run"))
