@@ -69,7 +69,8 @@ def eval_command(
                               "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
-    for notice in eval_recipe(choice.policy.recipe_path, settings.overrides).notices:
+    recipe = eval_recipe(choice.policy.recipe_path, settings.overrides)
+    for notice in recipe.notices:
         console.print(f"note: {escape(notice)}", style="yellow", highlight=False, soft_wrap=True)
     with Progress(TextColumn("{task.fields[robot]}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
@@ -87,7 +88,7 @@ def eval_command(
             progress.console.print(robot_table(result.robot_id, {**result.metrics}))
             progress.console.print(f"  {result.wall_time_s:.1f} s, {result.env_steps:,} env steps", style="dim")
 
-        doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result)
+        doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result, recipe)
     if save_run:
         for path in save_in_run(doc, run_dir):
             console.print(f"saved {escape(str(path))}", highlight=False)

@@ -22,9 +22,10 @@ from tscli.eval.json_text import dumps
 from tscli.eval.output import check_output_file
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.recipe_for_eval import eval_recipe
-from tscli.recipe.translate import MOVED_TO_EVAL
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
 from tscli.eval.settings import EvalSettings
+from tscli.recipe.schema import Recipe
+from tscli.recipe.translate import MOVED_TO_EVAL
 from tscli.robots.registry import Registry, discover
 from tscli.train.run_folder import atomic_write_text
 
@@ -44,16 +45,17 @@ def robot_json(result: RobotEval) -> dict:
 
 
 def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSettings, registry: Registry | None = None,
-             on_robot: RobotStart | None = None, on_progress=None, on_result=None) -> dict:
+             on_robot: RobotStart | None = None, on_progress=None, on_result=None, recipe: Recipe | None = None) -> dict:
     """Evaluate `policy` on each robot; return the eval JSON document (see the module docstring).
 
     Args:
         on_robot: called with the robot id before each robot.
         on_progress: (robot id, episodes done, episodes wanted), during each robot.
         on_result: called with each `RobotEval` when it is done.
+        recipe: `eval_recipe(policy.recipe_path, settings.overrides)` when the caller has it already.
     """
     registry = registry if registry is not None else discover()
-    recipe = eval_recipe(policy.recipe_path, settings.overrides)
+    recipe = recipe if recipe is not None else eval_recipe(policy.recipe_path, settings.overrides)
     recipe_label = str(policy.recipe_path) if policy.recipe_path else "<recipe defaults>"
     threads = settings.torch_threads or recipe.run.torch_threads
     previous_threads = torch.get_num_threads()

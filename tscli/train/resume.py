@@ -74,18 +74,14 @@ def recipe_changes(trained: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return changes
 
 
-def newest_numbered_checkpoint(run_dir: Path) -> Path | None:
-    """The `model_<N>.pt` with the largest N, or None."""
+def newest_numbered_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
+    """(N, path) of the `model_<N>.pt` with the largest N, or None."""
     numbered = []
     for path in (run_dir / CHECKPOINT_DIR).glob("model_*.pt"):
         match = re.fullmatch(r"model_(\d+)\.pt", path.name)
         if match:
             numbered.append((int(match.group(1)), path))
-    return max(numbered)[1] if numbered else None
-
-
-def _number(path: Path) -> int:
-    return int(re.fullmatch(r"model_(\d+)\.pt", path.name).group(1))
+    return max(numbered) if numbered else None
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -93,7 +89,8 @@ def load_checkpoint(path: Path) -> dict:
     try:
         state = torch.load(path, weights_only=False, map_location="cpu")
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, OSError ... on damage
-        newest = newest_numbered_checkpoint(path.parent.parent)
+        numbered = newest_numbered_checkpoint(path.parent.parent)
+        newest = numbered[1] if numbered else None
         fix = (f"copy the last good checkpoint over it (e.g. cp {newest} {path})" if newest and newest != path
                else "the run cannot be continued; start a new run from its recipe.toml")
         raise TaskspaceError(f"{path}: not a readable checkpoint ({type(exc).__name__}); fix: {fix}") from None
@@ -137,8 +134,8 @@ def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
                              f"checkpoint); fix: start it again: taskspace train {run_dir / RECIPE_FILE}")
     state = load_checkpoint(checkpoint) if checkpoint.is_file() else None
     source = checkpoint
-    if numbered is not None and (state is None or _number(numbered) > int(state["infos"]["taskspace"]["iteration"])):
-        state, source = load_checkpoint(numbered), numbered  # killed between model_<N>.pt and latest.pt
+    if numbered is not None and (state is None or numbered[0] > int(state["infos"]["taskspace"]["iteration"])):
+        state, source = load_checkpoint(numbered[1]), numbered[1]  # killed between model_<N>.pt and latest.pt
     extra = state["infos"]["taskspace"]
     iteration = int(extra["iteration"])
     if iteration > recipe.num_iterations:
@@ -165,8 +162,9 @@ def trim_metrics(path: Path, iteration: int) -> int:
     """
     if not path.is_file():
         return 0
+    data = path.read_bytes()
     kept, dropped = [], 0
-    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+    for line in data.decode("utf-8", errors="replace").splitlines():
         try:
             record = json.loads(line)
             keep = isinstance(record, dict) and int(record.get("iteration", 0)) <= iteration
@@ -176,7 +174,7 @@ def trim_metrics(path: Path, iteration: int) -> int:
             kept.append(line)
         else:
             dropped += 1
-    if dropped or not path.read_bytes().endswith(b"\n") and kept:
+    if dropped or not data.endswith(b"\n") and kept:
         atomic_write_text(path, "".join(line + "\n" for line in kept))
     return dropped
 
