@@ -116,7 +116,12 @@ class ReachEnv(VecEnv):
         metrics: finished-episode statistics per robot.
     """
 
-    def __init__(self, cfg: EnvConfig, packs: list[RobotPack], device: str = "cpu"):
+    def __init__(self, cfg: EnvConfig, packs: list[RobotPack], device: str = "cpu",
+                 robots: list[RobotRuntime] | None = None):
+        """Args:
+            robots: prebuilt robot runtimes, one per pack, over the env slices `split_envs` gives
+                (a process cell's floor and tool); None: built from cfg.
+        """
         if len(packs) != len(cfg.robots):
             raise TaskspaceError("ReachEnv: one pack per entry of env.robots is needed")
         self.cfg = cfg
@@ -126,11 +131,12 @@ class ReachEnv(VecEnv):
         self.max_episode_length = cfg.episode_length
         self.generator = torch.Generator().manual_seed(cfg.seed)
         counts = split_envs(cfg.num_envs, len(packs), cfg.robot_weights)
-        self.robots: list[RobotRuntime] = []
-        start = 0
-        for pack, n in zip(packs, counts):
-            self.robots.append(RobotRuntime.build(pack, slice(start, start + n), cfg))
-            start += n
+        bounds = [(sum(counts[:i]), sum(counts[:i + 1])) for i in range(len(counts))]
+        if robots is None:
+            robots = [RobotRuntime.build(pack, slice(a, b), cfg) for pack, (a, b) in zip(packs, bounds)]
+        elif [(r.envs.start, r.envs.stop) for r in robots] != bounds:
+            raise TaskspaceError(f"ReachEnv: prebuilt robots must cover the env slices {bounds}")
+        self.robots: list[RobotRuntime] = list(robots)
         self.pools: list[ScenePool] = [build_pool(r, cfg.targets, self.generator) for r in self.robots]
         B = self.num_envs
         self.n_max = max(r.kinematics.dof for r in self.robots)
@@ -194,7 +200,14 @@ class ReachEnv(VecEnv):
 
     # ------------------------------------------------------------------ resets
     def _reset_envs(self, mask: torch.Tensor) -> None:
-        """Draw new scenes for the envs where mask (B,) is True."""
+        """Draw new scenes for the envs where mask (B,) is True and start their episodes."""
+        self._draw_scenes(mask)
+        if mask.any():
+            self.action.reset(self, mask.nonzero().flatten())
+        self._start_episodes(mask)
+
+    def _draw_scenes(self, mask: torch.Tensor) -> None:
+        """Start joints, target and obstacles of the envs where mask (B,) is True."""
         for i, robot in enumerate(self.robots):
             local = mask[robot.envs].nonzero().flatten()
             if local.numel() == 0:
@@ -214,8 +227,9 @@ class ReachEnv(VecEnv):
                 getattr(self.obstacles, name)[ids] = getattr(obstacles, name)
             if self.cfg.scene_diagnostics:
                 self.joint_path_blocked[ids] = joint_path_blocked(robot, start_q, target_q, obstacles)
-        if mask.any():
-            self.action.reset(self, mask.nonzero().flatten())
+
+    def _start_episodes(self, mask: torch.Tensor) -> None:
+        """Zero the per-episode state of the envs where mask (B,) is True (their scene is set)."""
         self.previous_action[mask] = 0.0
         self.previous_step[mask] = 0.0
         self.events[mask] = 0.0
