@@ -47,7 +47,9 @@ class RobotRuntime:
     workspace_hi: torch.Tensor
 
     @staticmethod
-    def build(pack: RobotPack, envs: slice, cfg: EnvConfig) -> "RobotRuntime":
+    def build(pack: RobotPack, envs: slice, cfg: EnvConfig, tool: ToolGeometry | None = None) -> "RobotRuntime":
+        """The robot's runtime for the envs `envs`; `tool`: its tool geometry instead of the
+        capsule of cfg.tool."""
         kin = Kinematics.from_pack(pack, dtype=torch.float32)
         reach = pack.datasheet.reach_measured_m or pack.datasheet.reach_m
         ws = cfg.workspace
@@ -56,7 +58,7 @@ class RobotRuntime:
         feas = FeasibilityConfig(workspace_lo=lo, workspace_hi=hi, floor_z=ws.floor_z_m,
                                  ik_position_tol=cfg.ik_tolerance_m,
                                  ik_angle_tol=math.radians(cfg.ik_tolerance_deg))
-        tool = ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
+        tool = tool or ToolGeometry.default(cfg.tool.length_m, cfg.tool.radius_m)
         collision = CollisionModel.from_pack(pack, kin.link_names, tool=tool, config=feas)
         scene = dataclasses.replace(collision, config=dataclasses.replace(
             feas, distance_cutoff=min(feas.distance_cutoff, cfg.obstacles.clearance_m)))

@@ -27,12 +27,15 @@ class PolicyRuntime:
 
     Attributes:
         env: the env it drives. safety_filter, stall_handover: the layers, or None when off.
+        policy_commanded: (B,) bool, the last step was the policy's own: not handed over, not
+            replaced by the safety filter, not rejected as infeasible.
     """
 
     def __init__(self, env: ReachEnv, cfg: EvalConfig):
         self.env = env
         self.stall_handover = StallHandover(env, cfg) if cfg.stall_handover else None
         self.safety_filter = SafetyFilter(env) if cfg.safety_filter else None
+        self.policy_commanded = torch.zeros(env.num_envs, dtype=torch.bool)
 
     @property
     def layers(self) -> list:
@@ -46,8 +49,11 @@ class PolicyRuntime:
         env = self.env
         share = self.stall_handover.policy_share(env) if self.stall_handover is not None else None
         move = env.solve(env.plan(actions, policy_share=share))
+        own = torch.ones(env.num_envs, dtype=torch.bool) if share is None else share > 0
         if self.safety_filter is not None:
             move = self.safety_filter.filter(env, move)
+            own = own & ~self.safety_filter.replaced
+        self.policy_commanded = own & ~move.events[:, :5].any(dim=1)
         result = env.finish(move, episode_flags={layer.name: layer.flags() for layer in self.layers})
         for layer in self.layers:
             layer.episodes_ended(env, result[2])

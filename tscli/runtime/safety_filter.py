@@ -69,17 +69,20 @@ class SafetyFilter:
 
     Attributes:
         stepped_in: (B,) bool, the filter replaced a step in the env's current episode.
+        replaced: (B,) bool, it replaced the step of the last `filter` call.
     """
 
     name = "safety_filter"
 
     def __init__(self, env: ReachEnv):
         self.stepped_in = torch.zeros(env.num_envs, dtype=torch.bool)
+        self.replaced = torch.zeros(env.num_envs, dtype=torch.bool)
 
     def filter(self, env: ReachEnv, move: StepMove) -> StepMove:
         """The move with each infeasible step that has a feasible probe step within 90° replaced by
         it (re-checked); unchanged in dynamic mode (a tracked robot has already moved) or where the
         probes were not computed for the current state."""
+        self.replaced = torch.zeros(env.num_envs, dtype=torch.bool)
         if env.dynamics is not None or not env.probes_match_state:
             return move
         infeasible = move.events[:, :5].any(dim=1)
@@ -98,6 +101,7 @@ class SafetyFilter:
         with env.times.stage("feasibility"):
             _, report, tool, events = env._check(joints, position_error, angle_error)
         self.stepped_in |= use
+        self.replaced = use
         new_plan = StepPlan(plan.applied, torch.where(use[:, None], fallback.step, plan.step),
                             torch.where(use[:, None, None], fallback.pose, plan.commanded), plan.warm_start)
         return StepMove(new_plan, joints, position_error, angle_error, report, tool, events)

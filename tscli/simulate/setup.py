@@ -1,0 +1,143 @@
+"""One robot standing in one cell: everything a controller needs, in the robot's base frame.
+
+    setup = robot_setup(process, pack, placement, env_cfg)
+    setup.tcp_poses(q)            # (B, n) → (B, 4, 4) TCP poses in the base frame
+    setup.check(q)                # feasibility against the cell (floor, obstacles, tool, self)
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from tscli.collision.obstacles import Obstacles
+from tscli.collision.report import FeasibilityReport
+from tscli.env.config import EnvConfig
+from tscli.env.robot_runtime import RobotRuntime
+from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations_np import quat_to_matrix
+from tscli.robots.pack import RobotPack
+
+
+class SimulationError(TaskspaceError):
+    """A process cannot be simulated as given (robot, start joints, policy)."""
+
+
+@dataclass
+class SimTarget:
+    """One target of the process, for one robot.
+
+    Attributes:
+        name: the target's name. index: its position in the process.
+        tcp_world: (4, 4) the TCP pose asked for, in the cell frame.
+        tcp_base: (4, 4) float32 the same pose in the robot's base frame.
+        tool_base: (4, 4) float32 the tool-link pose that puts the TCP there (base frame).
+        tolerance_m, tolerance_rad: how close the TCP must get.
+        dwell_s: time spent at the target once reached. motion: "free" or "linear".
+    """
+
+    name: str
+    index: int
+    tcp_world: np.ndarray
+    tcp_base: torch.Tensor
+    tool_base: torch.Tensor
+    tolerance_m: float
+    tolerance_rad: float
+    dwell_s: float
+    motion: str
+
+
+@dataclass
+class RobotSetup:
+    """A robot placed in a cell.
+
+    Attributes:
+        pack: the robot pack. robot: its runtime with the cell's floor and tool.
+        base_pose: (4, 4) float64 cell ← base. tcp: (4, 4) float32 tool link ← TCP.
+        obstacles: (1, K) the cell's obstacles in the base frame. obstacle_names: (K,) their names.
+        start_q: (n,) float32 start joints. targets: the process's targets.
+        control_period_s: the time of one control step (the env's).
+    """
+
+    pack: RobotPack
+    robot: RobotRuntime
+    base_pose: np.ndarray
+    tcp: torch.Tensor
+    obstacles: Obstacles
+    obstacle_names: list[str]
+    start_q: torch.Tensor
+    targets: list[SimTarget]
+    control_period_s: float
+
+    @property
+    def dof(self) -> int:
+        return self.robot.kinematics.dof
+
+    @property
+    def velocity(self) -> torch.Tensor:
+        """(n,) joint velocity limits."""
+        return self.robot.kinematics.velocity
+
+    def tcp_poses(self, q: torch.Tensor) -> torch.Tensor:
+        """(B, n) joints → (B, 4, 4) TCP poses in the base frame."""
+        return self.robot.kinematics.fk(q.to(torch.float32)) @ self.tcp
+
+    def to_world(self, poses: torch.Tensor) -> np.ndarray:
+        """(B, 4, 4) base-frame poses → (B, 4, 4) float64 cell-frame poses."""
+        return self.base_pose[None] @ poses.double().numpy()
+
+    def check(self, q: torch.Tensor) -> FeasibilityReport:
+        """Feasibility of configurations q (B, n) in the cell (obstacle distances exact everywhere)."""
+        q = q.to(torch.float32)
+        return self.robot.check(q, self.obstacles.expand(q.shape[0]))[0]
+
+
+def blocked(report: FeasibilityReport) -> torch.Tensor:
+    """(B,) bool: a configuration the process may not pass through: self, obstacle or tool
+    collision, below the floor, outside the joint limits (the workspace box is not a rule here)."""
+    return (report.self_collision | report.obstacle_collision | report.tool_collision | report.floor_violation
+            | report.joint_limit_violation)
+
+
+def robot_runtime(pack: RobotPack, env_cfg: EnvConfig, floor_z_m: float, tool=None) -> RobotRuntime:
+    """The robot's runtime for one env with the cell's floor (base frame) and tool geometry."""
+    cfg = copy.deepcopy(env_cfg)
+    cfg.workspace.floor_z_m = float(floor_z_m)
+    return RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
+
+
+def start_joints(pack: RobotPack, degrees: tuple[float, ...] | None, where: str) -> torch.Tensor:
+    """(n,) the start joints: `start_joints_deg` or the pack's home; SimulationError on a wrong
+    count or joints outside the limits."""
+    if degrees is None or len(degrees) == 0:
+        return torch.tensor(pack.home, dtype=torch.float32)
+    if len(degrees) != pack.dof:
+        raise SimulationError(f"{where}: start_joints_deg has {len(degrees)} values, robot {pack.id} has "
+                              f"{pack.dof} joints ({', '.join(pack.joint_names)}); fix: give {pack.dof} angles "
+                              f"in degrees or leave it out (the pack's home)")
+    q = [math.radians(d) for d in degrees]
+    for name, value, lo, hi in zip(pack.joint_names, q, pack.lower, pack.upper):
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise SimulationError(f"{where}: start_joints_deg: joint {name} = {math.degrees(value):.2f}° is outside "
+                                  f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]; fix: a value inside the limits")
+    return torch.tensor(q, dtype=torch.float32)
+
+
+def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray) -> list[SimTarget]:
+    """The process targets (position_m, quat_xyzw, tolerances, ...) in a robot's base frame."""
+    base_inv = np.linalg.inv(base_pose)
+    tcp_inv = np.linalg.inv(tcp)
+    out = []
+    for i, t in enumerate(targets):
+        world = np.eye(4)
+        world[:3, :3] = quat_to_matrix(t.quat_xyzw)
+        world[:3, 3] = t.position_m
+        in_base = base_inv @ world
+        out.append(SimTarget(t.name, i, world, torch.tensor(in_base, dtype=torch.float32),
+                             torch.tensor(in_base @ tcp_inv, dtype=torch.float32), float(t.tolerance_m),
+                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion))
+    return out

@@ -1,0 +1,79 @@
+"""Per target of a process: its collision-free IK solutions, or why there are none.
+
+    solutions = target_solutions(setup, generator)   # one TargetIK per target
+    solutions[i].reason     # None, "unreachable" or "no_collision_free_ik"
+    nearest(solutions[i].joints, q, setup.velocity)  # the solution quickest to reach from q
+
+A global IK (random restarts, `tscli.ik.global_ik`) runs `seeds` times per target, all targets in
+one batch; converged solutions (always inside the joint limits) are de-duplicated and checked
+against the cell (self, obstacles, tool, floor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from tscli.ik.global_ik import GlobalIK
+from tscli.simulate.setup import RobotSetup, blocked
+
+UNREACHABLE = "unreachable"
+NO_COLLISION_FREE_IK = "no_collision_free_ik"
+
+
+@dataclass
+class TargetIK:
+    """The IK solutions of one target.
+
+    Attributes:
+        joints: (S, n) distinct collision-free solutions (S may be 0).
+        found: solutions within the joint limits before the collision check.
+        reason: None when S > 0, else UNREACHABLE (no solution at all) or NO_COLLISION_FREE_IK.
+    """
+
+    joints: torch.Tensor
+    found: int
+    reason: str | None
+
+
+def target_solutions(setup: RobotSetup, generator: torch.Generator, seeds: int = 32,
+                     joint_tolerance_rad: float = 1e-3) -> list[TargetIK]:
+    """The collision-free IK solutions of every target of `setup` (see the module docstring)."""
+    if not setup.targets:
+        return []
+    kin = setup.robot.kinematics
+    poses = torch.stack([t.tool_base for t in setup.targets])  # (T, 4, 4)
+    T = poses.shape[0]
+    result = GlobalIK(kin).solve(poses.repeat_interleave(seeds, 0), generator=generator)
+    free = ~blocked(setup.check(result.joints))
+    out = []
+    for t in range(T):
+        rows = slice(t * seeds, (t + 1) * seeds)
+        ok = result.converged[rows]
+        q = result.joints[rows][ok]
+        q_free = distinct(q[free[rows][ok]], joint_tolerance_rad)
+        found = int(distinct(q, joint_tolerance_rad).shape[0])
+        reason = None if q_free.shape[0] else (UNREACHABLE if found == 0 else NO_COLLISION_FREE_IK)
+        out.append(TargetIK(q_free, found, reason))
+    return out
+
+
+def distinct(q: torch.Tensor, tolerance: float) -> torch.Tensor:
+    """The rows of q (S, n) that differ from every earlier row by more than `tolerance` in some joint."""
+    keep: list[int] = []
+    for i in range(q.shape[0]):
+        if all((q[i] - q[j]).abs().max() > tolerance for j in keep):
+            keep.append(i)
+    return q[keep]
+
+
+def motion_time(q_from: torch.Tensor, q_to: torch.Tensor, velocity: torch.Tensor) -> torch.Tensor:
+    """(S,) seconds of synchronous joint motion q_from (n,) → each row of q_to (S, n): the slowest
+    joint at its velocity limit."""
+    return ((q_to - q_from[None]).abs() / velocity[None]).amax(dim=1)
+
+
+def nearest(solutions: torch.Tensor, q: torch.Tensor, velocity: torch.Tensor) -> torch.Tensor:
+    """(n,) the solution (S ≥ 1, n) reached quickest from q (n,) by synchronous joint motion."""
+    return solutions[int(motion_time(q, solutions, velocity).argmin())]
