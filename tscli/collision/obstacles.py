@@ -117,6 +117,25 @@ class Obstacles:
                 valid[b, i] = True
         return Obstacles(kind.to(device), pose.to(device, dtype), size.to(device, dtype), valid.to(device))
 
+    @staticmethod
+    def cat(parts: Sequence["Obstacles"], count: int | None = None) -> "Obstacles":
+        """The batches of `parts` one after another, each padded with unused slots to K = count
+        (default: the largest K of the parts)."""
+        k = max(p.count for p in parts) if count is None else count
+
+        def pad(p: "Obstacles") -> "Obstacles":
+            extra = k - p.count
+            if extra == 0:
+                return p
+            fill = Obstacles.empty(p.batch, p.kind.device, p.pose.dtype)
+            eye = torch.eye(4, dtype=p.pose.dtype, device=p.pose.device).expand(p.batch, extra, 4, 4)
+            return Obstacles(torch.cat([p.kind, fill.kind.new_zeros(p.batch, extra)], 1),
+                             torch.cat([p.pose, eye], 1), torch.cat([p.size, p.size.new_zeros(p.batch, extra, 3)], 1),
+                             torch.cat([p.valid, p.valid.new_zeros(p.batch, extra)], 1))
+
+        padded = [pad(p) for p in parts]
+        return Obstacles(*(torch.cat([getattr(p, name) for p in padded]) for name in ("kind", "pose", "size", "valid")))
+
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> "Obstacles":
         """A copy on another device / float dtype."""
         return Obstacles(

@@ -181,8 +181,11 @@ def tcp_reached(setup: RobotSetup, q: torch.Tensor, index: int) -> bool:
     return float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad
 
 
-def run_policy(setup: RobotSetup, solutions: list[TargetIK], policy, recipe, seed: int = 0) -> list[SegmentRun]:
-    """The policy controller: the policy on a `CellEnv` through the recipe's runtime layers.
+def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
+               seed: int = 0) -> list[list[SegmentRun]]:
+    """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
+    stepped together through the recipe's runtime layers (one batched step costs about what one
+    env's does). The segment runs of each setup, in order.
 
     A free segment is one episode towards the target (at most the recipe's episode length in
     steps); a linear one of W waypoints gives the policy the Cartesian waypoints (`line_poses`)
@@ -190,50 +193,94 @@ def run_policy(setup: RobotSetup, solutions: list[TargetIK], policy, recipe, see
     in all.
 
     Args:
+        solutions: per setup, the `TargetIK` of each target.
         policy: a `tscli.eval.policy.LoadedPolicy`. recipe: the policy's `Recipe`.
     """
     from tscli.runtime.runtime import PolicyRuntime
     from tscli.simulate.cell_env import CellEnv
 
-    env = CellEnv(recipe.env, setup, seed)
+    env = CellEnv(recipe.env, setups, seed)
     env.total_steps = policy.trained_steps if policy.trained_steps is not None else recipe.total_steps
     runtime = PolicyRuntime(env, recipe.eval)
-    n = setup.dof
-    tcp_inv = torch.linalg.inv(setup.tcp)
-    limit = env.max_episode_length
-    q, runs = setup.start_q.clone(), []
+    runs: list[list[SegmentRun]] = [[] for _ in setups]
+    lanes = [_Lane(s, sol, env.max_episode_length) for s, sol in zip(setups, solutions)]
     with torch.inference_mode():
-        for i, target in enumerate(setup.targets):
-            if solutions[i].reason is not None:
-                runs.append(SegmentRun(i, _empty(setup), solutions[i].reason))
-                continue
-            if target.motion == "linear":
-                goals = line_poses(setup.tcp_poses(q[None])[0], target.tcp_base)
-            else:
-                goals = target.tcp_base[None]
-            rows, own, reached_goals = [], [], 0
-            budget = limit if goals.shape[0] == 1 else limit + 2 * goals.shape[0]
-            for k, goal in enumerate(goals):
-                last = k == goals.shape[0] - 1
-                env.place(goal @ tcp_inv, nearest(solutions[i].joints, q, setup.velocity) if last else None)
-                while len(rows) < budget:
-                    obs = runtime.get_observations()["policy"]
-                    runtime.step(policy.act(obs))
-                    q = env.q[0, :n].clone()
-                    rows.append(q)
-                    own.append(bool(runtime.policy_commanded[0]))
-                    if _within(setup, q, goal, target):
-                        reached_goals += 1
-                        break
+        _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
+        while any(lane.active for lane in lanes):
+            runtime.step(policy.act(runtime.get_observations()["policy"]))
+            placing = []
+            for i, lane in enumerate(lanes):
+                if lane.active:
+                    placing.append(lane.after_step(env.q[i, :lane.setup.dof].clone(),
+                                                   bool(runtime.policy_commanded[i]), runs[i]))
                 else:
-                    break
-            failure = None
-            if reached_goals < goals.shape[0]:
-                failure = LINEAR_PATH_BLOCKED if target.motion == "linear" else TIMEOUT
-            runs.append(SegmentRun(i, torch.stack(rows) if rows else _empty(setup), failure,
-                                   reached_goals / goals.shape[0] if target.motion == "linear" else None,
-                                   torch.tensor(own, dtype=torch.bool)))
+                    placing.append(None)
+            _place(env, lanes, placing)
     return runs
+
+
+def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tensor | None] | None]) -> None:
+    """Place the new goals (tool-link pose, joint goal) of the lanes that have one, in one call."""
+    ids = [i for i, g in enumerate(goals) if g is not None]
+    if ids:
+        env.place(torch.tensor(ids), torch.stack([goals[i][0] for i in ids]), [goals[i][1] for i in ids])
+
+
+class _Lane:
+    """The policy controller's progress through the targets of one setup (one env)."""
+
+    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int):
+        self.setup, self.solutions, self.episode_length = setup, solutions, episode_length
+        self.tcp_inv = torch.linalg.inv(setup.tcp)
+        self.q = setup.start_q.clone()
+        self.index = -1
+        self.active = True
+
+    def next_segment(self, runs: list[SegmentRun]) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+        """Move on to the next target with IK solutions (recording skipped ones); its first goal,
+        or None when the process is done."""
+        while True:
+            self.index += 1
+            if self.index >= len(self.setup.targets):
+                self.active = False
+                return None
+            if self.solutions[self.index].reason is None:
+                break
+            runs.append(SegmentRun(self.index, _empty(self.setup), self.solutions[self.index].reason))
+        target = self.setup.targets[self.index]
+        if target.motion == "linear":
+            self.goals = line_poses(self.setup.tcp_poses(self.q[None])[0], target.tcp_base)
+        else:
+            self.goals = target.tcp_base[None]
+        W = self.goals.shape[0]
+        self.budget = self.episode_length if W == 1 else self.episode_length + 2 * W
+        self.k, self.rows, self.own = 0, [], []
+        return self._goal()
+
+    def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        last = self.k == self.goals.shape[0] - 1
+        joints = nearest(self.solutions[self.index].joints, self.q, self.setup.velocity) if last else None
+        return self.goals[self.k] @ self.tcp_inv, joints
+
+    def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]
+                   ) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+        """Record a step; the next goal to place when this one was reached or the budget is spent."""
+        self.q = q
+        self.rows.append(q)
+        self.own.append(own)
+        target = self.setup.targets[self.index]
+        if _within(self.setup, q, self.goals[self.k], target):
+            self.k += 1
+            if self.k < self.goals.shape[0]:
+                return self._goal()
+        elif len(self.rows) < self.budget:
+            return None
+        W = self.goals.shape[0]
+        failure = None if self.k == W else (LINEAR_PATH_BLOCKED if target.motion == "linear" else TIMEOUT)
+        runs.append(SegmentRun(self.index, torch.stack(self.rows), failure,
+                               self.k / W if target.motion == "linear" else None,
+                               torch.tensor(self.own, dtype=torch.bool)))
+        return self.next_segment(runs)
 
 
 def _within(setup: RobotSetup, q: torch.Tensor, tcp_goal: torch.Tensor, target) -> bool:

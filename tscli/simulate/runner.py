@@ -170,6 +170,9 @@ def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=N
              planner_cfg=None, seed: int = 0, on_progress: ProgressCallback | None = None) -> SimulationResult:
     """Run every controller on every robot setup (see the module docstring).
 
+    The policy controller runs all setups in one batch (`run_policy`): its `wall_time_s` is the
+    batch's, with `batched_with` the number of setups in it.
+
     Args:
         policy, recipe: the `LoadedPolicy` and its `Recipe` (needed for the policy controller).
         planner_cfg: `tscli.simulate.planner.PlannerConfig` (default: its defaults, seeded with `seed`).
@@ -178,24 +181,32 @@ def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=N
     for setup in setups:
         started = time.perf_counter()
         solutions = target_solutions(setup, torch.Generator().manual_seed(seed))
-        result = RobotResult(setup, solutions, time.perf_counter() - started)
-        for name in controllers:
+        robots[setup.pack.id] = RobotResult(setup, solutions, time.perf_counter() - started)
+    for name in controllers:
+        if name == "policy":
+            started = time.perf_counter()
+            batch = run_policy(setups, [r.solutions for r in robots.values()], policy, recipe, seed)
+            wall = time.perf_counter() - started
+            for (rid, r), runs in zip(robots.items(), batch):
+                r.controllers[name] = evaluate_runs(r.setup, runs, wall, name)
+                r.controllers[name].summary["batched_with"] = len(setups)
+                if on_progress:
+                    on_progress(rid, name)
+            continue
+        for rid, r in robots.items():
             started = time.perf_counter()
             if name == "joint_path":
-                runs = run_joint_path(setup, solutions)
+                runs = run_joint_path(r.setup, r.solutions)
             elif name == "planner":
                 if planner_cfg is None:
                     from tscli.simulate.planner import PlannerConfig
                     planner_cfg = PlannerConfig(seed=seed)
-                runs = run_planner(setup, solutions, planner_cfg)
-            elif name == "policy":
-                runs = run_policy(setup, solutions, policy, recipe, seed)
+                runs = run_planner(r.setup, r.solutions, planner_cfg)
             else:
                 raise ValueError(f"unknown controller {name!r}")
-            result.controllers[name] = evaluate_runs(setup, runs, time.perf_counter() - started, name)
+            r.controllers[name] = evaluate_runs(r.setup, runs, time.perf_counter() - started, name)
             if on_progress:
-                on_progress(setup.pack.id, name)
-        robots[setup.pack.id] = result
+                on_progress(rid, name)
     return SimulationResult(process, robots)
 
 
