@@ -83,7 +83,7 @@ class SimulationResult:
                 entry = dict(c.summary)
                 entry["trajectory_csv"] = (csv_names or {}).get((rid, name))
                 controllers[name] = entry
-            robots[rid] = {"base_pose": {"position_m": [float(v) for v in position],
+            robots[rid] = {"robot": r.setup.pack.id, "base_pose": {"position_m": [float(v) for v in position],
                                          "quat_xyzw": list(matrix_to_quat(r.setup.base_pose[:3, :3]))},
                            "ik_time_s": r.ik_time_s,
                            "target_ik": [{"target": t.name, "solutions": int(s.joints.shape[0]),
@@ -167,7 +167,8 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
 
 
 def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=None, recipe=None,
-             planner_cfg=None, seed: int = 0, on_progress: ProgressCallback | None = None) -> SimulationResult:
+             planner_cfg=None, seed: int = 0, on_progress: ProgressCallback | None = None,
+             labels: list[str] | None = None) -> SimulationResult:
     """Run every controller on every robot setup (see the module docstring).
 
     The policy controller runs all setups in one batch (`run_policy`): its `wall_time_s` is the
@@ -176,12 +177,13 @@ def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=N
     Args:
         policy, recipe: the `LoadedPolicy` and its `Recipe` (needed for the policy controller).
         planner_cfg: `tscli.simulate.planner.PlannerConfig` (default: its defaults, seeded with `seed`).
+        labels: the key of each setup in the result (default: its robot id).
     """
     robots: dict[str, RobotResult] = {}
-    for setup in setups:
+    for label, setup in zip(labels or [s.pack.id for s in setups], setups):
         started = time.perf_counter()
         solutions = target_solutions(setup, torch.Generator().manual_seed(seed))
-        robots[setup.pack.id] = RobotResult(setup, solutions, time.perf_counter() - started)
+        robots[label] = RobotResult(setup, solutions, time.perf_counter() - started)
     for name in controllers:
         if name == "policy":
             started = time.perf_counter()

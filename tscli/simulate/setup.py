@@ -141,3 +141,47 @@ def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray) -> list[SimTar
                              torch.tensor(in_base @ tcp_inv, dtype=torch.float32), float(t.tolerance_m),
                              math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion))
     return out
+
+
+def placements(process, robot_option: str | None, registry_ids: list[str]) -> list:
+    """The robots to simulate and where they stand: `--robot ID,ID|all` (placed where the file's
+    [[robots]] puts them, else at the origin), or the file's [[robots]], or every registered
+    robot at the origin."""
+    from tscli.simulate.process import RobotPlacement
+
+    listed = {r.id: r for r in process.robots}
+    if robot_option is None:
+        if process.robots:
+            return list(process.robots)
+        ids = registry_ids
+    elif robot_option == "all":
+        ids = registry_ids
+    else:
+        ids = [r.strip() for r in robot_option.split(",") if r.strip()]
+    return [listed.get(rid, RobotPlacement(id=rid)) for rid in ids]
+
+
+def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cfg: EnvConfig,
+                 base_poses: list[np.ndarray] | None = None) -> list[RobotSetup]:
+    """One `RobotSetup` per placement (packs in the same order).
+
+    Args:
+        env_cfg: the policy recipe's env config (tool default, IK tolerances, control period).
+        base_poses: (4, 4) cell ← base per placement instead of the placements' own (`--place`).
+    """
+    from tscli.simulate.cell import base_pose, cell_primitives, floor_in_base, obstacles_in_base
+    from tscli.simulate.tool import tcp_offset, tool_geometry
+
+    primitives = cell_primitives(process)
+    tcp = tcp_offset(process.tool)
+    out = []
+    for i, (pack, placement) in enumerate(zip(packs, robot_placements)):
+        where = f"{process.source}: robots[{i}] ({pack.id})"
+        pose = base_poses[i] if base_poses is not None else base_pose(placement)
+        tool = tool_geometry(process.tool, env_cfg.tool) if process.tool is not None else None
+        robot = robot_runtime(pack, env_cfg, floor_in_base(process.floor_z_m, pose), tool)
+        out.append(RobotSetup(pack, robot, pose, torch.tensor(tcp, dtype=torch.float32),
+                              obstacles_in_base(primitives, pose), [p.name for p in primitives],
+                              start_joints(pack, placement.start_joints_deg, where),
+                              make_targets(process.targets, pose, tcp), env_cfg.control_period_s))
+    return out

@@ -1,0 +1,129 @@
+"""`taskspace simulate CELL.toml [--robot ID|all] [--controller policy|joint_path|planner|all] [-o OUT] ...`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from tscli.cli.console import make_console
+from tscli.cli.options import seed_option
+
+console = make_console()
+
+CONTROLLER_CHOICES = ("policy", "joint_path", "planner")
+
+
+def controller_list(value: str) -> list[str]:
+    from tscli.simulate.setup import SimulationError
+
+    if value == "all":
+        return list(CONTROLLER_CHOICES)
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    for name in names:
+        if name not in CONTROLLER_CHOICES:
+            raise SimulationError(f"--controller {value}: unknown controller {name!r}; fix: one or more of "
+                                  f"{', '.join(CONTROLLER_CHOICES)} (comma-separated) or all")
+    return names
+
+
+def fit_table(doc: dict) -> Table:
+    """The robot-fit table: robots ranked by targets reached, then cycle time, per controller."""
+    from tscli.simulate.report import ranked_rows
+
+    table = Table(title=f"robot fit: {doc['cell']['name']}", title_justify="left")
+    for col in ("controller", "robot", "reached", "cycle time", "path", "min clearance", "collisions", "policy share",
+                "wall"):
+        table.add_column(col, justify="left" if col in ("controller", "robot") else "right")
+    for row in ranked_rows(doc):
+        table.add_row(*row)
+    return table
+
+
+def simulate_command(
+    cell: Path = typer.Argument(..., metavar="CELL.toml", help="The process file (cell, robots, targets, tool)."),
+    robot: Optional[str] = typer.Option(None, "--robot", metavar="ID|all",
+                                        help="Robot id(s), comma-separated, or 'all'; overrides the file's [[robots]] "
+                                             "(robots it does not list stand at the origin)."),
+    controller: str = typer.Option("all", "--controller", metavar="policy|joint_path|planner|all",
+                                   help="Controller(s), comma-separated, or 'all'."),
+    run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robots."),
+    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", metavar="OUT",
+                                       help="Output folder (default: simulations/NAME)."),
+    json_out: Optional[Path] = typer.Option(None, "--json", metavar="FILE", help="Also write the results JSON to FILE."),
+    gif: bool = typer.Option(False, "--gif", help="A GIF per robot in the report."),
+    place: Optional[str] = typer.Option(None, "--place", metavar="X0,X1,Y0,Y1",
+                                        help="Reachability map for one robot: base positions on a grid in this region."),
+    grid: int = typer.Option(9, "--grid", metavar="M", min=2, help="Grid points per side for --place."),
+    planner_time: float = typer.Option(2.0, "--planner-time", min=0.01, help="RRT-Connect time budget per segment (s)."),
+    seed: int = seed_option(0, "Seed of the IK restarts and the planner."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
+    no_report: bool = typer.Option(False, "--no-report", help="Skip report.md (CSVs and results.json only)."),
+    robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+) -> None:
+    """Simulate a process (your cell, your targets) on each robot with the policy, a joint-path
+    controller and an RRT-Connect planner, side by side."""
+    import torch
+
+    from tscli.cli.eval_cmd import describe_choice
+    from tscli.eval.output import check_output_file
+    from tscli.eval.recipe_for_eval import eval_recipe
+    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.robots.registry import discover
+    from tscli.simulate.outputs import check_output_folder, write_json, write_outputs
+    from tscli.simulate.process import load_process
+    from tscli.simulate.runner import simulate
+    from tscli.simulate.setup import build_setups, placements
+
+    torch.set_num_threads(1)
+    controllers = controller_list(controller)
+    process = load_process(cell)
+    out = out or Path("simulations") / process.name
+    check_output_folder(out, force)
+    if json_out is not None:
+        check_output_file(json_out, "--json", force, example="simulation.json")
+    registry = discover(robot_path or ())
+    chosen = placements(process, robot, list(registry.packs))
+    packs = [registry.get(p.id) for p in chosen]
+    if run is None and checkpoint is None:
+        run = SHARED_POLICY_DIR
+    choice = choose_policy(run, checkpoint)
+    console.print(escape(describe_choice(choice)), highlight=False)
+    recipe = eval_recipe(choice.policy.recipe_path)
+    from tscli.simulate.planner import PlannerConfig
+    planner_cfg = PlannerConfig(time_budget_s=planner_time, seed=seed)
+    if place is not None:
+        from tscli.cli.simulate_place import place_command_part
+        place_command_part(console, process, chosen, packs, recipe, choice.policy, controllers, place, grid, seed,
+                           out, force, json_out, planner_cfg, gif, not no_report)
+        return
+    setups = build_setups(process, packs, chosen, recipe.env)
+    total = len(setups) * len(controllers)
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as progress:
+        task = progress.add_task(f"simulating {process.name}", total=total)
+
+        def on_progress(robot_id: str, name: str) -> None:
+            progress.update(task, advance=1, description=f"{robot_id} / {name} done")
+
+        result = simulate(process, setups, controllers, choice.policy, recipe, planner_cfg, seed, on_progress)
+    report = None
+    if not no_report:
+        from tscli.simulate.report import write_report
+        report = lambda res, folder, doc: write_report(res, folder, doc, gif=gif)  # noqa: E731
+    doc = write_outputs(result, out, force, report)
+    console.print(fit_table(doc))
+    console.print(f"wrote {escape(str(out))}/ (results.json, one CSV per robot and controller"
+                  f"{', report.md' if report else ''})", highlight=False)
+    if json_out is not None:
+        write_json(doc, json_out)
+        console.print(f"wrote {escape(str(json_out))}", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("simulate")(simulate_command)
