@@ -37,7 +37,7 @@ TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
 }
 """Top-level recipe table → (dataclass, attribute path in `Recipe`). `phases` is an array of tables."""
 
-TERM_TABLES = ("actions", "observations", "rewards", "terminations")
+TERM_TABLES = ("actions", "observations", "rewards", "terminations", "scenes")
 """Top-level tables of MDP terms (each `Recipe.env.<table>`, a dict name → parameter dataclass)."""
 
 
@@ -52,6 +52,9 @@ def term_registry(kind: str) -> dict[str, type]:
     if kind == "rewards":
         from tscli.env.rewards import REWARD_TERMS
         return {name: term.params for name, term in REWARD_TERMS.items()}
+    if kind == "scenes":
+        from tscli.env.cell_scenes import SCENE_TERMS
+        return {name: term.params for name, term in SCENE_TERMS.items()}
     from tscli.env.terminations import TERMINATION_TERMS
     return {name: term.params for name, term in TERMINATION_TERMS.items()}
 
@@ -66,6 +69,7 @@ MOVED_KEYS: dict[str, str] = {
     "env.observations": "write the observation terms as top-level [observations.<name>] tables",
     "env.rewards": "write the reward terms as top-level [rewards.<name>] tables",
     "env.terminations": "write the termination terms as top-level [terminations.<name>] tables",
+    "env.scenes": "write the scene generators as top-level [scenes.<name>] tables",
     "env.phases": "write the phases as top-level [[phases]] tables",
     "env.seed": "the seed is set once, as run.seed",
 }

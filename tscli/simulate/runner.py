@@ -9,7 +9,9 @@ controller then runs the whole process (`tscli.simulate.controllers`) and its ro
 by one checker (`tscli.simulate.trajectory`). A segment is reached when the TCP ends within the
 target's tolerances with no colliding step; its reason otherwise, first that applies:
 `unreachable`, `no_collision_free_ik` (from the IK), `collision`, the controller's own
-(`timeout`, `linear_path_blocked`), `timeout` (it ended outside the tolerances).
+(`timeout`, `linear_path_blocked`), `linear_path_blocked` (a linear segment's TCP strayed from
+the straight line by more than the target's `tolerance_m`; `fraction` is then cut where it
+first did), `timeout` (it ended outside the tolerances).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import torch
 
 from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.rotations_np import matrix_to_quat
-from tscli.simulate.controllers import TIMEOUT, SegmentRun, run_joint_path, run_planner, run_policy
+from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner, run_policy
 from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import TargetIK, target_solutions
 from tscli.simulate.trajectory import check_path, trajectory_csv
@@ -106,6 +108,16 @@ def finite(x):
     return x
 
 
+def line_deviation(points: torch.Tensor, end: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Distance (R,) of each TCP position of points (R, 3) from the straight line points[0] → end
+    (3,), and how far along it each lies (R,) in [0, 1]."""
+    start = points[0]
+    axis = end - start
+    length2 = float(axis @ axis)
+    s = ((points - start) @ axis / length2).clamp(0.0, 1.0) if length2 > 0 else torch.zeros(points.shape[0])
+    return (points - (start + s[:, None] * axis)).norm(dim=-1), s
+
+
 def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float, name: str) -> ControllerResult:
     """Check a controller's segment runs and summarise them (the module docstring's rules)."""
     q = setup.start_q
@@ -118,10 +130,18 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         _, d, a = pose_error(check.tcp[-1:], target.tcp_base[None])
         hits = int(check.collides.sum())
         within = float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad
-        reason = run.failure if run.failure in ("unreachable", "no_collision_free_ik") else None
+        fraction, deviation, failure = run.fraction, None, run.failure
+        if target.motion == "linear" and run.rows.shape[0]:
+            deviation, progress = line_deviation(check.tcp[:, :3, 3].double(), target.tcp_base[:3, 3].double())
+            off = (deviation > target.tolerance_m).nonzero()
+            if off.numel():
+                fraction = min(fraction if fraction is not None else 1.0, float(progress[int(off[0]) - 1]))
+                failure = failure or LINEAR_PATH_BLOCKED
+            deviation = float(deviation.max())
+        reason = failure if failure in ("unreachable", "no_collision_free_ik") else None
         if reason is None and hits:
             reason = COLLISION
-        reason = reason or run.failure or (None if within else TIMEOUT)
+        reason = reason or failure or (None if within else TIMEOUT)
         times = t_now + torch.cumsum(check.edge_time, 0).numpy()
         motion = float(check.edge_time.sum())
         dwell = target.dwell_s if reason is None else 0.0
@@ -130,7 +150,7 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
                          "position_error_m": float(d), "angle_error_deg": math.degrees(float(a)),
                          "steps": int(run.rows.shape[0]), "time_s": motion + dwell,
                          "path_length_m": check.path_length_m, "min_clearance_m": clearance,
-                         "fraction": run.fraction})
+                         "fraction": fraction, "max_line_deviation_m": deviation})
         all_rows.append(run.rows.to(q.dtype))
         all_times.extend(times.tolist())
         all_targets.extend([target.name] * run.rows.shape[0])

@@ -1,0 +1,254 @@
+"""Scene generators (the recipe's `[scenes]` terms): what the obstacles of an episode look like.
+
+Without a `[scenes]` table every episode gets the random primitives of `[env.obstacles]`
+(`tscli.env.scene.sample_obstacles`). With one, each episode draws one generator by weight:
+
+    random_primitives   the random boxes / spheres / cylinders near the tool path
+    table               a table top under the target and one under the start (pick and place)
+    guard               a guard wall across the start → target line with an opening in it
+    bin                 a bin around the target: a floor under it and side walls
+    fixture             small blocks right next to the target
+
+All sizes are in units of the robot's reach (× reach, like `[env.obstacles]` with
+`scale_by_reach`). A generator proposes candidate boxes per episode; a candidate closer than
+`env.obstacles.clearance_m` to the body at the start or at the target configuration is
+dropped (as for random primitives), and the first K = `env.obstacles.max_count` kept fill the
+slots. Every generator draws for every episode of a reset batch (the choice only selects), so
+an episode's numbers do not depend on the other episodes' choices (`env.episode_seeds`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import torch
+
+from tscli.collision.obstacles import BOX, Obstacles
+from tscli.env.episode_random import SceneDraws
+from tscli.env.robot_runtime import RobotRuntime
+
+
+@dataclass
+class SceneWeight:
+    """weight: relative probability of the generator per episode (> 0)."""
+
+    weight: float = 1.0
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        if not self.weight > 0:
+            return [("weight", f"= {self.weight} must be > 0", "give a positive weight, or leave the term out")]
+        return []
+
+
+@dataclass
+class RandomPrimitivesParams(SceneWeight):
+    """max_count: most random primitives of an episode (≤ env.obstacles.max_count); the rest of
+    `[env.obstacles]` (kinds, sizes, min_count) as written."""
+
+    max_count: int = 3
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        out = super().problems()
+        if self.max_count < 0:
+            out.append(("max_count", f"= {self.max_count} must be ≥ 0", "e.g. 3"))
+        return out
+
+
+@dataclass
+class EpisodeScene:
+    """What the generators see of the episodes being reset (all leading dimension B).
+
+    Attributes:
+        robot: the robot. start_q, target_q: (B, n). start, target: (B, 4, 4) tool poses.
+        clearance_m: candidates closer than this to the body at start or target are dropped.
+        slots: K, obstacle slots to fill.
+    """
+
+    robot: RobotRuntime
+    start_q: torch.Tensor
+    target_q: torch.Tensor
+    start: torch.Tensor
+    target: torch.Tensor
+    clearance_m: float
+    slots: int
+
+
+def _boxes(centre: torch.Tensor, half: torch.Tensor, yaw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Box poses (..., 4, 4) rotated by yaw about z, and their half extents (..., 3)."""
+    pose = torch.zeros(centre.shape[:-1] + (4, 4))
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    pose[..., 0, 0], pose[..., 0, 1], pose[..., 1, 0], pose[..., 1, 1] = c, -s, s, c
+    pose[..., 2, 2] = 1.0
+    pose[..., 3, 3] = 1.0
+    pose[..., :3, 3] = centre
+    return pose, half
+
+
+def _uniform(draws: SceneDraws, rows: torch.Tensor, lo: float, hi: float, *shape: int) -> torch.Tensor:
+    return lo + (hi - lo) * draws.rand(rows, *shape)
+
+
+def lowest_points(scene: EpisodeScene) -> torch.Tensor:
+    """(B, 2) the height of the body's lowest point (links that can move, and the tool) at the
+    target and at the start configuration."""
+    B = scene.start_q.shape[0]
+    report, _ = scene.robot.check(torch.cat([scene.target_q, scene.start_q]), None)
+    floor = scene.robot.collision.config.floor_z or 0.0
+    return (floor + report.min_floor_distance).reshape(2, B).T
+
+
+def table(scene: EpisodeScene, draws: SceneDraws, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Two table tops: one under the body at the target and one under it at the start, their tops
+    1–6 cm (× reach) below the body's lowest point there, 20–60 cm wide, 4–30 cm thick, shifted up
+    to 15 cm from the tool, any yaw. (B, 2) poses and halves."""
+    s = scene.robot.reach
+    tool = torch.stack([scene.target[:, :3, 3], scene.start[:, :3, 3]], dim=1)  # (B, 2, 3)
+    gap = _uniform(draws, rows, 0.01, 0.06, 2) * s
+    half = torch.cat([_uniform(draws, rows, 0.10, 0.30, 2, 2) * s, _uniform(draws, rows, 0.02, 0.15, 2, 1) * s], -1)
+    shift = _uniform(draws, rows, -0.15, 0.15, 2, 2) * s
+    top = lowest_points(scene) - gap
+    centre = torch.cat([tool[..., :2] + shift, top[..., None] - half[..., 2:]], -1)
+    return _boxes(centre, half, _uniform(draws, rows, 0.0, math.pi, 2))
+
+
+def guard(scene: EpisodeScene, draws: SceneDraws, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A guard wall 2–5 cm thick across the start → target line at 35–65 % of the way, normal to
+    the line's horizontal direction, with a rectangular opening (half size 8–20 cm) near the line
+    (offset up to 8 cm): four panels (left, right, below, above the opening), each reaching
+    10–35 cm past it. (B, 4) poses and halves."""
+    s = scene.robot.reach
+    a, b = scene.start[:, :3, 3], scene.target[:, :3, 3]
+    u = _uniform(draws, rows, 0.35, 0.65, 1)
+    point = a + u * (b - a) + _uniform(draws, rows, -0.08, 0.08, 3) * s
+    d = (b - a)[:, :2]
+    yaw = torch.atan2(d[:, 1], d[:, 0]) + math.pi / 2  # wall's x axis along the wall, y across the line
+    open_w, open_h = _uniform(draws, rows, 0.08, 0.20, 1) * s, _uniform(draws, rows, 0.08, 0.20, 1) * s
+    reach = _uniform(draws, rows, 0.10, 0.35, 4) * s
+    thick = _uniform(draws, rows, 0.01, 0.025, 1) * s
+    # panel centres in the wall frame (x along the wall, z up) and half extents
+    side_half_x = reach[:, :2] / 2
+    side_half_z = open_h + reach[:, 2:3]
+    cx = torch.stack([-(open_w[:, 0] + side_half_x[:, 0]), open_w[:, 0] + side_half_x[:, 1],
+                      torch.zeros_like(u[:, 0]), torch.zeros_like(u[:, 0])], 1)
+    cz = torch.stack([torch.zeros_like(u[:, 0]), torch.zeros_like(u[:, 0]),
+                      -(open_h[:, 0] + reach[:, 2] / 2), open_h[:, 0] + reach[:, 3] / 2], 1)
+    hx = torch.stack([side_half_x[:, 0], side_half_x[:, 1], open_w[:, 0], open_w[:, 0]], 1)
+    hz = torch.stack([side_half_z[:, 0], side_half_z[:, 0], reach[:, 2] / 2, reach[:, 3] / 2], 1)
+    c, sn = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
+    centre = torch.stack([point[:, :1] + c * cx, point[:, 1:2] + sn * cx, point[:, 2:3] + cz], -1)
+    half = torch.stack([hx, thick.expand(-1, 4), hz], -1)
+    return _boxes(centre, half, yaw[:, None].expand(-1, 4))
+
+
+def bin_walls(scene: EpisodeScene, draws: SceneDraws, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A bin around the target: a floor 2–8 cm (× reach) below the tool, four walls 6–15 cm away
+    (1.5 cm thick) rising 0–10 cm above the tool, any yaw. (B, 5) poses and halves."""
+    s = scene.robot.reach
+    tool = scene.target[:, :3, 3]
+    gap = _uniform(draws, rows, 0.02, 0.08, 1) * s
+    inner = _uniform(draws, rows, 0.06, 0.15, 2) * s  # half inner size along the bin's x, y
+    rise = _uniform(draws, rows, 0.0, 0.10, 1) * s
+    yaw = _uniform(draws, rows, 0.0, math.pi, 1)
+    t = 0.0075 * s
+    bottom = tool[:, 2:3] - gap
+    top = tool[:, 2:3] + rise
+    wall_half_z = (top - bottom) / 2
+    zero = torch.zeros_like(gap)
+    # local offsets (x, y) of floor and walls, and half extents
+    lx = torch.cat([zero, inner[:, :1] + t, -(inner[:, :1] + t), zero, zero], 1)
+    ly = torch.cat([zero, zero, zero, inner[:, 1:] + t, -(inner[:, 1:] + t)], 1)
+    hz_floor = torch.full_like(gap, t)
+    cz = torch.cat([bottom - t, ((bottom + top) / 2).expand(-1, 4)], 1)
+    hx = torch.cat([inner[:, :1] + 2 * t, torch.full_like(gap, t).expand(-1, 2), (inner[:, :1] + 2 * t).expand(-1, 2)], 1)
+    hy = torch.cat([inner[:, 1:] + 2 * t, (inner[:, 1:] + 2 * t).expand(-1, 2), torch.full_like(gap, t).expand(-1, 2)], 1)
+    hz = torch.cat([hz_floor, wall_half_z.expand(-1, 4)], 1)
+    c, sn = torch.cos(yaw), torch.sin(yaw)
+    centre = torch.stack([tool[:, :1] + c * lx - sn * ly, tool[:, 1:2] + sn * lx + c * ly, cz], -1)
+    return _boxes(centre, torch.stack([hx, hy, hz], -1), yaw.expand(-1, 5))
+
+
+def fixture(scene: EpisodeScene, draws: SceneDraws, rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Six candidate small blocks (half size 2–5 cm × reach) 6–20 cm from the target, any
+    direction, any yaw (those touching the body at start or target are dropped). (B, 6) poses
+    and halves."""
+    s = scene.robot.reach
+    direction = draws.randn(rows, 6, 3)
+    direction = direction / direction.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    centre = scene.target[:, None, :3, 3] + direction * _uniform(draws, rows, 0.06, 0.20, 6, 1) * s
+    return _boxes(centre, _uniform(draws, rows, 0.02, 0.05, 6, 3) * s, _uniform(draws, rows, 0.0, math.pi, 6))
+
+
+@dataclass(frozen=True)
+class SceneTerm:
+    """A generator (scene, draws, rows) → candidate box poses (B, C, 4, 4) and half extents
+    (B, C, 3), or None for random primitives; and its parameter dataclass."""
+
+    generate: object
+    params: type = SceneWeight
+
+
+SCENE_TERMS: dict[str, SceneTerm] = {
+    "random_primitives": SceneTerm(None, RandomPrimitivesParams),
+    "table": SceneTerm(table),
+    "guard": SceneTerm(guard),
+    "bin": SceneTerm(bin_walls),
+    "fixture": SceneTerm(fixture),
+}
+"""Term name → generator, in the order the episode's choice is drawn over."""
+
+
+def clear_candidates(scene: EpisodeScene, pose: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
+    """(B, C) bool: candidate boxes (B, C) at least `clearance_m` from the body at start and target."""
+    B, C = pose.shape[:2]
+    M = B * C
+    candidates = Obstacles(kind=torch.full((M, 1), BOX), pose=pose.reshape(M, 1, 4, 4), size=half.reshape(M, 1, 3),
+                           valid=torch.ones(M, 1, dtype=torch.bool))
+    q = torch.cat([scene.start_q.repeat_interleave(C, 0), scene.target_q.repeat_interleave(C, 0)])
+    report, _ = scene.robot.check(q, candidates.repeat(2), scene=True)
+    ok = report.obstacle_clearance[:, 0] >= scene.clearance_m
+    return (ok[:M] & ok[M:]).reshape(B, C)
+
+
+def fill_slots(pose: torch.Tensor, half: torch.Tensor, keep: torch.Tensor, slots: int) -> Obstacles:
+    """The first `slots` kept candidates (B, C) of each episode as Obstacles (B, K)."""
+    B, C = keep.shape
+    order = torch.argsort((~keep).to(torch.int8), dim=1, stable=True)[:, :slots]
+    pad = slots - order.shape[1]
+    take = lambda t: torch.gather(t, 1, order.view(B, -1, *([1] * (t.dim() - 2))).expand(-1, -1, *t.shape[2:]))
+    pose_k, half_k, valid = take(pose), take(half), torch.gather(keep, 1, order)
+    if pad > 0:
+        pose_k = torch.cat([pose_k, torch.eye(4).expand(B, pad, 4, 4)], 1)
+        half_k = torch.cat([half_k, torch.zeros(B, pad, 3)], 1)
+        valid = torch.cat([valid, torch.zeros(B, pad, dtype=torch.bool)], 1)
+    return Obstacles(kind=torch.full((B, slots), BOX), pose=pose_k, size=half_k, valid=valid)
+
+
+def draw_scene_obstacles(scene: EpisodeScene, terms: dict, obstacle_cfg, draws: SceneDraws) -> Obstacles:
+    """Obstacles (B, K) of the episodes: one generator per episode, drawn by weight (see the module
+    docstring)."""
+    from tscli.env.scene import sample_obstacles
+
+    B = scene.start_q.shape[0]
+    rows = torch.arange(B)
+    names = [name for name in SCENE_TERMS if name in terms]
+    weights = torch.tensor([terms[name].weight for name in names], dtype=torch.float64)
+    edges = torch.cumsum(weights / weights.sum(), 0)
+    choice = torch.searchsorted(edges, draws.rand(rows, 1).double()[:, 0].clamp(max=1 - 1e-12), right=True)
+    out = Obstacles(torch.zeros(B, scene.slots, dtype=torch.long), torch.eye(4).repeat(B, scene.slots, 1, 1),
+                    torch.zeros(B, scene.slots, 3), torch.zeros(B, scene.slots, dtype=torch.bool))
+    for k, name in enumerate(names):
+        term = SCENE_TERMS[name]
+        if term.generate is None:
+            cfg = dataclasses.replace(obstacle_cfg, max_count=min(terms[name].max_count, scene.slots),
+                                      min_count=min(obstacle_cfg.min_count, terms[name].max_count))
+            got = sample_obstacles(scene.robot, scene.start_q, scene.target_q, scene.start[:, :3, 3],
+                                   scene.target[:, :3, 3], cfg, draws, slots=scene.slots)
+        else:
+            pose, half = term.generate(scene, draws, rows)
+            got = fill_slots(pose, half, clear_candidates(scene, pose, half), scene.slots)
+        pick = choice == k
+        for field in ("kind", "pose", "size", "valid"):
+            getattr(out, field)[pick] = getattr(got, field)[pick].to(getattr(out, field).dtype)
+    return out
