@@ -47,5 +47,6 @@ def robot_table(robot_id: str, r: dict) -> Table:
     c = r["cycle_time_s"]
     table.add_row("est. cycle time (successful / all)", f"{_num(c['mean_success'], '.2f')} / {_num(c['mean_all'], '.2f')} s")
     table.caption = (f"phase {r['phase']} ({r['max_translation_m']:g} m, {r['max_rotation_deg']:g}° per step), "
-                     f"{r['num_envs']} envs × {r['episodes_per_env']} episodes")
+                     f"{r['num_envs']} envs × {r['episodes_per_env']} episodes"
+                     + (f" per chunk, {r['chunks']} chunks" if r.get("chunks", 1) > 1 else ""))
     return table

@@ -148,10 +148,17 @@ class EnvConfig:
         scene_diagnostics: at each reset, record whether the straight joint-space path from the
             start to the target's IK solution is blocked (`joint_path_blocked` per episode;
             costs a 24-configuration check per reset, so eval turns it on, training leaves it off).
+        episode_seeds: each episode's scene (start, target, obstacles) and observation noise are
+            drawn from its own key, a function of (seed, robot id, the episode's index) alone, not
+            from the one generator stream of all envs; so the scene of episode i is the same
+            however long the earlier episodes lasted, in whichever batch it runs. Eval turns it
+            on (exactly paired A/B evals, sharded evals); training leaves it off.
         actions: the action term, one entry: name → parameters (`tscli.env.actions`).
         observations: the observation terms: name → parameters (`tscli.env.observations`).
         rewards: the reward terms: name → parameters with the weight (`tscli.env.rewards`).
         terminations: the termination terms besides success and time-out (`tscli.env.terminations`).
+        scenes: the scene generators, name → parameters with the weight (`tscli.env.cell_scenes`);
+            empty: every episode gets the random primitives of `obstacles`.
     """
 
     num_envs: int = 64
@@ -170,6 +177,7 @@ class EnvConfig:
     verify_with_pybullet: int = 0
     scale_actions_by_reach: bool = False
     scene_diagnostics: bool = False
+    episode_seeds: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)
@@ -181,4 +189,5 @@ class EnvConfig:
     observations: dict[str, Any] = field(default_factory=default_observations)
     rewards: dict[str, Any] = field(default_factory=default_rewards)
     terminations: dict[str, Any] = field(default_factory=default_terminations)
+    scenes: dict[str, Any] = field(default_factory=dict)
     seed: int = 0

@@ -33,7 +33,9 @@ from tscli.env.robot_runtime import RobotRuntime
 from tscli.env.dynamics import PyBulletDynamics
 from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
-from tscli.env.scene import ScenePool, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
+from tscli.env.episode_random import EpisodeDraws, episode_keys, mix64
+from tscli.env.cell_scenes import EpisodeScene, draw_scene_obstacles
+from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics
@@ -85,6 +87,19 @@ class StepMove:
     events: torch.Tensor
 
 
+@dataclass
+class EpisodeNumbers:
+    """Global episode indices under `env.episode_seeds`: env e's k-th episode is first[e] + k × stride.
+
+    Attributes:
+        first: (B,) long, each env's first episode.
+        stride: added at every reset of an env (B by default: envs never share an index).
+    """
+
+    first: torch.Tensor
+    stride: int
+
+
 def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
     """Envs per robot: proportional to weights (equal if empty), each at least one."""
     w = torch.tensor(weights or [1.0] * count, dtype=torch.float64)
@@ -114,13 +129,17 @@ class ReachEnv(VecEnv):
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
         metrics: finished-episode statistics per robot.
+        episode_id: (B,) long, the global index of each env's current episode (`EpisodeNumbers`;
+            used only with `env.episode_seeds`). episode_key: (B,) int64, its key (`episode_keys`).
     """
 
     def __init__(self, cfg: EnvConfig, packs: list[RobotPack], device: str = "cpu",
-                 robots: list[RobotRuntime] | None = None):
+                 robots: list[RobotRuntime] | None = None, episodes: EpisodeNumbers | None = None):
         """Args:
             robots: prebuilt robot runtimes, one per pack, over the env slices `split_envs` gives
                 (a process cell's floor and tool); None: built from cfg.
+            episodes: the global episode index of each env's episodes under `env.episode_seeds`;
+                None: env e's k-th episode is e + k × B.
         """
         if len(packs) != len(cfg.robots):
             raise TaskspaceError("ReachEnv: one pack per entry of env.robots is needed")
@@ -184,6 +203,12 @@ class ReachEnv(VecEnv):
         self.distance = torch.zeros(B)
         self.angle = torch.zeros(B)
         self.observation = ObservationManager(self, cfg.observations)
+        episodes = episodes or EpisodeNumbers(torch.arange(B), B)
+        if episodes.first.shape != (B,):
+            raise TaskspaceError(f"ReachEnv: EpisodeNumbers.first must have shape ({B},), got {tuple(episodes.first.shape)}")
+        self.episode_stride = int(episodes.stride)
+        self.episode_id = episodes.first.to(torch.long) - self.episode_stride  # the first reset adds the stride
+        self.episode_key = torch.zeros(B, dtype=torch.int64)
         self._reset_envs(torch.ones(B, dtype=torch.bool))
         if cfg.mode == "dynamic":
             self.dynamics = PyBulletDynamics(self)
@@ -207,17 +232,30 @@ class ReachEnv(VecEnv):
         self._start_episodes(mask)
 
     def _draw_scenes(self, mask: torch.Tensor) -> None:
-        """Start joints, target and obstacles of the envs where mask (B,) is True."""
+        """Start joints, target and obstacles of the envs where mask (B,) is True: from the env's
+        generator, or with `env.episode_seeds` each from its episode's key (the next index of the env)."""
+        if self.cfg.episode_seeds:
+            self.episode_id[mask] += self.episode_stride
         for i, robot in enumerate(self.robots):
             local = mask[robot.envs].nonzero().flatten()
             if local.numel() == 0:
                 continue
             ids = local + robot.envs.start
             n = robot.kinematics.dof
+            targets = obstacle_draws = self.generator
+            if self.cfg.episode_seeds:
+                keys = episode_keys(self.cfg.seed, robot.pack.id, self.episode_id[ids])
+                self.episode_key[ids] = keys
+                targets, obstacle_draws = EpisodeDraws(keys, "targets"), EpisodeDraws(keys, "obstacles")
             start_q, start_tool, target_pose, target_q = draw_episodes(robot, self.pools[i], ids.numel(),
-                                                                       self.cfg.targets, self.generator)
-            obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
-                                         self.cfg.obstacles, self.generator, slots=self.obstacles.count)
+                                                                       self.cfg.targets, targets)
+            if self.cfg.scenes:
+                scene = EpisodeScene(robot, start_q, target_q, start_tool, target_pose, self.cfg.obstacles.clearance_m,
+                                     self.obstacles.count)
+                obstacles = draw_scene_obstacles(scene, self.cfg.scenes, self.cfg.obstacles, as_draws(obstacle_draws))
+            else:
+                obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
+                                             self.cfg.obstacles, obstacle_draws, slots=self.obstacles.count)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
             self.tool[ids] = start_tool
@@ -256,7 +294,10 @@ class ReachEnv(VecEnv):
         obs = self.observation.compute(self)
         self.probes_match_state = True
         noise = self.cfg.sim2real.observation_noise
-        if noise > 0:
+        if noise > 0 and self.cfg.episode_seeds:  # per episode and step
+            draws = EpisodeDraws(mix64(self.episode_key + self.episode_length_buf), "observation_noise")
+            obs = obs + noise * draws.randn(torch.arange(self.num_envs), obs.shape[1])
+        elif noise > 0:
             obs = obs + noise * torch.randn(obs.shape, generator=self.generator)
         return TensorDict({"policy": obs}, batch_size=[self.num_envs])
 
@@ -419,6 +460,8 @@ class ReachEnv(VecEnv):
         state["total_steps"] = self.total_steps
         state["observations"] = self._obs["policy"].clone()
         state["action"] = self.action.state_dict()
+        if self.cfg.episode_seeds:
+            state["episode_id"], state["episode_key"] = self.episode_id.clone(), self.episode_key.clone()
         return state
 
     def load_state_dict(self, state: dict) -> None:
@@ -436,4 +479,9 @@ class ReachEnv(VecEnv):
         self.generator.set_state(state["generator"])
         self.action.load_state_dict(state["action"])
         self.total_steps = int(state["total_steps"])
+        if self.cfg.episode_seeds:
+            if "episode_id" not in state:
+                raise TaskspaceError("checkpoint env state has no episode indices (written with env.episode_seeds "
+                                     "off); fix: resume with the recipe the run was started with")
+            self.episode_id, self.episode_key = state["episode_id"].clone(), state["episode_key"].clone()
         self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])

@@ -15,6 +15,7 @@ import torch
 
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.env.config import ObstacleConfig, TargetConfig
+from tscli.env.episode_random import GeneratorDraws, SceneDraws
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations import quat_to_matrix, rotation_log
@@ -71,8 +72,14 @@ def build_pool(robot: RobotRuntime, cfg: TargetConfig, generator: torch.Generato
     return ScenePool(*feasible_configurations(robot, cfg.pool_size, generator, cfg.start_offset_deg))
 
 
-def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetConfig, generator: torch.Generator,
-                  tries: int = 16) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def as_draws(random: torch.Generator | SceneDraws) -> SceneDraws:
+    """A `SceneDraws` of `random`: a torch.Generator is wrapped (`GeneratorDraws`), draws pass through."""
+    return GeneratorDraws(random) if isinstance(random, torch.Generator) else random
+
+
+def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetConfig,
+                  generator: torch.Generator | SceneDraws, tries: int = 16
+                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Start q (count, n), start tool pose, target pose (count, 4, 4) and target q for new episodes.
 
     The target is the tool pose of a configuration drawn uniformly within ±`joint_offset_deg`
@@ -80,7 +87,12 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
     Candidates that are infeasible (self collision, floor, workspace) or closer to the start than
     `min_distance` × reach or `min_angle_deg` are rejected; `tries` candidates per episode are
     tested in one batch, and an episode whose candidates all fail draws another start.
+
+    Args:
+        generator: a torch.Generator (one stream for all episodes), or `SceneDraws` with one row
+            per episode (`EpisodeDraws`: each episode's draws from its own key).
     """
+    draws = as_draws(generator)
     n = robot.kinematics.dof
     start_q = torch.empty(count, n)
     start_pose = torch.empty(count, 4, 4)
@@ -90,9 +102,9 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
     offset = math.radians(cfg.joint_offset_deg)
     for _ in range(64):
         m = todo.numel()
-        pick = torch.randint(pool.start_q.shape[0], (m,), generator=generator)
+        pick = draws.randint(0, pool.start_q.shape[0], todo)
         q0, p0 = pool.start_q[pick], pool.start_pose[pick]
-        cand = q0.repeat_interleave(tries, 0) + offset * (2 * torch.rand(m * tries, n, generator=generator) - 1)
+        cand = q0.repeat_interleave(tries, 0) + offset * (2 * draws.rand(todo, tries, n).reshape(m * tries, n) - 1)
         cand = robot.kinematics.clamp(cand)
         report, tool = robot.check(cand, None)
         d = torch.linalg.norm(tool[:, :3, 3] - p0.repeat_interleave(tries, 0)[:, :3, 3], dim=-1)
@@ -112,13 +124,13 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
                      f"configurations satisfies env.targets.min_distance / min_angle_deg; relax them")
 
 
-def _random_rotations(count: int, generator: torch.Generator) -> torch.Tensor:
-    """Uniformly random rotation matrices (count, 3, 3): normalised Gaussian quaternions."""
-    return quat_to_matrix(torch.randn(count, 4, generator=generator))
+def _random_rotations(gaussian: torch.Tensor) -> torch.Tensor:
+    """Uniformly random rotation matrices (count, 3, 3) from Gaussian quaternions (count, 4), normalised."""
+    return quat_to_matrix(gaussian)
 
 
 def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, start_tool: torch.Tensor,
-                     target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator,
+                     target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator | SceneDraws,
                      slots: int | None = None, tries: int = 8) -> Obstacles:
     """Obstacles for `B` episodes: K slots, `min_count..max_count` used, clear of start and target.
 
@@ -128,25 +140,27 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
 
     Args:
         start_q, target_q: (B, n). start_tool, target_tool: (B, 3) tool positions.
+        generator: a torch.Generator, or `SceneDraws` with one row per episode (see `draw_episodes`).
         slots: K of the returned batch (default cfg.max_count); slots beyond max_count stay empty.
     """
     B, K = start_q.shape[0], cfg.max_count if slots is None else slots
     if K == 0:
         return Obstacles.empty(B)
+    draws, rows = as_draws(generator), torch.arange(B)
     scale = robot.reach if cfg.scale_by_reach else 1.0
     kinds = torch.tensor([KIND_CODES[k] for k in cfg.kinds])
     M = B * K * tries
-    kind = kinds[torch.randint(len(kinds), (M,), generator=generator)]
-    size = (cfg.size_min_m + (cfg.size_max_m - cfg.size_min_m) * torch.rand(M, 3, generator=generator)) * scale
+    kind = kinds[draws.randint(0, len(kinds), rows, K * tries).reshape(M)]
+    size = (cfg.size_min_m + (cfg.size_max_m - cfg.size_min_m) * draws.rand(rows, K * tries, 3).reshape(M, 3)) * scale
     size[kind == SPHERE, 1:] = 0.0
     size[kind == CYLINDER, 2] = 0.0
-    u = torch.rand(M, 1, generator=generator)
+    u = draws.rand(rows, K * tries, 1).reshape(M, 1)
     a = start_tool.repeat_interleave(K * tries, 0)
     b = target_tool.repeat_interleave(K * tries, 0)
-    centre = a + u * (b - a) + 0.25 * robot.reach * torch.randn(M, 3, generator=generator)
+    centre = a + u * (b - a) + 0.25 * robot.reach * draws.randn(rows, K * tries, 3).reshape(M, 3)
     centre[:, 2] = centre[:, 2].clamp_min(robot.workspace_lo[2] + size[:, 0])
     pose = torch.eye(4).repeat(M, 1, 1)
-    pose[:, :3, :3] = _random_rotations(M, generator)
+    pose[:, :3, :3] = _random_rotations(draws.randn(rows, K * tries, 4).reshape(M, 4))
     pose[:, :3, 3] = centre
     candidates = Obstacles(kind=kind[:, None], pose=pose[:, None], size=size[:, None],
                            valid=torch.ones(M, 1, dtype=torch.bool))
@@ -160,7 +174,7 @@ def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch
     first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
     pick = (torch.arange(B * K) * tries + first.reshape(-1))
     most = min(cfg.max_count, K)
-    count = torch.randint(min(cfg.min_count, most), most + 1, (B, 1), generator=generator)
+    count = draws.randint(min(cfg.min_count, most), most + 1, rows, 1)
     used = (torch.arange(K)[None] < count) & clear.any(-1)
     return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
                      size=size[pick].reshape(B, K, 3), valid=used)
