@@ -12,10 +12,14 @@ IK solution is skipped (no motion).
 
 - joint_path (no learning): the joint line to the target's collision-free IK solution nearest
   in motion time, at the joint velocity limits.
-- planner: OMPL RRT-Connect in joint space to any of the collision-free IK solutions, the cell's
-  feasibility check as validity checker, shortcut-simplified (`tscli.simulate.planner`).
+- planner: OMPL RRT-Connect in joint space to the collision-free IK solution nearest in motion
+  time (the branch a following linear move starts from, as for joint_path), else to any of them,
+  the cell's feasibility check as validity checker, shortcut-simplified
+  (`tscli.simulate.planner`); each try has the configured time budget.
 - policy: the trained policy on `CellEnv` through its runtime layers (`tscli.runtime`).
-- Linear segments: joint_path and planner follow the TCP's straight line by incremental IK at
+- Linear segments start at the previous target (the first target's at the start pose): where the
+  TCP is not there (the previous target was missed), the segment fails with no motion.
+  joint_path and planner follow the TCP's straight line by incremental IK at
   `LINE_STEP_M` / `LINE_STEP_DEG` (MoveIt's Cartesian path: it stops at the first waypoint that
   has no IK solution, jumps in joint space or collides; `fraction` is the share done); the policy
   is given the same waypoints as successive targets.
@@ -107,7 +111,15 @@ def cartesian_path(setup: RobotSetup, q0: torch.Tensor, tcp_end: torch.Tensor) -
     return waypoints, waypoints.shape[0] / poses.shape[0]
 
 
+def off_the_line(setup: RobotSetup, index: int, q: torch.Tensor) -> bool:
+    """A linear segment `index` cannot start from q (n,): its line starts at the previous target
+    (the first target's at the start pose), and the TCP at q is not there."""
+    return index > 0 and not tcp_reached(setup, q, index - 1)
+
+
 def _linear_segment(setup: RobotSetup, index: int, q: torch.Tensor) -> SegmentRun:
+    if off_the_line(setup, index, q):
+        return SegmentRun(index, _empty(setup), LINEAR_PATH_BLOCKED, 0.0)
     waypoints, fraction = cartesian_path(setup, q, setup.targets[index].tcp_base)
     rows = sample_waypoints(torch.cat([q[None], waypoints]), setup.velocity, setup.control_period_s)
     return SegmentRun(index, rows, None if fraction >= 1.0 else LINEAR_PATH_BLOCKED, fraction)
@@ -158,8 +170,11 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
             run = _linear_segment(setup, i, q)
         else:
             started = time.perf_counter()
-            plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(),
-                                   solutions[i].joints.double().numpy(), cfg)
+            goals = solutions[i].joints
+            first = nearest(goals, q, setup.velocity)
+            plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), first[None].double().numpy(), cfg)
+            if plan.waypoints is None and goals.shape[0] > 1:
+                plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
             spent = time.perf_counter() - started
             if plan.waypoints is None:
                 run = SegmentRun(i, _empty(setup), TIMEOUT, planning_time_s=spent)
@@ -248,6 +263,9 @@ class _Lane:
                 break
             runs.append(SegmentRun(self.index, _empty(self.setup), self.solutions[self.index].reason))
         target = self.setup.targets[self.index]
+        if target.motion == "linear" and off_the_line(self.setup, self.index, self.q):
+            runs.append(SegmentRun(self.index, _empty(self.setup), LINEAR_PATH_BLOCKED, 0.0))
+            return self.next_segment(runs)
         if target.motion == "linear":
             self.goals = line_poses(self.setup.tcp_poses(self.q[None])[0], target.tcp_base)
         else:

@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from tscli.collision.obstacles import Obstacles
+from tscli.collision.tool import ToolGeometry
 from tscli.collision.report import FeasibilityReport
 from tscli.env.config import EnvConfig
 from tscli.env.robot_runtime import RobotRuntime
@@ -178,7 +179,7 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
     for i, (pack, placement) in enumerate(zip(packs, robot_placements)):
         where = f"{process.source}: robots[{i}] ({pack.id})"
         pose = base_poses[i] if base_poses is not None else base_pose(placement)
-        tool = tool_geometry(process.tool, env_cfg.tool) if process.tool is not None else None
+        tool = tool_geometry(process.tool, ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m))
         robot = robot_runtime(pack, env_cfg, floor_in_base(process.floor_z_m, pose), tool)
         out.append(RobotSetup(pack, robot, pose, torch.tensor(tcp, dtype=torch.float32),
                               obstacles_in_base(primitives, pose), [p.name for p in primitives],
