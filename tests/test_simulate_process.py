@@ -276,9 +276,12 @@ MESHES = {
     "torus": lambda: trimesh.creation.torus(major_radius=0.2, minor_radius=0.04),
     "sphere": lambda: trimesh.creation.icosphere(subdivisions=3, radius=0.1),
     "random hull": lambda: trimesh.convex.convex_hull(np.random.default_rng(1).normal(size=(60, 3)) * [0.2, 0.1, 0.05]),
+    "table": lambda: _box_mesh(([1.0, 0.6, 0.03], [0, 0, 0.735]),
+                               *[([0.05, 0.05, 0.72], [x, y, 0.36]) for x in (-0.45, 0.45) for y in (-0.25, 0.25)]),
 }
-# measured box volume / convex hull volume: bracket 0.28, shelf 0.15, torus 0.96, sphere 1.43, random hull 1.98
-VOLUME_BOUND = {"bracket": 0.35, "shelf": 0.2, "torus": 1.2, "sphere": 1.6, "random hull": 2.2}
+# measured box volume / convex hull volume: bracket 0.28, shelf 0.15, torus 0.96, sphere 1.44, random hull 1.85,
+# table 0.07
+VOLUME_BOUND = {"bracket": 0.35, "shelf": 0.2, "torus": 1.2, "sphere": 1.6, "random hull": 2.1, "table": 0.1}
 
 
 def _mesh_body(mesh) -> Body:
@@ -321,6 +324,8 @@ def test_mesh_boxes_miss_nothing_fcl_finds(name):
     assert all(any(b.contains(p) for b in boxes) for p in world)
     request = fcl.CollisionRequest(num_max_contacts=1)
     lo, hi = world.min(axis=0), world.max(axis=0)
+    surface = trimesh.sample.sample_surface(mesh, 200, seed=3)[0]
+    surface = (body.pose[:3, :3] @ surface.T).T + body.pose[:3, 3]
     hits = 0
     for i in range(400):
         size = rng.uniform(0.002, 0.08)
@@ -328,7 +333,7 @@ def test_mesh_boxes_miss_nothing_fcl_finds(name):
             primitive_body(SPHERE, np.array([size]))
         q = np.eye(4)
         q[:3, :3] = quat_to_matrix(rng.normal(size=4))
-        q[:3, 3] = rng.uniform(lo - 0.05, hi + 0.05)
+        q[:3, 3] = rng.uniform(lo - 0.05, hi + 0.05) if i % 4 < 2 else surface[i // 2] + rng.normal(0, 0.02, 3)
         query.set_pose(q)
         if touches(body, query, request):
             hits += 1

@@ -12,17 +12,19 @@ smaller total volume. In a frame F:
    surface touches. Cavities of the marked set are filled (scipy's `binary_fill_holes`): for a
    closed surface that is its inside, as no path of unmarked cells can cross the surface.
 3. Leaves. The grid is cut top-down (kd-tree): the region with the most empty volume in its
-   occupied bounding box is split where its two parts' occupied boxes are smallest (or in the
-   middle of its longest side when no cut saves anything), until every region's box is full or
-   there are `MAX_LEAVES` regions.
+   occupied bounding box is split where its two parts' occupied boxes are smallest. When no cut
+   saves anything (a table: its top hides the legs' gaps from every single cut), the cut through
+   a vertex plane or a side's middle after which the parts' best cuts save the most is taken
+   (in regions of at least `LOOKAHEAD_SHARE` of the volume; elsewhere, or if none saves, the
+   middle of the longest side). Cutting stops when every region's box is full or there are
+   `MAX_LEAVES` regions.
 4. Merging. The occupied boxes of the leaves are merged pairwise (bottom-up), the pair whose
    merged box adds the least volume first, until at most `max_boxes` remain, then while a merge
    adds under `CHEAP_MERGE` of the total volume. Top-down cuts alone miss structures such as a
    shelf, whose side walls hide every single cut's saving; merging finds them.
 5. Tightening. Each box R is shrunk to the bounding box of what of the mesh lies in R: the
    (subdivided) triangles' bounding boxes clipped to R, plus the corners of R inside the mesh
-   (ray parity, `inside`), which bound the solid's part in R. `margin` is added
-   on every side.
+   (ray parity, `inside`), which bound the solid's part in R. `margin` is added on every side.
 
 Every point of the surface lies in a marked cell, every marked cell in a leaf's box and every
 leaf's box in a merged box R, whose tightened box holds the mesh's part in R (for the solid: the
@@ -45,6 +47,10 @@ MAX_VERTEX_PLANES = 64
 """Planes through vertex coordinates are added on an axis only when there are at most this many."""
 MAX_LEAVES = 256
 """Most regions of the top-down cut."""
+LOOKAHEAD_SHARE = 0.05
+"""The look-ahead cut is searched only in regions of at least this share of the mesh's box volume."""
+LOOKAHEAD_PLANES = 16
+"""Most vertex planes per axis the look-ahead cut tries."""
 CHEAP_MERGE = 0.02
 """Below `max_boxes`, boxes are still merged while a merge adds under this share of the total volume."""
 OBB_POINTS = 1000
@@ -125,32 +131,38 @@ def _fine_triangles(triangles: np.ndarray, h: float) -> np.ndarray:
     return np.concatenate([triangles[~slanted], v[f]])
 
 
-def _planes(values: np.ndarray, lo: float, hi: float, h: float) -> np.ndarray:
-    """Increasing grid planes from lo to hi along one axis (step 1 of the module docstring)."""
+def _planes(values: np.ndarray, lo: float, hi: float, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Increasing grid planes from lo to hi along one axis (step 1 of the module docstring), and
+    the indices of those through vertices (none when there are too many)."""
     count = max(1, int(np.ceil((hi - lo) / h - 1e-9)))
     uniform = np.linspace(lo, hi, count + 1)
     distinct = np.unique(np.round(values, 9))
     if len(distinct) > MAX_VERTEX_PLANES:
-        return uniform
+        return uniform, np.zeros(0, dtype=np.int64)
     inner = distinct[(distinct > lo) & (distinct < hi)]
     keep = uniform[[True] + [np.abs(inner - u).min(initial=np.inf) > h / 8 for u in uniform[1:-1]] + [True]]
-    return np.unique(np.concatenate([keep, inner]))
+    planes = np.unique(np.concatenate([keep, inner]))
+    return planes, np.searchsorted(planes, inner)
 
 
 class _Grid:
     """Marked cells of a rectilinear grid, with the cell sizes to measure volumes in m^3."""
 
-    def __init__(self, planes: list[np.ndarray], tri_lo: np.ndarray, tri_hi: np.ndarray) -> None:
-        self.planes = planes
+    def __init__(self, planes: list[np.ndarray], vertex_planes: list[np.ndarray], triangles: np.ndarray) -> None:
+        self.planes, self.vertex_planes = planes, vertex_planes
         self.widths = [np.diff(p) for p in planes]
         shape = tuple(len(w) for w in self.widths)
         n = np.array(shape)
-        # a triangle's box [lo, hi] is covered by the closed cells i0 .. i1; one lying on a plane
-        # takes the cell below it
+        tri_lo, tri_hi = triangles.min(axis=1), triangles.max(axis=1)
+        # a triangle's box [lo, hi] is covered by the closed cells i0 .. i1; one lying on a grid
+        # plane takes the cell on its inner side (against its normal: the solid's side)
         i0 = np.stack([np.searchsorted(p, tri_lo[:, a], side="right") - 1 for a, p in enumerate(planes)], axis=1)
         i1 = np.stack([np.searchsorted(p, tri_hi[:, a], side="left") - 1 for a, p in enumerate(planes)], axis=1)
+        normal = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+        on_plane = i1 < i0
+        i0 = np.where(on_plane & (normal >= 0), i1, i0)
+        i1 = np.where(on_plane & (normal < 0), i0, i1)
         i0, i1 = np.clip(i0, 0, n - 1), np.clip(i1, 0, n - 1)
-        i0 = np.minimum(i0, i1)
         marked = np.zeros(shape, dtype=bool)
         small = ((i1 - i0) <= 1).all(axis=1)
         for d in np.ndindex(2, 2, 2):
@@ -212,6 +224,40 @@ class _Grid:
         return best
 
 
+    def parts(self, box: Box, axis: int, at: int) -> list[Box]:
+        """The occupied boxes of the two sides of box cut at plane index `at` along `axis`."""
+        lo, hi = box
+        along = np.arange(3) == axis
+        out = (self.occupied(lo, np.where(along, at, hi)), self.occupied(np.where(along, at, lo), hi))
+        return [b for b in out if b is not None]
+
+    def lookahead_cut(self, box: Box) -> tuple[float, int, int]:
+        """For a box no single cut saves volume in: the cut (through a vertex plane, or the middle
+        of a side) after which the parts' own best cuts save the most; the middle of the longest
+        side when none saves anything."""
+        lo, hi = box
+        best = None
+        for a in range(3):
+            inner = [int(i) for i in self.vertex_planes[a] if lo[a] < i < hi[a]]
+            if len(inner) > LOOKAHEAD_PLANES:
+                inner = [inner[k] for k in np.linspace(0, len(inner) - 1, LOOKAHEAD_PLANES).round().astype(int)]
+            if hi[a] - lo[a] >= 2:
+                inner.append(int((lo[a] + hi[a]) // 2))
+            for at in dict.fromkeys(inner):
+                cuts = (self.best_cut(part) for part in self.parts(box, a, at))
+                saved = sum(max(c[0], 0.0) for c in cuts if c is not None)
+                if best is None or saved > best[0]:
+                    best = (saved, a, at)
+        return best if best is not None and best[0] > 0.0 else self.middle_cut(box)
+
+    def middle_cut(self, box: Box) -> tuple[float, int, int]:
+        """The cut through the middle of the box's longest side (that has two cells or more)."""
+        lo, hi = box
+        lo_m, hi_m = self.metres(box)
+        axis = int(np.argmax(np.where(hi - lo >= 2, hi_m - lo_m, -1.0)))
+        return 0.0, axis, int((lo[axis] + hi[axis]) // 2)
+
+
 def _span(mask: np.ndarray, planes: np.ndarray) -> np.ndarray:
     """(k,) length (m) from the first to the last occupied cell of each row of a (k, w) mask."""
     first = np.argmax(mask, axis=1)
@@ -252,21 +298,18 @@ def _leaves(grid: _Grid) -> list[Box]:
         else:
             heapq.heappush(heap, (-empty, next(order), box[0], box[1]))
 
+    root_volume = grid.volume(root)
     push(root)
     while heap and len(heap) + len(done) < MAX_LEAVES:
         _, _, lo, hi = heapq.heappop(heap)
         cut = grid.best_cut((lo, hi))
         if cut is None or cut[0] <= 1e-12 * grid.volume((lo, hi)):
-            axis = int(np.argmax(grid.metres((lo, hi))[1] - grid.metres((lo, hi))[0]))
-            if hi[axis] - lo[axis] < 2:
-                axis = int(np.argmax(hi - lo))
-            cut = (0.0, axis, int((lo[axis] + hi[axis]) // 2))
-        _, axis, at = cut
-        along = np.arange(3) == axis
-        for part in ((lo, np.where(along, at, hi)), (np.where(along, at, lo), hi)):
-            box = grid.occupied(*part)
-            if box is not None:
-                push(box)
+            if grid.volume((lo, hi)) >= LOOKAHEAD_SHARE * root_volume:
+                cut = grid.lookahead_cut((lo, hi))
+            else:
+                cut = grid.middle_cut((lo, hi))
+        for part in grid.parts((lo, hi), cut[1], cut[2]):
+            push(part)
     return done + [(lo, hi) for _, _, lo, hi in heap]
 
 
@@ -326,8 +369,8 @@ def _boxes_in_frame(local: np.ndarray, faces: np.ndarray, max_boxes: int) -> lis
         return single
     fine = _fine_triangles(triangles, h)
     tri_lo, tri_hi = fine.min(axis=1), fine.max(axis=1)
-    planes = [_planes(local[:, a], lo[a], hi[a], h) for a in range(3)]
-    grid = _Grid(planes, tri_lo, tri_hi)
+    planes, vertex_planes = zip(*(_planes(local[:, a], lo[a], hi[a], h) for a in range(3)))
+    grid = _Grid(list(planes), list(vertex_planes), fine)
     merged = _merge([grid.metres(b) for b in _leaves(grid)], max_boxes)
     pieces = [t for t in (_tighten(b, tri_lo, tri_hi, triangles) for b in merged) if t is not None]
     return pieces if pieces and _total(pieces) < _total(single) else single
