@@ -5,8 +5,8 @@ configurations (G, n) (a target's IK solutions), inside joint bounds. Validity i
 batched function `is_valid(q (M, n) float64) -> (M,) bool` (for a robot: `feasibility_checker`,
 one torch call per batch). OMPL sees it through two Python objects:
 
-- a state validity checker (single states, a batch of 1), which RRT-Connect calls on the states
-  it adds to the goal tree;
+- a state validity checker (single states, a batch of 1), which OMPL calls on the start and
+  goal states, on the states RRT-Connect adds to its goal tree and in the simplifier's repairs;
 - a motion validator that checks an edge by interpolating it linearly at `resolution_rad`
   (the largest step of any joint between two checked states, both end states included) and
   calling `is_valid` once for all its states. It replaces OMPL's DiscreteMotionValidator,
@@ -14,7 +14,8 @@ one torch call per batch). OMPL sees it through two Python objects:
 
 The planner (RRT-Connect, OMPL's default range: 0.2 × the diagonal of the joint box) runs
 within `time_budget_s`. Before it, the straight joint line to each goal is checked (one batched
-call for all goals); when one is free, the result is that line and OMPL is not called. After it,
+call for all goals); when one is free, the result is that line (to the nearest such goal in
+max-norm) and OMPL is not called. After it,
 OMPL's PathSimplifier (shortcutting, B-spline smoothing, vertex reduction, switching to a closer
 goal among the goal states) runs within `simplify_budget_s`, and every edge of the final path is
 checked again with `is_valid` at `resolution_rad` (the raw RRT-Connect path where the simplified
