@@ -69,12 +69,19 @@ def main() -> None:
         sys.exit(code)
 
 
-def _click_exception() -> type:
-    """Click's usage-error base class: from click where typer depends on it, else typer's vendored copy
-    (typer >= 0.2x ships `typer._click` and no longer installs click)."""
+def _click_exception() -> tuple[type, ...]:
+    """Click's usage-error base classes: typer's vendored copy (typer >= 0.2x ships `typer._click`)
+    and click itself where it is installed (another package, e.g. ray, may bring it in, and typer
+    still raises its own)."""
+    classes = []
+    try:
+        from typer._click import ClickException
+        classes.append(ClickException)
+    except ImportError:
+        pass
     try:
         import click
+        classes.append(click.ClickException)
     except ImportError:
-        from typer._click import ClickException
-        return ClickException
-    return click.ClickException
+        pass
+    return tuple(classes)

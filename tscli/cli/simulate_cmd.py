@@ -60,7 +60,7 @@ def simulate_command(
     place: Optional[str] = typer.Option(None, "--place", metavar="X0,X1,Y0,Y1",
                                         help="Reachability map for one robot: base positions on a grid in this region."),
     grid: int = typer.Option(9, "--grid", metavar="M", min=2, help="Grid points per side for --place."),
-    planner_time: float = typer.Option(2.0, "--planner-time", min=0.01, help="RRT-Connect time budget per segment (s)."),
+    planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per segment (s)."),
     seed: int = seed_option(0, "Seed of the IK restarts and the planner."),
     force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
     no_report: bool = typer.Option(False, "--no-report", help="Skip report.md (CSVs and results.json only)."),

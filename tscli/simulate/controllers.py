@@ -48,6 +48,7 @@ path counts as a jump (a branch flip)."""
 
 TIMEOUT = "timeout"
 LINEAR_PATH_BLOCKED = "linear_path_blocked"
+COLLISION = "collision"
 
 
 @dataclass
@@ -176,8 +177,10 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
             if plan.waypoints is None and goals.shape[0] > 1:
                 plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
             spent = time.perf_counter() - started
-            if plan.waypoints is None:
-                run = SegmentRun(i, _empty(setup), TIMEOUT, planning_time_s=spent)
+            if plan.waypoints is None:  # the start in collision counts as one (the checker finds it)
+                failure = COLLISION if plan.status == "invalid_start" else TIMEOUT
+                rows = q[None] if failure == COLLISION else _empty(setup)
+                run = SegmentRun(i, rows, failure, planning_time_s=spent)
             else:
                 waypoints = torch.as_tensor(plan.waypoints, dtype=torch.float32)
                 waypoints[0] = q
