@@ -3,13 +3,18 @@ each of their robots by three controllers, with the trajectories checked and com
 
     process.py        the process file (TOML) → `Process`, with one-line errors
     moveit_scene.py   MoveIt `.scene` text files → obstacle entries
-    cell.py           obstacle entries (meshes made conservative primitives) → `Obstacles` in a
-                      robot's base frame
+    mesh_boxes.py     a mesh → a few boxes that enclose it
+    cell.py           obstacle entries (meshes as enclosing boxes) → `Obstacles` in a robot's base frame
     tool.py           the `[tool]` table → TCP offset and tool collision geometry
+    setup.py          one robot placed in the cell (`RobotSetup`): base frame, floor, tool, targets
     targets.py        per target: IK solutions, `unreachable` / `no_collision_free_ik`
     planner.py        OMPL RRT-Connect in joint space with the project's feasibility check
-    controllers.py    policy / joint_path / planner: start joints + targets → joint trajectory
-    trajectory.py     one checker for every controller's trajectory: collisions, clearance, cycle
-                      time from the joint velocity limits, path length; the CSV
-    runner.py         robots × controllers → `SimulationResult` (the JSON)
+    cell_env.py       the reach env holding robots in a cell, for the policy controller
+    controllers.py    policy / joint_path / planner: start joints + targets → joint rows per step
+    trajectory.py     one checker for every controller's rows: collisions, clearance, cycle time
+                      from the joint velocity limits, path length; the CSV
+    runner.py         robots × controllers → `SimulationResult` (the JSON document)
+    place.py          `--place`: the reachability map over base positions
+    outputs.py        OUT/ written atomically: CSVs, results.json, report
+    report.py         report.md: robot-fit table, charts; snapshots.py: PyBullet renders, GIFs
 """
