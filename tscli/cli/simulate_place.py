@@ -55,10 +55,10 @@ def place_command_part(console, process, chosen, packs, recipe, policy, controll
                     f"(+). Best: **{best_label}**.\n\n![placement]({FIGURES}/place.png)\n\n")
             path.write_text(text.replace("## Robot fit", head + "## Robot fit", 1))
 
-    from tscli.cli.simulate_cmd import fit_table
+    from tscli.cli.simulate_cmd import print_fit_table
 
     doc = write_outputs(result, out, force, write, extra)
-    console.print(fit_table(doc))
+    print_fit_table(doc)
     console.print(f"best placement of {escape(pack.id)}: {escape(best_label)} (base x, y in m)", highlight=False)
     console.print(f"wrote {escape(str(out))}/", highlight=False)
     if json_out is not None:
