@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml plugins/taskspace-ur/pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 	$(PIP) install --quiet torch==2.13.0
-	$(PIP) install --quiet -e '.[test]'
+	$(PIP) install --quiet -e '.[test,distributed]'
 	$(PIP) install --quiet -e plugins/taskspace-ur
 	touch $(STAMP)
 

@@ -1,4 +1,5 @@
-"""`taskspace eval --robot ID|all [--run RUN | --checkpoint PATH] [--episodes N] [--seed S] [--json OUT]`."""
+"""`taskspace eval --robot ID|all [--run RUN | --checkpoint PATH] [--episodes N] [--seed S] [--json OUT]
+[--workers N | --address ADDR]`."""
 
 from __future__ import annotations
 
@@ -50,8 +51,14 @@ def eval_command(
                                              help="Override a key of the policy's recipe (repeatable), e.g. --set env.episode_length=200."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing --json file."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1,
+                                help="Run the chunks of 500 episodes on a local Ray instance with N workers (same JSON as 1)."),
+    address: Optional[str] = typer.Option(None, "--address", metavar="ADDR",
+                                          help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS if set)."),
 ) -> None:
     """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
+    from tscli.cluster import ray_address, worker_robot_paths
+
     from tscli.eval.output import check_output_file, check_writable_folder
     from tscli.eval.recipe_for_eval import eval_recipe
     from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
@@ -68,6 +75,11 @@ def eval_command(
         check_writable_folder(Path(run_dir) / EVAL_DIR, f"the eval is saved in {Path(run_dir) / EVAL_DIR}",
                               "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
+    address = ray_address(address)
+    if address:
+        console.print(f"on the Ray cluster at {escape(address)}", highlight=False)
+    elif workers > 1:
+        console.print(f"on a local Ray instance, {workers} workers", highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
     recipe = eval_recipe(choice.policy.recipe_path, settings.overrides)
     for notice in recipe.notices:
@@ -88,7 +100,8 @@ def eval_command(
             progress.console.print(robot_table(result.robot_id, {**result.metrics}))
             progress.console.print(f"  {result.wall_time_s:.1f} s, {result.env_steps:,} env steps", style="dim")
 
-        doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result, recipe)
+        doc = evaluate(choice.policy, robots, settings, registry, on_robot, on_progress, on_result, recipe,
+                       workers=workers, address=address, robot_paths=worker_robot_paths(robot_path or ()))
     if save_run:
         for path in save_in_run(doc, run_dir):
             console.print(f"saved {escape(str(path))}", highlight=False)

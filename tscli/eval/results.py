@@ -45,30 +45,46 @@ def robot_json(result: RobotEval) -> dict:
 
 
 def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSettings, registry: Registry | None = None,
-             on_robot: RobotStart | None = None, on_progress=None, on_result=None, recipe: Recipe | None = None) -> dict:
+             on_robot: RobotStart | None = None, on_progress=None, on_result=None, recipe: Recipe | None = None,
+             workers: int = 1, address: str | None = None, robot_paths: Iterable[str] = ()) -> dict:
     """Evaluate `policy` on each robot; return the eval JSON document (see the module docstring).
 
+    With `workers` > 1 or an `address`, the robots' chunks run as Ray tasks
+    (`tscli.eval.sharded`: a local instance with `workers` CPUs, or the cluster at `address`);
+    the document is the same as in one process, apart from "created" and "timing".
+
     Args:
-        on_robot: called with the robot id before each robot.
+        on_robot: called with the robot id before each robot (on Ray: for every robot at the start).
         on_progress: (robot id, episodes done, episodes wanted), during each robot.
         on_result: called with each `RobotEval` when it is done.
         recipe: `eval_recipe(policy.recipe_path, settings.overrides)` when the caller has it already.
+        robot_paths: pack folders the Ray workers search (`tscli.cluster.worker_robot_paths`).
     """
     registry = registry if registry is not None else discover()
     recipe = recipe if recipe is not None else eval_recipe(policy.recipe_path, settings.overrides)
     recipe_label = str(policy.recipe_path) if policy.recipe_path else "<recipe defaults>"
-    threads = settings.torch_threads or recipe.run.torch_threads
-    previous_threads = torch.get_num_threads()
-    if threads > 0:
-        torch.set_num_threads(threads)
+    robot_ids = list(robot_ids)
+    packs = [registry.get(robot_id) for robot_id in robot_ids]
     doc = {"schema": SCHEMA, "policy": str(policy.source), "policy_kind": policy.kind,
            "run": str(policy.run_dir) if policy.run_dir else None, "recipe": recipe_label,
            "overrides": list(settings.overrides), "seed": settings.seed, "episodes": settings.episodes,
            "robots_trained": list(policy.robots_trained),
            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "timing": {}, "robots": {}}
+    if workers > 1 or address:
+        from tscli.eval.sharded import evaluate_on_ray
+
+        results = evaluate_on_ray(policy, recipe, robot_ids, settings, recipe_label, workers, address,
+                                  list(robot_paths), on_robot, on_progress, on_result)
+        for result in results:
+            doc["robots"][result.robot_id] = robot_json(result)
+            doc["timing"][result.robot_id] = {"wall_time_s": result.wall_time_s, "env_steps": result.env_steps}
+        return finite_or_none(doc)
+    threads = settings.torch_threads or recipe.run.torch_threads
+    previous_threads = torch.get_num_threads()
+    if threads > 0:
+        torch.set_num_threads(threads)
     try:
-        for robot_id in robot_ids:
-            pack = registry.get(robot_id)
+        for robot_id, pack in zip(robot_ids, packs):
             if on_robot:
                 on_robot(robot_id)
             progress = (lambda done, total, rid=robot_id: on_progress(rid, done, total)) if on_progress else None
