@@ -126,6 +126,8 @@ class ReachEnv(VecEnv):
         action: the action term (`tscli.env.actions`, the recipe's [actions]).
         observation: the observation terms (`ObservationManager`, the recipe's [observations]).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
+        motion_time: (B,) seconds of synchronous joint motion in the episode so far (each step at
+            the speed of its slowest joint's velocity limit); step_time: (B,) that of the last step.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
         metrics: finished-episode statistics per robot.
@@ -186,6 +188,7 @@ class ReachEnv(VecEnv):
         self.events_seen = torch.zeros(B, len(EVENT_KINDS), dtype=torch.bool)
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
+        self.step_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
         self.probes_match_state = False
         self.best_distance = torch.zeros(B)
@@ -361,7 +364,8 @@ class ReachEnv(VecEnv):
             take = ~events[:, :5].any(dim=1) if reject else torch.ones_like(events[:, 0])
             q_new = torch.where(take[:, None], joints, self.q)
             # synchronous joint motion: the slowest joint at its velocity limit sets the step time
-            self.motion_time += ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
+            self.step_time = ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
+            self.motion_time += self.step_time
             self.q = q_new
             self.tool = torch.where(take[:, None, None], tool, self.tool)
             self.clearances = torch.stack([report.min_obstacle_distance, report.min_tool_distance,
@@ -383,6 +387,8 @@ class ReachEnv(VecEnv):
             # obstacles only: the tool's distance to its own wrist is always small
             clearance = (self.obstacle_clearance.amin(dim=1) if self.obstacle_clearance.shape[1]
                          else torch.full_like(distance, float("inf")))
+            self.previous_action = plan.applied  # this step's action, for the reward terms and the observation
+            self.previous_step = plan.step
             outcome = StepOutcome(distance_before, distance, angle_before, angle, self.reach, event_map, success,
                                   clearance, self)
             reward, terms = compute_reward(outcome, cfg.rewards)
@@ -391,8 +397,6 @@ class ReachEnv(VecEnv):
             self.episode_length_buf += 1
             self.episode_return += reward
             self.events_seen |= events
-            self.previous_action = plan.applied
-            self.previous_step = plan.step
             self.events = events.float()
             self.total_steps += self.num_envs
 

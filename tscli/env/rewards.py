@@ -130,6 +130,18 @@ def proximity(s: StepOutcome, p: ProximityWeight) -> torch.Tensor:
     return -(1.0 - s.clearance / p.distance_m).clamp(0.0, 1.0)
 
 
+def motion_time(s: StepOutcome, p: Weight) -> torch.Tensor:
+    """−(the step's synchronous joint motion time / the control period): a step with its slowest
+    joint at the velocity limit for one period costs 1; summed, the episode's cycle time."""
+    return -s.env.step_time / s.env.cfg.control_period_s
+
+
+def residual_magnitude(s: StepOutcome, p: Weight) -> torch.Tensor:
+    """−mean of the squared action (B, 6): with residual actions, what the policy adds to its base
+    step."""
+    return -s.env.previous_action.pow(2).mean(dim=1)
+
+
 def step_cost(s: StepOutcome, p: Weight) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
@@ -161,6 +173,8 @@ REWARD_TERMS: dict[str, RewardTerm] = {
     "fine_progress": RewardTerm(fine_progress, FineWeight),
     "proximity": RewardTerm(proximity, ProximityWeight),
     "step_cost": RewardTerm(step_cost),
+    "motion_time": RewardTerm(motion_time),
+    "residual_magnitude": RewardTerm(residual_magnitude),
 }
 """Term name → term, in the order the weighted terms are summed."""
 

@@ -10,11 +10,12 @@ target is decided afterwards by one checker for all (`tscli.simulate.trajectory`
 starts where the previous one ended (also after a failure); a target without a collision-free
 IK solution is skipped (no motion).
 
-- joint_path (no learning): the joint line to the target's collision-free IK solution nearest
-  in motion time, at the joint velocity limits.
-- planner: OMPL RRT-Connect in joint space to the collision-free IK solution nearest in motion
-  time (the branch a following linear move starts from, as for joint_path), else to any of them,
-  the cell's feasibility check as validity checker, shortcut-simplified
+- The joint goal of a free segment (`tscli.simulate.targets.goal_joints`): of the target's
+  collision-free IK solutions and the one an LM iteration from the current joints reaches (the
+  current configuration branch), the quickest to reach by synchronous joint motion.
+- joint_path (no learning): the joint line to the joint goal, at the joint velocity limits.
+- planner: OMPL RRT-Connect in joint space to the joint goal, else to any collision-free IK
+  solution, the cell's feasibility check as validity checker, shortcut-simplified
   (`tscli.simulate.planner`); each try has the configured time budget.
 - policy: the trained policy on `CellEnv` through its runtime layers (`tscli.runtime`).
 - Linear segments start at the previous target (the first target's at the start pose): where the
@@ -37,7 +38,7 @@ import torch
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.rotations import pose_error, rotation_log, so3_exp
 from tscli.simulate.setup import RobotSetup, blocked
-from tscli.simulate.targets import TargetIK, nearest
+from tscli.simulate.targets import TargetIK, goal_joints
 from tscli.simulate.trajectory import check_path, sample_line, sample_waypoints
 
 LINE_STEP_M = 0.005
@@ -140,7 +141,7 @@ def run_joint_path(setup: RobotSetup, solutions: list[TargetIK]) -> list[Segment
         if target.motion == "linear":
             run = _linear_segment(setup, i, q)
         else:
-            goal = nearest(solutions[i].joints, q, setup.velocity)
+            goal = goal_joints(setup, solutions[i], i, q)
             run = SegmentRun(i, sample_line(q, goal, setup.velocity, setup.control_period_s))
         runs.append(run)
         if run.rows.shape[0]:
@@ -172,7 +173,7 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
         else:
             started = time.perf_counter()
             goals = solutions[i].joints
-            first = nearest(goals, q, setup.velocity)
+            first = goal_joints(setup, solutions[i], i, q)
             plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), first[None].double().numpy(), cfg)
             if plan.waypoints is None and goals.shape[0] > 1:
                 plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
@@ -279,8 +280,8 @@ class _Lane:
         return self._goal()
 
     def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        last = self.k == self.goals.shape[0] - 1
-        joints = nearest(self.solutions[self.index].joints, self.q, self.setup.velocity) if last else None
+        free = self.goals.shape[0] == 1  # a linear segment's waypoints stay in the branch (LM from q)
+        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q) if free else None
         return self.goals[self.k] @ self.tcp_inv, joints
 
     def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]

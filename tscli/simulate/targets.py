@@ -2,7 +2,7 @@
 
     solutions = target_solutions(setup, generator)   # one TargetIK per target
     solutions[i].reason     # None, "unreachable" or "no_collision_free_ik"
-    nearest(solutions[i].joints, q, setup.velocity)  # the solution quickest to reach from q
+    goal_joints(setup, solutions[i], i, q)   # the collision-free solution quickest to reach from q
 
 A global IK (random restarts, `tscli.ik.global_ik`) runs `seeds` times per target, all targets in
 one batch; converged solutions (always inside the joint limits) are de-duplicated and checked
@@ -77,3 +77,23 @@ def motion_time(q_from: torch.Tensor, q_to: torch.Tensor, velocity: torch.Tensor
 def nearest(solutions: torch.Tensor, q: torch.Tensor, velocity: torch.Tensor) -> torch.Tensor:
     """(n,) the solution (S ≥ 1, n) reached quickest from q (n,) by synchronous joint motion."""
     return solutions[int(motion_time(q, solutions, velocity).argmin())]
+
+
+def local_solution(setup: RobotSetup, index: int, q: torch.Tensor) -> torch.Tensor | None:
+    """(n,) the IK solution of target `index` that an LM iteration from q (n,) converges to (the
+    configuration branch of q), if it converges and is collision-free; else None."""
+    from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
+
+    ik = IncrementalIK(setup.robot.kinematics, IncrementalIKConfig(max_iterations=60))
+    result = ik.solve(q[None].to(torch.float32), setup.targets[index].tool_base[None])
+    if not bool(result.converged[0]) or bool(blocked(setup.check(result.joints))[0]):
+        return None
+    return result.joints[0]
+
+
+def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor) -> torch.Tensor:
+    """(n,) the joint goal of a segment to target `index` from q (n,): of its collision-free
+    solutions and the one in q's own branch (`local_solution`), the quickest to reach."""
+    local = local_solution(setup, index, q)
+    candidates = target.joints if local is None else torch.cat([local[None], target.joints])
+    return nearest(candidates, q, setup.velocity)
