@@ -338,3 +338,42 @@ def test_wrong_start_joints_and_unknown_controller(tmp_path, capsys, monkeypatch
     assert code != 0 and "start_joints_deg has 3 values" in stdout + err
     code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "rrt", "-o", tmp_path / "o2")
     assert code != 0 and "unknown controller 'rrt'" in stdout + err
+
+
+def test_place_maps_base_positions_and_runs_the_best(tmp_path, capsys, monkeypatch):
+    """A wall at x = 0.45 m: base positions behind it (x ≥ 0.6) cannot reach the targets in front,
+    positions in front can; the map says so and the best placement is in front."""
+    cell = write_cell(tmp_path, f"""
+[[robots]]
+id = "{ROBOT}"
+
+[[cell.obstacles]]
+name = "wall"
+shape = "box"
+size_m = [0.04, 2.0, 1.5]
+position_m = [0.45, 0.0, 0.75]
+
+[[targets]]
+name = "a"
+position_m = [0.10, 0.30, 0.40]
+quat_xyzw = {DOWN}
+
+[[targets]]
+name = "b"
+position_m = [0.10, -0.30, 0.40]
+quat_xyzw = {DOWN}
+""")
+    out = tmp_path / "out"
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "joint_path", "--place",
+                                 "-0.5,1.2,-0.2,0.2", "--grid", "3", "-o", out)
+    assert code == 0, err
+    place = json.loads((out / "results.json").read_text())["place"]
+    scores = np.array(place["targets_with_free_ik"])
+    xs = np.array(place["xs_m"])
+    assert scores.shape == (3, 3) and xs.tolist() == pytest.approx([-0.5, 0.35, 1.2])
+    assert (scores[:, 0] == 2).all() and (scores[:, 2] <= 0).all()  # in front: both; behind the wall: none
+    assert place["best_base_position_m"][0] == pytest.approx(-0.5)
+    assert (out / "figures" / "place.png").stat().st_size > 1000
+    assert "best placement" in stdout
+    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--place", "1,0,0,1", "-o", tmp_path / "o2")
+    assert code != 0 and "X0 < X1" in err

@@ -175,12 +175,16 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
 
     primitives = cell_primitives(process)
     tcp = tcp_offset(process.tool)
+    tool = tool_geometry(process.tool, ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m))
+    robots: dict[tuple[str, float], RobotRuntime] = {}  # one runtime per robot and floor height
     out = []
     for i, (pack, placement) in enumerate(zip(packs, robot_placements)):
         where = f"{process.source}: robots[{i}] ({pack.id})"
         pose = base_poses[i] if base_poses is not None else base_pose(placement)
-        tool = tool_geometry(process.tool, ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m))
-        robot = robot_runtime(pack, env_cfg, floor_in_base(process.floor_z_m, pose), tool)
+        floor = floor_in_base(process.floor_z_m, pose)
+        if (pack.id, floor) not in robots:
+            robots[pack.id, floor] = robot_runtime(pack, env_cfg, floor, tool)
+        robot = robots[pack.id, floor]
         out.append(RobotSetup(pack, robot, pose, torch.tensor(tcp, dtype=torch.float32),
                               obstacles_in_base(primitives, pose), [p.name for p in primitives],
                               start_joints(pack, placement.start_joints_deg, where),
