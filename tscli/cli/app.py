@@ -23,10 +23,10 @@ def _register_commands() -> None:
     # Each module adds its commands; they import the heavy libraries inside the commands, so
     # `taskspace --help` stays fast.
     from tscli.cli import (add_robot_cmd, bench_cmd, eval_cmd, ik_cmd, render_cmd, report_cmd, robots_cmd,
-                           simulate_cmd, train_cmd)
+                           simulate_cmd, sweep_cmd, train_cmd)
 
-    for module in (robots_cmd, add_robot_cmd, ik_cmd, bench_cmd, train_cmd, eval_cmd, simulate_cmd, report_cmd,
-                   render_cmd):
+    for module in (robots_cmd, add_robot_cmd, ik_cmd, bench_cmd, train_cmd, sweep_cmd, eval_cmd, simulate_cmd,
+                   report_cmd, render_cmd):
         module.register(app)
 
 
