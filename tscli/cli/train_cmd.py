@@ -112,6 +112,12 @@ def train(
     check_device(recipe.run.device, str(source))
     check_memory(recipe, str(source))
     point = resume_point(resume, recipe) if resume is not None else None
+    from tscli.train.distributed import ranks_from_env
+
+    if not ranks_from_env().main:  # a torchrun rank > 0: rank 0 shows the progress and writes the run folder
+        if train_run(recipe, source, name=name, resume=point).interrupted:
+            raise typer.Exit(130)
+        return
     first_phase = recipe.env.phases[0].name
     with TrainProgress(console, recipe.total_steps, first_phase, every=recipe.run.log_interval) as progress:
         result = train_run(recipe, source, name=name, resume=point, on_progress=progress.update)

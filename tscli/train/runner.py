@@ -12,6 +12,9 @@ TensorBoard logging, and calls `self.logger.log(...)` once after each iteration'
 - sets the "linear" learning rate of the next iteration, and
 - reports progress.
 
+Under torchrun (`tscli.train.distributed`) only rank 0 does the writing and reporting; on the
+CPU the runner joins the job over gloo where rsl-rl would initialise NCCL.
+
 rsl-rl's own checkpoints (`save`) are not written and its console prints are silenced.
 """
 
@@ -72,9 +75,15 @@ class TaskspaceRunner(OnPolicyRunner):
         last_metrics: the per-robot metrics of the last iteration that finished episodes.
     """
 
-    def __init__(self, env: ReachEnv, recipe: Recipe, run_dir: Path, on_progress: ProgressCallback | None = None):
-        _quietly(super().__init__, env, to_rsl_rl_config(recipe), log_dir=str(run_dir / "tensorboard"),
-                 device=recipe.run.device)
+    def __init__(self, env: ReachEnv, recipe: Recipe, run_dir: Path | None, on_progress: ProgressCallback | None = None,
+                 device: str | None = None):
+        """Args:
+            run_dir: the run folder; None on the ranks > 0 of a torchrun job, which write nothing.
+            device: the networks' device (default `run.device`; a torchrun rank's `rank_device`).
+        """
+        _quietly(super().__init__, env, to_rsl_rl_config(recipe),
+                 log_dir=str(run_dir / "tensorboard") if run_dir is not None else None,
+                 device=device or recipe.run.device)
         self.recipe = recipe
         self.recipe_dict = recipe_to_dict(recipe)
         self.run_dir = run_dir
@@ -85,6 +94,21 @@ class TaskspaceRunner(OnPolicyRunner):
         rsl_log, rsl_init_writer = self.logger.log, self.logger.init_logging_writer
         self.logger.log = lambda **kwargs: self._after_iteration(rsl_log, kwargs)
         self.logger.init_logging_writer = lambda: _quietly(rsl_init_writer)
+
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's multi-GPU set-up (NCCL, one GPU per rank); on the CPU under torchrun the same
+        distributed PPO over gloo (`tscli.train.distributed`)."""
+        from tscli.train.distributed import init_cpu_process_group, ranks_from_env
+
+        ranks = ranks_from_env()
+        if not ranks.distributed or self.device.startswith("cuda"):
+            super()._configure_multi_gpu()
+            return
+        init_cpu_process_group(ranks)
+        self.gpu_world_size, self.is_distributed = ranks.world_size, True
+        self.gpu_local_rank, self.gpu_global_rank = ranks.local_rank, ranks.rank
+        self.cfg["multi_gpu"] = {"global_rank": ranks.rank, "local_rank": ranks.local_rank,
+                                 "world_size": ranks.world_size}
 
     def train(self, start_iteration: int, stop_at: int) -> int:
         """Run rsl-rl's `learn()` from `start_iteration` iterations done up to `stop_at`; return iterations done.
@@ -117,6 +141,10 @@ class TaskspaceRunner(OnPolicyRunner):
         env = self.env
         metrics = env.metrics.drain()
         self.last_metrics = metrics or self.last_metrics
+        if self.run_dir is None:  # a torchrun rank > 0: rank 0 writes the run folder
+            self.snapshot = {"iter": iteration}
+            self._schedule_learning_rate(iteration)
+            return
         fps = self.recipe.steps_per_iteration / max(collect_s + learn_s, 1e-9)
         record = _iteration_record(iteration, env, metrics, fps, collect_s, learn_s, log_kwargs["loss_dict"],
                                    self.alg.learning_rate)

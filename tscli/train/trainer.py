@@ -38,6 +38,7 @@ from tscli.train.run_folder import (
     provenance,
     write_json,
 )
+from tscli.train.distributed import leave_process_group, rank_device, rank_seed, ranks_from_env
 from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
 __all__ = ["TrainResult", "build_env", "check_device", "check_memory", "scheduled_learning_rate", "seed_everything",
@@ -46,9 +47,9 @@ __all__ = ["TrainResult", "build_env", "check_device", "check_memory", "schedule
 
 @dataclass
 class TrainResult:
-    """What a finished (or interrupted) run produced."""
+    """What a finished (or interrupted) run produced (run_dir None on a torchrun rank > 0)."""
 
-    run_dir: Path
+    run_dir: Path | None
     iterations: int
     total_steps: int
     wall_time_s: float
@@ -63,8 +64,8 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def build_env(recipe: Recipe, robot_path=(), source: str = "the recipe") -> ReachEnv:
-    """The env of a recipe, robots resolved through the registry.
+def build_env(recipe: Recipe, robot_path=(), source: str = "the recipe", seed: int | None = None) -> ReachEnv:
+    """The env of a recipe, robots resolved through the registry, seeded with `seed` (default run.seed).
 
     Raises:
         TaskspaceError: a robot of `env.robots` is not registered (naming `source` and the key).
@@ -74,7 +75,7 @@ def build_env(recipe: Recipe, robot_path=(), source: str = "the recipe") -> Reac
         packs = [registry.get(robot_id) for robot_id in recipe.env.robots]
     except RegistryError as exc:
         raise TaskspaceError(f"{source}: env.robots: {exc}") from None
-    recipe.env.seed = recipe.run.seed
+    recipe.env.seed = recipe.run.seed if seed is None else seed
     # the env's batched kernels run on the CPU; run.device places the networks (rsl-rl moves the
     # observations there and the actions back)
     return ReachEnv(recipe.env, packs, device="cpu")
@@ -146,6 +147,10 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
 
     A KeyboardInterrupt during training writes the last iteration boundary as `latest.pt` and ends
     the run "interrupted"; any other exception marks run.json "failed" and propagates.
+
+    Under torchrun (WORLD_SIZE > 1) every rank trains its own envs through rsl-rl's distributed
+    PPO and rank 0 alone writes the run folder (`tscli.train.distributed`); a resumed job restores
+    rank 0's envs from the checkpoint and starts the other ranks' envs afresh.
     """
     resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
     source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
@@ -157,9 +162,13 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     check_memory(recipe, source)
     if recipe.run.torch_threads > 0:
         torch.set_num_threads(recipe.run.torch_threads)
-    seed_everything(recipe.run.seed)
-    env = build_env(recipe, robot_path, source)
-    if point is not None:
+    ranks = ranks_from_env()
+    seed = rank_seed(recipe.run.seed, ranks.rank)
+    seed_everything(seed)
+    env = build_env(recipe, robot_path, source, seed)
+    if not ranks.main:  # a torchrun rank > 0 trains its own envs and writes nothing
+        run_dir, info = None, {}
+    elif point is not None:
         run_dir = point.run_dir
         info = point.info
         remove_partial_writes(run_dir)
@@ -174,9 +183,13 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         info.update({"recipe": str(recipe_path) if recipe_path else None, "status": "running",
                      "total_steps": recipe.total_steps, "num_envs": recipe.env.num_envs,
                      "robots": list(recipe.env.robots), "wall_time_s": 0.0})
+        if ranks.distributed:
+            info.update({"world_size": ranks.world_size,
+                         "rank_seeds": [rank_seed(recipe.run.seed, r) for r in range(ranks.world_size)]})
         write_json(run_dir / RUN_FILE, info)
 
-    runner = TaskspaceRunner(env, recipe, run_dir, on_progress)
+    runner = TaskspaceRunner(env, recipe, run_dir, on_progress if ranks.main else None,
+                             device=rank_device(recipe.run.device, ranks))
     start_iteration = 0
     if point is not None:
         try:
@@ -188,8 +201,11 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
                 "(ppo.actor_hidden_dims, ppo.critic_hidden_dims) or the observations (env.*) were changed; fix: "
                 "put them back to resume, or start a new run from the edited recipe") from None
         extra = point.state["infos"]["taskspace"]
-        env.load_state_dict(extra["env"])
-        set_rng_state(extra["rng"])
+        if ranks.main:  # the checkpoint holds rank 0's envs; the other ranks go on with fresh scenes
+            env.load_state_dict(extra["env"])
+            set_rng_state(extra["rng"])
+        else:
+            env.total_steps = int(extra["env"]["total_steps"])  # the same phase as rank 0
         start_iteration = point.iteration
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
@@ -200,16 +216,22 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         iteration = runner.train(start_iteration, stop_at)
     except KeyboardInterrupt:
         interrupted = True
-        atomic_torch_save(runner.snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
+        if run_dir is not None:
+            atomic_torch_save(runner.snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
         iteration = runner.snapshot["iter"]
     except Exception as exc:
-        info.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
-                     "wall_time_s": wall_before + time.time() - started})
-        write_json(run_dir / RUN_FILE, info)
+        if run_dir is not None:
+            info.update({"status": "failed", "error": f"{type(exc).__name__}: {exc}".splitlines()[0],
+                         "wall_time_s": wall_before + time.time() - started})
+            write_json(run_dir / RUN_FILE, info)
         raise
     finally:
         runner.close_writer()
+        if ranks.distributed:
+            leave_process_group()
     wall = wall_before + time.time() - started
+    if run_dir is None:
+        return TrainResult(None, iteration, iteration * recipe.steps_per_iteration, wall, interrupted, runner.last_metrics)
     last_metrics = runner.last_metrics
     finished = iteration >= total_iterations
     if finished:
