@@ -208,3 +208,19 @@ def test_interrupted_sweep_resumes_only_the_missing_trials(local_ray, tmp_path):
     changed = write_sweep(tmp_path, TINY_SET + '[search]\n"run.seed" = [5]\n', name="other.toml")
     with pytest.raises(SweepError, match="differs from the sweep"):
         load_plan(Path(plan.sweep_dir), changed)
+
+
+def test_asha_runs_every_trial_to_its_eval_unless_it_stops_it(tmp_path):
+    """ASHA stops a trial that reaches max_t: max_t is one past the last iteration, so a trial that
+    trained to its end still runs and reports its eval."""
+    from tscli.recipe.load import read_recipe_document
+    from tscli.sweep.trial import SweepPlan
+    from tscli.sweep.tune_run import _tune_config
+
+    path = write_sweep(tmp_path, TINY_SET + '[search]\n"run.seed" = [0, 1]\n[scheduler]\nkind = "asha"\n'
+                                            'metric = "final_distance_m"\ngrace_period = 2\n')
+    spec = load_sweep(path)
+    assert spec.scheduler.mode == "min" and spec.scheduler.metric == "final_distance_m"
+    scheduler = _tune_config(SweepPlan(spec, read_recipe_document(spec.recipe_path), str(tmp_path))).scheduler
+    assert scheduler._max_t == 4 + 1 and scheduler._time_attr == "iteration"
+    assert scheduler._metric == "train_final_distance_m" and scheduler._mode == "min"
