@@ -15,6 +15,7 @@ robot packs through `worker_robot_paths` (the caller's `--robot-path` folders an
 
 from __future__ import annotations
 
+import importlib
 import logging
 import os
 import socket
@@ -96,6 +97,18 @@ def ray_session(workers: int | None = None, address: str | None = None) -> Itera
         yield ray
     finally:
         ray.shutdown()
+
+
+def _import_modules(names: list[str]) -> None:
+    for name in names:
+        importlib.import_module(name)
+
+
+def warm_up(ray, modules: list[str]) -> list:
+    """Have every worker CPU import `modules` now (one small task each, not waited for), so that a
+    worker's imports (torch, the env: seconds) overlap the caller's own start-up."""
+    task = ray.remote(num_cpus=1, max_retries=0)(_import_modules)
+    return [task.remote(list(modules)) for _ in range(int(ray.cluster_resources().get("CPU", 1)))]
 
 
 def task_error(exc: BaseException) -> BaseException:

@@ -57,17 +57,31 @@ def eval_command(
                                           help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS if set)."),
 ) -> None:
     """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
-    from tscli.cluster import ray_address, worker_robot_paths
-
-    from tscli.eval.output import check_output_file, check_writable_folder
-    from tscli.eval.recipe_for_eval import eval_recipe
-    from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.cluster import ray_address, ray_session, warm_up
+    from tscli.eval.output import check_output_file
 
     if json_out is not None:  # every output is checked before the evaluation starts
         check_output_file(json_out, "--json", force, example="eval.json")
     registry = discover(robot_path or ())
     robots = robot_list(robot, registry)
+    address = ray_address(address)
+    args = (run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry, robots)
+    if workers == 1 and not address:
+        _evaluate(*args)
+        return
+    with ray_session(workers, address) as ray:
+        warm_up(ray, ["tscli.eval.sharded"])  # the workers import torch and the env while this process loads the policy
+        _evaluate(*args)
+
+
+def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry,
+              robots) -> None:
+    from tscli.cluster import worker_robot_paths
+    from tscli.eval.output import check_writable_folder
+    from tscli.eval.recipe_for_eval import eval_recipe
+    from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
+    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+
     choice = choose_policy(run, checkpoint)
     run_dir = choice.policy.run_dir
     save_run = run_dir is not None and Path(run_dir).resolve() != SHARED_POLICY_DIR
@@ -75,7 +89,6 @@ def eval_command(
         check_writable_folder(Path(run_dir) / EVAL_DIR, f"the eval is saved in {Path(run_dir) / EVAL_DIR}",
                               "make the run folder writable, or evaluate a copy of it")
     console.print(escape(describe_choice(choice)), highlight=False)
-    address = ray_address(address)
     if address:
         console.print(f"on the Ray cluster at {escape(address)}", highlight=False)
     elif workers > 1:

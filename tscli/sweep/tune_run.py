@@ -26,10 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from tscli.cluster import ray_session
+from tscli.cluster import ray_session, warm_up
 from tscli.sweep.spec import SweepError, SweepSpec, grid, parse_sweep, trial_recipes
 from tscli.sweep.trial import SweepPlan, run_trial
 
+TRIAL_MODULES = ["tscli.train.trainer", "tscli.eval.results"]
+"""What a trial imports (torch, rsl-rl, the env): imported by every worker while Tune starts."""
 SWEEP_FILE = "sweep.json"
 TUNE_DIR = "tune"
 
@@ -162,7 +164,8 @@ def run_sweep(plan: SweepPlan, address: str | None = None, on_event: EventCallba
     os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     started = time.time()
-    with ray_session(None, address):
+    with ray_session(None, address) as ray:
+        warm_up(ray, TRIAL_MODULES)
         from ray import tune
 
         tuner = tune.Tuner(_trainable(plan), param_space={"trial": tune.grid_search(list(range(len(grid(plan.spec)))))},
@@ -176,7 +179,8 @@ def resume_sweep(plan: SweepPlan, address: str | None = None, on_event: EventCal
     os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     started = time.time()
-    with ray_session(None, address):
+    with ray_session(None, address) as ray:
+        warm_up(ray, TRIAL_MODULES)
         from ray import tune
 
         path = str(Path(plan.sweep_dir) / TUNE_DIR)
