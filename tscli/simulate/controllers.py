@@ -47,6 +47,11 @@ LINE_JUMP_RAD = 0.2
 """Cartesian path: waypoint spacing, and the largest joint change between waypoints before the
 path counts as a jump (a branch flip)."""
 
+POLICY_EPISODES = 2
+"""Episodes (of the recipe's length) the policy controller gets per segment: where the first
+ends short of the target the env starts a second from where the robot stands (a retry, with
+the runtime layers reset), as a cell controller would."""
+
 TIMEOUT = "timeout"
 LINEAR_PATH_BLOCKED = "linear_path_blocked"
 COLLISION = "collision"
@@ -206,10 +211,10 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     stepped together through the recipe's runtime layers (one batched step costs about what one
     env's does). The segment runs of each setup, in order.
 
-    A free segment is one episode towards the target (at most the recipe's episode length in
-    steps); a linear one of W waypoints gives the policy the Cartesian waypoints (`line_poses`)
-    one after another, each within the target's tolerances, at most episode length + 2 W steps
-    in all.
+    A free segment is at most `POLICY_EPISODES` episodes towards the target (the second starts
+    where the first ended); a linear one of W waypoints gives the policy the Cartesian waypoints
+    (`line_poses`) one after another, each within the target's tolerances, at most
+    `POLICY_EPISODES` × episode length + 2 W steps in all.
 
     Args:
         solutions: per setup, the `TargetIK` of each target.
@@ -275,7 +280,7 @@ class _Lane:
         else:
             self.goals = target.tcp_base[None]
         W = self.goals.shape[0]
-        self.budget = self.episode_length if W == 1 else self.episode_length + 2 * W
+        self.budget = POLICY_EPISODES * self.episode_length + (0 if W == 1 else 2 * W)
         self.k, self.rows, self.own = 0, [], []
         return self._goal()
 
