@@ -71,6 +71,10 @@ class PPOConfig:
         critic_hidden_dims: hidden layer widths of the critic MLP.
         activation: hidden activation of both MLPs (one of `ACTIVATIONS`).
         init_noise_std: initial std of the Gaussian action noise (actions are in [-1, 1]).
+        init_noise_std_rotation_scale: the three rotation actions (droll, dpitch, dyaw) start at
+            `init_noise_std` × this, the translations at `init_noise_std`: with 0.6 m but 20° per
+            step at action ±1, equal noise in action units is 10× coarser in translation than
+            relative to a 1 cm / 5° tolerance in rotation.
         obs_normalization: running mean/std normalization of observations in actor and critic.
         save_interval: iterations between checkpoints.
     """
@@ -93,6 +97,7 @@ class PPOConfig:
     critic_hidden_dims: list[int] = field(default_factory=lambda: [128, 128])
     activation: str = "elu"
     init_noise_std: float = 1.0
+    init_noise_std_rotation_scale: float = 1.0
     obs_normalization: bool = True
     save_interval: int = 50
 

@@ -208,6 +208,7 @@ def _check_ppo(c: _Checks, recipe: Recipe) -> None:
                   f"e.g. ppo.{key} = [256, 256]")
     c.one_of("ppo.activation", ppo.activation, ACTIVATIONS)
     c.above("ppo.init_noise_std", ppo.init_noise_std, 0, 1.0)
+    c.above("ppo.init_noise_std_rotation_scale", ppo.init_noise_std_rotation_scale, 0, 1.0)
     c.at_least("ppo.save_interval", ppo.save_interval, 1, 50)
 
     if recipe.env.num_envs >= 1 and ppo.num_steps_per_env >= 1 and ppo.num_mini_batches >= 1:

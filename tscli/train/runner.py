@@ -67,6 +67,16 @@ def _quietly(fn, *args, **kwargs):
         return fn(*args, **kwargs)
 
 
+def scale_rotation_noise(actor, scale: float) -> None:
+    """Multiply the initial std of the actor's three rotation actions (droll, dpitch, dyaw: entries
+    3..5 of its learned (6,) `std_param`) by `scale` (`ppo.init_noise_std_rotation_scale`); 1
+    leaves the actor as rsl-rl built it. A resumed run then loads its learned std over it."""
+    if scale == 1.0:
+        return
+    with torch.no_grad():
+        actor.distribution.std_param[3:] *= scale
+
+
 class TaskspaceRunner(OnPolicyRunner):
     """An `OnPolicyRunner` for a recipe whose `learn()` writes the run folder after each iteration.
 
@@ -84,6 +94,7 @@ class TaskspaceRunner(OnPolicyRunner):
         _quietly(super().__init__, env, to_rsl_rl_config(recipe),
                  log_dir=str(run_dir / "tensorboard") if run_dir is not None else None,
                  device=device or recipe.run.device)
+        scale_rotation_noise(self.alg.actor, recipe.ppo.init_noise_std_rotation_scale)
         self.recipe = recipe
         self.recipe_dict = recipe_to_dict(recipe)
         self.run_dir = run_dir
