@@ -148,13 +148,24 @@ NOTES = """
   per robot (one policy read 0.912 on GoFa with 500 episodes and 0.888 with 2 000, same seed);
   it now uses at most one obstacle per scene.
 - **Transfer**: the policy trained on the two FANUC arms (joint-path residual actions, safety filter
-  and the stall handover in the eval, `recipes/transfer.toml`) reaches, at 1 cm / 5°, 0.996 on the
-  unseen GoFa, 0.9935 on the UR5e and 0.9945 on the UR10e (0.9985 / 0.996 on the trained LR Mate /
-  CRX); at 5 mm / 2° 0.9985 / 0.992 / 0.993; without the handover (`-handoveroff` files, 5 mm / 2°)
-  0.995 / 0.986 / 0.9865 (at 1 cm / 5°, session 5: 0.994 / 0.986 / 0.986); the policy alone
-  (`-filteroff-handoveroff`) 0.974 / 0.978 / 0.9765. The best policy, trained on GoFa too, reads
-  0.992 / 0.9905 on the URs at 1 cm / 5°. The session-4 straight-base transfer policy read 0.9705 /
-  0.980 / 0.971 at 1 cm / 5°.
+  and the stall handover in the eval, `recipes/transfer.toml`) reaches, at 1 cm / 5°, 0.9965 on the
+  unseen GoFa, 0.9935 on the UR5e and 0.991 on the UR10e (0.9985 / 0.9965 on the trained LR Mate /
+  CRX); at 5 mm / 2° 0.9965 / 0.993 / 0.991; without the handover (`-handoveroff` files, 5 mm / 2°)
+  0.994 / 0.9875 / 0.9835 (at 1 cm / 5°, session 5: 0.994 / 0.986 / 0.986); the policy alone
+  (`-filteroff-handoveroff`) 0.9695 / 0.9795 / 0.9755. The best policy, trained on GoFa too, reads
+  0.990 / 0.993 on the URs at 1 cm / 5°. The session-4 straight-base transfer policy read 0.9705 /
+  0.980 / 0.971 at 1 cm / 5°. (Figures of the committed files, per-episode scenes; the
+  stream-seeded files read 0.996 / 0.9935 / 0.9945 at 1 cm / 5°, 0.9985 / 0.992 / 0.993 at 5 mm / 2°.)
+- **Per-episode scene seeds (2026-12-16)**: eval now draws episode i's scene (start, target,
+  obstacles) from (seed, robot, i) alone (`env.episode_seeds`) and runs each robot's episodes in
+  chunks of 500 (125 envs × 4), so that `eval --workers` gives the same file as one process and
+  two policies meet the same scenes. Every eval file of `paper/`, `best/` and `transfer/` was
+  re-measured that way (same seed 1000, 2 000 episodes, same overrides): success within noise of
+  the stream-seeded files (45 files, |new − old| / standard error 0.63 on average, at most 2.1; the
+  mean success 0.8831 both). Best + safety filter + stall handover at 5 mm / 2°: LR Mate / CRX /
+  GoFa 0.9975 / 0.9970 / 0.9980 → 0.9980 / 0.9975 / 0.9975, UR5e / UR10e 0.9950 / 0.9915 →
+  0.9900 / 0.9930; the policy alone 0.9925 / 0.9795 / 0.9780 → 0.9905 / 0.9835 / 0.9770. Figures
+  in the other notes were measured on the stream-seeded scenes.
 """
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
