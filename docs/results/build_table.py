@@ -2,8 +2,10 @@
 
     .venv/bin/python docs/results/build_table.py
 
-Rows: the paper's best models A and B (Table 4, as published), then every eval file under
-docs/results/<folder>/eval/*.json (our paper recipe, our best recipe, zero-shot transfer).
+First a side-by-side table (the paper's model A, our paper recipe as written, the paper-faithful
+recipe, our best recipe alone and with its runtime layers; `SIDE_BY_SIDE`), then one row per
+robot for the paper's best models A and B (Table 4, as published) and every eval file under
+docs/results/<folder>/eval/*.json (paper recipe, paper-faithful, best, zero-shot transfer).
 """
 
 from __future__ import annotations
@@ -12,8 +14,20 @@ import json
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-FOLDERS = {"paper": "our paper recipe (Table 2 as written)", "best": "our best recipe",
+FOLDERS = {"paper": "our paper recipe (Table 2 as written)",
+           "paper-faithful": "paper-faithful recipe (the paper's formulation)", "best": "our best recipe",
            "transfer": "transfer recipe (trained on LR Mate + CRX only)"}
+ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
+SIDE_BY_SIDE = [
+    # (column head, folder, eval file suffix after <robot>-seed1000-n2000)
+    ("our paper recipe, Table 2 as written", "paper", ""),
+    ("paper-faithful, policy alone", "paper-faithful", ""),
+    ("best, policy alone", "best", "-filteroff-handoveroff-tol10mm5deg"),
+    ("best, policy alone", "best", "-filteroff-handoveroff"),
+    ("best + safety filter + stall handover", "best", "-tol10mm5deg"),
+]
+"""Columns of the side-by-side table after the paper's model A: committed eval files, one per robot."""
+PAPER_A = {"success": "~1", "distance": "0.0082", "angle": "5.5473", "length": "74.9877", "collision": "not logged"}
 PAPER_ROWS = [
     ("paper: best model A", "shared policy, 3 robots", "~1", "0.0082", "5.5473", "74.9877", "not logged"),
     ("paper: best model B", "shared policy, 3 robots", "0.9995", "0.0285", "12.8671", "148.6766", "not logged"),
@@ -168,6 +182,88 @@ NOTES = """
   in the other notes were measured on the stream-seeded scenes.
 """
 
+BEST_HISTORY = """
+## How recipes/best.toml was built
+
+Each change against `recipes/quickstart.toml`, in the order it was made, with what it measured
+(success at 5 mm / 2° for LR Mate / CRX / GoFa unless said otherwise; the recipe keys named here
+that no longer exist were removed from the code after these measurements: `env.action_base =
+"straight"`, `env.observe_limit_margins`, and, measured in the session notes, the quadratic action
+curve, probe lookaheads and "toward" variants, obstacle body points and the base-axis penalty):
+
+  - tolerances 5 mm / 2° (the issue's targets), fine-shaping length scales to match;
+  - fixed learning rate 5e-4: the adaptive schedule sat at its 1e-5 floor for most of the
+    quickstart run (KL above 2 × desired_kl after almost every update);
+  - collision penalties ×5 on top of terminating the episode;
+  - a proximity penalty within 5 cm of an obstacle (collision rate 6.3 % → 5.2 % averaged over
+    the three robots, success 0.834 → 0.841, 2 000 episodes each);
+  - fine_progress (potential-based) instead of fine_shaping (paid every step): the old policy
+    parked 5–9 mm from the target until the time-out, collecting fine_shaping; success
+    0.841 → 0.878 and time-outs 10–11 % → 4–8 % (1 000 episodes per robot, 1.5 M steps);
+  - a linear learning-rate decay 5e-4 → 5e-5 over 2 M steps (fixed 5e-4 degraded after
+    ~1.5 M steps): success 0.878 → 0.899, time-outs 3–4 % (another seed: within 1 point);
+  - 512 envs and 3 M steps: success 0.903 → 0.909 (2 000 episodes per robot; about the seed
+    spread, but not worse on any robot), still under 10 minutes;
+  - direction probes in the observation (would a step along ±x, ±y, ±z collide?): collisions
+    6.85 / 7.95 / 4.55 % → 2.80 / 4.55 / 1.85 % (CRX / GoFa / LR Mate), success 0.907 → 0.912
+    at 5 mm / 2°, unseen UR5e 0.853 → 0.898 and UR10e 0.851 → 0.893 (2 000 episodes each);
+  - action probes (would repeating the last action, or the step straight at the target, collide?):
+    most remaining collisions came from full diagonal steps with a rotation that no axis probe
+    tries; success at 5 mm / 2° 0.9145 / 0.908 / 0.914 → 0.9415 / 0.9345 / 0.910 (LR Mate / CRX /
+    GoFa, 2 000 episodes each), time-outs 6.7 / 6.4 / 4.0 % → 4.2 / 4.3 / 4.4 %;
+  - a last "precise" phase whose success needs 0.7 × the tolerances (3.5 mm / 1.4°) from 1.5 M
+    steps on: the deterministic policy had parked 5–7 mm from the target with zero action, where
+    the noisy training policy still drifted in (training success 0.954 against 0.91 in eval);
+    with action probes: 0.9415 / 0.9345 / 0.910 → 0.9515 / 0.935 / 0.9175. A margin of 0.2 from
+    2.2 M steps gave 0.945 / 0.925 / 0.924; a margin from the start of training stalled learning
+    (success 0.07–0.11 at 1.6 M steps). Joint-limit margins in the observation
+    (`env.observe_limit_margins`) were tried on the probe recipe and dropped: LR Mate time-outs
+    6.7 → 20.9 %;
+  - joint velocity limits in the IK (each step moves a joint at most velocity limit × 0.1 s,
+    as a real controller would): passing near the base axis (the shoulder singularity) had spun
+    the base to its limit in a few steps, leaving the arm stuck; success 0.9515 / 0.935 / 0.9175
+    → 0.950 / 0.9445 / 0.947, GoFa time-outs 4.2 → 1.8 % (a second seed of the recipe without
+    them read 0.932 / 0.9215 / 0.9225: the spread is about 1 point);
+  - residual actions (`env.action_base = "straight"`, action std 0.25 so that the step's noise
+    stays 0.5 with the gain of 2): a zero action goes straight at the target and the policy
+    learns the detours; 0.950 / 0.9445 / 0.947 → 0.9585 / 0.952 / 0.934, time-outs 3.8 / 3.1 /
+    1.8 % → 2.4 / 2.1 / 2.1 %, collisions up (1.2 / 2.4 / 3.45 % → 1.75 / 2.75 / 4.55 %);
+  - a safety filter in the eval (`env.safety_filter = "eval"`): a step whose body would collide
+    is replaced by the closest feasible probe step instead of ending the episode. With it the
+    residual policy reads 0.9715 / 0.973 / 0.967 with collisions 0.05 / 0.15 / 0.45 % (the
+    previous best policy: 0.966 / 0.964 / 0.955). Trained with the filter on, the policy leaned
+    on it (0.9555 / 0.9565 / 0.9485), so it is off in training. For scale: the straight-line
+    controller with the same filter reads 0.9755 / 0.968 / 0.955 (the straight-line controller, since removed);
+  - joint-path residual actions (`env.action_base = "joint_path"`, `env.residual_fade_steps = 1`):
+    the base step follows the joint-space line to the target's IK solution nearest the start
+    (the IK warm-started on that line), and the base step alone makes the last step onto the
+    target. The straight tool path had spun the base or a wrist joint to its limit near
+    singularities (most of the 2.5–3 % time-outs). 3 M steps: 0.9715 / 0.973 / 0.967 →
+    0.995 / 0.9925 / 0.994, collisions 0.05 / 0.15 / 0.45 % → 0 / 0 / 0 %, mean distance
+    4.0 / 6.1 / 7.5 → 0.7 / 1.5 / 1.6 mm. Without the fade the deterministic policy parked
+    9–12 mm short, cancelling the base step (0.9755 / 0.9825 / 0.986); a fade over 2 steps read
+    0.9935 / 0.988 / 0.9955. For scale: the joint-path controller alone (zero action) with the
+    filter reads 0.993 / 0.981 / 0.9795, its failures mostly collisions (0.45 / 1.65 / 1.9 %);
+  - 2.4 M steps (fine until 1.2 M, precise until 2.4 M) instead of 3 M: 0.996 / 0.9915 / 0.9935
+    (seed 1: 0.9985 / 0.9875 / 0.994), 8:21 wall with another training on the other core
+    (3 M steps: 11:19);
+  - the steps since the last progress in the observation (`env.observe_stall`): the last
+    time-outs were a deterministic policy cycling or drifting with the same observation;
+    0.996 / 0.9915 / 0.9935 → 0.996 / 0.9935 / 0.9965, time-outs 0.4 / 0.9 / 0.6 % → 0.4 / 0.7 /
+    0.4 % (one training each; within the ±0.3-point binomial noise at 2 000 episodes);
+  - a stall handover in the eval (`env.stall_handover = "eval"`): after 20 steps without
+    progress the joint-path base step takes over, along a joint line to the goal (or to another
+    IK branch of the target) that is checked clear first. Same weights (training is unchanged),
+    2 000 episodes at 5 mm / 2° for each of the eval seeds 1000 / 2000 / 3000, without → with:
+    LR Mate 0.996 / 0.9965 / 0.996 → 0.9975 / 0.9985 / 0.999, CRX 0.9935 / 0.994 / 0.992 →
+    0.997 / 0.9975 / 0.995, GoFa 0.9965 / 0.995 / 0.995 → 0.998 / 0.997 / 0.9965, collisions
+    0–0.1 % both ways. Handing over without the line check turned stalls into collisions
+    (6 of 15 CRX handovers); training with the handover on ("always", two seeds) read the same
+    within noise, so the recipe trains without it.
+"""
+
+PAPER_FAITHFUL_HISTORY = ""
+
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
           "| collision rate | tolerances | episodes | eval file |")
 
@@ -199,6 +295,50 @@ def rows() -> list[str]:
     return out
 
 
+def _side_by_side_column(folder: str, suffix: str) -> dict[str, str] | None:
+    """One column of the side-by-side table: each metric as LR Mate / CRX / GoFa, or None when a
+    robot's eval file is missing."""
+    ms = []
+    for robot in ROBOTS:
+        path = HERE / folder / "eval" / f"{robot}-seed1000-n2000{suffix}.json"
+        if not path.is_file():
+            return None
+        ms.append(json.loads(path.read_text())["robots"][robot])
+    tol = {(m["pos_tolerance_m"], m["angle_tolerance_deg"]) for m in ms}
+    return {
+        "tolerances": " / ".join(f"{d * 1000:g} mm, {a:g}°" for d, a in sorted(tol)),
+        "success": " / ".join(f"{m['success_rate']:.4f}" for m in ms),
+        "distance": " / ".join(f"{m['final_distance_m']['mean']:.4f}" for m in ms),
+        "angle": " / ".join(f"{m['final_angle_deg']['mean']:.2f}" for m in ms),
+        "length": " / ".join(f"{m['episode_length_mean']:.1f}" for m in ms),
+        "collision": " / ".join(f"{m['collision_rate']:.4f}" for m in ms),
+        "episodes": " / ".join(str(m["episodes"]) for m in ms),
+    }
+
+
+def side_by_side() -> list[str]:
+    """The paper's model A next to our paper recipe as written, the paper-faithful recipe and the
+    best recipe: one column each, the three built-in robots in each cell."""
+    cols = [(head, col) for head, folder, suffix in SIDE_BY_SIDE
+            if (col := _side_by_side_column(folder, suffix)) is not None]
+    heads = ["paper: best model A (Table 4)"] + [h for h, _ in cols]
+    lines = ["## Side by side: the paper, its Table 2 as written, its formulation, our best", "",
+             "Per cell: lrmate200id4s / crx10ia / gofa5, 2 000 episodes each, eval seed 1000; the paper's "
+             "model A is one shared policy over its three robots (its tolerance and episode count are not "
+             "published). The paper-faithful row is the paper's own formulation (plain task-space delta "
+             "actions, coarse → fine phases, Table 2's PPO values and budget, the policy alone); the best "
+             "recipe adds a joint-path residual base and, in its last column, eval-time runtime layers.", "",
+             "| | " + " | ".join(heads) + " |", "|---|" + "---|" * len(heads)]
+    rows = [("tolerances", "tolerances", "–"), ("success rate", "success", PAPER_A["success"]),
+            ("mean end distance (m)", "distance", PAPER_A["distance"]),
+            ("mean end angle (deg)", "angle", PAPER_A["angle"]),
+            ("mean episode length", "length", PAPER_A["length"]),
+            ("collision rate", "collision", PAPER_A["collision"]), ("episodes", "episodes", "–")]
+    for label, key, paper in rows:
+        lines.append(f"| {label} | {paper} | " + " | ".join(col[key] for _, col in cols) + " |")
+    return lines
+
+
 def main() -> None:
     text = "\n".join([
         "# Results",
@@ -207,10 +347,16 @@ def main() -> None:
         "each folder is a run folder that `taskspace eval --run FOLDER` and `taskspace report FOLDER` accept.",
         "The paper did not publish its success tolerance, episode count or collision rates.",
         "",
+        *side_by_side(),
+        "",
+        "## Every eval file",
+        "",
         HEADER,
         "|" + "|".join(["---"] * (HEADER.count("|") - 1)) + "|",
         *rows(),
         NOTES,
+        PAPER_FAITHFUL_HISTORY,
+        BEST_HISTORY,
     ])
     (HERE / "README.md").write_text(text)
     print(f"wrote {HERE / 'README.md'}")
