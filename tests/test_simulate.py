@@ -30,6 +30,28 @@ def write_cell(tmp_path: Path, body: str, name: str = "cell") -> Path:
     return path
 
 
+def box(name: str, size: list[float], position: list[float]) -> str:
+    """A [[cell.obstacles]] box table."""
+    return f'[[cell.obstacles]]\nname = "{name}"\nshape = "box"\nsize_m = {size}\nposition_m = {position}\n\n'
+
+
+def target(name: str, position: list[float], motion: str = "free") -> str:
+    """A [[targets]] table, the tool pointing down."""
+    return f'[[targets]]\nname = "{name}"\nposition_m = {position}\nquat_xyzw = {DOWN}\nmotion = "{motion}"\n\n'
+
+
+ONE_ROBOT = f'[[robots]]\nid = "{ROBOT}"\n\n'
+
+
+def simulate_json(tmp_path: Path, capsys, monkeypatch, body: str, *args: str) -> dict:
+    """`simulate` of a cell with the given body (exit 0 asserted): the --json document."""
+    cell = write_cell(tmp_path, body)
+    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "-o", tmp_path / "out", "--json",
+                            tmp_path / "sim.json", "--no-report", *args)
+    assert code == 0, err
+    return json.loads((tmp_path / "sim.json").read_text())
+
+
 # A post between two targets on either side of it: the joint line from one to the other runs
 # through the post; a free motion must go round it.
 POST_CELL = f"""
@@ -183,35 +205,9 @@ def test_csv_replayed_on_meshes_with_fcl(post_run):
 
 
 def test_unreachable_and_no_collision_free_ik(tmp_path, capsys, monkeypatch):
-    cell = write_cell(tmp_path, f"""
-[[robots]]
-id = "{ROBOT}"
-
-[[cell.obstacles]]
-name = "block"
-shape = "box"
-size_m = [0.30, 0.30, 0.30]
-position_m = [0.60, 0.0, 0.30]
-
-[[targets]]
-name = "far_away"
-position_m = [3.0, 0.0, 0.4]
-quat_xyzw = {DOWN}
-
-[[targets]]
-name = "inside_the_block"
-position_m = [0.60, 0.0, 0.30]
-quat_xyzw = {DOWN}
-
-[[targets]]
-name = "fine"
-position_m = [0.40, 0.35, 0.40]
-quat_xyzw = {DOWN}
-""")
-    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "joint_path,planner", "-o",
-                            tmp_path / "out", "--json", tmp_path / "sim.json", "--no-report")
-    assert code == 0, err
-    doc = json.loads((tmp_path / "sim.json").read_text())
+    body = (ONE_ROBOT + box("block", [0.30, 0.30, 0.30], [0.60, 0.0, 0.30]) + target("far_away", [3.0, 0.0, 0.4])
+            + target("inside_the_block", [0.60, 0.0, 0.30]) + target("fine", [0.40, 0.35, 0.40]))
+    doc = simulate_json(tmp_path, capsys, monkeypatch, body, "--controller", "joint_path,planner")
     for name in ("joint_path", "planner"):
         segments = doc["robots"][ROBOT]["controllers"][name]["segments"]
         assert [s["reason"] for s in segments[:2]] == ["unreachable", "no_collision_free_ik"]
@@ -223,31 +219,9 @@ quat_xyzw = {DOWN}
 
 def test_linear_path_blocked(tmp_path, capsys, monkeypatch):
     """A seam through a bar: the Cartesian path stops at the bar (0 < fraction < 1)."""
-    cell = write_cell(tmp_path, f"""
-[[robots]]
-id = "{ROBOT}"
-
-[[cell.obstacles]]
-name = "bar"
-shape = "box"
-size_m = [0.30, 0.04, 0.04]
-position_m = [0.55, 0.0, 0.30]
-
-[[targets]]
-name = "seam_start"
-position_m = [0.55, 0.20, 0.30]
-quat_xyzw = {DOWN}
-
-[[targets]]
-name = "seam_end"
-position_m = [0.55, -0.15, 0.30]
-quat_xyzw = {DOWN}
-motion = "linear"
-""")
-    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "joint_path,planner", "-o",
-                            tmp_path / "out", "--json", tmp_path / "sim.json", "--no-report")
-    assert code == 0, err
-    doc = json.loads((tmp_path / "sim.json").read_text())
+    body = (ONE_ROBOT + box("bar", [0.30, 0.04, 0.04], [0.55, 0.0, 0.30]) + target("seam_start", [0.55, 0.20, 0.30])
+            + target("seam_end", [0.55, -0.15, 0.30], "linear"))
+    doc = simulate_json(tmp_path, capsys, monkeypatch, body, "--controller", "joint_path,planner")
     for name in ("joint_path", "planner"):
         segments = doc["robots"][ROBOT]["controllers"][name]["segments"]
         assert segments[0]["reached"]
@@ -282,24 +256,9 @@ def test_a_segment_that_ends_outside_the_tolerance_is_a_timeout(post_run):
 
 
 def test_policy_controller_reaches_targets_and_reports_its_share(tmp_path, capsys, monkeypatch):
-    cell = write_cell(tmp_path, f"""
-[[robots]]
-id = "{ROBOT}"
-
-[[targets]]
-name = "a"
-position_m = [0.55, 0.25, 0.45]
-quat_xyzw = {DOWN}
-
-[[targets]]
-name = "b"
-position_m = [0.55, -0.25, 0.45]
-quat_xyzw = {DOWN}
-""")
-    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "policy", "-o", tmp_path / "out",
-                            "--json", tmp_path / "sim.json", "--no-report")
-    assert code == 0, err
-    policy = json.loads((tmp_path / "sim.json").read_text())["robots"][ROBOT]["controllers"]["policy"]
+    body = ONE_ROBOT + target("a", [0.55, 0.25, 0.45]) + target("b", [0.55, -0.25, 0.45])
+    doc = simulate_json(tmp_path, capsys, monkeypatch, body, "--controller", "policy")
+    policy = doc["robots"][ROBOT]["controllers"]["policy"]
     assert policy["completed"] and policy["collisions"] == 0
     assert 0.0 <= policy["policy_share"] <= 1.0
     assert all(s["position_error_m"] <= 0.005 and s["angle_error_deg"] <= 2.0 for s in policy["segments"])
@@ -343,26 +302,8 @@ def test_wrong_start_joints_and_unknown_controller(tmp_path, capsys, monkeypatch
 def test_place_maps_base_positions_and_runs_the_best(tmp_path, capsys, monkeypatch):
     """A wall at x = 0.45 m: base positions behind it (x ≥ 0.6) cannot reach the targets in front,
     positions in front can; the map says so and the best placement is in front."""
-    cell = write_cell(tmp_path, f"""
-[[robots]]
-id = "{ROBOT}"
-
-[[cell.obstacles]]
-name = "wall"
-shape = "box"
-size_m = [0.04, 2.0, 1.5]
-position_m = [0.45, 0.0, 0.75]
-
-[[targets]]
-name = "a"
-position_m = [0.10, 0.30, 0.40]
-quat_xyzw = {DOWN}
-
-[[targets]]
-name = "b"
-position_m = [0.10, -0.30, 0.40]
-quat_xyzw = {DOWN}
-""")
+    cell = write_cell(tmp_path, ONE_ROBOT + box("wall", [0.04, 2.0, 1.5], [0.45, 0.0, 0.75])
+                      + target("a", [0.10, 0.30, 0.40]) + target("b", [0.10, -0.30, 0.40]))
     out = tmp_path / "out"
     code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "joint_path", "--place",
                                  "-0.5,1.2,-0.2,0.2", "--grid", "3", "-o", out)

@@ -136,22 +136,29 @@ def _empty(setup: RobotSetup) -> torch.Tensor:
     return torch.zeros(0, setup.dof)
 
 
-def run_joint_path(setup: RobotSetup, solutions: list[TargetIK]) -> list[SegmentRun]:
-    """The joint_path controller (see the module docstring)."""
+def run_segments(setup: RobotSetup, solutions: list[TargetIK], free_segment) -> list[SegmentRun]:
+    """The segments of a classical controller in order: targets without a collision-free IK
+    solution skipped, linear ones along the Cartesian path, free ones by
+    `free_segment(index, q) → SegmentRun`; each starts where the last one ended."""
     q, runs = setup.start_q.clone(), []
     for i, target in enumerate(setup.targets):
         if solutions[i].reason is not None:
             runs.append(SegmentRun(i, _empty(setup), solutions[i].reason))
             continue
-        if target.motion == "linear":
-            run = _linear_segment(setup, i, q)
-        else:
-            goal = goal_joints(setup, solutions[i], i, q)
-            run = SegmentRun(i, sample_line(q, goal, setup.velocity, setup.control_period_s))
+        run = _linear_segment(setup, i, q) if target.motion == "linear" else free_segment(i, q)
         runs.append(run)
         if run.rows.shape[0]:
             q = run.rows[-1]
     return runs
+
+
+def run_joint_path(setup: RobotSetup, solutions: list[TargetIK]) -> list[SegmentRun]:
+    """The joint_path controller (see the module docstring)."""
+    def free_segment(i: int, q: torch.Tensor) -> SegmentRun:
+        goal = goal_joints(setup, solutions[i], i, q)
+        return SegmentRun(i, sample_line(q, goal, setup.velocity, setup.control_period_s))
+
+    return run_segments(setup, solutions, free_segment)
 
 
 def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[SegmentRun]:
@@ -168,34 +175,23 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
     def is_valid(states: np.ndarray) -> np.ndarray:
         return (~blocked(setup.check(torch.as_tensor(states, dtype=torch.float32)))).numpy()
 
-    q, runs = setup.start_q.clone(), []
-    for i, target in enumerate(setup.targets):
-        if solutions[i].reason is not None:
-            runs.append(SegmentRun(i, _empty(setup), solutions[i].reason))
-            continue
-        if target.motion == "linear":
-            run = _linear_segment(setup, i, q)
-        else:
-            started = time.perf_counter()
-            goals = solutions[i].joints
-            first = goal_joints(setup, solutions[i], i, q)
-            plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), first[None].double().numpy(), cfg)
-            if plan.waypoints is None and goals.shape[0] > 1:
-                plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
-            spent = time.perf_counter() - started
-            if plan.waypoints is None:  # the start in collision counts as one (the checker finds it)
-                failure = COLLISION if plan.status == "invalid_start" else TIMEOUT
-                rows = q[None] if failure == COLLISION else _empty(setup)
-                run = SegmentRun(i, rows, failure, planning_time_s=spent)
-            else:
-                waypoints = torch.as_tensor(plan.waypoints, dtype=torch.float32)
-                waypoints[0] = q
-                run = SegmentRun(i, sample_waypoints(waypoints, setup.velocity, setup.control_period_s),
-                                 planning_time_s=spent)
-        runs.append(run)
-        if run.rows.shape[0]:
-            q = run.rows[-1]
-    return runs
+    def free_segment(i: int, q: torch.Tensor) -> SegmentRun:
+        started = time.perf_counter()
+        goals = solutions[i].joints
+        first = goal_joints(setup, solutions[i], i, q)
+        plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), first[None].double().numpy(), cfg)
+        if plan.waypoints is None and goals.shape[0] > 1:
+            plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
+        spent = time.perf_counter() - started
+        if plan.waypoints is None:  # the start in collision counts as one (the checker finds it)
+            failure = COLLISION if plan.status == "invalid_start" else TIMEOUT
+            return SegmentRun(i, q[None] if failure == COLLISION else _empty(setup), failure, planning_time_s=spent)
+        waypoints = torch.as_tensor(plan.waypoints, dtype=torch.float32)
+        waypoints[0] = q
+        return SegmentRun(i, sample_waypoints(waypoints, setup.velocity, setup.control_period_s),
+                          planning_time_s=spent)
+
+    return run_segments(setup, solutions, free_segment)
 
 
 def tcp_reached(setup: RobotSetup, q: torch.Tensor, index: int) -> bool:

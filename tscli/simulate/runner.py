@@ -24,6 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from tscli.eval.runner import finite_or_none
 from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.rotations_np import matrix_to_quat
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner, run_policy
@@ -91,21 +92,10 @@ class SimulationResult:
                            "target_ik": [{"target": t.name, "solutions": int(s.joints.shape[0]),
                                           "reason": s.reason} for t, s in zip(r.setup.targets, r.solutions)],
                            "controllers": controllers}
-        return finite({"cell": {"name": process.name, "source": str(process.source),
+        return finite_or_none({"cell": {"name": process.name, "source": str(process.source),
                                 "obstacles": [o.name for o in process.obstacles],
                                 "targets": [t.name for t in process.targets]},
                        "robots": robots})
-
-
-def finite(x):
-    """JSON has no inf/NaN: those become None, recursively."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite(v) for v in x]
-    return x
 
 
 def line_deviation(points: torch.Tensor, end: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
