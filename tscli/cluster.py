@@ -6,7 +6,9 @@
 `address` joins an existing cluster (`ray start --head` on one machine, `ray start --address
 HEAD:6379` on the others; the CLI takes it from `--address`, else `RAY_ADDRESS`: `ray_address`);
 the session disconnects afterwards and leaves the cluster running.
-When Ray is already initialised in this process (a test fixture), it is used as it is.
+When Ray is already initialised in this process (a test fixture), it is used as it is. A local
+instance's workers run at the caller's priority (`RAY_worker_niceness=0`; Ray's default, 15,
+made them lose the CPU to any other job on the machine).
 
 Ray is imported here only, inside `ray_session`, so the CLI starts without it. Workers find the
 robot packs through `worker_robot_paths` (the caller's `--robot-path` folders and
@@ -86,6 +88,9 @@ def ray_session(workers: int | None = None, address: str | None = None) -> Itera
         else:
             if workers is not None and workers < 1:
                 raise ClusterError(f"--workers {workers}: need at least 1")
+            # Ray starts its workers at niceness 15 (below any other job on the machine); ours do
+            # the work, so they keep the caller's priority, as a one-process run does
+            os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(address="local", num_cpus=workers, **quiet)
     except ClusterError:
         raise
@@ -109,6 +114,20 @@ def warm_up(ray, modules: list[str]) -> list:
     worker's imports (torch, the env: seconds) overlap the caller's own start-up."""
     task = ray.remote(num_cpus=1, max_retries=0)(_import_modules)
     return [task.remote(list(modules)) for _ in range(int(ray.cluster_resources().get("CPU", 1)))]
+
+
+class ProgressBoard:
+    """Counts per key, written by tasks and read by the caller (a Ray actor: `ray.remote(num_cpus=0)(ProgressBoard)`).
+    It lives here, not next to the tasks, so that its worker process imports nothing heavy."""
+
+    def __init__(self):
+        self.done: dict = {}
+
+    def report(self, key, done: int) -> None:
+        self.done[key] = done
+
+    def counts(self) -> dict:
+        return dict(self.done)
 
 
 def task_error(exc: BaseException) -> BaseException:

@@ -23,13 +23,13 @@ from typing import Callable, Iterator
 
 import torch
 
-from tscli.cluster import ray_session, task_error
+from tscli.cluster import ProgressBoard, ray_session, task_error
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.runner import ChunkEval, RobotEval, chunk_ranges, evaluate_chunk, merge_chunks
 from tscli.eval.settings import EvalSettings
 from tscli.recipe.schema import Recipe
 
-PROGRESS_PERIOD_S = 0.25
+PROGRESS_PERIOD_S = 0.5
 """How often a task reports its count, and the caller polls (seconds)."""
 
 
@@ -80,19 +80,6 @@ def run_chunk(payload: dict, recipe: Recipe, robot_id: str, first: int, count: i
     return evaluate_chunk(policy, recipe, pack, settings, first, count, recipe_label, report)
 
 
-class _Board:
-    """Episode counts per (robot, chunk start), written by tasks, read by the caller."""
-
-    def __init__(self):
-        self.done: dict[tuple[str, int], int] = {}
-
-    def report(self, key: tuple[str, int], done: int) -> None:
-        self.done[key] = done
-
-    def counts(self) -> dict[tuple[str, int], int]:
-        return dict(self.done)
-
-
 def evaluate_on_ray(policy: LoadedPolicy, recipe: Recipe, robot_ids: list[str], settings: EvalSettings,
                     recipe_label: str, workers: int | None, address: str | None, robot_paths: list[str],
                     on_robot: Callable[[str], None] | None = None,
@@ -110,7 +97,7 @@ def evaluate_on_ray(policy: LoadedPolicy, recipe: Recipe, robot_ids: list[str], 
     ranges = chunk_ranges(n, int(settings.chunk_episodes))
     with ray_session(workers, address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(run_chunk)
-        board = ray.remote(num_cpus=0)(_Board).remote()
+        board = ray.remote(num_cpus=0)(ProgressBoard).remote()
         payload = ray.put(policy_payload(policy))
         recipe_ref = ray.put(recipe)
         paths = tuple(robot_paths)
