@@ -107,6 +107,13 @@ def test_every_trial_recipe_is_validated_before_anything_runs(tmp_path, capsys, 
     assert not (tmp_path / "sweeps").exists()  # no sweep folder, no Ray
 
 
+def test_unknown_robots_are_found_before_anything_runs(tmp_path, capsys, monkeypatch):
+    path = write_sweep(tmp_path, TINY_SET + '[search]\n"run.seed" = [0]\n[eval]\nrobots = ["crx10ia", "nosuchbot"]\n')
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, "sweep", path, "--dry-run")
+    assert code == 2 and "eval.robots: unknown robot 'nosuchbot'" in err and "crx10ia" in err
+
+
 def test_dry_run_lists_the_trials(tmp_path, capsys, monkeypatch):
     path = write_sweep(tmp_path, TINY_SET + '[search]\n"run.seed" = [0, 1]\n[eval]\nepisodes = 3\n')
     monkeypatch.chdir(tmp_path)

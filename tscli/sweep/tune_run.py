@@ -78,8 +78,24 @@ def prepare(spec: SweepSpec, sweep_dir: Path, robot_paths: tuple[str, ...] = ())
 
 
 def check_trials(plan: SweepPlan) -> list:
-    """Every trial's recipe as the trial will build it, validated (SweepError listing the trials' problems)."""
-    return trial_recipes(plan.spec, plan.raw, plan.run_overrides)
+    """Every trial's recipe as the trial will build it, validated, and every robot it trains or is
+    evaluated on found in the registry (SweepError listing the problems)."""
+    from tscli.errors import RegistryError
+    from tscli.robots.registry import discover
+
+    recipes = trial_recipes(plan.spec, plan.raw, plan.run_overrides)
+    registry = discover(plan.robot_paths)
+    wanted = {r: "eval.robots" for r in plan.spec.eval.robots}
+    for recipe in recipes:
+        for r in recipe.env.robots:
+            wanted.setdefault(r, "env.robots of a trial's recipe")
+    for robot, where in wanted.items():
+        try:
+            registry.get(robot)
+        except RegistryError as exc:
+            raise SweepError(f"{plan.spec.path}: {where}: {exc}; fix: use a robot id that taskspace robots lists, "
+                             "or add its pack folder with --robot-path") from None
+    return recipes
 
 
 def load_plan(sweep_dir: Path, spec_path: Path | None = None, robot_paths: tuple[str, ...] = ()) -> SweepPlan:
