@@ -41,7 +41,7 @@ def one_problem(path: Path, overrides: list[str] = ()) -> str:
 
 # ---------------------------------------------------------------- shipped recipes
 
-@pytest.mark.parametrize("name", ["paper", "quickstart", "transfer"])
+@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer"])
 def test_shipped_recipes_validate(name):
     recipe = load_recipe(RECIPES / f"{name}.toml")
     assert recipe.run.name == name
@@ -63,6 +63,20 @@ def test_paper_recipe_encodes_table_2():
     assert [(p.name, p.max_translation_m, p.max_rotation_deg) for p in r.env.phases] == [
         ("coarse", 0.3, 80.0), ("fine", 0.6, 20.0)]
     assert r.env.robots == ["lrmate200id4s", "crx10ia", "gofa5"]
+
+
+def test_paper_faithful_recipe_keeps_table_2_and_the_papers_action():
+    paper, faithful = load_recipe(RECIPES / "paper.toml"), load_recipe(RECIPES / "paper-faithful.toml")
+    table_2 = ("learning_rate", "gamma", "lam", "clip_param", "actor_hidden_dims", "critic_hidden_dims",
+               "num_steps_per_env", "num_mini_batches")
+    assert {k: getattr(faithful.ppo, k) for k in table_2} == {k: getattr(paper.ppo, k) for k in table_2}
+    assert (faithful.env.num_envs, faithful.total_steps, faithful.env.robots) == (
+        paper.env.num_envs, paper.total_steps, paper.env.robots)
+    assert list(faithful.env.actions) == ["task_space_delta"]  # no joint-path base
+    assert not faithful.eval.safety_filter and not faithful.eval.stall_handover  # the policy alone
+    assert [(p.name, p.max_rotation_deg) for p in faithful.env.phases] == [("coarse", 80.0), ("fine", 20.0)]
+    assert faithful.env.phases[0].max_translation_m == 0.3
+    assert faithful.env.pos_tolerance_m <= 0.01 and faithful.env.angle_tolerance_deg <= 5.0
 
 
 def test_transfer_recipe_holds_out_gofa():
@@ -357,7 +371,7 @@ def test_out_of_range_set_value_is_marked():
 
 # ---------------------------------------------------------------- resolved recipe, docs
 
-@pytest.mark.parametrize("name", ["paper", "quickstart", "transfer"])
+@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer"])
 def test_resolved_recipe_round_trips(name, tmp_path):
     recipe = load_recipe(RECIPES / f"{name}.toml")
     text = dump_recipe(recipe, header=f"resolved from recipes/{name}.toml")
