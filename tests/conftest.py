@@ -37,3 +37,14 @@ def run_copy(tiny_run, tmp_path) -> Path:
     dst = tmp_path / "runs" / tiny_run.name
     shutil.copytree(tiny_run, dst, ignore=shutil.ignore_patterns("eval", "report*"))
     return dst
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance (2 CPUs) for the module; `tscli.cluster.ray_session` uses it as it is."""
+    import logging
+
+    ray = pytest.importorskip("ray")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
+    yield ray
+    ray.shutdown()

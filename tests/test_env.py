@@ -52,14 +52,34 @@ def test_split_envs():
 
 
 def test_vecenv_interface(registry):
+    from rsl_rl.env import VecEnv
+
+    from tscli.train.vec_env import RslRlVecEnv
+
     env = make_env(registry)
-    obs = env.get_observations()
-    assert isinstance(obs, TensorDict) and obs["policy"].shape[0] == env.num_envs
-    obs2, reward, done, extras = env.step(torch.zeros(env.num_envs, 6))
-    assert obs2["policy"].shape == obs["policy"].shape
+    vec = RslRlVecEnv(env)
+    obs = vec.get_observations()
+    assert isinstance(vec, VecEnv) and isinstance(obs, TensorDict) and obs["policy"].shape[0] == env.num_envs
+    assert torch.equal(obs["policy"], env.get_observations()["policy"])
+    assert (vec.num_envs, vec.num_actions, vec.max_episode_length) == (env.num_envs, 6, env.max_episode_length)
+    obs2, reward, done, extras = vec.step(torch.zeros(env.num_envs, 6))
+    assert isinstance(obs2, TensorDict) and obs2["policy"].shape == obs["policy"].shape
     assert reward.shape == done.shape == (env.num_envs,)
     assert extras["time_outs"].dtype == torch.bool and "log" in extras
     assert torch.isfinite(obs2["policy"]).all()
+    vec.episode_length_buf = torch.full_like(env.episode_length_buf, 7)  # rsl-rl's random start writes it
+    assert (env.episode_length_buf == 7).all()
+
+
+def test_the_env_eval_and_simulate_import_no_rsl_rl():
+    import subprocess
+    import sys
+
+    code = ("import sys, tscli.eval.sharded, tscli.simulate.sharded, tscli.simulate.controllers; "
+            "print(sorted(m for m in ('rsl_rl', 'tensordict', 'torch._dynamo', 'trimesh', 'pytorch_kinematics') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_reset_scenes_are_valid(registry):

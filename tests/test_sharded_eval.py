@@ -15,16 +15,6 @@ from tscli.eval import EvalError, EvalSettings, evaluate, load_run
 ray = pytest.importorskip("ray")
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray instance (2 CPUs) for the module; `ray_session` uses it as it is."""
-    import logging
-
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
-    yield ray
-    ray.shutdown()
-
-
 def test_unreachable_cluster_is_one_line():
     from tscli.cluster import check_reachable
 

@@ -133,16 +133,6 @@ def test_resume_refuses_a_folder_that_is_not_a_sweep(tmp_path, capsys, monkeypat
 ray = pytest.importorskip("ray")
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray instance (2 CPUs) for the module; the sweep code uses it as it is."""
-    import logging
-
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
-    yield ray
-    ray.shutdown()
-
-
 def _rows(sweep_dir: Path) -> list[dict]:
     with open(sweep_dir / "results.csv", newline="") as fh:
         return list(csv.DictReader(fh))

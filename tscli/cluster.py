@@ -22,6 +22,7 @@ import logging
 import os
 import socket
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 from typing import Iterable, Iterator
 
@@ -56,6 +57,15 @@ def worker_robot_paths(robot_path: Iterable[str | Path] = ()) -> list[str]:
     paths = [Path(p) for p in robot_path]
     paths += [Path(p) for p in os.environ.get(PATH_ENV, "").split(os.pathsep) if p]
     return [str(p.expanduser().absolute()) for p in paths]
+
+
+@lru_cache(maxsize=4)
+def worker_registry(paths: tuple[str, ...]):
+    """The robot registry a task looks its packs up in: `paths` (from `worker_robot_paths`) and
+    the worker's own entry points; cached per worker process."""
+    from tscli.robots.registry import discover
+
+    return discover(paths)
 
 
 def check_reachable(address: str, timeout_s: float = 5.0) -> None:

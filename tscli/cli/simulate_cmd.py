@@ -75,9 +75,35 @@ def simulate_command(
     force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
     no_report: bool = typer.Option(False, "--no-report", help="Skip report.md (CSVs and results.json only)."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1,
+                                help="Run the (robot, controller) tasks on a local Ray instance with N workers "
+                                     "(same results as 1)."),
+    address: Optional[str] = typer.Option(None, "--address", metavar="ADDR",
+                                          help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS if set)."),
 ) -> None:
     """Simulate a process (your cell, your targets) on each robot with the policy, a joint-path
     controller and an RRT-Connect planner, side by side."""
+    from tscli.cluster import ray_address, ray_session, warm_up
+    from tscli.simulate.setup import SimulationError
+
+    address = ray_address(address)
+    args = dict(cell=cell, robot=robot, controller=controller, run=run, checkpoint=checkpoint, out=out,
+                json_out=json_out, gif=gif, place=place, grid=grid, planner_time=planner_time, seed=seed, force=force,
+                no_report=no_report, robot_path=robot_path, workers=workers, address=address)
+    if workers == 1 and not address:
+        _simulate(**args)
+        return
+    if place is not None:
+        raise SimulationError(f"--place with {'--address' if address else '--workers'}: the reachability map runs in "
+                              f"one process; fix: drop {'--address (and RAY_ADDRESS)' if address else '--workers'} "
+                              f"or --place")
+    with ray_session(workers, address) as ray:
+        warm_up(ray, ["tscli.simulate.sharded", "tscli.simulate.planner", "tscli.simulate.cell_env"])
+        _simulate(**args)
+
+
+def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, place, grid, planner_time, seed, force,
+              no_report, robot_path, workers, address) -> None:
     import torch
 
     from tscli.cli.eval_cmd import describe_choice
@@ -121,7 +147,16 @@ def simulate_command(
         def on_progress(robot_id: str, name: str) -> None:
             progress.update(task, advance=1, description=f"{robot_id} / {name} done")
 
-        result = simulate(process, setups, controllers, choice.policy, recipe, planner_cfg, seed, on_progress)
+        if workers == 1 and not address:
+            result = simulate(process, setups, controllers, choice.policy, recipe, planner_cfg, seed, on_progress)
+        else:
+            from tscli.cluster import worker_robot_paths
+            from tscli.simulate.sharded import simulate_on_ray
+
+            where = f"the Ray cluster at {address}" if address else f"a local Ray instance, {workers} workers"
+            console.print(f"on {escape(where)}", highlight=False)
+            result = simulate_on_ray(process, setups, chosen, controllers, choice.policy, recipe, planner_cfg, seed,
+                                     workers, address, worker_robot_paths(robot_path or ()), on_progress)
     report = None
     if not no_report:
         from tscli.simulate.report import write_report

@@ -36,7 +36,7 @@ def _trial_table(spec, recipes) -> Table:
 
 
 def sweep(
-    sweep_file: Optional[Path] = typer.Argument(None, metavar="SWEEP.toml", help="Sweep file (see docs/sweeps.md)."),
+    sweep_file: Optional[Path] = typer.Argument(None, metavar="SWEEP.toml", help="Sweep file (see docs/sweeps-and-clusters.md)."),
     address: Optional[str] = typer.Option(None, "--address", metavar="ADDR",
                                           help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS; else a local Ray)."),
     resume: Optional[Path] = typer.Option(None, "--resume", metavar="DIR",
@@ -91,6 +91,17 @@ def _run(plan, recipes, address: str | None, resuming: bool) -> None:
                                             + " ".join(f"{k}={toml_value(v)}" for k, v in t.values.items()),
                                             status="", start=False)
                  for t, r in zip(trials, recipes)}
+        if resuming:  # the trials a resumed sweep does not run again, shown as they ended
+            from tscli.sweep.trial import DONE, read_record
+
+            for t in trials:
+                record = read_record(plan.sweep_dir, t)
+                if record.get("status") in DONE:
+                    metric = record.get("metric")
+                    progress.start_task(tasks[t.index])
+                    progress.update(tasks[t.index], completed=progress.tasks[tasks[t.index]].total,
+                                    status=f"{record['status']} earlier" + (f", {plan.spec.eval.metric} {metric:.4g}"
+                                                                           if isinstance(metric, (int, float)) else ""))
 
         def on_event(kind: str, k: int, data: dict) -> None:
             task = tasks[k]

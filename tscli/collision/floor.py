@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-import trimesh
 
 from tscli.errors import PackError
 from tscli.robots.pack import RobotPack
@@ -43,14 +42,16 @@ def floor_links(pack: RobotPack, moved: dict[str, tuple[str, ...]], floor_z: flo
 def constant_height_clearance(pack: RobotPack, links: list[str], floor_z: float) -> list[str]:
     """The links among `links` whose height is the same in every configuration and whose mesh
     lies wholly above `floor_z` (base frame, m)."""
-    from tscli.collision.pk_poses import PkLinkPoses
+    import trimesh
 
-    fk = PkLinkPoses(pack, dtype=torch.float64)
+    from tscli.kinematics.kinematics import Kinematics
+
+    fk = Kinematics.from_pack(pack, dtype=torch.float64)
     g = torch.Generator().manual_seed(0)
     lo, hi = torch.tensor(pack.lower, dtype=torch.float64), torch.tensor(pack.upper, dtype=torch.float64)
     q = torch.cat([torch.tensor([pack.home], dtype=torch.float64),
                    lo + (hi - lo) * torch.rand(HEIGHT_SAMPLES, pack.dof, generator=g, dtype=torch.float64)])
-    poses = fk(q).numpy()  # (S, L, 4, 4)
+    poses = fk.link_poses(q).numpy()  # (S, L, 4, 4)
     index = {name: i for i, name in enumerate(fk.link_names)}
     meshes = {link.link: link.mesh for link in pack.links}
     out = []

@@ -197,12 +197,12 @@ class CollisionModel:
 def tool_overlaps_at_home(pack: RobotPack, tool: ToolGeometry, tool_link: str) -> set[str]:
     """Collision links whose capsules the tool capsules overlap at `pack.home` (float64 FK)."""
     from tscli.collision.geometry import segment_segment_distance
-    from tscli.collision.pk_poses import PkLinkPoses
+    from tscli.kinematics.kinematics import Kinematics
 
     if not tool.capsules:
         return set()
-    fk = PkLinkPoses(pack, dtype=torch.float64)
-    frames = dict(zip(fk.link_names, fk(torch.tensor([pack.home], dtype=torch.float64))[0]))
+    fk = Kinematics.from_pack(pack, dtype=torch.float64)
+    frames = dict(zip(fk.link_names, fk.link_poses(torch.tensor([pack.home], dtype=torch.float64))[0]))
 
     def world(link: str, cap) -> tuple[torch.Tensor, torch.Tensor, float]:
         pose = frames[link]

@@ -1,4 +1,5 @@
-"""The task-space reach environment (the paper's MDP), batched in torch, rsl-rl `VecEnv`.
+"""The task-space reach environment (the paper's MDP), batched in torch (rsl-rl sees it through
+`tscli.train.vec_env.RslRlVecEnv`).
 
 One step, for all envs at once (one heterogeneous batched call for all robots: IK through
 `MultiRobotKinematics`, feasibility through `MultiRobotCollision`):
@@ -18,8 +19,6 @@ import math
 from dataclasses import dataclass
 
 import torch
-from rsl_rl.env import VecEnv
-from tensordict import TensorDict
 
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
@@ -112,7 +111,7 @@ def split_envs(num_envs: int, count: int, weights: list[float]) -> list[int]:
     return share.tolist()
 
 
-class ReachEnv(VecEnv):
+class ReachEnv:
     """N envs over several robots, one shared task-space policy.
 
     Attributes:
@@ -293,7 +292,7 @@ class ReachEnv(VecEnv):
         self.steps_without_progress[mask] = 0
 
     # ------------------------------------------------------------------ observation
-    def _observe(self) -> TensorDict:
+    def _observe(self) -> dict[str, torch.Tensor]:
         obs = self.observation.compute(self)
         self.probes_match_state = True
         noise = self.cfg.sim2real.observation_noise
@@ -302,13 +301,14 @@ class ReachEnv(VecEnv):
             obs = obs + noise * draws.randn(torch.arange(self.num_envs), obs.shape[1])
         elif noise > 0:
             obs = obs + noise * torch.randn(obs.shape, generator=self.generator)
-        return TensorDict({"policy": obs}, batch_size=[self.num_envs])
+        return {"policy": obs}
 
-    def get_observations(self) -> TensorDict:
+    def get_observations(self) -> dict[str, torch.Tensor]:
+        """The observation groups: {"policy": (B, D)} (no joint angles)."""
         return self._obs
 
     # ------------------------------------------------------------------ step
-    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+    def step(self, actions: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor, dict]:
         """Advance every env by one step; see the module docstring for the pipeline."""
         return self.finish(self.solve(self.plan(actions)))
 
@@ -345,7 +345,7 @@ class ReachEnv(VecEnv):
         return StepMove(plan, joints, result.position_error, result.angle_error, report, tool, events)
 
     def finish(self, move: StepMove, episode_flags: dict[str, torch.Tensor] | None = None
-               ) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+               ) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor, dict]:
         """Take the move (rejecting infeasible ones), reward, terminate, reset and observe.
 
         Args:
@@ -488,4 +488,4 @@ class ReachEnv(VecEnv):
                 raise TaskspaceError("checkpoint env state has no episode indices (written with env.episode_seeds "
                                      "off); fix: resume with the recipe the run was started with")
             self.episode_id, self.episode_key = state["episode_id"].clone(), state["episode_key"].clone()
-        self._obs = TensorDict({"policy": state["observations"].clone()}, batch_size=[self.num_envs])
+        self._obs = {"policy": state["observations"].clone()}

@@ -18,12 +18,11 @@ from __future__ import annotations
 import dataclasses
 import io
 import time
-from functools import lru_cache
 from typing import Callable, Iterator
 
 import torch
 
-from tscli.cluster import ProgressBoard, ray_session, task_error
+from tscli.cluster import ProgressBoard, ray_session, task_error, worker_registry
 from tscli.eval.policy import LoadedPolicy
 from tscli.eval.runner import ChunkEval, RobotEval, chunk_ranges, evaluate_chunk, merge_chunks
 from tscli.eval.settings import EvalSettings
@@ -54,13 +53,6 @@ def policy_from_payload(payload: dict) -> LoadedPolicy:
     return LoadedPolicy(**fields)
 
 
-@lru_cache(maxsize=4)
-def _registry(paths: tuple[str, ...]):
-    from tscli.robots.registry import discover
-
-    return discover(paths)
-
-
 def run_chunk(payload: dict, recipe: Recipe, robot_id: str, first: int, count: int, settings: EvalSettings,
               recipe_label: str, robot_paths: tuple[str, ...], board=None) -> ChunkEval:
     """One task: episodes first .. first + count − 1 of `robot_id` (runs in a worker)."""
@@ -68,7 +60,7 @@ def run_chunk(payload: dict, recipe: Recipe, robot_id: str, first: int, count: i
     if threads > 0:
         torch.set_num_threads(threads)
     policy = policy_from_payload(payload)
-    pack = _registry(tuple(robot_paths)).get(robot_id)
+    pack = worker_registry(tuple(robot_paths)).get(robot_id)
     last = [0.0]
 
     def report(done: int, total: int) -> None:

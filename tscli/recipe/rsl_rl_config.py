@@ -2,7 +2,7 @@
 
 rsl-rl 5.x wants separate `actor` and `critic` model entries, an `algorithm` entry, `obs_groups`
 and the runner keys `num_steps_per_env` and `save_interval` (no `policy` or
-`empirical_normalization` keys: those are rsl-rl 2.x–3.x). The env must return a TensorDict
+`empirical_normalization` keys: those are rsl-rl 2.x–3.x). The env (through `tscli.train.vec_env`) gives a TensorDict
 with one observation group, "policy", which both actor and critic read.
 """
 

@@ -14,7 +14,6 @@ log). Without layers a step is exactly `ReachEnv.step`.
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDict
 
 from tscli.env.reach_env import ReachEnv
 from tscli.runtime.config import EvalConfig
@@ -41,10 +40,10 @@ class PolicyRuntime:
     def layers(self) -> list:
         return [layer for layer in (self.stall_handover, self.safety_filter) if layer is not None]
 
-    def get_observations(self) -> TensorDict:
+    def get_observations(self) -> dict[str, torch.Tensor]:
         return self.env.get_observations()
 
-    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+    def step(self, actions: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor, dict]:
         """One step of every env (B, 6 actions) through the layers; the env's step results."""
         env = self.env
         share = self.stall_handover.policy_share(env) if self.stall_handover is not None else None

@@ -176,49 +176,67 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
     return ControllerResult(summary, rows_np, np.asarray(all_times), all_targets, tcp, clear_np)
 
 
-def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=None, recipe=None,
-             planner_cfg=None, seed: int = 0, on_progress: ProgressCallback | None = None,
-             labels: list[str] | None = None) -> SimulationResult:
-    """Run every controller on every robot setup (see the module docstring).
-
-    The policy controller runs all setups in one batch (`run_policy`): its `wall_time_s` is the
-    batch's, with `batched_with` the number of setups in it.
-
-    Args:
-        policy, recipe: the `LoadedPolicy` and its `Recipe` (needed for the policy controller).
-        planner_cfg: `tscli.simulate.planner.PlannerConfig` (default: its defaults, seeded with `seed`).
-        labels: the key of each setup in the result (default: its robot id).
-    """
+def solve_targets(setups: list[RobotSetup], labels: list[str] | None = None, seed: int = 0) -> dict[str, RobotResult]:
+    """The IK solutions of every target on every setup (`target_solutions`, seeded with `seed` per
+    robot), keyed by `labels` (default: the robot ids); no controller results yet."""
     robots: dict[str, RobotResult] = {}
     for label, setup in zip(labels or [s.pack.id for s in setups], setups):
         started = time.perf_counter()
         solutions = target_solutions(setup, torch.Generator().manual_seed(seed))
         robots[label] = RobotResult(setup, solutions, time.perf_counter() - started)
-    for name in controllers:
-        if name == "policy":
-            started = time.perf_counter()
-            batch = run_policy(setups, [r.solutions for r in robots.values()], policy, recipe, seed)
-            wall = time.perf_counter() - started
-            for (rid, r), runs in zip(robots.items(), batch):
-                r.controllers[name] = evaluate_runs(r.setup, runs, wall, name)
-                r.controllers[name].summary["batched_with"] = len(setups)
-                if on_progress:
-                    on_progress(rid, name)
-            continue
-        for rid, r in robots.items():
-            started = time.perf_counter()
-            if name == "joint_path":
-                runs = run_joint_path(r.setup, r.solutions)
-            elif name == "planner":
-                if planner_cfg is None:
-                    from tscli.simulate.planner import PlannerConfig
-                    planner_cfg = PlannerConfig(seed=seed)
-                runs = run_planner(r.setup, r.solutions, planner_cfg)
-            else:
-                raise ValueError(f"unknown controller {name!r}")
-            r.controllers[name] = evaluate_runs(r.setup, runs, time.perf_counter() - started, name)
+    return robots
+
+
+def run_controller(name: str, robots: dict[str, RobotResult], policy=None, recipe=None, planner_cfg=None,
+                   seed: int = 0, on_progress: ProgressCallback | None = None) -> None:
+    """Run controller `name` on every robot of `robots`, storing its `ControllerResult` in each
+    robot's `controllers`.
+
+    The policy controller runs all robots in one batch (`run_policy`): its `wall_time_s` is the
+    batch's, with `batched_with` the number of robots in it.
+
+    Args:
+        policy, recipe: the `LoadedPolicy` and its `Recipe` (needed for the policy controller).
+        planner_cfg: `tscli.simulate.planner.PlannerConfig` (default: its defaults, seeded with `seed`).
+    """
+    if name == "policy":
+        started = time.perf_counter()
+        batch = run_policy([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
+                           policy, recipe, seed)
+        wall = time.perf_counter() - started
+        for (label, r), runs in zip(robots.items(), batch):
+            r.controllers[name] = evaluate_runs(r.setup, runs, wall, name)
+            r.controllers[name].summary["batched_with"] = len(robots)
             if on_progress:
-                on_progress(rid, name)
+                on_progress(label, name)
+        return
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}")
+    if name == "planner" and planner_cfg is None:
+        from tscli.simulate.planner import PlannerConfig
+        planner_cfg = PlannerConfig(seed=seed)
+    for label, r in robots.items():
+        started = time.perf_counter()
+        if name == "joint_path":
+            runs = run_joint_path(r.setup, r.solutions)
+        else:
+            runs = run_planner(r.setup, r.solutions, planner_cfg)
+        r.controllers[name] = evaluate_runs(r.setup, runs, time.perf_counter() - started, name)
+        if on_progress:
+            on_progress(label, name)
+
+
+def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=None, recipe=None,
+             planner_cfg=None, seed: int = 0, on_progress: ProgressCallback | None = None,
+             labels: list[str] | None = None) -> SimulationResult:
+    """Run every controller on every robot setup (see the module docstring and `run_controller`).
+
+    Args:
+        labels: the key of each setup in the result (default: its robot id).
+    """
+    robots = solve_targets(setups, labels, seed)
+    for name in controllers:
+        run_controller(name, robots, policy, recipe, planner_cfg, seed, on_progress)
     return SimulationResult(process, robots)
 
 

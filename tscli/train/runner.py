@@ -32,6 +32,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from tscli.env.reach_env import ReachEnv
+from tscli.train.vec_env import RslRlVecEnv
 from tscli.recipe.dump import recipe_to_dict
 from tscli.recipe.rsl_rl_config import to_rsl_rl_config
 from tscli.recipe.schema import Recipe
@@ -91,7 +92,7 @@ class TaskspaceRunner(OnPolicyRunner):
             run_dir: the run folder; None on the ranks > 0 of a torchrun job, which write nothing.
             device: the networks' device (default `run.device`; a torchrun rank's `rank_device`).
         """
-        _quietly(super().__init__, env, to_rsl_rl_config(recipe),
+        _quietly(super().__init__, RslRlVecEnv(env), to_rsl_rl_config(recipe),
                  log_dir=str(run_dir / "tensorboard") if run_dir is not None else None,
                  device=device or recipe.run.device)
         scale_rotation_noise(self.alg.actor, recipe.ppo.init_noise_std_rotation_scale)

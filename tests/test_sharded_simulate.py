@@ -1,0 +1,66 @@
+"""`simulate --workers`: the controllers of a process as Ray tasks on a local instance, put
+together into the same results as one process."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import run_main
+from test_simulate import POST_CELL, write_cell
+
+pytest.importorskip("ray")
+
+TIMES = {"wall_time_s", "planning_time_s", "ik_time_s"}
+
+
+def without_times(doc):
+    """The document without its wall-clock figures (they differ between any two runs)."""
+    if isinstance(doc, dict):
+        return {k: without_times(v) for k, v in doc.items() if k not in TIMES}
+    if isinstance(doc, list):
+        return [without_times(v) for v in doc]
+    return doc
+
+
+def test_workers_give_the_results_of_one_process(local_ray, tmp_path, capsys, monkeypatch):
+    # two robots; without the post every joint line is free, so the planner takes it without
+    # OMPL: no wall-clock budget can cut a solve (that would make two one-process runs differ too)
+    body = POST_CELL.replace('id = "crx10ia"', 'id = "crx10ia"\n\n[[robots]]\nid = "gofa5"', 1)
+    post = body.index("[[cell.obstacles]]")
+    cell = write_cell(tmp_path, body[:post] + body[body.index("[[targets]]", post):], "open")
+    docs = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"out{workers}"
+        code, stdout, stderr = run_main(capsys, monkeypatch, "simulate", cell, "-o", out, "--no-report",
+                                        "--workers", workers)
+        assert code == 0, stderr
+        docs[workers] = json.loads((out / "results.json").read_text())
+        if workers == "2":
+            assert "local Ray instance, 2 workers" in stdout
+    one, two = docs["1"], docs["2"]
+    assert list(two["robots"]) == ["crx10ia", "gofa5"]
+    assert list(two["robots"]["gofa5"]["controllers"]) == ["policy", "joint_path", "planner"]
+    assert all(r["controllers"][c]["completed"] for r in one["robots"].values() for c in ("policy", "planner"))
+    assert json.dumps(without_times(two)) == json.dumps(without_times(one))
+    for name in ("crx10ia-policy.csv", "gofa5-planner.csv", "gofa5-joint_path.csv"):
+        assert (tmp_path / "out2" / name).read_text() == (tmp_path / "out1" / name).read_text()
+    assert two["robots"]["crx10ia"]["controllers"]["policy"]["batched_with"] == 2
+
+
+def test_a_bad_policy_with_workers_is_one_line(local_ray, tmp_path, capsys, monkeypatch):
+    cell = write_cell(tmp_path, POST_CELL, "post")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a policy")
+    code, _, stderr = run_main(capsys, monkeypatch, "simulate", cell, "-o", tmp_path / "out", "--workers", "2",
+                               "--checkpoint", bad, "--controller", "policy")
+    assert code != 0 and "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+
+
+def test_place_is_refused_with_workers(tmp_path, capsys, monkeypatch):
+    cell = write_cell(tmp_path, POST_CELL, "post")
+    code, _, stderr = run_main(capsys, monkeypatch, "simulate", cell, "--place", "0,0.2,0,0.2", "--workers", "2",
+                               "-o", tmp_path / "out")
+    assert code == 2 and "--place with --workers" in stderr and "fix:" in stderr
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,100 @@
+"""`simulate --workers N / --address ADDR`: the controllers of a process as Ray tasks.
+
+    result = simulate_on_ray(process, setups, chosen, controllers, policy, recipe, planner_cfg, seed,
+                             workers=2, address=None, robot_paths=[], on_progress=...)
+
+The caller solves every robot's target IK (`solve_targets`, as one process does) and sends the
+solutions with the tasks. A task is one (robot, controller) for `joint_path` and `planner`, and
+one task for the `policy` controller on all robots of the process: the policy runs them in one
+batch as a one-process run does (a batch of B robots rounds its floating-point sums otherwise
+than B batches of one, so splitting it would change the trajectories). Each task rebuilds its
+robots' setups from the process, the placements and the env config (`build_setups`, the packs
+from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
+`ControllerResult`s; the caller puts them together in the one-process order, so the document is
+identical to `simulate` in one process apart from the wall times — and, for the planner, as
+long as neither of its time budgets cuts a solve or a simplification (a cut one depends on the
+machine's speed in one process too).
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import torch
+
+from tscli.cluster import ray_session, task_error, worker_registry
+from tscli.eval.sharded import policy_from_payload, policy_payload
+from tscli.simulate.runner import ProgressCallback, RobotResult, SimulationResult, run_controller, solve_targets
+from tscli.simulate.setup import RobotSetup, build_setups
+
+
+def run_task(process, placements: list, env_cfg, labels: list[str], solutions: list, ik_times: list[float],
+             name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...]) -> dict:
+    """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
+    `labels`), from their target solutions; {label: ControllerResult}."""
+    torch.set_num_threads(1)
+    registry = worker_registry(tuple(robot_paths))
+    setups = build_setups(process, [registry.get(p.id) for p in placements], placements, env_cfg)
+    robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
+    policy = policy_from_payload(payload) if payload is not None else None
+    run_controller(name, robots, policy, recipe, planner_cfg, seed)
+    return {label: r.controllers[name] for label, r in robots.items()}
+
+
+def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy=None,
+                    recipe=None, planner_cfg=None, seed: int = 0, workers: int | None = None,
+                    address: str | None = None, robot_paths: Iterable[str] = (),
+                    on_progress: ProgressCallback | None = None) -> SimulationResult:
+    """`tscli.simulate.runner.simulate` with the controller runs as Ray tasks (the module
+    docstring): a local instance with `workers` CPUs, or the cluster at `address`.
+
+    `setups` are the caller's (for the report), built from `placements` with `recipe.env`; the
+    tasks build the same ones. `on_progress(robot, controller)` is called as each robot's run
+    arrives. A task's error is raised here as it was raised there; on any error or Ctrl-C the
+    other tasks are cancelled.
+    """
+    if planner_cfg is None and "planner" in controllers:
+        from tscli.simulate.planner import PlannerConfig
+        planner_cfg = PlannerConfig(seed=seed)
+    robots = solve_targets(setups, None, seed)
+    labels = list(robots)
+    results: dict[tuple[str, str], object] = {}
+    with ray_session(workers, address) as ray:
+        task = ray.remote(num_cpus=1, max_retries=0)(run_task)
+        shared = {"process": ray.put(process), "env_cfg": ray.put(recipe.env if recipe is not None else None),
+                  "recipe": ray.put(recipe), "paths": tuple(robot_paths)}
+        payload = ray.put(policy_payload(policy)) if "policy" in controllers else None
+
+        def submit(name: str, indices: list[int]):
+            return task.remote(shared["process"], [placements[i] for i in indices], shared["env_cfg"],
+                               [labels[i] for i in indices], [robots[labels[i]].solutions for i in indices],
+                               [robots[labels[i]].ik_time_s for i in indices], name,
+                               payload if name == "policy" else None, shared["recipe"], planner_cfg, seed,
+                               shared["paths"])
+
+        pending = {}
+        # the longest first: the policy's one batch, then the planners, then the joint lines
+        for name in sorted(controllers, key=("policy", "planner", "joint_path").index):
+            groups = [list(range(len(labels)))] if name == "policy" else [[i] for i in range(len(labels))]
+            for indices in groups:
+                pending[submit(name, indices)] = name
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    name = pending.pop(ref)
+                    try:
+                        done = ray.get(ref)
+                    except Exception as exc:  # noqa: BLE001 - Ray wraps the task's own error
+                        raise task_error(exc) from None
+                    for label, controller_result in done.items():
+                        results[(label, name)] = controller_result
+                        if on_progress:
+                            on_progress(label, name)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+    for name in controllers:
+        for label in labels:
+            robots[label].controllers[name] = results[(label, name)]
+    return SimulationResult(process, robots)
