@@ -262,7 +262,41 @@ curve, probe lookaheads and "toward" variants, obstacle body points and the base
     within noise, so the recipe trains without it.
 """
 
-PAPER_FAITHFUL_HISTORY = ""
+PAPER_FAITHFUL_HISTORY = """
+## How recipes/paper-faithful.toml was built, and what limits it
+
+The paper's formulation with only its unsaid choices made by us (recipes/paper-faithful.toml
+lists them). `paper-faithful/` is that recipe trained for Table 2's budget (2 M steps, 25 envs;
+49 iterations, 2 009 000 steps, 21.5 min on one core) and evaluated with the policy alone, 2 000
+episodes per robot at 1 cm / 5°. It does **not** reach the paper's model A (success ≈ 1): 0.9295 /
+0.9130 / 0.8940 on LR Mate / CRX / GoFa, 6–9 points short, with mean end errors of 1.7–3.9 cm
+(failures included) and 2.8–3.4°, and 10–17 steps per episode (model A: 75).
+
+What limits it, measured with the same eval (seed 1000, 2 000 episodes, 1 cm / 5°), LR Mate / CRX / GoFa:
+
+- Obstacle collisions on the way: 5.1 / 5.8 / 8.3 % of the episodes collide (time-outs 2–3 %).
+  A scripted policy that steps straight at the target (`benchmarks/target_step_baseline.py`,
+  no learning) succeeds in 0.9535 / 0.9350 / 0.9155 with 4.2 / 5.7 / 7.6 % collisions: the trained
+  policy is that straight-line reach, and the scenes where the straight path is blocked are
+  where it fails.
+- More budget alone does not lift it: the same recipe trained to 8 M steps (4× Table 2) gives
+  0.9630 / 0.9345 / 0.9190 (collisions 3.3 / 5.1 / 7.0 %); its training success was flat at
+  0.92–0.93 from 3 M steps on.
+- Larger collision penalties break the learning: with the collision weights ×5 / ×10 (25 / 50)
+  and a stronger proximity term, training success stayed below 0.06 after 3 M steps (the
+  coarse phase's 83 % collisions teach the policy to stand still).
+- Observing the env's collision probes (`direction_probes`, `action_probes`: would a step
+  along ±x, ±y, ±z, the last step, or the step at the target collide) cuts the collisions to
+  0.6 / 1.2 / 3.1 % at 2.05 M steps and 0.8 / 1.3 / 3.4 % at 3.03 M, but the success does not
+  rise (0.8990 / 0.9200 / 0.9080, then 0.9230 / 0.9315 / 0.9160): time-outs take their place
+  (6.9 / 5.6 / 5.1 % at 3 M). Of those, 40–60 % end within 3 cm and 15° of the target and about
+  half have IK failures on the way: the incremental IK from the current joints cannot carry the
+  tool the last centimetres (a configuration change, a joint limit), which is what the best
+  recipe's joint-path base provides. The probes are therefore not in the faithful recipe.
+
+So within Table 2's budget the target is out of reach by 6–9 points of success; no budget up to
+8 M steps met it, and we have not found the budget at which this formulation does.
+"""
 
 HEADER = ("| model | robot | success rate | mean end distance (m) | mean end angle (deg) | mean episode length "
           "| collision rate | tolerances | episodes | eval file |")
