@@ -293,6 +293,9 @@ What limits it, measured with the same eval (seed 1000, 2 000 episodes, 1 cm / 5
   half have IK failures on the way: the incremental IK from the current joints cannot carry the
   tool the last centimetres (a configuration change, a joint limit), which is what the best
   recipe's joint-path base provides. The probes are therefore not in the faithful recipe.
+- Dropping the joint velocity limit per step (`env.sim2real.limit_joint_velocity = false`, an unsaid
+  choice) does not help: 0.9295 / 0.9035 / 0.8690 at 2 M steps without probes, 0.9155 / 0.9200 /
+  0.8910 with them (time-outs still 6.5–7.6 %): the time-outs are not the velocity limit's.
 
 So within Table 2's budget the target is out of reach by 6–9 points of success; no budget up to
 8 M steps met it, and we have not found the budget at which this formulation does.
