@@ -8,7 +8,7 @@ solutions with the tasks. A task is one (robot, controller) for `joint_path` and
 one task for the `policy` controller on all robots of the process: the policy runs them in one
 batch as a one-process run does (a batch of B robots rounds its floating-point sums otherwise
 than B batches of one, so splitting it would change the trajectories). Each task rebuilds its
-robots' setups from the process, the placements and the env config (`build_setups`, the packs
+robots' setups from the process, the placements and the recipe's env (`build_setups`, the packs
 from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
 `ControllerResult`s; the caller puts them together in the one-process order, so the document is
 identical to `simulate` in one process apart from the wall times — and, for the planner, as
@@ -28,49 +28,45 @@ from tscli.simulate.runner import ProgressCallback, RobotResult, SimulationResul
 from tscli.simulate.setup import RobotSetup, build_setups
 
 
-def run_task(process, placements: list, env_cfg, labels: list[str], solutions: list, ik_times: list[float],
+def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
              name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...]) -> dict:
     """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
     `labels`), from their target solutions; {label: ControllerResult}."""
     torch.set_num_threads(1)
     registry = worker_registry(tuple(robot_paths))
-    setups = build_setups(process, [registry.get(p.id) for p in placements], placements, env_cfg)
+    setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
     robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
     policy = policy_from_payload(payload) if payload is not None else None
     run_controller(name, robots, policy, recipe, planner_cfg, seed)
     return {label: r.controllers[name] for label, r in robots.items()}
 
 
-def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy=None,
-                    recipe=None, planner_cfg=None, seed: int = 0, workers: int | None = None,
+def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy,
+                    recipe, planner_cfg=None, seed: int = 0, workers: int | None = None,
                     address: str | None = None, robot_paths: Iterable[str] = (),
                     on_progress: ProgressCallback | None = None) -> SimulationResult:
     """`tscli.simulate.runner.simulate` with the controller runs as Ray tasks (the module
     docstring): a local instance with `workers` CPUs, or the cluster at `address`.
 
     `setups` are the caller's (for the report), built from `placements` with `recipe.env`; the
-    tasks build the same ones. `on_progress(robot, controller)` is called as each robot's run
+    tasks build the same ones. `policy` is used only by the policy controller; `planner_cfg`
+    None: `run_controller`'s default. `on_progress(robot, controller)` is called as each robot's run
     arrives. A task's error is raised here as it was raised there; on any error or Ctrl-C the
     other tasks are cancelled.
     """
-    if planner_cfg is None and "planner" in controllers:
-        from tscli.simulate.planner import PlannerConfig
-        planner_cfg = PlannerConfig(seed=seed)
     robots = solve_targets(setups, None, seed)
     labels = list(robots)
     results: dict[tuple[str, str], object] = {}
     with ray_session(workers, address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(run_task)
-        shared = {"process": ray.put(process), "env_cfg": ray.put(recipe.env if recipe is not None else None),
-                  "recipe": ray.put(recipe), "paths": tuple(robot_paths)}
+        process_ref, recipe_ref, paths = ray.put(process), ray.put(recipe), tuple(robot_paths)
         payload = ray.put(policy_payload(policy)) if "policy" in controllers else None
 
         def submit(name: str, indices: list[int]):
-            return task.remote(shared["process"], [placements[i] for i in indices], shared["env_cfg"],
-                               [labels[i] for i in indices], [robots[labels[i]].solutions for i in indices],
+            return task.remote(process_ref, [placements[i] for i in indices], [labels[i] for i in indices],
+                               [robots[labels[i]].solutions for i in indices],
                                [robots[labels[i]].ik_time_s for i in indices], name,
-                               payload if name == "policy" else None, shared["recipe"], planner_cfg, seed,
-                               shared["paths"])
+                               payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths)
 
         pending = {}
         # the longest first: the policy's one batch, then the planners, then the joint lines

@@ -32,11 +32,11 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from tscli.env.reach_env import ReachEnv
-from tscli.train.vec_env import RslRlVecEnv
 from tscli.recipe.dump import recipe_to_dict
 from tscli.recipe.rsl_rl_config import to_rsl_rl_config
 from tscli.recipe.schema import Recipe
 from tscli.train.run_folder import CHECKPOINT_DIR, LATEST_CHECKPOINT, METRICS_FILE, atomic_torch_save
+from tscli.train.vec_env import RslRlVecEnv
 
 ProgressCallback = Callable[[dict], None]
 
