@@ -22,7 +22,7 @@ import torch
 from test_train import tiny_recipe
 from tscli.errors import TaskspaceError
 from tscli.train.resume import resume_point
-from tscli.train.run_folder import CHECKPOINT_DIR, LATEST_CHECKPOINT
+from tscli.train.run_folder import CHECKPOINT_DIR, LATEST_CHECKPOINT, METRICS_FILE
 from tscli.train.trainer import train_run
 
 TESTS = Path(__file__).resolve().parent
@@ -90,16 +90,21 @@ def _resume_and_check(out: Path, straight: dict) -> None:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sigkill_at_a_random_point_then_resume_matches_a_straight_run(tmp_path, straight, seed):
+    # first checkpoint at iteration 5; kill at a random point of iteration 7 or 8, timed from how
+    # long iteration 6 took (a fixed delay overshot the run's end on a fast machine)
     child = _start(tmp_path)
-    latest = None
+    rng = random.Random(seed)
+    after, fraction = rng.choice([6, 7]), rng.uniform(0.0, 0.9)
+    seen: dict[int, float] = {}
     deadline = time.time() + 120
-    while time.time() < deadline and child.poll() is None:
-        latest = next(tmp_path.glob(f"killed-*/{CHECKPOINT_DIR}/{LATEST_CHECKPOINT}"), None)
-        if latest is not None:  # first checkpoint at iteration 5: kill in iterations 6-8
-            break
-        time.sleep(0.05)
-    assert latest is not None, child.stderr.read().decode()[-2000:]
-    time.sleep(random.Random(seed).uniform(0.0, 1.5))
+    while time.time() < deadline and child.poll() is None and after not in seen:
+        metrics = next(tmp_path.glob(f"killed-*/{METRICS_FILE}"), None)
+        if next(tmp_path.glob(f"killed-*/{CHECKPOINT_DIR}/{LATEST_CHECKPOINT}"), None) is not None:
+            seen.setdefault(len(metrics.read_text().splitlines()), time.time())
+        time.sleep(0.005)
+    assert after in seen and 5 in seen, child.stderr.read().decode()[-2000:]
+    time.sleep(fraction * (seen[6] - seen[5]))
+    assert child.poll() is None  # still in iteration after + 1 <= 8
     child.send_signal(signal.SIGKILL)
     child.wait(30)
     _resume_and_check(tmp_path, straight)
