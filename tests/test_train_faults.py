@@ -91,7 +91,7 @@ def _resume_and_check(out: Path, straight: dict) -> None:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sigkill_at_a_random_point_then_resume_matches_a_straight_run(tmp_path, straight, seed):
     # first checkpoint at iteration 5; kill at a random point of iteration 7 or 8, timed from how
-    # long iteration 6 took (a fixed delay overshot the run's end on a fast machine)
+    # long iteration 6 took, so that the kill lands before the run's end on any machine
     child = _start(tmp_path)
     rng = random.Random(seed)
     after, fraction = rng.choice([6, 7]), rng.uniform(0.0, 0.9)

@@ -4,7 +4,7 @@
 
 rsl-rl's runner takes observations as a `TensorDict` of groups; the env gives a plain dict
 ({"policy": (B, D)}) so that the env, `eval` and `simulate` import neither rsl-rl nor tensordict
-(tensordict brings in torch._dynamo: over a second of every command's start-up). Everything
+(which imports torch._dynamo). Everything
 else is the env's own: attributes are read from it and `episode_length_buf` is written to it
 (the runner's random episode-length start).
 """
