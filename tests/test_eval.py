@@ -312,3 +312,7 @@ def test_an_eval_with_a_safety_filter_override_gets_its_own_file(tmp_path):
     assert on.name == "crx10ia-seed1000-n5-handover20.json"
     no = save_in_run({**doc, "overrides": ["env.stall_handover=off"]}, tmp_path)[0]  # an older eval's file
     assert no.name == "crx10ia-seed1000-n5-handoveroff.json"
+    scenes = save_in_run({**doc, "overrides": ["scenes={}", "env.obstacles.max_count=3"]}, tmp_path)[0]
+    again = save_in_run({**doc, "overrides": ["env.obstacles.max_count=3", "scenes={}"]}, tmp_path)[0]
+    assert scenes.name.startswith("crx10ia-seed1000-n5-set") and scenes == again  # any other --set: its own file
+    assert save_in_run({**doc, "overrides": ["scenes={}"]}, tmp_path)[0] != scenes

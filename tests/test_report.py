@@ -118,7 +118,8 @@ def test_report_prefers_the_recipes_own_eval_over_a_newer_filter_or_tolerance_ov
     eval_dir = tmp_path / "eval"
     eval_dir.mkdir()
     for i, (name, overrides) in enumerate([("own", []), ("filteroff", ["eval.safety_filter=false"]), ("oldfilteroff", ["env.safety_filter=off"]),
-                                           ("tol", ["env.pos_tolerance_m=0.01"])]):
+                                           ("tol", ["env.pos_tolerance_m=0.01"]),
+                                           ("scenes", ["scenes={}"])]):
         path = eval_dir / f"crx10ia-{name}.json"
         path.write_text(json.dumps({"schema": SCHEMA, "overrides": overrides,
                                     "robots": {"crx10ia": {"episodes": 2000}}}))

@@ -310,3 +310,48 @@ def test_nan_rewards_stop_the_run_with_rsl_rls_check(tmp_path, monkeypatch):
     (run,) = tmp_path.glob("nan-*")
     info = json.loads((run / "run.json").read_text())
     assert info["status"] == "failed" and "contain NaN" in info["error"]
+
+
+def test_init_checkpoint_starts_from_the_trained_policy(tiny_run, tmp_path):
+    """A run with run.init_checkpoint starts from that checkpoint's actor (its first iteration's
+    deterministic policy is the trained one, far better than a fresh network) and trains on."""
+    checkpoint = tiny_run.run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT
+    recipe = tiny_recipe(tmp_path, total_steps=48 * 16 * 1)
+    recipe.run.init_checkpoint = str(checkpoint)
+    tuned = train_run(recipe, name="tuned")
+    assert tuned.iterations == 1
+    before = torch.load(checkpoint, weights_only=False)["actor_state_dict"]
+    after = torch.load(tuned.run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT, weights_only=False)["actor_state_dict"]
+    # one PPO iteration moves the weights a little, never back to a fresh initialisation
+    for key in ("mlp.0.weight", "mlp.4.weight"):
+        assert not torch.equal(before[key], after[key])
+        assert (after[key] - before[key]).abs().max() < 0.1 * before[key].abs().max()
+    d_tuned, _ = final_distance(torch.jit.load(str(tuned.run_dir / "export/policy.pt")))
+    d_trained, _ = final_distance(torch.jit.load(str(tiny_run.run_dir / "export/policy.pt")))
+    assert d_tuned < 1.3 * d_trained
+    assert f'init_checkpoint = "{checkpoint}"' in (tuned.run_dir / "recipe.toml").read_text()
+
+
+@pytest.mark.parametrize("case", ["missing", "not_a_checkpoint", "other_network"])
+def test_init_checkpoint_errors_are_one_line_and_leave_no_run_folder(tiny_run, tmp_path, case):
+    from tscli.errors import TaskspaceError
+
+    recipe = tiny_recipe(tmp_path / "runs", total_steps=48 * 16 * 1)
+    if case == "missing":
+        recipe.run.init_checkpoint = str(tmp_path / "nope.pt")
+        expected = "is not a file"
+    elif case == "not_a_checkpoint":
+        path = tmp_path / "export.pt"
+        path.write_bytes((tiny_run.run_dir / "export/policy.pt").read_bytes())
+        recipe.run.init_checkpoint = str(path)
+        expected = "checkpoint"
+    else:
+        recipe.run.init_checkpoint = str(tiny_run.run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
+        recipe.ppo.actor_hidden_dims = [32, 32]
+        expected = "do not fit this recipe"
+    with pytest.raises(TaskspaceError) as err:
+        train_run(recipe, name="bad")
+    message = str(err.value)
+    assert "run.init_checkpoint" in message and expected in message and "fix:" in message
+    assert "\n" not in message
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())

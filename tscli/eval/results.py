@@ -9,6 +9,7 @@ Schema (`SCHEMA`): {"schema", "policy", "policy_kind", "run", "recipe", "overrid
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -104,21 +105,26 @@ def setting_keys(key: str) -> set[str]:
 
 
 def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None,
-                   safety_filter: bool | None = None, handover: int | None = None) -> str:
-    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff][-handover<K>|-handoveroff].json`,
+                   safety_filter: bool | None = None, handover: int | None = None,
+                   other_overrides: list[str] | None = None) -> str:
+    """`<robot>-seed<S>-n<N>[-tol<mm>mm<deg>deg][-filteron|-filteroff][-handover<K>|-handoveroff][-set<hash>].json`,
     the name of a one-robot eval in RUN/eval/.
 
     The tolerance suffix is added when the eval's success tolerances differ from the run's
     recipe (an `--set env.pos_tolerance_m=...` eval), the filter suffix when `--set
     eval.safety_filter=...` was given (whether the filter ran), the handover suffix when `--set
-    eval.stall_handover...` was given (after how many stalled steps, 0: off), so none replaces the
-    recipe's own.
+    eval.stall_handover...` was given (after how many stalled steps, 0: off), and `-set<hash>`
+    (8 hex digits of the sorted override texts) for any other `--set` (e.g. other scenes), so none
+    replaces the recipe's own; the file's "overrides" says which.
     """
     suffix = f"-tol{tolerance[0] * 1000:g}mm{tolerance[1]:g}deg" if tolerance else ""
     if safety_filter is not None:
         suffix += "-filteron" if safety_filter else "-filteroff"
     if handover is not None:
         suffix += f"-handover{handover}" if handover else "-handoveroff"
+    if other_overrides:
+        digest = hashlib.sha1("\n".join(sorted(o.strip() for o in other_overrides)).encode()).hexdigest()[:8]
+        suffix += f"-set{digest}"
     return f"{robot_id}-seed{seed}-n{episodes}{suffix}.json"
 
 
@@ -131,11 +137,16 @@ def one_robot(doc: dict, robot_id: str) -> dict:
 def eval_paths(doc: dict, run_dir: Path) -> dict[str, Path]:
     """Robot → the file of RUN/eval/ that `save_in_run` writes its part of `doc` to (nothing is written)."""
     out = {}
-    keys = {o.split("=")[0].strip() for o in doc.get("overrides") or []}
-    tolerance_changed = bool(keys & {"env.pos_tolerance_m", "env.angle_tolerance_deg"})
+    overrides = doc.get("overrides") or []
+    keys = {o.split("=")[0].strip() for o in overrides}
+    tolerance_keys = {"env.pos_tolerance_m", "env.angle_tolerance_deg"}
+    handover_keys = (setting_keys("stall_handover") | setting_keys("stall_handover_steps")
+                     | setting_keys("stall_handover_branches"))
+    tolerance_changed = bool(keys & tolerance_keys)
     filter_changed = bool(keys & setting_keys("safety_filter"))
-    handover_changed = bool(keys & (setting_keys("stall_handover") | setting_keys("stall_handover_steps")
-                                    | setting_keys("stall_handover_branches")))
+    handover_changed = bool(keys & handover_keys)
+    named = tolerance_keys | setting_keys("safety_filter") | handover_keys
+    other = [o for o in overrides if o.split("=")[0].strip() not in named]
     for robot_id in doc["robots"]:
         m = doc["robots"][robot_id]
         tolerance = (m["pos_tolerance_m"], m["angle_tolerance_deg"]) if tolerance_changed else None
@@ -144,7 +155,7 @@ def eval_paths(doc: dict, run_dir: Path) -> dict[str, Path]:
         if handover_changed:
             handover = int(m.get("stall_handover_steps", 0)) if m.get("stall_handover") else 0
         out[robot_id] = Path(run_dir) / EVAL_DIR / eval_file_name(robot_id, doc["seed"], m["episodes"], tolerance,
-                                                                  safety_filter, handover)
+                                                                  safety_filter, handover, other)
     return out
 
 

@@ -36,6 +36,11 @@ class RunConfig:
             env always runs on the CPU.
         torch_threads: `torch.set_num_threads` value; 0 leaves torch's default.
         log_interval: iterations between console progress updates (metrics.jsonl gets every one).
+        init_checkpoint: an rsl-rl checkpoint (`RUN/checkpoints/model_<i>.pt` or `latest.pt`,
+            relative to the working directory) whose actor and critic, observation normalizers
+            and action noise included, the run starts from (fine-tuning); the optimizer, the step
+            count and the phases start afresh. Its networks and observations must be this
+            recipe's. Empty: from scratch.
     """
 
     name: str = ""
@@ -44,6 +49,7 @@ class RunConfig:
     device: str = "cpu"
     torch_threads: int = 1
     log_interval: int = 1
+    init_checkpoint: str = ""
 
 
 @dataclass

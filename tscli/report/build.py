@@ -23,7 +23,7 @@ from tscli.eval.errors import EvalError
 from tscli.eval.output import check_output_file, check_writable_folder, nearest_existing
 from tscli.eval.policy import check_run_folder, load_run, read_run_info
 from tscli.eval.recipe_for_eval import check_run_recipe, eval_recipe
-from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json, setting_keys
+from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json
 from tscli.eval.settings import DEFAULT_SEED, EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.recipe.load import load_recipe
@@ -64,19 +64,15 @@ def figure_dir(report_path: Path) -> Path:
     return report_path.parent / f"{report_path.stem}-figures"
 
 
-OWN_SETTING_KEYS = ("env.pos_tolerance_m", "env.angle_tolerance_deg",
-                    *(key for name in ("safety_filter", "stall_handover", "stall_handover_steps",
-                                       "stall_handover_branches") for key in sorted(setting_keys(name))))
-"""An eval that overrides one of these is not the recipe's own (its file name has a suffix)."""
 
 
 def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
-    """Robot → (file, document) of RUN/eval/*.json: evals at the recipe's own tolerances and
-    safety filter first, then the most episodes, then the newest file."""
+    """Robot → (file, document) of RUN/eval/*.json: the recipe's own evals (no `--set` override)
+    first, then the most episodes, then the newest file."""
     best: dict[str, tuple[tuple, Path, dict]] = {}
     for path in sorted((run_dir / EVAL_DIR).glob("*.json")):
         doc = read_eval_json(path)
-        own_settings = not any(o.split("=")[0].strip() in OWN_SETTING_KEYS for o in doc.get("overrides") or [])
+        own_settings = not doc.get("overrides")
         for rid, r in doc["robots"].items():
             key = (own_settings, r.get("episodes", 0), path.stat().st_mtime)
             if rid not in best or key > best[rid][0]:

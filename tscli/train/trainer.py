@@ -11,7 +11,9 @@ the last boundary as `latest.pt`.
 from __future__ import annotations
 
 import random
+import shutil
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,6 +134,39 @@ def _available_memory() -> int | None:
     return None
 
 
+def read_init_checkpoint(path: Path, source: str) -> dict:
+    """The state of the rsl-rl checkpoint `path` that `run.init_checkpoint` names; TaskspaceError
+    (one line) when it is missing or is not a checkpoint with an actor and a critic."""
+    where = f"{source}: run.init_checkpoint = {str(path)!r}"
+    if not path.is_file():
+        raise TaskspaceError(f"{where} is not a file; fix: name a checkpoint, e.g. RUN/checkpoints/latest.pt")
+    try:
+        with warnings.catch_warnings():  # a TorchScript file: torch.load warns before it loads it
+            warnings.simplefilter("ignore")
+            state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # pickle, zip and torch errors alike
+        raise TaskspaceError(f"{where} cannot be read as a checkpoint ({type(exc).__name__}); fix: name an rsl-rl "
+                             "checkpoint written by taskspace train (RUN/checkpoints/model_<i>.pt)") from None
+    if not isinstance(state, dict) or "actor_state_dict" not in state or "critic_state_dict" not in state:
+        raise TaskspaceError(f"{where} holds no actor and critic; fix: name an rsl-rl checkpoint "
+                             "(RUN/checkpoints/model_<i>.pt), not a TorchScript export")
+    return state
+
+
+def load_init_checkpoint(runner: TaskspaceRunner, state: dict, path: Path, source: str) -> None:
+    """Load the actor and critic of a checkpoint's `state` (`read_init_checkpoint`), observation
+    normalizers and action noise included, into `runner`; its optimizer stays fresh. TaskspaceError
+    (one line) when the networks differ from the recipe's."""
+    try:
+        runner.alg.load(state, {"actor": True, "critic": True}, strict=True)
+    except (RuntimeError, KeyError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise TaskspaceError(
+            f"{source}: run.init_checkpoint = {str(path)!r}: its networks do not fit this recipe ({first}); fix: use "
+            "the network sizes (ppo.actor_hidden_dims, ppo.critic_hidden_dims) and the observations of the run it "
+            "comes from") from None
+
+
 def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None,
               resume: Path | ResumePoint | None = None,
               on_progress: ProgressCallback | None = None, robot_path=(), max_iterations: int | None = None
@@ -160,6 +195,8 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     else:
         point = resume_point(Path(resume), recipe) if resume is not None else None
     check_memory(recipe, source)
+    init_path = Path(recipe.run.init_checkpoint) if point is None and recipe.run.init_checkpoint else None
+    init_state = read_init_checkpoint(init_path, source) if init_path is not None else None
     if recipe.run.torch_threads > 0:
         torch.set_num_threads(recipe.run.torch_threads)
     ranks = ranks_from_env()
@@ -191,6 +228,13 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     runner = TaskspaceRunner(env, recipe, run_dir, on_progress if ranks.main else None,
                              device=rank_device(recipe.run.device, ranks))
     start_iteration = 0
+    if init_state is not None:
+        try:
+            load_init_checkpoint(runner, init_state, init_path, source)
+        except TaskspaceError:
+            if run_dir is not None:  # nothing trained: the new run folder holds only its recipe and run.json
+                shutil.rmtree(run_dir, ignore_errors=True)
+            raise
     if point is not None:
         try:
             runner.alg.load(point.state, None, strict=True)
