@@ -438,3 +438,45 @@ def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_sc
         env.step(torch.zeros(env.num_envs, 6))
     summary = env.metrics.summary()["crx10ia"]
     assert summary["episodes"] >= 40 and summary["success_rate"] >= 0.97, summary
+
+
+def test_base_step_observation_is_the_step_a_zero_action_commands(registry):
+    """`base_step` shows the joint-path base's next step: the tool pose a zero action commands is
+    the current pose moved by it (in action units); without a base it is zeros."""
+    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    plain = make_env(registry, observe=("base_step",), num_envs=8, phases=phases, robots=["crx10ia"])
+    assert torch.equal(plain.get_observations()["policy"][:, -6:], torch.zeros(8, 6))
+    env = make_env(registry, observe=("base_step",), num_envs=16, phases=phases, joint_path=True,
+                   robots=["crx10ia"], episode_length=100)
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    env.step(torch.zeros(env.num_envs, 6))
+    for _ in range(3):
+        shown = env.get_observations()["policy"][:, -6:].clone()
+        tool = env.tool.clone()
+        env.step(torch.zeros(env.num_envs, 6))
+        e, _, _ = pose_error(tool, env.commanded)
+        commanded = error_in_action_units(e, *env._scales())
+        moving = env.episode_length_buf > 0  # envs that did not finish (and reset) on this step
+        assert moving.sum() >= 8
+        assert torch.allclose(shown[moving], commanded[moving], atol=2e-3), (shown[moving] - commanded[moving]).abs().max()
+        assert (shown[moving].abs().amax(dim=1) > 0.05).all()  # it heads somewhere
+
+
+def test_wide_fraction_draws_that_share_of_targets_far_from_the_start(registry):
+    from tscli.env.config import TargetConfig
+    from tscli.env.robot_runtime import RobotRuntime  # noqa: F401  (the env builds it)
+    from tscli.env.scene import build_pool, draw_episodes
+
+    env = make_env(registry, num_envs=4, robots=["crx10ia"])
+    robot = env.robots[0]
+    spans = {}
+    for fraction in (0.0, 0.5):
+        cfg = TargetConfig(pool_size=256, wide_fraction=fraction, wide_joint_offset_deg=150.0)
+        g = torch.Generator().manual_seed(3)
+        pool = build_pool(robot, cfg, g)
+        start_q, _, _, target_q = draw_episodes(robot, pool, 400, cfg, g)
+        spans[fraction] = torch.rad2deg((target_q - start_q).abs().amax(dim=1))
+    assert (spans[0.0] <= 45.0 + 1e-3).all()
+    far = (spans[0.5] > 45.0).float().mean().item()
+    assert 0.35 <= far <= 0.55, far  # half are drawn within ±150°, nearly all of those land beyond 45°

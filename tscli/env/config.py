@@ -100,6 +100,10 @@ class TargetConfig:
         min_angle_deg: minimum start-to-target orientation difference.
         joint_offset_deg: the target configuration is drawn within ± this of the start's
             joints (180 or more: anywhere in the limits), so target and start share an IK branch.
+        wide_fraction: the share of episodes whose target configuration is drawn within
+            ± `wide_joint_offset_deg` instead: the large moves of a process (a wrist half-turn, a
+            base swing from one table to another). 0: none.
+        wide_joint_offset_deg: the joint offset of those episodes.
         start_offset_deg: start configurations are drawn within ± this of the pack's home
             pose (180 or more: anywhere in the limits).
         pool_size: collision-free start configurations pre-sampled per robot.
@@ -108,6 +112,8 @@ class TargetConfig:
     min_distance: float = 0.15
     min_angle_deg: float = 10.0
     joint_offset_deg: float = 45.0
+    wide_fraction: float = 0.0
+    wide_joint_offset_deg: float = 150.0
     start_offset_deg: float = 60.0
     pool_size: int = 2048
 

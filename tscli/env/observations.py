@@ -230,6 +230,16 @@ def steps_without_progress(env: ReachEnv, p: NoParams) -> torch.Tensor:
     return (env.steps_without_progress.float().clamp(max=STALL_STEPS) / STALL_STEPS)[:, None]
 
 
+def base_step(env: ReachEnv, p: NoParams) -> torch.Tensor:
+    """The step a zero action takes, in linear action units (6): the joint-path base step of
+    `joint_path_residual` actions — where the base heads, e.g. which way it turns through a
+    half-turn, whose shortest rotation the pose error cannot tell; zeros for actions without one."""
+    if not hasattr(env.action, "base_step"):
+        return torch.zeros(env.num_envs, 6)
+    e, _, _ = pose_error(env.tool, env.target)
+    return env.action.base_step(env, e, *env._scales())[0]
+
+
 @dataclass(frozen=True)
 class ObservationTerm:
     """A registered term: `fn(env, params)`, or a class built as `fn(env, params)` and called with
@@ -260,6 +270,7 @@ OBSERVATION_TERMS: dict[str, ObservationTerm] = {
     "robot_scale": ObservationTerm(robot_scale),
     "time_left": ObservationTerm(time_left),
     "steps_without_progress": ObservationTerm(steps_without_progress),
+    "base_step": ObservationTerm(base_step),
 }
 """Term name → term, in the order of the observation vector."""
 

@@ -83,7 +83,8 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
     """Start q (count, n), start tool pose, target pose (count, 4, 4) and target q for new episodes.
 
     The target is the tool pose of a configuration drawn uniformly within ±`joint_offset_deg`
-    of the start (clamped to the limits): reachable by construction, with a known IK solution.
+    of the start (±`wide_joint_offset_deg` for a `wide_fraction` of them), clamped to the limits:
+    reachable by construction, with a known IK solution.
     Candidates that are infeasible (self collision, floor, workspace) or closer to the start than
     `min_distance` × reach or `min_angle_deg` are rejected; `tries` candidates per episode are
     tested in one batch, and an episode whose candidates all fail draws another start.
@@ -99,12 +100,16 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
     target_q = torch.empty(count, n)
     target_pose = torch.empty(count, 4, 4)
     todo = torch.arange(count)
-    offset = math.radians(cfg.joint_offset_deg)
+    offset, wide = math.radians(cfg.joint_offset_deg), math.radians(cfg.wide_joint_offset_deg)
     for _ in range(64):
         m = todo.numel()
         pick = draws.randint(0, pool.start_q.shape[0], todo)
         q0, p0 = pool.start_q[pick], pool.start_pose[pick]
-        cand = q0.repeat_interleave(tries, 0) + offset * (2 * draws.rand(todo, tries, n).reshape(m * tries, n) - 1)
+        spread = torch.full((m,), offset)
+        if cfg.wide_fraction > 0:  # drawn only then: the scenes of recipes without it stay those of their seed
+            spread[draws.rand(todo, 1).reshape(m) < cfg.wide_fraction] = wide
+        spread = spread.repeat_interleave(tries)[:, None]
+        cand = q0.repeat_interleave(tries, 0) + spread * (2 * draws.rand(todo, tries, n).reshape(m * tries, n) - 1)
         cand = robot.kinematics.clamp(cand)
         report, tool = robot.check(cand, None)
         d = torch.linalg.norm(tool[:, :3, 3] - p0.repeat_interleave(tries, 0)[:, :3, 3], dim=-1)

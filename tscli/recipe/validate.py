@@ -153,6 +153,8 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.within("env.targets.min_angle_deg", env.targets.min_angle_deg, 0, 180, 10.0)
     c.above("env.targets.joint_offset_deg", env.targets.joint_offset_deg, 0, 45.0)
     c.above("env.targets.start_offset_deg", env.targets.start_offset_deg, 0, 60.0)
+    c.within("env.targets.wide_fraction", env.targets.wide_fraction, 0.0, 1.0, 0.3)
+    c.above("env.targets.wide_joint_offset_deg", env.targets.wide_joint_offset_deg, 0, 150.0)
     c.at_least("env.targets.pool_size", env.targets.pool_size, 1, 2048)
     c.at_least("env.sim2real.observation_noise", env.sim2real.observation_noise, 0, 0.0)
     c.at_least("env.sim2real.action_delay_steps", env.sim2real.action_delay_steps, 0, 0)
