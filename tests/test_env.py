@@ -228,7 +228,7 @@ def test_proximity_penalty_starts_below_its_distance():
 
 def test_joint_path_diagnostic_finds_an_obstacle_on_the_way(registry):
     from tscli.collision.obstacles import Obstacles
-    from tscli.env.scene import joint_path_blocked
+    from tscli.env.joint_line import joint_path_blocked
 
     env = make_env(registry, num_envs=3, robots=["crx10ia"])
     robot = env.robots[0]
@@ -480,3 +480,27 @@ def test_wide_fraction_draws_that_share_of_targets_far_from_the_start(registry):
     assert (spans[0.0] <= 45.0 + 1e-3).all()
     far = (spans[0.5] > 45.0).float().mean().item()
     assert 0.35 <= far <= 0.55, far  # half are drawn within ±150°, nearly all of those land beyond 45°
+
+
+def test_base_path_clear_sees_an_obstacle_on_the_joint_line_to_the_goal(registry):
+    from tscli.collision.obstacles import Obstacles
+    from tscli.env.observations import LineSamples, base_path_clear
+
+    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    plain = make_env(registry, num_envs=4, phases=phases, robots=["crx10ia"])
+    assert torch.equal(base_path_clear(plain, LineSamples()), torch.zeros(4, 1))
+    env = make_env(registry, num_envs=6, phases=phases, joint_path=True, robots=["crx10ia"])
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    robot = env.robots[0]
+    free = base_path_clear(env, LineSamples())
+    middle = (env.q[:, :6] + env.action.goal_q[:, :6]) / 2
+    elbow = robot.kinematics.link_poses(middle)[:, 3, :3, 3]  # the arm passes here half-way along the line
+    pose = torch.eye(4).repeat(6, 1, 1, 1)
+    pose[:, 0, :3, 3] = elbow
+    env.obstacles = Obstacles(kind=torch.full((6, 1), SPHERE), pose=pose, size=torch.tensor([[[0.05, 0, 0]]]).repeat(6, 1, 1),
+                              valid=torch.tensor([True, False] * 3)[:, None])
+    clear = base_path_clear(env, LineSamples(samples=9))  # an odd count samples the middle itself
+    assert (clear[0::2] == 0).all()  # the sphere on the line
+    assert torch.equal(clear[1::2], free[1::2])  # no obstacle: as before
+    assert free.sum() >= 4  # in an empty scene most lines are clear (self collision on a line is rare)

@@ -131,7 +131,7 @@ def test_stall_handover_gives_a_stalled_episode_to_the_base_step(registry, hando
 
 def _block_the_joint_line(env: ReachEnv) -> None:
     """One sphere at the wrist half-way along each env's joint line to its goal, clear of the arm now."""
-    from tscli.env.scene import joint_path_blocked
+    from tscli.env.joint_line import joint_path_blocked
 
     robot = env.robots[0]
     env.obstacles.valid[:] = False
@@ -161,7 +161,7 @@ def test_stall_handover_waits_while_the_joint_line_to_the_goal_is_blocked(regist
 
 
 def test_stall_handover_takes_another_ik_branch_when_the_line_to_the_goal_is_blocked(registry):
-    from tscli.env.scene import joint_path_blocked
+    from tscli.env.joint_line import joint_path_blocked
 
     env = make_env(registry, num_envs=3, robots=["crx10ia"], joint_path=True, episode_length=200,
                    phases=[PhaseConfig("fine", 0.05, 10.0, 10**9)])

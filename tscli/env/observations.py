@@ -21,6 +21,7 @@ import torch
 
 from tscli.env.actions import error_in_action_units
 from tscli.env.probes import ActionProbes, DirectionProbes
+from tscli.env.joint_line import joint_path_blocked
 from tscli.env.terms import NoParams
 from tscli.kinematics.rotations import pose_error
 
@@ -56,6 +57,16 @@ class NearestObstacleCount:
 
     def problems(self) -> list[tuple[str, str, str]]:
         return [] if self.count >= 0 else [("count", f"= {self.count} must be >= 0", "e.g. count = 3")]
+
+
+@dataclass
+class LineSamples:
+    """Attributes: samples: configurations checked along the joint line (≥ 2; the ends included)."""
+
+    samples: int = 8
+
+    def problems(self) -> list[tuple[str, str, str]]:
+        return [] if self.samples >= 2 else [("samples", f"= {self.samples} must be >= 2", "e.g. samples = 8")]
 
 
 def _six_d(R: torch.Tensor) -> torch.Tensor:
@@ -240,6 +251,23 @@ def base_step(env: ReachEnv, p: NoParams) -> torch.Tensor:
     return env.action.base_step(env, e, *env._scales())[0]
 
 
+def base_path_clear(env: ReachEnv, p: LineSamples) -> torch.Tensor:
+    """1 where the joint line from the current joints to the goal joints of `joint_path_residual`
+    actions is clear (obstacles, self-collision, floor and workspace, at `samples` points), else 0
+    (1): whether a zero action would get there; zeros for actions without a goal."""
+    out = torch.zeros(env.num_envs, 1)
+    goal_q = getattr(env.action, "goal_q", None)
+    if goal_q is None:
+        return out
+    for robot in env.robots:
+        sl, n = robot.envs, robot.kinematics.dof
+        ids = torch.arange(sl.start, sl.stop)
+        blocked = joint_path_blocked(robot, env.q[sl, :n], goal_q[sl, :n], env.obstacles.select(ids), p.samples,
+                                     workspace=True)
+        out[sl, 0] = (~blocked).to(out.dtype)
+    return out
+
+
 @dataclass(frozen=True)
 class ObservationTerm:
     """A registered term: `fn(env, params)`, or a class built as `fn(env, params)` and called with
@@ -271,6 +299,7 @@ OBSERVATION_TERMS: dict[str, ObservationTerm] = {
     "time_left": ObservationTerm(time_left),
     "steps_without_progress": ObservationTerm(steps_without_progress),
     "base_step": ObservationTerm(base_step),
+    "base_path_clear": ObservationTerm(base_path_clear, LineSamples),
 }
 """Term name → term, in the order of the observation vector."""
 

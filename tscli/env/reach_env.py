@@ -34,7 +34,8 @@ from tscli.env.pybullet_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.episode_random import EpisodeDraws, episode_keys, mix64
 from tscli.env.cell_scenes import EpisodeScene, draw_scene_obstacles
-from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, joint_path_blocked, sample_obstacles
+from tscli.env.joint_line import joint_path_blocked
+from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, sample_obstacles
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.kinematics.multi import MultiRobotKinematics

@@ -21,7 +21,7 @@ from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import JointPathResidual
 from tscli.env.reach_env import ReachEnv
 from tscli.env.robot_runtime import RobotRuntime
-from tscli.env.scene import joint_line, joint_path_blocked
+from tscli.env.joint_line import joint_line, joint_path_blocked
 from tscli.ik.global_ik import GlobalIK
 from tscli.kinematics.rotations import pose_error
 from tscli.runtime.config import EvalConfig
