@@ -264,7 +264,8 @@ def test_eval_cli_table_json_and_run_folder_copy(tiny_run, tmp_path):
     assert result.exit_code == 0, result.output
     assert "success rate (95 % CI)" in result.output and "crx10ia: 3 episodes" in result.output
     assert read_eval_json(out)["robots"]["crx10ia"]["episodes"] == 3
-    assert (tiny_run / "eval" / "crx10ia-seed5-n3.json").is_file()
+    saved = list((tiny_run / "eval").glob("crx10ia-seed5-n3-set*.json"))  # an --set eval: not the recipe's own
+    assert len(saved) == 1 and read_eval_json(saved[0])["overrides"] == ["env.episode_length=25"]
     again = runner.invoke(app, args)
     assert again.exit_code != 0 and "--force" in str(again.exception)
 

@@ -1,12 +1,13 @@
-"""Run `taskspace simulate` on every example cell in cells/ and write the robot-fit tables into
-docs/process-simulation.md (between the GENERATED markers), every number read from the results.
+"""Run `taskspace simulate` on every example cell in cells/ and write the robot-fit tables and the
+policy-vs-planner summary into docs/process-simulation.md (between the GENERATED markers), every
+number read from the results.
 
     .venv/bin/python docs/process-simulation/build.py            # all cells (minutes on 2 cores)
     .venv/bin/python docs/process-simulation/build.py --tables   # only re-read the results.json files
 
 Each cell's output goes to docs/process-simulation/<cell>/ (results.json, report.md, figures/),
-with the shipped policy; the policy controller of the cell-trained policy (docs/results/cells)
-to docs/process-simulation/<cell>-cells/ (results.json). The per-step CSVs are left out of the
+with the shipped policy; the policy controller of each policy in OTHERS to
+docs/process-simulation/<cell>-<label>/ (results.json). The per-step CSVs are left out of the
 repository (rerun the command to get them).
 """
 
@@ -21,7 +22,12 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 DOC = ROOT / "docs" / "process-simulation.md"
 CELLS = ["pick_and_place", "machine_tending", "shelf_bins", "seam"]
-CELL_POLICY = "docs/results/cells"
+SHIPPED = ("shipped", "tscli/data/policy", "")
+OTHERS = [("best", "docs/results/best"), ("cells", "docs/results/cells")]
+"""(label, run folder) of the policies compared with the shipped one."""
+BUILT_IN = ("lrmate200id4s", "crx10ia", "gofa5")
+RATIO = 1.25
+SHARE = 0.8
 BEGIN, END = "<!-- GENERATED: robot-fit tables -->", "<!-- END GENERATED -->"
 
 
@@ -34,30 +40,75 @@ def run(cell: str, *extra: str, folder: str | None = None) -> None:
         csv.unlink()
 
 
+def policies(cell: str) -> list[tuple[str, dict]]:
+    """(label, robots of results.json) of the shipped policy and each of OTHERS, for one cell."""
+    out = [(SHIPPED[0], json.loads((HERE / cell / "results.json").read_text())["robots"])]
+    for label, _ in OTHERS:
+        out.append((label, json.loads((HERE / f"{cell}-{label}" / "results.json").read_text())["robots"]))
+    return out
+
+
+def verdict(policy: dict, planner: dict) -> tuple[bool, bool, bool]:
+    """(completed collision-free, and within RATIO × the planner's cycle time, policy share ≥ SHARE)."""
+    done = bool(policy["completed"]) and policy["collisions"] == 0
+    fast = done and policy["cycle_time_s"] <= RATIO * planner["cycle_time_s"]
+    return done, fast, policy["policy_share"] >= SHARE
+
+
 def comparison(cell: str) -> str:
-    """Shipped policy vs the cell-trained one, against the planner, per robot."""
-    shipped = json.loads((HERE / cell / "results.json").read_text())["robots"]
-    trained = json.loads((HERE / f"{cell}-cells" / "results.json").read_text())["robots"]
-    rows = []
-    for rid, r in shipped.items():
-        planner, a, b = r["controllers"]["planner"], r["controllers"]["policy"], trained[rid]["controllers"]["policy"]
-
-        def cell_text(e):
-            ratio = e["cycle_time_s"] / planner["cycle_time_s"] if planner["cycle_time_s"] else float("nan")
-            return (f"{e['targets_reached']}/{e['targets']}" + (" ✓" if e["completed"] else ""),
-                    f"{ratio:.2f}×", f"{e['policy_share']:.2f}", str(e["collisions"]))
-
-        rows.append([rid, f"{planner['targets_reached']}/{planner['targets']}", f"{planner['cycle_time_s']:.2f} s",
-                     *cell_text(a), *cell_text(b)])
+    """Every policy's controller against the planner, per robot."""
     from tscli.simulate.report import markdown_table
 
-    header = ["robot", "planner reached", "planner cycle", "shipped: reached", "cycle / planner", "policy share",
-              "collisions", "cell-trained: reached", "cycle / planner", "policy share", "collisions"]
+    runs = policies(cell)
+    rows = []
+    for rid, r in runs[0][1].items():
+        planner = r["controllers"]["planner"]
+        row = [rid, f"{planner['targets_reached']}/{planner['targets']}", f"{planner['cycle_time_s']:.2f} s"]
+        for _, robots in runs:
+            e = robots[rid]["controllers"]["policy"]
+            ratio = e["cycle_time_s"] / planner["cycle_time_s"] if planner["cycle_time_s"] else float("nan")
+            row += [f"{e['targets_reached']}/{e['targets']}" + (" ✓" if e["completed"] else ""), f"{ratio:.2f}×",
+                    f"{e['policy_share']:.2f}", str(e["collisions"])]
+        rows.append(row)
+    header = ["robot", "planner reached", "planner cycle"]
+    for label, _ in runs:
+        header += [f"{label}: reached", "cycle / planner", "policy share", "collisions"]
     return f"#### {cell}: policy controllers\n\n" + markdown_table(header, rows) + "\n"
 
 
+def summary() -> str:
+    """Per policy, over every cell × robot where the planner completes: how many meet each part of
+    the bar, and all of it."""
+    from tscli.simulate.report import markdown_table
+
+    counts: dict[str, list[int]] = {}
+    processes = 0
+    for cell in CELLS:
+        runs = policies(cell)
+        for rid, r in runs[0][1].items():
+            planner = r["controllers"]["planner"]
+            if not planner["completed"]:
+                continue
+            processes += 1
+            for label, robots in runs:
+                done, fast, share = verdict(robots[rid]["controllers"]["policy"], planner)
+                c = counts.setdefault(label, [0, 0, 0, 0, 0])
+                c[0] += done
+                c[1] += fast
+                c[2] += share
+                c[3] += fast and share
+                c[4] += fast and share and rid in BUILT_IN
+    built_in = sum(1 for cell in CELLS for rid, r in policies(cell)[0][1].items()
+                   if rid in BUILT_IN and r["controllers"]["planner"]["completed"])
+    names = {SHIPPED[0]: f"shipped (`{SHIPPED[1]}`)", **{label: f"{label} (`{path}`)" for label, path in OTHERS}}
+    rows = [[names[label], *map(str, c[:4]), f"{c[4]} of {built_in}"] for label, c in counts.items()]
+    header = ["policy", "completes, collision-free", f"and cycle time ≤ {RATIO}× the planner's",
+              f"policy share ≥ {SHARE}", "all three", "all three, built-in robots"]
+    return (f"Of the {processes} cell × robot processes the planner completes:\n\n"
+            + markdown_table(header, rows) + "\n")
+
+
 def table(cell: str) -> str:
-    sys.path.insert(0, str(ROOT))
     from tscli.simulate.report import FIT_HEADER, markdown_table, ranked_rows
 
     doc = json.loads((HERE / cell / "results.json").read_text())
@@ -68,14 +119,17 @@ def table(cell: str) -> str:
 
 
 def main() -> None:
+    sys.path.insert(0, str(ROOT))
     if "--tables" not in sys.argv:
         for cell in CELLS:
             run(cell)
-            run(cell, "--controller", "policy", "--run", CELL_POLICY, "--no-report", folder=f"{cell}-cells")
+            for label, path in OTHERS:
+                run(cell, "--controller", "policy", "--run", path, "--no-report", folder=f"{cell}-{label}")
     text = DOC.read_text()
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     body = "\n".join(table(c) + "\n" + comparison(c) for c in CELLS)
+    body += "\n### Summary: policy against planner\n\n" + summary()
     DOC.write_text(head + BEGIN + "\n\n" + body + "\n" + END + tail)
 
 
