@@ -16,7 +16,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 FOLDERS = {"paper": "our paper recipe (Table 2 as written)",
            "paper-faithful": "paper-faithful recipe (the paper's formulation)", "best": "our best recipe",
-           "transfer": "transfer recipe (trained on LR Mate + CRX only)"}
+           "transfer": "transfer recipe (trained on LR Mate + CRX only)",
+           "cells": "cells recipe (best + cell scenes)",
+           "process": "process recipe (the shipped policy: cells + process moves)"}
+MIXED_SCENES = ("cells", "process")
+"""Folders whose recipes train on a scene mix of their own: their evals are labelled by scenes."""
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
 SIDE_BY_SIDE = [
     # (column head, folder, eval file suffix after <robot>-seed1000-n2000)
@@ -262,6 +266,45 @@ curve, probe lookaheads and "toward" variants, obstacle body points and the base
     within noise, so the recipe trains without it.
 """
 
+PROCESS_HISTORY = """
+## How recipes/process.toml was built (the shipped policy)
+
+The bar (issue 17): on every example cell and robot where the planner completes the process, the
+policy controller completes it too, collision-free, within 1.25× the planner's cycle time, with a
+policy share ≥ 0.8, and the shipped policy keeps ≥ 0.995 on the standard reach eval. Counted with
+`.venv/bin/python benchmarks/process_bar.py --run RUN` (the 19 cell × robot processes the planner
+completes); standard reach eval: `taskspace eval --run RUN --robot all --episodes 2000 --set
+'scenes={}' --set env.obstacles.max_count=3 --set env.targets.wide_fraction=0` (seed 1000, 5 mm /
+2°, safety filter + stall handover), LR Mate / CRX / GoFa / UR5e / UR10e.
+
+  - `docs/results/best` (the shipped policy before): 8 / 19 meet the bar.
+  - `docs/results/cells` (`recipes/cells.toml`): 10 / 19; standard reach 0.9985 / 0.9950 / 0.9960 /
+    0.9935 / 0.9935 (an earlier note called it a regression: that eval ran on its own scene mix).
+  - Why the rest miss: the process moves are larger than anything in training. The joint-path
+    controller's moves on the four cells reach 100–280° on their largest joint (reach targets are
+    drawn within ±45° per joint of the start), and many start from a pose half a turn away about
+    the tool axis, where the pose error's rotation vector flips: the policy turned the wrist the
+    other way and the stall handover had to bring it back (seam on CRX: 300° of J6). And where
+    the policy leaves the joint line, its joints stop moving in step, which the cycle time (sum of
+    each step's slowest joint) punishes even when the tool path is no longer.
+  - Fine-tuning the cells policy (`run.init_checkpoint`, 1.5 M steps at the precise phase, lr
+    2e-4, motion_time 0.3, residual_magnitude 0.1) on targets within ±120° (±90°) of starts within
+    ±120° (±90°) of home: 7 / 19 both.
+  - From scratch, `cells.toml` + `env.targets.wide_fraction = 0.3` (targets within ±150° for 30 %
+    of the episodes) + the `base_step` observation: 11 / 19 (standard reach 0.9990 / 0.9965 /
+    0.9980 / 0.9950 / 0.9965); with motion_time 0.2 and residual_magnitude 0.1 as well: 9 / 19.
+  - + the `base_path_clear` observation: 12 / 19 (standard reach 0.9990 / 0.9980 / 0.9985 / 0.9970
+    / 0.9960); seed 1: 10 / 19; wide_fraction 0.5: 12 / 19.
+  - + motion_time 0.2 and residual_magnitude 0.1 (`recipes/process.toml`): 13 / 19, seed 1:
+    12 / 19, weights 0.4 / 0.2: 12 / 19. The seed-0 run (`cw-G`, 3 M steps, 21 min on 2 cores
+    shared with a second training) is `docs/results/process/` and the shipped policy: chosen among
+    these runs by its count on the same four cells. Standard reach 0.9990 / 0.9980 / 0.9985 /
+    0.9935 / 0.9960, collisions ≤ 0.1 %.
+
+Seeds move the count by 2–3 of 19, so the differences between the last three variants are within
+noise; what measurably helped is the wide moves with the base observations (8–10 → 10–13).
+"""
+
 PAPER_FAITHFUL_HISTORY = """
 ## How recipes/paper-faithful.toml was built, and what limits it
 
@@ -315,6 +358,14 @@ def supervision(m: dict) -> str:
     return f", policy alone (no {', no '.join(off)})" if off else ""
 
 
+def scenes_label(folder: str, doc: dict) -> str:
+    """Which scenes an eval of a MIXED_SCENES folder ran on: the standard reach scenes (its
+    `--set 'scenes={}'` evals) or its own training mix; "" for the other folders."""
+    if folder not in MIXED_SCENES:
+        return ""
+    return ", standard reach scenes" if "scenes={}" in (doc.get("overrides") or []) else ", its own cell scene mix"
+
+
 def rows() -> list[str]:
     out = [f"| {m} | {r} | {s} | {d} | {a} | {l} | {c} | – | – | Table 4 |" for m, r, s, d, a, l, c in PAPER_ROWS]
     for folder, label in FOLDERS.items():
@@ -323,7 +374,7 @@ def rows() -> list[str]:
             trained = set(doc.get("robots_trained") or [])
             for robot_id, m in doc["robots"].items():
                 seen = "trained on" if robot_id in trained or not trained else "never trained on"
-                how = label + supervision(m)
+                how = label + supervision(m) + scenes_label(folder, doc)
                 out.append(
                     f"| {how} | {robot_id} ({seen}) | {m['success_rate']:.4f} | {m['final_distance_m']['mean']:.4f} "
                     f"| {m['final_angle_deg']['mean']:.3f} | {m['episode_length_mean']:.2f} | {m['collision_rate']:.4f} "
@@ -392,6 +443,7 @@ def main() -> None:
         "|" + "|".join(["---"] * (HEADER.count("|") - 1)) + "|",
         *rows(),
         NOTES,
+        PROCESS_HISTORY,
         PAPER_FAITHFUL_HISTORY,
         BEST_HISTORY,
     ])
