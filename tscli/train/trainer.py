@@ -159,12 +159,25 @@ def load_init_checkpoint(runner: TaskspaceRunner, state: dict, path: Path, sourc
     (one line) when the networks differ from the recipe's."""
     try:
         runner.alg.load(state, {"actor": True, "critic": True}, strict=True)
-    except (RuntimeError, KeyError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    except (RuntimeError, KeyError):
         raise TaskspaceError(
-            f"{source}: run.init_checkpoint = {str(path)!r}: its networks do not fit this recipe ({first}); fix: use "
-            "the network sizes (ppo.actor_hidden_dims, ppo.critic_hidden_dims) and the observations of the run it "
-            "comes from") from None
+            f"{source}: run.init_checkpoint = {str(path)!r}: its networks do not fit this recipe "
+            f"({_first_difference(runner, state)}); fix: use the network sizes (ppo.actor_hidden_dims, "
+            "ppo.critic_hidden_dims) and the observations of the run it comes from") from None
+
+
+def _first_difference(runner: TaskspaceRunner, state: dict) -> str:
+    """The first parameter whose shape (or presence) differs between the checkpoint and the runner's
+    networks, e.g. "actor mlp.0.weight: (128, 117) there, (128, 57) here"."""
+    for name, net in (("actor", runner.alg.get_policy()), ("critic", runner.alg._raw_critic)):
+        theirs, ours = state[f"{name}_state_dict"], net.state_dict()
+        for key in sorted(set(theirs) | set(ours)):
+            a, b = theirs.get(key), ours.get(key)
+            if a is None or b is None or tuple(a.shape) != tuple(b.shape):
+                there = tuple(a.shape) if a is not None else "missing"
+                here = tuple(b.shape) if b is not None else "missing"
+                return f"{name} {key}: {there} there, {here} here"
+    return "the parameters differ"
 
 
 def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None = None,
