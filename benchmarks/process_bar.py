@@ -19,7 +19,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 CELLS = ["pick_and_place", "machine_tending", "shelf_bins", "seam"]
-RATIO, SHARE = 1.25, 0.8
 
 
 def main() -> None:
@@ -27,6 +26,9 @@ def main() -> None:
     parser.add_argument("--run", required=True, help="run folder (or a .pt checkpoint) of the policy")
     parser.add_argument("--out", default="/tmp/process-bar", help="folder for the simulate outputs")
     args = parser.parse_args()
+    sys.path.insert(0, str(ROOT))
+    from tscli.simulate.report import against_planner
+
     flag = "--checkpoint" if args.run.endswith(".pt") else "--run"
     met = total = 0
     for cell in CELLS:
@@ -41,14 +43,13 @@ def main() -> None:
             if not planner["completed"]:
                 continue
             total += 1
-            ratio = policy["cycle_time_s"] / planner["cycle_time_s"]
-            ok = (policy["completed"] and policy["collisions"] == 0 and ratio <= RATIO
-                  and policy["policy_share"] >= SHARE)
+            _, fast, share = against_planner(policy, planner)
+            ok = fast and share
             met += ok
+            ratio = policy["cycle_time_s"] / planner["cycle_time_s"] if planner["cycle_time_s"] else float("nan")
             print(f"{cell:15} {rid:14} {'meets' if ok else 'misses'}  completed={policy['completed']!s:5} "
                   f"cycle/planner={ratio:4.2f}  share={policy['policy_share']:.2f}  collisions={policy['collisions']}")
     print(f"{args.run}: {met}/{total} cell × robot processes meet the bar")
-    sys.exit(0)
 
 
 if __name__ == "__main__":

@@ -26,8 +26,6 @@ SHIPPED = ("shipped", "tscli/data/policy", "")
 OTHERS = [("best", "docs/results/best"), ("cells", "docs/results/cells")]
 """(label, run folder) of the policies compared with the shipped one."""
 BUILT_IN = ("lrmate200id4s", "crx10ia", "gofa5")
-RATIO = 1.25
-SHARE = 0.8
 BEGIN, END = "<!-- GENERATED: robot-fit tables -->", "<!-- END GENERATED -->"
 
 
@@ -46,13 +44,6 @@ def policies(cell: str) -> list[tuple[str, dict]]:
     for label, _ in OTHERS:
         out.append((label, json.loads((HERE / f"{cell}-{label}" / "results.json").read_text())["robots"]))
     return out
-
-
-def verdict(policy: dict, planner: dict) -> tuple[bool, bool, bool]:
-    """(completed collision-free, and within RATIO × the planner's cycle time, policy share ≥ SHARE)."""
-    done = bool(policy["completed"]) and policy["collisions"] == 0
-    fast = done and policy["cycle_time_s"] <= RATIO * planner["cycle_time_s"]
-    return done, fast, policy["policy_share"] >= SHARE
 
 
 def comparison(cell: str) -> str:
@@ -79,7 +70,7 @@ def comparison(cell: str) -> str:
 def summary() -> str:
     """Per policy, over every cell × robot where the planner completes: how many meet each part of
     the bar, and all of it."""
-    from tscli.simulate.report import markdown_table
+    from tscli.simulate.report import against_planner, markdown_table
 
     counts: dict[str, list[int]] = {}
     processes = 0
@@ -91,7 +82,7 @@ def summary() -> str:
                 continue
             processes += 1
             for label, robots in runs:
-                done, fast, share = verdict(robots[rid]["controllers"]["policy"], planner)
+                done, fast, share = against_planner(robots[rid]["controllers"]["policy"], planner)
                 c = counts.setdefault(label, [0, 0, 0, 0, 0])
                 c[0] += done
                 c[1] += fast
@@ -102,8 +93,8 @@ def summary() -> str:
                    if rid in BUILT_IN and r["controllers"]["planner"]["completed"])
     names = {SHIPPED[0]: f"shipped (`{SHIPPED[1]}`)", **{label: f"{label} (`{path}`)" for label, path in OTHERS}}
     rows = [[names[label], *map(str, c[:4]), f"{c[4]} of {built_in}"] for label, c in counts.items()]
-    header = ["policy", "completes, collision-free", f"and cycle time ≤ {RATIO}× the planner's",
-              f"policy share ≥ {SHARE}", "all three", "all three, built-in robots"]
+    header = ["policy", "completes, collision-free", "and cycle time ≤ 1.25× the planner's",
+              "policy share ≥ 0.8", "all three", "all three, built-in robots"]
     return (f"Of the {processes} cell × robot processes the planner completes:\n\n"
             + markdown_table(header, rows) + "\n")
 

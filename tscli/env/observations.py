@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import torch
 
-from tscli.env.actions import error_in_action_units
+from tscli.env.actions import JointPathResidual, error_in_action_units
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.joint_line import joint_path_blocked
 from tscli.env.terms import NoParams
@@ -245,7 +245,7 @@ def base_step(env: ReachEnv, p: NoParams) -> torch.Tensor:
     """The step a zero action takes, in linear action units (6): the joint-path base step of
     `joint_path_residual` actions — where the base heads, e.g. which way it turns through a
     half-turn, whose shortest rotation the pose error cannot tell; zeros for actions without one."""
-    if not hasattr(env.action, "base_step"):
+    if not isinstance(env.action, JointPathResidual):
         return torch.zeros(env.num_envs, 6)
     e, _, _ = pose_error(env.tool, env.target)
     return env.action.base_step(env, e, *env._scales())[0]
@@ -256,9 +256,9 @@ def base_path_clear(env: ReachEnv, p: LineSamples) -> torch.Tensor:
     actions is clear (obstacles, self-collision, floor and workspace, at `samples` points), else 0
     (1): whether a zero action would get there; zeros for actions without a goal."""
     out = torch.zeros(env.num_envs, 1)
-    goal_q = getattr(env.action, "goal_q", None)
-    if goal_q is None:
+    if not isinstance(env.action, JointPathResidual):
         return out
+    goal_q = env.action.goal_q
     for robot in env.robots:
         sl, n = robot.envs, robot.kinematics.dof
         ids = torch.arange(sl.start, sl.stop)

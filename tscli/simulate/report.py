@@ -3,6 +3,7 @@ chart, the clearance along each path, and snapshots of each robot in the cell.
 
     write_report(result, folder, doc, gif=False)   # folder/report.md and folder/figures/
     ranked_rows(doc)                               # the robot-fit table's rows (also printed by the CLI)
+    against_planner(policy_entry, planner_entry)   # the policy controller's result next to the planner's
 """
 
 from __future__ import annotations
@@ -17,6 +18,14 @@ FIGURES = "figures"
 
 def _num(value, fmt: str, unit: str = "") -> str:
     return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:{fmt}}{unit}"
+
+
+def against_planner(policy: dict, planner: dict, ratio: float = 1.25, share: float = 0.8) -> tuple[bool, bool, bool]:
+    """A policy controller's results.json entry next to the planner's of the same process:
+    (completed collision-free, that and a cycle time ≤ `ratio` × the planner's, policy share ≥ `share`)."""
+    done = bool(policy["completed"]) and policy["collisions"] == 0
+    fast = done and policy["cycle_time_s"] <= ratio * planner["cycle_time_s"]
+    return done, fast, policy["policy_share"] >= share
 
 
 def ranked(doc: dict) -> list[tuple[str, str, dict]]:

@@ -153,17 +153,13 @@ def read_init_checkpoint(path: Path, source: str) -> dict:
     return state
 
 
-def load_init_checkpoint(runner: TaskspaceRunner, state: dict, path: Path, source: str) -> None:
-    """Load the actor and critic of a checkpoint's `state` (`read_init_checkpoint`), observation
-    normalizers and action noise included, into `runner`; its optimizer stays fresh. TaskspaceError
-    (one line) when the networks differ from the recipe's."""
+def load_networks(runner: TaskspaceRunner, state: dict, load_cfg: dict | None, what: str, fix: str) -> None:
+    """`runner.alg.load(state, load_cfg)` (strict); where the networks differ from the recipe's, a
+    one-line TaskspaceError "<what> do not fit this recipe (<first difference>); <fix>"."""
     try:
-        runner.alg.load(state, {"actor": True, "critic": True}, strict=True)
+        runner.alg.load(state, load_cfg, strict=True)
     except (RuntimeError, KeyError):
-        raise TaskspaceError(
-            f"{source}: run.init_checkpoint = {str(path)!r}: its networks do not fit this recipe "
-            f"({_first_difference(runner, state)}); fix: use the network sizes (ppo.actor_hidden_dims, "
-            "ppo.critic_hidden_dims) and the observations of the run it comes from") from None
+        raise TaskspaceError(f"{what} do not fit this recipe ({_first_difference(runner, state)}); {fix}") from None
 
 
 def _first_difference(runner: TaskspaceRunner, state: dict) -> str:
@@ -241,22 +237,20 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     runner = TaskspaceRunner(env, recipe, run_dir, on_progress if ranks.main else None,
                              device=rank_device(recipe.run.device, ranks))
     start_iteration = 0
-    if init_state is not None:
+    if init_state is not None:  # the actor and critic only: the optimizer stays fresh
         try:
-            load_init_checkpoint(runner, init_state, init_path, source)
+            load_networks(runner, init_state, {"actor": True, "critic": True},
+                          f"{source}: run.init_checkpoint = {str(init_path)!r}: its networks",
+                          "fix: use the network sizes (ppo.actor_hidden_dims, ppo.critic_hidden_dims) and the "
+                          "observations of the run it comes from")
         except TaskspaceError:
             if run_dir is not None:  # nothing trained: the new run folder holds only its recipe and run.json
                 shutil.rmtree(run_dir, ignore_errors=True)
             raise
     if point is not None:
-        try:
-            runner.alg.load(point.state, None, strict=True)
-        except (RuntimeError, KeyError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise TaskspaceError(
-                f"{source}: the checkpoint's networks do not fit this recipe ({first}); the network sizes "
-                "(ppo.actor_hidden_dims, ppo.critic_hidden_dims) or the observations (env.*) were changed; fix: "
-                "put them back to resume, or start a new run from the edited recipe") from None
+        load_networks(runner, point.state, None, f"{source}: the checkpoint's networks",
+                      "the network sizes (ppo.actor_hidden_dims, ppo.critic_hidden_dims) or the observations "
+                      "(env.*) were changed; fix: put them back to resume, or start a new run from the edited recipe")
         extra = point.state["infos"]["taskspace"]
         if ranks.main:  # the checkpoint holds rank 0's envs; the other ranks go on with fresh scenes
             env.load_state_dict(extra["env"])
