@@ -484,7 +484,10 @@ def test_wide_fraction_draws_that_share_of_targets_far_from_the_start(registry):
 
 def test_base_path_clear_sees_an_obstacle_on_the_joint_line_to_the_goal(registry):
     from tscli.collision.obstacles import Obstacles
-    from tscli.env.observations import LineSamples, base_path_clear
+    from tscli.env.observations import BasePathClearTerm, LineSamples
+
+    def base_path_clear(e, p):
+        return BasePathClearTerm(e, p)(e)
 
     phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
     plain = make_env(registry, num_envs=4, phases=phases, robots=["crx10ia"])
@@ -504,3 +507,33 @@ def test_base_path_clear_sees_an_obstacle_on_the_joint_line_to_the_goal(registry
     assert (clear[0::2] == 0).all()  # the sphere on the line
     assert torch.equal(clear[1::2], free[1::2])  # no obstacle: as before
     assert free.sum() >= 4  # in an empty scene most lines are clear (self collision on a line is rare)
+
+
+def test_residual_on_clear_line_charges_the_action_only_where_the_policy_saw_a_clear_line(registry):
+    from tscli.collision.obstacles import Obstacles
+    from tscli.env.observations import LineSamples
+    from tscli.env.rewards import Weight
+
+    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
+    env = make_env(registry, num_envs=6, phases=phases, joint_path=True, robots=["crx10ia"],
+                   observations={"base_path_clear": LineSamples(samples=9)},
+                   rewards={"residual_on_clear_line": Weight(1.0)})
+    env.cfg.obstacles.max_count = 0
+    env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
+    robot = env.robots[0]
+    middle = (env.q[:, :6] + env.action.goal_q[:, :6]) / 2
+    pose = torch.eye(4).repeat(6, 1, 1, 1)
+    pose[:, 0, :3, 3] = robot.kinematics.link_poses(middle)[:, 3, :3, 3]
+    env.obstacles = Obstacles(kind=torch.full((6, 1), SPHERE), pose=pose,
+                              size=torch.tensor([[[0.05, 0, 0]]]).repeat(6, 1, 1),
+                              valid=torch.tensor([True, False] * 3)[:, None])
+    env._obs = env._observe()
+    seen = env.observation.get("base_path_clear").last.clone()
+    assert (seen[0::2] == 0).all() and seen[1::2].sum() >= 2
+    action = torch.full((6, 6), 0.5)
+    action[4:] = 0.0  # a zero action follows the base: never charged
+    env.step(action)
+    term = env.last_reward_terms["residual_on_clear_line"]
+    expected = torch.where(seen > 0, -0.25, 0.0)
+    expected[4:] = 0.0
+    assert torch.allclose(term, expected)

@@ -182,6 +182,8 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ('[eval]\nsafety_filter = true\n',
      "eval.safety_filter", "needs probe steps"),
     ('[eval]\nstall_handover = true\n', "eval.stall_handover", "the action term is task_space_delta"),
+    ("[rewards]\nresidual_on_clear_line = { weight = 1.0 }\n", "rewards.residual_on_clear_line",
+     "reads the base_path_clear observation, which is not observed"),
     ('[eval]\nstall_handover_branches = -1\n', "eval.stall_handover_branches", "must be >= 0"),
     ('[eval]\nstall_handover_steps = 0\n', "eval.stall_handover_steps", "must be >= 1"),
     ('[eval]\nsafety_filter = "eval"\n', "eval.safety_filter", "expected a boolean"),

@@ -251,21 +251,32 @@ def base_step(env: ReachEnv, p: NoParams) -> torch.Tensor:
     return env.action.base_step(env, e, *env._scales())[0]
 
 
-def base_path_clear(env: ReachEnv, p: LineSamples) -> torch.Tensor:
+class BasePathClearTerm:
     """1 where the joint line from the current joints to the goal joints of `joint_path_residual`
     actions is clear (obstacles, self-collision, floor and workspace, at `samples` points), else 0
-    (1): whether a zero action would get there; zeros for actions without a goal."""
-    out = torch.zeros(env.num_envs, 1)
-    if not isinstance(env.action, JointPathResidual):
+    (1): whether a zero action would get there; zeros for actions without a goal.
+
+    Attributes:
+        last: (B,) the value last observed, i.e. the one the policy's next action is taken on
+            (the `residual_on_clear_line` reward reads it).
+    """
+
+    def __init__(self, env: ReachEnv, p: LineSamples):
+        self.samples = p.samples
+        self.last = torch.zeros(env.num_envs)
+
+    def __call__(self, env: ReachEnv) -> torch.Tensor:
+        out = torch.zeros(env.num_envs, 1)
+        if isinstance(env.action, JointPathResidual):
+            goal_q = env.action.goal_q
+            for robot in env.robots:
+                sl, n = robot.envs, robot.kinematics.dof
+                ids = torch.arange(sl.start, sl.stop)
+                blocked = joint_path_blocked(robot, env.q[sl, :n], goal_q[sl, :n], env.obstacles.select(ids),
+                                             self.samples, workspace=True)
+                out[sl, 0] = (~blocked).to(out.dtype)
+        self.last = out[:, 0].clone()
         return out
-    goal_q = env.action.goal_q
-    for robot in env.robots:
-        sl, n = robot.envs, robot.kinematics.dof
-        ids = torch.arange(sl.start, sl.stop)
-        blocked = joint_path_blocked(robot, env.q[sl, :n], goal_q[sl, :n], env.obstacles.select(ids), p.samples,
-                                     workspace=True)
-        out[sl, 0] = (~blocked).to(out.dtype)
-    return out
 
 
 @dataclass(frozen=True)
@@ -299,7 +310,7 @@ OBSERVATION_TERMS: dict[str, ObservationTerm] = {
     "time_left": ObservationTerm(time_left),
     "steps_without_progress": ObservationTerm(steps_without_progress),
     "base_step": ObservationTerm(base_step),
-    "base_path_clear": ObservationTerm(base_path_clear, LineSamples),
+    "base_path_clear": ObservationTerm(BasePathClearTerm, LineSamples, stateful=True),
 }
 """Term name → term, in the order of the observation vector."""
 

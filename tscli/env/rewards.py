@@ -142,6 +142,14 @@ def residual_magnitude(s: StepOutcome, p: Weight) -> torch.Tensor:
     return -s.env.previous_action.pow(2).mean(dim=1)
 
 
+def residual_on_clear_line(s: StepOutcome, p: Weight) -> torch.Tensor:
+    """−mean of the squared action (B, 6) on steps taken where the `base_path_clear` observation
+    read 1: where the joint line to the goal is clear, a zero action gets there in the base's
+    time; the policy pays for leaving it only there, not for the detours a blocked line needs."""
+    clear = s.env.observation.get("base_path_clear").last
+    return -clear * s.env.previous_action.pow(2).mean(dim=1)
+
+
 def step_cost(s: StepOutcome, p: Weight) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
@@ -175,6 +183,7 @@ REWARD_TERMS: dict[str, RewardTerm] = {
     "step_cost": RewardTerm(step_cost),
     "motion_time": RewardTerm(motion_time),
     "residual_magnitude": RewardTerm(residual_magnitude),
+    "residual_on_clear_line": RewardTerm(residual_on_clear_line),
 }
 """Term name → term, in the order the weighted terms are summed."""
 

@@ -240,6 +240,13 @@ def _check_eval(c: _Checks, recipe: Recipe) -> None:
               "add [observations.direction_probes] or [observations.action_probes], or eval.safety_filter = false")
 
 
+def _check_rewards(c: _Checks, recipe: Recipe) -> None:
+    env = recipe.env
+    if "residual_on_clear_line" in env.rewards and "base_path_clear" not in env.observations:
+        c.add("rewards.residual_on_clear_line", "reads the base_path_clear observation, which is not observed",
+              "add [observations.base_path_clear], or leave the term out")
+
+
 def check_recipe(recipe: Recipe) -> list[Problem]:
     """Every range and consistency problem of a typed recipe, table by table."""
     c = _Checks()
@@ -248,4 +255,5 @@ def check_recipe(recipe: Recipe) -> list[Problem]:
     _check_phases(c, recipe)
     _check_ppo(c, recipe)
     _check_eval(c, recipe)
+    _check_rewards(c, recipe)
     return c.problems
