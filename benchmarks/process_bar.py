@@ -33,9 +33,12 @@ def main() -> None:
     met = total = 0
     for cell in CELLS:
         out = Path(args.out) / cell
-        subprocess.run([str(ROOT / ".venv" / "bin" / "taskspace"), "simulate", f"cells/{cell}.toml", "--robot", "all",
-                        "--controller", "policy", flag, args.run, "-o", str(out), "--force", "--no-report"],
-                       cwd=ROOT, check=True, capture_output=True)
+        done = subprocess.run([str(ROOT / ".venv" / "bin" / "taskspace"), "simulate", f"cells/{cell}.toml", "--robot",
+                               "all", "--controller", "policy", flag, args.run, "-o", str(out), "--force", "--no-report"],
+                              cwd=ROOT, capture_output=True, text=True)
+        if done.returncode != 0:
+            last = done.stderr.strip().splitlines()
+            sys.exit(f"simulate cells/{cell}.toml failed: {last[-1] if last else done.returncode}")
         mine = json.loads((out / "results.json").read_text())["robots"]
         planned = json.loads((ROOT / "docs" / "process-simulation" / cell / "results.json").read_text())["robots"]
         for rid, r in planned.items():
