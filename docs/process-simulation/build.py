@@ -23,7 +23,7 @@ ROOT = HERE.parents[1]
 DOC = ROOT / "docs" / "process-simulation.md"
 CELLS = ["pick_and_place", "machine_tending", "shelf_bins", "seam"]
 SHIPPED = ("shipped", "tscli/data/policy", "")
-OTHERS = [("best", "docs/results/best"), ("cells", "docs/results/cells")]
+OTHERS = [("process", "docs/results/process"), ("best", "docs/results/best"), ("cells", "docs/results/cells")]
 """(label, run folder) of the policies compared with the shipped one."""
 BUILT_IN = ("lrmate200id4s", "crx10ia", "gofa5")
 BEGIN, END = "<!-- GENERATED: robot-fit tables -->", "<!-- END GENERATED -->"

@@ -18,8 +18,10 @@ FOLDERS = {"paper": "our paper recipe (Table 2 as written)",
            "paper-faithful": "paper-faithful recipe (the paper's formulation)", "best": "our best recipe",
            "transfer": "transfer recipe (trained on LR Mate + CRX only)",
            "cells": "cells recipe (best + cell scenes)",
-           "process": "process recipe (the shipped policy: cells + process moves)"}
-MIXED_SCENES = ("cells", "process")
+           "process": "process recipe (cells + process moves)",
+           "process-finetune": "process-finetune recipe (the shipped policy: process, fine-tuned to follow a clear "
+                               "joint line)"}
+MIXED_SCENES = ("cells", "process", "process-finetune")
 """Folders whose recipes train on a scene mix of their own: their evals are labelled by scenes."""
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
 SIDE_BY_SIDE = [
@@ -267,7 +269,7 @@ curve, probe lookaheads and "toward" variants, obstacle body points and the base
 """
 
 PROCESS_HISTORY = """
-## How recipes/process.toml was built (the shipped policy)
+## How recipes/process.toml and recipes/process-finetune.toml were built (the shipped policy)
 
 The bar (issue 17): on every example cell and robot where the planner completes the process, the
 policy controller completes it too, collision-free, within 1.25× the planner's cycle time, with a
@@ -300,9 +302,28 @@ completes); standard reach eval: `taskspace eval --run RUN --robot all --episode
     shared with a second training) is `docs/results/process/` and the shipped policy: chosen among
     these runs by its count on the same four cells. Standard reach 0.9990 / 0.9980 / 0.9985 /
     0.9935 / 0.9960, collisions ≤ 0.1 %.
+  - Why that policy still missed: on free segments whose joint line is clear (the joint-path
+    controller reaches them collision-free) it added residuals of 0.3–0.6 on its largest axis to
+    every step (× gain 2: up to a full step; logged on machine_tending / LR Mate, `before_window`,
+    with `base_path_clear` = 1 throughout), costing 0.73 s where the line takes 0.23 s.
+    `residual_magnitude` (0.1 × the mean squared action, ≈ 0.01 a step) is nothing against the
+    progress terms.
+  - `residual_on_clear_line` (the mean squared action, charged only on steps taken where
+    `base_path_clear` read 1). From scratch on `process.toml`: weight 1: 14 / 19, weight 8:
+    14 / 19. Fine-tuning `docs/results/process` with it (1.2 M steps at the precise phase, lr
+    2e-4 → 5e-5): weight 1: 11 / 19; weight 8: **17 / 19** (seed 0), 15 / 19 (seed 1); weight 20:
+    13 / 19; a second 1.2 M-step fine-tune of the weight-8 seed-0 policy: 15 / 19; with an extra
+    term for the joint time beyond the base's step on clear lines (weight 2): 15 / 19 (dropped).
+  - `recipes/process-finetune.toml` is the weight-8 seed-0 fine-tune; trained again from the
+    recipe it gave the same policy (the same 19 cycle-time ratios), `docs/results/process-finetune/`,
+    the shipped policy. Its two misses both cross a singularity on a clear joint line
+    (pick_and_place / GoFa `above_place`: the wrist, J5 through 0, 1.27×; seam / UR10e
+    `above_seam_start`: the elbow, J3 through 0, 1.44×), where the small residual the policy
+    still adds (0.1–0.3) swings the other joints out of step.
 
-Seeds move the count by 2–3 of 19, so the differences between the last three variants are within
-noise; what measurably helped is the wide moves with the base observations (8–10 → 10–13).
+Seeds move the count by 2–4 of 19 and every choice above was made by the count on the same four
+cells, so the counts of the chosen runs are optimistic; what measurably helped is the wide moves
+with the base observations (8–10 → 10–13) and charging the residual on clear lines (→ 14–17).
 """
 
 PAPER_FAITHFUL_HISTORY = """
