@@ -360,6 +360,14 @@ What limits it, measured with the same eval (seed 1000, 2 000 episodes, 1 cm / 5
 - Dropping the joint velocity limit per step (`env.sim2real.limit_joint_velocity = false`, an unsaid
   choice) does not help: 0.9295 / 0.9035 / 0.8690 at 2 M steps without probes, 0.9155 / 0.9200 /
   0.8910 with them (time-outs still 6.5–7.6 %): the time-outs are not the velocity limit's.
+- Smaller fine-phase steps (0.03 m / 10° instead of 0.06 m / 20°, 150-step episodes; both
+  unsaid), 2 M steps: 0.9185 / 0.8990 / 0.8710, collisions 5.0 / 6.4 / 9.4 %, time-outs
+  3.2 / 3.7 / 3.5 %, mean length 19 / 30 / 28 (`--set 'phases[1].max_translation_m=0.03' --set
+  'phases[1].max_rotation_deg=10.0' --set env.episode_length=150`): slower steps do not teach
+  the detours.
+- More IK iterations per step (`--set env.ik_iterations=10` instead of 3, at eval, on the probe
+  run's 3 M-step checkpoint): LR Mate 0.9230 → 0.9090, time-outs 8.1 %: the time-outs near the
+  target are not the LM iteration count.
 
 So within Table 2's budget the target is out of reach by 6–9 points of success; no budget up to
 8 M steps met it, and we have not found the budget at which this formulation does.
