@@ -567,6 +567,22 @@ def test_progress_display_shows_metrics_and_eta():
     assert "fine" in console.file.getvalue()
 
 
+def test_progress_display_leaves_no_bar_when_train_is_refused_before_its_first_iteration():
+    from rich.console import Console
+
+    from tscli.cli.train_progress import TrainProgress
+
+    shown = Console(file=io.StringIO(), width=200, force_terminal=False)
+    with TrainProgress(shown, 1000, "coarse"):
+        pass
+    assert "0/1,000 steps" in shown.file.getvalue()  # a run that starts shows its bar
+    refused = Console(file=io.StringIO(), width=200, force_terminal=False)
+    with pytest.raises(RuntimeError):
+        with TrainProgress(refused, 1000, "coarse"):
+            raise RuntimeError("refused")
+    assert "steps" not in refused.file.getvalue()
+
+
 def test_train_without_a_recipe_is_refused(monkeypatch, capsys):
     code, _, err = _main(monkeypatch, capsys, "train")
     assert code == 2 and "no recipe given" in err

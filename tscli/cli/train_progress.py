@@ -67,7 +67,9 @@ class TrainProgress:
         self.progress.start()
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is not None and not self.last:  # refused before the first iteration: no bar left behind
+            self.progress.live.transient = True
         self.progress.stop()
 
     def summary(self) -> str:
