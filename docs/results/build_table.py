@@ -320,6 +320,9 @@ completes); standard reach eval: `taskspace eval --run RUN --robot all --episode
     (pick_and_place / GoFa `above_place`: the wrist, J5 through 0, 1.27×; seam / UR10e
     `above_seam_start`: the elbow, J3 through 0, 1.44×), where the small residual the policy
     still adds (0.1–0.3) swings the other joints out of step.
+  - An observation of the singularity (tanh(σ_min / 0.1) of the tool Jacobian, linear rows over
+    the reach), from scratch on `process.toml` and then the same fine-tune: 16 / 19 (seed 0: the
+    two singular crossings met, three others missed) and 13 / 19 (seed 1). Not a gain; removed.
 
 Seeds move the count by 2–4 of 19 and every choice above was made by the count on the same four
 cells, so the counts of the chosen runs are optimistic; what measurably helped is the wide moves
