@@ -70,7 +70,7 @@ def comparison(cell: str) -> str:
 def summary() -> str:
     """Per policy, over every cell × robot where the planner completes: how many meet each part of
     the bar, and all of it."""
-    from tscli.simulate.report import against_planner, markdown_table
+    from tscli.simulate.report import CYCLE_RATIO, MIN_POLICY_SHARE, against_planner, markdown_table
 
     counts: dict[str, list[int]] = {}
     processes = 0
@@ -93,8 +93,8 @@ def summary() -> str:
                    if rid in BUILT_IN and r["controllers"]["planner"]["completed"])
     names = {SHIPPED[0]: f"shipped (`{SHIPPED[1]}`)", **{label: f"{label} (`{path}`)" for label, path in OTHERS}}
     rows = [[names[label], *map(str, c[:4]), f"{c[4]} of {built_in}"] for label, c in counts.items()]
-    header = ["policy", "completes, collision-free", "and cycle time ≤ 1.25× the planner's",
-              "policy share ≥ 0.8", "all three", "all three, built-in robots"]
+    header = ["policy", "completes, collision-free", f"and cycle time ≤ {CYCLE_RATIO}× the planner's",
+              f"policy share ≥ {MIN_POLICY_SHARE}", "all three", "all three, built-in robots"]
     return (f"Of the {processes} cell × robot processes the planner completes:\n\n"
             + markdown_table(header, rows) + "\n")
 

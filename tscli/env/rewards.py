@@ -146,8 +146,7 @@ def residual_on_clear_line(s: StepOutcome, p: Weight) -> torch.Tensor:
     """−mean of the squared action (B, 6) on steps taken where the `base_path_clear` observation
     read 1: where the joint line to the goal is clear, a zero action gets there in the base's
     time; the policy pays for leaving it only there, not for the detours a blocked line needs."""
-    clear = s.env.observation.get("base_path_clear").last
-    return -clear * s.env.previous_action.pow(2).mean(dim=1)
+    return s.env.observation.get("base_path_clear").last * residual_magnitude(s, p)
 
 
 def step_cost(s: StepOutcome, p: Weight) -> torch.Tensor:

@@ -20,7 +20,14 @@ def _num(value, fmt: str, unit: str = "") -> str:
     return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:{fmt}}{unit}"
 
 
-def against_planner(policy: dict, planner: dict, ratio: float = 1.25, share: float = 0.8) -> tuple[bool, bool, bool]:
+CYCLE_RATIO = 1.25
+"""The policy's cycle time may be at most this × the planner's (issue 17's bar)."""
+MIN_POLICY_SHARE = 0.8
+"""The share of steps the policy itself must command (issue 17's bar)."""
+
+
+def against_planner(policy: dict, planner: dict, ratio: float = CYCLE_RATIO,
+                    share: float = MIN_POLICY_SHARE) -> tuple[bool, bool, bool]:
     """A policy controller's results.json entry next to the planner's of the same process:
     (completed collision-free, that and a cycle time ≤ `ratio` × the planner's, policy share ≥ `share`)."""
     done = bool(policy["completed"]) and policy["collisions"] == 0
