@@ -193,6 +193,35 @@ def test_singular_flag(kins):
     assert res.singular.float().mean() <= 0.05
 
 
+def test_damping_floor_keeps_the_joints_from_chasing_a_command_near_a_singularity(kins):
+    """`damping_min` (the env's `ik_damping`): near the wrist singularity a small tool command
+    (5 mm, 2°) takes about a tenth of the undamped joint motion; away from it the command is still
+    tracked to within a few millimetres."""
+    from tscli.ik.incremental import IncrementalIKConfig
+    from tscli.ik.lm import LMConfig
+    from tscli.kinematics.rotations import so3_exp
+
+    kin = kins["lrmate200id4s"]
+    g = gen(11)
+    moved, missed = {}, {}
+    for j5 in (0.02, 1.0):
+        q = kin.random_q(200, g)
+        q[:, 4] = j5
+        q[:, 2] = q[:, 2].clamp(0.3, 2.5)  # away from the stretched elbow
+        cmd = kin.fk(q)
+        w = torch.randn(200, 3, generator=g)
+        cmd[:, :3, :3] = so3_exp(w / w.norm(dim=1, keepdim=True) * math.radians(2.0)) @ cmd[:, :3, :3]
+        cmd[:, :3, 3] += 0.005 * torch.randn(200, 3, generator=g)
+        for damping in (1e-6, 1e-2):
+            res = IncrementalIK(kin, IncrementalIKConfig(max_iterations=3, lm=LMConfig(damping_min=damping))).solve(
+                q, cmd, dt=0.1)
+            moved[j5, damping] = float((res.joints - q).abs().amax(dim=1).median())
+            missed[j5, damping] = float(res.position_error.median())
+    assert moved[0.02, 1e-2] <= 0.25 * moved[0.02, 1e-6], moved  # measured 0.04 against 0.38 rad
+    assert moved[1.0, 1e-2] <= 1.5 * moved[1.0, 1e-6] and missed[1.0, 1e-6] <= 1e-4, (moved, missed)
+    assert missed[1.0, 1e-2] <= 2e-3, missed  # measured 0.6 mm: the next step, from the pose reached, makes it up
+
+
 def test_heterogeneous_batch_matches_per_robot(kins):
     short = Kinematics.from_pack(get_pack("gofa5"), tool_link="link_5")
     robots = [kins[r] for r in ROBOTS] + [short]

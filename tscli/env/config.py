@@ -144,6 +144,11 @@ class EnvConfig:
         pos_tolerance_m, angle_tolerance_deg: success tolerances.
         control_period_s: time per step (used by velocity limits and cycle-time estimates).
         ik_iterations: damped-least-squares iterations per step.
+        ik_damping: the damping floor λ_min of those iterations (`tscli.ik.lm`): near a singularity
+            a commanded tool motion the arm can make only with a large joint motion is then
+            tracked partly, with a small one (the singularity-robust, damped least-squares inverse);
+            elsewhere a step then stops a little short of its command (the next step, commanded
+            from the pose reached, makes it up).
         ik_tolerance_m, ik_tolerance_deg: a step whose IK misses the commanded pose by more
             than these counts as an IK failure (the command was not reachable).
         reject_infeasible: a step whose IK result is infeasible leaves the robot where it was.
@@ -175,6 +180,7 @@ class EnvConfig:
     angle_tolerance_deg: float = 5.0
     control_period_s: float = 0.1
     ik_iterations: int = 3
+    ik_damping: float = 1e-6
     ik_tolerance_m: float = 0.005
     ik_tolerance_deg: float = 2.0
     reject_infeasible: bool = True

@@ -170,7 +170,7 @@ class DirectionProbeTerm:
     """
 
     def __init__(self, env: ReachEnv, p: NoParams):
-        self.probes = DirectionProbes(env.ik.kin, env.collision, env.cfg.ik_iterations)
+        self.probes = DirectionProbes(env.ik.kin, env.collision, env.ik.config)
 
     def __call__(self, env: ReachEnv) -> torch.Tensor:
         return self.probes(env.q, env.tool, env.obstacles, env._scales()[0], env.ik_dt)
@@ -185,7 +185,7 @@ class ActionProbeTerm:
     """
 
     def __init__(self, env: ReachEnv, p: NoParams):
-        self.probes = ActionProbes(env.ik.kin, env.collision, env.cfg.ik_iterations)
+        self.probes = ActionProbes(env.ik.kin, env.collision, env.ik.config)
 
     def __call__(self, env: ReachEnv) -> torch.Tensor:
         max_translation, max_rotation = env._scales()

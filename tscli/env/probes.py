@@ -70,12 +70,11 @@ class PoseProbes:
         last: what the latest call tried and found (`ProbeResult`), kept for the safety filter.
     """
 
-    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 count: int, clearance_scale_m: float = 0.05):
+    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision,
+                 ik_config: IncrementalIKConfig, count: int, clearance_scale_m: float = 0.05):
         index = kinematics.robot_index.repeat(count)
         self.count = count
-        self.ik = IncrementalIK(MultiRobotKinematics(kinematics.kinematics, index),
-                                IncrementalIKConfig(max_iterations=ik_iterations))
+        self.ik = IncrementalIK(MultiRobotKinematics(kinematics.kinematics, index), ik_config)
         self.collision = MultiRobotCollision(collision.models, index)
         self.clearance_scale_m = clearance_scale_m
         self.last: ProbeResult | None = None
@@ -106,9 +105,9 @@ class PoseProbes:
 class DirectionProbes(PoseProbes):
     """Tool steps along ±x, ±y, ±z (see the module docstring)."""
 
-    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 clearance_scale_m: float = 0.05):
-        super().__init__(kinematics, collision, ik_iterations, len(DIRECTIONS), clearance_scale_m)
+    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision,
+                 ik_config: IncrementalIKConfig, clearance_scale_m: float = 0.05):
+        super().__init__(kinematics, collision, ik_config, len(DIRECTIONS), clearance_scale_m)
 
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, obstacles: Obstacles, step: torch.Tensor,
                  dt: float | None = None) -> torch.Tensor:
@@ -130,9 +129,9 @@ class DirectionProbes(PoseProbes):
 class ActionProbes(PoseProbes):
     """The last step repeated and the step straight at the target (see the module docstring)."""
 
-    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision, ik_iterations: int,
-                 clearance_scale_m: float = 0.05):
-        super().__init__(kinematics, collision, ik_iterations, 2, clearance_scale_m)
+    def __init__(self, kinematics: MultiRobotKinematics, collision: MultiRobotCollision,
+                 ik_config: IncrementalIKConfig, clearance_scale_m: float = 0.05):
+        super().__init__(kinematics, collision, ik_config, 2, clearance_scale_m)
 
     def __call__(self, q: torch.Tensor, tool: torch.Tensor, target: torch.Tensor, last_step: torch.Tensor,
                  obstacles: Obstacles, max_translation: torch.Tensor, max_rotation: float,

@@ -38,6 +38,7 @@ from tscli.env.joint_line import joint_path_blocked
 from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, sample_obstacles
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
+from tscli.ik.lm import LMConfig
 from tscli.kinematics.multi import MultiRobotKinematics
 from tscli.kinematics.rotations import pose_error
 from tscli.robots.pack import RobotPack
@@ -127,7 +128,8 @@ class ReachEnv:
         observation: the observation terms (`ObservationManager`, the recipe's [observations]).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         motion_time: (B,) seconds of synchronous joint motion in the episode so far (each step at
-            the speed of its slowest joint's velocity limit); step_time: (B,) that of the last step.
+            the speed of its slowest joint's velocity limit); step_time: (B,) that of the last step;
+            base_step_time: (B,) that of the last step's joint-path base step (0 without a base).
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
         metrics: finished-episode statistics per robot.
@@ -166,7 +168,8 @@ class ReachEnv:
         self.workspace_lo = torch.cat([r.workspace_lo.expand(r.count, 3) for r in self.robots])
         self.workspace_hi = torch.cat([r.workspace_hi.expand(r.count, 3) for r in self.robots])
         self.ik = IncrementalIK(MultiRobotKinematics([r.kinematics for r in self.robots], self.robot_index),
-                                IncrementalIKConfig(max_iterations=cfg.ik_iterations))
+                                IncrementalIKConfig(max_iterations=cfg.ik_iterations,
+                                                    lm=LMConfig(damping_min=cfg.ik_damping)))
         self.collision = MultiRobotCollision([r.collision for r in self.robots], self.robot_index)
         self.ik_dt = cfg.control_period_s if cfg.sim2real.limit_joint_velocity else None
         eye = torch.eye(4).repeat(B, 1, 1)
@@ -189,6 +192,7 @@ class ReachEnv:
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
         self.step_time = torch.zeros(B)
+        self.base_step_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
         self.probes_match_state = False
         self.best_distance = torch.zeros(B)
@@ -366,6 +370,8 @@ class ReachEnv:
             q_new = torch.where(take[:, None], joints, self.q)
             # synchronous joint motion: the slowest joint at its velocity limit sets the step time
             self.step_time = ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
+            self.base_step_time = (torch.zeros_like(self.step_time) if plan.warm_start is None else
+                                   ((plan.warm_start - self.q).abs() / self.ik.kin.velocity).amax(dim=1))
             self.motion_time += self.step_time
             self.q = q_new
             self.tool = torch.where(take[:, None, None], tool, self.tool)

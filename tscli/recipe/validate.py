@@ -114,6 +114,7 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.within("env.angle_tolerance_deg", env.angle_tolerance_deg, 0, 180, 5.0, open_low=True)
     c.above("env.control_period_s", env.control_period_s, 0, 0.1)
     c.at_least("env.ik_iterations", env.ik_iterations, 1, 3)
+    c.at_least("env.ik_damping", env.ik_damping, 0, 1e-6)
     c.above("env.ik_tolerance_m", env.ik_tolerance_m, 0, 0.005)
     c.within("env.ik_tolerance_deg", env.ik_tolerance_deg, 0, 180, 2.0, open_low=True)
     c.one_of("env.mode", env.mode, MODES)
@@ -242,9 +243,10 @@ def _check_eval(c: _Checks, recipe: Recipe) -> None:
 
 def _check_rewards(c: _Checks, recipe: Recipe) -> None:
     env = recipe.env
-    if "residual_on_clear_line" in env.rewards and "base_path_clear" not in env.observations:
-        c.add("rewards.residual_on_clear_line", "reads the base_path_clear observation, which is not observed",
-              "add [observations.base_path_clear], or leave the term out")
+    for name in ("residual_on_clear_line", "time_on_clear_line"):
+        if name in env.rewards and "base_path_clear" not in env.observations:
+            c.add(f"rewards.{name}", "reads the base_path_clear observation, which is not observed",
+                  "add [observations.base_path_clear], or leave the term out")
 
 
 def check_recipe(recipe: Recipe) -> list[Problem]:
