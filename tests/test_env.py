@@ -440,26 +440,6 @@ def test_joint_path_base_goes_to_the_targets_nearest_solution_and_solves_free_sc
     assert summary["episodes"] >= 40 and summary["success_rate"] >= 0.97, summary
 
 
-def test_drawn_goal_fraction_steers_that_share_of_episodes_to_the_drawn_configuration(registry):
-    """With drawn_goal_fraction the joint goal of that share of episodes is the drawn target
-    configuration (wide draws: often another branch than the nearest solution); without it, none."""
-    from tscli.env.actions import ResidualParams
-
-    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
-    shares = {}
-    for fraction in (0.0, 0.5, 1.0):
-        env = make_env(registry, num_envs=200, phases=phases, joint_path=True, robots=["crx10ia"])
-        env.cfg.targets.wide_fraction, env.cfg.targets.wide_joint_offset_deg = 1.0, 200.0
-        env.action.drawn_goal_fraction = fraction
-        env._reset_envs(torch.ones(env.num_envs, dtype=torch.bool))
-        _, d, a = pose_error(env.ik.kin.fk(env.action.goal_q), env.target)
-        assert (d <= 1e-3).float().mean() >= 0.98 and (a <= math.radians(0.5)).float().mean() >= 0.98
-        shares[fraction] = ((env.action.goal_q - env.target_q).abs().amax(dim=1) <= 1e-6).float().mean().item()
-    assert shares[1.0] == 1.0
-    assert 0.35 <= shares[0.5] <= 0.65 and shares[0.0] <= 0.1, shares  # LM from the start: 0.015 measured
-    assert ResidualParams(drawn_goal_fraction=1.5).problems()[0][0] == "drawn_goal_fraction"
-
-
 def test_base_step_observation_is_the_step_a_zero_action_commands(registry):
     """`base_step` shows the joint-path base's next step: the tool pose a zero action commands is
     the current pose moved by it (in action units); without a base it is zeros."""
@@ -557,42 +537,6 @@ def test_residual_on_clear_line_charges_the_action_only_where_the_policy_saw_a_c
     expected = torch.where(seen > 0, -0.25, 0.0)
     expected[4:] = 0.0
     assert torch.allclose(term, expected)
-
-
-def test_time_on_clear_line_charges_the_joint_time_a_residual_adds_to_the_base_step(registry):
-    """On a clear line a zero action takes the base step's joint time (not charged); an action that
-    moves the tool off the line takes longer and is charged that excess relative to the base step's
-    time; where the line is blocked nothing is charged."""
-    from tscli.collision.obstacles import Obstacles
-    from tscli.env.observations import LineSamples
-    from tscli.env.rewards import Weight
-
-    phases = [PhaseConfig("fine", 0.05, 10.0, 10**9)]
-    B = 8
-    env = make_env(registry, num_envs=B, phases=phases, joint_path=True, robots=["crx10ia"], episode_length=100,
-                   observations={"base_path_clear": LineSamples(samples=9)},
-                   rewards={"time_on_clear_line": Weight(1.0)})
-    env.cfg.obstacles.max_count = 0
-    env._reset_envs(torch.ones(B, dtype=torch.bool))
-    middle = (env.q[:, :6] + env.action.goal_q[:, :6]) / 2
-    pose = torch.eye(4).repeat(B, 1, 1, 1)
-    pose[:, 0, :3, 3] = env.robots[0].kinematics.link_poses(middle)[:, 3, :3, 3]
-    blocked = torch.tensor([True, False] * (B // 2))
-    env.obstacles = Obstacles(kind=torch.full((B, 1), SPHERE), pose=pose,
-                              size=torch.tensor([[[0.05, 0, 0]]]).repeat(B, 1, 1), valid=blocked[:, None])
-    env._obs = env._observe()
-    seen = env.observation.get("base_path_clear").last.clone()
-    assert (seen[blocked] == 0).all() and seen[~blocked].sum() >= 3
-    action = torch.zeros(B, 6)
-    action[:B // 2, 3:] = 0.8  # a rotation off the line in the first half
-    env.step(action)
-    term = env.last_reward_terms["time_on_clear_line"]
-    assert (term[blocked] == 0).all()
-    zero = ~blocked & (torch.arange(B) >= B // 2) & (seen > 0)
-    assert zero.any() and torch.allclose(term[zero], torch.zeros(int(zero.sum())), atol=1e-3)  # the base's own time
-    off = ~blocked & (torch.arange(B) < B // 2) & (seen > 0)
-    expected = -((env.step_time - env.base_step_time) / env.base_step_time.clamp_min(0.002)).clamp(0.0, 3.0)
-    assert off.any() and (term[off] < -0.05).all() and torch.allclose(term[off], expected[off])
 
 
 def test_ik_damping_reaches_the_step_ik_and_the_probes(registry):

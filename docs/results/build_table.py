@@ -20,7 +20,7 @@ FOLDERS = {"paper": "our paper recipe (Table 2 as written)",
            "cells": "cells recipe (best + cell scenes)",
            "process": "process recipe (cells + process moves)",
            "process-finetune": "process-finetune recipe (the shipped policy: process, fine-tuned to follow a clear "
-                               "joint line)"}
+                               "joint line, with a damped step IK)"}
 MIXED_SCENES = ("cells", "process", "process-finetune")
 """Folders whose recipes train on a scene mix of their own: their evals are labelled by scenes."""
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
@@ -314,19 +314,45 @@ completes); standard reach eval: `taskspace eval --run RUN --robot all --episode
     2e-4 → 5e-5): weight 1: 11 / 19; weight 8: **17 / 19** (seed 0), 15 / 19 (seed 1); weight 20:
     13 / 19; a second 1.2 M-step fine-tune of the weight-8 seed-0 policy: 15 / 19; with an extra
     term for the joint time beyond the base's step on clear lines (weight 2): 15 / 19 (dropped).
-  - `recipes/process-finetune.toml` is the weight-8 seed-0 fine-tune; trained again from the
-    recipe it gave the same policy (the same 19 cycle-time ratios), `docs/results/process-finetune/`,
-    the shipped policy. Its two misses both cross a singularity on a clear joint line
+  - The weight-8 seed-0 fine-tune (trained again from the recipe it gave the same policy, the
+    same 19 cycle-time ratios) was `docs/results/process-finetune/` and the shipped policy until
+    the IK damping below. Its two misses both cross a singularity on a clear joint line
     (pick_and_place / GoFa `above_place`: the wrist, J5 through 0, 1.27×; seam / UR10e
     `above_seam_start`: the elbow, J3 through 0, 1.44×), where the small residual the policy
     still adds (0.1–0.3) swings the other joints out of step.
   - An observation of the singularity (tanh(σ_min / 0.1) of the tool Jacobian, linear rows over
     the reach), from scratch on `process.toml` and then the same fine-tune: 16 / 19 (seed 0: the
     two singular crossings met, three others missed) and 13 / 19 (seed 1). Not a gain; removed.
+  - The misses' segments with a zero action (the base alone, through the same env and runtime):
+    GoFa `above_place` 0.90 s, UR10e `above_seam_start` 1.22 s, the planner's 0.90 / 1.20 s (the
+    policy: 1.55 / 2.10 s). The joint line is not the problem; the step IK is: it starts from the
+    line's joints and iterates to the commanded pose, and near a singularity a residual of a few
+    millimetres or degrees is a large joint motion (at the LR Mate's J5 = 0.02 rad a 5 mm / 2°
+    command moved the joints 0.38 rad, median, in one step's 3 LM iterations).
+  - Training on those crossings instead (options removed again): half the episodes steered to
+    the drawn target configuration rather than the nearest solution, targets within ±200° for
+    the wide 30 % (most such goals lie in another branch): fine-tuning the undamped shipped policy
+    15 / 19, from `process` 14 / 19; with `motion_time` 0.5 as well 17 / 19, `motion_time` 0.5
+    alone 17 / 19. A reward for the joint time a step takes beyond its base step's, relative to
+    it, on clear lines (weight 1): 15 / 19, with the drawn goals 16 / 19. The seam / UR10e miss
+    stayed at 1.3–1.6× in all of them.
+  - A damping floor on the step IK (`env.ik_damping`, the λ_min of its LM iteration; 1e-6
+    before): the singularity-robust, damped least-squares inverse, which tracks a command the
+    arm can make only with a large joint motion partly, with a small one (at J5 = 0.02 rad: 0.04
+    rad instead of 0.38; elsewhere a step stops about 0.6 mm short, made up by the next). On the
+    undamped shipped policy's weights, at eval only: 0.001: 18 / 19; **0.01: 19 / 19**, standard
+    reach 0.9995 / 0.9980 / 0.9980 / 0.9930 / 0.9930, collisions ≤ 0.15 %. Fine-tuned with it
+    (`recipes/process-finetune.toml` with `env.ik_damping = 0.01`, the same 1.2 M steps from
+    `docs/results/process`): **19 / 19** (seed 0; largest ratio 1.20×, seam / UR5e); seed 1:
+    17 / 19 (machine_tending and seam on UR10e, 1.26× and 1.31×; at eval with 0.02 instead:
+    19 / 19); the same fine-tune started from the undamped shipped policy: 19 / 19. The seed-0
+    run is `docs/results/process-finetune/` and the shipped policy (trained again from the
+    recipe: the same actor weights).
 
 Seeds move the count by 2–4 of 19 and every choice above was made by the count on the same four
 cells, so the counts of the chosen runs are optimistic; what measurably helped is the wide moves
-with the base observations (8–10 → 10–13) and charging the residual on clear lines (→ 14–17).
+with the base observations (8–10 → 10–13), charging the residual on clear lines (→ 14–17), and
+damping the step IK (→ 19 on seed 0, 17 on seed 1, 19 on the undamped policy's own weights).
 """
 
 PAPER_FAITHFUL_HISTORY = """
@@ -371,6 +397,12 @@ What limits it, measured with the same eval (seed 1000, 2 000 episodes, 1 cm / 5
 - More IK iterations per step (`--set env.ik_iterations=10` instead of 3, at eval, on the probe
   run's 3 M-step checkpoint): LR Mate 0.9230 → 0.9090, time-outs 8.1 %: the time-outs near the
   target are not the LM iteration count.
+
+- Collisions penalized but not ending the episode (`--set 'terminations={}'`, an unsaid
+  choice: the paper ends episodes on "severe" collisions only; the colliding step is refused,
+  as every infeasible step is): training success 0.012 at 2 M steps, episodes 99 of 100 steps
+  long. A policy that bumps an obstacle stays where it is and is charged again every step; it
+  learns to stand still, as with the larger collision penalties.
 
 So within Table 2's budget the target is out of reach by 6–9 points of success; no budget up to
 8 M steps met it, and we have not found the budget at which this formulation does.

@@ -174,16 +174,10 @@ class ResidualParams:
             0, 1), k the straight steps left, so with 1 the base step alone makes the last step
             (it lands on the target) and the policy has all of it from two steps out; 0: all of
             it everywhere (`residual_share`).
-        drawn_goal_fraction: the share of episodes whose joint goal is the drawn target
-            configuration (`env.target_q`, an IK solution of the target) instead of the solution
-            nearest the start: joint lines into another configuration branch (a wrist flip, an
-            elbow crossing through the stretched arm), as `taskspace simulate`'s goal, the
-            quickest of all IK solutions, can be. 0: none.
     """
 
     gain: float = 2.0
     fade_steps: float = 0.0
-    drawn_goal_fraction: float = 0.0
 
     def problems(self) -> list[tuple[str, str, str]]:
         out = []
@@ -191,9 +185,6 @@ class ResidualParams:
             out.append(("gain", f"= {self.gain} must be > 0", "e.g. gain = 2.0"))
         if not self.fade_steps >= 0:
             out.append(("fade_steps", f"= {self.fade_steps} must be >= 0", "e.g. fade_steps = 1.0"))
-        if not 0.0 <= self.drawn_goal_fraction <= 1.0:
-            out.append(("drawn_goal_fraction", f"= {self.drawn_goal_fraction} must be in [0, 1]",
-                        "e.g. drawn_goal_fraction = 0.3"))
         return out
 
 
@@ -206,24 +197,20 @@ class JointPathResidual:
     target; the policy learns the detours.
 
     Attributes:
-        gain, fade_steps, drawn_goal_fraction: see `ResidualParams`.
+        gain, fade_steps: see `ResidualParams`.
         goals: the goal solver. goal_q: (B, n_max) each env's goal joints.
         generator: the goal solver's random stream (its own: the scenes stay those of the seed).
     """
 
     def __init__(self, env: ReachEnv, p: ResidualParams):
-        self.gain, self.fade_steps, self.drawn_goal_fraction = p.gain, p.fade_steps, p.drawn_goal_fraction
+        self.gain, self.fade_steps = p.gain, p.fade_steps
         self.goals = GoalJoints(env.ik.kin, [GlobalIK(r.kinematics) for r in env.robots])
         self.goal_q = torch.zeros(env.num_envs, env.n_max)
         self.generator = torch.Generator().manual_seed(env.cfg.seed + 1)
 
     def reset(self, env: ReachEnv, ids: torch.Tensor) -> None:
-        """Solve the goal joints of the envs `ids` (R,) that start new episodes (a
-        `drawn_goal_fraction` of them take the drawn target configuration instead)."""
+        """Solve the goal joints of the envs `ids` (R,) that start new episodes."""
         self.goal_q[ids] = self.goals.solve(ids, env.target[ids], env.q[ids], self.generator)
-        if self.drawn_goal_fraction > 0:  # drawn only then: the goals of recipes without it stay those of their seed
-            drawn = torch.rand(ids.numel(), generator=self.generator) < self.drawn_goal_fraction
-            self.goal_q[ids[drawn]] = env.target_q[ids[drawn]]
 
     def base_step(self, env: ReachEnv, error: torch.Tensor, max_translation: torch.Tensor,
                   max_rotation: float) -> tuple[torch.Tensor, torch.Tensor]:

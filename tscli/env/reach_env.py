@@ -128,8 +128,7 @@ class ReachEnv:
         observation: the observation terms (`ObservationManager`, the recipe's [observations]).
         tool, target, commanded: (B, 4, 4) poses in each robot's base frame.
         motion_time: (B,) seconds of synchronous joint motion in the episode so far (each step at
-            the speed of its slowest joint's velocity limit); step_time: (B,) that of the last step;
-            base_step_time: (B,) that of the last step's joint-path base step (0 without a base).
+            the speed of its slowest joint's velocity limit); step_time: (B,) that of the last step.
         obstacles: (B, K) obstacle slots.
         total_steps: env steps taken by all envs together (drives the phase schedule).
         metrics: finished-episode statistics per robot.
@@ -192,7 +191,6 @@ class ReachEnv:
         self.path_length = torch.zeros(B)
         self.motion_time = torch.zeros(B)
         self.step_time = torch.zeros(B)
-        self.base_step_time = torch.zeros(B)
         self.joint_path_blocked = torch.zeros(B, dtype=torch.bool)
         self.probes_match_state = False
         self.best_distance = torch.zeros(B)
@@ -370,8 +368,6 @@ class ReachEnv:
             q_new = torch.where(take[:, None], joints, self.q)
             # synchronous joint motion: the slowest joint at its velocity limit sets the step time
             self.step_time = ((q_new - self.q).abs() / self.ik.kin.velocity).amax(dim=1)
-            self.base_step_time = (torch.zeros_like(self.step_time) if plan.warm_start is None else
-                                   ((plan.warm_start - self.q).abs() / self.ik.kin.velocity).amax(dim=1))
             self.motion_time += self.step_time
             self.q = q_new
             self.tool = torch.where(take[:, None, None], tool, self.tool)

@@ -149,16 +149,6 @@ def residual_on_clear_line(s: StepOutcome, p: Weight) -> torch.Tensor:
     return s.env.observation.get("base_path_clear").last * residual_magnitude(s, p)
 
 
-def time_on_clear_line(s: StepOutcome, p: Weight) -> torch.Tensor:
-    """−(the step's joint motion time beyond its base step's, relative to the base step's) on steps
-    taken where the `base_path_clear` observation read 1: clamp((t − t_base) / max(t_base, 0.02 ×
-    control period), 0, 3). Relative, as the cycle time is compared: on a short joint move a small
-    residual can double the time and costs as much as on a long one."""
-    t, base = s.env.step_time, s.env.base_step_time
-    extra = ((t - base) / base.clamp_min(0.02 * s.env.cfg.control_period_s)).clamp(0.0, 3.0)
-    return -s.env.observation.get("base_path_clear").last * extra
-
-
 def step_cost(s: StepOutcome, p: Weight) -> torch.Tensor:
     """−1 every step (shorter episodes are better)."""
     return -torch.ones_like(s.distance)
@@ -193,7 +183,6 @@ REWARD_TERMS: dict[str, RewardTerm] = {
     "motion_time": RewardTerm(motion_time),
     "residual_magnitude": RewardTerm(residual_magnitude),
     "residual_on_clear_line": RewardTerm(residual_on_clear_line),
-    "time_on_clear_line": RewardTerm(time_on_clear_line),
 }
 """Term name → term, in the order the weighted terms are summed."""
 

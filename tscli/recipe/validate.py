@@ -243,10 +243,9 @@ def _check_eval(c: _Checks, recipe: Recipe) -> None:
 
 def _check_rewards(c: _Checks, recipe: Recipe) -> None:
     env = recipe.env
-    for name in ("residual_on_clear_line", "time_on_clear_line"):
-        if name in env.rewards and "base_path_clear" not in env.observations:
-            c.add(f"rewards.{name}", "reads the base_path_clear observation, which is not observed",
-                  "add [observations.base_path_clear], or leave the term out")
+    if "residual_on_clear_line" in env.rewards and "base_path_clear" not in env.observations:
+        c.add("rewards.residual_on_clear_line", "reads the base_path_clear observation, which is not observed",
+              "add [observations.base_path_clear], or leave the term out")
 
 
 def check_recipe(recipe: Recipe) -> list[Problem]:

@@ -6,9 +6,8 @@
 
 Episodes never draw random scenes here: the joints carry over from one segment to the next and
 the obstacles are the cell's. The recipe's terminations are off (a segment ends when the runner
-says so: target reached, or the episode length spent), and so are its drawn joint goals (the
-runner gives each segment's); the observation, action scaling and runtime layers are the
-policy's own.
+says so: target reached, or the episode length spent); the observation, action scaling and
+runtime layers are the policy's own.
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ import dataclasses
 import torch
 
 from tscli.collision.obstacles import Obstacles
-from tscli.env.actions import JointPathResidual, ResidualParams
+from tscli.env.actions import JointPathResidual
 from tscli.env.config import EnvConfig
 from tscli.env.reach_env import ReachEnv
 from tscli.simulate.setup import RobotSetup
@@ -44,8 +43,6 @@ class CellEnv(ReachEnv):
         cfg.obstacles.min_count = 0
         for phase in cfg.phases:
             phase.success_margin = 0.0
-        cfg.actions = {name: dataclasses.replace(p, drawn_goal_fraction=0.0) if isinstance(p, ResidualParams) else p
-                       for name, p in cfg.actions.items()}
         self._cells: list[RobotSetup] | None = None
         robots = [dataclasses.replace(s.robot, envs=slice(i, i + 1)) for i, s in enumerate(setups)]
         super().__init__(cfg, [s.pack for s in setups], robots=robots)
