@@ -348,6 +348,9 @@ completes); standard reach eval: `taskspace eval --run RUN --robot all --episode
     19 / 19); the same fine-tune started from the undamped shipped policy: 19 / 19. The seed-0
     run is `docs/results/process-finetune/` and the shipped policy (trained again from the
     recipe: the same actor weights).
+  - Held out (layouts no run was chosen on: every robot base moved, the planner run there too,
+    `benchmarks/process_bar.py --run RUN --shift=DX,DY`): by (−3 cm, +4 cm) the shipped policy
+    meets 16 / 18, the undamped one before it 14 / 18; by (+4 cm, −3 cm) 16 / 16 and 12 / 16.
 
 Seeds move the count by 2–4 of 19 and every choice above was made by the count on the same four
 cells, so the counts of the chosen runs are optimistic; what measurably helped is the wide moves
