@@ -37,7 +37,8 @@ def shifted_cell(cell: str, dx: float, dy: float, robots: list[str], folder: Pat
         text = re.sub(r"base_position_m = \[([^\]]*)\]", move, text)
     else:
         text += "".join(f'\n[[robots]]\nid = "{r}"\nbase_position_m = [{dx:.4f}, {dy:.4f}, 0.0]\n' for r in robots)
-    text = text.replace('scene = "', f'scene = "{ROOT / "cells"}/')
+    # the copy lives elsewhere: its file references (scene, mesh obstacles, mesh tool) become absolute
+    text = re.sub(r'\b(scene|file|mesh) = "(?!/)', lambda m: f'{m.group(1)} = "{ROOT / "cells"}/', text)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{cell}.toml"
     path.write_text(text)
@@ -68,8 +69,9 @@ def main() -> None:
     if args.shift:
         try:
             shift = tuple(float(v) for v in args.shift.split(","))
-            assert len(shift) == 2
-        except (ValueError, AssertionError):
+        except ValueError:
+            shift = ()
+        if len(shift) != 2:
             sys.exit(f"--shift {args.shift!r}: expected DX,DY in metres, e.g. --shift=-0.03,0.04")
     flag = "--checkpoint" if args.run.endswith(".pt") else "--run"
     robots = list(discover().packs)
