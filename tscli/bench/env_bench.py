@@ -32,13 +32,7 @@ from tscli.robots.registry import discover
 
 
 def default_threads(num_envs: int) -> int:
-    """Torch threads: 1 at every batch size.
-
-    Measured on the 2-core machine with a training run holding the other core: at 1 024 envs
-    1 thread gave 25 812 env-steps/s and 2 threads 3 798 (the second thread waits for a busy
-    core); on an idle machine 2 threads were faster only above ~1 000 envs (notes). Pass
-    --threads 2 to measure an idle machine.
-    """
+    """Torch threads: 1 at every batch size (docs/benchmarks.md says why); `--threads` overrides it."""
     return 1
 
 

@@ -3,8 +3,7 @@
 The counterpart of `tscli.kinematics.multi.MultiRobotKinematics`: each robot's
 `CollisionModel` is padded to the largest capsule count C and pair count P of the set, and the
 constant tensors are gathered once per batch element (`set_robot_index`), so a heterogeneous
-batch is checked with the same number of torch calls as a single robot (small batches are
-dominated by per-call overhead: three per-robot checks at 25 envs cost about three times one).
+batch is checked with the same number of torch calls as a single robot.
 
 Padding: every robot gets at least one padded capsule with radius −BIG (its distances are ≈ +BIG,
 which `_row_min` reports as +inf) and padded pairs point at it; link poses come from

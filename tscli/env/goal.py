@@ -8,11 +8,9 @@ from the target pose (what a user gives), never taken from the sampled target jo
 
 First the LM iteration runs from the start joints, for all robots in one heterogeneous batch (a
 reset touches a few envs of each robot; per-call overhead dominates such batches): it stays in
-the start's configuration branch, as a controller moving from there would. A global solve
-alone harvests whichever random seed converges first: for targets within ±45° per joint of
-random CRX-10iA starts it returned the start's branch for 0.73 of them, this solve for 0.93
-(tests/test_env.py). The few targets that LM misses (1–2 % at 20 iterations) go to the robot's
-global solve, nearest converged seed.
+the start's configuration branch, as a controller moving from there would (a global solve alone
+returns whichever random seed converges first; tests/test_env.py compares the two). The targets
+that LM misses go to the robot's global solve, nearest converged seed.
 """
 
 from __future__ import annotations

@@ -13,10 +13,8 @@ set for joints held by a bound, position/orientation weights. Flags: see `IKResu
 
 For a `MultiRobotKinematics` batch, q is padded to its max dof and padded joints never move.
 
-Threads: on the 2-core development machine `torch.set_num_threads(1)` is the faster setting for
-batch 1024 (`taskspace bench ik` measures both: e.g. 7.1 ms with 1 thread against 9.0 ms with 2,
-and 2 threads collapse to 60-350 ms when another process holds the second core). The solver
-does not change the thread count; the caller (env, bench) sets it.
+The solver does not change torch's thread count; the caller (env, bench) sets it
+(`taskspace bench ik` times 1 and 2 threads).
 """
 
 from __future__ import annotations

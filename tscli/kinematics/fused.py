@@ -16,8 +16,8 @@ prismatic [z_k; 0]; rows [linear; angular] in the base frame.
 
 Layout. The kernels work *batch-last* and store rotations *column-major*: `C[j, i, b]` is
 R_b[i, j], so `C[j]` (3, B) is the j-th axis of the frame, and a product R · A with a constant A
-is one plain matrix product Mᵀ (6, 3) @ C.view(3, 3·B). Long contiguous inner dimensions make the
-element-wise ops vectorise on CPU (3-4x faster than (B, 3, 3) here). The constant tensors are
+is one plain matrix product Mᵀ (6, 3) @ C.view(3, 3·B). Long contiguous inner dimensions let the
+element-wise ops vectorise on CPU. The constant tensors are
 either shared by the batch (`M`: (n, 6, 3), the Mᵀ) or given per batch element (`M`:
 (n, 3, 6, B), for heterogeneous batches, see `MultiRobotKinematics`). `to_pose` converts to
 (B, 4, 4).

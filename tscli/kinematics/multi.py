@@ -8,9 +8,7 @@ so IK never moves them. Link poses are padded the same way to the largest link c
 
 Instead of a Python loop over robots, the constant chain tensors of every robot are gathered
 once per element (`set_robot_index`), and one fused pass (`tscli.kinematics.fused`, per-element
-form) serves the whole batch: no loop over envs, no loop over robots. Measured here (1 thread,
-B = 1024, the three built-in 6-DOF arms interleaved, CPU time): FK + Jacobian of the mixed
-batch 0.40 ms, against 1.04 ms for three per-robot passes with index_select/scatter.
+form) serves the whole batch: no loop over envs, no loop over robots.
 
 The solvers use the batch-last methods (`fk_jacobian_t(q_t, index)`, `*_t` attributes);
 `fk`, `fk_and_jacobian`, `jacobian`, `link_poses` are the batch-first API.

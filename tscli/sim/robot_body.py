@@ -6,13 +6,13 @@ given world position (identity orientation), sets joints by the pack's `joint_na
 reads link frames (the URDF link frames, not the inertial frames PyBullet uses internally).
 
 Contact geometry: PyBullet pads convex mesh shapes with a 1 mm collision margin, and
-`changeDynamics(collisionMargin=0)` removes it only on the root link of a URDF body (measured
-with PyBullet 3.2.7: child links keep 1 mm). The contact queries therefore use "ghost" bodies:
+`changeDynamics(collisionMargin=0)` removes it only on the root link of a URDF body (child links
+keep 1 mm). The contact queries therefore use "ghost" bodies:
 one static body per collision link of the pack, a convex hull of the link's reference mesh
 (`pack.links[i].mesh`, the mesh the capsules enclose) with margin 0, moved to the link frame
 whenever the joints change. Ghosts take no part in simulated contacts (collision filter group 0)
-and have no visual shape. Measured against exact point-to-hull distances, PyBullet's distances
-to these ghosts are exact to +0.05 mm (never smaller than the true distance).
+and have no visual shape (docs/benchmarks.md has how close their distances are to exact
+point-to-hull distances).
 """
 
 from __future__ import annotations

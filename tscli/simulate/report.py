@@ -21,9 +21,9 @@ def _num(value, fmt: str, unit: str = "") -> str:
 
 
 CYCLE_RATIO = 1.25
-"""The policy's cycle time may be at most this × the planner's (issue 17's bar)."""
+"""The policy's cycle time may be at most this × the planner's for a process to meet the bar."""
 MIN_POLICY_SHARE = 0.8
-"""The share of steps the policy itself must command (issue 17's bar)."""
+"""The share of steps the policy itself must command for a process to meet the bar."""
 
 
 def against_planner(policy: dict, planner: dict, ratio: float = CYCLE_RATIO,
