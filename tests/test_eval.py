@@ -306,12 +306,12 @@ def test_an_eval_with_a_safety_filter_override_gets_its_own_file(tmp_path):
     assert save_in_run({**doc, "overrides": []}, tmp_path)[0].name == "crx10ia-seed1000-n5.json"
     off = save_in_run({**doc, "overrides": ["eval.safety_filter=false"]}, tmp_path)[0]
     assert off.name == "crx10ia-seed1000-n5-filteroff.json"  # the recipe's own eval is not replaced
-    both = save_in_run({**doc, "overrides": ["env.safety_filter=off", "env.pos_tolerance_m=0.01"]}, tmp_path)[0]
+    both = save_in_run({**doc, "overrides": ["eval.safety_filter=false", "env.pos_tolerance_m=0.01"]}, tmp_path)[0]
     assert both.name == "crx10ia-seed1000-n5-tol10mm5deg-filteroff.json"
     handover = {**m, "stall_handover": True, "stall_handover_steps": 20}
     on = save_in_run({**doc, "robots": {"crx10ia": handover}, "overrides": ["eval.stall_handover=true"]}, tmp_path)[0]
     assert on.name == "crx10ia-seed1000-n5-handover20.json"
-    no = save_in_run({**doc, "overrides": ["env.stall_handover=off"]}, tmp_path)[0]  # an older eval's file
+    no = save_in_run({**doc, "overrides": ["eval.stall_handover=false"]}, tmp_path)[0]
     assert no.name == "crx10ia-seed1000-n5-handoveroff.json"
     scenes = save_in_run({**doc, "overrides": ["scenes={}", "env.obstacles.max_count=3"]}, tmp_path)[0]
     again = save_in_run({**doc, "overrides": ["env.obstacles.max_count=3", "scenes={}"]}, tmp_path)[0]

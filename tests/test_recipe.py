@@ -162,7 +162,7 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
     ("[env]\npos_tolerance_m = 0.0\n", "env.pos_tolerance_m", "must be > 0"),
     ("[env]\nangle_tolerance_deg = -5.0\n", "env.angle_tolerance_deg", "outside (0, 180]"),
     ('[env]\nmode = "dynamics"\n', "env.mode", "not one of kinematic, dynamic"),
-    ('[env]\naction_base = "oracle"\n', "env.action_base", "this action base was removed"),
+    ('[env]\naction_base = "oracle"\n', "env.action_base", "unknown key"),
     ("[actions]\njoint_path_residual = { gain = 0.0 }\n", "actions.joint_path_residual.gain", "must be > 0"),
     ("[actions]\njoint_path = {}\n", "actions.joint_path", "did you mean 'actions.joint_path_residual'?"),
     ("[actions]\n", "actions", "lists 0 action terms"),
@@ -177,8 +177,7 @@ def test_integral_numbers_are_accepted_for_integers(tmp_path):
      "must be > 0"),
     ("[terminations]\nself_colision = {}\n", "terminations.self_colision",
      "did you mean 'terminations.self_collision'?"),
-    ('[env]\nsafety_filter = "yes"\n', "env.safety_filter", "the layer now runs in eval and render only"),
-    ('[env]\nsafety_filter = "always"\n', "env.safety_filter", "write [eval] safety_filter = true"),
+    ('[env]\nsafety_filter = true\n', "env.safety_filter", "did you mean 'eval.safety_filter'?"),
     ('[eval]\nsafety_filter = true\n',
      "eval.safety_filter", "needs probe steps"),
     ('[eval]\nstall_handover = true\n', "eval.stall_handover", "the action term is task_space_delta"),
@@ -594,23 +593,23 @@ def test_paper_run_length_in_iterations():
     assert r.num_iterations == 49 and r.num_iterations * r.steps_per_iteration >= r.total_steps
 
 
-def test_a_run_recipe_with_keys_of_an_older_version_loads_with_one_notice():
-    recipe = load_recipe(ROOT / "docs/results/best/recipe.toml")
-    assert len(recipe.notices) == 1 and "env.action_curve" in recipe.notices[0]
-    assert recipe.notices[0].startswith(str(ROOT / "docs/results/best/recipe.toml") + ": keys of an older")
-    assert recipe == load_recipe(RECIPES / "best.toml", ['run.name="best"'])  # the same training
+@pytest.mark.parametrize("name", ["best", "paper", "transfer"])
+def test_the_committed_run_recipes_are_in_todays_layout(name):
+    # The stored recipe of a committed run reads as it is written: every key it writes is one
+    # today's schema has, and writing it back gives the same text.
+    path = ROOT / "docs/results" / name / "recipe.toml"
+    recipe = load_recipe(path)
+    assert dump_recipe(recipe, header=f"resolved from recipes/{name}.toml") == path.read_text()
 
 
-def test_old_layer_modes_move_to_the_eval_table(tmp_path):
-    recipe = load_recipe(write(tmp_path, '[env]\nsafety_filter = "eval"\nstall_handover = "off"\n'
-                                         'action_base = "joint_path"\nobserve_probes = true\n'))
-    assert recipe.eval.safety_filter and not recipe.eval.stall_handover
-    assert "env.safety_filter → eval.safety_filter" in recipe.notices[0]
+def test_the_best_run_recipe_is_the_best_recipe():
+    assert load_recipe(ROOT / "docs/results/best/recipe.toml") == load_recipe(RECIPES / "best.toml",
+                                                                             ['run.name="best"'])
 
 
-def test_a_removed_option_at_another_value_is_refused(tmp_path):
-    line = one_problem(write(tmp_path, '[env]\naction_curve = "quadratic"\n'))
-    assert ': env.action_curve: = "quadratic": this option was removed (only "linear" remains' in line
+def test_a_key_of_an_older_version_is_an_unknown_key(tmp_path):
+    line = one_problem(write(tmp_path, '[env]\naction_curve = "linear"\n'))
+    assert ": env.action_curve: unknown key" in line
 
 
 def test_extends_merges_tables_key_by_key_and_replaces_phases(tmp_path):

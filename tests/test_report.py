@@ -117,7 +117,7 @@ def test_report_prefers_the_recipes_own_eval_over_a_newer_filter_or_tolerance_ov
     from tscli.report.build import pick_eval_files
     eval_dir = tmp_path / "eval"
     eval_dir.mkdir()
-    for i, (name, overrides) in enumerate([("own", []), ("filteroff", ["eval.safety_filter=false"]), ("oldfilteroff", ["env.safety_filter=off"]),
+    for i, (name, overrides) in enumerate([("own", []), ("filteroff", ["eval.safety_filter=false"]),
                                            ("tol", ["env.pos_tolerance_m=0.01"]),
                                            ("scenes", ["scenes={}"])]):
         path = eval_dir / f"crx10ia-{name}.json"

@@ -95,8 +95,6 @@ def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path
         console.print(f"on a local Ray instance, {workers} workers", highlight=False)
     settings = EvalSettings(episodes=episodes, seed=seed, overrides=list(set_ or []))
     recipe = eval_recipe(choice.policy.recipe_path, settings.overrides)
-    for notice in recipe.notices:
-        console.print(f"note: {escape(notice)}", style="yellow", highlight=False, soft_wrap=True)
     with Progress(TextColumn("{task.fields[robot]}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
                   TextColumn("episodes"), TimeElapsedColumn(), TimeRemainingColumn(), console=console,
                   transient=True) as progress:

@@ -99,8 +99,6 @@ def train(
         source = recipe_path
         recipe = load_recipe(recipe_path, overrides)
 
-    for notice in recipe.notices:
-        console.print(f"[yellow]note[/]: {escape(notice)}", highlight=False, soft_wrap=True)
     if dry_run:
         _print_dry_run(recipe, source)
         return

@@ -110,9 +110,9 @@ def robot_metrics(log: Mapping[str, np.ndarray], pos_tolerance_m: float, angle_t
     for name, flag in RATE_FIELDS.items():
         out[name] = _mean(np.asarray(log[flag], dtype=np.float64))
     out["time_out_rate"] = _mean(time_out_flags(log, terminate_on).astype(np.float64)) if n else math.nan
-    if "safety_filter" in log:  # fraction of episodes in which env.safety_filter replaced a step
+    if "safety_filter" in log:  # fraction of episodes in which eval.safety_filter replaced a step
         out["safety_filter_rate"] = _mean(np.asarray(log["safety_filter"], dtype=np.float64))
-    if "stall_handover" in log:  # fraction of episodes that env.stall_handover handed to the base step
+    if "stall_handover" in log:  # fraction of episodes that eval.stall_handover handed to the base step
         out["stall_handover_rate"] = _mean(np.asarray(log["stall_handover"], dtype=np.float64))
     out["path_length_m"] = summary_stats(path)
     out["path_length_mean_m"] = _mean(path)

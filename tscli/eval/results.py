@@ -26,7 +26,6 @@ from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
 from tscli.eval.settings import EvalSettings
 from tscli.recipe.schema import Recipe
-from tscli.recipe.translate import MOVED_TO_EVAL
 from tscli.robots.registry import Registry, discover
 from tscli.train.run_folder import atomic_write_text
 
@@ -100,8 +99,8 @@ def evaluate(policy: LoadedPolicy, robot_ids: Iterable[str], settings: EvalSetti
 
 
 def setting_keys(key: str) -> set[str]:
-    """The `--set` paths of an `[eval]` key: `eval.<key>`, and the `env.<key>` of older evals' files."""
-    return {f"eval.{key}"} | {old for old, new in MOVED_TO_EVAL.items() if new == key}
+    """The `--set` path of an `[eval]` key."""
+    return {f"eval.{key}"}
 
 
 def eval_file_name(robot_id: str, seed: int, episodes: int, tolerance: tuple[float, float] | None = None,

@@ -18,7 +18,6 @@ from tscli.recipe.layout import (MOVED_KEYS, TERM_TABLES, TOP_TABLES, all_keys, 
 from tscli.recipe.problem import Problem
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import toml_value
-from tscli.recipe.translate import translate
 
 _INVALID = object()
 
@@ -181,13 +180,10 @@ def convert_terms(raw: Any, kind: str, problems: list[Problem]) -> Any:
 def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
     """A Recipe from a parsed TOML document, and the key/type problems found on the way.
 
-    Keys of older versions are translated first (`tscli.recipe.translate`), in one line of
-    `Recipe.notices`.
-
     Tables are applied in layout order ([run], [env], [[phases]], [ppo], [eval], then the term
     tables) whatever their order in the file, so [[phases]] and the terms land in the final `env`.
     """
-    raw, notices, problems = translate(raw)
+    problems: list[Problem] = []
     recipe = Recipe()
     for table in raw:
         if table not in TOP_TABLES and table not in TERM_TABLES:
@@ -215,7 +211,4 @@ def build_recipe(raw: dict[str, Any]) -> tuple[Recipe, list[Problem]]:
             terms = convert_terms(raw[kind], kind, problems)
             if terms is not _INVALID:
                 setattr(recipe.env, kind, terms)
-    if notices:
-        recipe.notices.append(f"keys of an older taskspace translated (dropped ones hold what the code does "
-                              f"now): {', '.join(notices)}")
     return recipe, problems

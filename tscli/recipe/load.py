@@ -41,7 +41,6 @@ def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: I
     # A key that failed its type check kept its default: do not also report its range.
     problems += [p for p in check_recipe(recipe) if not any(is_under(p.key, key) for key in typed)]
     raise_problems(problems, source, origins)
-    recipe.notices = [f"{source}: {notice}" for notice in recipe.notices]
     if not recipe.run.name:
         recipe.run.name = default_name
     recipe.env.seed = recipe.run.seed

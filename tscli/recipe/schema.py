@@ -118,15 +118,12 @@ class Recipe:
             `env.phases`); `env.seed` is always `run.seed`.
         ppo: [ppo] table.
         eval: [eval] table: the runtime layers of `taskspace eval` and `render` (not of training).
-        notices: one-line remarks from loading (keys of an older version translated), for the CLI
-            to show; not part of the recipe.
     """
 
     run: RunConfig = field(default_factory=RunConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
-    notices: list[str] = field(default_factory=list, compare=False, repr=False)
 
     @property
     def total_steps(self) -> int:
