@@ -110,3 +110,13 @@ def test_torch_and_fcl_agree_on_tool_box_distance():
     assert free.sum() > 50
     assert (d[free] <= exact[free] + 1e-6).all()
     assert (exact[free] - d[free] < 1e-3).all()
+
+
+def test_shrunken_capsules_are_caught():
+    """The check has teeth: capsules 10 % thinner than the pack's miss collisions FCL finds."""
+    pack = load_pack(Path(robot_packs.__file__).parent / "gofa5")
+    scenes = random_scenes(pack, 500, obstacles=8, seed=13, min_count=4)
+    model = CollisionModel.from_pack(pack, scenes.link_names, config=CONFIG)
+    model.capsule_radius[: model.num_robot_capsules] *= 0.9
+    stats = validate_against_fcl(pack, model, scenes)
+    assert stats["self_collision"].missed > 0 and stats["obstacle_collision"].missed > 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tscli.robots.registry import get_pack
-from tscli.sim.errors import SimError
+from tscli.pybullet.errors import SimError
 from tscli.bench.matched_baseline import STAGES, run_matched_baseline
 from tscli.bench.naive_baseline import naive_steps_per_s, run_naive_baseline
 

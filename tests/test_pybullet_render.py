@@ -8,9 +8,9 @@ from PIL import Image
 
 from tscli.collision.obstacles import BOX, SPHERE
 from tscli.robots.registry import get_pack
-from tscli.sim.errors import SimError
-from tscli.sim.render import Renderer, save_png, write_gif
-from tscli.sim.world import PyBulletWorld, pack_reach
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.render import Renderer, save_png, write_gif
+from tscli.pybullet.world import PyBulletWorld, pack_reach
 
 W, H = 200, 150
 

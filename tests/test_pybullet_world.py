@@ -14,9 +14,9 @@ import trimesh
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE
 from tscli.kinematics.kinematics import Kinematics
 from tscli.robots.registry import get_pack
-from tscli.sim.errors import SimError
+from tscli.pybullet.errors import SimError
 from tscli.kinematics.rotations_np import quat_to_matrix
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.world import PyBulletWorld
 
 ROBOTS = ("lrmate200id4s", "crx10ia", "gofa5")
 DATA = Path(__file__).parent / "data" / "fk_reference.json"

@@ -1,4 +1,4 @@
-"""PyBullet pictures of a robot's runs in its cell (`tscli.simulate.snapshots`): the grid PNG, the
+"""PyBullet pictures of a robot's runs in its cell (`tscli.pybullet.cell_snapshots`): the grid PNG, the
 obstacles drawn, the moments shown and the GIF of actual rows."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from PIL import Image
 from tscli.collision.obstacles import Box, Obstacles
 from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.robots.registry import get_pack
-from tscli.simulate import snapshots as snap
+from tscli.pybullet import cell_snapshots as snap
 from tscli.simulate.runner import simulate
 from tscli.simulate.setup import RobotSetup, make_targets, robot_runtime, start_joints
 

@@ -39,7 +39,7 @@ are those of the minimal loop (`_env_setup`); targets are tool poses at random j
 Not done (ours does them): episode resets (ours draws them from pre-sampled pools) and the
 per-robot metrics; so this is still a lower bound of the work, closer than the minimal loop.
 Robot links use PyBullet's URDF convex hulls (1 mm margin on child links), not the margin-0
-ghosts of `tscli.sim.robot_body`. Steps/s counts env-steps (envs × steps) over the timed loop,
+ghosts of `tscli.pybullet.robot_body`. Steps/s counts env-steps (envs × steps) over the timed loop,
 after `warmup` steps; `stage_ms` gives ms per batched step of each stage.
 """
 
@@ -51,7 +51,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-import pybullet as p
 import torch
 
 from tscli.env.config import EnvConfig, PhaseConfig, WorkspaceConfig
@@ -59,12 +58,13 @@ from tscli.env.observations import NearestObstacleCount
 from tscli.env.reach_env import ReachEnv
 from tscli.env.rewards import default_rewards
 from tscli.robots.pack import RobotPack
-from tscli.sim.errors import SimError
+from tscli.pybullet import bullet as p
+from tscli.pybullet.errors import SimError
 from tscli.bench.naive_baseline import NaiveBaselineResult, _env_setup
 from tscli.bench.policy import bench_policy
-from tscli.sim.shapes import CAPSULE
-from tscli.sim.transforms import matrix_to_pose, segment_frame
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.shapes import CAPSULE
+from tscli.pybullet.transforms import matrix_to_pose, segment_frame
+from tscli.pybullet.world import PyBulletWorld
 
 STAGES = ("observation", "policy", "ik", "joints", "collision_detection", "pose", "contacts", "checks", "reward")
 CLEARANCE_QUERY_M = 0.05

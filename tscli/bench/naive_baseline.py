@@ -22,12 +22,12 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-import pybullet as p
 
 from tscli.collision.obstacles import BOX
 from tscli.robots.pack import RobotPack
-from tscli.sim.errors import SimError
-from tscli.sim.world import PyBulletWorld, pack_reach
+from tscli.pybullet import bullet as p
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.world import PyBulletWorld, pack_reach
 
 
 @dataclass

@@ -9,7 +9,7 @@ One step, for all envs at once (one heterogeneous batched call for all robots: I
     → (infeasible moves are rejected) → reward terms → termination → reset of finished envs
     → observation (no joint angles).
 
-PyBullet is not in this loop: it is synced on demand (`tscli.sim`) for rendering, the dynamic
+PyBullet is not in this loop: it is synced on demand (`tscli.pybullet`) for rendering, the dynamic
 mode and cross-checks.
 """
 
@@ -29,8 +29,8 @@ from tscli.env.observations import ObservationManager
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.terminations import terminated as terminated_by
 from tscli.env.robot_runtime import RobotRuntime
-from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.pybullet_check import PyBulletCheck
+from tscli.pybullet.dynamics import PyBulletDynamics
+from tscli.pybullet.cross_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.episode_random import EpisodeDraws, episode_keys, mix64
 from tscli.env.cell_scenes import EpisodeScene, draw_scene_obstacles

@@ -16,9 +16,9 @@ from tscli.eval.recipe_for_eval import eval_recipe
 from tscli.eval.runner import evaluate_robot
 from tscli.eval.settings import EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
-from tscli.report.replay import EpisodeReplay
+from tscli.pybullet.replay import EpisodeReplay
 from tscli.robots.registry import Registry
-from tscli.sim.render import write_gif
+from tscli.pybullet.render import write_gif
 
 
 @dataclass

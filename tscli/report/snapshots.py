@@ -7,7 +7,7 @@ from pathlib import Path
 from tscli.env.config import EnvConfig
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.report.plots import snapshot_grid
-from tscli.report.replay import EpisodeReplay
+from tscli.pybullet.replay import EpisodeReplay
 from tscli.robots.pack import RobotPack
 
 

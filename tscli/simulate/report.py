@@ -148,7 +148,7 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
     cycle_time_chart(doc, figures / "cycle_time.png")
     lines += [f"![cycle time]({FIGURES}/cycle_time.png)", ""]
     try:
-        from tscli.simulate.snapshots import snapshot_robot
+        from tscli.pybullet.cell_snapshots import snapshot_robot
     except ImportError:
         snapshot_robot = None
     for rid, robot in doc["robots"].items():

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tscli.sim.markers import PathTrace
-from tscli.sim.robot_body import RobotBody
+from tscli.pybullet.markers import PathTrace
+from tscli.pybullet.robot_body import RobotBody
 
 
 @dataclass
@@ -18,7 +18,7 @@ class ObstacleBody:
         body: PyBullet body id.
         collision: its collision shape id (PyBullet cannot free it; a new size gets a new shape).
         kind: BOX, SPHERE or CYLINDER (`tscli.collision.obstacles`).
-        size: shape parameters (3,), see `tscli.sim.shapes`.
+        size: shape parameters (3,), see `tscli.pybullet.shapes`.
         active: in the scene (False: parked far away and ignored by the contact queries).
     """
 

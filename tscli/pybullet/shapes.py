@@ -19,8 +19,8 @@ import numpy as np
 import pybullet as p
 
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE
-from tscli.sim.errors import SimError
-from tscli.sim.transforms import matrix_to_pose
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.transforms import matrix_to_pose
 
 CAPSULE = 3
 """Tool capsule kind (not an obstacle kind)."""

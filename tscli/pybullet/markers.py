@@ -12,8 +12,8 @@ import numpy as np
 import pybullet as p
 
 from tscli.collision.obstacles import BOX, SPHERE
-from tscli.sim.shapes import ShapeFactory
-from tscli.sim.transforms import translation
+from tscli.pybullet.shapes import ShapeFactory
+from tscli.pybullet.transforms import translation
 
 AXIS_RGBA = ((0.9, 0.1, 0.1, 1.0), (0.1, 0.75, 0.1, 1.0), (0.1, 0.2, 0.95, 1.0))
 OUTLINE_RGBA = (0.25, 0.45, 0.8, 1.0)

@@ -5,12 +5,12 @@ orientation, so robots of different slots never touch; every pose a caller gives
 that slot's base frame. One floor plane (world z = floor_z_m) serves all slots.
 
 Per slot the world holds the robot (from its pack URDF, fixed base; contact queries use margin-0
-"ghost" hulls of its link meshes, see `tscli.sim.robot_body`), up to K obstacle bodies (boxes, spheres, cylinders; unused ones parked far below), the tool capsules
+"ghost" hulls of its link meshes, see `tscli.pybullet.robot_body`), up to K obstacle bodies (boxes, spheres, cylinders; unused ones parked far below), the tool capsules
 (bodies that follow the tool link), and, when built with `visuals=True`, a target frame marker,
 a workspace outline and a tool-path trace for rendering.
 
 Kinematic mode: `set_configuration(s)` places the robot exactly; `contacts(slot)` answers from
-explicit closest-point queries (`tscli.sim.contacts`). Dynamic mode: `step_position_control`
+explicit closest-point queries (`tscli.pybullet.contacts`). Dynamic mode: `step_position_control`
 drives PyBullet's position motors with the pack's velocity limits and steps the simulation.
 Calls loop over the given slots: PyBullet's API is per body.
 """
@@ -30,14 +30,14 @@ from PIL import Image
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.collision.tool import ToolGeometry
 from tscli.robots.pack import RobotPack
-from tscli.sim.contacts import CATEGORIES, Contact, min_distances, slot_contacts
-from tscli.sim.errors import SimError
-from tscli.sim.markers import PARK_Z, PathTrace, box_outline_parts, frame_parts, grid_texture
-from tscli.sim.robot_body import RobotBody
-from tscli.sim.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
-from tscli.sim.slot import ObstacleBody, Slot, ToolBody
-from tscli.sim.transforms import as_numpy as _np
-from tscli.sim.transforms import matrix_to_pose, segment_frame, translation
+from tscli.pybullet.contacts import CATEGORIES, Contact, min_distances, slot_contacts
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.markers import PARK_Z, PathTrace, box_outline_parts, frame_parts, grid_texture
+from tscli.pybullet.robot_body import RobotBody
+from tscli.pybullet.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
+from tscli.pybullet.slot import ObstacleBody, Slot, ToolBody
+from tscli.pybullet.transforms import as_numpy as _np
+from tscli.pybullet.transforms import matrix_to_pose, segment_frame, translation
 
 FLOOR_RGBA = (0.50, 0.53, 0.57, 1.0)
 GRID_CELL = 0.25
@@ -64,7 +64,7 @@ class PyBulletWorld:
         time_step_s: physics time step of `step_position_control`.
         contact_queries: robots carry contact ghosts and tool bodies, so `contacts` works
             (False: lighter world for pure simulation / baselines; `contacts` raises).
-        slots: per-slot bodies (`tscli.sim.slot.Slot`).
+        slots: per-slot bodies (`tscli.pybullet.slot.Slot`).
         floor: floor body id.
     """
 
@@ -387,7 +387,7 @@ class PyBulletWorld:
 
     def contacts(self, slot: int, margin: float = 0.0) -> dict[str, bool]:
         """Category → any pair closer than `margin` (m): self_collision, obstacle_collision,
-        tool_collision, floor_violation (see `tscli.sim.contacts`)."""
+        tool_collision, floor_violation (see `tscli.pybullet.contacts`)."""
         found = {k: False for k in CATEGORIES}
         for ct in self.contact_list(slot, margin):
             found[ct.kind] = True

@@ -3,7 +3,7 @@
 Every query is an explicit `getClosestPoints` between two bodies with a distance threshold
 (PyBullet's collision filters do not apply to it), so the result does not depend on a prior
 `stepSimulation` or `performCollisionDetection`. Robot links are the margin-0 ghost hulls of
-`tscli.sim.robot_body`; obstacles, tool capsules and the floor plane are PyBullet primitives
+`tscli.pybullet.robot_body`; obstacles, tool capsules and the floor plane are PyBullet primitives
 (exact distances, no padding). Categories match `tscli.collision.report.FeasibilityReport`:
 
     self_collision      two robot links of a checked pair (`pack.checked_pairs()`)
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import pybullet as p
 
-from tscli.sim.slot import Slot
+from tscli.pybullet.slot import Slot
 
 CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
 TOOL_NAME = "<tool>"

@@ -11,8 +11,8 @@ from __future__ import annotations
 import torch
 
 from tscli.collision.tool import ToolGeometry
-from tscli.sim.contacts import CATEGORIES
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.contacts import CATEGORIES
+from tscli.pybullet.world import PyBulletWorld
 
 # PyBullet category → column of the env's event tensor (EVENT_KINDS order)
 EVENT_COLUMN = {"self_collision": 0, "obstacle_collision": 1, "tool_collision": 2, "floor_violation": 3}

@@ -12,7 +12,7 @@ from __future__ import annotations
 import torch
 
 from tscli.collision.tool import ToolGeometry
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.world import PyBulletWorld
 
 
 class PyBulletDynamics:

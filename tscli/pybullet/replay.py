@@ -1,8 +1,8 @@
 """Replay a recorded evaluation episode in a headless PyBullet world and render frames of it.
 
-The world (`tscli.sim.world.PyBulletWorld`, visuals on) holds the robot with the env's tool
+The world (`tscli.pybullet.world.PyBulletWorld`, visuals on) holds the robot with the env's tool
 capsule, the episode's obstacles (red), the target frame (RGB = x, y, z axes) and the tool path
-(purple spheres, grown step by step). Frames come from `tscli.sim.render.Renderer`
+(purple spheres, grown step by step). Frames come from `tscli.pybullet.render.Renderer`
 (TinyRenderer, CPU). A caption line (step, distance and angle to the target) is drawn on each frame.
 """
 
@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import tscli.sim  # noqa: F401  (imports pybullet without its banner)
 import pybullet as p
 from PIL import Image, ImageDraw
 
@@ -21,8 +20,8 @@ from tscli.collision.tool import ToolGeometry
 from tscli.env.config import EnvConfig
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.robots.pack import RobotPack
-from tscli.sim.render import Camera, Renderer
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.render import Camera, Renderer
+from tscli.pybullet.world import PyBulletWorld
 
 FLOOR_RGB = (236, 236, 228)
 GRID_RGB = (200, 200, 192)
@@ -31,7 +30,7 @@ GRID_CELLS = 64
 place of TinyRenderer's default dark checker, so that grey robot meshes stand out from it."""
 
 
-def _floor_texture(client: int) -> int:
+def floor_texture(client: int) -> int:
     """A light grid texture loaded into the client (written to a temporary PNG, then deleted)."""
     size, cell = 1024, 1024 // GRID_CELLS
     img = np.empty((size, size, 3), dtype=np.uint8)
@@ -106,7 +105,7 @@ class EpisodeReplay:
         tool = ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m)
         self.world = PyBulletWorld([pack], tool=tool, floor_z_m=env_cfg.workspace.floor_z_m, visuals=True)
         c = self.world.client
-        p.changeVisualShape(self.world.floor, -1, textureUniqueId=_floor_texture(c), physicsClientId=c)
+        p.changeVisualShape(self.world.floor, -1, textureUniqueId=floor_texture(c), physicsClientId=c)
         self.renderer = FramedRenderer(self.world, camera or Camera())
         self.width, self.height = width, height
 

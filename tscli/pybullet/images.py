@@ -8,7 +8,7 @@ from typing import Sequence
 import numpy as np
 from PIL import Image
 
-from tscli.sim.errors import SimError
+from tscli.pybullet.errors import SimError
 
 
 def _image(array: np.ndarray) -> Image.Image:

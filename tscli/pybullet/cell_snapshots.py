@@ -28,17 +28,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tscli.sim  # noqa: F401  (imports pybullet without its banner)
 import pybullet as p
 from PIL import Image, ImageDraw
 
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE
-from tscli.report.replay import FramedRenderer, _floor_texture, caption
-from tscli.sim.markers import PARK_Z, PATH_RGBA, frame_parts
-from tscli.sim.quiet import quiet_fds
-from tscli.sim.render import Camera, save_png
-from tscli.sim.transforms import segment_frame
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.replay import FramedRenderer, caption, floor_texture
+from tscli.pybullet.markers import PARK_Z, PATH_RGBA, frame_parts
+from tscli.pybullet.quiet import quiet_fds
+from tscli.pybullet.render import Camera, save_png
+from tscli.pybullet.transforms import segment_frame
+from tscli.pybullet.world import PyBulletWorld
 from tscli.simulate.runner import ControllerResult, SimulationResult
 from tscli.simulate.setup import RobotSetup
 
@@ -158,7 +157,7 @@ class CellView:
             self.world = PyBulletWorld([setup.pack], tool=setup.robot.collision.tool, floor_z_m=floor, visuals=True,
                                        contact_queries=False)
             c = self.world.client
-            p.changeVisualShape(self.world.floor, -1, textureUniqueId=_floor_texture(c), physicsClientId=c)
+            p.changeVisualShape(self.world.floor, -1, textureUniqueId=floor_texture(c), physicsClientId=c)
         try:
             if obstacles and setup.obstacles.count:
                 self.world.set_obstacles_from(0, setup.obstacles)

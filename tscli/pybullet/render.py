@@ -3,7 +3,7 @@
 The world must be built with `visuals=True` for obstacles, tool, floor and markers to have
 colours (the robot's own URDF visuals always render). TinyRenderer draws visual shapes only,
 not debug lines, so the target frame, workspace outline and tool path are real visual bodies
-(`tscli.sim.markers`). The camera looks at the slot's robot from a fixed direction at a distance
+(`tscli.pybullet.markers`). The camera looks at the slot's robot from a fixed direction at a distance
 proportional to its reach, so a 0.55 m and a 1.25 m arm fill the frame alike. While one slot is
 rendered the other slots are moved out of view (`PyBulletWorld.isolate`).
 """
@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from tscli.sim.errors import SimError
-from tscli.sim.images import save_png, write_gif
-from tscli.sim.world import PyBulletWorld
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.images import save_png, write_gif
+from tscli.pybullet.world import PyBulletWorld
 
 __all__ = ["Camera", "Renderer", "snapshot", "save_png", "write_gif"]
 

@@ -24,9 +24,9 @@ import numpy as np
 import pybullet as p
 
 from tscli.robots.pack import RobotPack
-from tscli.sim.errors import SimError
-from tscli.sim.quiet import quiet_fds
-from tscli.sim.transforms import matrix_to_pose, pose_to_matrix, translation
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.quiet import quiet_fds
+from tscli.pybullet.transforms import matrix_to_pose, pose_to_matrix, translation
 
 ROOT = -1
 """PyBullet's link index of the URDF root link."""
