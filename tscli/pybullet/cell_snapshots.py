@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
@@ -38,8 +39,10 @@ from tscli.pybullet.quiet import quiet_fds
 from tscli.pybullet.render import Camera, save_png
 from tscli.pybullet.transforms import segment_frame
 from tscli.pybullet.world import PyBulletWorld
-from tscli.simulate.runner import ControllerResult, SimulationResult
-from tscli.simulate.setup import RobotSetup
+
+if TYPE_CHECKING:
+    from tscli.simulate.runner import ControllerResult, SimulationResult
+    from tscli.simulate.setup import RobotSetup
 
 TILE_WIDTH, TILE_HEIGHT = 320, 240
 """Size (pixels) of one tile of ID-cell.png."""

@@ -10,18 +10,20 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 import pybullet as p
 from PIL import Image, ImageDraw
 
 from tscli.collision.tool import ToolGeometry
-from tscli.env.config import EnvConfig
-from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.robots.pack import RobotPack
 from tscli.pybullet.render import Camera, Renderer
 from tscli.pybullet.world import PyBulletWorld
+
+if TYPE_CHECKING:
+    from tscli.env.config import EnvConfig
+    from tscli.eval.trajectory import EpisodeTrajectory
 
 FLOOR_RGB = (236, 236, 228)
 GRID_RGB = (200, 200, 192)
