@@ -6,12 +6,11 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich import box
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from tscli.cli.console import make_console
+from tscli.cli.fit_table import print_fit_table
 from tscli.cli.options import seed_option
 
 console = make_console()
@@ -30,28 +29,6 @@ def controller_list(value: str) -> list[str]:
             raise SimulationError(f"--controller {value}: unknown controller {name!r}; fix: one or more of "
                                   f"{', '.join(CONTROLLER_CHOICES)} (comma-separated) or all")
     return names
-
-
-def fit_table(doc: dict) -> Table:
-    """The robot-fit table: robots ranked by targets reached, then cycle time, per controller."""
-    from tscli.simulate.report import ranked_rows
-
-    table = Table(title=f"robot fit: {doc['cell']['name']}", title_justify="left", box=box.SIMPLE_HEAD,
-                  pad_edge=False)
-    for col in ("controller", "robot", "reached", "cycle time", "path", "min clearance", "collisions", "policy share",
-                "wall"):
-        table.add_column(col, justify="left" if col in ("controller", "robot") else "right", no_wrap=True)
-    for row in ranked_rows(doc):
-        table.add_row(*row)
-    return table
-
-
-def print_fit_table(doc: dict) -> None:
-    """The robot-fit table, 120 columns wide where the output is not a terminal (a log, a pipe)."""
-    from rich.console import Console
-
-    wide = console if console.is_terminal else Console(emoji=False, width=max(console.width, 120))
-    wide.print(fit_table(doc))
 
 
 def simulate_command(
@@ -162,7 +139,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
         from tscli.simulate.report import write_report
         report = lambda res, folder, doc: write_report(res, folder, doc, gif=gif)  # noqa: E731
     doc = write_outputs(result, out, force, report)
-    print_fit_table(doc)
+    print_fit_table(console, doc)
     console.print(f"wrote {escape(str(out))}/ (results.json, one CSV per robot and controller"
                   f"{', report.md' if report else ''})", highlight=False)
     if json_out is not None:

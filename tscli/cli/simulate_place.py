@@ -5,6 +5,8 @@ from __future__ import annotations
 from rich.markup import escape
 from rich.progress import Progress
 
+from tscli.cli.fit_table import print_fit_table
+
 PLACE_BEST = 3
 """Candidates the controllers run on."""
 
@@ -55,10 +57,8 @@ def place_command_part(console, process, chosen, packs, recipe, policy, controll
                     f"(+). Best: **{best_label}**.\n\n![placement]({FIGURES}/place.png)\n\n")
             path.write_text(text.replace("## Robot fit", head + "## Robot fit", 1))
 
-    from tscli.cli.simulate_cmd import print_fit_table
-
     doc = write_outputs(result, out, force, write, extra)
-    print_fit_table(doc)
+    print_fit_table(console, doc)
     console.print(f"best placement of {escape(pack.id)}: {escape(best_label)} (base x, y in m)", highlight=False)
     console.print(f"wrote {escape(str(out))}/", highlight=False)
     if json_out is not None:
