@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from tscli.eval.policy import LoadedPolicy
+from tscli.policy.loaded import LoadedPolicy
 from tscli.eval.results import evaluate
 from tscli.eval.settings import EvalSettings
 

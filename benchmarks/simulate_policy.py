@@ -24,8 +24,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from tscli.eval.recipe_for_eval import eval_recipe
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import discover
     from tscli.simulate.controllers import run_policy
     from tscli.simulate.process import load_process

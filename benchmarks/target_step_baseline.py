@@ -23,8 +23,8 @@ import torch
 
 from tscli.env.reach_env import ReachEnv
 from tscli.errors import TaskspaceError
-from tscli.eval.policy import LoadedPolicy
-from tscli.eval.recipe_for_eval import eval_recipe, robot_env_config
+from tscli.policy.loaded import LoadedPolicy
+from tscli.policy.recipe import eval_recipe, robot_env_config
 from tscli.eval.results import evaluate
 from tscli.eval.settings import EvalSettings
 from tscli.robots.registry import get_pack

@@ -115,7 +115,7 @@ def test_two_rank_cpu_job_averages_gradients_and_rank0_alone_writes(tmp_path):
     assert len((run / "metrics.jsonl").read_text().splitlines()) == 3
     ckpt = torch.load(run / "checkpoints" / "latest.pt", weights_only=False)
     assert ckpt["iter"] == 3 and "env" in ckpt["infos"]["taskspace"]
-    from tscli.eval import load_checkpoint, load_run
+    from tscli.policy.loaded import load_checkpoint, load_run
 
     exported = load_run(run)
     obs = torch.randn(5, exported.observation_dim)

@@ -285,7 +285,7 @@ def test_scenes_hold_obstacles_on_every_robot(registry, robot_id):
 
 
 def test_success_margin_tightens_training_tolerances_and_eval_drops_it(registry):
-    from tscli.eval.recipe_for_eval import robot_env_config
+    from tscli.policy.recipe import robot_env_config
     from tscli.recipe.load import recipe_from_dict
 
     done = {}

@@ -6,7 +6,7 @@ import torch
 
 from tscli.env.episode_random import EpisodeDraws, GeneratorDraws, episode_keys, mix64, mix_int
 from tscli.env.reach_env import EpisodeNumbers, ReachEnv
-from tscli.eval.policy import load_run
+from tscli.policy.loaded import load_run
 from tscli.eval.results import evaluate
 from tscli.eval.settings import EvalSettings
 from tscli.recipe.load import recipe_from_dict

@@ -17,10 +17,12 @@ from tscli.env.observations import OBSTACLE_FEATURES
 import pytest
 from typer.testing import CliRunner
 
-from tscli.eval import EvalError, EvalSettings, evaluate, load_checkpoint, load_run, read_eval_json, write_eval_json
+from tscli.eval import EvalError, EvalSettings, evaluate, read_eval_json, write_eval_json
+from tscli.policy.errors import PolicyError
+from tscli.policy.loaded import load_checkpoint, load_run
 from tscli.eval.metrics import robot_metrics, summary_stats, time_out_flags, wilson_interval
 from tscli.eval.selection import episodes_per_env, select_episodes
-from tscli.eval.source import choose_policy, newest_run
+from tscli.policy.source import choose_policy, newest_run
 
 _TINY: dict[str, Path] = {}
 
@@ -204,22 +206,22 @@ def test_incomplete_run_folder_names_the_missing_file(tiny_run, tmp_path):
     broken = tmp_path / "broken-run"
     shutil.copytree(tiny_run, broken)
     (broken / "export" / "policy.pt").unlink()
-    with pytest.raises(EvalError, match=r"export/policy\.pt is missing"):
+    with pytest.raises(PolicyError, match=r"export/policy\.pt is missing"):
         load_run(broken)
     (broken / "recipe.toml").unlink()
-    with pytest.raises(EvalError, match=r"recipe\.toml is missing"):
+    with pytest.raises(PolicyError, match=r"recipe\.toml is missing"):
         load_run(broken)
     lone = tmp_path / "lone" / "model_3.pt"
     lone.parent.mkdir()
     shutil.copy(tiny_run / "checkpoints" / "latest.pt", lone)
-    with pytest.raises(EvalError, match="recipe.toml"):
+    with pytest.raises(PolicyError, match="recipe.toml"):
         load_checkpoint(lone)
 
 
 def test_policy_choice_newest_run_and_no_policy(tiny_run, tmp_path):
     runs = tmp_path / "runs"
     runs.mkdir()
-    with pytest.raises(EvalError, match="no policy to evaluate.*does not exist"):
+    with pytest.raises(PolicyError, match="no policy to evaluate.*does not exist"):
         choose_policy(runs_dir=runs, shared_dir=tmp_path / "no-shared")
     shutil.copytree(tiny_run, runs / "a-run")
     unfinished = runs / "z-unfinished"
@@ -235,7 +237,7 @@ def test_policy_choice_newest_run_and_no_policy(tiny_run, tmp_path):
 
 def test_shipped_policy_is_the_default_without_runs(tmp_path):
     """Right after install: no ./runs, so `taskspace eval --robot crx10ia` takes the packaged policy."""
-    from tscli.eval.source import SHARED_POLICY_DIR
+    from tscli.policy.source import SHARED_POLICY_DIR
 
     choice = choose_policy(runs_dir=tmp_path / "no-runs")
     assert choice.policy.run_dir.resolve() == SHARED_POLICY_DIR.resolve()

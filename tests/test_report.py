@@ -11,7 +11,9 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from test_eval import SHORT
-from tscli.eval import EvalError, load_run
+from tscli.eval import EvalError
+from tscli.policy.errors import PolicyError
+from tscli.policy.loaded import load_run
 from tscli.report import write_report
 from tscli.report.markdown import table
 from tscli.report.plots import plot_training
@@ -66,7 +68,7 @@ def test_report_refuses_to_overwrite_reuses_eval_files_and_cli_takes_newest_run(
 
 def test_report_names_a_missing_training_log(run_copy):
     (run_copy / "metrics.jsonl").unlink()
-    with pytest.raises(EvalError, match=r"metrics\.jsonl is missing"):
+    with pytest.raises(PolicyError, match=r"metrics\.jsonl is missing"):
         write_report(run_copy)
 
 

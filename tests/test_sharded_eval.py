@@ -10,7 +10,8 @@ import pytest
 from conftest import run_main
 from test_eval import SHORT, strip_volatile
 from tscli.cluster import ClusterError, ray_address, worker_robot_paths
-from tscli.eval import EvalError, EvalSettings, evaluate, load_run
+from tscli.eval import EvalError, EvalSettings, evaluate
+from tscli.policy.loaded import load_run
 
 ray = pytest.importorskip("ray")
 

@@ -238,8 +238,8 @@ def test_a_segment_that_ends_outside_the_tolerance_is_a_timeout(post_run):
     from tscli.simulate.setup import build_setups, placements
     from tscli.simulate.targets import target_solutions
     from tscli.simulate.trajectory import sample_line
-    from tscli.eval.recipe_for_eval import eval_recipe
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
 
     cell, _, _ = post_run
     process = load_process(cell)

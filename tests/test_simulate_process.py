@@ -21,7 +21,7 @@ from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.simulate.cell import (CellError, Primitive, base_pose, cell_primitives, entry_primitives,
                                  floor_in_base, obstacles_in_base)
-from tscli.simulate.mesh_boxes import _tighten, enclosing_boxes, inside
+from tscli.collision.mesh_boxes import _tighten, enclosing_boxes, inside
 from tscli.simulate.moveit_scene import SceneError, read_moveit_scene
 from tscli.simulate.process import ObstacleEntry, ProcessError, RobotPlacement, ToolSpec, load_process
 from tscli.simulate.tool import tcp_offset, tool_geometry

@@ -12,7 +12,7 @@ import torch
 from PIL import Image
 
 from tscli.collision.obstacles import Box, Obstacles
-from tscli.eval.recipe_for_eval import eval_recipe
+from tscli.policy.recipe import eval_recipe
 from tscli.robots.registry import get_pack
 from tscli.pybullet import cell_snapshots as snap
 from tscli.simulate.runner import simulate

@@ -161,7 +161,7 @@ def test_tiny_sweep_writes_results_report_and_best(local_ray, tmp_path, capsys, 
     assert (sweep_dir / "report-figures" / "ppo.learning_rate.png").stat().st_size > 1000
     best = sweep_dir / "best"
     assert best.resolve() == (sweep_dir / doc["best"]["run_dir"]).resolve()
-    from tscli.eval import load_run
+    from tscli.policy.loaded import load_run
 
     assert load_run(best).observation_dim  # usable by eval --run
 

@@ -78,9 +78,9 @@ def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path
               robots) -> None:
     from tscli.cluster import worker_robot_paths
     from tscli.eval.output import check_writable_folder
-    from tscli.eval.recipe_for_eval import eval_recipe
+    from tscli.policy.recipe import eval_recipe
     from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
 
     choice = choose_policy(run, checkpoint)
     run_dir = choice.policy.run_dir

@@ -32,7 +32,7 @@ def render_command(
 ) -> None:
     """Render one evaluation episode (robot, obstacles, target frame, tool path) as an animated GIF."""
     from tscli.errors import TaskspaceError
-    from tscli.eval.source import choose_policy
+    from tscli.policy.source import choose_policy
     from tscli.report.gif import check_gif_path, render_episode_gif
     from tscli.robots.registry import discover
 

@@ -25,7 +25,7 @@ def report_command(
 ) -> None:
     """Write a markdown report of a run: provenance, Table-4-style results, feasibility, Figs. 6-7, renders."""
     from tscli.errors import TaskspaceError
-    from tscli.eval.source import DEFAULT_RUNS_DIR, newest_run
+    from tscli.policy.source import DEFAULT_RUNS_DIR, newest_run
     from tscli.report.build import write_report
 
     if run is None:

@@ -85,8 +85,8 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
 
     from tscli.cli.eval_cmd import describe_choice
     from tscli.eval.output import check_output_file
-    from tscli.eval.recipe_for_eval import eval_recipe
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import discover
     from tscli.simulate.outputs import check_output_folder, write_json, write_outputs
     from tscli.simulate.process import load_process

@@ -11,6 +11,7 @@
 - `FclReference` (`fcl_reference.py`): exact mesh checks; `validation.py` compares the two
   (`capsule_agreement`: the figures `add-robot` records).
 - `geometry.py`: the batched distance primitives (coordinates-first tensors).
+- `mesh_boxes.py`: a mesh → a few boxes that enclose it (mesh obstacles of a cell).
 """
 
 from tscli.collision.config import FeasibilityConfig

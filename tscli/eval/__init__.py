@@ -1,6 +1,6 @@
 """Evaluation of a trained task-space policy on any robot of the registry (`taskspace eval`).
 
-    policy = load_run(run_dir)                   # or load_checkpoint(path), choose_policy(...)
+    policy = load_run(run_dir)                   # tscli.policy: or load_checkpoint(path), choose_policy(...)
     doc = evaluate(policy, ["crx10ia", "ur5e"], EvalSettings(episodes=2000, seed=1000))
     write_eval_json(doc, "eval.json")            # refuses to overwrite without force=True
 
@@ -14,13 +14,10 @@ from importlib import import_module
 _EXPORTS = {
     "EvalError": "tscli.eval.errors",
     "robot_metrics": "tscli.eval.metrics", "summary_stats": "tscli.eval.metrics", "wilson_interval": "tscli.eval.metrics",
-    "LoadedPolicy": "tscli.eval.policy", "check_run_folder": "tscli.eval.policy", "load_checkpoint": "tscli.eval.policy",
-    "load_run": "tscli.eval.policy",
     "evaluate": "tscli.eval.results", "read_eval_json": "tscli.eval.results", "save_in_run": "tscli.eval.results",
     "write_eval_json": "tscli.eval.results",
     "RobotEval": "tscli.eval.runner", "evaluate_robot": "tscli.eval.runner",
     "EvalSettings": "tscli.eval.settings",
-    "PolicyChoice": "tscli.eval.source", "choose_policy": "tscli.eval.source", "newest_run": "tscli.eval.source",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -19,11 +19,11 @@ import numpy as np
 import torch
 
 from tscli.eval.errors import EvalError
-from tscli.eval.json_text import dumps
 from tscli.eval.output import check_output_file
-from tscli.eval.policy import LoadedPolicy
-from tscli.eval.recipe_for_eval import eval_recipe
-from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot, finite_or_none
+from tscli.policy.loaded import LoadedPolicy
+from tscli.policy.recipe import eval_recipe
+from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot
+from tscli.json_text import dumps, finite_or_none
 from tscli.eval.settings import EvalSettings
 from tscli.recipe.schema import Recipe
 from tscli.robots.registry import Registry, discover

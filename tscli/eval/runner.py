@@ -18,7 +18,6 @@ attributed to envs with the `done` mask of that step.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -32,8 +31,8 @@ from tscli.env.observations import OBSERVATION_TERMS, OBSTACLE_FEATURES, observe
 from tscli.env.reach_env import EpisodeNumbers, ReachEnv
 from tscli.eval.errors import EvalError
 from tscli.eval.metrics import robot_metrics
-from tscli.eval.policy import LoadedPolicy
-from tscli.eval.recipe_for_eval import robot_env_config
+from tscli.policy.loaded import LoadedPolicy
+from tscli.policy.recipe import robot_env_config
 from tscli.eval.selection import episodes_per_env, select_episodes
 from tscli.eval.settings import SEED_MAX, EvalSettings
 from tscli.runtime.runtime import PolicyRuntime
@@ -282,14 +281,3 @@ def _trajectories(recorder: TrajectoryRecorder, env_index: np.ndarray, episode_i
                                 f"{traj.outcome['length']:.0f}")
         out.append(traj)
     return out
-
-
-def finite_or_none(x):
-    """JSON has no NaN: NaN/inf → None, recursively."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: finite_or_none(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite_or_none(v) for v in x]
-    return x

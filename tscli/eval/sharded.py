@@ -15,42 +15,20 @@ progress bar.
 
 from __future__ import annotations
 
-import dataclasses
-import io
 import time
 from typing import Callable, Iterator
 
 import torch
 
 from tscli.cluster import ProgressBoard, ray_session, task_error, worker_registry
-from tscli.eval.policy import LoadedPolicy
+from tscli.policy.loaded import LoadedPolicy
+from tscli.policy.payload import policy_from_payload, policy_payload
 from tscli.eval.runner import ChunkEval, RobotEval, chunk_ranges, evaluate_chunk, merge_chunks
 from tscli.eval.settings import EvalSettings
 from tscli.recipe.schema import Recipe
 
 PROGRESS_PERIOD_S = 0.5
 """How often a task reports its count, and the caller polls (seconds)."""
-
-
-def policy_payload(policy: LoadedPolicy) -> dict:
-    """`policy` as plain data for a task: the TorchScript module as bytes, the rest as is."""
-    fields = {f.name: getattr(policy, f.name) for f in dataclasses.fields(policy)}
-    module = fields.pop("module")
-    if isinstance(module, torch.jit.ScriptModule):
-        buf = io.BytesIO()
-        torch.jit.save(module, buf)
-        fields["module_bytes"] = buf.getvalue()
-    else:
-        fields["module"] = module  # a plain nn.Module or function: pickled by Ray
-    return fields
-
-
-def policy_from_payload(payload: dict) -> LoadedPolicy:
-    """Inverse of `policy_payload`."""
-    fields = dict(payload)
-    if "module_bytes" in fields:
-        fields["module"] = torch.jit.load(io.BytesIO(fields.pop("module_bytes")), map_location="cpu").eval()
-    return LoadedPolicy(**fields)
 
 
 def run_chunk(payload: dict, recipe: Recipe, robot_id: str, first: int, count: int, settings: EvalSettings,

@@ -21,8 +21,8 @@ from typing import Callable
 
 from tscli.eval.errors import EvalError
 from tscli.eval.output import check_output_file, check_writable_folder, nearest_existing
-from tscli.eval.policy import check_run_folder, load_run, read_run_info
-from tscli.eval.recipe_for_eval import check_run_recipe, eval_recipe
+from tscli.policy.loaded import check_run_folder, load_run, read_run_info
+from tscli.policy.recipe import check_run_recipe, eval_recipe
 from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json
 from tscli.eval.settings import DEFAULT_SEED, EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
@@ -32,7 +32,7 @@ from tscli.report.plots import plot_final_errors, plot_pose_error, plot_training
 from tscli.report.snapshots import render_snapshots
 from tscli.report.training_log import read_training_log
 from tscli.robots.registry import discover
-from tscli.eval.json_text import dumps
+from tscli.json_text import dumps
 from tscli.train.run_folder import METRICS_FILE, RECIPE_FILE, RUN_FILE, atomic_write_text
 
 REPORT_FILE = "report.md"

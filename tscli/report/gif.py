@@ -11,8 +11,8 @@ from pathlib import Path
 
 from tscli.eval.errors import EvalError
 from tscli.eval.output import check_output_file
-from tscli.eval.policy import LoadedPolicy
-from tscli.eval.recipe_for_eval import eval_recipe
+from tscli.policy.loaded import LoadedPolicy
+from tscli.policy.recipe import eval_recipe
 from tscli.eval.runner import evaluate_robot
 from tscli.eval.settings import EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory

@@ -3,8 +3,8 @@ each of their robots by three controllers, with the trajectories checked and com
 
     process.py        the process file (TOML) → `Process`, with one-line errors
     moveit_scene.py   MoveIt `.scene` text files → obstacle entries
-    mesh_boxes.py     a mesh → a few boxes that enclose it
-    cell.py           obstacle entries (meshes as enclosing boxes) → `Obstacles` in a robot's base frame
+    cell.py           obstacle entries (meshes as enclosing boxes, `tscli.collision.mesh_boxes`) → `Obstacles`
+                      in a robot's base frame
     tool.py           the `[tool]` table → TCP offset and tool collision geometry
     setup.py          one robot placed in the cell (`RobotSetup`): base frame, floor, tool, targets
     targets.py        per target: IK solutions, `unreachable` / `no_collision_free_ik`
@@ -16,5 +16,5 @@ each of their robots by three controllers, with the trajectories checked and com
     runner.py         robots × controllers → `SimulationResult` (the JSON document)
     place.py          `--place`: the reachability map over base positions
     outputs.py        OUT/ written atomically: CSVs, results.json, report
-    report.py         report.md: robot-fit table, charts; snapshots.py: PyBullet renders, GIFs
+    report.py         report.md: robot-fit table, charts (PyBullet renders, GIFs: `tscli.pybullet.cell_snapshots`)
 """

@@ -3,7 +3,7 @@
 `cell_primitives` turns a process's obstacle entries into boxes, spheres and cylinders in the cell
 (world) frame. Primitives stay as they are. A mesh is replaced by at most `max_boxes` oriented
 boxes whose union contains its surface and (for a closed mesh) its volume, with `BOX_MARGIN`
-added on every side (`tscli.simulate.mesh_boxes.enclosing_boxes`: voxels, a kd cut, pairwise
+added on every side (`tscli.collision.mesh_boxes.enclosing_boxes`: voxels, a kd cut, pairwise
 merging, then each box shrunk to the mesh's part in it).
 
 `obstacles_in_base` packs primitives into the `Obstacles` tensors the feasibility check takes,
@@ -20,7 +20,7 @@ import torch
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import quat_to_matrix
-from tscli.simulate.mesh_boxes import enclosing_boxes
+from tscli.collision.mesh_boxes import enclosing_boxes
 from tscli.simulate.process import ObstacleEntry, Process, RobotPlacement
 
 MAX_BOXES_PER_MESH = 8

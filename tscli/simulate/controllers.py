@@ -214,7 +214,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
 
     Args:
         solutions: per setup, the `TargetIK` of each target.
-        policy: a `tscli.eval.policy.LoadedPolicy`. recipe: the policy's `Recipe`.
+        policy: a `tscli.policy.loaded.LoadedPolicy`. recipe: the policy's `Recipe`.
     """
     from tscli.runtime.runtime import PolicyRuntime
     from tscli.simulate.cell_env import CellEnv

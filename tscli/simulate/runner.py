@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from tscli.eval.runner import finite_or_none
+from tscli.json_text import finite_or_none
 from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.rotations_np import matrix_to_quat
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner, run_policy

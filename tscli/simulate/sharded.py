@@ -23,7 +23,7 @@ from typing import Iterable
 import torch
 
 from tscli.cluster import ray_session, task_error, worker_registry
-from tscli.eval.sharded import policy_from_payload, policy_payload
+from tscli.policy.payload import policy_from_payload, policy_payload
 from tscli.simulate.runner import ProgressCallback, RobotResult, SimulationResult, run_controller, solve_targets
 from tscli.simulate.setup import RobotSetup, build_setups
 

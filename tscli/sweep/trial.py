@@ -117,7 +117,7 @@ def write_record(sweep_dir: str | Path, trial: Trial, record: dict) -> Path:
 
 def _resumable(plan: SweepPlan, trial: Trial, recipe):
     """(run folder, ResumePoint or None, finished) of the trial's newest run folder, or (None, None, False)."""
-    from tscli.eval.policy import POLICY_FILE
+    from tscli.policy.loaded import POLICY_FILE
     from tscli.train.resume import resume_point
     from tscli.train.run_folder import RUN_FILE
 
@@ -149,7 +149,7 @@ def run_trial(config: dict, plan: SweepPlan) -> None:
     """The Tune trainable (see the module docstring)."""
     from ray import tune
 
-    from tscli.eval.policy import load_run
+    from tscli.policy.loaded import load_run
     from tscli.eval.results import evaluate, save_in_run
     from tscli.eval.settings import EvalSettings
     from tscli.robots.registry import discover

@@ -8,14 +8,14 @@ from pathlib import Path
 from typing import Iterable
 
 from tscli.env.config import EnvConfig
-from tscli.eval.errors import EvalError
+from tscli.policy.errors import PolicyError
 from tscli.recipe.layout import TOP_TABLES
 from tscli.recipe.load import load_recipe, recipe_from_dict
 from tscli.recipe.schema import Recipe
 
 
 def check_run_recipe(path: Path) -> None:
-    """EvalError if a run folder's recipe.toml is cut short.
+    """PolicyError if a run folder's recipe.toml is cut short.
 
     A run stores its resolved recipe (every table and key, written atomically, ending in a
     newline); a copy cut at a line boundary would still be valid TOML and silently fall back to
@@ -26,18 +26,18 @@ def check_run_recipe(path: Path) -> None:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise EvalError(f"{path}: cannot read the run's recipe ({exc.strerror or exc})") from None
+        raise PolicyError(f"{path}: cannot read the run's recipe ({exc.strerror or exc})") from None
     fix = "fix: restore it from a backup (taskspace train writes it when the run starts)"
     if not data.strip():
-        raise EvalError(f"{path}: the run's resolved recipe is empty; {fix}")
+        raise PolicyError(f"{path}: the run's resolved recipe is empty; {fix}")
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise EvalError(f"{path}: the run's resolved recipe is damaged (not UTF-8 TOML: {exc}); {fix}") from None
+        raise PolicyError(f"{path}: the run's resolved recipe is damaged (not UTF-8 TOML: {exc}); {fix}") from None
     missing = [t for t in TOP_TABLES if t not in doc and t != "eval"]  # runs written before [eval] lack it
     if missing or not data.endswith(b"\n"):
         what = f"lacks the table(s) {', '.join(missing)}" if missing else "does not end with a newline"
-        raise EvalError(f"{path}: the run's resolved recipe is cut short (it {what}); {fix}")
+        raise PolicyError(f"{path}: the run's resolved recipe is cut short (it {what}); {fix}")
 
 
 def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Recipe:

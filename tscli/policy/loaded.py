@@ -21,7 +21,7 @@ from typing import Callable
 import torch
 
 from tscli.env.reach_env import NUM_ACTIONS
-from tscli.eval.errors import EvalError
+from tscli.policy.errors import PolicyError
 from tscli.train.run_folder import CHECKPOINT_DIR, EXPORT_DIR, LATEST_CHECKPOINT, RECIPE_FILE, RUN_FILE, read_json_object
 
 POLICY_FILE = f"{EXPORT_DIR}/policy.pt"
@@ -94,16 +94,16 @@ def checkpoint_hint(run_dir: Path) -> str:
 
 
 def check_run_folder(run_dir: Path, needed: tuple[str, ...] = RUN_FILES_FOR_EVAL) -> None:
-    """Raise EvalError naming the first missing file of `needed` in run folder `run_dir`."""
+    """Raise PolicyError naming the first missing file of `needed` in run folder `run_dir`."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         what = "is a file, not a run folder" if run_dir.exists() else "no such run folder"
-        raise EvalError(f"{run_dir}: {what}; fix: pass a folder under runs/ (taskspace train writes them)")
+        raise PolicyError(f"{run_dir}: {what}; fix: pass a folder under runs/ (taskspace train writes them)")
     for name in needed:
         if not (run_dir / name).is_file():
             hint = (checkpoint_hint(run_dir) if name.startswith(EXPORT_DIR)
                     else "fix: pass a complete run folder (runs/<name>-<time>/)")
-            raise EvalError(f"run folder {run_dir} is incomplete: {name} is missing; {hint}")
+            raise PolicyError(f"run folder {run_dir} is incomplete: {name} is missing; {hint}")
 
 
 def is_torchscript(path: Path) -> bool:
@@ -133,18 +133,18 @@ def _dims_from_state(state: dict) -> tuple[int | None, int | None]:
 
 
 def _read_meta(run_dir: Path | None) -> dict:
-    """export/policy.json of a run folder ({} when there is none); EvalError if it is unreadable."""
+    """export/policy.json of a run folder ({} when there is none); PolicyError if it is unreadable."""
     if run_dir is None or not (run_dir / POLICY_META_FILE).is_file():
         return {}
     path = run_dir / POLICY_META_FILE
     fix = "fix: restore it, or delete it (eval then takes the sizes from the weights)"
-    meta = read_json_object(path, fix, EvalError)
+    meta = read_json_object(path, fix, PolicyError)
     for key in ("observation_dim", "action_dim"):
         if key in meta and (not isinstance(meta[key], int) or isinstance(meta[key], bool) or meta[key] < 1):
-            raise EvalError(f"{path}: {key} = {meta[key]!r} is not a positive integer; {fix}")
+            raise PolicyError(f"{path}: {key} = {meta[key]!r} is not a positive integer; {fix}")
     for key in ("robots_trained", "observation_terms"):
         if key in meta and not (isinstance(meta[key], list) and all(isinstance(v, str) for v in meta[key])):
-            raise EvalError(f"{path}: {key} must be a list of strings, got {meta[key]!r}; {fix}")
+            raise PolicyError(f"{path}: {key} must be a list of strings, got {meta[key]!r}; {fix}")
     return meta
 
 
@@ -160,7 +160,7 @@ def _first_sentence(exc: BaseException) -> str:
     return text if len(text) <= 160 else text[:157] + "..."
 
 
-def _unreadable(path: Path, why: str) -> EvalError:
+def _unreadable(path: Path, why: str) -> PolicyError:
     """The error for a policy file that is neither format: what is accepted, what to pass instead."""
     run_dir = run_folder_of(path)
     export = run_dir / POLICY_FILE if run_dir is not None else None
@@ -172,7 +172,7 @@ def _unreadable(path: Path, why: str) -> EvalError:
         instead = f"pass --run {run_dir} (its export) or --checkpoint {export}"
     else:
         instead = "pass RUN/export/policy.pt of the run that trained it"
-    return EvalError(f"{path}: {why}; eval accepts {ACCEPTED}; fix: {instead}")
+    return PolicyError(f"{path}: {why}; eval accepts {ACCEPTED}; fix: {instead}")
 
 
 def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
@@ -186,7 +186,7 @@ def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
     run_dir = run_dir if run_dir is not None else run_folder_of(path)
     meta = _read_meta(run_dir) if run_dir is not None and path.resolve() == (run_dir / POLICY_FILE).resolve() else {}
     if meta and obs_dim is not None and int(meta.get("observation_dim", obs_dim)) != obs_dim:
-        raise EvalError(f"{path}: weights take observations of size {obs_dim} but {run_dir / POLICY_META_FILE} "
+        raise PolicyError(f"{path}: weights take observations of size {obs_dim} but {run_dir / POLICY_META_FILE} "
                         f"says {meta['observation_dim']}; fix: re-export the run")
     return LoadedPolicy(module=module, observation_dim=obs_dim if obs_dim is not None else meta.get("observation_dim"),
                         action_dim=act_dim if act_dim is not None else meta.get("action_dim"), source=path,
@@ -201,7 +201,7 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
-    from tscli.eval.recipe_for_eval import check_run_recipe
+    from tscli.policy.recipe import check_run_recipe
     from tscli.recipe.load import load_recipe
     from tscli.recipe.rsl_rl_config import OBS_GROUP, to_rsl_rl_config
 
@@ -215,7 +215,7 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
         raise _unreadable(path, "neither a TorchScript policy nor an rsl-rl checkpoint (no actor_state_dict)")
     run_dir = run_folder_of(path)
     if run_dir is None:
-        raise EvalError(f"{path}: an rsl-rl checkpoint needs the {RECIPE_FILE} of its run folder (actor layout and "
+        raise PolicyError(f"{path}: an rsl-rl checkpoint needs the {RECIPE_FILE} of its run folder (actor layout and "
                         f"env settings), looked in {path.parent} and {path.parent.parent}; fix: keep it in "
                         f"RUN/{CHECKPOINT_DIR}/ or pass RUN/export/policy.pt")
     check_run_recipe(run_dir / RECIPE_FILE)
@@ -230,7 +230,7 @@ def load_rsl_rl_checkpoint(path: Path) -> LoadedPolicy:
         model.load_state_dict(actor_state, strict=True)
     except RuntimeError as exc:
         first = str(exc).splitlines()[0]
-        raise EvalError(f"{path}: actor weights do not fit the actor of {run_dir / RECIPE_FILE} "
+        raise PolicyError(f"{path}: actor weights do not fit the actor of {run_dir / RECIPE_FILE} "
                         f"(hidden dims {recipe.ppo.actor_hidden_dims}, {recipe.ppo.activation}): {first}") from None
     module = torch.jit.script(model.as_jit().to("cpu").eval())  # the same module export/policy.pt holds
     env_state = state.get("infos", {}).get("taskspace", {}).get("env", {})
@@ -253,10 +253,10 @@ def load_checkpoint(path: Path) -> LoadedPolicy:
     path = Path(path)
     if path.is_dir():
         what = "a run folder" if (path / RECIPE_FILE).is_file() else "a folder"
-        raise EvalError(f"--checkpoint {path}: {path} is {what}, not a file; fix: pass --run {path}, "
+        raise PolicyError(f"--checkpoint {path}: {path} is {what}, not a file; fix: pass --run {path}, "
                         f"or --checkpoint {path / POLICY_FILE}")
     if not path.is_file():
-        raise EvalError(f"{path}: no such checkpoint file; fix: pass {ACCEPTED}")
+        raise PolicyError(f"{path}: no such checkpoint file; fix: pass {ACCEPTED}")
     kind = FOREIGN_SUFFIXES.get(path.suffix.lower())
     if kind is not None:
         raise _unreadable(path, f"this is {kind}")
@@ -266,15 +266,15 @@ def load_checkpoint(path: Path) -> LoadedPolicy:
 
 
 def read_run_info(run_dir: Path) -> dict:
-    """RUN/run.json as a dict; EvalError naming the file if it is not a readable JSON object."""
+    """RUN/run.json as a dict; PolicyError naming the file if it is not a readable JSON object."""
     path = Path(run_dir) / RUN_FILE
     fix = "fix: restore it from a backup (taskspace train writes it when the run starts and ends)"
-    info = read_json_object(path, fix, EvalError)
+    info = read_json_object(path, fix, PolicyError)
     for key in ("versions", "machine"):
         if key in info and not isinstance(info[key], dict):
-            raise EvalError(f"{path}: {key} must be an object, got {info[key]!r}; {fix}")
+            raise PolicyError(f"{path}: {key} must be an object, got {info[key]!r}; {fix}")
     if "robots" in info and not (isinstance(info["robots"], list) and all(isinstance(r, str) for r in info["robots"])):
-        raise EvalError(f"{path}: robots must be a list of robot ids, got {info['robots']!r}; {fix}")
+        raise PolicyError(f"{path}: robots must be a list of robot ids, got {info['robots']!r}; {fix}")
     return info
 
 

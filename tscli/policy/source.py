@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import tscli
-from tscli.eval.errors import EvalError
-from tscli.eval.policy import POLICY_FILE, LoadedPolicy, load_checkpoint, load_run
+from tscli.policy.errors import PolicyError
+from tscli.policy.loaded import POLICY_FILE, LoadedPolicy, load_checkpoint, load_run
 from tscli.train.run_folder import RUN_FILE
 
 SHARED_POLICY_DIR = Path(tscli.__file__).resolve().parent / "data" / "policy"
@@ -68,9 +68,9 @@ def newest_run(runs_dir: Path = DEFAULT_RUNS_DIR, need: str = POLICY_FILE) -> tu
 
 def choose_policy(run: Path | None = None, checkpoint: Path | None = None,
                   runs_dir: Path = DEFAULT_RUNS_DIR, shared_dir: Path = SHARED_POLICY_DIR) -> PolicyChoice:
-    """Load the policy named, or the newest run's, or the shared one; EvalError if there is none."""
+    """Load the policy named, or the newest run's, or the shared one; PolicyError if there is none."""
     if run is not None and checkpoint is not None:
-        raise EvalError("give either --run or --checkpoint, not both")
+        raise PolicyError("give either --run or --checkpoint, not both")
     if run is not None:
         return PolicyChoice(load_run(Path(run)), "run")
     if checkpoint is not None:
@@ -82,6 +82,6 @@ def choose_policy(run: Path | None = None, checkpoint: Path | None = None,
         return PolicyChoice(load_run(shared_dir), "shared policy", skipped)
     why = (f"no run under {runs_dir}/ has {POLICY_FILE}" + (f" ({len(skipped)} unfinished)" if skipped else "")
            if Path(runs_dir).is_dir() else f"there is no {runs_dir}/ folder here")
-    raise EvalError(f"no policy to evaluate: {why}, and this build ships no shared policy ({shared_dir} does not "
+    raise PolicyError(f"no policy to evaluate: {why}, and this build ships no shared policy ({shared_dir} does not "
                     f"exist); fix: pass --run RUN or --checkpoint PATH, or train one with "
                     f"taskspace train recipes/quickstart.toml")
