@@ -390,6 +390,74 @@ def test_jaw_joint_of_a_five_axis_arm_is_left_out(tmp_path, capsys, monkeypatch)
     assert "jaw_joint" in " ".join(out.split())
 
 
+def write_small_jaw_arm(folder: Path, pan_z: float = 0.005) -> Path:
+    """A desk arm of the SO-100's shape (0.25 m reach): 5 axes and a jaw, each link a box (STL)
+    whose hull overlaps its parent's at the joint. J1 turns about the vertical through a frame
+    rolled by rpy "1.5708 0 0" (pi/2 to 4 decimals, as such URDFs write it), so the shoulder
+    block's height drifts by about a micrometre over J1's range; its mesh starts `pan_z` m above
+    the floor, and its capsule, rounder than the block, reaches below it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    boxes = {  # link-frame (lower corner, upper corner), m
+        "base": ((-0.05, -0.05, 0.0), (0.05, 0.05, 0.03)),
+        "shoulder": ((-0.03, 0.0, -0.025), (0.03, 0.06, 0.025)),  # +y is up in the rolled J1 frame
+        "upper_arm": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.13)),
+        "lower_arm": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.12)),
+        "wrist": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.05)),
+        "hand": ((-0.02, -0.015, -0.01), (0.02, 0.015, 0.07)),
+        "moving_jaw": ((-0.005, -0.01, -0.01), (0.005, 0.01, 0.06)),
+    }
+    joints = [  # name, parent, child, xyz, rpy, axis, lower, upper
+        ("pan", "base", "shoulder", f"0 0 {pan_z}", "1.5708 0 0", "0 1 0", -2.0, 2.0),
+        ("lift", "shoulder", "upper_arm", "0 0.05 0", "-1.5708 0 0", "1 0 0", 0.0, 3.5),
+        ("elbow", "upper_arm", "lower_arm", "0 0 0.11", "0 0 0", "1 0 0", -3.14158, 0.0),
+        ("wrist_flex", "lower_arm", "wrist", "0 0 0.1", "0 0 0", "1 0 0", -2.5, 1.2),
+        ("wrist_roll", "wrist", "hand", "0 0 0.04", "0 0 0", "0 0 1", -3.14158, 3.14158),
+        ("jaw", "hand", "moving_jaw", "0.015 0 0.01", "0 0 0", "0 1 0", -0.2, 2.0),
+    ]
+    parts = ['<robot name="small_jaw_arm">']
+    for name, (lo, hi) in boxes.items():
+        box = trimesh.creation.box(extents=np.subtract(hi, lo))
+        box.apply_translation(np.add(hi, lo) / 2)
+        box.export(folder / f"{name}.stl")
+        parts.append(f'<link name="{name}"><collision><geometry><mesh filename="{name}.stl"/></geometry>'
+                     f'</collision></link>')
+    for name, parent, child, xyz, rpy, axis, lower, upper in joints:
+        parts.append(f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                     f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                     f'<limit lower="{lower}" upper="{upper}" velocity="1" effort="1"/></joint>')
+    urdf = folder / "small_jaw_arm.urdf"
+    urdf.write_text("\n".join(parts + ["</robot>"]))
+    return urdf
+
+
+def test_small_jaw_arm_with_a_rounded_right_angle_at_j1_imports(tmp_path, capsys, monkeypatch):
+    """The shoulder turned by J1 keeps its height to a micrometre and its mesh clears the floor:
+    it is not floor-checked, though its capsule reaches below the floor (checked, it would flag
+    every configuration and no home pose would be found)."""
+    from tscli.collision.model import CollisionModel
+    from tscli.collision.pk_poses import PkLinkPoses
+    from tscli.collision.tool import ToolGeometry
+
+    urdf = write_small_jaw_arm(tmp_path / "src")
+    out_dir = tmp_path / "packs"
+    code, out, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 0, err
+    pack = load_pack(out_dir / "small_jaw_arm")
+    assert pack.dof == 5 and pack.joint_names == ("pan", "lift", "elbow", "wrist_flex", "wrist_roll")
+    assert pack.tool_link == "hand" and "jaw" in " ".join(out.split())
+    fk = PkLinkPoses(pack)
+    model = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none())
+    assert model.floor_links == ("upper_arm", "lower_arm", "wrist", "hand")
+    # the shoulder's capsules do reach below the floor in the home pose (the slack the rule skips)
+    pose = fk(torch.tensor([pack.home], dtype=torch.float64))[0, fk.link_names.index("shoulder")].numpy()
+    shoulder = next(link for link in pack.links if link.link == "shoulder")
+    lowest = min(min((pose[:3, :3] @ np.array(end) + pose[:3, 3])[2] for end in (c.p0, c.p1)) - c.radius
+                 for c in shoulder.capsules)
+    assert lowest < 0.0
+    report = model.check(fk(torch.tensor([pack.home], dtype=torch.float64)).float())
+    assert not bool(report.self_collision[0]) and not bool(report.floor_violation[0])
+
+
 PLATE_ARM = """<robot name="plate_arm">
 <link name="base_link"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.5 0.5 0.02"/></geometry></collision>
 </link>

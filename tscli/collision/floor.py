@@ -6,6 +6,12 @@ joints about vertical axes, or horizontal slides, between it and the base: the s
 turned by J1 of most arms) when its mesh stays above the floor: its lowest point is the same in
 every configuration, so the check could only ever fail through the capsules' slack around the
 mesh. Such a link whose mesh does reach below the floor stays checked (it always violates).
+
+"Does not depend" is measured on the mesh, in metres: no vertex's height changes by more than
+`HEIGHT_TOL` over the sampled configurations. A URDF that writes a right angle to 4 or 5
+decimals (`rpy="1.5708 0 0"`) tilts a vertical axis by a few microradians, which moves the
+housing's points by well under a micrometre; such a link counts as constant-height, and its
+mesh must clear the floor by `HEIGHT_TOL` (which covers the drift between the samples).
 """
 
 from __future__ import annotations
@@ -18,8 +24,10 @@ from tscli.robots.pack import RobotPack
 
 HEIGHT_SAMPLES = 16
 """Random configurations used to tell whether a link's height depends on the joints."""
-HEIGHT_TOL = 1e-9
-"""Largest change (m, and of the rotation's z row) for a link's height to count as constant."""
+HEIGHT_TOL = 1e-4
+"""Largest change (m) of any mesh vertex's height over the samples for a link to count as
+constant-height (0.1 mm: far below a capsule's slack around its mesh, far above the drift from
+a right angle rounded to 4 decimals, 4e-6 rad, at a metre from the axis)."""
 
 
 def floor_links(pack: RobotPack, moved: dict[str, tuple[str, ...]], floor_z: float | None,
@@ -40,8 +48,8 @@ def floor_links(pack: RobotPack, moved: dict[str, tuple[str, ...]], floor_z: flo
 
 
 def constant_height_clearance(pack: RobotPack, links: list[str], floor_z: float) -> list[str]:
-    """The links among `links` whose height is the same in every configuration and whose mesh
-    lies wholly above `floor_z` (base frame, m)."""
+    """The links among `links` whose mesh heights change by at most `HEIGHT_TOL` over the sampled
+    configurations and whose mesh lies at least `HEIGHT_TOL` above `floor_z` (base frame, m)."""
     import trimesh
 
     from tscli.kinematics.kinematics import Kinematics
@@ -57,12 +65,15 @@ def constant_height_clearance(pack: RobotPack, links: list[str], floor_z: float)
     out = []
     for name in links:
         z_row = poses[:, index[name], 2, :]  # (S, 4): the height of a link-frame point is z_row . (p, 1)
-        if np.abs(z_row - z_row[0]).max() > HEIGHT_TOL:
-            continue
         try:
             vertices = np.asarray(trimesh.load(meshes[name], force="mesh").vertices, dtype=np.float64)
         except Exception as exc:  # trimesh raises many types for unreadable files
             raise PackError(f"{meshes[name]}: cannot load collision mesh: {exc}") from None
-        if len(vertices) and float((vertices @ z_row[0, :3] + z_row[0, 3]).min()) >= floor_z:
+        if not len(vertices):
+            continue
+        heights = vertices @ z_row[:, :3].T + z_row[:, 3]  # (V, S)
+        if float(np.ptp(heights, axis=1).max()) > HEIGHT_TOL:
+            continue
+        if float(heights.min()) >= floor_z + HEIGHT_TOL:
             out.append(name)
     return out
