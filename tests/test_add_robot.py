@@ -458,6 +458,66 @@ def test_small_jaw_arm_with_a_rounded_right_angle_at_j1_imports(tmp_path, capsys
     assert not bool(report.self_collision[0]) and not bool(report.floor_violation[0])
 
 
+def test_no_home_pose_names_the_urdf_the_cause_and_the_fix(tmp_path, capsys, monkeypatch):
+    """J1 1 cm below the base origin: the shoulder block reaches below the floor in every pose.
+    The error names the user's URDF (not the deleted staging folder), the link and a fix."""
+    urdf = write_small_jaw_arm(tmp_path / "src", pan_z=-0.01)
+    out_dir = tmp_path / "packs"
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 2
+    assert_one_line_error(code, err, f"{urdf}: no home pose found", "below the floor", "shoulder", "--base-link")
+    assert "staging" not in err and leftovers(out_dir) == []
+
+
+def test_no_home_message_names_what_flags_every_configuration():
+    from tscli.robots.importer.analysis import NoFreeHome
+    from tscli.robots.importer.pack_builder import PackSpec, no_home_message
+
+    spec = PackSpec(id="a", vendor="v", model="m", base_link="base", flange_link="t", tool_link="t",
+                    joint_names=("j",), lower=(0.0,), upper=(1.0,), velocity=(1.0,), mesh_paths={}, max_capsules=6)
+    # the floor flags every configuration: only it is named
+    text = no_home_message(NoFreeHome(2003, 0.56, ("a", "b"), 1.0, "shoulder"), spec)
+    assert "shoulder" in text and "100 %" in text and "a-b" not in text and "--max-capsules" not in text
+    # neither flags all: both are named, with both fixes
+    text = no_home_message(NoFreeHome(2003, 0.7, ("lower_arm", "base"), 0.4, "wrist"), spec)
+    assert "lower_arm-base" in text and "70 %" in text and "wrist" in text and "40 %" in text
+    assert "--max-capsules 12" in text and "--tip-link" in text and "--base-link" in text
+
+
+@pytest.mark.parametrize("where", ["file", "file/packs"])
+def test_out_that_cannot_be_a_folder_is_refused_first(where, tmp_path, capsys, monkeypatch):
+    """A regular file in the way of --out (tests run as root, so permission bits do not stop
+    them): one line naming --out, exit 2, before any import work."""
+    (tmp_path / "file").write_text("keep me")
+    out_dir = tmp_path / where
+    urdf = write_small_jaw_arm(tmp_path / "src")
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 2
+    assert_one_line_error(code, err, f"--out {out_dir}", "is a file, not a folder")
+    assert (tmp_path / "file").read_text() == "keep me"
+
+
+def test_staging_folder_that_cannot_be_created_is_a_pack_error(tmp_path, monkeypatch):
+    """The library's own check: an OSError making the staging folder (a read-only folder, here a
+    refused mkdtemp) is a one-line PackError naming the folder."""
+    import tempfile
+
+    from tscli.errors import PackError
+    from tscli.robots.importer import ImportOptions, import_robot
+
+    urdf = write_small_jaw_arm(tmp_path / "src")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", refuse)
+    with pytest.raises(PackError, match=r"packs: cannot create the pack folder there \(Permission denied\)"):
+        import_robot(ImportOptions(urdf=urdf, out_dir=tmp_path / "packs", acm_samples=50, check_samples=0))
+    (tmp_path / "file").write_text("")
+    with pytest.raises(PackError, match="Not a directory"):
+        import_robot(ImportOptions(urdf=urdf, out_dir=tmp_path / "file" / "packs", acm_samples=50, check_samples=0))
+
+
 PLATE_ARM = """<robot name="plate_arm">
 <link name="base_link"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.5 0.5 0.02"/></geometry></collision>
 </link>

@@ -36,10 +36,17 @@ def add_robot(
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
+    from tscli.eval.output import check_writable_folder
     from tscli.robots.describe import check_lines
     from tscli.robots.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
     from tscli.robots.importer.simplify import DEFAULT_MAX_FACES
+    from tscli.robots.registry import user_pack_dir
 
+    if out is not None:
+        check_writable_folder(out, f"--out {out}", fix="choose an --out folder you can write to")
+    else:
+        check_writable_folder(user_pack_dir(), f"the pack folder {user_pack_dir()}",
+                              fix="pass --out DIR with a folder you can write to")
     max_faces = DEFAULT_MAX_FACES if max_faces is None else max_faces
     max_capsules = DEFAULT_MAX_CAPSULES if max_capsules is None else max_capsules
     check_samples = DEFAULT_CHECK_SAMPLES if check_samples is None else check_samples

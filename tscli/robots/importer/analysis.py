@@ -215,6 +215,46 @@ def measured_reach(model: ChainModel, samples: int = 20000, seed: int = 0) -> fl
     return float(torch.linalg.norm(poses[:, 0, :3, 3] - poses[:, 1, :3, 3], dim=-1).max())
 
 
+class NoFreeHome(ValueError):
+    """No configuration `choose_home` tried is free for the capsule check; what flagged them.
+
+    Attributes:
+        tried: configurations tried (candidates, zero, mid-range and the random samples).
+        self_share: share of the random samples with the capsules of a checked pair touching.
+        pair: the checked pair touching in most random samples (None: none touches).
+        floor_share: share of the random samples with a floor-checked capsule below the floor.
+        floor_link: the link below the floor in most random samples (None: none is).
+    """
+
+    def __init__(self, tried: int, self_share: float, pair: tuple[str, str] | None, floor_share: float,
+                 floor_link: str | None) -> None:
+        super().__init__(f"no collision-free configuration among {tried} tried")
+        self.tried, self.self_share, self.pair = tried, self_share, pair
+        self.floor_share, self.floor_link = floor_share, floor_link
+
+
+def _no_free_home(capsules: CollisionModel, poses: torch.Tensor, tried: int) -> NoFreeHome:
+    """What flags the configurations of `poses` (B, L, 4, 4): the most frequent checked pair and
+    floor link, with the shares of configurations that have any."""
+    from tscli.collision.feasibility import capsule_segments
+
+    pairs, hits = capsule_pair_hits(capsules, poses)
+    counts = hits.sum(axis=0)
+    pair = pairs[int(np.argmax(counts))] if len(pairs) and counts.max() > 0 else None
+    floor_share, floor_link = 0.0, None
+    idx = capsules.floor_capsules
+    if capsules.config.floor_z is not None and idx.numel():
+        a, b = capsule_segments(capsules, poses.to(capsules.dtype))
+        lowest = torch.minimum(a[2][:, idx], b[2][:, idx]) - capsules.capsule_radius[idx]
+        below = (lowest - capsules.config.floor_z < capsules.config.margin).numpy()  # (B, floor capsules)
+        owners = np.array([capsules.capsule_owner[i] for i in idx.tolist()])
+        per_link = {name: int(below[:, owners == name].any(axis=1).sum()) for name in dict.fromkeys(owners)}
+        floor_share = float(below.any(axis=1).mean())
+        if max(per_link.values()) > 0:
+            floor_link = max(per_link, key=per_link.get)
+    return NoFreeHome(tried, float(hits.any(axis=1).mean()) if len(pairs) else 0.0, pair, floor_share, floor_link)
+
+
 def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np.ndarray] | None = None,
                 samples: int = 2000, seed: int = 1) -> np.ndarray:
     """First configuration the capsule check finds free, among candidates, then random samples
@@ -222,7 +262,7 @@ def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np
 
     Free means: no checked pair of `capsules` touching and no floor violation (the floor rules
     of `capsules.floor_links`). The capsules enclose the meshes, so the meshes are free too.
-    Raises ValueError when none of the samples is free.
+    Raises NoFreeHome (a ValueError) when none of the configurations is free.
     """
     n = len(model.lower)
     zero = np.clip(np.zeros(n), model.lower, model.upper)
@@ -232,11 +272,12 @@ def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np
     random = random[np.argsort(np.linalg.norm(random - zero, axis=1))]
     # the preferred poses first: the random samples are only checked if none of them is free
     for batch in (preferred, random):
-        report = capsules.check(link_poses(model, capsules.link_names, batch).to(capsules.dtype))
+        poses = link_poses(model, capsules.link_names, batch).to(capsules.dtype)
+        report = capsules.check(poses)
         free = (~report.self_collision & ~report.floor_violation).numpy()
         if free.any():
             return batch[int(np.argmax(free))]
-    raise ValueError("no collision-free configuration found among the home candidates and samples")
+    raise _no_free_home(capsules, poses, len(preferred) + len(random))
 
 
 def load_link_meshes(pack_root: Path, mesh_paths: dict[str, str]) -> dict[str, trimesh.Trimesh]:

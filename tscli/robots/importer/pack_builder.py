@@ -26,6 +26,7 @@ from tscli.collision.tool import ToolGeometry
 from tscli.errors import PackError
 from tscli.robots.importer.analysis import (
     AllowedPairs,
+    NoFreeHome,
     allowed_collision_pairs,
     choose_home,
     load_chain_model,
@@ -64,6 +65,8 @@ class PackSpec:
             of the fitted ones; they must enclose the mesh.
         max_capsules: most capsules fitted to one link (`fit_capsules`).
         check_samples: random configurations for the recorded capsule-vs-FCL check; 0: none.
+        source: the file named in errors about the robot (the user's URDF); None: the staged
+            robot.urdf.
     """
 
     id: str
@@ -86,6 +89,7 @@ class PackSpec:
     capsules: dict[str, tuple[Capsule, ...]] | None = None
     max_capsules: int = DEFAULT_MAX_CAPSULES
     check_samples: int = 0
+    source: Path | None = None
 
 
 CHECK_SEED = 0
@@ -197,9 +201,10 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     lower, upper = np.array(spec.lower), np.array(spec.upper)
     model = load_chain_model(urdf_text, spec.base_link, spec.tool_link, meshes, lower, upper,
                              staging / "robot.urdf")
+    source = spec.source or staging / "robot.urdf"
     missing = set(spec.mesh_paths) - set(model.meshes)
     if missing:
-        raise PackError(f"{staging / 'robot.urdf'}: links {sorted(missing)} have meshes but are not on the "
+        raise PackError(f"{source}: links {sorted(missing)} have meshes but are not on the "
                         f"chain {spec.base_link} -> {spec.tool_link}")
     home_guess = np.clip(np.array(spec.home if spec.home is not None else np.zeros(len(lower))), lower, upper)
     capsules = {link: _link_capsules(spec, link, mesh, staging) for link, mesh in model.meshes.items()}
@@ -211,8 +216,8 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     checked = CollisionModel.from_pack(replace(draft, allowed_pairs=allowed.pairs), frames, tool=ToolGeometry.none())
     try:
         home = choose_home(model, checked, candidates=[home_guess])
-    except ValueError as exc:
-        raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
+    except NoFreeHome as exc:
+        raise PackError(f"{source}: {no_home_message(exc, spec)}") from None
     (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
     pack = load_pack(staging)
     check = None
@@ -224,6 +229,28 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
         (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check))
         pack = load_pack(staging)
     return MeasuredPack(pack, allowed, check)
+
+
+def no_home_message(exc: NoFreeHome, spec: PackSpec) -> str:
+    """What flagged every configuration the home search tried, and what to change (one line).
+
+    A cause that flags every random configuration is named alone; else each that flags some.
+    """
+    causes = []  # (share, what, fix)
+    if exc.pair is not None:
+        causes.append((exc.self_share, f"the capsules of a checked pair touch (most often {exc.pair[0]}-{exc.pair[1]})",
+                       f"tighter capsules (--max-capsules {2 * spec.max_capsules}), or a chain that ends before the "
+                       f"parts that touch (--tip-link)"))
+    if exc.floor_link is not None:
+        causes.append((exc.floor_share, f"a link's capsules reach below the floor, z = 0 in the frame of "
+                       f"{spec.base_link!r} (most often {exc.floor_link})",
+                       "a --base-link whose origin is on the floor, or the robot raised above z = 0 in the URDF"))
+    if any(share >= 1.0 for share, _, _ in causes):
+        causes = [c for c in causes if c[0] >= 1.0]
+    found = "; ".join(f"{what} in {100 * share:.0f} %" for share, what, _ in causes) or "no pair or link named"
+    fixes = "; or ".join(fix for _, _, fix in causes) or "check the meshes and the joint limits"
+    return (f"no home pose found: the capsule check flags each of the {exc.tried} configurations tried "
+            f"(zero, mid-range, random): {found} of the random ones; fix: {fixes}")
 
 
 def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], home: np.ndarray,
@@ -259,9 +286,16 @@ def _link_capsules(spec: PackSpec, link: str, mesh, staging: Path) -> list[Capsu
 
 
 def staging_folder(destination: Path) -> Path:
-    """A fresh temporary folder beside `destination` (same file system, so rename is atomic)."""
-    destination.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    """A fresh temporary folder beside `destination` (same file system, so rename is atomic).
+
+    Raises PackError when the folder cannot be created there (read-only, a file in the way).
+    """
+    try:
+        destination.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    except OSError as exc:
+        raise PackError(f"{destination.parent}: cannot create the pack folder there "
+                        f"({exc.strerror or exc}); choose another --out folder") from None
     staging.chmod(0o755)  # mkdtemp makes it private; a pack is ordinary readable data
     return staging
 

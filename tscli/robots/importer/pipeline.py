@@ -203,7 +203,7 @@ def import_robot(options: ImportOptions) -> ImportReport:
         base_link=chain.base, flange_link=chain.flange, tool_link=chain.tip,
         joint_names=tuple(j.name for j in chain.movable), lower=lower, upper=upper, velocity=velocity,
         mesh_paths=mesh_paths, acm_samples=options.acm_samples, max_capsules=options.max_capsules,
-        check_samples=options.check_samples,
+        check_samples=options.check_samples, source=model.path,
         notes=tuple(_clean(n) for n in notes + ["data sheet: payload and repeatability unknown (0); "
                                                 "reach_m is the measured reach"]),
     )
