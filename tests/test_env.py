@@ -10,7 +10,8 @@ from tensordict import TensorDict
 
 from tscli.collision.obstacles import SPHERE
 from tscli.env.actions import commanded_pose, error_in_action_units, joint_path_step, straight_step
-from tscli.env.config import EVENT_KINDS, EnvConfig, PhaseConfig
+from tscli.env.config import EnvConfig, PhaseConfig
+from tscli.env.events import EVENT_KINDS
 from tscli.env.reach_env import ReachEnv, split_envs
 from tscli.kinematics.rotations import pose_error
 from tscli.robots.registry import discover
@@ -41,7 +42,7 @@ def make_env(registry, observe: tuple[str, ...] = (), joint_path: bool = False, 
 def scripted_action(env: ReachEnv) -> torch.Tensor:
     """Proportional controller through the env's own action interface (base-frame deltas)."""
     e, _, _ = pose_error(env.tool, env.target)
-    max_translation, max_rotation = env._scales()
+    max_translation, max_rotation = env.step_scales()
     return error_in_action_units(e, max_translation, max_rotation)
 
 
@@ -166,11 +167,11 @@ def test_phase_switch_changes_action_scale(registry):
     phases = [PhaseConfig("coarse", 0.3, 80.0, 24), PhaseConfig("fine", 0.05, 20.0, 10**9)]
     env = make_env(registry, num_envs=12, phases=phases)
     assert env.phase_index == 0
-    t0, r0 = env._scales()
+    t0, r0 = env.step_scales()
     env.step(torch.zeros(12, 6))
     env.step(torch.zeros(12, 6))
     assert env.phase_index == 1
-    t1, r1 = env._scales()
+    t1, r1 = env.step_scales()
     assert torch.allclose(t0, torch.full_like(t0, 0.3)) and torch.allclose(t1, torch.full_like(t1, 0.05))
     assert math.isclose(r0, math.radians(80)) and math.isclose(r1, math.radians(20))
 
@@ -312,7 +313,7 @@ def test_action_probes_see_an_obstacle_on_the_last_action_and_on_the_way_to_the_
     from tscli.env.probes import ACTION_PROBE_FEATURES
 
     env = make_env(registry, num_envs=3, robots=["gofa5"], observe=("action_probes",))
-    max_translation, max_rotation = env._scales()
+    max_translation, max_rotation = env.step_scales()
     step = float(max_translation[0])
     env.obstacles.valid[:] = False
     env.obstacles.valid[:, 0] = True
@@ -456,7 +457,7 @@ def test_base_step_observation_is_the_step_a_zero_action_commands(registry):
         tool = env.tool.clone()
         env.step(torch.zeros(env.num_envs, 6))
         e, _, _ = pose_error(tool, env.commanded)
-        commanded = error_in_action_units(e, *env._scales())
+        commanded = error_in_action_units(e, *env.step_scales())
         moving = env.episode_length_buf > 0  # envs that did not finish (and reset) on this step
         assert moving.sum() >= 8
         assert torch.allclose(shown[moving], commanded[moving], atol=2e-3), (shown[moving] - commanded[moving]).abs().max()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from tscli.env.observations import DEFAULT_OBSERVATIONS
+from tscli.env.terms import DEFAULT_OBSERVATIONS
 from tscli.env.reach_env import ReachEnv
 from tscli.errors import TaskspaceError
 from tscli.recipe.load import recipe_from_dict

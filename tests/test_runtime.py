@@ -102,7 +102,7 @@ def test_training_imports_no_runtime_layer():
 
 def _stalling_policy(env: ReachEnv) -> torch.Tensor:
     """The action (B, 6) that cancels the base step: a residual policy that never moves."""
-    max_translation, max_rotation = env._scales()
+    max_translation, max_rotation = env.step_scales()
     base, _ = env.action.base_step(env, pose_error(env.tool, env.target)[0], max_translation, max_rotation)
     return -base / env.action.gain
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tscli.env.observations import DEFAULT_OBSERVATIONS
+from tscli.env.terms import DEFAULT_OBSERVATIONS
 from tscli.env.reach_env import ReachEnv
 from tscli.recipe.load import recipe_from_dict
 from tscli.robots.registry import discover

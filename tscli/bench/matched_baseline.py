@@ -56,7 +56,7 @@ import torch
 from tscli.env.config import EnvConfig, PhaseConfig, WorkspaceConfig
 from tscli.env.observations import NearestObstacleCount
 from tscli.env.reach_env import ReachEnv
-from tscli.env.rewards import default_rewards
+from tscli.env.terms import default_rewards
 from tscli.robots.pack import RobotPack
 from tscli.pybullet import bullet as p
 from tscli.pybullet.errors import SimError
@@ -343,7 +343,7 @@ def _checks(e: _Env, q: list[float], hit: dict[str, bool]) -> np.ndarray:
 
 
 def _reward(e: _Env, events: np.ndarray, rw: dict) -> float:
-    """The default reward terms (`tscli.env.rewards.DEFAULT_REWARDS`) for one env, in numpy."""
+    """The default reward terms (`tscli.env.terms.default_rewards`) for one env, in numpy."""
     d_before, a_before = e.distance, e.angle
     e.distance = float(np.linalg.norm(e.target[:3, 3] - e.pos))
     e.angle = float(np.linalg.norm(_log(e.target[:3, :3] @ e.R.T)))

@@ -14,19 +14,18 @@ actually has (not to the last command), so IK shortfalls never accumulate.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import torch
 
 from tscli.env.goal import GoalJoints
-from tscli.env.terms import NoParams
+from tscli.env.terms import NoParams, ResidualParams
 from tscli.ik.global_ik import GlobalIK
 from tscli.kinematics.rotations import pose_error, so3_exp
 
 if TYPE_CHECKING:
     from tscli.env.config import PhaseConfig
-    from tscli.env.reach_env import ReachEnv
+    from tscli.env.state import EnvState
 
 
 
@@ -145,13 +144,13 @@ def residual_step(policy_step: torch.Tensor, base_step: torch.Tensor, gain: floa
 class TaskSpaceDelta:
     """The paper's action: the executed step is the policy's action, from the current joints."""
 
-    def __init__(self, env: ReachEnv, p: NoParams):
+    def __init__(self, env: EnvState, p: NoParams):
         pass
 
-    def reset(self, env: ReachEnv, ids: torch.Tensor) -> None:
+    def reset(self, env: EnvState, ids: torch.Tensor) -> None:
         """Nothing to prepare for new episodes."""
 
-    def plan(self, env: ReachEnv, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+    def plan(self, env: EnvState, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
              policy_share: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The step (B, 6) for actions (B, 6), and None: the IK starts from the current joints."""
         return action, None
@@ -161,31 +160,6 @@ class TaskSpaceDelta:
 
     def load_state_dict(self, state: dict) -> None:
         pass
-
-
-@dataclass
-class ResidualParams:
-    """Parameters of `joint_path_residual`.
-
-    Attributes:
-        gain: how strongly the action moves the step away from the base step (2 lets an action
-            cancel or reverse a full base step).
-        fade_steps: the policy's share fades out near the target: × clamp((k − 1) / fade_steps,
-            0, 1), k the straight steps left, so with 1 the base step alone makes the last step
-            (it lands on the target) and the policy has all of it from two steps out; 0: all of
-            it everywhere (`residual_share`).
-    """
-
-    gain: float = 2.0
-    fade_steps: float = 0.0
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        out = []
-        if not self.gain > 0:
-            out.append(("gain", f"= {self.gain} must be > 0", "e.g. gain = 2.0"))
-        if not self.fade_steps >= 0:
-            out.append(("fade_steps", f"= {self.fade_steps} must be >= 0", "e.g. fade_steps = 1.0"))
-        return out
 
 
 class JointPathResidual:
@@ -202,17 +176,17 @@ class JointPathResidual:
         generator: the goal solver's random stream (its own: the scenes stay those of the seed).
     """
 
-    def __init__(self, env: ReachEnv, p: ResidualParams):
+    def __init__(self, env: EnvState, p: ResidualParams):
         self.gain, self.fade_steps = p.gain, p.fade_steps
         self.goals = GoalJoints(env.ik.kin, [GlobalIK(r.kinematics) for r in env.robots])
         self.goal_q = torch.zeros(env.num_envs, env.n_max)
         self.generator = torch.Generator().manual_seed(env.cfg.seed + 1)
 
-    def reset(self, env: ReachEnv, ids: torch.Tensor) -> None:
+    def reset(self, env: EnvState, ids: torch.Tensor) -> None:
         """Solve the goal joints of the envs `ids` (R,) that start new episodes."""
         self.goal_q[ids] = self.goals.solve(ids, env.target[ids], env.q[ids], self.generator)
 
-    def base_step(self, env: ReachEnv, error: torch.Tensor, max_translation: torch.Tensor,
+    def base_step(self, env: EnvState, error: torch.Tensor, max_translation: torch.Tensor,
                   max_rotation: float) -> tuple[torch.Tensor, torch.Tensor]:
         """The step (B, 6) a zero action takes for the pose error tool → target (B, 6), and the joints
         (B, n) on the joint line the IK starts from."""
@@ -220,7 +194,7 @@ class JointPathResidual:
         return joint_path_step(env.q, self.goal_q, env.tool, error, env.ik.kin.fk, max_translation, max_rotation,
                                reach)
 
-    def plan(self, env: ReachEnv, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
+    def plan(self, env: EnvState, action: torch.Tensor, max_translation: torch.Tensor, max_rotation: float,
              policy_share: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """The step (B, 6) and the IK's start joints (B, n) for actions (B, 6); `policy_share` (B,)
         scales the policy's share (a runtime layer's; None: 1)."""
@@ -244,7 +218,3 @@ ACTION_TERMS: dict[str, tuple[type, type]] = {
     "joint_path_residual": (JointPathResidual, ResidualParams),
 }
 """Action term name → (class built as `cls(env, params)`, parameter dataclass)."""
-
-
-def default_actions() -> dict[str, Any]:
-    return {"task_space_delta": NoParams()}

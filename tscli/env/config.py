@@ -9,13 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from tscli.env.actions import default_actions
-from tscli.env.events import EVENT_KINDS
-from tscli.env.observations import default_observations
-from tscli.env.rewards import default_rewards
-from tscli.env.terminations import default_terminations
+from tscli.env.terms import default_actions, default_observations, default_rewards, default_terminations
 
-__all__ = ["EVENT_KINDS", "EnvConfig", "ObstacleConfig", "PhaseConfig", "Sim2RealConfig", "TargetConfig",
+__all__ = ["EnvConfig", "ObstacleConfig", "PhaseConfig", "Sim2RealConfig", "TargetConfig",
            "ToolConfig", "WorkspaceConfig"]
 
 

@@ -12,7 +12,7 @@ import math
 
 import torch
 
-from tscli.env.config import EVENT_KINDS
+from tscli.env.events import EVENT_KINDS
 
 EPISODE_FIELDS = ("success", "final_distance_m", "final_angle_deg", "length", "return",
                   "collision", "self_collision", "obstacle_collision", "tool_collision",

@@ -22,51 +22,11 @@ import torch
 from tscli.env.actions import JointPathResidual, error_in_action_units
 from tscli.env.probes import ActionProbes, DirectionProbes
 from tscli.env.joint_line import joint_path_blocked
-from tscli.env.terms import NoParams
+from tscli.env.terms import FinePosition, FineRotation, LineSamples, NearestObstacleCount, NoParams
 from tscli.kinematics.rotations import pose_error
 
 if TYPE_CHECKING:
-    from tscli.env.reach_env import ReachEnv
-
-
-@dataclass
-class FinePosition:
-    """Attributes: scale_m: length scale of tanh(error / scale) (m)."""
-
-    scale_m: float = 0.02
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        return [] if self.scale_m > 0 else [("scale_m", f"= {self.scale_m} must be > 0", "e.g. scale_m = 0.02")]
-
-
-@dataclass
-class FineRotation:
-    """Attributes: scale_deg: angle scale of tanh(error / scale) (deg)."""
-
-    scale_deg: float = 5.0
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        return [] if self.scale_deg > 0 else [("scale_deg", f"= {self.scale_deg} must be > 0", "e.g. scale_deg = 5.0")]
-
-
-@dataclass
-class NearestObstacleCount:
-    """Attributes: count: K, the obstacles nearest the tool that are observed (≤ env.obstacles.max_count)."""
-
-    count: int = 3
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        return [] if self.count >= 0 else [("count", f"= {self.count} must be >= 0", "e.g. count = 3")]
-
-
-@dataclass
-class LineSamples:
-    """Attributes: samples: configurations checked along the joint line (≥ 2; the ends included)."""
-
-    samples: int = 8
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        return [] if self.samples >= 2 else [("samples", f"= {self.samples} must be >= 2", "e.g. samples = 8")]
+    from tscli.env.state import EnvState
 
 
 def _six_d(R: torch.Tensor) -> torch.Tensor:
@@ -74,47 +34,47 @@ def _six_d(R: torch.Tensor) -> torch.Tensor:
     return torch.cat([R[:, :, 0], R[:, :, 1]], dim=-1)
 
 
-def target_position(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def target_position(env: EnvState, p: NoParams) -> torch.Tensor:
     """Target minus tool position in the base frame / reach (3)."""
     return (env.target[:, :3, 3] - env.tool[:, :3, 3]) / env.reach[:, None]
 
 
-def target_position_fine(env: ReachEnv, p: FinePosition) -> torch.Tensor:
+def target_position_fine(env: EnvState, p: FinePosition) -> torch.Tensor:
     """tanh((target − tool position) / scale_m) (3)."""
     return torch.tanh((env.target[:, :3, 3] - env.tool[:, :3, 3]) / p.scale_m)
 
 
-def target_in_action_units(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def target_in_action_units(env: EnvState, p: NoParams) -> torch.Tensor:
     """The pose error in units of the current phase's action scale, clipped to [−1, 1] (6): the
     action that would close the gap in one step if the IK followed exactly."""
     e, _, _ = pose_error(env.tool, env.target)
-    return error_in_action_units(e, *env._scales())
+    return error_in_action_units(e, *env.step_scales())
 
 
-def target_orientation(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def target_orientation(env: EnvState, p: NoParams) -> torch.Tensor:
     """6-D representation of R_target · R_toolᵀ (identity = 1 0 0 0 1 0) (6)."""
     return _six_d(env.target[:, :3, :3] @ env.tool[:, :3, :3].transpose(1, 2))
 
 
-def target_rotation_fine(env: ReachEnv, p: FineRotation) -> torch.Tensor:
+def target_rotation_fine(env: EnvState, p: FineRotation) -> torch.Tensor:
     """tanh(log(R_target · R_toolᵀ) / scale_deg) (3), base frame."""
     e, _, _ = pose_error(env.tool, env.target)
     return torch.tanh(e[:, 3:] / math.radians(p.scale_deg))
 
 
-def tool_in_workspace(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def tool_in_workspace(env: EnvState, p: NoParams) -> torch.Tensor:
     """Tool position mapped to [−1, 1] across the workspace box (3)."""
     centre = (env.workspace_lo + env.workspace_hi) / 2
     half = (env.workspace_hi - env.workspace_lo) / 2
     return (env.tool[:, :3, 3] - centre) / half
 
 
-def tool_orientation(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def tool_orientation(env: EnvState, p: NoParams) -> torch.Tensor:
     """6-D representation of the tool orientation in the base frame (6)."""
     return _six_d(env.tool[:, :3, :3])
 
 
-def workspace_bounds(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def workspace_bounds(env: EnvState, p: NoParams) -> torch.Tensor:
     """Distance to each of the 6 workspace faces / reach, clipped to [0, 1] (6)."""
     pos = env.tool[:, :3, 3]
     d = torch.cat([pos - env.workspace_lo, env.workspace_hi - pos], dim=-1) / env.reach[:, None]
@@ -139,7 +99,7 @@ def _pad_slots(feats: torch.Tensor, K: int) -> torch.Tensor:
     return feats.reshape(B, K * F)
 
 
-def nearest_obstacles(env: ReachEnv, p: NearestObstacleCount) -> torch.Tensor:
+def nearest_obstacles(env: EnvState, p: NearestObstacleCount) -> torch.Tensor:
     """The K = count obstacles nearest to the tool, padded: rel. centre / reach (3), size / reach
     (3), kind one-hot (3), present flag (1), body clearance / reach clipped to [−1, 1] (1) → (11 K)."""
     K = p.count
@@ -169,11 +129,11 @@ class DirectionProbeTerm:
         probes: the `DirectionProbes`; its `last` result is a fallback of the safety filter.
     """
 
-    def __init__(self, env: ReachEnv, p: NoParams):
+    def __init__(self, env: EnvState, p: NoParams):
         self.probes = DirectionProbes(env.ik.kin, env.collision, env.ik.config)
 
-    def __call__(self, env: ReachEnv) -> torch.Tensor:
-        return self.probes(env.q, env.tool, env.obstacles, env._scales()[0], env.ik_dt)
+    def __call__(self, env: EnvState) -> torch.Tensor:
+        return self.probes(env.q, env.tool, env.obstacles, env.step_scales()[0], env.ik_dt)
 
 
 class ActionProbeTerm:
@@ -184,48 +144,48 @@ class ActionProbeTerm:
         probes: the `ActionProbes`; its `last` result is a fallback of the safety filter.
     """
 
-    def __init__(self, env: ReachEnv, p: NoParams):
+    def __init__(self, env: EnvState, p: NoParams):
         self.probes = ActionProbes(env.ik.kin, env.collision, env.ik.config)
 
-    def __call__(self, env: ReachEnv) -> torch.Tensor:
-        max_translation, max_rotation = env._scales()
+    def __call__(self, env: EnvState) -> torch.Tensor:
+        max_translation, max_rotation = env.step_scales()
         return self.probes(env.q, env.tool, env.target, env.previous_step, env.obstacles, max_translation,
                            max_rotation, env.ik_dt)
 
 
-def clearances(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def clearances(env: EnvState, p: NoParams) -> torch.Tensor:
     """Last step's min obstacle, tool and self distances / reach, clipped to [−1, 1] (3)."""
     return (env.clearances / env.reach[:, None]).clamp(-1.0, 1.0)
 
 
-def previous_action(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def previous_action(env: EnvState, p: NoParams) -> torch.Tensor:
     """The action of the last step (6)."""
     return env.previous_action
 
 
-def ik_tracking_error(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def ik_tracking_error(env: EnvState, p: NoParams) -> torch.Tensor:
     """Commanded minus achieved pose of the last step, / the phase's action scale (6)."""
     e, _, _ = pose_error(env.tool, env.commanded)
-    return error_in_action_units(e, *env._scales())
+    return error_in_action_units(e, *env.step_scales())
 
 
-def last_events(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def last_events(env: EnvState, p: NoParams) -> torch.Tensor:
     """Feasibility events of the last step, 0/1 in EVENT_KINDS order (6)."""
     return env.events
 
 
-def action_scale(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def action_scale(env: EnvState, p: NoParams) -> torch.Tensor:
     """The phase's max translation / reach and max rotation / π (2)."""
-    max_translation, max_rotation = env._scales()
+    max_translation, max_rotation = env.step_scales()
     return torch.stack([max_translation / env.reach, torch.full_like(env.reach, max_rotation / math.pi)], dim=-1)
 
 
-def robot_scale(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def robot_scale(env: EnvState, p: NoParams) -> torch.Tensor:
     """The robot's reach in metres (1): the only robot-specific number the policy sees."""
     return env.reach[:, None]
 
 
-def time_left(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def time_left(env: EnvState, p: NoParams) -> torch.Tensor:
     """Fraction of the episode still left (1)."""
     return (1.0 - env.episode_length_buf.float() / env.max_episode_length)[:, None]
 
@@ -234,21 +194,21 @@ STALL_STEPS = 20
 """`steps_without_progress` saturates at this many steps."""
 
 
-def steps_without_progress(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def steps_without_progress(env: EnvState, p: NoParams) -> torch.Tensor:
     """Steps since the tool last came closer to the target than ever before in the episode (by 1 mm
     or 0.5°), min(steps, 20) / 20 (1): a deterministic policy that repeats a blocked step sees the
     same observation forever; this one changes while it is stuck."""
     return (env.steps_without_progress.float().clamp(max=STALL_STEPS) / STALL_STEPS)[:, None]
 
 
-def base_step(env: ReachEnv, p: NoParams) -> torch.Tensor:
+def base_step(env: EnvState, p: NoParams) -> torch.Tensor:
     """The step a zero action takes, in linear action units (6): the joint-path base step of
     `joint_path_residual` actions — where the base heads, e.g. which way it turns through a
     half-turn, whose shortest rotation the pose error cannot tell; zeros for actions without one."""
     if not isinstance(env.action, JointPathResidual):
         return torch.zeros(env.num_envs, 6)
     e, _, _ = pose_error(env.tool, env.target)
-    return env.action.base_step(env, e, *env._scales())[0]
+    return env.action.base_step(env, e, *env.step_scales())[0]
 
 
 class BasePathClearTerm:
@@ -261,11 +221,11 @@ class BasePathClearTerm:
             (the `residual_on_clear_line` reward reads it).
     """
 
-    def __init__(self, env: ReachEnv, p: LineSamples):
+    def __init__(self, env: EnvState, p: LineSamples):
         self.samples = p.samples
         self.last = torch.zeros(env.num_envs)
 
-    def __call__(self, env: ReachEnv) -> torch.Tensor:
+    def __call__(self, env: EnvState) -> torch.Tensor:
         out = torch.zeros(env.num_envs, 1)
         if isinstance(env.action, JointPathResidual):
             goal_q = env.action.goal_q
@@ -314,13 +274,6 @@ OBSERVATION_TERMS: dict[str, ObservationTerm] = {
 }
 """Term name → term, in the order of the observation vector."""
 
-DEFAULT_OBSERVATIONS = ("target_position", "target_position_fine", "target_in_action_units", "target_orientation",
-                        "target_rotation_fine", "tool_in_workspace", "tool_orientation", "workspace_bounds",
-                        "nearest_obstacles", "clearances", "previous_action", "ik_tracking_error", "last_events",
-                        "action_scale", "robot_scale", "time_left")
-"""The terms of a recipe without an [observations] table (each with its default parameters)."""
-
-
 def register_observation_term(name: str, fn: Callable[..., Any], params: type = NoParams,
                               stateful: bool = False) -> None:
     """Add a term (appended last in the observation order); a recipe then lists it as
@@ -336,11 +289,6 @@ def observed_obstacle_count(observations: dict[str, Any]) -> int:
     return term.count if term is not None else 0
 
 
-def default_observations() -> dict[str, Any]:
-    """DEFAULT_OBSERVATIONS with default parameters, as a recipe's `observations`."""
-    return {name: OBSERVATION_TERMS[name].params() for name in DEFAULT_OBSERVATIONS}
-
-
 class ObservationManager:
     """The env's observation: its recipe's terms, built once, computed in OBSERVATION_TERMS order.
 
@@ -348,8 +296,8 @@ class ObservationManager:
         terms: (name, callable env → (B, w)) in observation order.
     """
 
-    def __init__(self, env: ReachEnv, observations: dict[str, Any]):
-        self.terms: list[tuple[str, Callable[[ReachEnv], torch.Tensor]]] = []
+    def __init__(self, env: EnvState, observations: dict[str, Any]):
+        self.terms: list[tuple[str, Callable[[EnvState], torch.Tensor]]] = []
         for name, term in OBSERVATION_TERMS.items():
             if name not in observations:
                 continue
@@ -363,6 +311,6 @@ class ObservationManager:
         """The built term of that name (a stateful term's object), or None if not listed."""
         return next((fn for n, fn in self.terms if n == name), None)
 
-    def compute(self, env: ReachEnv) -> torch.Tensor:
+    def compute(self, env: EnvState) -> torch.Tensor:
         """The policy observation (B, D): the listed terms concatenated."""
         return torch.cat([fn(env) for _, fn in self.terms], dim=-1)

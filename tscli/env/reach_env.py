@@ -23,7 +23,8 @@ import torch
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import ACTION_TERMS, action_scales, commanded_pose, phase_at
-from tscli.env.config import EVENT_KINDS, EnvConfig
+from tscli.env.config import EnvConfig
+from tscli.env.events import EVENT_KINDS
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationManager
 from tscli.env.rewards import StepOutcome, compute_reward
@@ -225,7 +226,8 @@ class ReachEnv:
     def phase_index(self) -> int:
         return phase_at(self.cfg.phases, self.total_steps)
 
-    def _scales(self) -> tuple[torch.Tensor, float]:
+    def step_scales(self) -> tuple[torch.Tensor, float]:
+        """The current phase's largest step: translation (B,) in m per env, rotation in rad."""
         return action_scales(self.cfg.phases[self.phase_index], self.reach, self.cfg.scale_actions_by_reach)
 
     # ------------------------------------------------------------------ resets
@@ -329,7 +331,7 @@ class ReachEnv:
                 self.action_queue = torch.cat([self.action_queue[1:], actions[None]])
             else:
                 applied = actions
-            max_translation, max_rotation = self._scales()
+            max_translation, max_rotation = self.step_scales()
             step, warm_start = self.action.plan(self, applied, max_translation, max_rotation, policy_share)
             commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
         return StepPlan(applied, step, commanded, warm_start)

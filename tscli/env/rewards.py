@@ -11,11 +11,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import torch
 
 from tscli.env.events import EVENT_KINDS
+from tscli.env.terms import FineWeight, ProximityWeight, Weight
+
+if TYPE_CHECKING:
+    from tscli.env.state import EnvState
 
 
 @dataclass
@@ -26,7 +30,7 @@ class StepOutcome:
         distance_before, distance: tool-to-target distance before and after the step (m).
         angle_before, angle: orientation error before and after (rad).
         reach: the env robot's reach (m), to make position progress robot-independent.
-        events: event kind → bool, the step's feasibility events (see config.EVENT_KINDS).
+        events: event kind → bool, the step's feasibility events (see events.EVENT_KINDS).
         success: reached the target within the tolerances this step.
         clearance: distance from the body (links and tool) to the nearest obstacle (m), +inf if none.
         env: the env after the step, for terms that need more of its state (None in unit tests).
@@ -40,55 +44,7 @@ class StepOutcome:
     events: dict[str, torch.Tensor]
     success: torch.Tensor
     clearance: torch.Tensor | None = None
-    env: Any = None
-
-
-def _weight_problems(weight: float) -> list[tuple[str, str, str]]:
-    if weight >= 0:
-        return []
-    return [("weight", f"= {weight} is negative",
-             "weights are magnitudes (the term carries its sign); use a value >= 0, or leave the term out")]
-
-
-@dataclass
-class Weight:
-    """Attributes: weight: the term's weight (≥ 0)."""
-
-    weight: float
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        return _weight_problems(self.weight)
-
-
-@dataclass
-class FineWeight:
-    """Attributes: weight (≥ 0); distance_m, angle_deg: the scales d₀, θ₀ of exp(−d/d₀ − θ/θ₀)."""
-
-    weight: float
-    distance_m: float = 0.02
-    angle_deg: float = 5.0
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        out = _weight_problems(self.weight)
-        if not self.distance_m > 0:
-            out.append(("distance_m", f"= {self.distance_m} must be > 0", "e.g. distance_m = 0.02"))
-        if not self.angle_deg > 0:
-            out.append(("angle_deg", f"= {self.angle_deg} must be > 0", "e.g. angle_deg = 5.0"))
-        return out
-
-
-@dataclass
-class ProximityWeight:
-    """Attributes: weight (≥ 0); distance_m: the clearance below which the penalty starts (m)."""
-
-    weight: float
-    distance_m: float = 0.05
-
-    def problems(self) -> list[tuple[str, str, str]]:
-        out = _weight_problems(self.weight)
-        if not self.distance_m > 0:
-            out.append(("distance_m", f"= {self.distance_m} must be > 0", "e.g. distance_m = 0.05"))
-        return out
+    env: EnvState | None = None
 
 
 def position_progress(s: StepOutcome, p: Weight) -> torch.Tensor:
@@ -186,27 +142,12 @@ REWARD_TERMS: dict[str, RewardTerm] = {
 }
 """Term name → term, in the order the weighted terms are summed."""
 
-DEFAULT_REWARDS: dict[str, dict[str, float]] = {
-    "position_progress": {"weight": 10.0}, "orientation_progress": {"weight": 2.0},
-    "self_collision": {"weight": 1.0}, "obstacle_collision": {"weight": 1.0}, "tool_collision": {"weight": 1.0},
-    "workspace_violation": {"weight": 0.5}, "joint_limit": {"weight": 0.5}, "ik_failure": {"weight": 0.1},
-    "success_bonus": {"weight": 10.0}, "fine_shaping": {"weight": 0.1, "distance_m": 0.02, "angle_deg": 5.0},
-    "step_cost": {"weight": 0.01},
-}
-"""The terms of a recipe without a [rewards] table, with their parameters."""
-
-
 def register_reward_term(name: str, fn: Callable[[StepOutcome, Any], torch.Tensor], params: type = Weight) -> None:
     """Add a term (summed last); a recipe then lists it as `[rewards.<name>]` with its weight.
     Raises ValueError if the name is taken."""
     if name in REWARD_TERMS:
         raise ValueError(f"reward term {name!r} exists already")
     REWARD_TERMS[name] = RewardTerm(fn, params)
-
-
-def default_rewards() -> dict[str, Any]:
-    """DEFAULT_REWARDS as a recipe's `rewards` (parameter dataclasses)."""
-    return {name: REWARD_TERMS[name].params(**values) for name, values in DEFAULT_REWARDS.items()}
 
 
 def compute_reward(s: StepOutcome, rewards: dict[str, Any]) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:

@@ -37,20 +37,12 @@ class TerminationTerm:
 TERMINATION_TERMS: dict[str, TerminationTerm] = {kind: TerminationTerm(_event(kind)) for kind in EVENT_KINDS}
 """Term name → term."""
 
-DEFAULT_TERMINATIONS = ("self_collision", "obstacle_collision", "tool_collision")
-"""The terms of a recipe without a [terminations] table."""
-
-
 def register_termination_term(name: str, fn: Callable[[StepOutcome, Any], torch.Tensor],
                               params: type = NoParams) -> None:
     """Add a term; a recipe then lists it as `[terminations.<name>]`. ValueError if the name is taken."""
     if name in TERMINATION_TERMS:
         raise ValueError(f"termination term {name!r} exists already")
     TERMINATION_TERMS[name] = TerminationTerm(fn, params)
-
-
-def default_terminations() -> dict[str, Any]:
-    return {name: TERMINATION_TERMS[name].params() for name in DEFAULT_TERMINATIONS}
 
 
 def terminated(s: StepOutcome, terminations: dict[str, Any]) -> torch.Tensor:

@@ -54,7 +54,7 @@ class StallHandover:
         stalled = (env.steps_without_progress >= self.steps) & ~self.handed_over
         if not stalled.any():
             return
-        max_translation, max_rotation = env._scales()
+        max_translation, max_rotation = env.step_scales()
         for r, robot in enumerate(env.robots):
             ids = stalled[robot.envs].nonzero().flatten() + robot.envs.start
             if ids.numel() == 0:
