@@ -8,7 +8,7 @@ import copy
 import pytest
 import torch
 
-from tscli.env.cell_scenes import SCENE_TERMS
+from tscli.env.scenes import SCENE_TERMS
 from tscli.env.reach_env import ReachEnv
 from tscli.recipe.load import load_recipe
 from tscli.robots.registry import get_pack

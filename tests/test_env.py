@@ -467,7 +467,7 @@ def test_base_step_observation_is_the_step_a_zero_action_commands(registry):
 def test_wide_fraction_draws_that_share_of_targets_far_from_the_start(registry):
     from tscli.env.config import TargetConfig
     from tscli.env.robot_runtime import RobotRuntime  # noqa: F401  (the env builds it)
-    from tscli.env.scene import build_pool, draw_episodes
+    from tscli.env.target_pool import build_pool, draw_episodes
 
     env = make_env(registry, num_envs=4, robots=["crx10ia"])
     robot = env.robots[0]

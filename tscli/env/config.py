@@ -164,7 +164,7 @@ class EnvConfig:
         observations: the observation terms: name → parameters (`tscli.env.observations`).
         rewards: the reward terms: name → parameters with the weight (`tscli.env.rewards`).
         terminations: the termination terms besides success and time-out (`tscli.env.terminations`).
-        scenes: the scene generators, name → parameters with the weight (`tscli.env.cell_scenes`);
+        scenes: the scene generators, name → parameters with the weight (`tscli.env.scenes`);
             empty: every episode gets the random primitives of `obstacles`.
     """
 

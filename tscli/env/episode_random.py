@@ -1,6 +1,6 @@
 """Random numbers for scene sampling: one shared generator stream, or a stream per episode.
 
-The scene samplers (`tscli.env.scene`) draw through a `SceneDraws`, one row per episode:
+The scene samplers (`tscli.env.target_pool`, `tscli.env.scenes`) draw through a `SceneDraws`, one row per episode:
 
     GeneratorDraws(generator)           every row from one `torch.Generator`, in call order
                                         (training: the draws of an episode depend on which

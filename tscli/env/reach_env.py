@@ -34,9 +34,9 @@ from tscli.pybullet.dynamics import PyBulletDynamics
 from tscli.pybullet.cross_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.episode_random import EpisodeDraws, episode_keys, mix64
-from tscli.env.cell_scenes import EpisodeScene, draw_scene_obstacles
+from tscli.env.scenes import EpisodeScene, draw_obstacles
 from tscli.env.joint_line import joint_path_blocked
-from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, sample_obstacles
+from tscli.env.target_pool import ScenePool, build_pool, draw_episodes
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.ik.lm import LMConfig
@@ -256,13 +256,9 @@ class ReachEnv:
                 targets, obstacle_draws = EpisodeDraws(keys, "targets"), EpisodeDraws(keys, "obstacles")
             start_q, start_tool, target_pose, target_q = draw_episodes(robot, self.pools[i], ids.numel(),
                                                                        self.cfg.targets, targets)
-            if self.cfg.scenes:
-                scene = EpisodeScene(robot, start_q, target_q, start_tool, target_pose, self.cfg.obstacles.clearance_m,
-                                     self.obstacles.count)
-                obstacles = draw_scene_obstacles(scene, self.cfg.scenes, self.cfg.obstacles, as_draws(obstacle_draws))
-            else:
-                obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
-                                             self.cfg.obstacles, obstacle_draws, slots=self.obstacles.count)
+            scene = EpisodeScene(robot, start_q, target_q, start_tool, target_pose, self.cfg.obstacles.clearance_m,
+                                 self.obstacles.count)
+            obstacles = draw_obstacles(scene, self.cfg.scenes, self.cfg.obstacles, obstacle_draws)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
             self.tool[ids] = start_tool

@@ -53,7 +53,7 @@ def term_registry(kind: str) -> dict[str, type]:
         from tscli.env.rewards import REWARD_TERMS
         return {name: term.params for name, term in REWARD_TERMS.items()}
     if kind == "scenes":
-        from tscli.env.cell_scenes import SCENE_TERMS
+        from tscli.env.scenes import SCENE_TERMS
         return {name: term.params for name, term in SCENE_TERMS.items()}
     from tscli.env.terminations import TERMINATION_TERMS
     return {name: term.params for name, term in TERMINATION_TERMS.items()}

@@ -1,9 +1,9 @@
-"""Scene randomization: pre-sampled start/target pools per robot, and obstacles per episode.
+"""Episode starts and targets: pre-sampled start pools per robot, targets drawn per episode.
 
-Global IK and rejection sampling are too slow to run inside a step, so each robot gets pools
-at construction: collision-free start configurations, and reachable, collision-free target
-poses with a collision-free IK solution each. A reset then only draws indices and places
-obstacles, batched over the envs being reset.
+Global IK and rejection sampling are too slow to run inside a step, so each robot gets a pool
+at construction: collision-free start configurations; a reset then draws starts from it and
+reachable, collision-free targets, batched over the envs being reset. The obstacles of an
+episode come from `tscli.env.scenes`.
 """
 
 from __future__ import annotations
@@ -13,15 +13,11 @@ from dataclasses import dataclass
 
 import torch
 
-from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
-from tscli.env.config import ObstacleConfig, TargetConfig
+from tscli.env.config import TargetConfig
 from tscli.env.episode_random import GeneratorDraws, SceneDraws
 from tscli.env.robot_runtime import RobotRuntime
 from tscli.errors import TaskspaceError
-from tscli.kinematics.rotations import quat_to_matrix, rotation_log
-
-KIND_CODES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER}
-
+from tscli.kinematics.rotations import rotation_log
 
 class SceneError(TaskspaceError):
     """A scene cannot be sampled (e.g. no collision-free configuration found)."""
@@ -127,59 +123,3 @@ def draw_episodes(robot: RobotRuntime, pool: ScenePool, count: int, cfg: TargetC
             return start_q, start_pose, target_pose, target_q
     raise SceneError(f"robot {robot.pack.id}: no feasible target within ±{cfg.joint_offset_deg}° of the start "
                      f"configurations satisfies env.targets.min_distance / min_angle_deg; relax them")
-
-
-def _random_rotations(gaussian: torch.Tensor) -> torch.Tensor:
-    """Uniformly random rotation matrices (count, 3, 3) from Gaussian quaternions (count, 4), normalised."""
-    return quat_to_matrix(gaussian)
-
-
-def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, start_tool: torch.Tensor,
-                     target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator | SceneDraws,
-                     slots: int | None = None, tries: int = 8) -> Obstacles:
-    """Obstacles for `B` episodes: K slots, `min_count..max_count` used, clear of start and target.
-
-    Candidates are placed near the straight tool path start → target (where they matter), with
-    a random lateral offset; a candidate closer than `cfg.clearance_m` to the robot or tool at
-    the start or target configuration is rejected; a slot with no valid candidate stays empty.
-
-    Args:
-        start_q, target_q: (B, n). start_tool, target_tool: (B, 3) tool positions.
-        generator: a torch.Generator, or `SceneDraws` with one row per episode (see `draw_episodes`).
-        slots: K of the returned batch (default cfg.max_count); slots beyond max_count stay empty.
-    """
-    B, K = start_q.shape[0], cfg.max_count if slots is None else slots
-    if K == 0:
-        return Obstacles.empty(B)
-    draws, rows = as_draws(generator), torch.arange(B)
-    scale = robot.reach if cfg.scale_by_reach else 1.0
-    kinds = torch.tensor([KIND_CODES[k] for k in cfg.kinds])
-    M = B * K * tries
-    kind = kinds[draws.randint(0, len(kinds), rows, K * tries).reshape(M)]
-    size = (cfg.size_min_m + (cfg.size_max_m - cfg.size_min_m) * draws.rand(rows, K * tries, 3).reshape(M, 3)) * scale
-    size[kind == SPHERE, 1:] = 0.0
-    size[kind == CYLINDER, 2] = 0.0
-    u = draws.rand(rows, K * tries, 1).reshape(M, 1)
-    a = start_tool.repeat_interleave(K * tries, 0)
-    b = target_tool.repeat_interleave(K * tries, 0)
-    centre = a + u * (b - a) + 0.25 * robot.reach * draws.randn(rows, K * tries, 3).reshape(M, 3)
-    centre[:, 2] = centre[:, 2].clamp_min(robot.workspace_lo[2] + size[:, 0])
-    pose = torch.eye(4).repeat(M, 1, 1)
-    pose[:, :3, :3] = _random_rotations(draws.randn(rows, K * tries, 4).reshape(M, 4))
-    pose[:, :3, 3] = centre
-    candidates = Obstacles(kind=kind[:, None], pose=pose[:, None], size=size[:, None],
-                           valid=torch.ones(M, 1, dtype=torch.bool))
-    # start and target configurations in one call (per-call overhead dominates these batches)
-    q = torch.cat([start_q.repeat_interleave(K * tries, 0), target_q.repeat_interleave(K * tries, 0)])
-    report, _ = robot.check(q, candidates.repeat(2), scene=True)
-    # distance from the whole body (links and tool) to the candidate; not min_tool_distance, which
-    # also holds the tool's distance to its own arm (under 3 cm on every UR5e configuration)
-    ok = report.obstacle_clearance[:, 0] >= cfg.clearance_m
-    clear = (ok[:M] & ok[M:]).reshape(B, K, tries)
-    first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
-    pick = (torch.arange(B * K) * tries + first.reshape(-1))
-    most = min(cfg.max_count, K)
-    count = draws.randint(min(cfg.min_count, most), most + 1, rows, 1)
-    used = (torch.arange(K)[None] < count) & clear.any(-1)
-    return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
-                     size=size[pick].reshape(B, K, 3), valid=used)

@@ -1,7 +1,8 @@
 """Scene generators (the recipe's `[scenes]` terms): what the obstacles of an episode look like.
 
-Without a `[scenes]` table every episode gets the random primitives of `[env.obstacles]`
-(`tscli.env.scene.sample_obstacles`). With one, each episode draws one generator by weight:
+`draw_obstacles` is the one entry point. Without a `[scenes]` table every episode gets the
+random primitives of `[env.obstacles]` (`sample_obstacles`). With one, each episode draws one
+generator by weight:
 
     random_primitives   the random boxes / spheres / cylinders near the tool path
     table               a table top under the target and one under the start (pick and place)
@@ -22,12 +23,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import torch
 
-from tscli.collision.obstacles import BOX, Obstacles
+from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
+from tscli.env.config import ObstacleConfig
 from tscli.env.episode_random import SceneDraws
 from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.target_pool import as_draws
+from tscli.kinematics.rotations import quat_to_matrix
+
+KIND_CODES = {"box": BOX, "sphere": SPHERE, "cylinder": CYLINDER}
 
 
 @dataclass
@@ -180,25 +187,6 @@ def fixture(scene: EpisodeScene, draws: SceneDraws, rows: torch.Tensor) -> tuple
     return _boxes(centre, _uniform(draws, rows, 0.02, 0.05, 6, 3) * s, _uniform(draws, rows, 0.0, math.pi, 6))
 
 
-@dataclass(frozen=True)
-class SceneTerm:
-    """A generator (scene, draws, rows) → candidate box poses (B, C, 4, 4) and half extents
-    (B, C, 3), or None for random primitives; and its parameter dataclass."""
-
-    generate: object
-    params: type = SceneWeight
-
-
-SCENE_TERMS: dict[str, SceneTerm] = {
-    "random_primitives": SceneTerm(None, RandomPrimitivesParams),
-    "table": SceneTerm(table),
-    "guard": SceneTerm(guard),
-    "bin": SceneTerm(bin_walls),
-    "fixture": SceneTerm(fixture),
-}
-"""Term name → generator, in the order the episode's choice is drawn over."""
-
-
 def clear_candidates(scene: EpisodeScene, pose: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
     """(B, C) bool: candidate boxes (B, C) at least `clearance_m` from the body at start and target."""
     B, C = pose.shape[:2]
@@ -225,11 +213,109 @@ def fill_slots(pose: torch.Tensor, half: torch.Tensor, keep: torch.Tensor, slots
     return Obstacles(kind=torch.full((B, slots), BOX), pose=pose_k, size=half_k, valid=valid)
 
 
-def draw_scene_obstacles(scene: EpisodeScene, terms: dict, obstacle_cfg, draws: SceneDraws) -> Obstacles:
-    """Obstacles (B, K) of the episodes: one generator per episode, drawn by weight (see the module
-    docstring)."""
-    from tscli.env.scene import sample_obstacles
+def _random_rotations(gaussian: torch.Tensor) -> torch.Tensor:
+    """Uniformly random rotation matrices (count, 3, 3) from Gaussian quaternions (count, 4), normalised."""
+    return quat_to_matrix(gaussian)
 
+
+def sample_obstacles(robot: RobotRuntime, start_q: torch.Tensor, target_q: torch.Tensor, start_tool: torch.Tensor,
+                     target_tool: torch.Tensor, cfg: ObstacleConfig, generator: torch.Generator | SceneDraws,
+                     slots: int | None = None, tries: int = 8) -> Obstacles:
+    """Obstacles for `B` episodes: K slots, `min_count..max_count` used, clear of start and target.
+
+    Candidates are placed near the straight tool path start → target (where they matter), with
+    a random lateral offset; a candidate closer than `cfg.clearance_m` to the robot or tool at
+    the start or target configuration is rejected; a slot with no valid candidate stays empty.
+
+    Args:
+        start_q, target_q: (B, n). start_tool, target_tool: (B, 3) tool positions.
+        generator: a torch.Generator, or `SceneDraws` with one row per episode (see `draw_episodes`).
+        slots: K of the returned batch (default cfg.max_count); slots beyond max_count stay empty.
+    """
+    B, K = start_q.shape[0], cfg.max_count if slots is None else slots
+    if K == 0:
+        return Obstacles.empty(B)
+    draws, rows = as_draws(generator), torch.arange(B)
+    scale = robot.reach if cfg.scale_by_reach else 1.0
+    kinds = torch.tensor([KIND_CODES[k] for k in cfg.kinds])
+    M = B * K * tries
+    kind = kinds[draws.randint(0, len(kinds), rows, K * tries).reshape(M)]
+    size = (cfg.size_min_m + (cfg.size_max_m - cfg.size_min_m) * draws.rand(rows, K * tries, 3).reshape(M, 3)) * scale
+    size[kind == SPHERE, 1:] = 0.0
+    size[kind == CYLINDER, 2] = 0.0
+    u = draws.rand(rows, K * tries, 1).reshape(M, 1)
+    a = start_tool.repeat_interleave(K * tries, 0)
+    b = target_tool.repeat_interleave(K * tries, 0)
+    centre = a + u * (b - a) + 0.25 * robot.reach * draws.randn(rows, K * tries, 3).reshape(M, 3)
+    centre[:, 2] = centre[:, 2].clamp_min(robot.workspace_lo[2] + size[:, 0])
+    pose = torch.eye(4).repeat(M, 1, 1)
+    pose[:, :3, :3] = _random_rotations(draws.randn(rows, K * tries, 4).reshape(M, 4))
+    pose[:, :3, 3] = centre
+    candidates = Obstacles(kind=kind[:, None], pose=pose[:, None], size=size[:, None],
+                           valid=torch.ones(M, 1, dtype=torch.bool))
+    # start and target configurations in one call (per-call overhead dominates these batches)
+    q = torch.cat([start_q.repeat_interleave(K * tries, 0), target_q.repeat_interleave(K * tries, 0)])
+    report, _ = robot.check(q, candidates.repeat(2), scene=True)
+    # distance from the whole body (links and tool) to the candidate; not min_tool_distance, which
+    # also holds the tool's distance to its own arm (under 3 cm on every UR5e configuration)
+    ok = report.obstacle_clearance[:, 0] >= cfg.clearance_m
+    clear = (ok[:M] & ok[M:]).reshape(B, K, tries)
+    first = torch.where(clear.any(-1), clear.float().argmax(-1), torch.zeros(B, K, dtype=torch.long))
+    pick = (torch.arange(B * K) * tries + first.reshape(-1))
+    most = min(cfg.max_count, K)
+    count = draws.randint(min(cfg.min_count, most), most + 1, rows, 1)
+    used = (torch.arange(K)[None] < count) & clear.any(-1)
+    return Obstacles(kind=kind[pick].reshape(B, K), pose=pose[pick].reshape(B, K, 4, 4),
+                     size=size[pick].reshape(B, K, 3), valid=used)
+
+
+def random_primitives(scene: EpisodeScene, draws: SceneDraws, params: RandomPrimitivesParams,
+                      obstacle_cfg: ObstacleConfig) -> Obstacles:
+    """The `[env.obstacles]` primitives with at most `params.max_count` of them (B, K)."""
+    cfg = dataclasses.replace(obstacle_cfg, max_count=min(params.max_count, scene.slots),
+                              min_count=min(obstacle_cfg.min_count, params.max_count))
+    return sample_obstacles(scene.robot, scene.start_q, scene.target_q, scene.start[:, :3, 3], scene.target[:, :3, 3],
+                            cfg, draws, slots=scene.slots)
+
+
+def candidate_boxes(generate: Callable[[EpisodeScene, SceneDraws, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]):
+    """A generator of candidate boxes as a scene term: the first K candidates that keep their clearance."""
+
+    def obstacles(scene: EpisodeScene, draws: SceneDraws, params: SceneWeight, obstacle_cfg: ObstacleConfig) -> Obstacles:
+        pose, half = generate(scene, draws, torch.arange(scene.start_q.shape[0]))
+        return fill_slots(pose, half, clear_candidates(scene, pose, half), scene.slots)
+
+    obstacles.__name__ = generate.__name__
+    return obstacles
+
+
+@dataclass(frozen=True)
+class SceneTerm:
+    """A generator (scene, draws, params, [env.obstacles]) → the episodes' obstacles (B, K), and its
+    parameter dataclass."""
+
+    obstacles: Callable[..., Obstacles]
+    params: type = SceneWeight
+
+
+SCENE_TERMS: dict[str, SceneTerm] = {
+    "random_primitives": SceneTerm(random_primitives, RandomPrimitivesParams),
+    "table": SceneTerm(candidate_boxes(table)),
+    "guard": SceneTerm(candidate_boxes(guard)),
+    "bin": SceneTerm(candidate_boxes(bin_walls)),
+    "fixture": SceneTerm(candidate_boxes(fixture)),
+}
+"""Term name → generator, in the order the episode's choice is drawn over."""
+
+
+def draw_obstacles(scene: EpisodeScene, terms: dict, obstacle_cfg: ObstacleConfig,
+                   draws: torch.Generator | SceneDraws) -> Obstacles:
+    """Obstacles (B, K) of the episodes: the `[env.obstacles]` primitives when `terms` is empty,
+    else one generator per episode, drawn by weight (see the module docstring)."""
+    if not terms:
+        return sample_obstacles(scene.robot, scene.start_q, scene.target_q, scene.start[:, :3, 3],
+                                scene.target[:, :3, 3], obstacle_cfg, draws, slots=scene.slots)
+    draws = as_draws(draws)
     B = scene.start_q.shape[0]
     rows = torch.arange(B)
     names = [name for name in SCENE_TERMS if name in terms]
@@ -239,15 +325,7 @@ def draw_scene_obstacles(scene: EpisodeScene, terms: dict, obstacle_cfg, draws: 
     out = Obstacles(torch.zeros(B, scene.slots, dtype=torch.long), torch.eye(4).repeat(B, scene.slots, 1, 1),
                     torch.zeros(B, scene.slots, 3), torch.zeros(B, scene.slots, dtype=torch.bool))
     for k, name in enumerate(names):
-        term = SCENE_TERMS[name]
-        if term.generate is None:
-            cfg = dataclasses.replace(obstacle_cfg, max_count=min(terms[name].max_count, scene.slots),
-                                      min_count=min(obstacle_cfg.min_count, terms[name].max_count))
-            got = sample_obstacles(scene.robot, scene.start_q, scene.target_q, scene.start[:, :3, 3],
-                                   scene.target[:, :3, 3], cfg, draws, slots=scene.slots)
-        else:
-            pose, half = term.generate(scene, draws, rows)
-            got = fill_slots(pose, half, clear_candidates(scene, pose, half), scene.slots)
+        got = SCENE_TERMS[name].obstacles(scene, draws, terms[name], obstacle_cfg)
         pick = choice == k
         for field in ("kind", "pose", "size", "valid"):
             getattr(out, field)[pick] = getattr(got, field)[pick].to(getattr(out, field).dtype)
