@@ -33,6 +33,12 @@ def add_robot(
     max_capsules: Optional[int] = typer.Option(None, "--max-capsules", help="Most capsules fitted to one link (default 6)."),
     check_samples: Optional[int] = typer.Option(
         None, "--check-samples", help="Random configurations for the capsule-vs-FCL check (default 2000; 0: skip it)."),
+    srdf: Optional[Path] = typer.Option(
+        None, "--srdf", help="MoveIt SRDF: planning group chain -> base/tip, group_state -> home, "
+                             "disable_collisions -> the allowed pairs (instead of sampled ones)."),
+    group: Optional[str] = typer.Option(None, "--group", help="SRDF planning group (default: the only one with a chain)."),
+    home_state: Optional[str] = typer.Option(
+        None, "--home-state", help="SRDF group_state used as home (default: the group's first)."),
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
@@ -48,6 +54,7 @@ def add_robot(
             urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,
             acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
             robot_paths=tuple(robot_path or ()), max_capsules=max_capsules, check_samples=check_samples,
+            srdf=srdf, group=group, home_state=home_state,
         ))
     pack = report.pack
     reach = pack.datasheet.reach_measured_m
@@ -65,6 +72,8 @@ def add_robot(
     console.print(f"reach measured: {reach * 1000:.0f} mm" if reach else "reach measured: -", highlight=False)
     console.print(f"self-collision: {len(pack.allowed_pairs)} allowed pairs, {len(pack.checked_pairs())} checked",
                   highlight=False)
+    if report.srdf_pairs is not None:
+        _srdf_lines(report)
     capsules = ", ".join(f"{link.link} {len(link.capsules)}" for link in pack.links)
     console.print(f"capsules per link: {capsules}", highlight=False)
     hidden = report.allowed.hidden_by_capsules() if report.allowed is not None else {}
@@ -79,6 +88,31 @@ def add_robot(
         console.print(f"[dim]note:[/] {note}", highlight=False)
     hint = f" (list it with: taskspace robots --robot-path {out})" if out is not None else ""
     console.print(f"written to {report.destination}{hint}", highlight=False, soft_wrap=True)
+
+
+def _srdf_lines(report) -> None:
+    """What the SRDF decided: home, allowed pairs against the sampled ones, capsule-hostile pairs."""
+    from tscli.robots.pack import pair_key
+
+    pack, allowed, sampled = report.pack, report.allowed, report.sampled
+    if report.home_state and report.home_source == "given":
+        console.print(f"home: the SRDF's group_state {report.home_state!r} (free on the meshes)", highlight=False)
+    elif report.home_state:
+        console.print(f"[yellow]warning:[/] the SRDF's group_state {report.home_state!r} collides on the meshes; "
+                      f"home is the first free candidate instead", highlight=False)
+    if sampled is not None:
+        extra = sorted(sampled.pairs - allowed.pairs)
+        fewer = sorted(allowed.pairs - sampled.pairs)
+        console.print(f"allowed pairs from the SRDF (instead of sampled): {len(allowed.pairs)}; sampling would allow "
+                      f"{len(sampled.pairs)} ({len(extra)} that the SRDF checks, {len(fewer)} it would check)",
+                      highlight=False)
+    checked = [pair for pair in (pair_key(a, b) for a, b in pack.checked_pairs())
+               if allowed.capsule_fraction.get(pair, 0.0) >= 0.95]
+    if checked:
+        pairs = ", ".join(f"{a}-{b} (capsules {100 * allowed.capsule_fraction[(a, b)]:.1f} %, meshes "
+                          f"{100 * allowed.mesh_fraction.get((a, b), 0.0):.1f} %)" for a, b in checked)
+        console.print(f"[yellow]note:[/] checked pairs whose capsules touch in nearly every configuration (the "
+                      f"capsule check alone flags them; the meshes decide): {pairs}", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

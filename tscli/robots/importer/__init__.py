@@ -2,6 +2,7 @@
 
 Stages, in the order `import_robot` (`pipeline.py`) runs them:
 - parse: `tscli.kinematics.urdf.parse_urdf`, the one URDF parser (links, joints, tree);
+  `srdf.py` reads MoveIt's SRDF when one is given (planning chain, home state, disabled pairs);
 - chain: `chain.py` picks base, tip and the joints between;
 - meshes/simplify: `meshes.py` resolves and reads each link's collision geometry, `simplify.py`
   turns it into one small enclosing mesh of convex pieces per link;

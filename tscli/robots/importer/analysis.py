@@ -103,7 +103,8 @@ class AllowedPairs:
     """Allowed-collision pairs with the reason each was allowed.
 
     Attributes:
-        reasons: pair -> "adjacent", "default", "always", "always (capsules)" or "never".
+        reasons: pair -> "adjacent", "default", "always", "always (capsules)" or "never" (sampled),
+            or "srdf: REASONS" (taken from an SRDF, see `srdf.pack_allowed_pairs`).
         mesh_fraction: pair -> share of the samples in which the pair's meshes touch.
         capsule_fraction: pair -> share of the samples in which the pair's capsules touch.
     """
@@ -126,6 +127,8 @@ class AllowedPairs:
         if why.startswith("always") and pair in self.mesh_fraction:
             return (f"{why}: meshes touch in {100 * self.mesh_fraction[pair]:.1f} %, capsules in "
                     f"{100 * self.capsule_fraction[pair]:.1f} % of the samples")
+        if why.startswith("srdf") and self.mesh_fraction.get(pair, 0.0) > 0.0:
+            return f"{why}; meshes touch in {100 * self.mesh_fraction[pair]:.1f} % of the samples"
         return why
 
 

@@ -28,6 +28,7 @@ from tscli.robots.importer.analysis import (
     AllowedPairs,
     allowed_collision_pairs,
     choose_home,
+    link_poses,
     load_chain_model,
     load_link_meshes,
     measured_reach,
@@ -64,6 +65,13 @@ class PackSpec:
             of the fitted ones; they must enclose the mesh.
         max_capsules: most capsules fitted to one link (`fit_capsules`).
         check_samples: random configurations for the recorded capsule-vs-FCL check; 0: none.
+        allowed_pairs: given allowed pairs (pair -> reason, written as its comment), used instead
+            of the sampled ones (an SRDF's matrix); the sampling still runs for the touch rates.
+        allowed_source: what the given pairs come from, for the comment above them.
+        home_on_meshes: keep `home` when the meshes are free there (FCL: checked pairs and the
+            floor), even where the capsules touch; else `home` must be free for the capsules.
+        home_label: where `home` comes from (e.g. an SRDF group state), for the comment above
+            `home_rad`; "" writes none.
     """
 
     id: str
@@ -86,6 +94,10 @@ class PackSpec:
     capsules: dict[str, tuple[Capsule, ...]] | None = None
     max_capsules: int = DEFAULT_MAX_CAPSULES
     check_samples: int = 0
+    allowed_pairs: dict[tuple[str, str], str] | None = None
+    allowed_source: str = ""
+    home_on_meshes: bool = False
+    home_label: str = ""
 
 
 CHECK_SEED = 0
@@ -110,8 +122,14 @@ def _strs(values) -> str:
 
 
 def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
-               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None) -> str:
-    """The robot.toml text for a measured pack (`check`: the FCL agreement to record)."""
+               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None,
+               home_given: bool = True) -> str:
+    """The robot.toml text for a measured pack (`check`: the FCL agreement to record;
+    `home_given`: whether `home` is the spec's home, for the `home_label` comment)."""
+    home_comment = []
+    if spec.home_label:
+        home_comment = [f"# home_rad: {spec.home_label}" if home_given else
+                        f"# home_rad: not {spec.home_label} (it collides there); the first free home candidate"]
     lines = [f"# {line}" for line in spec.notes]
     lines += [
         f"format_version = {FORMAT_VERSION}",
@@ -131,6 +149,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"lower_rad = {_list(spec.lower)}",
         f"upper_rad = {_list(spec.upper)}",
         f"velocity_rad_s = {_list(spec.velocity)}",
+        *home_comment,
         f"home_rad = {_list(home)}",
         "",
         "[datasheet]",
@@ -141,6 +160,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"reach_measured_m = {_num(reach_measured)}",
         "",
         "[collision]",
+        f"# allowed pairs: {spec.allowed_source}" if spec.allowed_pairs is not None else
         f"# allowed pairs sampled over {spec.acm_samples} random configurations (FCL on the meshes, "
         "and the capsules)",
         "allowed_pairs = [",
@@ -174,11 +194,16 @@ class MeasuredPack:
         pack: the validated pack as loaded from the staging folder.
         allowed: the allowed-collision pairs with their reasons and sampled touch rates.
         check: the capsule model's agreement with FCL (None when `spec.check_samples` is 0).
+        sampled: the pairs the sampling allows (the same as `allowed` unless the spec gives them).
+        home_source: "given" (the spec's home, free on the meshes or the capsules) or "searched"
+            (the first free candidate of `choose_home`).
     """
 
     pack: RobotPack
     allowed: AllowedPairs
     check: FclCheck | None
+    sampled: AllowedPairs | None = None
+    home_source: str = "searched"
 
 
 def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
@@ -207,13 +232,22 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     draft = _draft(staging, spec, capsules, home_guess, reach)
     frames = model.frames
     every_pair = CollisionModel.from_pack(draft, frames, tool=ToolGeometry.none())
-    allowed = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
-    checked = CollisionModel.from_pack(replace(draft, allowed_pairs=allowed.pairs), frames, tool=ToolGeometry.none())
+    sampled = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
+    allowed = sampled
+    if spec.allowed_pairs is not None:
+        allowed = AllowedPairs(dict(spec.allowed_pairs), sampled.mesh_fraction, sampled.capsule_fraction)
+    checked_pack = replace(draft, allowed_pairs=allowed.pairs)
+    checked = CollisionModel.from_pack(checked_pack, frames, tool=ToolGeometry.none())
+    home = None
+    if spec.home is not None and spec.home_on_meshes and _mesh_free(model, checked_pack, checked, home_guess):
+        home = home_guess
     try:
-        home = choose_home(model, checked, candidates=[home_guess])
+        if home is None:
+            home = choose_home(model, checked, candidates=[home_guess])
     except ValueError as exc:
         raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
-    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
+    given = spec.home is not None and bool(np.array_equal(home, home_guess))
+    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, home_given=given))
     pack = load_pack(staging)
     check = None
     if spec.check_samples > 0:
@@ -221,9 +255,17 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
         check = FclCheck(spec.check_samples, CHECK_SEED, **{
             name: CheckCounts(fcl=s.fcl_positive, capsules=s.torch_positive, missed=s.missed,
                               false_alarms=s.false_alarms) for name, s in stats.items()})
-        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check))
+        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check, home_given=given))
         pack = load_pack(staging)
-    return MeasuredPack(pack, allowed, check)
+    return MeasuredPack(pack, allowed, check, sampled, "given" if given else "searched")
+
+
+def _mesh_free(model, pack: RobotPack, checked: CollisionModel, q: np.ndarray) -> bool:
+    """True when FCL on the meshes finds no checked pair touching and no floor violation at q."""
+    from tscli.collision.fcl_reference import FclReference
+
+    result = FclReference(pack, checked).check(link_poses(model, checked.link_names, q[None]).numpy())
+    return not (bool(result.self_collision[0]) or bool(result.floor_violation[0]))
 
 
 def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], home: np.ndarray,

@@ -2,7 +2,8 @@
 
     report = import_robot(ImportOptions(urdf=Path("ur5e.urdf")))
 
-Parse and clean the URDF (`tscli.kinematics.urdf`), pick the chain (`chain`), read each chain
+Parse and clean the URDF (`tscli.kinematics.urdf`) and the SRDF if one is given (`srdf`: its
+planning group's chain, home state and disabled pairs), pick the chain (`chain`), read each chain
 link's collision geometry and bake off-chain links into it (`pack_urdf`, `meshes`), simplify it
 to one enclosing mesh of convex pieces per link (`simplify`), write the pack's URDF and meshes
 into a staging folder, let `pack_builder.measure_pack` fit the capsules, sample the allowed pairs,
@@ -28,6 +29,7 @@ from tscli.robots.importer.chain import ChainChoice, choose_chain
 from tscli.robots.importer.meshes import find_package
 from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
 from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
+from tscli.robots.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
 from tscli.robots.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
@@ -57,6 +59,11 @@ class ImportOptions:
         robot_paths: extra pack folders searched when checking that the id is new.
         max_capsules: most capsules fitted to one link.
         check_samples: random configurations for the capsule-vs-FCL check recorded in the pack.
+        srdf: MoveIt's SRDF of the robot: its planning group's chain gives the default base and
+            tip links, its first group state of that group the home, its disabled pairs the
+            allowed pairs (instead of sampling them).
+        group: the SRDF's planning group; None: the only group with a chain.
+        home_state: the group state used as home; None: the group's first.
     """
 
     urdf: Path
@@ -72,6 +79,9 @@ class ImportOptions:
     robot_paths: tuple[Path, ...] = ()
     max_capsules: int = DEFAULT_MAX_CAPSULES
     check_samples: int = DEFAULT_CHECK_SAMPLES
+    srdf: Path | None = None
+    group: str | None = None
+    home_state: str | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +96,10 @@ class ImportReport:
         notes: the lines written at the top of robot.toml (decisions a user should know).
         allowed: the allowed-collision pairs with their reasons and sampled touch rates.
         check: the capsule model's agreement with FCL on the meshes (None with check_samples 0).
+        sampled: the pairs the sampling allows (differs from `allowed` when an SRDF gives them).
+        srdf_pairs: the SRDF's disabled pairs mapped onto the pack's links (None without SRDF).
+        home_source: "given" when home_rad is the SRDF's group state, else "searched".
+        home_state: the SRDF group state offered as home ("" when none).
     """
 
     pack: RobotPack
@@ -95,6 +109,10 @@ class ImportReport:
     notes: tuple[str, ...] = ()
     allowed: AllowedPairs | None = None
     check: FclCheck | None = None
+    sampled: AllowedPairs | None = None
+    srdf_pairs: MappedPairs | None = None
+    home_source: str = "searched"
+    home_state: str = ""
 
 
 def default_id(model: UrdfModel) -> str:
@@ -158,7 +176,16 @@ def import_robot(options: ImportOptions) -> ImportReport:
     """Import the URDF as a pack; PackError (one line) on bad input, nothing left half-written."""
     find_package.cache_clear()  # package folders may have changed since the last import
     model = parse_urdf(options.urdf)
-    chain = choose_chain(model, options.base_link, options.tip_link)
+    for option, value in (("--group", options.group), ("--home-state", options.home_state)):
+        if value is not None and options.srdf is None:
+            raise PackError(f"{option} {value!r}: needs --srdf FILE (the SRDF that defines it)")
+    srdf = parse_srdf(options.srdf, model) if options.srdf is not None else None
+    group = srdf.planning_group(options.group) if srdf is not None else None
+    base_link, tip_link = options.base_link, options.tip_link
+    if group is not None:
+        base_link = base_link or group.chain[0]
+        tip_link = tip_link or group.chain[1]
+    chain = choose_chain(model, base_link, tip_link)
     _check_names(model, chain)
     robot_id = options.robot_id or default_id(model)
     if not ID_PATTERN.match(robot_id):
@@ -177,16 +204,27 @@ def import_robot(options: ImportOptions) -> ImportReport:
     notes = [f"imported by taskspace add-robot from {model.path} (sha256 "
              f"{hashlib.sha256(model.path.read_bytes()).hexdigest()[:16]})",
              f"chain {chain.base} -> {chain.tip}, {len(chain.movable)} movable joints"
-             + (" (chosen automatically: unique longest movable chain)" if chain.auto else "")]
+             + (" (chosen automatically: unique longest movable chain)" if chain.auto else "")
+             + (f" (SRDF group {group.name!r})" if group is not None else "")]
     if chain.gripper_joints:
         notes.append(f"chain stopped before the gripper joints {', '.join(chain.gripper_joints)} (prismatic, or named "
                      f"finger/gripper/jaw), baked in at rest; to include them pass --tip-link "
                      f"{' or '.join(chain.gripper_tips)}")
     lower, upper, velocity = _limits(model, chain, notes)
+    joint_names = tuple(j.name for j in chain.movable)
+    home, home_label = None, ""
+    state = srdf.state(group.name, options.home_state) if srdf is not None and group is not None else None
+    if state is not None:
+        home = home_from_state(srdf, state, joint_names, lower, upper)
+        home_label = f"the SRDF's group_state {state.name!r} of group {state.group!r}"
     geometry = collect_geometry(model, chain)
     with_parts = [link for link in chain.links if geometry[link].parts]
     if not with_parts:
         raise PackError(f"{model.path}: no link on the chain {chain.base} -> {chain.tip} has <collision> geometry")
+    srdf_pairs = None
+    if srdf is not None:
+        srdf_pairs = pack_allowed_pairs(srdf, _members(model, geometry, with_parts))
+        notes += _srdf_notes(model, srdf, srdf_pairs)
     mesh_paths = mesh_file_names(with_parts)
     meshes, faces = {}, {}
     for link in with_parts:
@@ -201,9 +239,13 @@ def import_robot(options: ImportOptions) -> ImportReport:
         id=robot_id, vendor=_clean(options.vendor or "unknown"),
         model=_clean(options.model or model.name or model.path.stem),
         base_link=chain.base, flange_link=chain.flange, tool_link=chain.tip,
-        joint_names=tuple(j.name for j in chain.movable), lower=lower, upper=upper, velocity=velocity,
+        joint_names=joint_names, lower=lower, upper=upper, velocity=velocity,
         mesh_paths=mesh_paths, acm_samples=options.acm_samples, max_capsules=options.max_capsules,
-        check_samples=options.check_samples,
+        check_samples=options.check_samples, home=home, home_on_meshes=home is not None, home_label=home_label,
+        allowed_pairs=srdf_pairs.allowed if srdf_pairs is not None else None,
+        allowed_source=(f"the SRDF's disable_collisions ({srdf.path.name}) on the pack's links, instead of "
+                        f"sampled pairs; a pair of links carrying merged fixed links is allowed when the SRDF "
+                        f"disables every pair of their parts" if srdf is not None else ""),
         notes=tuple(_clean(n) for n in notes + ["data sheet: payload and repeatability unknown (0); "
                                                 "reach_m is the measured reach"]),
     )
@@ -220,7 +262,30 @@ def import_robot(options: ImportOptions) -> ImportReport:
             shutil.rmtree(staging, ignore_errors=True)
     pack = load_pack(destination, source=f"folder {destination}")
     return ImportReport(pack=pack, destination=destination, chain=chain, faces=faces, notes=spec.notes,
-                        allowed=measured.allowed, check=measured.check)
+                        allowed=measured.allowed, check=measured.check, sampled=measured.sampled,
+                        srdf_pairs=srdf_pairs, home_source=measured.home_source,
+                        home_state=state.name if state is not None else "")
+
+
+def _members(model: UrdfModel, geometry, links: list[str]) -> dict[str, tuple[str, ...]]:
+    """Pack link -> the URDF links whose collision geometry it carries (its own and the baked ones)."""
+    out = {}
+    for link in links:
+        names = [link] + geometry[link].rigid + geometry[link].moving
+        out[link] = tuple(name for name in names if model.links[name].collision_meshes)
+    return out
+
+
+def _srdf_notes(model: UrdfModel, srdf: Srdf, pairs: MappedPairs) -> list[str]:
+    notes = [f"SRDF {srdf.path} (sha256 {hashlib.sha256(srdf.path.read_bytes()).hexdigest()[:16]}): "
+             f"{len(srdf.disabled)} disabled pairs, {len(pairs.allowed)} of them (or groups of them) on the "
+             f"pack's links"]
+    if srdf.robot_name and model.name and srdf.robot_name != model.name:
+        notes.append(f"the SRDF is for robot {srdf.robot_name!r}, the URDF is {model.name!r}")
+    if pairs.partial:
+        listed = ", ".join(f"{a}-{b} ({n} of {m} part pairs)" for (a, b), (n, m) in sorted(pairs.partial.items()))
+        notes.append(f"checked although the SRDF disables some of their merged parts' pairs: {listed}")
+    return notes
 
 
 def _geometry_notes(model: UrdfModel, chain: ChainChoice, geometry, max_faces: int) -> list[str]:
