@@ -253,3 +253,44 @@ def test_broken_fcl_check(pack_copy, old, new, field, problem):
         fh.write(FCL_CHECK.replace(old, new, 1))
     message = _error(pack_copy)
     assert f"field '{field}" in message and problem in message, message
+
+
+# ---- the URDF's root (robot.root_link, root_to_base_*) ------------------------------------------
+
+
+def test_root_defaults_to_the_base(packs):
+    for pack in packs.values():  # no pack in the repository records a root: the base is the root
+        assert pack.root_frame == pack.base_link
+        np.testing.assert_array_equal(pack.root_to_base(), np.eye(4))
+
+
+def _root_fields(folder: Path, lines: str) -> None:
+    _edit(folder, r'^tool_link = "tool0"$', 'tool_link = "tool0"\n' + lines)
+
+
+def test_root_fields_load_and_map_poses(pack_copy):
+    _root_fields(pack_copy, 'root_link = "pedestal"\nroot_to_base_xyz_m = [0.1, 0.0, 0.9]\n'
+                            "root_to_base_quat_xyzw = [0.0, 0.0, 0.707106781, 0.707106781]")
+    pack = load_pack(pack_copy)
+    assert pack.root_frame == "pedestal"
+    assert math.isclose(sum(q * q for q in pack.root_to_base_quat_xyzw), 1.0, abs_tol=1e-15)  # normalised
+    point = np.eye(4)
+    point[:3, 3] = (0.1, 1.0, 0.9)  # 1 m along the root's y = 1 m along the base's x
+    np.testing.assert_allclose(pack.to_base_frame(point)[:3, 3], (1.0, 0.0, 0.0), atol=1e-8)
+
+
+@pytest.mark.parametrize("lines, field, problem", [
+    ('root_link = "pedestal"\nroot_to_base_quat_xyzw = [0.0, 0.0, 0.0, 2.0]', "robot.root_to_base_quat_xyzw",
+     "norm 2"),
+    ('root_link = "pedestal"\nroot_to_base_xyz_m = [0.0, 0.9]', "robot.root_to_base_xyz_m", "expected 3 numbers"),
+    ('root_link = "pedestal"\nroot_to_base_xyz_m = [0.0, 0.0, "up"]', "robot.root_to_base_xyz_m", "finite numbers"),
+    ("root_to_base_xyz_m = [0.0, 0.0, 0.9]", "robot.root_to_base_xyz_m", "must be the identity"),
+    ('root_link = "link_3"', "robot.root_link", "'link_3' is a link of robot.urdf"),
+    ('root_link = ""', "robot.root_link", "non-empty"),
+    ("root_link = 3", "robot.root_link", "expected str"),
+])
+def test_broken_root_fields(pack_copy, lines, field, problem):
+    _root_fields(pack_copy, lines)
+    message = _error(pack_copy)
+    assert str(pack_copy / PACK_FILE) in message
+    assert f"field '{field}'" in message and problem in message, message

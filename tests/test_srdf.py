@@ -199,20 +199,103 @@ def test_parse_srdf_raises_pack_error(tmp_path):
 MBM_ALLOWED = {("base_link", "shoulder_link"), ("shoulder_link", "upper_arm_link"), ("forearm_link", "upper_arm_link"),
                ("forearm_link", "wrist_1_link"), ("wrist_1_link", "wrist_2_link"), ("wrist_1_link", "wrist_3_link"),
                ("wrist_2_link", "wrist_3_link"), ("ee_link", "wrist_3_link")}
+needs_mbm = pytest.mark.skipif(not (MBM_UR5 / "ur5.srdf").is_file(),
+                               reason="../shared/mbm/ur5 (MotionBenchMaker UR5) absent")
 
 
-@pytest.mark.skipif(not (MBM_UR5 / "ur5.srdf").is_file(), reason="../shared/mbm/ur5 (MotionBenchMaker UR5) absent")
-def test_mbm_ur5_imports_with_its_srdf(tmp_path, capsys, monkeypatch):
-    code, out, err = add(capsys, monkeypatch, MBM_UR5 / "ur5.urdf", "--srdf", MBM_UR5 / "ur5.srdf",
-                         "--out", tmp_path / "packs", "--id", "mbm_ur5", "--check-samples", "0",
-                         "--max-capsules", "1")  # capsule fitting is not under test here
-    assert code == 0, err
-    pack = load_pack(tmp_path / "packs" / "mbm_ur5")
+@pytest.fixture(scope="module")
+def mbm_import(tmp_path_factory):
+    """The MBM UR5 imported with its SRDF (one capsule per link: capsule fitting is not under test)."""
+    from tscli.robots.importer import ImportOptions, import_robot
+
+    out = tmp_path_factory.mktemp("mbm_packs")
+    return import_robot(ImportOptions(urdf=MBM_UR5 / "ur5.urdf", srdf=MBM_UR5 / "ur5.srdf", out_dir=out,
+                                      robot_id="mbm_ur5_test", acm_samples=300, check_samples=0, max_capsules=1,
+                                      robot_paths=(out,)))
+
+
+@pytest.fixture(scope="module")
+def mbm_problems(tmp_path_factory) -> Path:
+    """problems.tar.bz2 unpacked into a scratch folder (never into the repository)."""
+    import tarfile
+
+    out = tmp_path_factory.mktemp("mbm")
+    with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
+        tar.extractall(out, filter="data")
+    return out / "problems"
+
+
+@needs_mbm
+def test_mbm_ur5_imports_with_its_srdf(mbm_import):
+    pack = mbm_import.pack
     assert (pack.base_link, pack.tool_link, pack.dof) == ("base_link", "ee_link", 6)
     assert pack.home == pytest.approx([0.0, -1.57, 0.0, -1.57, 0.0, 0.0])  # group_state "home", joint order
+    assert mbm_import.home_source == "given" and mbm_import.home_state == "home"
     assert pack.allowed_pairs == frozenset(MBM_ALLOWED)
     # the pair the SRDF leaves checked (issue 29: its capsules overlap at the MBM start pose)
     assert ("base_link", "upper_arm_link") in pack.checked_pairs()
     # fts_robotside (merged into ee_link) against the wrists is not disabled by the SRDF
-    assert "ee_link-wrist_1_link (10 of 11 part pairs)" in " ".join(out.split())
+    assert any("ee_link-wrist_1_link (10 of 11 part pairs)" in note for note in mbm_import.notes)
     assert math.isclose(pack.lower[0], -math.pi, abs_tol=1e-6)
+
+
+@needs_mbm
+def test_mbm_ur5_keeps_the_urdf_root(mbm_import, mbm_problems):
+    """The base stands 0.9144 m above offset_link, turned 1.57 rad about z; FK from the root of
+    request start joints matches pytorch-kinematics on the original URDF."""
+    import numpy as np
+    import pytorch_kinematics as pk
+    import torch
+    import yaml
+
+    from tscli.kinematics.kinematics import Kinematics
+    from tscli.kinematics.rotations_np import rpy_matrix
+
+    pack = mbm_import.pack
+    assert pack.root_frame == "offset_link"
+    expected = np.eye(4)
+    expected[:3, :3], expected[:3, 3] = rpy_matrix(0, 0, 1.57), (0, 0, 0.9144)
+    np.testing.assert_allclose(pack.root_to_base(), expected, atol=1e-9)
+    np.testing.assert_allclose(pack.base_from_root() @ pack.root_to_base(), np.eye(4), atol=1e-12)
+    starts = []
+    for scenario in ("box_ur5", "cage_ur5", "bookshelf_tall_ur5", "table_pick_ur5"):
+        for index in (1, 7):
+            doc = yaml.safe_load((mbm_problems / scenario / f"request{index:04d}.yaml").read_text())
+            state = dict(zip(doc["start_state"]["joint_state"]["name"], doc["start_state"]["joint_state"]["position"]))
+            goal = {c["joint_name"]: c["position"] for c in doc["goal_constraints"][0]["joint_constraints"]}
+            starts += [[state[name] for name in pack.joint_names], [goal[name] for name in pack.joint_names]]
+    q = torch.tensor(starts, dtype=torch.float64)
+    in_base = Kinematics.from_pack(pack, dtype=torch.float64).fk(q).numpy()
+    reference = pk.build_serial_chain_from_urdf((MBM_UR5 / "ur5.urdf").read_text(), "ee_link", "offset_link")
+    in_root = reference.to(dtype=torch.float64).forward_kinematics(q).get_matrix().numpy()
+    assert np.abs(in_root - in_base).max() > 0.5  # the root frame is not the base frame
+    # pytorch-kinematics reads each joint's rpy as float32 (1e-7 rad), whatever the chain's dtype
+    np.testing.assert_allclose(pack.root_to_base() @ in_base, in_root, atol=1e-6)
+    # poses given in the root frame, mapped into the base frame, are where the base-frame FK puts them
+    np.testing.assert_allclose(pack.to_base_frame(in_root), in_base, atol=1e-6)
+
+
+def test_small_arm_records_its_world_root_and_scene_entries_move_to_the_base(tmp_path, capsys, monkeypatch):
+    import numpy as np
+
+    from tscli.kinematics.rotations_np import quat_to_matrix
+    from tscli.simulate.process import ObstacleEntry, entries_in_frame
+
+    urdf, path = write_robot(tmp_path)
+    code, _, err = add(capsys, monkeypatch, urdf, "--srdf", path, "--out", tmp_path / "packs")
+    assert code == 0, err
+    pack = load_pack(tmp_path / "packs" / "test_arm")
+    assert pack.root_frame == "world"  # write_arm roots the arm at world, fixed to base_link at the origin
+    np.testing.assert_allclose(pack.root_to_base(), np.eye(4))
+    text = (pack.root / "robot.toml").read_text()
+    assert 'root_link = "world"' in text and "fixed joints world_joint" in text
+    # a scene in a root frame with the base 1 m up, turned 90 deg about z
+    moved = type(pack)(**{**vars(pack), "root_link": "pedestal", "root_to_base_xyz_m": (0.0, 0.0, 1.0),
+                          "root_to_base_quat_xyzw": (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))})
+    box = ObstacleEntry(name="b", shape="box", position_m=(1.0, 0.0, 1.5), quat_xyzw=(0.0, 0.0, 0.0, 1.0),
+                        size_m=(0.1, 0.2, 0.3))
+    (entry,) = entries_in_frame([box], moved.base_from_root())
+    np.testing.assert_allclose(entry.position_m, (0.0, -1.0, 0.5), atol=1e-12)
+    np.testing.assert_allclose(quat_to_matrix(entry.quat_xyzw), quat_to_matrix((0, 0, -math.sqrt(0.5), math.sqrt(0.5))),
+                               atol=1e-12)
+    assert entry.size_m == box.size_m and entry.name == "b"

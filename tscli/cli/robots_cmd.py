@@ -62,6 +62,10 @@ def show_robot(
     console.print(f"[bold]{pack.model}[/] ({pack.id}, {pack.vendor}) — {pack.dof} DOF, from {pack.source}")
     console.print(f"URDF: {pack.urdf}")
     console.print(f"frames: base {pack.base_link}, flange {pack.flange_link}, tool {pack.tool_link}")
+    if pack.root_frame != pack.base_link:
+        xyz = ", ".join(f"{v:.4f}" for v in pack.root_to_base_xyz_m)
+        quat = ", ".join(f"{v:.4f}" for v in pack.root_to_base_quat_xyzw)
+        console.print(f"URDF root: {pack.root_frame}; base at [{xyz}] m, quat xyzw [{quat}] in it", highlight=False)
     joints = Table(title="Joints")
     for col in ("joint", "lower (deg)", "upper (deg)", "velocity (deg/s)", "home (deg)"):
         joints.add_column(col)

@@ -33,8 +33,9 @@ def pack_summary(pack: RobotPack) -> dict[str, Any]:
 
 
 def pack_details(pack: RobotPack) -> dict[str, Any]:
-    """Summary plus collision model, allowed pairs and the recorded capsule-vs-FCL check
-    (`taskspace robots show ID --json`; `fcl_check` is null when the pack has none)."""
+    """Summary plus collision model, the URDF root's frame, allowed pairs and the recorded
+    capsule-vs-FCL check (`taskspace robots show ID --json`; `fcl_check` is null when the pack
+    has none)."""
     out = pack_summary(pack)
     out["collision"] = [
         {
@@ -44,6 +45,9 @@ def pack_details(pack: RobotPack) -> dict[str, Any]:
         }
         for link in pack.links
     ]
+    out["root_link"] = pack.root_frame
+    out["root_to_base_xyz_m"] = list(pack.root_to_base_xyz_m)
+    out["root_to_base_quat_xyzw"] = list(pack.root_to_base_quat_xyzw)
     out["allowed_pairs"] = sorted(list(p) for p in pack.allowed_pairs)
     out["checked_pairs"] = [list(p) for p in pack.checked_pairs()]
     check = pack.fcl_check

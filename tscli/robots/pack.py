@@ -13,12 +13,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tscli.errors import PackError
+from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.kinematics.urdf import parse_urdf
 
 PACK_FILE = "robot.toml"
 FORMAT_VERSION = 1
 MOVABLE_JOINT_TYPES = ("revolute", "continuous", "prismatic")
+UNIT_QUAT_TOLERANCE = 1e-6
+"""Largest | |q| - 1 | of `robot.root_to_base_quat_xyzw` accepted (it is normalised on loading)."""
 
 
 @dataclass(frozen=True)
@@ -118,6 +123,10 @@ class RobotPack:
         source: where the pack was found (entry point or folder); set by the registry.
         fcl_check: the capsule model's agreement with FCL on the meshes, as recorded when the
             pack was written (`[collision.fcl_check]`); None when not recorded.
+        root_link: the root link of the URDF the pack was made from ("" or base_link: the base
+            is the root). Scenes and poses given in the URDF's frame are in this link's frame.
+        root_to_base_xyz_m, root_to_base_quat_xyzw: the base link's pose in the root link
+            (fixed; the identity when the base is the root); the quaternion is unit.
     """
 
     id: str
@@ -139,6 +148,33 @@ class RobotPack:
     allowed_pairs: frozenset[tuple[str, str]] = field(default_factory=frozenset)
     source: str = ""
     fcl_check: FclCheck | None = None
+    root_link: str = ""
+    root_to_base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    root_to_base_quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+    @property
+    def root_frame(self) -> str:
+        """The URDF's root link (the base link when the pack records none)."""
+        return self.root_link or self.base_link
+
+    def root_to_base(self) -> np.ndarray:
+        """(4, 4) float64 pose of the base link in the root link (maps base coordinates to root ones)."""
+        out = np.eye(4)
+        out[:3, :3] = quat_to_matrix(self.root_to_base_quat_xyzw)
+        out[:3, 3] = self.root_to_base_xyz_m
+        return out
+
+    def base_from_root(self) -> np.ndarray:
+        """(4, 4) float64 inverse of `root_to_base`: maps root coordinates to base coordinates."""
+        t = self.root_to_base()
+        out = np.eye(4)
+        out[:3, :3] = t[:3, :3].T
+        out[:3, 3] = -t[:3, :3].T @ t[:3, 3]
+        return out
+
+    def to_base_frame(self, poses) -> np.ndarray:
+        """Poses (..., 4, 4) given in the root frame, expressed in the base frame (float64)."""
+        return self.base_from_root() @ np.asarray(poses, dtype=np.float64)
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -252,6 +288,32 @@ def _fcl_check(r: _Reader) -> FclCheck | None:
     return FclCheck(samples=samples, seed=seed, **counts)
 
 
+def _root(r: _Reader, base_link: str, urdf_links: set[str], urdf_name: str):
+    """The optional `robot.root_link` and `robot.root_to_base_*` fields (identity by default)."""
+    root_link = r.get("robot.root_link", str, base_link)
+    if not root_link:
+        raise r.fail("robot.root_link", "must be a non-empty link name (or leave it out: the base is the root)")
+    if root_link != base_link and root_link in urdf_links:
+        raise r.fail("robot.root_link", f"{root_link!r} is a link of {urdf_name}, which is rooted at base_link "
+                                        f"{base_link!r}; the root is the link above the base in the original URDF")
+    has_xyz = r.get("robot.root_to_base_xyz_m", list, None) is not None
+    has_quat = r.get("robot.root_to_base_quat_xyzw", list, None) is not None
+    xyz = r.floats("robot.root_to_base_xyz_m", 3) if has_xyz else (0.0, 0.0, 0.0)
+    quat = r.floats("robot.root_to_base_quat_xyzw", 4) if has_quat else (0.0, 0.0, 0.0, 1.0)
+    norm = math.sqrt(sum(q * q for q in quat))
+    if abs(norm - 1.0) > UNIT_QUAT_TOLERANCE:
+        raise r.fail("robot.root_to_base_quat_xyzw", f"{list(quat)} has norm {norm:.9g}; write a unit quaternion "
+                                                     f"x y z w, e.g. [0.0, 0.0, 0.0, 1.0]")
+    quat = tuple(q / norm for q in quat)
+    if root_link == base_link:
+        identity = all(abs(v) <= 1e-9 for v in xyz) and all(abs(a - b) <= 1e-9 for a, b in zip(quat, (0, 0, 0, 1)))
+        if not identity and (has_xyz or has_quat):
+            raise r.fail("robot.root_to_base_xyz_m" if has_xyz else "robot.root_to_base_quat_xyzw",
+                         f"root_link is the base link {base_link!r}, so root_to_base must be the identity; set "
+                         f"robot.root_link to the URDF's root link")
+    return root_link, xyz, quat
+
+
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:
     """Read and validate a pack folder; raise PackError naming file and field on any problem."""
     root = Path(folder).resolve()
@@ -279,6 +341,8 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         if name not in urdf_links:
             raise r.fail(f"robot.{key}", f"link {name!r} is not in {urdf.name}")
         frames[key] = name
+
+    root_link, root_xyz, root_quat = _root(r, frames["base_link"], urdf_links, urdf.name)
 
     names = r.strings("joints.names", dof)
     for name in names:
@@ -368,4 +432,7 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         allowed_pairs=frozenset(allowed),
         source=source,
         fcl_check=_fcl_check(r),
+        root_link=root_link,
+        root_to_base_xyz_m=root_xyz,
+        root_to_base_quat_xyzw=root_quat,
     )

@@ -15,11 +15,16 @@ Rules (documented in docs/robot-packs.md, "Importing a URDF"):
 - the chain may contain fixed, revolute, continuous and prismatic joints; floating, planar and
   mimic joints on it are refused.
 - flange: a link named `flange` on the chain, else the tip.
+
+`root_pose` gives the base's fixed pose in the URDF's root link (the pack keeps it, so a scene
+in the URDF's frame places the robot right).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from tscli.errors import PackError
 from tscli.kinematics.urdf import MOVABLE_TYPES, UrdfJoint, UrdfModel
@@ -177,3 +182,34 @@ def choose_chain(model: UrdfModel, base_link: str | None = None, tip_link: str |
     flange = "flange" if "flange" in links else tip
     return ChainChoice(base=base, tip=tip, flange=flange, joints=tuple(joints), movable=movable,
                        links=links, auto=tip_link is None, gripper_joints=left_out, gripper_tips=full_tips)
+
+
+@dataclass(frozen=True)
+class RootPose:
+    """Where the base link stands in the URDF's tree.
+
+    Attributes:
+        link: the root link, or the topmost link reached from the base through fixed joints
+            when a movable (or floating) joint lies above the base.
+        pose: (4, 4) float64 pose of the base in `link` (the product of the fixed joints' origins).
+        joints: the fixed joints between them, root first.
+        stopped_at: the movable joint above `link`, or None when `link` is the URDF's root.
+    """
+
+    link: str
+    pose: np.ndarray
+    joints: tuple[str, ...]
+    stopped_at: str | None = None
+
+
+def root_pose(model: UrdfModel, base: str) -> RootPose:
+    """The base link's pose in the root link, going up through fixed joints (see RootPose)."""
+    link, pose, joints = base, np.eye(4), []
+    while link in model.parent_joint:
+        joint = model.parent_joint[link]
+        if joint.movable:
+            return RootPose(link, pose, tuple(reversed(joints)), joint.name)
+        pose = joint.origin @ pose
+        joints.append(joint.name)
+        link = joint.parent
+    return RootPose(link, pose, tuple(reversed(joints)))

@@ -72,6 +72,10 @@ class PackSpec:
             floor), even where the capsules touch; else `home` must be free for the capsules.
         home_label: where `home` comes from (e.g. an SRDF group state), for the comment above
             `home_rad`; "" writes none.
+        root_link, root_to_base_xyz_m, root_to_base_quat_xyzw: the source URDF's root link and
+            the base's fixed pose in it (`robot.root_link`, ...); "" writes none (the base is
+            the root).
+        root_note: comment written above them (how the pose was found).
     """
 
     id: str
@@ -98,6 +102,10 @@ class PackSpec:
     allowed_source: str = ""
     home_on_meshes: bool = False
     home_label: str = ""
+    root_link: str = ""
+    root_to_base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    root_to_base_quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    root_note: str = ""
 
 
 CHECK_SEED = 0
@@ -143,6 +151,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"base_link = {_str(spec.base_link)}",
         f"flange_link = {_str(spec.flange_link)}",
         f"tool_link = {_str(spec.tool_link)}",
+        *_root_lines(spec),
         "",
         "[joints]",
         f"names = {_strs(spec.joint_names)}",
@@ -184,6 +193,15 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
             lines.append(f"  {{ p0 = {_list(cap.p0)}, p1 = {_list(cap.p1)}, radius = {_num(cap.radius)} }},")
         lines.append("]")
     return "\n".join(lines) + "\n"
+
+
+def _root_lines(spec: PackSpec) -> list[str]:
+    if not spec.root_link:
+        return []
+    note = [f"# {spec.root_note}"] if spec.root_note else []
+    return note + [f"root_link = {_str(spec.root_link)}",
+                   f"root_to_base_xyz_m = {_list(spec.root_to_base_xyz_m)}",
+                   f"root_to_base_quat_xyzw = {_list(spec.root_to_base_quat_xyzw)}"]
 
 
 @dataclass(frozen=True)
@@ -279,6 +297,8 @@ def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], ho
         datasheet=Datasheet(spec.reach_m or reach, spec.payload_kg, spec.repeatability_mm, reach),
         links=tuple(LinkCollision(link, (staging / spec.mesh_paths[link]).resolve(), tuple(caps))
                     for link, caps in capsules.items()),
+        root_link=spec.root_link, root_to_base_xyz_m=spec.root_to_base_xyz_m,
+        root_to_base_quat_xyzw=spec.root_to_base_quat_xyzw,
     )
 
 

@@ -25,7 +25,8 @@ from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
 from tscli.kinematics.urdf import UrdfModel, parse_urdf
 from tscli.robots.importer.analysis import AllowedPairs
-from tscli.robots.importer.chain import ChainChoice, choose_chain
+from tscli.kinematics.rotations_np import matrix_to_quat
+from tscli.robots.importer.chain import ChainChoice, choose_chain, root_pose
 from tscli.robots.importer.meshes import find_package
 from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
 from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
@@ -235,6 +236,13 @@ def import_robot(options: ImportOptions) -> ImportReport:
         notes.append(f"stripped from the URDF: {', '.join(model.stripped)}")
 
     urdf_text = pack_urdf(model, chain, mesh_paths, {j.name: v for j, v in zip(chain.movable, velocity)})
+    root = root_pose(model, chain.base)
+    if root.stopped_at is not None:
+        notes.append(f"movable joint {root.stopped_at!r} above the base: root_link is {root.link!r}, the topmost "
+                     f"link fixed to the base, not the URDF's root {model.root_link!r}")
+    root_note = (f"the base's pose in the URDF's root link {root.link!r} (fixed joints "
+                 f"{', '.join(root.joints)})" if root.joints else
+                 f"the base link is the URDF's root" if root.stopped_at is None else "")
     spec = PackSpec(
         id=robot_id, vendor=_clean(options.vendor or "unknown"),
         model=_clean(options.model or model.name or model.path.stem),
@@ -243,6 +251,8 @@ def import_robot(options: ImportOptions) -> ImportReport:
         mesh_paths=mesh_paths, acm_samples=options.acm_samples, max_capsules=options.max_capsules,
         check_samples=options.check_samples, home=home, home_on_meshes=home is not None, home_label=home_label,
         allowed_pairs=srdf_pairs.allowed if srdf_pairs is not None else None,
+        root_link=root.link, root_to_base_xyz_m=tuple(float(v) for v in root.pose[:3, 3]),
+        root_to_base_quat_xyzw=matrix_to_quat(root.pose[:3, :3]), root_note=root_note,
         allowed_source=(f"the SRDF's disable_collisions ({srdf.path.name}) on the pack's links, instead of "
                         f"sampled pairs; a pair of links carrying merged fixed links is allowed when the SRDF "
                         f"disables every pair of their parts" if srdf is not None else ""),
