@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 
 import pytest
+import torch
 
 from test_add_robot import ARM6, add, assert_one_line_error, isolated_home, leftovers, write_arm  # noqa: F401
 from tscli.errors import PackError
@@ -125,7 +126,8 @@ def test_import_takes_chain_home_and_pairs_from_the_srdf(tmp_path, capsys, monke
     assert "# home_rad: the SRDF's group_state 'ready' of group 'arm'" in text
     assert "link4-tool0 (1 of 2 part pairs)" in " ".join(text.split())
     assert "home: the SRDF's group_state 'ready' (free on the meshes)" in out
-    assert "allowed pairs from the SRDF (instead of sampled): 8" in out
+    assert "allowed pairs from the SRDF (instead of sampled): 8" in " ".join(out.split())
+    assert "that the SRDF leaves checked (" in " ".join(out.split())
 
 
 def test_home_state_and_links_on_the_command_line(tmp_path, capsys, monkeypatch):
@@ -275,11 +277,11 @@ def test_mbm_ur5_keeps_the_urdf_root(mbm_import, mbm_problems):
     np.testing.assert_allclose(pack.to_base_frame(in_root), in_base, atol=1e-6)
 
 
-def test_small_arm_records_its_world_root_and_scene_entries_move_to_the_base(tmp_path, capsys, monkeypatch):
+def test_small_arm_records_its_world_root_and_a_root_frame_scene_maps_to_the_base(tmp_path, capsys, monkeypatch):
     import numpy as np
 
-    from tscli.kinematics.rotations_np import quat_to_matrix
-    from tscli.simulate.process import ObstacleEntry, entries_in_frame
+    from tscli.simulate.cell import entry_primitives, obstacles_in_base
+    from tscli.simulate.process import ObstacleEntry
 
     urdf, path = write_robot(tmp_path)
     code, _, err = add(capsys, monkeypatch, urdf, "--srdf", path, "--out", tmp_path / "packs")
@@ -289,13 +291,12 @@ def test_small_arm_records_its_world_root_and_scene_entries_move_to_the_base(tmp
     np.testing.assert_allclose(pack.root_to_base(), np.eye(4))
     text = (pack.root / "robot.toml").read_text()
     assert 'root_link = "world"' in text and "fixed joints world_joint" in text
-    # a scene in a root frame with the base 1 m up, turned 90 deg about z
+    # a scene in a root frame with the base 1 m up, turned 90 deg about z: the cell helpers take
+    # root_to_base as the robot's placement
     moved = type(pack)(**{**vars(pack), "root_link": "pedestal", "root_to_base_xyz_m": (0.0, 0.0, 1.0),
                           "root_to_base_quat_xyzw": (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))})
-    box = ObstacleEntry(name="b", shape="box", position_m=(1.0, 0.0, 1.5), quat_xyzw=(0.0, 0.0, 0.0, 1.0),
-                        size_m=(0.1, 0.2, 0.3))
-    (entry,) = entries_in_frame([box], moved.base_from_root())
-    np.testing.assert_allclose(entry.position_m, (0.0, -1.0, 0.5), atol=1e-12)
-    np.testing.assert_allclose(quat_to_matrix(entry.quat_xyzw), quat_to_matrix((0, 0, -math.sqrt(0.5), math.sqrt(0.5))),
-                               atol=1e-12)
-    assert entry.size_m == box.size_m and entry.name == "b"
+    box = ObstacleEntry(name="b", shape="box", position_m=(1.0, 0.0, 1.5), size_m=(0.1, 0.2, 0.3))
+    obstacles = obstacles_in_base(entry_primitives(box), moved.root_to_base(), dtype=torch.float64)
+    np.testing.assert_allclose(obstacles.pose[0, 0, :3, 3].numpy(), (0.0, -1.0, 0.5), atol=1e-12)
+    np.testing.assert_allclose(obstacles.pose[0, 0].numpy(), moved.to_base_frame(np.array(
+        [[1, 0, 0, 1.0], [0, 1, 0, 0], [0, 0, 1, 1.5], [0, 0, 0, 1]])), atol=1e-12)

@@ -104,8 +104,9 @@ def _srdf_lines(report) -> None:
         extra = sorted(sampled.pairs - allowed.pairs)
         fewer = sorted(allowed.pairs - sampled.pairs)
         console.print(f"allowed pairs from the SRDF (instead of sampled): {len(allowed.pairs)}; sampling would allow "
-                      f"{len(sampled.pairs)} ({len(extra)} that the SRDF checks, {len(fewer)} it would check)",
-                      highlight=False)
+                      f"{len(sampled.pairs)}: {len(extra)} that the SRDF leaves checked"
+                      + (f" ({', '.join(f'{a}-{b}' for a, b in extra)})" if extra else "")
+                      + f", and it would check {len(fewer)} that the SRDF allows", highlight=False)
     checked = [pair for pair in (pair_key(a, b) for a, b in pack.checked_pairs())
                if allowed.capsule_fraction.get(pair, 0.0) >= 0.95]
     if checked:

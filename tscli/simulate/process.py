@@ -51,14 +51,13 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tscli.errors import TaskspaceError
-from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
 from tscli.recipe.problem import Problem
 from tscli.recipe.toml_text import toml_value
 
@@ -134,25 +133,6 @@ class ObstacleEntry:
     mesh_vertices: np.ndarray | None = field(default=None, compare=False, repr=False)
     mesh_faces: np.ndarray | None = field(default=None, compare=False, repr=False)
     source: str = ""
-
-
-def entries_in_frame(entries, transform) -> list[ObstacleEntry]:
-    """The obstacle entries with their poses premultiplied by `transform` (4, 4).
-
-    With `pack.base_from_root()` this turns a scene given in a URDF's root frame (a MoveIt
-    scene of the robot's URDF) into the robot's base frame. Sizes and mesh vertices (in the
-    obstacle frame) are unchanged.
-    """
-    t = np.asarray(transform, dtype=np.float64)
-    out = []
-    for entry in entries:
-        pose = np.eye(4)
-        pose[:3, :3] = quat_to_matrix(entry.quat_xyzw)
-        pose[:3, 3] = entry.position_m
-        moved = t @ pose
-        out.append(replace(entry, position_m=tuple(float(v) for v in moved[:3, 3]),
-                           quat_xyzw=matrix_to_quat(moved[:3, :3])))
-    return out
 
 
 @dataclass(frozen=True)
