@@ -223,7 +223,7 @@ def mbm_problems(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("mbm")
     with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
-        tar.extractall(out, filter="data")
+        tar.extractall(out, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
     return out / "problems"
 
 
@@ -300,3 +300,40 @@ def test_small_arm_records_its_world_root_and_a_root_frame_scene_maps_to_the_bas
     np.testing.assert_allclose(obstacles.pose[0, 0, :3, 3].numpy(), (0.0, -1.0, 0.5), atol=1e-12)
     np.testing.assert_allclose(obstacles.pose[0, 0].numpy(), moved.to_base_frame(np.array(
         [[1, 0, 0, 1.0], [0, 1, 0, 0], [0, 0, 1, 1.5], [0, 0, 0, 1]])), atol=1e-12)
+
+
+@needs_mbm
+@pytest.mark.parametrize("scenario", ["table_pick", "table_under_pick", "box", "bookshelf_small", "cage"])
+def test_mbm_ur5_stands_right_in_its_scenes(mbm_import, mbm_problems, scenario):
+    """Placed by root_to_base in the scene's (root) frame, the pack's meshes are clear of the
+    MoveIt scene at the start and goal of problem 1 (MoveIt calls both valid), and the goal, a
+    grasp, comes within 3 cm of an object: the root pose and the scene poses are read right."""
+    import numpy as np
+    import trimesh
+
+    from tscli.kinematics.kinematics import Kinematics
+    from tscli.simulate.cell import pose_matrix
+    from tscli.simulate.moveit_yaml import read_motion_request, read_planning_scene
+
+    pack = mbm_import.pack
+    folder = mbm_problems / f"{scenario}_ur5"
+    scene, request = read_planning_scene(folder / "scene0001.yaml"), read_motion_request(folder / "request0001.yaml")
+    world = trimesh.collision.CollisionManager()
+    for e in scene.entries:
+        shape = trimesh.creation.box(e.size_m) if e.shape == "box" else \
+            trimesh.creation.cylinder(radius=e.radius_m, height=e.length_m)
+        world.add_object(e.name, shape, transform=pose_matrix(e.position_m, e.quat_xyzw))
+    kin = Kinematics.from_pack(pack, dtype=torch.float64)
+    index = kin.link_index(pack.link_names)
+    distances = []
+    for q in (request.ordered(request.start_joints, pack.joint_names),
+              request.ordered(request.goals[0].joints, pack.joint_names, "goal_constraints[0]")):
+        poses = kin.link_poses(torch.tensor([q], dtype=torch.float64))[0, index].numpy()
+        robot = trimesh.collision.CollisionManager()
+        for link, pose in zip(pack.links, poses):
+            robot.add_object(link.link, trimesh.load(link.mesh, force="mesh"), transform=pack.root_to_base() @ pose)
+        distances.append(robot.min_distance_other(world))
+    start, goal = distances
+    assert start > 0.0 and goal > 0.0, distances
+    if scenario != "box":  # box_ur5's goals hover above the box's open top
+        assert goal < 0.03, distances

@@ -6,7 +6,7 @@ are normalised on reading). Layout (every key but those marked required is optio
     name = "window"                      # default: the file name without its suffix
     [cell]                               # optional
     floor_z_m = 0.0                      # default 0.0
-    scene = "guard.scene"                # MoveIt .scene text file, relative to this file
+    scene = "guard.scene"                # MoveIt .scene text file or PlanningScene .yaml, relative to this file
     [[cell.obstacles]]
     name = "wall"                        # required, unique (with the scene's "OBJECT/INDEX" names)
     shape = "box"                        # required: box | sphere | cylinder | mesh
@@ -568,17 +568,44 @@ def _raise(problems: list[Problem], shown: str) -> None:
     raise ProcessError(f"invalid process file {shown} ({count}):\n" + "\n".join(lines), lines)
 
 
+SCENE_YAML_SUFFIXES = (".yaml", ".yml")
+"""`[cell] scene` files with these suffixes are MoveIt PlanningScene YAML; others `.scene` text."""
+
+
+def _scene_entries(scene: Path, shown: str) -> list[ObstacleEntry]:
+    """The obstacle entries of a `.scene` text file or a PlanningScene YAML (SceneError if bad).
+
+    A YAML scene whose allowed-collision matrix lets an object touch robot links is refused:
+    simulate checks every obstacle against every link, so it would call that contact a collision.
+    """
+    from tscli.simulate.moveit_scene import SceneError, read_moveit_scene
+    from tscli.simulate.moveit_yaml import read_planning_scene
+
+    if scene.suffix.lower() not in SCENE_YAML_SUFFIXES:
+        return read_moveit_scene(scene, display=shown)
+    planning = read_planning_scene(scene, display=shown)
+    if planning.allowed:
+        obj, links = next(iter(planning.allowed.items()))
+        raise SceneError(shown, 0, f"allowed_collision_matrix: lets object {obj!r} touch {', '.join(links)}"
+                                   + (f" (and {len(planning.allowed) - 1} more objects)" if len(planning.allowed) > 1
+                                      else ""),
+                         "simulate checks every obstacle against every robot link; set those entries to false, "
+                         "or move the object clear of the robot")
+    return list(planning.entries)
+
+
 def load_process(path: str | Path) -> Process:
     """Read and check a process file (layout in the module docstring).
 
-    Mesh files and the `.scene` file are read relative to the process file's folder.
+    Mesh files and the scene file (`.scene` text, or `.yaml`/`.yml` PlanningScene) are read
+    relative to the process file's folder.
 
     Raises:
         ProcessError: listing every problem, one line each ("FILE: KEY: problem; fix: ...");
             a file that is missing or is not valid TOML gives one line (with the parser's line
             and column).
     """
-    from tscli.simulate.moveit_scene import SceneError, read_moveit_scene
+    from tscli.simulate.moveit_scene import SceneError
 
     path = Path(path)
     shown = str(path)
@@ -614,7 +641,7 @@ def load_process(path: str | Path) -> Process:
         scene = r.file(cell, "scene", "cell.scene", "scene file")
         if scene is not None:
             try:
-                entries = read_moveit_scene(scene, display=str(cell["scene"]))
+                entries = _scene_entries(scene, str(cell["scene"]))
             except SceneError as exc:
                 r.problem("cell.scene", f"{exc.path}" + (f" line {exc.line}" if exc.line else "") + f": {exc.what}",
                           exc.fix)
