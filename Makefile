@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 STAMP := $(VENV)/.installed
 
-.PHONY: venv test test-slow demo clean-venv
+.PHONY: venv browser test test-slow demo clean-venv
 
 venv: $(STAMP)
 
@@ -19,7 +19,19 @@ $(STAMP): pyproject.toml plugins/taskspace-ur/pyproject.toml
 	$(PIP) install --quiet -e plugins/taskspace-ur
 	touch $(STAMP)
 
-test: venv
+# Chromium for the replay's browser test (tests/test_replay.py; Playwright drives it, its own browser
+# download is not used): Debian's package, installed when missing and this is root with apt-get;
+# otherwise one line says why, and the browser test skips.
+CHROMIUM := /usr/bin/chromium
+browser:
+	@if [ -x $(CHROMIUM) ]; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "make browser: installing Debian's chromium (apt-get)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+	    || echo "make browser: apt-get install chromium failed; the browser test will skip"; \
+	else echo "make browser: no $(CHROMIUM) and no root apt-get to install it; the browser test will skip"; fi
+
+test: venv browser
 	$(PY) -m pytest -q
 
 test-slow: venv

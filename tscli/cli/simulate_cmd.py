@@ -51,6 +51,10 @@ def simulate_command(
     seed: int = seed_option(0, "Seed of the IK restarts and the planner."),
     force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
     no_report: bool = typer.Option(False, "--no-report", help="Skip report.md (CSVs and results.json only)."),
+    no_replay: bool = typer.Option(False, "--no-replay", help="Skip replay.html (the interactive 3-D replay)."),
+    flag_clearance: float = typer.Option(0.01, "--flag-clearance", metavar="M", min=0.0,
+                                         help="replay.html marks the steps whose clearance to the obstacles is "
+                                              "below M metres (orange; collisions: red)."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the (robot, controller) tasks on a local Ray instance with N workers "
@@ -66,7 +70,8 @@ def simulate_command(
     address = ray_address(address)
     args = dict(cell=cell, robot=robot, controller=controller, run=run, checkpoint=checkpoint, out=out,
                 json_out=json_out, gif=gif, place=place, grid=grid, planner_time=planner_time, seed=seed, force=force,
-                no_report=no_report, robot_path=robot_path, workers=workers, address=address)
+                no_report=no_report, robot_path=robot_path, workers=workers, address=address,
+                replay=None if no_replay else flag_clearance)
     if workers == 1 and not address:
         _simulate(**args)
         return
@@ -80,7 +85,7 @@ def simulate_command(
 
 
 def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, place, grid, planner_time, seed, force,
-              no_report, robot_path, workers, address) -> None:
+              no_report, robot_path, workers, address, replay) -> None:
     import torch
 
     from tscli.cli.eval_cmd import describe_choice
@@ -113,7 +118,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     if place is not None:
         from tscli.cli.simulate_place import place_command_part
         place_command_part(console, process, chosen, packs, recipe, choice.policy, controllers, place, grid, seed,
-                           out, force, json_out, planner_cfg, gif, not no_report)
+                           out, force, json_out, planner_cfg, gif, not no_report, replay)
         return
     setups = build_setups(process, packs, chosen, recipe.env)
     total = len(setups) * len(controllers)
@@ -138,13 +143,24 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     if not no_report:
         from tscli.simulate.report import write_report
         report = lambda res, folder, doc: write_report(res, folder, doc, gif=gif)  # noqa: E731
-    doc = write_outputs(result, out, force, report)
+    doc = write_outputs(result, out, force, report, replay=replay_writer(replay))
     print_fit_table(console, doc)
     console.print(f"wrote {escape(str(out))}/ (results.json, one CSV per robot and controller"
-                  f"{', report.md' if report else ''})", highlight=False)
+                  f"{', replay.html' if replay is not None else ''}{', report.md' if report else ''})",
+                  highlight=False)
     if json_out is not None:
         write_json(doc, json_out)
         console.print(f"wrote {escape(str(json_out))}", highlight=False)
+
+
+def replay_writer(clearance_m: float | None, heat=None):
+    """The `write_outputs` replay callable (None without a replay): `simulation_replay` flagging
+    clearances below `clearance_m`, with the `--place` heat map `heat`."""
+    if clearance_m is None:
+        return None
+    from tscli.replay.simulation import simulation_replay
+
+    return lambda result: simulation_replay(result, clearance_m, heat=heat)
 
 
 def register(app: typer.Typer) -> None:

@@ -1,4 +1,4 @@
-"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv, OUT/results.json, OUT/report.md.
+"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv, OUT/results.json, OUT/replay.html, OUT/report.md.
 
 Everything is written into a temporary folder next to OUT and moved into place at the end, so a
 failure leaves no half-written OUT, and an existing OUT is replaced only with `force`.
@@ -16,6 +16,7 @@ from tscli.simulate.runner import SimulationResult, trajectory_text
 from tscli.simulate.setup import SimulationError
 
 RESULTS_FILE = "results.json"
+REPLAY_FILE = "replay.html"
 
 
 def csv_name(robot_id: str, controller: str) -> str:
@@ -33,9 +34,10 @@ def check_output_folder(out: Path, force: bool) -> None:
 
 
 def write_outputs(result: SimulationResult, out: Path, force: bool = False, report=None,
-                  extra: dict | None = None) -> dict:
-    """Write the CSVs, results.json and (with `report`, a callable (result, folder, document)) the
-    report into OUT; the JSON document (CSV paths relative to OUT, `extra` keys added)."""
+                  extra: dict | None = None, replay=None) -> dict:
+    """Write the CSVs, results.json, (with `replay`, a callable (result) → HTML text) replay.html
+    and (with `report`, a callable (result, folder, document)) the report into OUT; the JSON
+    document (CSV paths relative to OUT, `extra` keys added)."""
     out = Path(out)
     check_output_folder(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -48,6 +50,8 @@ def write_outputs(result: SimulationResult, out: Path, force: bool = False, repo
                 (tmp / names[(rid, name)]).write_text(trajectory_text(robot.setup, c))
         doc = {**result.document(names), **(extra or {})}
         (tmp / RESULTS_FILE).write_text(json.dumps(doc, indent=1) + "\n")
+        if replay is not None:
+            (tmp / REPLAY_FILE).write_text(replay(result), encoding="utf-8")
         if report is not None:
             report(result, tmp, doc)
         if out.exists():

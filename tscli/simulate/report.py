@@ -144,7 +144,11 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
              f"Process file: `{cell['source']}`; {len(cell['targets'])} targets, {len(cell['obstacles'])} obstacles. "
              "Robots ranked per controller by targets reached, then cycle time (from the joint trajectory, "
              "the joint velocity limits and the dwells). A target counts as reached only with zero colliding steps.",
-             "", "## Robot fit", "", markdown_table(FIT_HEADER, ranked_rows(doc)), ""]
+             ""]
+    if (folder / "replay.html").is_file():
+        lines += ["Interactive 3-D replay of every robot and controller (open in a browser, no network needed): "
+                  "[replay.html](replay.html).", ""]
+    lines += ["## Robot fit", "", markdown_table(FIT_HEADER, ranked_rows(doc)), ""]
     cycle_time_chart(doc, figures / "cycle_time.png")
     lines += [f"![cycle time]({FIGURES}/cycle_time.png)", ""]
     try:

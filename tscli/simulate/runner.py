@@ -48,6 +48,8 @@ class ControllerResult:
         rows: (R, n) joints of every control step, the start first. times: (R,) seconds.
         row_targets: (R,) name of the target each row moves to ("start" for row 0).
         tcp_world: (R, 4, 4) TCP poses in the cell frame. clearance: (R,) metres (row 0: at start).
+        blocked: (R,) bool, the checker flagged the row: the edge into it (row 0: the start itself)
+            passes a blocked state (collision, floor, joint limits); a dwell row repeats its segment's last.
     """
 
     summary: dict
@@ -56,6 +58,7 @@ class ControllerResult:
     row_targets: list[str]
     tcp_world: np.ndarray
     clearance: np.ndarray
+    blocked: np.ndarray
 
 
 @dataclass
@@ -111,7 +114,7 @@ def line_deviation(points: torch.Tensor, end: torch.Tensor) -> tuple[torch.Tenso
 def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float, name: str) -> ControllerResult:
     """Check a controller's segment runs and summarise them (the module docstring's rules)."""
     q = setup.start_q
-    all_rows, all_times, all_targets, all_clear = [q[None]], [0.0], ["start"], []
+    all_rows, all_times, all_targets, all_clear, all_blocked = [q[None]], [0.0], ["start"], [], []
     segments, t_now, collisions, steps_total, own_total = [], 0.0, 0, 0, 0
     for run in runs:
         target = setup.targets[run.target]
@@ -145,12 +148,14 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         all_times.extend(times.tolist())
         all_targets.extend([target.name] * run.rows.shape[0])
         all_clear.append(check.clearance)
+        all_blocked.append(check.collides)
         t_now += motion
         if dwell > 0:
             all_rows.append(rows[-1:])
             all_times.append(t_now + dwell)
             all_targets.append(target.name)
             all_clear.append(check.clearance[-1:] if check.clearance.numel() else torch.full((1,), math.inf))
+            all_blocked.append(check.collides[-1:] if check.collides.numel() else torch.zeros(1, dtype=torch.bool))
             t_now += dwell
         collisions += hits
         steps_total += int(run.rows.shape[0])
@@ -159,8 +164,9 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         if run.rows.shape[0]:
             q = run.rows[-1].to(q.dtype)
     rows_np = torch.cat(all_rows).double().numpy()
-    start_clear = check_path(setup, setup.start_q[None].repeat(2, 1)).clearance
-    clear_np = torch.cat([start_clear[:1]] + all_clear).double().numpy()
+    start = check_path(setup, setup.start_q[None].repeat(2, 1))
+    clear_np = torch.cat([start.clearance[:1]] + all_clear).double().numpy()
+    blocked_np = torch.cat([start.collides[:1]] + all_blocked).numpy()
     tcp = setup.to_world(setup.tcp_poses(torch.as_tensor(rows_np, dtype=torch.float32)))
     reached = sum(s["reached"] for s in segments)
     summary = {"completed": reached == len(segments) and len(segments) > 0, "targets_reached": reached,
@@ -173,7 +179,7 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         summary["policy_share"] = own_total / steps_total if steps_total else None
     if name == "planner":
         summary["planning_time_s"] = float(sum(r.planning_time_s for r in runs))
-    return ControllerResult(summary, rows_np, np.asarray(all_times), all_targets, tcp, clear_np)
+    return ControllerResult(summary, rows_np, np.asarray(all_times), all_targets, tcp, clear_np, blocked_np)
 
 
 def solve_targets(setups: list[RobotSetup], labels: list[str] | None = None, seed: int = 0) -> dict[str, RobotResult]:
