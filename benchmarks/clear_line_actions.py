@@ -26,14 +26,14 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from typer.testing import CliRunner
 
-    import tscli.simulate.controllers as controllers
+    import tscli.simulate.cell_env as cell_env
     from tscli.cli.app import app
     from tscli.env.observations import BasePathClearTerm, LineSamples
     from tscli.runtime.runtime import PolicyRuntime
 
     last: list[tuple[bool, float]] = []
     segments: dict[str, list[tuple[bool, float]]] = {}
-    step, after_step = PolicyRuntime.step, controllers._Lane.after_step
+    step, after_step = PolicyRuntime.step, cell_env._Lane.after_step
 
     def logged_step(self, action):
         clear = BasePathClearTerm(self.env, LineSamples(samples=8))(self.env)[0, 0]
@@ -45,7 +45,7 @@ def main() -> None:
         return after_step(self, q, own, runs)
 
     PolicyRuntime.step = logged_step
-    controllers._Lane.after_step = logged_after_step
+    cell_env._Lane.after_step = logged_after_step
     with tempfile.TemporaryDirectory() as out:
         command = ["simulate", args.cell, "--robot", args.robot, "--controller", "policy", "-o", out, "--force",
                    "--no-report"] + (["--run", args.run] if args.run else [])

@@ -27,7 +27,7 @@ def main() -> None:
     from tscli.policy.recipe import eval_recipe
     from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import discover
-    from tscli.simulate.controllers import run_policy
+    from tscli.simulate.cell_env import run_policy
     from tscli.simulate.process import load_process
     from tscli.simulate.setup import build_setups, placements
     from tscli.simulate.targets import target_solutions

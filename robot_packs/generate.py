@@ -17,7 +17,7 @@ import tomllib
 from pathlib import Path
 
 from tscli.robots.meshes import capsule_mesh
-from tscli.robots.importer.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
+from tscli.importer.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
 from tscli.robots.urdf_writer import JointSpec, LinkSpec, write_urdf
 
 HERE = Path(__file__).resolve().parent

@@ -22,9 +22,9 @@ import trimesh
 
 import pytorch_kinematics as pk
 from conftest import run_main
-from tscli.robots.importer.analysis import colliding_pairs, load_chain_model, load_link_meshes
-from tscli.robots.importer.meshes import resolve_mesh
-from tscli.robots.importer.simplify import enclosing_convex, simplify_parts
+from tscli.importer.analysis import colliding_pairs, load_chain_model, load_link_meshes
+from tscli.importer.meshes import resolve_mesh
+from tscli.importer.simplify import enclosing_convex, simplify_parts
 from tscli.robots.pack import load_pack
 from tscli.robots.registry import discover, user_pack_dir
 
@@ -470,8 +470,8 @@ def test_no_home_pose_names_the_urdf_the_cause_and_the_fix(tmp_path, capsys, mon
 
 
 def test_no_home_message_names_what_flags_every_configuration():
-    from tscli.robots.importer.analysis import NoFreeHome
-    from tscli.robots.importer.pack_builder import PackSpec, no_home_message
+    from tscli.importer.analysis import NoFreeHome
+    from tscli.importer.pack_builder import PackSpec, no_home_message
 
     spec = PackSpec(id="a", vendor="v", model="m", base_link="base", flange_link="t", tool_link="t",
                     joint_names=("j",), lower=(0.0,), upper=(1.0,), velocity=(1.0,), mesh_paths={}, max_capsules=6)
@@ -503,7 +503,7 @@ def test_staging_folder_that_cannot_be_created_is_a_pack_error(tmp_path, monkeyp
     import tempfile
 
     from tscli.errors import PackError
-    from tscli.robots.importer import ImportOptions, import_robot
+    from tscli.importer import ImportOptions, import_robot
 
     urdf = write_small_jaw_arm(tmp_path / "src")
 

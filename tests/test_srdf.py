@@ -13,7 +13,7 @@ import torch
 from test_add_robot import ARM6, add, assert_one_line_error, isolated_home, leftovers, write_arm  # noqa: F401
 from tscli.errors import PackError
 from tscli.kinematics.urdf import parse_urdf
-from tscli.robots.importer.srdf import home_from_state, pack_allowed_pairs, parse_srdf
+from tscli.importer.srdf import home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import load_pack, pair_key
 
 MBM_UR5 = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5"
@@ -92,7 +92,7 @@ def test_group_of_joints_forms_a_chain(tmp_path):
 
 def test_disabled_pairs_map_onto_merged_links():
     """A pack pair is allowed only when every pair of the parts merged into its links is disabled."""
-    from tscli.robots.importer.srdf import Srdf
+    from tscli.importer.srdf import Srdf
 
     disabled = {pair_key(a, b): "Never" for a, b in
                 [("link4", "gripper_base"), ("link5", "gripper_base"), ("link5", "finger"),
@@ -208,7 +208,7 @@ needs_mbm = pytest.mark.skipif(not (MBM_UR5 / "ur5.srdf").is_file(),
 @pytest.fixture(scope="module")
 def mbm_import(tmp_path_factory):
     """The MBM UR5 imported with its SRDF (one capsule per link: capsule fitting is not under test)."""
-    from tscli.robots.importer import ImportOptions, import_robot
+    from tscli.importer import ImportOptions, import_robot
 
     out = tmp_path_factory.mktemp("mbm_packs")
     return import_robot(ImportOptions(urdf=MBM_UR5 / "ur5.urdf", srdf=MBM_UR5 / "ur5.srdf", out_dir=out,

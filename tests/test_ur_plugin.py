@@ -173,7 +173,7 @@ def test_generator_refuses_capsules_that_do_not_enclose_the_mesh(tmp_path):
 
     from taskspace_ur.dh import load_dh
     from taskspace_ur import generate
-    from tscli.robots.importer.pack_builder import finish_pack
+    from tscli.importer.pack_builder import finish_pack
 
     params = load_dh(DATA / "ur_dh.toml")["ur5e"]
     capsules = {link: generate.link_capsules(link, segments, generate.RADII_M["ur5e"][link])

@@ -44,8 +44,8 @@ def add_robot(
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
     from tscli.eval.output import check_writable_folder
     from tscli.robots.describe import check_lines
-    from tscli.robots.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
-    from tscli.robots.importer.simplify import DEFAULT_MAX_FACES
+    from tscli.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
+    from tscli.importer.simplify import DEFAULT_MAX_FACES
     from tscli.robots.registry import user_pack_dir
 
     if out is not None:

@@ -5,7 +5,7 @@
 material at the top level; non-standard children of links and joints) and returns a `UrdfModel`:
 links with their collision/visual mesh references, joints with their origins, axes, types,
 limits, velocities and mimic relations, and the tree structure. The importer
-(`tscli.robots.importer`), the chain reader of the kinematics (`urdf_chain.read_chain`), the pack
+(`tscli.importer`), the chain reader of the kinematics (`urdf_chain.read_chain`), the pack
 loader and the collision model's joint tree all read URDFs through it. Every problem raises
 `PackError` with a one-line message naming the file, the element and what is wrong.
 

@@ -21,7 +21,7 @@ from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.collision.mesh_boxes import enclosing_boxes
-from tscli.simulate.process import ObstacleEntry, Process, RobotPlacement
+from tscli.simulate.model import ObstacleEntry, Process, RobotPlacement
 
 MAX_BOXES_PER_MESH = 8
 """Most boxes one mesh obstacle becomes."""

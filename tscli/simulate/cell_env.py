@@ -1,5 +1,6 @@
-"""The reach env holding one robot in a process cell: the policy controller steps it.
+"""The policy controller of `taskspace simulate` and the reach env it steps, one robot per env in its cell.
 
+    runs = run_policy(setups, solutions, policy, recipe)   # the controller: SegmentRuns per setup
     env = CellEnv(recipe.env, setups)        # one env per setup: its cell's obstacles, floor and tool
     env.place(ids, target_poses, goal_qs)     # next segments: new episodes from the current joints
     runtime = PolicyRuntime(env, recipe.eval) # the policy's runtime layers, as in eval
@@ -21,7 +22,10 @@ from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import JointPathResidual
 from tscli.env.config import EnvConfig
 from tscli.env.reach_env import ReachEnv
+from tscli.kinematics.rotations import pose_error
+from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, line_poses, no_motion, off_the_line
 from tscli.simulate.setup import RobotSetup
+from tscli.simulate.targets import TargetIK, goal_joints
 
 
 class CellEnv(ReachEnv):
@@ -71,3 +75,118 @@ class CellEnv(ReachEnv):
         mask[ids] = True
         self._start_episodes(mask)
         self._obs = self._observe()
+
+
+POLICY_EPISODES = 2
+"""Episodes (of the recipe's length) the policy controller gets per segment: where the first
+ends short of the target the env starts a second from where the robot stands (a retry, with
+the runtime layers reset), as a cell controller would."""
+
+
+def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
+               seed: int = 0) -> list[list[SegmentRun]]:
+    """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
+    stepped together through the recipe's runtime layers (one batched step costs about what one
+    env's does). The segment runs of each setup, in order.
+
+    A free segment is at most `POLICY_EPISODES` episodes towards the target (the second starts
+    where the first ended); a linear one of W waypoints gives the policy the Cartesian waypoints
+    (`line_poses`) one after another, each within the target's tolerances, at most
+    `POLICY_EPISODES` × episode length + 2 W steps in all.
+
+    Args:
+        solutions: per setup, the `TargetIK` of each target.
+        policy: a `tscli.policy.loaded.LoadedPolicy`. recipe: the policy's `Recipe`.
+    """
+    from tscli.runtime.runtime import PolicyRuntime
+
+    env = CellEnv(recipe.env, setups, seed)
+    env.total_steps = policy.trained_steps if policy.trained_steps is not None else recipe.total_steps
+    runtime = PolicyRuntime(env, recipe.eval)
+    runs: list[list[SegmentRun]] = [[] for _ in setups]
+    lanes = [_Lane(s, sol, env.max_episode_length) for s, sol in zip(setups, solutions)]
+    with torch.inference_mode():
+        _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
+        while any(lane.active for lane in lanes):
+            runtime.step(policy.act(runtime.get_observations()["policy"]))
+            placing = []
+            for i, lane in enumerate(lanes):
+                if lane.active:
+                    placing.append(lane.after_step(env.q[i, :lane.setup.dof].clone(),
+                                                   bool(runtime.policy_commanded[i]), runs[i]))
+                else:
+                    placing.append(None)
+            _place(env, lanes, placing)
+    return runs
+
+
+def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tensor | None] | None]) -> None:
+    """Place the new goals (tool-link pose, joint goal) of the lanes that have one, in one call."""
+    ids = [i for i, g in enumerate(goals) if g is not None]
+    if ids:
+        env.place(torch.tensor(ids), torch.stack([goals[i][0] for i in ids]), [goals[i][1] for i in ids])
+
+
+class _Lane:
+    """The policy controller's progress through the targets of one setup (one env)."""
+
+    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int):
+        self.setup, self.solutions, self.episode_length = setup, solutions, episode_length
+        self.tcp_inv = torch.linalg.inv(setup.tcp)
+        self.q = setup.start_q.clone()
+        self.index = -1
+        self.active = True
+
+    def next_segment(self, runs: list[SegmentRun]) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+        """Move on to the next target with IK solutions (recording skipped ones); its first goal,
+        or None when the process is done."""
+        while True:
+            self.index += 1
+            if self.index >= len(self.setup.targets):
+                self.active = False
+                return None
+            if self.solutions[self.index].reason is None:
+                break
+            runs.append(SegmentRun(self.index, no_motion(self.setup), self.solutions[self.index].reason))
+        target = self.setup.targets[self.index]
+        if target.motion == "linear" and off_the_line(self.setup, self.index, self.q):
+            runs.append(SegmentRun(self.index, no_motion(self.setup), LINEAR_PATH_BLOCKED, 0.0))
+            return self.next_segment(runs)
+        if target.motion == "linear":
+            self.goals = line_poses(self.setup.tcp_poses(self.q[None])[0], target.tcp_base)
+        else:
+            self.goals = target.tcp_base[None]
+        W = self.goals.shape[0]
+        self.budget = POLICY_EPISODES * self.episode_length + (0 if W == 1 else 2 * W)
+        self.k, self.rows, self.own = 0, [], []
+        return self._goal()
+
+    def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        free = self.goals.shape[0] == 1  # a linear segment's waypoints stay in the branch (LM from q)
+        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q) if free else None
+        return self.goals[self.k] @ self.tcp_inv, joints
+
+    def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]
+                   ) -> tuple[torch.Tensor, torch.Tensor | None] | None:
+        """Record a step; the next goal to place when this one was reached or the budget is spent."""
+        self.q = q
+        self.rows.append(q)
+        self.own.append(own)
+        target = self.setup.targets[self.index]
+        if _within(self.setup, q, self.goals[self.k], target):
+            self.k += 1
+            if self.k < self.goals.shape[0]:
+                return self._goal()
+        elif len(self.rows) < self.budget:
+            return None
+        W = self.goals.shape[0]
+        failure = None if self.k == W else (LINEAR_PATH_BLOCKED if target.motion == "linear" else TIMEOUT)
+        runs.append(SegmentRun(self.index, torch.stack(self.rows), failure,
+                               self.k / W if target.motion == "linear" else None,
+                               torch.tensor(self.own, dtype=torch.bool)))
+        return self.next_segment(runs)
+
+
+def _within(setup: RobotSetup, q: torch.Tensor, tcp_goal: torch.Tensor, target) -> bool:
+    _, d, a = pose_error(setup.tcp_poses(q[None]), tcp_goal[None])
+    return float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad

@@ -2,7 +2,6 @@
 
     runs = run_joint_path(setup, solutions)
     runs = run_planner(setup, solutions, PlannerConfig(...))
-    runs = run_policy(setup, solutions, policy, recipe)
 
 Each returns one `SegmentRun` per target, in order: the joint rows it commanded (one per control
 step) and, where the controller itself gave up, why. Whether a segment collided or reached its
@@ -17,7 +16,8 @@ IK solution is skipped (no motion).
 - planner: OMPL RRT-Connect in joint space to the joint goal, else to any collision-free IK
   solution, the cell's feasibility check as validity checker, shortcut-simplified
   (`tscli.simulate.planner`); each try has the configured time budget.
-- policy: the trained policy on `CellEnv` through its runtime layers (`tscli.runtime`).
+- policy: the trained policy on `CellEnv` through its runtime layers (`tscli.runtime`):
+  `tscli.simulate.cell_env.run_policy`, which uses the segment helpers here.
 - Linear segments start at the previous target (the first target's at the start pose): where the
   TCP is not there (the previous target was missed), the segment fails with no motion.
   joint_path and planner follow the TCP's straight line by incremental IK at
@@ -46,11 +46,6 @@ LINE_STEP_DEG = 1.0
 LINE_JUMP_RAD = 0.2
 """Cartesian path: waypoint spacing, and the largest joint change between waypoints before the
 path counts as a jump (a branch flip)."""
-
-POLICY_EPISODES = 2
-"""Episodes (of the recipe's length) the policy controller gets per segment: where the first
-ends short of the target the env starts a second from where the robot stands (a retry, with
-the runtime layers reset), as a cell controller would."""
 
 TIMEOUT = "timeout"
 LINEAR_PATH_BLOCKED = "linear_path_blocked"
@@ -126,13 +121,14 @@ def off_the_line(setup: RobotSetup, index: int, q: torch.Tensor) -> bool:
 
 def _linear_segment(setup: RobotSetup, index: int, q: torch.Tensor) -> SegmentRun:
     if off_the_line(setup, index, q):
-        return SegmentRun(index, _empty(setup), LINEAR_PATH_BLOCKED, 0.0)
+        return SegmentRun(index, no_motion(setup), LINEAR_PATH_BLOCKED, 0.0)
     waypoints, fraction = cartesian_path(setup, q, setup.targets[index].tcp_base)
     rows = sample_waypoints(torch.cat([q[None], waypoints]), setup.velocity, setup.control_period_s)
     return SegmentRun(index, rows, None if fraction >= 1.0 else LINEAR_PATH_BLOCKED, fraction)
 
 
-def _empty(setup: RobotSetup) -> torch.Tensor:
+def no_motion(setup: RobotSetup) -> torch.Tensor:
+    """The rows (0, n) of a segment that does not move."""
     return torch.zeros(0, setup.dof)
 
 
@@ -143,7 +139,7 @@ def run_segments(setup: RobotSetup, solutions: list[TargetIK], free_segment) -> 
     q, runs = setup.start_q.clone(), []
     for i, target in enumerate(setup.targets):
         if solutions[i].reason is not None:
-            runs.append(SegmentRun(i, _empty(setup), solutions[i].reason))
+            runs.append(SegmentRun(i, no_motion(setup), solutions[i].reason))
             continue
         run = _linear_segment(setup, i, q) if target.motion == "linear" else free_segment(i, q)
         runs.append(run)
@@ -185,7 +181,7 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
         spent = time.perf_counter() - started
         if plan.waypoints is None:  # the start in collision counts as one (the checker finds it)
             failure = COLLISION if plan.status == "invalid_start" else TIMEOUT
-            return SegmentRun(i, q[None] if failure == COLLISION else _empty(setup), failure, planning_time_s=spent)
+            return SegmentRun(i, q[None] if failure == COLLISION else no_motion(setup), failure, planning_time_s=spent)
         waypoints = torch.as_tensor(plan.waypoints, dtype=torch.float32)
         waypoints[0] = q
         return SegmentRun(i, sample_waypoints(waypoints, setup.velocity, setup.control_period_s),
@@ -198,114 +194,4 @@ def tcp_reached(setup: RobotSetup, q: torch.Tensor, index: int) -> bool:
     """Whether the TCP at q (n,) is within target `index`'s tolerances."""
     target = setup.targets[index]
     _, d, a = pose_error(setup.tcp_poses(q[None]), target.tcp_base[None])
-    return float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad
-
-
-def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
-               seed: int = 0) -> list[list[SegmentRun]]:
-    """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
-    stepped together through the recipe's runtime layers (one batched step costs about what one
-    env's does). The segment runs of each setup, in order.
-
-    A free segment is at most `POLICY_EPISODES` episodes towards the target (the second starts
-    where the first ended); a linear one of W waypoints gives the policy the Cartesian waypoints
-    (`line_poses`) one after another, each within the target's tolerances, at most
-    `POLICY_EPISODES` × episode length + 2 W steps in all.
-
-    Args:
-        solutions: per setup, the `TargetIK` of each target.
-        policy: a `tscli.policy.loaded.LoadedPolicy`. recipe: the policy's `Recipe`.
-    """
-    from tscli.runtime.runtime import PolicyRuntime
-    from tscli.simulate.cell_env import CellEnv
-
-    env = CellEnv(recipe.env, setups, seed)
-    env.total_steps = policy.trained_steps if policy.trained_steps is not None else recipe.total_steps
-    runtime = PolicyRuntime(env, recipe.eval)
-    runs: list[list[SegmentRun]] = [[] for _ in setups]
-    lanes = [_Lane(s, sol, env.max_episode_length) for s, sol in zip(setups, solutions)]
-    with torch.inference_mode():
-        _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
-        while any(lane.active for lane in lanes):
-            runtime.step(policy.act(runtime.get_observations()["policy"]))
-            placing = []
-            for i, lane in enumerate(lanes):
-                if lane.active:
-                    placing.append(lane.after_step(env.q[i, :lane.setup.dof].clone(),
-                                                   bool(runtime.policy_commanded[i]), runs[i]))
-                else:
-                    placing.append(None)
-            _place(env, lanes, placing)
-    return runs
-
-
-def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tensor | None] | None]) -> None:
-    """Place the new goals (tool-link pose, joint goal) of the lanes that have one, in one call."""
-    ids = [i for i, g in enumerate(goals) if g is not None]
-    if ids:
-        env.place(torch.tensor(ids), torch.stack([goals[i][0] for i in ids]), [goals[i][1] for i in ids])
-
-
-class _Lane:
-    """The policy controller's progress through the targets of one setup (one env)."""
-
-    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int):
-        self.setup, self.solutions, self.episode_length = setup, solutions, episode_length
-        self.tcp_inv = torch.linalg.inv(setup.tcp)
-        self.q = setup.start_q.clone()
-        self.index = -1
-        self.active = True
-
-    def next_segment(self, runs: list[SegmentRun]) -> tuple[torch.Tensor, torch.Tensor | None] | None:
-        """Move on to the next target with IK solutions (recording skipped ones); its first goal,
-        or None when the process is done."""
-        while True:
-            self.index += 1
-            if self.index >= len(self.setup.targets):
-                self.active = False
-                return None
-            if self.solutions[self.index].reason is None:
-                break
-            runs.append(SegmentRun(self.index, _empty(self.setup), self.solutions[self.index].reason))
-        target = self.setup.targets[self.index]
-        if target.motion == "linear" and off_the_line(self.setup, self.index, self.q):
-            runs.append(SegmentRun(self.index, _empty(self.setup), LINEAR_PATH_BLOCKED, 0.0))
-            return self.next_segment(runs)
-        if target.motion == "linear":
-            self.goals = line_poses(self.setup.tcp_poses(self.q[None])[0], target.tcp_base)
-        else:
-            self.goals = target.tcp_base[None]
-        W = self.goals.shape[0]
-        self.budget = POLICY_EPISODES * self.episode_length + (0 if W == 1 else 2 * W)
-        self.k, self.rows, self.own = 0, [], []
-        return self._goal()
-
-    def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        free = self.goals.shape[0] == 1  # a linear segment's waypoints stay in the branch (LM from q)
-        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q) if free else None
-        return self.goals[self.k] @ self.tcp_inv, joints
-
-    def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]
-                   ) -> tuple[torch.Tensor, torch.Tensor | None] | None:
-        """Record a step; the next goal to place when this one was reached or the budget is spent."""
-        self.q = q
-        self.rows.append(q)
-        self.own.append(own)
-        target = self.setup.targets[self.index]
-        if _within(self.setup, q, self.goals[self.k], target):
-            self.k += 1
-            if self.k < self.goals.shape[0]:
-                return self._goal()
-        elif len(self.rows) < self.budget:
-            return None
-        W = self.goals.shape[0]
-        failure = None if self.k == W else (LINEAR_PATH_BLOCKED if target.motion == "linear" else TIMEOUT)
-        runs.append(SegmentRun(self.index, torch.stack(self.rows), failure,
-                               self.k / W if target.motion == "linear" else None,
-                               torch.tensor(self.own, dtype=torch.bool)))
-        return self.next_segment(runs)
-
-
-def _within(setup: RobotSetup, q: torch.Tensor, tcp_goal: torch.Tensor, target) -> bool:
-    _, d, a = pose_error(setup.tcp_poses(q[None]), tcp_goal[None])
     return float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad

@@ -44,7 +44,7 @@ import numpy as np
 
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
-from tscli.simulate.process import ObstacleEntry
+from tscli.simulate.model import ObstacleEntry
 
 SHAPE_TYPES = ("box", "sphere", "cylinder", "cone", "mesh")
 """Shape type words read from a `.scene` file (a `plane` is refused)."""

@@ -46,7 +46,7 @@ import numpy as np
 
 from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
 from tscli.simulate.moveit_scene import SceneError
-from tscli.simulate.process import ObstacleEntry
+from tscli.simulate.model import ObstacleEntry
 
 PRIMITIVE_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
 """`shape_msgs/SolidPrimitive` type numbers; the names are accepted too (any case)."""

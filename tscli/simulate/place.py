@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from tscli.simulate.setup import RobotSetup, SimulationError, blocked, build_setups
+from tscli.simulate.setup import SimulationError, blocked, build_setups
 from tscli.simulate.targets import target_solutions
 
 

@@ -27,7 +27,8 @@ import torch
 from tscli.json_text import finite_or_none
 from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.rotations_np import matrix_to_quat
-from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner, run_policy
+from tscli.simulate.cell_env import run_policy
+from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner
 from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import TargetIK, target_solutions
 from tscli.simulate.trajectory import check_path, trajectory_csv

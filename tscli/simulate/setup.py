@@ -148,7 +148,7 @@ def placements(process, robot_option: str | None, registry_ids: list[str]) -> li
     """The robots to simulate and where they stand: `--robot ID,ID|all` (placed where the file's
     [[robots]] puts them, else at the origin), or the file's [[robots]], or every registered
     robot at the origin."""
-    from tscli.simulate.process import RobotPlacement
+    from tscli.simulate.model import RobotPlacement
 
     listed = {r.id: r for r in process.robots}
     if robot_option is None:

@@ -20,7 +20,7 @@ from tscli.collision.capsule_fit import fit_capsules
 from tscli.collision.tool import ToolGeometry
 from tscli.robots.pack import Capsule
 from tscli.simulate.cell import pose_matrix
-from tscli.simulate.process import ToolSpec
+from tscli.simulate.model import ToolSpec
 
 MAX_TOOL_CAPSULES = 4
 """Most capsules a tool mesh becomes."""

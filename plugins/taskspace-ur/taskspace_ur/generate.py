@@ -6,7 +6,7 @@ We write our own URDF from the DH numbers (see `taskspace_ur.dh`) and our own co
 triangulated capsules along each link's segments (`taskspace_ur.dh.link_segments`: the real
 tubes, beside the DH line by ur_description's shoulder and elbow offsets), with radii chosen to
 be plausible for the arm (the DH file has no shape data). The staged folder then goes through
-`tscli.robots.importer.pack_builder.finish_pack` exactly like the built-in packs, which samples the
+`tscli.importer.pack_builder.finish_pack` exactly like the built-in packs, which samples the
 allowed-collision pairs, reach and home pose; the capsules the meshes were built from are
 handed to it as the links' collision capsules (a link with two segments keeps two capsules
 instead of one fitted around both).
@@ -25,7 +25,7 @@ from tscli.robots.meshes import capsule_mesh
 from tscli.robots.pack import Capsule
 from taskspace_ur.dh import (JOINT_NAMES, LINK_NAMES, SIDE_OFFSETS_M, URParams, link_segments, load_dh,
                              urdf_joints)
-from tscli.robots.importer.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
+from tscli.importer.pack_builder import PackSpec, commit_folder, deg, finish_pack, staging_folder
 from tscli.robots.urdf_writer import LinkSpec, write_urdf
 
 PACKS = Path(__file__).resolve().parent / "packs"

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from tscli.robots.importer.chain import ChainChoice
-from tscli.robots.importer.meshes import link_collision_parts
+from tscli.importer.chain import ChainChoice
+from tscli.importer.meshes import link_collision_parts
 from tscli.kinematics.urdf import UrdfJoint, UrdfModel, floats_attr
 
 DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)

@@ -12,6 +12,6 @@ Stages, in the order `import_robot` (`pipeline.py`) runs them:
 - analysis: `analysis.py` samples the allowed-collision pairs, reach and home pose.
 """
 
-from tscli.robots.importer.pipeline import DEFAULT_CHECK_SAMPLES, ImportOptions, ImportReport, import_robot
+from tscli.importer.pipeline import DEFAULT_CHECK_SAMPLES, ImportOptions, ImportReport, import_robot
 
 __all__ = ["DEFAULT_CHECK_SAMPLES", "ImportOptions", "ImportReport", "import_robot"]

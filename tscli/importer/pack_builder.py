@@ -24,7 +24,7 @@ from tscli.collision.capsule_fit import DEFAULT_MARGIN, DEFAULT_MAX_CAPSULES, fi
 from tscli.collision.model import CollisionModel
 from tscli.collision.tool import ToolGeometry
 from tscli.errors import PackError
-from tscli.robots.importer.analysis import (
+from tscli.importer.analysis import (
     AllowedPairs,
     NoFreeHome,
     allowed_collision_pairs,

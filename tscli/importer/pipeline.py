@@ -24,15 +24,15 @@ import numpy as np
 from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
 from tscli.kinematics.urdf import UrdfModel, parse_urdf
-from tscli.robots.importer.analysis import AllowedPairs
+from tscli.importer.analysis import AllowedPairs
 from tscli.kinematics.rotations_np import matrix_to_quat
-from tscli.robots.importer.chain import ChainChoice, choose_chain, root_pose
-from tscli.robots.importer.meshes import find_package
-from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
-from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
-from tscli.robots.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
+from tscli.importer.chain import ChainChoice, choose_chain, root_pose
+from tscli.importer.meshes import find_package
+from tscli.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
+from tscli.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
+from tscli.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
-from tscli.robots.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
+from tscli.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
 
 DEFAULT_VELOCITY = {"revolute": 1.0, "continuous": 1.0, "prismatic": 0.25}
