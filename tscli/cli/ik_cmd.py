@@ -28,7 +28,7 @@ def ik_command(
         None, "--pose", help="One target: X Y Z QX QY QZ QW (m, unit quaternion) in the robot base frame."
     ),
     poses: Optional[Path] = typer.Option(
-        None, "--poses", help='JSON file: a list of {"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}.'
+        None, "--poses", help=escape('JSON file: a list of {"position": [x, y, z], "quat_xyzw": [qx, qy, qz, qw]}.')
     ),
     link: Optional[str] = typer.Option(None, "--link", help="Frame the poses are for (default: the pack's tool link)."),
     seed: int = seed_option(0, "Random seed of the restarts."),

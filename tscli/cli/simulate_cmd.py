@@ -57,8 +57,8 @@ def print_fit_table(doc: dict) -> None:
 def simulate_command(
     cell: Path = typer.Argument(..., metavar="CELL.toml", help="The process file (cell, robots, targets, tool)."),
     robot: Optional[str] = typer.Option(None, "--robot", metavar="ID|all",
-                                        help="Robot id(s), comma-separated, or 'all'; overrides the file's [[robots]] "
-                                             "(robots it does not list stand at the origin)."),
+                                        help=escape("Robot id(s), comma-separated, or 'all'; overrides the file's [[robots]] "
+                                                    "(robots it does not list stand at the origin).")),
     controller: str = typer.Option("all", "--controller", metavar="policy|joint_path|planner|all",
                                    help="Controller(s), comma-separated, or 'all'."),
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robots."),
