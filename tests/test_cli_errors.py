@@ -284,3 +284,65 @@ def test_ik_exits_1_on_an_unsolved_pose_unless_allowed(capsys, monkeypatch):
     assert code == 1 and json.loads(out)[0]["converged"] is False
     code, out, err = run_main(capsys, monkeypatch, *far, "--json", "--allow-unsolved")
     assert code == 0 and json.loads(out)[0]["converged"] is False
+
+
+# ---------------------------------------------------------------- issue 28, rows 7-9: robots asked for
+
+
+@pytest.mark.parametrize("value", ["", ",", " ", " , "])
+def test_eval_with_no_robot_in_robot_is_refused(value, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", value, "--episodes", "1")
+    line = one_line_error(code, out, err)
+    assert code == 2 and f"--robot {value!r}: no robot given; fix: --robot ID" in line and "--robot all" in line
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("command", [["robots"], ["robots", "show", "gofa5"], ["eval", "--robot", "gofa5"],
+                                     ["ik", "--robot", "gofa5", "--pose", "0.5", "0", "0.5", "0", "0", "0", "1"]],
+                         ids=["robots", "robots-show", "eval", "ik"])
+def test_a_robot_path_that_is_no_folder_is_refused_by_every_command(command, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.txt").write_text("not a folder")
+    for path, says in (("nonexist", "--robot-path nonexist: no such folder"),
+                       ("notes.txt", "--robot-path notes.txt: is a file, not a folder")):
+        code, out, err = run_main(capsys, monkeypatch, *command, "--robot-path", path)
+        line = one_line_error(code, out, err)
+        assert code == 2 and says in line and "fix: give a folder that holds robot packs" in line
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def broken_packs(folder: Path) -> dict[str, str]:
+    """Four broken copies of the GoFa pack under `folder`: {pack folder name: what its reason says}."""
+    import robot_packs
+
+    template = {p.name: p for p in robot_packs.pack_folders()}["gofa5"]
+    says = {"no_urdf": "robot.urdf does not exist", "no_payload": "datasheet.payload_kg': missing",
+            "bad_toml": "not valid TOML", "bad_dof": "robot.dof': expected int"}
+    for name in says:
+        pack = folder / name
+        shutil.copytree(template, pack)
+        toml = pack / "robot.toml"
+        text = toml.read_text().replace('id = "gofa5"', f'id = "{name}"', 1)
+        if name == "no_urdf":
+            (pack / "robot.urdf").unlink()
+        elif name == "no_payload":
+            text = text.replace("payload_kg =", "payload =", 1)
+        elif name == "bad_toml":
+            text += "garbage [[\n"
+        else:
+            text = "\n".join('dof = "x"' if line.startswith("dof =") else line for line in text.splitlines())
+        toml.write_text(text)
+    return says
+
+
+def test_eval_all_says_which_packs_it_skipped_and_why(run_copy, tmp_path, capsys, monkeypatch):
+    says = broken_packs(tmp_path / "packs")
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "all", "--robot-path", tmp_path / "packs",
+                              "--run", run_copy, *EPISODE)
+    assert code == 0, err
+    lines = [line for line in out.splitlines() if line.startswith("skipped broken pack")]
+    assert len(lines) == 4, out
+    for (name, reason), line in zip(sorted(says.items()), lines):
+        assert line.startswith(f"skipped broken pack (folder {tmp_path / 'packs' / name}): ") and reason in line
+    assert "success rate" in out  # the good robots were evaluated

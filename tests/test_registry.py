@@ -64,7 +64,7 @@ def test_robot_path_folder_of_packs_and_pack_itself(tmp_path):
     make_pack(tmp_path / "many" / "extra_b", "extra_b")
     (tmp_path / "many" / "not_a_pack").mkdir()
     single = make_pack(tmp_path / "single", "extra_c")
-    reg = discover([tmp_path / "many", single, tmp_path / "does_not_exist"])
+    reg = discover([tmp_path / "many", single])
     assert {"extra_a", "extra_b", "extra_c"} <= set(reg.packs)
     assert reg.packs["extra_a"].source == f"folder {tmp_path / 'many' / 'extra_a'}"
     assert reg.packs["extra_c"].root == single.resolve()
@@ -193,3 +193,33 @@ def test_a_real_clash_names_two_different_folders(tmp_path):
         discover([tmp_path / "a", tmp_path / "a", one, tmp_path / "b"])
     assert str(info.value).startswith(f"two packs have the id 'twin': {one.resolve()} (folder {one}) and "
                                       f"{two.resolve()} (folder {two});")
+
+
+# ---------------------------------------------------------------- a named path that is no folder (issue 28, row 8)
+
+
+def test_a_robot_path_that_is_missing_or_a_file_is_refused_naming_it(tmp_path):
+    pack = make_pack(tmp_path / "packs" / "extra_a", "extra_a")
+    (tmp_path / "notes.txt").write_text("x")
+    cases = [(tmp_path / "nope", f"--robot-path {tmp_path / 'nope'}: no such folder; fix: give a folder that holds "
+                                 f"robot packs, or a pack folder (one with {PACK_FILE})"),
+             (tmp_path / "notes.txt", f"--robot-path {tmp_path / 'notes.txt'}: is a file, not a folder; fix: give a "
+                                      "folder that holds robot packs"),
+             (pack / PACK_FILE, f"--robot-path {pack / PACK_FILE}: is a file, not a folder; fix: give the pack's "
+                                f"folder, {pack}")]
+    for path, says in cases:
+        with pytest.raises(RegistryError) as info:
+            discover([tmp_path / "packs", path])
+        assert str(info.value).startswith(says), str(info.value)
+
+
+def test_an_environment_entry_that_is_no_folder_is_refused_and_the_user_folder_may_be_absent(tmp_path, monkeypatch):
+    assert not user_pack_dir().exists()
+    assert set(BUILTINS) <= set(discover().packs)  # no user folder: nothing to say
+    monkeypatch.setenv(PATH_ENV, str(tmp_path / "gone"))
+    message = f"{PATH_ENV} entry {tmp_path / 'gone'}: no such folder; fix: remove it from {PATH_ENV}"
+    with pytest.raises(RegistryError, match=re.escape(message)):
+        discover()
+    # a Ray worker gets the environment's entries among its paths (`worker_robot_paths`): named the same
+    with pytest.raises(RegistryError, match=re.escape(message)):
+        discover([tmp_path / "gone"])

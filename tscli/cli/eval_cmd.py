@@ -13,17 +13,17 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from tscli.cli.console import make_console
 from tscli.cli.eval_table import robot_table
 from tscli.cli.options import seed_option
+from tscli.cli.robots_cmd import print_broken
 from tscli.eval.settings import DEFAULT_SEED, EvalSettings
-from tscli.robots.registry import discover
+from tscli.robots.registry import discover, robot_ids
 
 console = make_console()
 
 
 def robot_list(robot: str, registry) -> list[str]:
-    """`all` → every robot of the registry; else the comma-separated ids (each checked)."""
-    if robot == "all":
-        return list(registry.packs)
-    ids = [r.strip() for r in robot.split(",") if r.strip()]
+    """`all` → every robot of the registry; else the comma-separated ids (each checked); RegistryError
+    when the value names none."""
+    ids = robot_ids(robot, registry.packs)
     for robot_id in ids:
         registry.get(robot_id)
     return ids
@@ -64,6 +64,8 @@ def eval_command(
         check_output_file(json_out, "--json", force, example="eval.json")
     registry = discover(robot_path or ())
     robots = robot_list(robot, registry)
+    if robot == "all":
+        print_broken(console, registry, "skipped broken pack")
     address = ray_address(address)
     args = (run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry, robots)
     if workers == 1 and not address:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from tscli.cli.console import make_console
@@ -45,8 +46,13 @@ def list_robots(
                       f"{measured * 1000:.0f} mm" if measured else "-", f"{p.datasheet.payload_kg:g} kg",
                       f"±{p.datasheet.repeatability_mm:g} mm", p.source.split(" (")[0])
     console.print(table)
+    print_broken(console, registry, "broken pack")
+
+
+def print_broken(out, registry, label: str) -> None:
+    """One yellow line per pack the registry could not load: `label (source): reason`."""
     for source, reason in registry.broken:
-        console.print(f"[yellow]broken pack[/] ({source}): {reason}", highlight=False)
+        out.print(f"[yellow]{label}[/] ({escape(source)}): {escape(reason)}", highlight=False, soft_wrap=True)
 
 
 def show_robot(

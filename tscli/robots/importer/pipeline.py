@@ -147,7 +147,9 @@ def _limits(model: UrdfModel, chain: ChainChoice, notes: list[str]):
 def _check_destination(options: ImportOptions, robot_id: str, destination: Path) -> None:
     if destination.exists() and not options.force:
         raise PackError(f"{destination}: already exists; choose another --id or --out, or pass --force")
-    extra = list(options.robot_paths) + ([options.out_dir] if options.out_dir is not None else [])
+    # --out may name a folder still to be created: searched only once it is one
+    out_dir = [options.out_dir] if options.out_dir is not None and Path(options.out_dir).is_dir() else []
+    extra = list(options.robot_paths) + out_dir
     registry = discover(extra)
     existing = registry.packs.get(robot_id)
     if existing is not None and existing.root.resolve() != destination.resolve():
