@@ -23,6 +23,30 @@ def run_main(capsys, monkeypatch, *args) -> tuple[int, str, str]:
     return code, out.out, out.err
 
 
+def broken_packs(folder: Path) -> dict[str, str]:
+    """Four broken copies of the GoFa pack under `folder`: {pack folder name: what its reason says}."""
+    import robot_packs
+
+    template = {p.name: p for p in robot_packs.pack_folders()}["gofa5"]
+    says = {"no_urdf": "robot.urdf does not exist", "no_payload": "datasheet.payload_kg': missing",
+            "bad_toml": "not valid TOML", "bad_dof": "robot.dof': expected int"}
+    for name in says:
+        pack = folder / name
+        shutil.copytree(template, pack)
+        toml = pack / "robot.toml"
+        text = toml.read_text().replace('id = "gofa5"', f'id = "{name}"', 1)
+        if name == "no_urdf":
+            (pack / "robot.urdf").unlink()
+        elif name == "no_payload":
+            text = text.replace("payload_kg =", "payload =", 1)
+        elif name == "bad_toml":
+            text += "garbage [[\n"
+        else:
+            text = "\n".join('dof = "x"' if line.startswith("dof =") else line for line in text.splitlines())
+        toml.write_text(text)
+    return says
+
+
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory) -> Path:
     """A tiny trained run folder (`test_eval.tiny_run_dir`), shared by the modules that read runs."""

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_main
+from conftest import broken_packs, run_main
 
 from tscli.robots.registry import PATH_ENV
 
@@ -310,30 +310,6 @@ def test_a_robot_path_that_is_no_folder_is_refused_by_every_command(command, tmp
         line = one_line_error(code, out, err)
         assert code == 2 and says in line and "fix: give a folder that holds robot packs" in line
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
-
-
-def broken_packs(folder: Path) -> dict[str, str]:
-    """Four broken copies of the GoFa pack under `folder`: {pack folder name: what its reason says}."""
-    import robot_packs
-
-    template = {p.name: p for p in robot_packs.pack_folders()}["gofa5"]
-    says = {"no_urdf": "robot.urdf does not exist", "no_payload": "datasheet.payload_kg': missing",
-            "bad_toml": "not valid TOML", "bad_dof": "robot.dof': expected int"}
-    for name in says:
-        pack = folder / name
-        shutil.copytree(template, pack)
-        toml = pack / "robot.toml"
-        text = toml.read_text().replace('id = "gofa5"', f'id = "{name}"', 1)
-        if name == "no_urdf":
-            (pack / "robot.urdf").unlink()
-        elif name == "no_payload":
-            text = text.replace("payload_kg =", "payload =", 1)
-        elif name == "bad_toml":
-            text += "garbage [[\n"
-        else:
-            text = "\n".join('dof = "x"' if line.startswith("dof =") else line for line in text.splitlines())
-        toml.write_text(text)
-    return says
 
 
 def test_eval_all_says_which_packs_it_skipped_and_why(run_copy, tmp_path, capsys, monkeypatch):

@@ -14,7 +14,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 
-from conftest import run_main
+from conftest import broken_packs, run_main
 from tscli.collision.fcl_reference import FclReference
 from tscli.collision.obstacles import Box, Obstacles
 from tscli.robots.registry import get_pack
@@ -318,3 +318,32 @@ def test_place_maps_base_positions_and_runs_the_best(tmp_path, capsys, monkeypat
     assert "best placement" in stdout
     code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--place", "1,0,0,1", "-o", tmp_path / "o2")
     assert code != 0 and "X0 < X1" in err
+
+
+# ---------------------------------------------------------------- issue 28: input refused before the work
+
+
+@pytest.mark.parametrize("option, value, says", [
+    ("--robot", "", "--robot '': no robot given; fix: --robot ID"),
+    ("--robot", " , ", "--robot ' , ': no robot given"),
+    ("--controller", "", "--controller '': no controller given; fix: one or more of policy, joint_path, planner"),
+    ("--controller", ",", "--controller ',': no controller given"),
+])
+def test_an_option_that_names_no_robot_or_controller_is_refused(option, value, says, tmp_path, capsys, monkeypatch):
+    cell = write_cell(tmp_path, POST_CELL, "post")
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, option, value, "-o", tmp_path / "out")
+    assert code == 2 and says in err and "Traceback" not in stdout + err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_every_robot_says_which_broken_packs_it_skipped(tmp_path, capsys, monkeypatch):
+    says = broken_packs(tmp_path / "packs")
+    cell = write_cell(tmp_path, target("a", [0.5, 0.0, 0.4]))  # no [[robots]]: every robot of the registry
+    for robot in ([], ["--robot", "all"]):
+        code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, *robot, "--robot-path", tmp_path / "packs",
+                                     "--checkpoint", tmp_path / "none.pt", "-o", tmp_path / "out")  # stops there
+        assert code == 2 and "none.pt" in err
+        lines = [line for line in stdout.splitlines() if line.startswith("skipped broken pack")]
+        assert [line.split(")")[0] for line in lines] == [f"skipped broken pack (folder {tmp_path / 'packs' / n}"
+                                                          for n in sorted(says)]
+        assert all(reason in line for reason, line in zip([says[n] for n in sorted(says)], lines))

@@ -25,6 +25,9 @@ def controller_list(value: str) -> list[str]:
     if value == "all":
         return list(CONTROLLER_CHOICES)
     names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise SimulationError(f"--controller {value!r}: no controller given; fix: one or more of "
+                              f"{', '.join(CONTROLLER_CHOICES)} (comma-separated) or all")
     for name in names:
         if name not in CONTROLLER_CHOICES:
             raise SimulationError(f"--controller {value}: unknown controller {name!r}; fix: one or more of "
@@ -125,6 +128,9 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
         check_output_file(json_out, "--json", force, example="simulation.json")
     registry = discover(robot_path or ())
     chosen = placements(process, robot, list(registry.packs))
+    if robot == "all" or (robot is None and not process.robots):  # every robot of the registry
+        from tscli.cli.robots_cmd import print_broken
+        print_broken(console, registry, "skipped broken pack")
     packs = [registry.get(p.id) for p in chosen]
     if run is None and checkpoint is None:
         run = SHARED_POLICY_DIR

@@ -147,7 +147,8 @@ def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray) -> list[SimTar
 def placements(process, robot_option: str | None, registry_ids: list[str]) -> list:
     """The robots to simulate and where they stand: `--robot ID,ID|all` (placed where the file's
     [[robots]] puts them, else at the origin), or the file's [[robots]], or every registered
-    robot at the origin."""
+    robot at the origin; RegistryError if `--robot` names no robot."""
+    from tscli.robots.registry import robot_ids
     from tscli.simulate.process import RobotPlacement
 
     listed = {r.id: r for r in process.robots}
@@ -155,10 +156,8 @@ def placements(process, robot_option: str | None, registry_ids: list[str]) -> li
         if process.robots:
             return list(process.robots)
         ids = registry_ids
-    elif robot_option == "all":
-        ids = registry_ids
     else:
-        ids = [r.strip() for r in robot_option.split(",") if r.strip()]
+        ids = robot_ids(robot_option, registry_ids)
     return [listed.get(rid, RobotPlacement(id=rid)) for rid in ids]
 
 
