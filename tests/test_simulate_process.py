@@ -37,7 +37,7 @@ def test_valid_file_reads_every_field():
     assert p.name == "window" and p.floor_z_m == -0.01 and p.source == DATA / "valid.toml"
     wall, column, lamp, bracket = p.obstacles[:4]
     assert wall == ObstacleEntry("wall", "box", (0.55, 0.0, 0.7), (0.0, 0.0, 0.0, 1.0), size_m=(0.04, 1.6, 1.4),
-                                 source=f"{DATA / 'valid.toml'} cell.obstacles[0]")  # [0, 0, 0, 2] normalised
+                                 source=f"{DATA / 'valid.toml'} cell.obstacles[0]")
     assert (column.shape, column.radius_m, column.length_m, column.size_m) == ("cylinder", 0.05, 1.2, None)
     assert (lamp.shape, lamp.radius_m, lamp.position_m) == ("sphere", 0.08, (0.0, -0.6, 1.5))
     assert bracket.shape == "mesh" and bracket.quat_xyzw == pytest.approx((0, 0, S, S))
@@ -82,6 +82,10 @@ BAD = [
     ("wrong length", TARGET.replace("[0.5, 0.0, 0.4]", "[0.5, 0.4]"), "targets[0].position_m", "3 "),
     ("zero quaternion", TARGET.replace("[0.0, 1.0, 0.0, 0.0]", "[0, 0, 0, 0]"), "targets[0].quat_xyzw",
      "must be 4 numbers (x, y, z, w) with non-zero norm"),
+    ("non-unit quaternion", TARGET.replace("[0.0, 1.0, 0.0, 0.0]", "[2, 0, 0, 0]"), "targets[0].quat_xyzw",
+     "= [2, 0, 0, 0] has norm 2, not 1 (to 0.001)"),  # issue 28 row 12: refused as `taskspace ik` does
+    ("non-unit obstacle quaternion", TARGET + BOX_OBSTACLE + "quat_xyzw = [0, 0, 0, 1.01]\n",
+     "cell.obstacles[0].quat_xyzw", "has norm 1.01, not 1"),
     ("missing key", TARGET.replace('quat_xyzw = [0.0, 1.0, 0.0, 0.0]\n', ''), "targets[0].quat_xyzw", "is missing"),
     ("tolerance not positive", TARGET + "tolerance_deg = 0\n", "targets[0].tolerance_deg", "must be > 0"),
     ("negative dwell", TARGET + "dwell_s = -1.0\n", "targets[0].dwell_s", "must be >= 0"),
@@ -110,7 +114,7 @@ BAD = [
     ("broken scene", TARGET + '[cell]\nscene = "broken.scene"\n', "cell.scene", "broken.scene line 6"),
     ("scene name clash", TARGET + '[cell]\nscene = "guard_new.scene"\n' + BOX_OBSTACLE.replace('"w"', '"post/0"'),
      "cell.scene", "'post/0' is used twice"),
-    ("tilted base", TARGET + '[[robots]]\nid = "r"\nbase_quat_xyzw = [0.1, 0, 0, 1]\n', "robots[0].base_quat_xyzw",
+    ("tilted base", TARGET + '[[robots]]\nid = "r"\nbase_quat_xyzw = [0.6, 0, 0, 0.8]\n', "robots[0].base_quat_xyzw",
      "rotation about z"),
     ("duplicate robot", TARGET + '[[robots]]\nid = "r"\n[[robots]]\nid = "r"\n', "robots[1].id", "used twice"),
     ("start joints not numbers", TARGET + '[[robots]]\nid = "r"\nstart_joints_deg = "home"\n',
@@ -218,10 +222,12 @@ def test_scene_cone_mesh_and_replaced_object(tmp_path):
     ("s\n* a\n1\nplane\n0 0 1 0\n0 0 0\n0 0 0 1\n0 0 0 0\n.\n", 4, "plane"),
     ("s\n* a\n1\nbux\n0.1 0.1 0.1\n", 4, "did you mean 'box'?"),
     ("s\n* a\n1\nbox\n0.1 -0.1 0.1\n0 0 0\n0 0 0 1\n0 0 0 0\n.\n", 5, "must be > 0"),
-    ("s\n* a\n1\nbox\n0.1 0.1 0.1\n0 0 0\n0 0 0 0\n0 0 0 0\n.\n", 7, "quaternion is 0 0 0 0"),
+    ("s\n* a\n1\nbox\n0.1 0.1 0.1\n0 0 0\n0 0 0 0\n0 0 0 0\n.\n", 7, "quaternion 0 0 0 0 is zero"),
+    ("s\n* a\n1\nbox\n0.1 0.1 0.1\n0 0 0\n0 0 0 3\n0 0 0 0\n.\n", 7, "quaternion 0 0 0 3 has norm 3, not 1"),
     ("s\n* a\n1\nmesh\n3 1\n0 0 0\n1 0 0\n0 1 0\n0 1 5\n0 0 0\n0 0 0 1\n0 0 0 0\n.\n", 9, "uses vertex 5"),
     ("s\n* a\n1\nbox\n0.1 0.1 0.1\n0 0 0\n0 0 0 1\n0 0 0 0\n+\n", 9, "expected '*'"),
-], ids=["truncated", "plane", "unknown type", "negative size", "zero quaternion", "bad index", "bad marker"])
+], ids=["truncated", "plane", "unknown type", "negative size", "zero quaternion", "non-unit quaternion",
+        "bad index", "bad marker"])
 def test_bad_scene_names_file_and_line(tmp_path, text, line, says):
     path = tmp_path / "bad.scene"
     path.write_text(text)

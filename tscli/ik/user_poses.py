@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations_np import unit_quat_problem
 
-QUAT_NORM_TOLERANCE = 1e-3
 FIELDS = ("position", "quat_xyzw")
 
 
@@ -64,13 +64,12 @@ def check_pose(position: Sequence[float], quat_xyzw: Sequence[float], where: str
     """Validate one pose; the quaternion must be (nearly) unit: it is normalised, never guessed."""
     pos = _numbers(list(position), 3, where, "position")
     quat = _numbers(list(quat_xyzw), 4, where, "quat_xyzw")
-    norm = math.sqrt(sum(v * v for v in quat))
-    if norm < 1e-9:
+    problem = unit_quat_problem(quat)
+    if problem == "is zero":
         raise PoseInputError(f"{where}: field 'quat_xyzw' is zero; give a unit quaternion [qx, qy, qz, qw]")
-    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
-        raise PoseInputError(
-            f"{where}: field 'quat_xyzw' has norm {norm:.6g}, not 1; normalise it (order is x, y, z, w)"
-        )
+    if problem is not None:
+        raise PoseInputError(f"{where}: field 'quat_xyzw' {problem}; normalise it (order is x, y, z, w)")
+    norm = math.sqrt(sum(v * v for v in quat))
     return pos, [v / norm for v in quat]
 
 

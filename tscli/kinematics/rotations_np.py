@@ -1,7 +1,8 @@
 """Rotation maths in numpy, float64, one rotation at a time (set-up code, not a batched hot path).
 
 URDF roll-pitch-yaw (`rpy_matrix`), axis-angle (`axis_angle`), quaternions (x, y, z, w) ↔
-matrices (`quat_to_matrix`, `matrix_to_quat`), the rotation taking +z onto a direction
+matrices (`quat_to_matrix`, `matrix_to_quat`), the check of a user's unit quaternion
+(`unit_quat_problem`), the rotation taking +z onto a direction
 (`rotation_z_to`). The batched torch counterpart is `tscli.kinematics.rotations`.
 """
 
@@ -54,6 +55,22 @@ def matrix_to_quat(rot: np.ndarray) -> tuple[float, float, float, float]:
     qa = np.asarray(q)
     qa /= np.linalg.norm(qa)
     return (float(qa[0]), float(qa[1]), float(qa[2]), float(qa[3]))
+
+
+QUAT_NORM_TOLERANCE = 1e-3
+"""Largest |norm - 1| of a quaternion the user gives as a unit one (it is normalised then)."""
+
+
+def unit_quat_problem(quat: Sequence[float]) -> str | None:
+    """What keeps a user's quaternion (4,) from being taken as a unit one ("is zero", "has norm 2,
+    not 1"), or None when its norm is 1 within QUAT_NORM_TOLERANCE; such a quaternion is refused,
+    never normalised into a rotation the user did not mean."""
+    norm = math.sqrt(sum(float(v) * float(v) for v in quat))
+    if norm < 1e-9:
+        return "is zero"
+    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+        return f"has norm {norm:.6g}, not 1 (to {QUAT_NORM_TOLERANCE:g})"
+    return None
 
 
 def quat_to_matrix(quat: Sequence[float]) -> np.ndarray:

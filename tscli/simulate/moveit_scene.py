@@ -15,7 +15,7 @@ and an object's id is the rest of its `*` line.
       DIMENSIONS                box: x y z full sizes; sphere: r; cylinder, cone: r length;
                                 mesh: V T, then V lines x y z, then T lines i j k
       x y z                     shape pose (in the object frame)
-      qx qy qz qw
+      qx qy qz qw               unit (norm 1 within 1e-3; refused otherwise)
       r g b a                   colour (ignored)
     [SUBFRAME COUNT             new format only
      NAME x y z qx qy qz qw ...]  (ignored)
@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from tscli.errors import TaskspaceError
-from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
+from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix, unit_quat_problem
 from tscli.simulate.process import ObstacleEntry
 
 SHAPE_TYPES = ("box", "sphere", "cylinder", "cone", "mesh")
@@ -129,8 +129,10 @@ class _Reader:
         pose = np.eye(4)
         pose[:3, 3] = [self.number(f"the {what} position {c}") for c in "xyz"]
         quat = [self.number(f"the {what} quaternion {c}") for c in ("qx", "qy", "qz", "qw")]
-        if not np.linalg.norm(quat) > 1e-9:
-            raise self.fail(f"the {what} quaternion is 0 0 0 0", "write a unit quaternion qx qy qz qw, e.g. 0 0 0 1")
+        problem = unit_quat_problem(quat)
+        if problem is not None:
+            raise self.fail(f"the {what} quaternion {' '.join(f'{v:g}' for v in quat)} {problem}",
+                            "write a unit quaternion qx qy qz qw, e.g. 0 0 0 1")
         pose[:3, :3] = quat_to_matrix(quat)
         return pose
 

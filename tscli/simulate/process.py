@@ -1,7 +1,8 @@
 """The process file (TOML) → `Process`: the cell, the robots' placements, the targets, the tool.
 
-Units are in the key names, poses are in the cell (world) frame, quaternions are x y z w (they
-are normalised on reading). Layout (every key but those marked required is optional):
+Units are in the key names, poses are in the cell (world) frame, quaternions are x y z w and
+unit (a norm off 1 by more than `QUAT_NORM_TOLERANCE`, 1e-3, is refused; the rest are
+normalised on reading). Layout (every key but those marked required is optional):
 
     name = "window"                      # default: the file name without its suffix
     [cell]                               # optional
@@ -58,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations_np import QUAT_NORM_TOLERANCE, unit_quat_problem
 from tscli.recipe.problem import Problem
 from tscli.recipe.toml_text import toml_value
 
@@ -342,7 +344,8 @@ class _Reader:
         return tuple(float(v) for v in value)
 
     def quaternion(self, table: dict[str, Any], key: str, path: str, default: Any = _MISSING) -> Quat | None:
-        """A quaternion x y z w, normalised."""
+        """A unit quaternion x y z w (norm 1 within QUAT_NORM_TOLERANCE, `taskspace ik`'s rule),
+        normalised; another norm is a problem."""
         value = table.get(key, _MISSING)
         if value is _MISSING:
             if default is _MISSING:
@@ -355,6 +358,11 @@ class _Reader:
         if not ok or not norm > 1e-9:
             self.problem(path, f"must be 4 numbers (x, y, z, w) with non-zero norm, got {toml_value(value)}",
                          f"write {_example(path)} (x, y, z, w; the identity)")
+            return None
+        problem = unit_quat_problem(value)
+        if problem is not None:
+            self.problem(path, f"= {toml_value(value)} {problem}",
+                         "give a unit quaternion (x, y, z, w): divide each number by the norm")
             return None
         return tuple(float(v) / norm for v in value)  # type: ignore[return-value]
 
