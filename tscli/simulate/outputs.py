@@ -12,6 +12,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from tscli.eval.output import check_writable_folder
 from tscli.simulate.runner import SimulationResult, trajectory_text
 from tscli.simulate.setup import SimulationError
 
@@ -23,13 +24,16 @@ def csv_name(robot_id: str, controller: str) -> str:
 
 
 def check_output_folder(out: Path, force: bool) -> None:
-    """SimulationError if OUT is a file, or a non-empty folder without `force`."""
+    """SimulationError if OUT is a file, or a non-empty folder without `force`; EvalError if OUT's
+    folder cannot take it (read-only, a file in the path): OUT is written next to itself first
+    and moved into place (the module docstring), so its parent folder must be writable."""
     out = Path(out)
     if out.is_file():
         raise SimulationError(f"-o {out}: is a file; fix: name a folder for the simulation's outputs")
     if out.is_dir() and any(out.iterdir()) and not force:
         raise SimulationError(f"-o {out}: the folder exists and is not empty; fix: pass --force to replace it, "
                               f"or choose another -o folder")
+    check_writable_folder(out.absolute().parent, f"-o {out}", "choose an -o folder in a place you can write to")
 
 
 def write_outputs(result: SimulationResult, out: Path, force: bool = False, report=None,
