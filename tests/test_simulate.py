@@ -347,3 +347,63 @@ def test_every_robot_says_which_broken_packs_it_skipped(tmp_path, capsys, monkey
         assert [line.split(")")[0] for line in lines] == [f"skipped broken pack (folder {tmp_path / 'packs' / n}"
                                                           for n in sorted(says)]
         assert all(reason in line for reason, line in zip([says[n] for n in sorted(says)], lines))
+
+
+def test_an_unknown_robot_of_the_file_names_the_file_and_key(tmp_path, capsys, monkeypatch):
+    cell = write_cell(tmp_path, ONE_ROBOT + '[[robots]]\nid = "nosuchbot"\n\n' + target("a", [0.5, 0.0, 0.4]))
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "-o", tmp_path / "out")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in stdout + err
+    assert f"{cell}: robots[1].id: unknown robot 'nosuchbot'; known robots: " in err and ROBOT in err
+    assert "fix: one of the known ids" in err and "policy:" not in stdout  # before the policy is loaded
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "--robot", f"{ROBOT},nosuch", "-o",
+                                 tmp_path / "out")
+    assert code == 2 and f"--robot {ROBOT},nosuch: unknown robot 'nosuch'" in err
+
+
+CAGE = box("cage", [0.5, 0.5, 0.5], [0.0, 0.0, 0.2]) + target("a", [0.6, 0.0, 0.4]) + target("b", [0.6, 0.2, 0.4])
+
+
+@pytest.mark.parametrize("robots, where", [
+    (ONE_ROBOT, f"robots[0] ({ROBOT})"),
+    ("", "robot gofa5 (at the origin)"),
+], ids=["placed", "at-the-origin"])
+def test_a_start_pose_inside_an_obstacle_is_refused_naming_it(robots, where, tmp_path, capsys, monkeypatch):
+    """A box round the robot base: no controller can leave the start pose; refused, not 0 of N reached."""
+    cell = write_cell(tmp_path, robots + CAGE)
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "--robot", ROBOT if robots else "gofa5",
+                                 "-o", tmp_path / "out")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in stdout + err
+    assert f"{cell}: {where}: the start pose (the pack's home) collides with 'cage' (" in err and "mm deep)" in err
+    assert "fix: move the obstacle or" in err and not (tmp_path / "out").exists()
+
+
+def test_start_problem_names_only_the_obstacles_it_overlaps(tmp_path):
+    from tscli.eval.recipe_for_eval import eval_recipe
+    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.simulate.process import load_process
+    from tscli.simulate.setup import build_setups, placements, start_problem
+
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    far = box("far", [0.1, 0.1, 0.1], [2.0, 0.0, 0.5])
+    for body, expect in ((CAGE + far, "collides with 'cage'"), (far + target("a", [0.6, 0.0, 0.4]), None)):
+        process = load_process(write_cell(tmp_path, ONE_ROBOT + body))
+        setup = build_setups(process, [get_pack(ROBOT)], placements(process, None, [ROBOT]), recipe.env)[0]
+        problem = start_problem(setup)
+        assert (problem is None) if expect is None else (problem.startswith(expect) and "far" not in problem)
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
+    """Tests run as root: a regular file in the path makes OUT impossible to create whatever the user."""
+    from test_cli_errors import read_only
+
+    cell = write_cell(tmp_path, POST_CELL, "post")
+    (tmp_path / "a_file").write_text("x")
+    for out in (tmp_path / "a_file" / "x", tmp_path / "a_file" / "x" / "y"):
+        code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "-o", out)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in stdout + err
+        assert f"-o {out}: {tmp_path / 'a_file'} is a file, not a folder; fix: choose an -o folder" in err
+        assert "policy:" not in stdout  # checked before the policy is loaded and anything simulated
+    (tmp_path / "ro").mkdir()
+    with read_only(tmp_path / "ro"):  # skipped where no folder can be made read-only (root without chattr)
+        code, stdout, err = run_main(capsys, monkeypatch, "simulate", cell, "-o", tmp_path / "ro" / "x")
+    assert code == 2 and f"cannot write in {tmp_path / 'ro'}" in err and "policy:" not in stdout

@@ -117,7 +117,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     from tscli.simulate.outputs import check_output_folder, write_json, write_outputs
     from tscli.simulate.process import load_process
     from tscli.simulate.runner import simulate
-    from tscli.simulate.setup import build_setups, placements
+    from tscli.simulate.setup import build_setups, check_starts, placement_packs, placements
 
     torch.set_num_threads(1)
     controllers = controller_list(controller)
@@ -131,7 +131,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     if robot == "all" or (robot is None and not process.robots):  # every robot of the registry
         from tscli.cli.robots_cmd import print_broken
         print_broken(console, registry, "skipped broken pack")
-    packs = [registry.get(p.id) for p in chosen]
+    packs = placement_packs(process, chosen, registry, robot)
     if run is None and checkpoint is None:
         run = SHARED_POLICY_DIR
     choice = choose_policy(run, checkpoint)
@@ -145,6 +145,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
                            out, force, json_out, planner_cfg, gif, not no_report)
         return
     setups = build_setups(process, packs, chosen, recipe.env)
+    check_starts(process, setups, chosen)
     total = len(setups) * len(controllers)
     with Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=True) as progress:

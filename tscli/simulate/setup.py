@@ -104,6 +104,51 @@ def blocked(report: FeasibilityReport) -> torch.Tensor:
             | report.joint_limit_violation)
 
 
+def start_problem(setup: RobotSetup) -> str | None:
+    """What makes the start joints a pose the process cannot leave (see `blocked`): the obstacles it
+    overlaps, by name, with the depth; a self or tool collision; the floor. None when it is free."""
+    report = setup.check(setup.start_q[None])
+    if not bool(blocked(report)[0]):
+        return None
+    margin = setup.robot.collision.config.margin
+    problems = []
+    clearance = report.obstacle_clearance
+    if clearance is not None and clearance.shape[1]:
+        hits = [(float(d), name) for name, d in zip(setup.obstacle_names, clearance[0].tolist()) if d < margin]
+        problems += [f"collides with '{name}' ({-d * 1000:.0f} mm deep)" if d < 0 else
+                     f"is {d * 1000:.0f} mm from '{name}' (under the {margin * 1000:g} mm margin)"
+                     for d, name in sorted(hits)]
+    if bool(report.self_collision[0]):
+        problems.append("collides with itself")
+    if bool(report.tool_collision[0]) and not problems:
+        problems.append("has the tool in collision with the arm")
+    if bool(report.floor_violation[0]):
+        problems.append(f"reaches {-float(report.min_floor_distance[0]) * 1000:.0f} mm below the floor")
+    if bool(report.joint_limit_violation[0]):
+        problems.append("is outside the joint limits")
+    return ", ".join(problems) or "is blocked"
+
+
+def check_starts(process, setups: list[RobotSetup], robot_placements: list) -> None:
+    """SimulationError naming the robot, what its start pose collides with and the fix, for the
+    first setup whose start joints are blocked: no controller could leave them, so nothing the
+    simulation measured there would mean anything."""
+    in_file = {id(p): i for i, p in enumerate(process.robots)}
+    for setup, placement in zip(setups, robot_placements):
+        problem = start_problem(setup)
+        if problem is None:
+            continue
+        start = "its start_joints_deg" if placement.start_joints_deg else "the pack's home"
+        if id(placement) in in_file:
+            where = f"{process.source}: robots[{in_file[id(placement)]}] ({setup.pack.id})"
+            moves = f"robots[{in_file[id(placement)]}].base_position_m"
+        else:
+            where = f"{process.source}: robot {setup.pack.id} (at the origin)"
+            moves = "the robot (a [[robots]] entry with base_position_m)"
+        raise SimulationError(f"{where}: the start pose ({start}) {problem}; fix: move the obstacle or {moves}, "
+                              f"or give start_joints_deg clear of it")
+
+
 def robot_runtime(pack: RobotPack, env_cfg: EnvConfig, floor_z_m: float, tool=None) -> RobotRuntime:
     """The robot's runtime for one env with the cell's floor (base frame) and tool geometry."""
     cfg = copy.deepcopy(env_cfg)
@@ -159,6 +204,26 @@ def placements(process, robot_option: str | None, registry_ids: list[str]) -> li
     else:
         ids = robot_ids(robot_option, registry_ids)
     return [listed.get(rid, RobotPlacement(id=rid)) for rid in ids]
+
+
+def placement_packs(process, robot_placements: list, registry, robot_option: str | None) -> list[RobotPack]:
+    """The pack of each placement (`placements`' result); SimulationError for an unknown id, naming
+    where it was given: the process file's `robots[i].id`, or `--robot`."""
+    from tscli.errors import RegistryError
+
+    in_file = {id(p): i for i, p in enumerate(process.robots)}
+    packs = []
+    for placement in robot_placements:
+        try:
+            packs.append(registry.get(placement.id))
+        except RegistryError as exc:
+            if robot_option is None and id(placement) in in_file:
+                where = f"{process.source}: robots[{in_file[id(placement)]}].id"
+            else:
+                where = f"--robot {robot_option}"
+            raise SimulationError(f"{where}: {exc}; fix: one of the known ids, or --robot-path to the folder of "
+                                  f"its pack") from None
+    return packs
 
 
 def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cfg: EnvConfig,
