@@ -64,3 +64,29 @@ def test_place_is_refused_with_workers(tmp_path, capsys, monkeypatch):
                                "-o", tmp_path / "out")
     assert code == 2 and "--place with --workers" in stderr and "fix:" in stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_results_from_the_workers_are_writable_arrays(local_ray, tmp_path):
+    """Issue 28: `ray.get` returns read-only numpy views; the CSV writer's torch.as_tensor warned on
+    each (96 UserWarnings in the test log). The results are copied out, as writable as one process's."""
+    import warnings
+
+    from tscli.eval.recipe_for_eval import eval_recipe
+    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.robots.registry import get_pack
+    from tscli.simulate.process import load_process
+    from tscli.simulate.runner import trajectory_text
+    from tscli.simulate.setup import build_setups, placements
+    from tscli.simulate.sharded import simulate_on_ray
+
+    process = load_process(write_cell(tmp_path, POST_CELL, "post"))
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    chosen = placements(process, None, [])
+    setups = build_setups(process, [get_pack(p.id) for p in chosen], chosen, recipe.env)
+    result = simulate_on_ray(process, setups, chosen, ["joint_path"], None, recipe, workers=2)
+    [robot] = result.robots.values()
+    run = robot.controllers["joint_path"]
+    assert all(a.flags.writeable for a in (run.rows, run.times, run.tcp_world, run.clearance))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert trajectory_text(robot.setup, run).startswith("time_s,target,")

@@ -10,7 +10,8 @@ batch as a one-process run does (a batch of B robots rounds its floating-point s
 than B batches of one, so splitting it would change the trajectories). Each task rebuilds its
 robots' setups from the process, the placements and the recipe's env (`build_setups`, the packs
 from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
-`ControllerResult`s; the caller puts them together in the one-process order, so the document is
+`ControllerResult`s; the caller puts them together in the one-process order (their arrays
+copied out of Ray's read-only object store: `owned`), so the document is
 identical to `simulate` in one process apart from the wall times — and, for the planner, as
 long as neither of its time budgets cuts a solve or a simplification (a cut one depends on the
 machine's speed in one process too).
@@ -18,13 +19,16 @@ machine's speed in one process too).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Iterable
 
+import numpy as np
 import torch
 
 from tscli.cluster import ray_session, task_error, worker_registry
 from tscli.eval.sharded import policy_from_payload, policy_payload
-from tscli.simulate.runner import ProgressCallback, RobotResult, SimulationResult, run_controller, solve_targets
+from tscli.simulate.runner import (ControllerResult, ProgressCallback, RobotResult, SimulationResult, run_controller,
+                                   solve_targets)
 from tscli.simulate.setup import RobotSetup, build_setups
 
 
@@ -39,6 +43,14 @@ def run_task(process, placements: list, labels: list[str], solutions: list, ik_t
     policy = policy_from_payload(payload) if payload is not None else None
     run_controller(name, robots, policy, recipe, planner_cfg, seed)
     return {label: r.controllers[name] for label, r in robots.items()}
+
+
+def owned(result: ControllerResult) -> ControllerResult:
+    """`result` with its arrays copied into writable memory of this process: `ray.get` hands
+    numpy arrays back as read-only views of the object store, and torch warns on (and may not
+    write) a tensor made from one, as the CSV writer does with `tcp_world`."""
+    return dataclasses.replace(result, rows=np.array(result.rows), times=np.array(result.times),
+                               tcp_world=np.array(result.tcp_world), clearance=np.array(result.clearance))
 
 
 def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy,
@@ -84,7 +96,7 @@ def simulate_on_ray(process, setups: list[RobotSetup], placements: list, control
                     except Exception as exc:  # noqa: BLE001 - Ray wraps the task's own error
                         raise task_error(exc) from None
                     for label, controller_result in done.items():
-                        results[(label, name)] = controller_result
+                        results[(label, name)] = owned(controller_result)
                         if on_progress:
                             on_progress(label, name)
         finally:
