@@ -390,6 +390,134 @@ def test_jaw_joint_of_a_five_axis_arm_is_left_out(tmp_path, capsys, monkeypatch)
     assert "jaw_joint" in " ".join(out.split())
 
 
+def write_small_jaw_arm(folder: Path, pan_z: float = 0.005) -> Path:
+    """A desk arm of the SO-100's shape (0.25 m reach): 5 axes and a jaw, each link a box (STL)
+    whose hull overlaps its parent's at the joint. J1 turns about the vertical through a frame
+    rolled by rpy "1.5708 0 0" (pi/2 to 4 decimals, as such URDFs write it), so the shoulder
+    block's height drifts by about a micrometre over J1's range; its mesh starts `pan_z` m above
+    the floor, and its capsule, rounder than the block, reaches below it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    boxes = {  # link-frame (lower corner, upper corner), m
+        "base": ((-0.05, -0.05, 0.0), (0.05, 0.05, 0.03)),
+        "shoulder": ((-0.03, 0.0, -0.025), (0.03, 0.06, 0.025)),  # +y is up in the rolled J1 frame
+        "upper_arm": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.13)),
+        "lower_arm": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.12)),
+        "wrist": ((-0.015, -0.015, -0.02), (0.015, 0.015, 0.05)),
+        "hand": ((-0.02, -0.015, -0.01), (0.02, 0.015, 0.07)),
+        "moving_jaw": ((-0.005, -0.01, -0.01), (0.005, 0.01, 0.06)),
+    }
+    joints = [  # name, parent, child, xyz, rpy, axis, lower, upper
+        ("pan", "base", "shoulder", f"0 0 {pan_z}", "1.5708 0 0", "0 1 0", -2.0, 2.0),
+        ("lift", "shoulder", "upper_arm", "0 0.05 0", "-1.5708 0 0", "1 0 0", 0.0, 3.5),
+        ("elbow", "upper_arm", "lower_arm", "0 0 0.11", "0 0 0", "1 0 0", -3.14158, 0.0),
+        ("wrist_flex", "lower_arm", "wrist", "0 0 0.1", "0 0 0", "1 0 0", -2.5, 1.2),
+        ("wrist_roll", "wrist", "hand", "0 0 0.04", "0 0 0", "0 0 1", -3.14158, 3.14158),
+        ("jaw", "hand", "moving_jaw", "0.015 0 0.01", "0 0 0", "0 1 0", -0.2, 2.0),
+    ]
+    parts = ['<robot name="small_jaw_arm">']
+    for name, (lo, hi) in boxes.items():
+        box = trimesh.creation.box(extents=np.subtract(hi, lo))
+        box.apply_translation(np.add(hi, lo) / 2)
+        box.export(folder / f"{name}.stl")
+        parts.append(f'<link name="{name}"><collision><geometry><mesh filename="{name}.stl"/></geometry>'
+                     f'</collision></link>')
+    for name, parent, child, xyz, rpy, axis, lower, upper in joints:
+        parts.append(f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                     f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+                     f'<limit lower="{lower}" upper="{upper}" velocity="1" effort="1"/></joint>')
+    urdf = folder / "small_jaw_arm.urdf"
+    urdf.write_text("\n".join(parts + ["</robot>"]))
+    return urdf
+
+
+def test_small_jaw_arm_with_a_rounded_right_angle_at_j1_imports(tmp_path, capsys, monkeypatch):
+    """The shoulder turned by J1 keeps its height to a micrometre and its mesh clears the floor:
+    it is not floor-checked, though its capsule reaches below the floor (checked, it would flag
+    every configuration and no home pose would be found)."""
+    from tscli.collision.model import CollisionModel
+    from tscli.collision.pk_poses import PkLinkPoses
+    from tscli.collision.tool import ToolGeometry
+
+    urdf = write_small_jaw_arm(tmp_path / "src")
+    out_dir = tmp_path / "packs"
+    code, out, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 0, err
+    pack = load_pack(out_dir / "small_jaw_arm")
+    assert pack.dof == 5 and pack.joint_names == ("pan", "lift", "elbow", "wrist_flex", "wrist_roll")
+    assert pack.tool_link == "hand" and "jaw" in " ".join(out.split())
+    fk = PkLinkPoses(pack)
+    model = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none())
+    assert model.floor_links == ("upper_arm", "lower_arm", "wrist", "hand")
+    # the shoulder's capsules do reach below the floor in the home pose (the slack the rule skips)
+    pose = fk(torch.tensor([pack.home], dtype=torch.float64))[0, fk.link_names.index("shoulder")].numpy()
+    shoulder = next(link for link in pack.links if link.link == "shoulder")
+    lowest = min(min((pose[:3, :3] @ np.array(end) + pose[:3, 3])[2] for end in (c.p0, c.p1)) - c.radius
+                 for c in shoulder.capsules)
+    assert lowest < 0.0
+    report = model.check(fk(torch.tensor([pack.home], dtype=torch.float64)).float())
+    assert not bool(report.self_collision[0]) and not bool(report.floor_violation[0])
+
+
+def test_no_home_pose_names_the_urdf_the_cause_and_the_fix(tmp_path, capsys, monkeypatch):
+    """J1 1 cm below the base origin: the shoulder block reaches below the floor in every pose.
+    The error names the user's URDF (not the deleted staging folder), the link and a fix."""
+    urdf = write_small_jaw_arm(tmp_path / "src", pan_z=-0.01)
+    out_dir = tmp_path / "packs"
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 2
+    assert_one_line_error(code, err, f"{urdf}: no home pose found", "below the floor", "shoulder", "--base-link")
+    assert "staging" not in err and leftovers(out_dir) == []
+
+
+def test_no_home_message_names_what_flags_every_configuration():
+    from tscli.robots.importer.analysis import NoFreeHome
+    from tscli.robots.importer.pack_builder import PackSpec, no_home_message
+
+    spec = PackSpec(id="a", vendor="v", model="m", base_link="base", flange_link="t", tool_link="t",
+                    joint_names=("j",), lower=(0.0,), upper=(1.0,), velocity=(1.0,), mesh_paths={}, max_capsules=6)
+    # the floor flags every configuration: only it is named
+    text = no_home_message(NoFreeHome(2003, 0.56, ("a", "b"), 1.0, "shoulder"), spec)
+    assert "shoulder" in text and "100 %" in text and "a-b" not in text and "--max-capsules" not in text
+    # neither flags all: both are named, with both fixes
+    text = no_home_message(NoFreeHome(2003, 0.7, ("lower_arm", "base"), 0.4, "wrist"), spec)
+    assert "lower_arm-base" in text and "70 %" in text and "wrist" in text and "40 %" in text
+    assert "--max-capsules 12" in text and "--tip-link" in text and "--base-link" in text
+
+
+@pytest.mark.parametrize("where", ["file", "file/packs"])
+def test_out_that_cannot_be_a_folder_is_refused_first(where, tmp_path, capsys, monkeypatch):
+    """A regular file in the way of --out (tests run as root, so permission bits do not stop
+    them): one line naming --out, exit 2, before any import work."""
+    (tmp_path / "file").write_text("keep me")
+    out_dir = tmp_path / where
+    urdf = write_small_jaw_arm(tmp_path / "src")
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir)
+    assert code == 2
+    assert_one_line_error(code, err, f"--out {out_dir}", "is a file, not a folder")
+    assert (tmp_path / "file").read_text() == "keep me"
+
+
+def test_staging_folder_that_cannot_be_created_is_a_pack_error(tmp_path, monkeypatch):
+    """The library's own check: an OSError making the staging folder (a read-only folder, here a
+    refused mkdtemp) is a one-line PackError naming the folder."""
+    import tempfile
+
+    from tscli.errors import PackError
+    from tscli.robots.importer import ImportOptions, import_robot
+
+    urdf = write_small_jaw_arm(tmp_path / "src")
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", refuse)
+    with pytest.raises(PackError, match=r"packs: cannot create the pack folder there \(Permission denied\)"):
+        import_robot(ImportOptions(urdf=urdf, out_dir=tmp_path / "packs", acm_samples=50, check_samples=0))
+    (tmp_path / "file").write_text("")
+    with pytest.raises(PackError, match="Not a directory"):
+        import_robot(ImportOptions(urdf=urdf, out_dir=tmp_path / "file" / "packs", acm_samples=50, check_samples=0))
+
+
 PLATE_ARM = """<robot name="plate_arm">
 <link name="base_link"><collision><origin xyz="0 0 0.01"/><geometry><box size="0.5 0.5 0.02"/></geometry></collision>
 </link>

@@ -71,8 +71,8 @@ def test_results_from_the_workers_are_writable_arrays(local_ray, tmp_path):
     each (96 UserWarnings in the test log). The results are copied out, as writable as one process's."""
     import warnings
 
-    from tscli.eval.recipe_for_eval import eval_recipe
-    from tscli.eval.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import get_pack
     from tscli.simulate.process import load_process
     from tscli.simulate.runner import trajectory_text
