@@ -645,3 +645,41 @@ def test_bad_extends_is_a_one_line_error(tmp_path, text, want):
     with pytest.raises(RecipeError) as info:
         load_recipe(path)
     assert str(info.value).startswith(f"{path}: {want}") and "fix: " in str(info.value)
+
+
+def test_a_bad_key_of_an_extended_recipe_names_the_file_that_has_it(tmp_path):
+    write(tmp_path, '[ppo]\nlearnin_rate = 1e-3\n[env]\nnum_envs = -3\n', "grand.toml")
+    write(tmp_path, 'extends = "grand.toml"\n[ppo]\ngamma = 2.0\n'
+                    '[[phases]]\nname = "a"\nmax_translation_m = -0.1\nmax_rotation_deg = 10.0\nuntil_step = 100000\n',
+          "parent.toml")
+    (tmp_path / "sub").mkdir()
+    child = write(tmp_path, 'extends = "../parent.toml"\n[env]\nepisode_length = 0\n', "sub/child.toml")
+    lines = problems_of(child)
+    grand, parent = tmp_path / "grand.toml", tmp_path / "parent.toml"
+    assert f"{grand}: ppo.learnin_rate: unknown key; fix: did you mean 'ppo.learning_rate'?" in lines, lines
+    assert any(line.startswith(f"{grand}: env.num_envs: = -3") for line in lines), lines
+    assert any(line.startswith(f"{parent}: ppo.gamma: = 2.0") for line in lines), lines
+    assert any(line.startswith(f"{parent}: phases[0].max_translation_m") for line in lines), lines
+    assert any(line.startswith(f"{child}: env.episode_length: = 0") for line in lines), lines
+    # a child's value over the parent's, and a --set, are the child's (the file named on the command line)
+    write(tmp_path, 'extends = "../parent.toml"\n[ppo]\nlearnin_rate = 1e-3\n', "sub/child.toml")
+    assert f"{child}: ppo.learnin_rate: unknown key; fix: did you mean 'ppo.learning_rate'?" in problems_of(child)
+    assert any(line.startswith(f"{child} (--set env.num_envs=0): env.num_envs")
+               for line in problems_of(child, ["env.num_envs=0"]))
+
+
+TINY_SPLIT = ('[env]\nnum_envs = 6\nrobots = ["lrmate200id4s"]\n[ppo]\nnum_steps_per_env = 10\nnum_mini_batches = 3\n'
+              '[[phases]]\nname = "fine"\nmax_translation_m = 0.05\nmax_rotation_deg = 10.0\nuntil_step = 600\n')
+
+
+@pytest.mark.parametrize("value,got", [('"six"', 'a string "six"'), ("2.5", "a number 2.5")])
+def test_a_mistyped_num_envs_is_the_only_problem(tmp_path, value, got):
+    """The checks that read env.num_envs (the mini-batch split, one iteration within the last
+    until_step) would run on its default of 64 envs: they are not reported."""
+    path = write(tmp_path, TINY_SPLIT)
+    assert load_recipe(path).steps_per_iteration == 60
+    line = one_problem(path, [f"env.num_envs={value}"])
+    assert f"env.num_envs: expected an integer, got {got}" in line
+    # the same checks with 64 envs written as an integer: both problems are the recipe's
+    keys = [line.split(": ")[1] for line in problems_of(path, ["env.num_envs=64"])]
+    assert keys == ["ppo.num_mini_batches", "phases[0].until_step"], keys

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 import tomllib
 from pathlib import Path
 from typing import Any, Iterable
@@ -17,7 +18,7 @@ from tscli.recipe.validate import check_recipe
 
 
 def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: Iterable[str] = (),
-                     default_name: str = "recipe") -> Recipe:
+                     default_name: str = "recipe", files: dict[str, str] | None = None) -> Recipe:
     """A validated Recipe from an already parsed TOML document.
 
     Args:
@@ -25,6 +26,8 @@ def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: I
         source: how the recipe is named in messages (its file path).
         overrides: `--set` arguments, "key.path=value", applied in order before validation.
         default_name: `run.name` when the recipe leaves it empty.
+        files: key path → the file of an `extends` chain that wrote it (`recipe_key_files`):
+            a problem of a key from another file than `source` names that file.
 
     Raises:
         RecipeError: listing every problem (bad `--set`, unknown key, wrong type, out-of-range
@@ -37,10 +40,13 @@ def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: I
             raw[kind] = default_term_tables(kind)
     origins = apply_overrides(raw, parsed)
     recipe, problems = build_recipe(raw)
-    typed = [p.key for p in problems]
-    # A key that failed its type check kept its default: do not also report its range.
-    problems += [p for p in check_recipe(recipe) if not any(is_under(p.key, key) for key in typed)]
-    raise_problems(problems, source, origins)
+    # A key that failed its type check kept its default (a list: the whole list): do not also report
+    # its range, nor a consistency check that read it.
+    typed = [p.key.split("[", 1)[0] for p in problems]
+    problems += [p for p in check_recipe(recipe)
+                 if not any(is_under(p.key, key) or any(is_under(i, key) or is_under(key, i) for i in p.inputs)
+                            for key in typed)]
+    raise_problems(problems, source, origins, files)
     recipe.notices = [f"{source}: {notice}" for notice in recipe.notices]
     if not recipe.run.name:
         recipe.run.name = default_name
@@ -73,7 +79,7 @@ def merge_recipes(base: dict[str, Any], child: dict[str, Any]) -> dict[str, Any]
     return out
 
 
-def read_recipe_document(path: Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+def read_recipe_document(path: Path) -> dict[str, Any]:
     """The parsed recipe at `path` with its `extends = "other.toml"` chain resolved (the path is
     relative to the file that names it); `extends` itself is removed.
 
@@ -81,9 +87,24 @@ def read_recipe_document(path: Path, _chain: tuple[Path, ...] = ()) -> dict[str,
         RecipeError: a file in the chain is missing or not TOML, `extends` is not a string, or the
             chain comes back to a file it started from.
     """
+    return _merged(read_recipe_layers(path))
+
+
+def _merged(layers: list[tuple[Path, dict[str, Any]]]) -> dict[str, Any]:
+    """The documents of `read_recipe_layers`, each merged over the one before."""
+    raw = layers[0][1]
+    for _, child in layers[1:]:
+        raw = merge_recipes(raw, child)
+    return raw
+
+
+def read_recipe_layers(path: Path, _chain: tuple[Path, ...] = ()) -> list[tuple[Path, dict[str, Any]]]:
+    """The files of `path`'s `extends` chain and their parsed documents (`extends` removed), the
+    root first and `path` last. A parent is named by the child's folder joined with its `extends`
+    value, normalised ("recipes/best.toml"). Errors as `read_recipe_document`."""
     raw = _read_toml(path)
     if "extends" not in raw:
-        return raw
+        return [(path, raw)]
     parent = raw.pop("extends")
     if not isinstance(parent, str) or not parent.strip():
         raise RecipeError(f"{path}: extends: expected the path of a recipe file, got {parent!r}; "
@@ -96,7 +117,29 @@ def read_recipe_document(path: Path, _chain: tuple[Path, ...] = ()) -> dict[str,
     if not base_path.is_file():
         raise RecipeError(f"{path}: extends: {parent!r} is not a file ({base_path}); fix: name an existing "
                           "recipe, relative to this file")
-    return merge_recipes(read_recipe_document(base_path, chain), raw)
+    named = Path(os.path.normpath(path.parent / parent))
+    return read_recipe_layers(named if named.resolve() == base_path else base_path, chain) + [(path, raw)]
+
+
+def recipe_key_files(layers: list[tuple[Path, dict[str, Any]]]) -> dict[str, str]:
+    """Key path ("ppo.learning_rate", "phases") → the file of `read_recipe_layers` whose value the
+    merged document holds: the last file that sets it. Tables are followed into their keys; any
+    other value (an array such as [[phases]] too) is one key, as `merge_recipes` merges."""
+    files: dict[str, str] = {}
+
+    def walk(table: dict[str, Any], prefix: str, file: str) -> None:
+        for key, value in table.items():
+            path = f"{prefix}.{key}" if prefix else key
+            if isinstance(value, dict):
+                files.pop(path, None)  # a value of the parent replaced by a table
+                walk(value, path, file)
+            else:
+                for old in [p for p in files if p.startswith(path + ".") or p.startswith(path + "[")]:
+                    del files[old]  # a table of the parent replaced by a value
+                files[path] = file
+    for file, raw in layers:
+        walk(raw, "", str(file))
+    return files
 
 
 def load_recipe(path: str | Path, overrides: Iterable[str] = ()) -> Recipe:
@@ -107,4 +150,6 @@ def load_recipe(path: str | Path, overrides: Iterable[str] = ()) -> Recipe:
         RecipeError: a file is missing or not TOML, or the recipe has problems (all listed).
     """
     path = Path(path)
-    return recipe_from_dict(read_recipe_document(path), str(path), overrides, default_name=path.stem)
+    layers = read_recipe_layers(path)
+    files = recipe_key_files(layers) if len(layers) > 1 else None
+    return recipe_from_dict(_merged(layers), str(path), overrides, default_name=path.stem, files=files)

@@ -15,11 +15,15 @@ class Problem:
         key: dotted key path as written in the recipe ("ppo.learning_rate", "phases[1].until_step").
         message: what is wrong ("= -0.001 must be > 0").
         fix: what to write instead ("set a positive learning rate, e.g. 3e-4").
+        inputs: the other keys a consistency check read ("env.num_envs" for the mini-batch
+            split): where one of them failed its type check, the problem is a consequence of its
+            default and is not reported.
     """
 
     key: str
     message: str
     fix: str
+    inputs: tuple[str, ...] = ()
 
     def line(self, source: str, origin: str = "") -> str:
         """The one-line report: file (and the `--set` it came from), key, problem, fix."""
@@ -32,13 +36,23 @@ def is_under(key: str, prefix: str) -> bool:
     return key == prefix or key.startswith(prefix + ".") or key.startswith(prefix + "[")
 
 
-def raise_problems(problems: list[Problem], source: str, origins: dict[str, str] | None = None) -> None:
+def file_of(key: str, files: dict[str, str], default: str) -> str:
+    """The file that wrote `key`: that of the most specific path in `files` (key path → file) that
+    `key` is under, or `default` (the recipe named on the command line) where none is."""
+    paths = [path for path in files if is_under(key, path)]
+    return files[max(paths, key=len)] if paths else default
+
+
+def raise_problems(problems: list[Problem], source: str, origins: dict[str, str] | None = None,
+                   files: dict[str, str] | None = None) -> None:
     """Raise one RecipeError listing every problem, one line each; do nothing if there are none.
 
     Args:
         problems: problems in the order they were found.
         source: the recipe file, as shown to the user.
         origins: `--set` key path → the `--set` argument that wrote it, to mark overridden keys.
+        files: key path → the file of an `extends` chain that wrote it (`recipe_key_files`); a
+            problem of such a key names that file instead of `source`.
     """
     if not problems:
         return
@@ -47,6 +61,7 @@ def raise_problems(problems: list[Problem], source: str, origins: dict[str, str]
     for problem in problems:
         origin = next((f"--set {arg}" for path, arg in origins.items()
                        if is_under(problem.key, path) or is_under(path, problem.key)), "")
-        lines.append(problem.line(source, origin))
+        where = source if origin else file_of(problem.key, files or {}, source)
+        lines.append(problem.line(where, origin))
     count = f"{len(lines)} problem" + ("s" if len(lines) > 1 else "")
     raise RecipeError(f"invalid recipe {source} ({count}):\n" + "\n".join(lines), lines)

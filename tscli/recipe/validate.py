@@ -41,8 +41,9 @@ class _Checks:
     def __init__(self) -> None:
         self.problems: list[Problem] = []
 
-    def add(self, key: str, message: str, fix: str) -> None:
-        self.problems.append(Problem(key, message, fix))
+    def add(self, key: str, message: str, fix: str, inputs: tuple[str, ...] = ()) -> None:
+        """One problem of `key`; `inputs`: the other keys the check read (see `Problem.inputs`)."""
+        self.problems.append(Problem(key, message, fix, inputs))
 
     def above(self, key: str, value: float, low: float, example: Any) -> None:
         if not value > low:
@@ -101,14 +102,14 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     if env.robot_weights:
         if len(env.robot_weights) != len(robots):
             c.add("env.robot_weights", f"has {len(env.robot_weights)} entries for {len(robots)} robots",
-                  "give one weight per entry of env.robots, or [] to split envs equally")
+                  "give one weight per entry of env.robots, or [] to split envs equally", ("env.robots",))
         if any(not w > 0 for w in env.robot_weights):
             c.add("env.robot_weights", f"= {toml_value(env.robot_weights)} has a weight <= 0",
                   "use positive weights (a robot you do not want goes out of env.robots)")
     c.within("env.num_envs", env.num_envs, 1, NUM_ENVS_MAX, 512)
     if env.num_envs >= 1 and robots and env.num_envs < len(robots):
         c.add("env.num_envs", f"= {env.num_envs} is smaller than the {len(robots)} robots in env.robots",
-              f"set env.num_envs >= {len(robots)} so that every robot gets an env")
+              f"set env.num_envs >= {len(robots)} so that every robot gets an env", ("env.robots",))
     c.at_least("env.episode_length", env.episode_length, 1, 150)
     c.above("env.pos_tolerance_m", env.pos_tolerance_m, 0, 0.01)
     c.within("env.angle_tolerance_deg", env.angle_tolerance_deg, 0, 180, 5.0, open_low=True)
@@ -122,28 +123,30 @@ def _check_env(c: _Checks, recipe: Recipe) -> None:
     c.at_least("env.verify_with_pybullet", env.verify_with_pybullet, 0, 0)
     if env.verify_with_pybullet > env.num_envs >= 1:
         c.add("env.verify_with_pybullet", f"= {env.verify_with_pybullet} is more than env.num_envs = {env.num_envs}",
-              f"set it to at most {env.num_envs}")
+              f"set it to at most {env.num_envs}", ("env.num_envs",))
     obstacles = env.obstacles
     observed = observed_obstacle_count(env.observations)
     if observed > obstacles.max_count >= 0:
         c.add("observations.nearest_obstacles.count",
               f"= {observed} is more than env.obstacles.max_count = {obstacles.max_count}",
-              f"set it to at most {obstacles.max_count}, or raise env.obstacles.max_count")
+              f"set it to at most {obstacles.max_count}, or raise env.obstacles.max_count",
+              ("env.obstacles.max_count",))
 
     c.at_least("env.obstacles.max_count", obstacles.max_count, 0, 3)
     c.at_least("env.obstacles.min_count", obstacles.min_count, 0, 0)
     if obstacles.min_count > obstacles.max_count >= 0:
         c.add("env.obstacles.min_count", f"= {obstacles.min_count} is more than env.obstacles.max_count = {obstacles.max_count}",
-              f"set it to at most {obstacles.max_count}")
+              f"set it to at most {obstacles.max_count}", ("env.obstacles.max_count",))
     c.subset("env.obstacles.kinds", obstacles.kinds, OBSTACLE_KINDS)
     if obstacles.max_count > 0 and not obstacles.kinds:
         c.add("env.obstacles.kinds", "is empty while obstacles are drawn",
-              f'list at least one of {", ".join(OBSTACLE_KINDS)}, or set env.obstacles.max_count = 0')
+              f'list at least one of {", ".join(OBSTACLE_KINDS)}, or set env.obstacles.max_count = 0',
+              ("env.obstacles.max_count",))
     c.above("env.obstacles.size_min_m", obstacles.size_min_m, 0, 0.04)
     c.above("env.obstacles.size_max_m", obstacles.size_max_m, 0, 0.10)
     if obstacles.size_min_m > obstacles.size_max_m:
         c.add("env.obstacles.size_min_m", f"= {obstacles.size_min_m:g} is more than env.obstacles.size_max_m = {obstacles.size_max_m:g}",
-              "swap them, or make size_min_m <= size_max_m")
+              "swap them, or make size_min_m <= size_max_m", ("env.obstacles.size_max_m",))
     c.at_least("env.obstacles.clearance_m", obstacles.clearance_m, 0, 0.03)
 
     c.above("env.workspace.half_extent_xy", env.workspace.half_extent_xy, 0, 1.1)
@@ -182,7 +185,7 @@ def _check_phases(c: _Checks, recipe: Recipe) -> None:
             what = "must be > 0" if i == 0 else f"must be larger than phases[{i - 1}].until_step = {previous}"
             c.add(f"{key}.until_step", f"= {phase.until_step} {what}",
                   "phases run in file order: make each until_step (the total env step at which "
-                  "the phase ends) larger than the one before")
+                  "the phase ends) larger than the one before", (f"phases[{i - 1}].until_step",) if i else ())
         previous = max(previous, phase.until_step)
 
 
@@ -221,11 +224,13 @@ def _check_ppo(c: _Checks, recipe: Recipe) -> None:
             near = min(divisors, key=lambda d: abs(d - ppo.num_mini_batches))
             c.add("ppo.num_mini_batches",
                   f"= {ppo.num_mini_batches} does not divide env.num_envs × ppo.num_steps_per_env = {samples}",
-                  f"use a divisor of {samples} (nearest: {near}), or change ppo.num_steps_per_env")
+                  f"use a divisor of {samples} (nearest: {near}), or change ppo.num_steps_per_env",
+                  ("env.num_envs", "ppo.num_steps_per_env"))
         if recipe.env.phases and recipe.total_steps > 0 and recipe.total_steps < samples:
             c.add(f"phases[{len(recipe.env.phases) - 1}].until_step",
                   f"= {recipe.total_steps} is less than one PPO iteration ({samples} samples)",
-                  "raise the last until_step, or lower env.num_envs or ppo.num_steps_per_env")
+                  "raise the last until_step, or lower env.num_envs or ppo.num_steps_per_env",
+                  ("env.num_envs", "ppo.num_steps_per_env"))
 
 
 def _check_eval(c: _Checks, recipe: Recipe) -> None:
@@ -235,17 +240,18 @@ def _check_eval(c: _Checks, recipe: Recipe) -> None:
     if ev.stall_handover and "joint_path_residual" not in env.actions:
         c.add("eval.stall_handover", f"= true hands a stalled episode over to the joint-path base step, and the "
               f"action term is {', '.join(env.actions)}",
-              "use [actions.joint_path_residual], or eval.stall_handover = false")
+              "use [actions.joint_path_residual], or eval.stall_handover = false", ("actions",))
     if ev.safety_filter and not ({"direction_probes", "action_probes"} & set(env.observations)):
         c.add("eval.safety_filter", "= true needs probe steps to fall back on, and no probes are observed",
-              "add [observations.direction_probes] or [observations.action_probes], or eval.safety_filter = false")
+              "add [observations.direction_probes] or [observations.action_probes], or eval.safety_filter = false",
+              ("observations",))
 
 
 def _check_rewards(c: _Checks, recipe: Recipe) -> None:
     env = recipe.env
     if "residual_on_clear_line" in env.rewards and "base_path_clear" not in env.observations:
         c.add("rewards.residual_on_clear_line", "reads the base_path_clear observation, which is not observed",
-              "add [observations.base_path_clear], or leave the term out")
+              "add [observations.base_path_clear], or leave the term out", ("observations",))
 
 
 def check_recipe(recipe: Recipe) -> list[Problem]:
