@@ -228,6 +228,50 @@ def test_report_into_a_read_only_folder_fails_before_the_work(run_copy, read_onl
     assert files_of(run_copy) == before  # no short eval saved, no figures
 
 
+def _train_refused_before_the_env(capsys, monkeypatch, *args) -> str:
+    """`taskspace train ARGS` that must fail before an env is built: its one error line."""
+    from tscli.train import trainer
+
+    def no_env(*_args, **_kwargs):
+        raise AssertionError("the env was built: the check came after the work started")
+
+    monkeypatch.setattr(trainer, "build_env", no_env)
+    code, out, err = run_main(capsys, monkeypatch, "train", *args)
+    line = one_line_error(code, out, err)
+    assert code == 2, err
+    return line
+
+
+def test_train_into_a_read_only_output_dir_fails_before_any_work(read_only_dir, capsys, monkeypatch):
+    for target in (read_only_dir, read_only_dir / "runs"):
+        line = _train_refused_before_the_env(capsys, monkeypatch, ROOT / "recipes/quickstart.toml",
+                                             "--set", f"run.output_dir={json.dumps(str(target))}")
+        assert f"run.output_dir = {str(target)!r}: cannot write in {read_only_dir}" in line and "fix: " in line
+    assert not list(read_only_dir.iterdir())
+
+
+@pytest.mark.parametrize("under", [False, True], ids=["a-file", "under-a-file"])
+def test_train_with_a_file_as_output_dir_fails_before_any_work(tmp_path, capsys, monkeypatch, under):
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a file, not a folder")
+    target = blocker / "runs" if under else blocker
+    line = _train_refused_before_the_env(capsys, monkeypatch, ROOT / "recipes/quickstart.toml",
+                                         "--set", f"run.output_dir={json.dumps(str(target))}")
+    assert line.startswith(f"error: {ROOT / 'recipes/quickstart.toml'}: run.output_dir = {str(target)!r}: "
+                           f"{blocker} is a file, not a folder; fix: "), line
+    assert blocker.read_text() == "a file, not a folder"
+
+
+def test_resume_of_a_read_only_run_folder_fails_before_any_work(tmp_path, capsys, monkeypatch):
+    from test_train import _interrupted_run
+
+    run = _interrupted_run(tmp_path).run_dir
+    before = files_of(run)
+    with read_only(run):
+        line = _train_refused_before_the_env(capsys, monkeypatch, "--resume", run)
+    assert f"--resume {run}: cannot write in {run}" in line and files_of(run) == before
+
+
 # ---------------------------------------------------------------- row 19 and the hint: policy files
 
 

@@ -107,12 +107,14 @@ def train(
 
     from tscli.cli.train_progress import TrainProgress
     from tscli.train.resume import resume_point
-    from tscli.train.trainer import check_device, check_memory, train_run
+    from tscli.train.distributed import ranks_from_env
+    from tscli.train.trainer import check_device, check_memory, check_run_folder_writable, train_run
 
     check_device(recipe.run.device, str(source))
     check_memory(recipe, str(source))
     point = resume_point(resume, recipe) if resume is not None else None
-    from tscli.train.distributed import ranks_from_env
+    if ranks_from_env().main:
+        check_run_folder_writable(recipe, point, str(source))
 
     if not ranks_from_env().main:  # a torchrun rank > 0: rank 0 shows the progress and writes the run folder
         if train_run(recipe, source, name=name, resume=point).interrupted:

@@ -101,15 +101,33 @@ def provenance(seed: int) -> dict[str, Any]:
     }
 
 
+def check_output_dir(output_dir: str | Path, source: str = "the recipe") -> None:
+    """A one-line error naming `source` and `run.output_dir` unless run folders can be created in
+    `output_dir` (a file in the way, no write permission, a read-only file system); creates nothing
+    there (`tscli.eval.output.check_writable_folder` probes with a temporary file)."""
+    from tscli.eval.output import check_writable_folder
+
+    check_writable_folder(Path(output_dir), f"{source}: run.output_dir = {str(output_dir)!r}",
+                          "name a folder you can write in (it is created if missing), e.g. --set run.output_dir=runs")
+
+
 def new_run_dir(output_dir: Path, name: str) -> Path:
-    """A fresh `output_dir/<name>-<time>` folder (a suffix is added if it exists)."""
+    """A fresh `output_dir/<name>-<time>` folder (a suffix is added if it exists).
+
+    Raises:
+        TaskspaceError: the folder cannot be created (one line; `check_output_dir` says why first).
+    """
     stamp = time.strftime("%Y%m%d-%H%M%S")
     path = output_dir / f"{name}-{stamp}"
     n = 1
     while path.exists():
         path = output_dir / f"{name}-{stamp}-{n}"
         n += 1
-    path.mkdir(parents=True)
+    try:
+        path.mkdir(parents=True)
+    except OSError as exc:
+        raise TaskspaceError(f"{path}: cannot create the run folder ({exc.strerror or exc}); fix: name a folder "
+                             "you can write in as run.output_dir, e.g. --set run.output_dir=runs") from None
     return path
 
 

@@ -36,6 +36,7 @@ from tscli.train.run_folder import (
     atomic_torch_save,
     atomic_write_bytes,
     atomic_write_text,
+    check_output_dir,
     new_run_dir,
     provenance,
     write_json,
@@ -43,8 +44,8 @@ from tscli.train.run_folder import (
 from tscli.train.distributed import leave_process_group, rank_device, rank_seed, ranks_from_env
 from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
-__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "scheduled_learning_rate", "seed_everything",
-           "train_run"]
+__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "check_run_folder_writable",
+           "scheduled_learning_rate", "seed_everything", "train_run"]
 
 
 @dataclass
@@ -134,6 +135,18 @@ def _available_memory() -> int | None:
     return None
 
 
+def check_run_folder_writable(recipe: Recipe, point: ResumePoint | None, source: str = "the recipe") -> None:
+    """Raise a one-line TaskspaceError when the run folder cannot be written: `run.output_dir` for
+    a new run (a file in the way, no write permission), the run folder itself for a resumed one."""
+    from tscli.eval.output import check_writable_folder
+
+    if point is None:
+        check_output_dir(recipe.run.output_dir, source)
+    else:
+        check_writable_folder(point.run_dir, f"--resume {point.run_dir}",
+                              "make it writable, or copy it to a folder you can write in and resume the copy")
+
+
 def read_init_checkpoint(path: Path, source: str) -> dict:
     """The state of the rsl-rl checkpoint `path` that `run.init_checkpoint` names; TaskspaceError
     (one line) when it is missing or is not a checkpoint with an actor and a critic."""
@@ -204,11 +217,13 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     else:
         point = resume_point(Path(resume), recipe) if resume is not None else None
     check_memory(recipe, source)
+    ranks = ranks_from_env()
+    if ranks.main:
+        check_run_folder_writable(recipe, point, source)
     init_path = Path(recipe.run.init_checkpoint) if point is None and recipe.run.init_checkpoint else None
     init_state = read_init_checkpoint(init_path, source) if init_path is not None else None
     if recipe.run.torch_threads > 0:
         torch.set_num_threads(recipe.run.torch_threads)
-    ranks = ranks_from_env()
     seed = rank_seed(recipe.run.seed, ranks.rank)
     seed_everything(seed)
     env = build_env(recipe, robot_path, source, seed)
