@@ -215,6 +215,65 @@ def test_a_damaged_latest_checkpoint_names_the_last_good_one(tmp_path, capsys, m
     assert code == 2 and f"{latest}: not a readable checkpoint" in err and "Traceback" not in err, err
 
 
+@pytest.fixture(scope="module")
+def paused_at_ten(tmp_path_factory):
+    """A run paused after 10 of 12 iterations: checkpoints model_5.pt, model_10.pt and latest.pt."""
+    tmp = tmp_path_factory.mktemp("paused")
+    return train_run(tiny_recipe(tmp, 48 * 16 * 12), name="paused", max_iterations=10).run_dir
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[:1000])
+
+
+def test_resume_when_no_checkpoint_is_readable_says_so(paused_at_ten, tmp_path, capsys, monkeypatch):
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    assert sorted(p.name for p in folder.iterdir()) == ["latest.pt", "model_10.pt", "model_5.pt"]
+    for path in folder.iterdir():
+        _truncate(path)
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())  # rich wraps long lines
+    assert code == 2 and "Traceback" not in err, err
+    assert f"{folder / 'latest.pt'}: not a readable checkpoint" in line and "nor are model_10.pt, model_5.pt" in line
+    assert (f"fix: no checkpoint of this run is readable, so it cannot be continued; start it again: "
+            f"taskspace train {run / 'recipe.toml'}") in line and "cp " not in line, line
+    assert _snapshot_bytes(run) == before
+
+
+def test_resume_with_damaged_newest_checkpoints_names_the_newest_readable_one(paused_at_ten, tmp_path, capsys,
+                                                                              monkeypatch):
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    _truncate(folder / "latest.pt")
+    _truncate(folder / "model_10.pt")
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())
+    assert code == 2 and "nor is model_10.pt" in line, err
+    fix = (f"fix: remove the damaged files (rm {folder / 'latest.pt'} {folder / 'model_10.pt'}); the run then "
+           "resumes from model_5.pt (iteration 5)")
+    assert fix in line, line
+    # the fix, followed, resumes from there and finishes the run
+    (folder / "latest.pt").unlink()
+    (folder / "model_10.pt").unlink()
+    resumed = train_run(tiny_recipe(tmp_path, 48 * 16 * 12), resume=run)
+    assert resumed.iterations == 12 and not resumed.interrupted
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["iteration"] for line in lines] == list(range(1, 13))
+
+
+def test_resume_with_a_damaged_newer_numbered_checkpoint_is_refused(paused_at_ten, tmp_path, capsys, monkeypatch):
+    """latest.pt is readable, model_12.pt (newer) is not: it is named, not skipped."""
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    (folder / "model_12.pt").write_bytes(b"not a checkpoint")
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())
+    assert code == 2 and f"{folder / 'model_12.pt'}: not a readable checkpoint" in line, err
+    assert f"(rm {folder / 'model_12.pt'}); the run then resumes from latest.pt (iteration 10)" in line, line
+
+
 def test_resume_with_a_damaged_run_json_is_a_one_line_error(tmp_path, capsys, monkeypatch):
     run = _interrupted_run(tmp_path).run_dir
     (run / "run.json").write_text('{"status": "inter')

@@ -1,8 +1,10 @@
 """What `train --resume RUN` checks before it continues a run, and how it repairs the metrics log.
 
 A run is resumable when its `run.json` reads, it has not finished, its newest checkpoint
-(`checkpoints/latest.pt`, or a newer `model_<N>.pt` when the run was killed between the two) loads, and the recipe in `RUN/recipe.toml` trains what the checkpoint was trained with (the
-checkpoint stores its resolved recipe). Keys that do not change the training (`run.name`,
+(`checkpoints/latest.pt`, or a newer `model_<N>.pt` when the run was killed between the two)
+loads, and the recipe in `RUN/recipe.toml` trains what the checkpoint was trained with (the
+checkpoint stores its resolved recipe). A damaged checkpoint is never skipped silently: the
+error names every damaged one newer than the newest readable one, and what to do. Keys that do not change the training (`run.name`,
 `run.output_dir`, `run.log_interval`) may differ.
 """
 
@@ -74,32 +76,91 @@ def recipe_changes(trained: dict[str, Any], now: dict[str, Any]) -> list[str]:
     return changes
 
 
-def newest_numbered_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
-    """(N, path) of the `model_<N>.pt` with the largest N, or None."""
+def numbered_checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
+    """(N, path) of every `model_<N>.pt`, the largest N first."""
     numbered = []
     for path in (run_dir / CHECKPOINT_DIR).glob("model_*.pt"):
         match = re.fullmatch(r"model_(\d+)\.pt", path.name)
         if match:
             numbered.append((int(match.group(1)), path))
-    return max(numbered) if numbered else None
+    return sorted(numbered, reverse=True)
+
+
+def newest_numbered_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
+    """(N, path) of the `model_<N>.pt` with the largest N, or None."""
+    numbered = numbered_checkpoints(run_dir)
+    return numbered[0] if numbered else None
+
+
+class UnreadableCheckpoint(TaskspaceError):
+    """A checkpoint file that torch cannot load (truncated, overwritten, not a torch file).
+
+    Attributes:
+        path: the file. reason: the exception's class name.
+    """
+
+    def __init__(self, path: Path, reason: str) -> None:
+        super().__init__(f"{path}: not a readable checkpoint ({reason})")
+        self.path, self.reason = path, reason
 
 
 def load_checkpoint(path: Path) -> dict:
-    """A checkpoint written by the trainer, or a one-line TaskspaceError saying what to do."""
+    """A checkpoint written by the trainer.
+
+    Raises:
+        UnreadableCheckpoint: torch cannot load the file.
+        TaskspaceError: it loads but is not a training checkpoint of `taskspace train`.
+    """
     try:
         state = torch.load(path, weights_only=False, map_location="cpu")
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, OSError ... on damage
-        numbered = newest_numbered_checkpoint(path.parent.parent)
-        newest = numbered[1] if numbered else None
-        fix = (f"copy the last good checkpoint over it (e.g. cp {newest} {path})" if newest and newest != path
-               else "the run cannot be continued; start a new run from its recipe.toml")
-        raise TaskspaceError(f"{path}: not a readable checkpoint ({type(exc).__name__}); fix: {fix}") from None
+        raise UnreadableCheckpoint(path, type(exc).__name__) from None
     infos = state.get("infos") if isinstance(state, dict) else None
     extra = infos.get("taskspace") if isinstance(infos, dict) else None
     if not isinstance(extra, dict) or "iteration" not in extra:
         raise TaskspaceError(f"{path}: not a taskspace training checkpoint (no env state); fix: pass a run folder "
                              "written by `taskspace train`")
     return state
+
+
+def newest_checkpoint(run_dir: Path) -> tuple[dict, Path]:
+    """The newest checkpoint of a run folder and its file: `latest.pt`, or a `model_<N>.pt` of a
+    later iteration (a run killed between writing the two).
+
+    Raises:
+        TaskspaceError: one line, when a checkpoint that would be newer than the newest readable
+            one cannot be read (all such files named, with the fix: remove them to resume from the
+            newest readable one, or, where none is readable, start the run again).
+    """
+    latest = run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT
+    damaged: list[UnreadableCheckpoint] = []
+    state, source = None, None
+    if latest.is_file():
+        try:
+            state, source = load_checkpoint(latest), latest
+        except UnreadableCheckpoint as exc:
+            damaged.append(exc)
+    for n, path in numbered_checkpoints(run_dir):
+        if state is not None and n <= int(state["infos"]["taskspace"]["iteration"]):
+            break
+        try:
+            state, source = load_checkpoint(path), path
+            break
+        except UnreadableCheckpoint as exc:
+            damaged.append(exc)
+    if damaged:
+        names = ", ".join(exc.path.name for exc in damaged[1:])
+        also = f"; nor {'are' if len(damaged) > 2 else 'is'} {names}" if names else ""
+        if state is None:
+            fix = (f"no checkpoint of this run is readable, so it cannot be continued; start it again: "
+                   f"taskspace train {run_dir / RECIPE_FILE}")
+        else:
+            fix = (f"remove the damaged file{'s' if len(damaged) > 1 else ''} "
+                   f"(rm {' '.join(str(exc.path) for exc in damaged)}); the run then resumes from {source.name} "
+                   f"(iteration {int(state['infos']['taskspace']['iteration'])})")
+        raise TaskspaceError(f"{damaged[0]}{also}; fix: {fix}")
+    assert state is not None and source is not None  # resume_point checked that a checkpoint exists
+    return state, source
 
 
 def read_run_info(run_dir: Path) -> dict:
@@ -128,14 +189,10 @@ def resume_point(run_dir: Path, recipe: Recipe) -> ResumePoint:
             f"{run_dir}: finished at {steps} steps; nothing to resume; fix: to train longer, start a new run "
             f"from its recipe with a larger last until_step, e.g. taskspace train {run_dir / RECIPE_FILE} "
             f"--set 'phases[{len(recipe.env.phases) - 1}].until_step={2 * recipe.total_steps}'")
-    numbered = newest_numbered_checkpoint(run_dir)
-    if not checkpoint.is_file() and numbered is None:
+    if not checkpoint.is_file() and newest_numbered_checkpoint(run_dir) is None:
         raise TaskspaceError(f"{checkpoint}: no checkpoint to resume from (the run stopped before its first "
                              f"checkpoint); fix: start it again: taskspace train {run_dir / RECIPE_FILE}")
-    state = load_checkpoint(checkpoint) if checkpoint.is_file() else None
-    source = checkpoint
-    if numbered is not None and (state is None or numbered[0] > int(state["infos"]["taskspace"]["iteration"])):
-        state, source = load_checkpoint(numbered[1]), numbered[1]  # killed between model_<N>.pt and latest.pt
+    state, source = newest_checkpoint(run_dir)
     extra = state["infos"]["taskspace"]
     iteration = int(extra["iteration"])
     if iteration > recipe.num_iterations:
@@ -189,4 +246,4 @@ def remove_partial_writes(run_dir: Path) -> None:
 
 
 __all__ = ["ResumePoint", "resume_point", "trim_metrics", "remove_partial_writes", "recipe_changes",
-           "load_checkpoint", "read_run_info", "METRICS_FILE"]
+           "load_checkpoint", "newest_checkpoint", "read_run_info", "UnreadableCheckpoint", "METRICS_FILE"]
