@@ -154,6 +154,37 @@ def test_resume_of_a_finished_run_is_refused_and_changes_nothing(tiny_run, tmp_p
     assert _snapshot_bytes(run) == before
 
 
+def test_resume_of_a_run_killed_in_its_export_finishes_it_with_its_final_metrics(tmp_path, capsys, monkeypatch):
+    """Killed after its last checkpoint, during the export (run.json still "running"): --resume
+    exports it, with the final metrics of its last iteration, and its bar shows the run's end."""
+    from tscli.cli import train_cmd
+    from tscli.train import trainer
+
+    total = 48 * 16 * 4
+    straight = train_run(tiny_recipe(tmp_path / "a", total), name="straight")
+    real_export = trainer.export_policy
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # stands for the SIGKILL: nothing after the export's start runs
+
+    monkeypatch.setattr(trainer, "export_policy", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(tiny_recipe(tmp_path / "b", total), name="killed")
+    monkeypatch.setattr(trainer, "export_policy", real_export)
+    (run,) = (tmp_path / "b").glob("killed-*")
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "running" and "final_metrics" not in info and not (run / "export").exists()
+
+    monkeypatch.setattr(train_cmd.console, "width", 200)
+    code, out, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 0, err
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "finished" and (run / "export/policy.onnx").is_file()
+    assert info["final_metrics"] and info["final_metrics"] == straight.final_metrics
+    assert "3,072/3,072 steps" in out and " it 4 " in out and "0/3,072" not in out, out
+    assert "last iteration: success" in out, out
+
+
 def test_resume_of_the_published_best_run_is_refused(tmp_path, capsys, monkeypatch):
     run = _copy_run(Path(__file__).resolve().parents[1] / "docs/results/best", tmp_path)
     before = _snapshot_bytes(run)

@@ -106,7 +106,7 @@ def train(
         return
 
     from tscli.cli.train_progress import TrainProgress
-    from tscli.train.resume import resume_point
+    from tscli.train.resume import resume_point, resumed_progress
     from tscli.train.distributed import ranks_from_env
     from tscli.train.trainer import check_device, check_memory, check_run_folder_writable, train_run
 
@@ -122,6 +122,8 @@ def train(
         return
     first_phase = recipe.env.phases[0].name
     with TrainProgress(console, recipe.total_steps, first_phase, every=recipe.run.log_interval) as progress:
+        if point is not None:
+            progress.start_at(resumed_progress(point, recipe))
         result = train_run(recipe, source, name=name, resume=point, on_progress=progress.update)
     run_dir = getattr(result, "run_dir", None)
     if getattr(result, "interrupted", False):

@@ -47,6 +47,7 @@ class TrainProgress:
         """Args: every: redraw every this many iterations (`run.log_interval`), and at the end."""
         self.every = max(1, every)
         self.last: dict[str, Any] = {}
+        self.trained = False  # an iteration of this call was shown (not only where a resumed run starts)
         self.progress = Progress(
             TextColumn("{task.fields[phase]}", style="bold", markup=False),
             BarColumn(bar_width=20),
@@ -68,7 +69,7 @@ class TrainProgress:
         return self
 
     def __exit__(self, exc_type: object, *exc: object) -> None:
-        if exc_type is not None and not self.last:  # refused before the first iteration: no bar left behind
+        if exc_type is not None and not self.trained:  # refused before the first iteration: no bar left behind
             self.progress.live.transient = True
         self.progress.stop()
 
@@ -80,12 +81,22 @@ class TrainProgress:
                 f"{_fmt(None if dist is None else 1000 * dist, '.1f', ' mm')}, final angle "
                 f"{_fmt(i.get('final_angle_deg'), '.2f', '°')}")
 
+    def start_at(self, info: dict[str, Any]) -> None:
+        """Show where a resumed run continues from: the progress dict of its checkpoint's iteration
+        (`tscli.train.resume.resumed_progress`), also its `summary` if no iteration is left."""
+        self.last = info
+        self._show(info)
+
     def update(self, info: dict[str, Any]) -> None:
         """Show one iteration's numbers (the trainer's on_progress callback)."""
         self.last = info
+        self.trained = True
         iteration, step, total = info.get("iteration") or 0, info.get("step", 0), info.get("total_steps")
         if iteration % self.every and not (total and step >= total):
             return
+        self._show(info)
+
+    def _show(self, info: dict[str, Any]) -> None:
         fps = info.get("fps")
         self.progress.update(
             self.task,

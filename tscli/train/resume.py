@@ -236,6 +236,46 @@ def trim_metrics(path: Path, iteration: int) -> int:
     return dropped
 
 
+def logged_iterations(path: Path, iteration: int) -> list[dict]:
+    """The records of `metrics.jsonl` for iterations 1..`iteration`, in file order (unreadable
+    lines and a missing file: none)."""
+    if not path.is_file():
+        return []
+    records = []
+    for line in path.read_bytes().decode("utf-8", errors="replace").splitlines():
+        try:
+            record = json.loads(line)
+            if isinstance(record, dict) and 1 <= int(record.get("iteration", 0)) <= iteration:
+                records.append(record)
+        except (json.JSONDecodeError, TypeError, ValueError):
+            continue
+    return records
+
+
+def last_logged_metrics(path: Path, iteration: int) -> dict:
+    """The per-robot metrics of the last of iterations 1..`iteration` in `metrics.jsonl` that
+    finished episodes (what the runner's `last_metrics` held after that iteration), or {}."""
+    for record in reversed(logged_iterations(path, iteration)):
+        if isinstance(record.get("robots"), dict) and record["robots"]:
+            return record["robots"]
+    return {}
+
+
+def resumed_progress(point: ResumePoint, recipe: Recipe) -> dict:
+    """The progress dict (as the runner's `on_progress` gets it) of the iteration `point` resumes
+    after: its `metrics.jsonl` record, or the checkpoint's step and iteration where none is logged."""
+    records = [r for r in logged_iterations(point.run_dir / METRICS_FILE, point.iteration)
+               if int(r["iteration"]) == point.iteration]
+    record = records[-1] if records else {}
+    step = int(point.state["infos"]["taskspace"]["env"].get("total_steps", point.iteration * recipe.steps_per_iteration))
+    phases = recipe.env.phases
+    phase = next((p.name for p in phases if step < p.until_step), phases[-1].name if phases else "")
+    info = {key: record.get(key) for key in ("fps", "success_rate", "final_distance_m", "final_angle_deg")}
+    info.update({"phase": record.get("phase") or phase, "iteration": point.iteration, "step": step,
+                 "total_steps": recipe.total_steps, "iterations": recipe.num_iterations})
+    return info
+
+
 def remove_partial_writes(run_dir: Path) -> None:
     """Delete the temporary files that a killed atomic write leaves (`.latest.pt.k3j_x9ab`)."""
     names = re.compile(r"\.(run\.json|recipe\.toml|metrics\.jsonl|latest\.pt|model_\d+\.pt)\.[A-Za-z0-9_]{8}")
@@ -246,4 +286,5 @@ def remove_partial_writes(run_dir: Path) -> None:
 
 
 __all__ = ["ResumePoint", "resume_point", "trim_metrics", "remove_partial_writes", "recipe_changes",
+           "logged_iterations", "last_logged_metrics", "resumed_progress",
            "load_checkpoint", "newest_checkpoint", "read_run_info", "UnreadableCheckpoint", "METRICS_FILE"]

@@ -26,7 +26,7 @@ from tscli.recipe.dump import dump_recipe
 from tscli.recipe.schema import Recipe
 from tscli.robots.registry import discover
 from tscli.train.export import export_policy
-from tscli.train.resume import ResumePoint, remove_partial_writes, resume_point, trim_metrics
+from tscli.train.resume import ResumePoint, last_logged_metrics, remove_partial_writes, resume_point, trim_metrics
 from tscli.train.run_folder import (
     CHECKPOINT_DIR,
     LATEST_CHECKPOINT,
@@ -273,6 +273,8 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         else:
             env.total_steps = int(extra["env"]["total_steps"])  # the same phase as rank 0
         start_iteration = point.iteration
+        if run_dir is not None:  # the final metrics of a run resumed at its last iteration (killed in its export)
+            runner.last_metrics = last_logged_metrics(run_dir / METRICS_FILE, point.iteration)
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
     wall_before = float(info.get("wall_time_s", 0.0))
