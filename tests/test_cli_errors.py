@@ -121,6 +121,44 @@ def test_sigint_during_train_writes_a_checkpoint_and_exits_130(tmp_path):
     assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
 
 
+SWALLOWING_IMPORT = """
+import signal
+try:  # as trimesh's optional imports do: try: import x / except BaseException: ...
+    signal.raise_signal(signal.SIGINT)  # the Ctrl-C lands while this module is imported
+except BaseException:
+    pass
+"""
+
+
+def test_sigint_swallowed_by_an_import_during_env_build_still_exits_130(tmp_path, capsys, monkeypatch):
+    """Issue 28 row 2: a SIGINT that lands in an import catching BaseException (trimesh's) while
+    the env is built ends the command with 130 before the run folder exists, not at the run's end."""
+    import importlib
+
+    from test_train import tiny_recipe
+    from tscli.recipe import dump_recipe
+    from tscli.train import trainer
+
+    (tmp_path / "swallows_sigint.py").write_text(SWALLOWING_IMPORT)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real_build_env = trainer.build_env
+    built = []
+
+    def build_env(*args, **kwargs):
+        importlib.import_module("swallows_sigint")
+        built.append(True)
+        return real_build_env(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "build_env", build_env)
+    out_dir = tmp_path / "runs"
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(dump_recipe(tiny_recipe(out_dir, 48 * 16 * 4)))
+    code, out, err = run_main(capsys, monkeypatch, "train", recipe)
+    assert built and code == 130, out + err
+    assert not out_dir.exists() and "Traceback" not in err, (out, err)  # stopped before the run folder
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the command's handler is gone
+
+
 # ---------------------------------------------------------------- row 11: seeds
 
 

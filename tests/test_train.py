@@ -115,6 +115,55 @@ def test_interrupt_and_resume_equals_straight_run(tmp_path):
             assert torch.equal(tensor, b[key][name]), (key, name)
 
 
+def _swallowed_sigint() -> None:
+    """A real SIGINT that lands in code catching BaseException (as trimesh's imports do)."""
+    import signal
+
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except BaseException:
+        pass
+
+
+def test_a_sigint_swallowed_during_an_iteration_stops_the_run_at_its_end(tmp_path, monkeypatch):
+    real_step = ReachEnv.step
+    calls = {"n": 0}
+
+    def step(self, actions):
+        calls["n"] += 1
+        if calls["n"] == 16 + 5:  # in the second iteration's rollout (16 steps per env an iteration)
+            _swallowed_sigint()
+        return real_step(self, actions)
+
+    monkeypatch.setattr(ReachEnv, "step", step)
+    result = train_run(tiny_recipe(tmp_path, 48 * 16 * 4), name="swallowed")
+    assert result.interrupted and result.iterations == 2
+    info = json.loads((result.run_dir / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["iterations"] == 2
+    state = torch.load(result.run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT, weights_only=False)
+    assert state["infos"]["taskspace"]["iteration"] == 2
+
+
+def test_a_sigint_swallowed_during_the_export_leaves_the_run_to_resume(tmp_path, monkeypatch):
+    from tscli.train import trainer
+
+    real_export = trainer.export_policy
+
+    def export(*args, **kwargs):
+        _swallowed_sigint()
+        return real_export(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "export_policy", export)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(tiny_recipe(tmp_path, 48 * 16 * 2), name="swallowed")
+    (run,) = tmp_path.glob("swallowed-*")
+    assert json.loads((run / "run.json").read_text())["status"] == "running"
+    monkeypatch.setattr(trainer, "export_policy", real_export)
+    resumed = train_run(tiny_recipe(tmp_path, 48 * 16 * 2), resume=run)
+    assert resumed.iterations == 2 and not resumed.interrupted and resumed.final_metrics
+    assert json.loads((run / "run.json").read_text())["status"] == "finished"
+
+
 def test_linear_schedule_decays_to_the_final_rate():
     from tscli.recipe.load import recipe_from_dict
     from tscli.train.trainer import scheduled_learning_rate

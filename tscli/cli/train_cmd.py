@@ -81,6 +81,14 @@ def train(
                                           help="Continue an interrupted run folder with its own recipe."),
 ) -> None:
     """Train a policy with rsl-rl PPO from a recipe (see docs/recipes.md)."""
+    from tscli.train.interrupt import sticky_interrupt
+
+    with sticky_interrupt():  # before the heavy imports: a Ctrl-C that one of them swallows still ends the command
+        _train(recipe_path, set_, dry_run, name, resume)
+
+
+def _train(recipe_path: Optional[Path], set_: Optional[list[str]], dry_run: bool, name: Optional[str],
+           resume: Optional[Path]) -> None:
     from tscli.recipe import load_recipe
 
     overrides = list(set_ or [])

@@ -9,8 +9,10 @@ TensorBoard logging, and calls `self.logger.log(...)` once after each iteration'
   state plus the resolved recipe),
 - writes it as `checkpoints/model_<N>.pt` and `latest.pt` every `ppo.save_interval` iterations and
   after the last iteration of the call (N counts iterations done, from 1),
-- sets the "linear" learning rate of the next iteration, and
-- reports progress.
+- sets the "linear" learning rate of the next iteration,
+- reports progress, and
+- stops the run (KeyboardInterrupt) when a SIGINT arrived during the iteration and was swallowed
+  by the code it landed in (`tscli.train.interrupt`).
 
 Under torchrun (`tscli.train.distributed`) only rank 0 does the writing and reporting; on the
 CPU the runner joins the job over gloo where rsl-rl would initialise NCCL.
@@ -35,6 +37,7 @@ from tscli.env.reach_env import ReachEnv
 from tscli.recipe.dump import recipe_to_dict
 from tscli.recipe.rsl_rl_config import to_rsl_rl_config
 from tscli.recipe.schema import Recipe
+from tscli.train.interrupt import raise_if_interrupted
 from tscli.train.run_folder import CHECKPOINT_DIR, LATEST_CHECKPOINT, METRICS_FILE, atomic_torch_save
 from tscli.train.vec_env import RslRlVecEnv
 
@@ -131,6 +134,7 @@ class TaskspaceRunner(OnPolicyRunner):
         self.current_learning_iteration = start_iteration
         self.stop_at = stop_at
         self.snapshot = self._take_snapshot(start_iteration)
+        raise_if_interrupted()  # swallowed while the runner was built
         self._schedule_learning_rate(start_iteration)
         self.learn(max(0, stop_at - start_iteration))
         return self.snapshot["iter"]
@@ -156,6 +160,7 @@ class TaskspaceRunner(OnPolicyRunner):
         if self.run_dir is None:  # a torchrun rank > 0: rank 0 writes the run folder
             self.snapshot = {"iter": iteration}
             self._schedule_learning_rate(iteration)
+            raise_if_interrupted()
             return
         fps = self.recipe.steps_per_iteration / max(collect_s + learn_s, 1e-9)
         record = _iteration_record(iteration, env, metrics, fps, collect_s, learn_s, log_kwargs["loss_dict"],
@@ -172,6 +177,7 @@ class TaskspaceRunner(OnPolicyRunner):
                                                         "phase", "iteration")},
                               "step": env.total_steps, "total_steps": self.recipe.total_steps,
                               "iterations": self.recipe.num_iterations})
+        raise_if_interrupted()  # a SIGINT swallowed during the iteration: stop at its boundary
 
     def _schedule_learning_rate(self, iteration: int) -> None:
         """Set the "linear" schedule's rate for 0-based `iteration` (rsl-rl's own schedules: nothing)."""

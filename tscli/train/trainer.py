@@ -41,6 +41,7 @@ from tscli.train.run_folder import (
     provenance,
     write_json,
 )
+from tscli.train.interrupt import interrupt_handled, raise_if_interrupted, sticky_interrupt
 from tscli.train.distributed import leave_process_group, rank_device, rank_seed, ranks_from_env
 from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
@@ -203,12 +204,22 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         max_iterations: stop after this many iterations of this call (tests; the run stays resumable).
 
     A KeyboardInterrupt during training writes the last iteration boundary as `latest.pt` and ends
-    the run "interrupted"; any other exception marks run.json "failed" and propagates.
+    the run "interrupted"; any other exception marks run.json "failed" and propagates. A SIGINT
+    that other code swallowed (`tscli.train.interrupt`) still stops the run: once the env is built
+    (before the run folder is created: KeyboardInterrupt), after the iteration it landed in
+    ("interrupted"), or after the export (KeyboardInterrupt, run.json still "running":
+    `--resume` finishes it).
 
     Under torchrun (WORLD_SIZE > 1) every rank trains its own envs through rsl-rl's distributed
     PPO and rank 0 alone writes the run folder (`tscli.train.distributed`); a resumed job restores
     rank 0's envs from the checkpoint and starts the other ranks' envs afresh.
     """
+    with sticky_interrupt():
+        return _train_run(recipe, recipe_path, name, resume, on_progress, robot_path, max_iterations)
+
+
+def _train_run(recipe: Recipe, recipe_path: Path | None, name: str | None, resume: Path | ResumePoint | None,
+               on_progress: ProgressCallback | None, robot_path, max_iterations: int | None) -> TrainResult:
     resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
     source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
     check_device(recipe.run.device, source)
@@ -227,6 +238,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     seed = rank_seed(recipe.run.seed, ranks.rank)
     seed_everything(seed)
     env = build_env(recipe, robot_path, source, seed)
+    raise_if_interrupted()  # a SIGINT swallowed while the env was built (trimesh's imports catch BaseException)
     if not ranks.main:  # a torchrun rank > 0 trains its own envs and writes nothing
         run_dir, info = None, {}
     elif point is not None:
@@ -283,6 +295,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     try:
         iteration = runner.train(start_iteration, stop_at)
     except KeyboardInterrupt:
+        interrupt_handled()
         interrupted = True
         if run_dir is not None:
             atomic_torch_save(runner.snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
@@ -305,6 +318,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     if finished:
         runner.alg.eval_mode()
         export_policy(runner, env, run_dir)
+        raise_if_interrupted()  # swallowed during the export: the run is left to `--resume`, as if killed there
     info.update({"status": "finished" if finished else ("interrupted" if interrupted else "paused"),
                  "wall_time_s": wall, "iterations": iteration, "steps": iteration * recipe.steps_per_iteration,
                  "final_metrics": last_metrics})
