@@ -9,7 +9,7 @@ One step, for all envs at once (one heterogeneous batched call for all robots: I
     → (infeasible moves are rejected) → reward terms → termination → reset of finished envs
     → observation (no joint angles).
 
-PyBullet is not in this loop: it is synced on demand (`tscli.sim`) for rendering, the dynamic
+PyBullet is not in this loop: it is synced on demand (`tscli.pybullet`) for rendering, the dynamic
 mode and cross-checks.
 """
 
@@ -23,19 +23,20 @@ import torch
 from tscli.collision.multi import MultiRobotCollision
 from tscli.collision.obstacles import Obstacles
 from tscli.env.actions import ACTION_TERMS, action_scales, commanded_pose, phase_at
-from tscli.env.config import EVENT_KINDS, EnvConfig
+from tscli.env.config import EnvConfig
+from tscli.env.events import EVENT_KINDS
 from tscli.env.metrics import EpisodeMetrics, episode_record
 from tscli.env.observations import ObservationManager
 from tscli.env.rewards import StepOutcome, compute_reward
 from tscli.env.terminations import terminated as terminated_by
 from tscli.env.robot_runtime import RobotRuntime
-from tscli.env.dynamics import PyBulletDynamics
-from tscli.env.pybullet_check import PyBulletCheck
+from tscli.pybullet.dynamics import PyBulletDynamics
+from tscli.pybullet.cross_check import PyBulletCheck
 from tscli.env.timing import StageTimes
 from tscli.env.episode_random import EpisodeDraws, episode_keys, mix64
-from tscli.env.cell_scenes import EpisodeScene, draw_scene_obstacles
+from tscli.env.scenes import EpisodeScene, draw_obstacles
 from tscli.env.joint_line import joint_path_blocked
-from tscli.env.scene import ScenePool, as_draws, build_pool, draw_episodes, sample_obstacles
+from tscli.env.target_pool import ScenePool, build_pool, draw_episodes
 from tscli.errors import TaskspaceError
 from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 from tscli.ik.lm import LMConfig
@@ -225,7 +226,8 @@ class ReachEnv:
     def phase_index(self) -> int:
         return phase_at(self.cfg.phases, self.total_steps)
 
-    def _scales(self) -> tuple[torch.Tensor, float]:
+    def step_scales(self) -> tuple[torch.Tensor, float]:
+        """The current phase's largest step: translation (B,) in m per env, rotation in rad."""
         return action_scales(self.cfg.phases[self.phase_index], self.reach, self.cfg.scale_actions_by_reach)
 
     # ------------------------------------------------------------------ resets
@@ -254,13 +256,9 @@ class ReachEnv:
                 targets, obstacle_draws = EpisodeDraws(keys, "targets"), EpisodeDraws(keys, "obstacles")
             start_q, start_tool, target_pose, target_q = draw_episodes(robot, self.pools[i], ids.numel(),
                                                                        self.cfg.targets, targets)
-            if self.cfg.scenes:
-                scene = EpisodeScene(robot, start_q, target_q, start_tool, target_pose, self.cfg.obstacles.clearance_m,
-                                     self.obstacles.count)
-                obstacles = draw_scene_obstacles(scene, self.cfg.scenes, self.cfg.obstacles, as_draws(obstacle_draws))
-            else:
-                obstacles = sample_obstacles(robot, start_q, target_q, start_tool[:, :3, 3], target_pose[:, :3, 3],
-                                             self.cfg.obstacles, obstacle_draws, slots=self.obstacles.count)
+            scene = EpisodeScene(robot, start_q, target_q, start_tool, target_pose, self.cfg.obstacles.clearance_m,
+                                 self.obstacles.count)
+            obstacles = draw_obstacles(scene, self.cfg.scenes, self.cfg.obstacles, obstacle_draws)
             self.q[ids, :n] = start_q
             self.target_q[ids, :n] = target_q
             self.tool[ids] = start_tool
@@ -329,7 +327,7 @@ class ReachEnv:
                 self.action_queue = torch.cat([self.action_queue[1:], actions[None]])
             else:
                 applied = actions
-            max_translation, max_rotation = self._scales()
+            max_translation, max_rotation = self.step_scales()
             step, warm_start = self.action.plan(self, applied, max_translation, max_rotation, policy_share)
             commanded = commanded_pose(self.tool, step, max_translation, max_rotation)
         return StepPlan(applied, step, commanded, warm_start)

@@ -47,7 +47,6 @@ def recipe_from_dict(raw: dict[str, Any], source: str = "<recipe>", overrides: I
                  if not any(is_under(p.key, key) or any(is_under(i, key) or is_under(key, i) for i in p.inputs)
                             for key in typed)]
     raise_problems(problems, source, origins, files)
-    recipe.notices = [f"{source}: {notice}" for notice in recipe.notices]
     if not recipe.run.name:
         recipe.run.name = default_name
     recipe.env.seed = recipe.run.seed

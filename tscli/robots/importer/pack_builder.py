@@ -26,8 +26,10 @@ from tscli.collision.tool import ToolGeometry
 from tscli.errors import PackError
 from tscli.robots.importer.analysis import (
     AllowedPairs,
+    NoFreeHome,
     allowed_collision_pairs,
     choose_home,
+    link_poses,
     load_chain_model,
     load_link_meshes,
     measured_reach,
@@ -64,6 +66,19 @@ class PackSpec:
             of the fitted ones; they must enclose the mesh.
         max_capsules: most capsules fitted to one link (`fit_capsules`).
         check_samples: random configurations for the recorded capsule-vs-FCL check; 0: none.
+        source: the file named in errors about the robot (the user's URDF); None: the staged
+            robot.urdf.
+        allowed_pairs: given allowed pairs (pair -> reason, written as its comment), used instead
+            of the sampled ones (an SRDF's matrix); the sampling still runs for the touch rates.
+        allowed_source: what the given pairs come from, for the comment above them.
+        home_on_meshes: keep `home` when the meshes are free there (FCL: checked pairs and the
+            floor), even where the capsules touch; else `home` must be free for the capsules.
+        home_label: where `home` comes from (e.g. an SRDF group state), for the comment above
+            `home_rad`; "" writes none.
+        root_link, root_to_base_xyz_m, root_to_base_quat_xyzw: the source URDF's root link and
+            the base's fixed pose in it (`robot.root_link`, ...); "" writes none (the base is
+            the root).
+        root_note: comment written above them (how the pose was found).
     """
 
     id: str
@@ -86,6 +101,15 @@ class PackSpec:
     capsules: dict[str, tuple[Capsule, ...]] | None = None
     max_capsules: int = DEFAULT_MAX_CAPSULES
     check_samples: int = 0
+    source: Path | None = None
+    allowed_pairs: dict[tuple[str, str], str] | None = None
+    allowed_source: str = ""
+    home_on_meshes: bool = False
+    home_label: str = ""
+    root_link: str = ""
+    root_to_base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    root_to_base_quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    root_note: str = ""
 
 
 CHECK_SEED = 0
@@ -110,8 +134,14 @@ def _strs(values) -> str:
 
 
 def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
-               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None) -> str:
-    """The robot.toml text for a measured pack (`check`: the FCL agreement to record)."""
+               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None,
+               home_given: bool = True) -> str:
+    """The robot.toml text for a measured pack (`check`: the FCL agreement to record;
+    `home_given`: whether `home` is the spec's home, for the `home_label` comment)."""
+    home_comment = []
+    if spec.home_label:
+        home_comment = [f"# home_rad: {spec.home_label}" if home_given else
+                        f"# home_rad: not {spec.home_label} (it collides there); the first free home candidate"]
     lines = [f"# {line}" for line in spec.notes]
     lines += [
         f"format_version = {FORMAT_VERSION}",
@@ -125,12 +155,14 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"base_link = {_str(spec.base_link)}",
         f"flange_link = {_str(spec.flange_link)}",
         f"tool_link = {_str(spec.tool_link)}",
+        *_root_lines(spec),
         "",
         "[joints]",
         f"names = {_strs(spec.joint_names)}",
         f"lower_rad = {_list(spec.lower)}",
         f"upper_rad = {_list(spec.upper)}",
         f"velocity_rad_s = {_list(spec.velocity)}",
+        *home_comment,
         f"home_rad = {_list(home)}",
         "",
         "[datasheet]",
@@ -141,6 +173,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"reach_measured_m = {_num(reach_measured)}",
         "",
         "[collision]",
+        f"# allowed pairs: {spec.allowed_source}" if spec.allowed_pairs is not None else
         f"# allowed pairs sampled over {spec.acm_samples} random configurations (FCL on the meshes, "
         "and the capsules)",
         "allowed_pairs = [",
@@ -166,6 +199,15 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
     return "\n".join(lines) + "\n"
 
 
+def _root_lines(spec: PackSpec) -> list[str]:
+    if not spec.root_link:
+        return []
+    note = [f"# {spec.root_note}"] if spec.root_note else []
+    return note + [f"root_link = {_str(spec.root_link)}",
+                   f"root_to_base_xyz_m = {_list(spec.root_to_base_xyz_m)}",
+                   f"root_to_base_quat_xyzw = {_list(spec.root_to_base_quat_xyzw)}"]
+
+
 @dataclass(frozen=True)
 class MeasuredPack:
     """What `measure_pack` found.
@@ -174,11 +216,16 @@ class MeasuredPack:
         pack: the validated pack as loaded from the staging folder.
         allowed: the allowed-collision pairs with their reasons and sampled touch rates.
         check: the capsule model's agreement with FCL (None when `spec.check_samples` is 0).
+        sampled: the pairs the sampling allows (the same as `allowed` unless the spec gives them).
+        home_source: "given" (the spec's home, free on the meshes or the capsules) or "searched"
+            (the first free candidate of `choose_home`).
     """
 
     pack: RobotPack
     allowed: AllowedPairs
     check: FclCheck | None
+    sampled: AllowedPairs | None = None
+    home_source: str = "searched"
 
 
 def finish_pack(staging: Path, spec: PackSpec) -> RobotPack:
@@ -197,9 +244,10 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     lower, upper = np.array(spec.lower), np.array(spec.upper)
     model = load_chain_model(urdf_text, spec.base_link, spec.tool_link, meshes, lower, upper,
                              staging / "robot.urdf")
+    source = spec.source or staging / "robot.urdf"
     missing = set(spec.mesh_paths) - set(model.meshes)
     if missing:
-        raise PackError(f"{staging / 'robot.urdf'}: links {sorted(missing)} have meshes but are not on the "
+        raise PackError(f"{source}: links {sorted(missing)} have meshes but are not on the "
                         f"chain {spec.base_link} -> {spec.tool_link}")
     home_guess = np.clip(np.array(spec.home if spec.home is not None else np.zeros(len(lower))), lower, upper)
     capsules = {link: _link_capsules(spec, link, mesh, staging) for link, mesh in model.meshes.items()}
@@ -207,13 +255,22 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     draft = _draft(staging, spec, capsules, home_guess, reach)
     frames = model.frames
     every_pair = CollisionModel.from_pack(draft, frames, tool=ToolGeometry.none())
-    allowed = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
-    checked = CollisionModel.from_pack(replace(draft, allowed_pairs=allowed.pairs), frames, tool=ToolGeometry.none())
+    sampled = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
+    allowed = sampled
+    if spec.allowed_pairs is not None:
+        allowed = AllowedPairs(dict(spec.allowed_pairs), sampled.mesh_fraction, sampled.capsule_fraction)
+    checked_pack = replace(draft, allowed_pairs=allowed.pairs)
+    checked = CollisionModel.from_pack(checked_pack, frames, tool=ToolGeometry.none())
+    home = None
+    if spec.home is not None and spec.home_on_meshes and _mesh_free(model, checked_pack, checked, home_guess):
+        home = home_guess
     try:
-        home = choose_home(model, checked, candidates=[home_guess])
-    except ValueError as exc:
-        raise PackError(f"{staging / 'robot.urdf'}: {exc}") from None
-    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed))
+        if home is None:
+            home = choose_home(model, checked, candidates=[home_guess])
+    except NoFreeHome as exc:
+        raise PackError(f"{source}: {no_home_message(exc, spec)}") from None
+    given = spec.home is not None and bool(np.array_equal(home, home_guess))
+    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, home_given=given))
     pack = load_pack(staging)
     check = None
     if spec.check_samples > 0:
@@ -221,9 +278,39 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
         check = FclCheck(spec.check_samples, CHECK_SEED, **{
             name: CheckCounts(fcl=s.fcl_positive, capsules=s.torch_positive, missed=s.missed,
                               false_alarms=s.false_alarms) for name, s in stats.items()})
-        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check))
+        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check, home_given=given))
         pack = load_pack(staging)
-    return MeasuredPack(pack, allowed, check)
+    return MeasuredPack(pack, allowed, check, sampled, "given" if given else "searched")
+
+
+def _mesh_free(model, pack: RobotPack, checked: CollisionModel, q: np.ndarray) -> bool:
+    """True when FCL on the meshes finds no checked pair touching and no floor violation at q."""
+    from tscli.collision.fcl_reference import FclReference
+
+    result = FclReference(pack, checked).check(link_poses(model, checked.link_names, q[None]).numpy())
+    return not (bool(result.self_collision[0]) or bool(result.floor_violation[0]))
+
+
+def no_home_message(exc: NoFreeHome, spec: PackSpec) -> str:
+    """What flagged every configuration the home search tried, and what to change (one line).
+
+    A cause that flags every random configuration is named alone; else each that flags some.
+    """
+    causes = []  # (share, what, fix)
+    if exc.pair is not None:
+        causes.append((exc.self_share, f"the capsules of a checked pair touch (most often {exc.pair[0]}-{exc.pair[1]})",
+                       f"tighter capsules (--max-capsules {2 * spec.max_capsules}), or a chain that ends before the "
+                       f"parts that touch (--tip-link)"))
+    if exc.floor_link is not None:
+        causes.append((exc.floor_share, f"a link's capsules reach below the floor, z = 0 in the frame of "
+                       f"{spec.base_link!r} (most often {exc.floor_link})",
+                       "a --base-link whose origin is on the floor, or the robot raised above z = 0 in the URDF"))
+    if any(share >= 1.0 for share, _, _ in causes):
+        causes = [c for c in causes if c[0] >= 1.0]
+    found = "; ".join(f"{what} in {100 * share:.0f} %" for share, what, _ in causes) or "no pair or link named"
+    fixes = "; or ".join(fix for _, _, fix in causes) or "check the meshes and the joint limits"
+    return (f"no home pose found: the capsule check flags each of the {exc.tried} configurations tried "
+            f"(zero, mid-range, random): {found} of the random ones; fix: {fixes}")
 
 
 def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], home: np.ndarray,
@@ -237,6 +324,8 @@ def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], ho
         datasheet=Datasheet(spec.reach_m or reach, spec.payload_kg, spec.repeatability_mm, reach),
         links=tuple(LinkCollision(link, (staging / spec.mesh_paths[link]).resolve(), tuple(caps))
                     for link, caps in capsules.items()),
+        root_link=spec.root_link, root_to_base_xyz_m=spec.root_to_base_xyz_m,
+        root_to_base_quat_xyzw=spec.root_to_base_quat_xyzw,
     )
 
 
@@ -259,9 +348,16 @@ def _link_capsules(spec: PackSpec, link: str, mesh, staging: Path) -> list[Capsu
 
 
 def staging_folder(destination: Path) -> Path:
-    """A fresh temporary folder beside `destination` (same file system, so rename is atomic)."""
-    destination.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    """A fresh temporary folder beside `destination` (same file system, so rename is atomic).
+
+    Raises PackError when the folder cannot be created there (read-only, a file in the way).
+    """
+    try:
+        destination.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{destination.name}.staging-", dir=destination.parent))
+    except OSError as exc:
+        raise PackError(f"{destination.parent}: cannot create the pack folder there "
+                        f"({exc.strerror or exc}); choose another --out folder") from None
     staging.chmod(0o755)  # mkdtemp makes it private; a pack is ordinary readable data
     return staging
 
