@@ -115,6 +115,55 @@ def test_interrupt_and_resume_equals_straight_run(tmp_path):
             assert torch.equal(tensor, b[key][name]), (key, name)
 
 
+def _swallowed_sigint() -> None:
+    """A real SIGINT that lands in code catching BaseException (as trimesh's imports do)."""
+    import signal
+
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except BaseException:
+        pass
+
+
+def test_a_sigint_swallowed_during_an_iteration_stops_the_run_at_its_end(tmp_path, monkeypatch):
+    real_step = ReachEnv.step
+    calls = {"n": 0}
+
+    def step(self, actions):
+        calls["n"] += 1
+        if calls["n"] == 16 + 5:  # in the second iteration's rollout (16 steps per env an iteration)
+            _swallowed_sigint()
+        return real_step(self, actions)
+
+    monkeypatch.setattr(ReachEnv, "step", step)
+    result = train_run(tiny_recipe(tmp_path, 48 * 16 * 4), name="swallowed")
+    assert result.interrupted and result.iterations == 2
+    info = json.loads((result.run_dir / "run.json").read_text())
+    assert info["status"] == "interrupted" and info["iterations"] == 2
+    state = torch.load(result.run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT, weights_only=False)
+    assert state["infos"]["taskspace"]["iteration"] == 2
+
+
+def test_a_sigint_swallowed_during_the_export_leaves_the_run_to_resume(tmp_path, monkeypatch):
+    from tscli.train import trainer
+
+    real_export = trainer.export_policy
+
+    def export(*args, **kwargs):
+        _swallowed_sigint()
+        return real_export(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "export_policy", export)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(tiny_recipe(tmp_path, 48 * 16 * 2), name="swallowed")
+    (run,) = tmp_path.glob("swallowed-*")
+    assert json.loads((run / "run.json").read_text())["status"] == "running"
+    monkeypatch.setattr(trainer, "export_policy", real_export)
+    resumed = train_run(tiny_recipe(tmp_path, 48 * 16 * 2), resume=run)
+    assert resumed.iterations == 2 and not resumed.interrupted and resumed.final_metrics
+    assert json.loads((run / "run.json").read_text())["status"] == "finished"
+
+
 def test_linear_schedule_decays_to_the_final_rate():
     from tscli.recipe.load import recipe_from_dict
     from tscli.train.trainer import scheduled_learning_rate
@@ -152,6 +201,37 @@ def test_resume_of_a_finished_run_is_refused_and_changes_nothing(tiny_run, tmp_p
     assert code == 2 and "finished at 23,040 steps; nothing to resume; fix: " in err, err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert _snapshot_bytes(run) == before
+
+
+def test_resume_of_a_run_killed_in_its_export_finishes_it_with_its_final_metrics(tmp_path, capsys, monkeypatch):
+    """Killed after its last checkpoint, during the export (run.json still "running"): --resume
+    exports it, with the final metrics of its last iteration, and its bar shows the run's end."""
+    from tscli.cli import train_cmd
+    from tscli.train import trainer
+
+    total = 48 * 16 * 4
+    straight = train_run(tiny_recipe(tmp_path / "a", total), name="straight")
+    real_export = trainer.export_policy
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt  # stands for the SIGKILL: nothing after the export's start runs
+
+    monkeypatch.setattr(trainer, "export_policy", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train_run(tiny_recipe(tmp_path / "b", total), name="killed")
+    monkeypatch.setattr(trainer, "export_policy", real_export)
+    (run,) = (tmp_path / "b").glob("killed-*")
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "running" and "final_metrics" not in info and not (run / "export").exists()
+
+    monkeypatch.setattr(train_cmd.console, "width", 200)
+    code, out, err = _resume_cli(capsys, monkeypatch, run)
+    assert code == 0, err
+    info = json.loads((run / "run.json").read_text())
+    assert info["status"] == "finished" and (run / "export/policy.onnx").is_file()
+    assert info["final_metrics"] and info["final_metrics"] == straight.final_metrics
+    assert "3,072/3,072 steps" in out and " it 4 " in out and "0/3,072" not in out, out
+    assert "last iteration: success" in out, out
 
 
 def test_resume_of_the_published_best_run_is_refused(tmp_path, capsys, monkeypatch):
@@ -213,6 +293,65 @@ def test_a_damaged_latest_checkpoint_names_the_last_good_one(tmp_path, capsys, m
     latest.write_bytes(latest.read_bytes()[:1000])
     code, _, err = _resume_cli(capsys, monkeypatch, run)
     assert code == 2 and f"{latest}: not a readable checkpoint" in err and "Traceback" not in err, err
+
+
+@pytest.fixture(scope="module")
+def paused_at_ten(tmp_path_factory):
+    """A run paused after 10 of 12 iterations: checkpoints model_5.pt, model_10.pt and latest.pt."""
+    tmp = tmp_path_factory.mktemp("paused")
+    return train_run(tiny_recipe(tmp, 48 * 16 * 12), name="paused", max_iterations=10).run_dir
+
+
+def _truncate(path: Path) -> None:
+    path.write_bytes(path.read_bytes()[:1000])
+
+
+def test_resume_when_no_checkpoint_is_readable_says_so(paused_at_ten, tmp_path, capsys, monkeypatch):
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    assert sorted(p.name for p in folder.iterdir()) == ["latest.pt", "model_10.pt", "model_5.pt"]
+    for path in folder.iterdir():
+        _truncate(path)
+    before = _snapshot_bytes(run)
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())  # rich wraps long lines
+    assert code == 2 and "Traceback" not in err, err
+    assert f"{folder / 'latest.pt'}: not a readable checkpoint" in line and "nor are model_10.pt, model_5.pt" in line
+    assert (f"fix: no checkpoint of this run is readable, so it cannot be continued; start it again: "
+            f"taskspace train {run / 'recipe.toml'}") in line and "cp " not in line, line
+    assert _snapshot_bytes(run) == before
+
+
+def test_resume_with_damaged_newest_checkpoints_names_the_newest_readable_one(paused_at_ten, tmp_path, capsys,
+                                                                              monkeypatch):
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    _truncate(folder / "latest.pt")
+    _truncate(folder / "model_10.pt")
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())
+    assert code == 2 and "nor is model_10.pt" in line, err
+    fix = (f"fix: remove the damaged files (rm {folder / 'latest.pt'} {folder / 'model_10.pt'}); the run then "
+           "resumes from model_5.pt (iteration 5)")
+    assert fix in line, line
+    # the fix, followed, resumes from there and finishes the run
+    (folder / "latest.pt").unlink()
+    (folder / "model_10.pt").unlink()
+    resumed = train_run(tiny_recipe(tmp_path, 48 * 16 * 12), resume=run)
+    assert resumed.iterations == 12 and not resumed.interrupted
+    lines = (run / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["iteration"] for line in lines] == list(range(1, 13))
+
+
+def test_resume_with_a_damaged_newer_numbered_checkpoint_is_refused(paused_at_ten, tmp_path, capsys, monkeypatch):
+    """latest.pt is readable, model_12.pt (newer) is not: it is named, not skipped."""
+    run = _copy_run(paused_at_ten, tmp_path)
+    folder = run / CHECKPOINT_DIR
+    (folder / "model_12.pt").write_bytes(b"not a checkpoint")
+    code, _, err = _resume_cli(capsys, monkeypatch, run)
+    line = " ".join(err.split())
+    assert code == 2 and f"{folder / 'model_12.pt'}: not a readable checkpoint" in line, err
+    assert f"(rm {folder / 'model_12.pt'}); the run then resumes from latest.pt (iteration 10)" in line, line
 
 
 def test_resume_with_a_damaged_run_json_is_a_one_line_error(tmp_path, capsys, monkeypatch):

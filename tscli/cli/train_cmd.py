@@ -81,6 +81,14 @@ def train(
                                           help="Continue an interrupted run folder with its own recipe."),
 ) -> None:
     """Train a policy with rsl-rl PPO from a recipe (see docs/recipes.md)."""
+    from tscli.train.interrupt import sticky_interrupt
+
+    with sticky_interrupt():  # before the heavy imports: a Ctrl-C that one of them swallows still ends the command
+        _train(recipe_path, set_, dry_run, name, resume)
+
+
+def _train(recipe_path: Optional[Path], set_: Optional[list[str]], dry_run: bool, name: Optional[str],
+           resume: Optional[Path]) -> None:
     from tscli.recipe import load_recipe
 
     overrides = list(set_ or [])
@@ -104,13 +112,15 @@ def train(
         return
 
     from tscli.cli.train_progress import TrainProgress
-    from tscli.train.resume import resume_point
-    from tscli.train.trainer import check_device, check_memory, train_run
+    from tscli.train.resume import resume_point, resumed_progress
+    from tscli.train.distributed import ranks_from_env
+    from tscli.train.trainer import check_device, check_memory, check_run_folder_writable, train_run
 
     check_device(recipe.run.device, str(source))
     check_memory(recipe, str(source))
     point = resume_point(resume, recipe) if resume is not None else None
-    from tscli.train.distributed import ranks_from_env
+    if ranks_from_env().main:
+        check_run_folder_writable(recipe, point, str(source))
 
     if not ranks_from_env().main:  # a torchrun rank > 0: rank 0 shows the progress and writes the run folder
         if train_run(recipe, source, name=name, resume=point).interrupted:
@@ -118,6 +128,8 @@ def train(
         return
     first_phase = recipe.env.phases[0].name
     with TrainProgress(console, recipe.total_steps, first_phase, every=recipe.run.log_interval) as progress:
+        if point is not None:
+            progress.start_at(resumed_progress(point, recipe))
         result = train_run(recipe, source, name=name, resume=point, on_progress=progress.update)
     run_dir = getattr(result, "run_dir", None)
     if getattr(result, "interrupted", False):
