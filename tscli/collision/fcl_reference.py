@@ -135,6 +135,23 @@ def primitive_body(kind: int | str, size: np.ndarray) -> Body:
     raise ValueError(f"unknown primitive kind {kind!r}")
 
 
+def tool_bodies(capsules) -> list[tuple[Body, np.ndarray]]:
+    """(body, offset (4, 4) in the tool link frame) per tool capsule (a sphere where its ends meet)."""
+    out = []
+    for cap in capsules:
+        p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
+        half = 0.5 * float(np.linalg.norm(p1 - p0))
+        offset = np.eye(4)
+        offset[:3, 3] = 0.5 * (p0 + p1)
+        if half > 1e-12:
+            offset[:3, :3] = rotation_z_to((p1 - p0) / (2 * half))
+            body = primitive_body("capsule", np.array([cap.radius, half]))
+        else:
+            body = primitive_body(SPHERE, np.array([cap.radius]))
+        out.append((body, offset))
+    return out
+
+
 def touches(a: Body, b: Body, request: fcl.CollisionRequest) -> bool:
     """Exact solid-vs-solid overlap: surfaces intersect, or one body lies inside the other."""
     if fcl.collide(a.obj, b.obj, request, fcl.CollisionResult()) > 0:
@@ -155,18 +172,7 @@ class FclReference:
     def __init__(self, pack: RobotPack, model: CollisionModel):
         self.model = model
         self.links = {link.link: mesh_body(link.mesh) for link in pack.links}
-        self.tool = []
-        for cap in model.tool.capsules:
-            p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
-            half = 0.5 * float(np.linalg.norm(p1 - p0))
-            offset = np.eye(4)
-            offset[:3, 3] = 0.5 * (p0 + p1)
-            if half > 1e-12:
-                offset[:3, :3] = rotation_z_to((p1 - p0) / (2 * half))
-                body = primitive_body("capsule", np.array([cap.radius, half]))
-            else:
-                body = primitive_body(SPHERE, np.array([cap.radius]))
-            self.tool.append((body, offset))
+        self.tool = tool_bodies(model.tool.capsules)
         self.index = {name: i for i, name in enumerate(model.link_names)}
         self.tool_index = model.tool_link_index
         cfg = model.config

@@ -9,6 +9,7 @@ those frames by name, so the model works with any kinematics that names its fram
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import torch
 
@@ -52,6 +53,8 @@ class CollisionModel:
             (`tscli.collision.floor`); computed for that floor height.
         tool: the tool geometry.
         config: thresholds and search settings.
+        link_meshes: (link, mesh file) per collision link: the exact geometry level 2 of the
+            two-level check decides on (`tscli.collision.exact`).
     """
 
     robot_id: str
@@ -74,6 +77,7 @@ class CollisionModel:
     floor_links: tuple[str, ...]
     tool: ToolGeometry
     config: FeasibilityConfig = field(default_factory=FeasibilityConfig)
+    link_meshes: tuple[tuple[str, Path], ...] = ()
 
     @staticmethod
     def from_pack(
@@ -172,6 +176,7 @@ class CollisionModel:
             floor_links=floor_links,
             tool=tool,
             config=config,
+            link_meshes=tuple((link.link, Path(link.mesh)) for link in pack.links),
         )
 
     @property
@@ -189,9 +194,21 @@ class CollisionModel:
         obstacles: Obstacles | None = None,
         position_error: torch.Tensor | None = None,
         angle_error: torch.Tensor | None = None,
+        exact: bool = False,
     ) -> FeasibilityReport:
-        """Feasibility of B configurations: see `tscli.collision.feasibility.check_feasibility`."""
-        return check_feasibility(self, link_poses, q, obstacles, position_error, angle_error)
+        """Feasibility of B configurations: see `tscli.collision.feasibility.check_feasibility`
+        (link_poses (B, L, 4, 4), q (B, dof), obstacles (B or 1, K), residuals (B,)).
+
+        exact: the two-level verdict (`tscli.collision.exact`): where the capsules report a self,
+        obstacle, tool or floor contact, the flagged pairs are decided on the meshes with FCL;
+        the distances stay the capsules' (lower bounds). False: the capsules alone (conservative).
+        """
+        report = check_feasibility(self, link_poses, q, obstacles, position_error, angle_error)
+        if exact:
+            from tscli.collision.exact import refine_report
+
+            report = refine_report(self, report, link_poses, obstacles)
+        return report
 
 
 def tool_overlaps_at_home(pack: RobotPack, tool: ToolGeometry, tool_link: str) -> set[str]:

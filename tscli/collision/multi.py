@@ -132,6 +132,7 @@ class MultiRobotCollision:
         position_error: torch.Tensor | None = None,
         angle_error: torch.Tensor | None = None,
         body_points: bool = False,
+        exact: bool = False,
     ) -> FeasibilityReport:
         """Flags and minimum distances of B configurations, as `check_feasibility` per robot.
 
@@ -141,6 +142,9 @@ class MultiRobotCollision:
             obstacles: (B or 1, K) obstacles, or None.
             position_error, angle_error: (B,) IK residuals (m, rad), or None.
             body_points: also fill `obstacle_body_point` (B, K, 3) (else it stays None).
+            exact: the two-level verdict: where the capsules report a self, obstacle, tool or floor
+                contact, each robot's flagged pairs are decided on its meshes
+                (`tscli.collision.exact.refine`, one call per robot over its flagged elements).
         """
         cfg = self.config
         batch = link_poses.shape[0]
@@ -185,8 +189,32 @@ class MultiRobotCollision:
             raise CollisionModelError(f"q must be {tuple(self.lower.shape)}, got {tuple(q.shape)}")
         limits = joint_limit_flags(q, self.lower, self.upper, cfg, batch, dev)
         ik = ik_failure_flags(position_error, angle_error, cfg, batch, dev)
-        return assemble_report(cfg, min_self, min_obstacle, min_tool, min_floor, workspace, limits, ik, per_obstacle,
-                               body_point)
+        report = assemble_report(cfg, min_self, min_obstacle, min_tool, min_floor, workspace, limits, ik, per_obstacle,
+                                 body_point)
+        if exact:
+            self._refine(report, link_poses, obstacles)
+        return report
+
+    def _refine(self, report: FeasibilityReport, link_poses: torch.Tensor, obstacles: Obstacles | None) -> None:
+        """Decide the report's contact flags on the meshes where the capsules raised one (in place)."""
+        from tscli.collision.exact import CONTACT_CATEGORIES, refine
+
+        flagged = report.self_collision | report.obstacle_collision | report.tool_collision | report.floor_violation
+        rows = flagged.nonzero().squeeze(1)
+        if rows.numel() == 0:
+            return
+        batch = link_poses.shape[0]
+        robots = self.robot_index[rows.cpu()]
+        for r in robots.unique().tolist():
+            sel = rows[(robots == r).to(rows.device)]
+            model = self.models[r]
+            obs = None
+            if obstacles is not None and obstacles.count > 0:
+                obs = obstacles.expand(batch).select(sel.to(obstacles.kind.device))
+            exact = refine(model, link_poses[sel, :len(model.link_names)], obs)
+            for name in CONTACT_CATEGORIES:
+                flags = getattr(report, name)
+                flags[sel] = torch.from_numpy(exact[name]).to(flags.device)
 
 
 def _nearest_segment_points(a: torch.Tensor, b: torch.Tensor, capsule: torch.Tensor, centre: torch.Tensor

@@ -164,6 +164,11 @@ class EnvConfig:
             from the one generator stream of all envs; so the scene of episode i is the same
             however long the earlier episodes lasted, in whichever batch it runs. Eval turns it
             on (exactly paired A/B evals, sharded evals); training leaves it off.
+        exact_collision: the steps' verdicts (self, obstacle, tool and floor contact) by the
+            two-level check: where the capsules report a contact, the flagged pairs are decided on
+            the meshes (`tscli.collision.exact`). Eval and simulate turn it on; training leaves
+            it off (the capsules alone, conservative). Scene sampling and the observations use
+            the capsules either way.
         actions: the action term, one entry: name → parameters (`tscli.env.actions`).
         observations: the observation terms: name → parameters (`tscli.env.observations`).
         rewards: the reward terms: name → parameters with the weight (`tscli.env.rewards`).
@@ -190,6 +195,7 @@ class EnvConfig:
     scale_actions_by_reach: bool = False
     scene_diagnostics: bool = False
     episode_seeds: bool = False
+    exact_collision: bool = False
     phases: list[PhaseConfig] = field(default_factory=lambda: [
         PhaseConfig("coarse", 0.3, 80.0, 1_000_000), PhaseConfig("fine", 0.6, 20.0, 2_000_000)])
     obstacles: ObstacleConfig = field(default_factory=ObstacleConfig)

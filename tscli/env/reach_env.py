@@ -422,7 +422,8 @@ class ReachEnv:
         """Link poses, feasibility report, tool poses (B, 4, 4) and events (B, 6) of joints (B, n),
         one heterogeneous check for all robots, like the IK solve."""
         link_poses = self.ik.kin.link_poses(joints)
-        report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error)
+        report = self.collision.check(link_poses, joints, self.obstacles, position_error, angle_error,
+                                      exact=self.cfg.exact_collision)
         tool = self.collision.tool_poses(link_poses)
         events = torch.stack([report.self_collision, report.obstacle_collision, report.tool_collision,
                               report.workspace_violation | report.floor_violation,

@@ -70,13 +70,15 @@ class RobotRuntime:
 
     def check(self, q: torch.Tensor, obstacles: Obstacles | None,
               position_error: torch.Tensor | None = None, angle_error: torch.Tensor | None = None,
-              scene: bool = False) -> tuple[FeasibilityReport, torch.Tensor]:
+              scene: bool = False, exact: bool = False) -> tuple[FeasibilityReport, torch.Tensor]:
         """Feasibility report and tool poses (B, 4, 4) of configurations q (B, n).
 
         scene: use `scene_collision` (obstacle distances exact only below the scene clearance).
+        exact: the two-level verdict (contacts the capsules report decided on the meshes,
+            `tscli.collision.exact`); False: the capsules alone (conservative).
         """
         poses = self.kinematics.link_poses(q)
         model = self.scene_collision if scene else self.collision
-        report = model.check(poses, q=q, obstacles=obstacles,
-                                      position_error=position_error, angle_error=angle_error)
+        report = model.check(poses, q=q, obstacles=obstacles, position_error=position_error,
+                             angle_error=angle_error, exact=exact)
         return report, poses[:, self.collision.tool_link_index]

@@ -51,8 +51,8 @@ def eval_recipe(recipe_path: Path | None, overrides: Iterable[str] = ()) -> Reci
 
 def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) -> EnvConfig:
     """A copy of the recipe's env config for `num_envs` envs of one robot, seeded with `seed`,
-    with per-episode scene seeds and the scene diagnostics on and the success tolerances as
-    written (no training margin)."""
+    with per-episode scene seeds, the scene diagnostics and the two-level collision verdict
+    (`env.exact_collision`) on and the success tolerances as written (no training margin)."""
     cfg = copy.deepcopy(recipe.env)
     cfg.robots = [robot_id]
     cfg.robot_weights = []
@@ -62,4 +62,5 @@ def robot_env_config(recipe: Recipe, robot_id: str, num_envs: int, seed: int) ->
         phase.success_margin = 0.0
     cfg.scene_diagnostics = True  # does not draw random numbers: scenes stay those of the seed
     cfg.episode_seeds = True  # episode i's scene from (seed, robot, i): chunks and shards are exact
+    cfg.exact_collision = True  # collision verdicts on the meshes (the two-level check)
     return cfg

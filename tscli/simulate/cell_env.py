@@ -36,6 +36,7 @@ class CellEnv(ReachEnv):
         cfg.seed = seed
         cfg.terminations = {}
         cfg.scene_diagnostics = False
+        cfg.exact_collision = True  # the steps' collision verdicts on the meshes, as the trajectory checker's
         cfg.verify_with_pybullet = 0
         cfg.targets.pool_size = min(cfg.targets.pool_size, 64)
         K = max(s.obstacles.count for s in setups)

@@ -347,8 +347,8 @@ def densify(waypoints: np.ndarray, velocity: np.ndarray, control_period_s: float
 
 def feasibility_checker(robot, obstacles) -> IsValid:
     """`is_valid` for one robot in one scene: (M, n) float64 joints → (M,) bool, True where
-    `robot.check` reports no collision (self, obstacle, tool), no floor violation and no joint
-    limit violation. The workspace box and the IK residual are not validity conditions here.
+    `robot.check` (the two-level verdict: contacts decided on the meshes) reports no collision
+    (self, obstacle, tool), no floor violation and no joint limit violation. The workspace box and the IK residual are not validity conditions here.
 
     robot: a `tscli.env.robot_runtime.RobotRuntime`; obstacles: `Obstacles` with batch 1
     (its base frame), or None for no obstacles.
@@ -362,7 +362,7 @@ def feasibility_checker(robot, obstacles) -> IsValid:
     def is_valid(q: np.ndarray) -> np.ndarray:
         qt = torch.as_tensor(np.ascontiguousarray(q), dtype=dtype).reshape(-1, robot.kinematics.dof)
         with torch.no_grad():
-            report, _ = robot.check(qt, None if obstacles is None else obstacles.expand(qt.shape[0]))
+            report, _ = robot.check(qt, None if obstacles is None else obstacles.expand(qt.shape[0]), exact=True)
         ok = ~(report.collision | report.floor_violation | report.joint_limit_violation)
         return ok.cpu().numpy()
 

@@ -92,9 +92,11 @@ class RobotSetup:
         return self.base_pose[None] @ poses.double().numpy()
 
     def check(self, q: torch.Tensor) -> FeasibilityReport:
-        """Feasibility of configurations q (B, n) in the cell (obstacle distances exact everywhere)."""
+        """Feasibility of configurations q (B, n) in the cell: the two-level verdict (contacts the
+        capsules report decided on the meshes, `tscli.collision.exact`); the distances are the
+        capsules' (lower bounds)."""
         q = q.to(torch.float32)
-        return self.robot.check(q, self.obstacles.expand(q.shape[0]))[0]
+        return self.robot.check(q, self.obstacles.expand(q.shape[0]), exact=True)[0]
 
 
 def blocked(report: FeasibilityReport) -> torch.Tensor:

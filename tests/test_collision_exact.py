@@ -1,0 +1,160 @@
+"""The two-level verdict (capsules, then FCL on the pairs they flag) equals FCL on the meshes.
+
+Two robots imported here (a 6-axis arm with a gripper baked into its tool link, a 7-axis arm:
+boxy and thin parts make the capsules raise false alarms), random scenes and near-contact
+configurations (pairs across an FCL contact boundary bisected to 1/256 of their joint line).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+import robot_packs
+from test_add_robot import ARM6, ARM7, gripper_xml, link_mesh, write_arm
+from tscli.collision.capsule_fit import DEFAULT_MARGIN, fit_capsule
+from tscli.collision.config import FeasibilityConfig
+from tscli.collision.exact import CONTACT_CATEGORIES, capsule_bloat, enclosure_gap
+from tscli.collision.fcl_reference import FclReference
+from tscli.collision.model import CollisionModel
+from tscli.collision.multi import MultiRobotCollision
+from tscli.collision.obstacles import Obstacles
+from tscli.collision.validation import random_scenes
+from tscli.robots.pack import load_pack
+
+
+@pytest.fixture(scope="module")
+def packs(tmp_path_factory):
+    from tscli.robots.importer import ImportOptions, import_robot
+
+    root = tmp_path_factory.mktemp("two_level")
+    out = []
+    for name, arm, tool in (("tl_gripper", ARM6, gripper_xml(mimic=True)), ("tl_arm7", ARM7, "")):
+        urdf = write_arm(root / "src" / name, arm, name=name, tool_children=tool)
+        link_mesh(arm["lengths"][1], 0.05).export(urdf.parent / "meshes" / "link2.obj")  # not the dense one
+        out.append(import_robot(ImportOptions(urdf=urdf, out_dir=root / "packs", acm_samples=300, max_capsules=1,
+                                              check_samples=0)).pack)
+    return out
+
+
+def flags(report) -> dict[str, np.ndarray]:
+    return {name: getattr(report, name).numpy() for name in CONTACT_CATEGORIES}
+
+
+def fcl_flags(reference: FclReference, poses: torch.Tensor, obstacles: Obstacles) -> dict[str, np.ndarray]:
+    result = reference.check(poses.double().numpy(), obstacles)
+    return {name: getattr(result, name) for name in CONTACT_CATEGORIES}
+
+
+def near_contact(pack, model, reference, n: int, seed: int, steps: int = 8):
+    """Configurations on both sides of an FCL contact boundary: pairs (free, colliding) of random
+    scenes, bisected `steps` times along the joint line (each scene keeps its obstacles)."""
+    from tscli.collision.pk_poses import PkLinkPoses
+
+    fk = PkLinkPoses(pack, dtype=torch.float64)
+    scenes = random_scenes(pack, 2 * n, obstacles=6, seed=seed, min_count=3)
+    obstacles = scenes.obstacles
+    any_contact = lambda q: np.any(list(fcl_flags(reference, fk(q), obstacles).values()), axis=0)  # noqa: E731
+    a, b = scenes.q, scenes.q.roll(1, dims=0)
+    hit_a, hit_b = any_contact(a), any_contact(b)
+    keep = torch.from_numpy(hit_a != hit_b)
+    free = torch.where(torch.from_numpy(hit_a)[:, None], b, a)[keep]
+    hit = torch.where(torch.from_numpy(hit_a)[:, None], a, b)[keep]
+    obstacles = obstacles.select(keep.nonzero().squeeze(1))
+    for _ in range(steps):
+        mid = 0.5 * (free + hit)
+        m = torch.from_numpy(np.any(list(fcl_flags(reference, fk(mid), obstacles).values()), axis=0))
+        hit = torch.where(m[:, None], mid, hit)
+        free = torch.where(m[:, None], free, mid)
+    q = torch.cat([free, hit])
+    return q, fk(q), Obstacles.cat([obstacles, obstacles])
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_two_level_equals_fcl_on_random_and_near_contact_configurations(packs, which):
+    pack = packs[which]
+    scenes = random_scenes(pack, 100, obstacles=6, seed=5 + which, min_count=3)
+    model = CollisionModel.from_pack(pack, scenes.link_names, config=FeasibilityConfig())
+    reference = FclReference(pack, model)
+    nq, nposes, nobs = near_contact(pack, model, reference, 40, seed=50 + which)
+    false_alarms = 0
+    for q, poses, obs in ((scenes.q, scenes.link_poses, scenes.obstacles), (nq, nposes, nobs)):
+        poses32 = poses.float()
+        fast = flags(model.check(poses32, q.float(), obs))
+        exact = flags(model.check(poses32, q.float(), obs, exact=True))
+        truth = fcl_flags(reference, poses32, obs)
+        for name in CONTACT_CATEGORIES:
+            assert not (truth[name] & ~fast[name]).any(), f"{pack.id} {name}: the capsules missed a contact"
+            assert (exact[name] == truth[name]).all(), (
+                f"{pack.id} {name}: two-level {exact[name].sum()} vs FCL {truth[name].sum()}, "
+                f"missed {(truth[name] & ~exact[name]).sum()}, false alarms {(exact[name] & ~truth[name]).sum()}")
+            false_alarms += int((fast[name] & ~truth[name]).sum())
+        assert any(truth[name].any() for name in CONTACT_CATEGORIES)
+    assert false_alarms > 0, "the capsules raised no false alarm: the test does not exercise level 2"
+
+
+def test_multi_robot_exact_verdict_is_each_robots_own(packs):
+    from tscli.kinematics import Kinematics
+    from tscli.kinematics.multi import MultiRobotKinematics
+
+    kins = [Kinematics.from_pack(p, dtype=torch.float32) for p in packs]
+    models = [CollisionModel.from_pack(p, k.link_names) for p, k in zip(packs, kins)]
+    index = torch.tensor([0, 1] * 40)
+    multi_kin = MultiRobotKinematics(kins, index)
+    g = torch.Generator().manual_seed(3)
+    n = multi_kin.dof
+    lo = torch.stack([torch.nn.functional.pad(k.lower, (0, n - k.dof)) for k in kins])[index]
+    hi = torch.stack([torch.nn.functional.pad(k.upper, (0, n - k.dof)) for k in kins])[index]
+    q = lo + (hi - lo) * torch.rand(index.numel(), n, generator=g)
+    obstacles = random_scenes(packs[0], index.numel(), obstacles=6, seed=9, min_count=3).obstacles
+    poses = multi_kin.link_poses(q)
+    report = MultiRobotCollision(models, index).check(poses, None, obstacles, exact=True)
+    for r, model in enumerate(models):
+        rows = (index == r).nonzero().squeeze(1)
+        own = model.check(poses[rows, :len(model.link_names)], None, obstacles.select(rows), exact=True)
+        for name in CONTACT_CATEGORIES:
+            assert torch.equal(getattr(report, name)[rows], getattr(own, name)), (r, name)
+
+
+def test_env_step_verdicts_use_the_two_level_check_when_asked(packs):
+    from tscli.env.config import EnvConfig
+    from tscli.env.reach_env import ReachEnv
+
+    pack = packs[0]
+    cfg = EnvConfig(num_envs=64, robots=[pack.id])
+    cfg.targets.pool_size = 64
+    env = ReachEnv(cfg, [pack])
+    g = torch.Generator().manual_seed(1)
+    lo, hi = env.robots[0].kinematics.lower, env.robots[0].kinematics.upper
+    q = lo + (hi - lo) * torch.rand(64, pack.dof, generator=g)
+    zero = torch.zeros(64)
+    _, fast, _, _ = env._check(q, zero, zero)
+    env.cfg.exact_collision = True
+    poses, exact, _, _ = env._check(q, zero, zero)
+    truth = fcl_flags(FclReference(pack, env.robots[0].collision), poses, env.obstacles)
+    assert (fast.self_collision.numpy() & ~truth["self_collision"]).any()
+    for name in CONTACT_CATEGORIES:
+        assert (getattr(exact, name).numpy() == truth[name]).all(), name
+
+
+def test_capsules_enclose_the_meshes(packs):
+    builtin = [load_pack(Path(robot_packs.__file__).parent / rid) for rid in robot_packs.BUILTIN_IDS]
+    for pack in list(packs) + builtin:
+        gap = enclosure_gap(pack)
+        assert max(gap.values()) <= -0.5 * DEFAULT_MARGIN, (pack.id, gap)
+
+
+def test_bloat_of_a_capsule_around_a_cylinder_is_its_cap_height(tmp_path):
+    """A cylinder of radius R from z = 0 to L: its fitted capsule has the segment 0..L, radius
+    R + margin; the farthest capsule points are the poles, R + margin beyond the flat ends."""
+    radius, length = 0.05, 0.2
+    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=64)
+    mesh.apply_translation([0, 0, length / 2])
+    path = tmp_path / "cyl.stl"
+    mesh.export(path)
+    cap = fit_capsule(np.asarray(mesh.vertices))
+    assert capsule_bloat(path, (cap,)) == pytest.approx(radius + DEFAULT_MARGIN, abs=5e-4)
