@@ -439,8 +439,15 @@ def test_capsules_agree_with_fcl_and_the_check_is_recorded(tmp_path, capsys, mon
         assert getattr(check, category).missed == 0
         assert getattr(check, category).fcl > 0  # the sample has real collisions to agree on
         assert check.false_alarm_rate(category) <= 0.05, (category, check)
+    # the final verdict (capsule contacts decided on the meshes) agrees with FCL exactly, obstacles too
+    assert check.obstacle_collision is not None and check.obstacle_collision.fcl > 0
+    for category in check.categories():
+        counts = getattr(check, category)
+        assert counts.exact_missed == 0 and counts.exact_false_alarms == 0, (category, counts)
+    assert set(check.bloat_mm) == set(caps) and all(v > 0 for v in check.bloat_mm.values())
     flat = " ".join(out.split())
-    assert "capsules vs FCL on the meshes, 400 random configurations" in flat and "warning" not in flat
+    assert "collision check vs FCL on the meshes, 400 random configurations" in flat and "warning" not in flat
+    assert "two-level verdict: missed 0, false alarms 0 = 0.0 %" in flat and "capsule bloat over the mesh" in flat
 
     # link1 turns about the vertical J1 above the floor: never floor-checked; the bar is.
     model, report, ref = _plate_check(pack, [[0.0, 0.0], [0.0, 2.0], [0.0, 2.9]])
@@ -452,10 +459,13 @@ def test_capsules_agree_with_fcl_and_the_check_is_recorded(tmp_path, capsys, mon
 
     # `robots show` prints the recorded figures, --json carries them
     code, shown, _ = run_cli(capsys, monkeypatch, "robots", "show", "plate_arm", "--robot-path", out_dir)
-    assert code == 0 and "capsules vs FCL on the meshes, 400 random configurations" in " ".join(shown.split())
+    shown_flat = " ".join(shown.split())
+    assert code == 0 and "collision check vs FCL on the meshes, 400 random configurations" in shown_flat
+    assert "two-level verdict: missed 0" in shown_flat and "capsule bloat over the mesh" in shown_flat
     code, shown, _ = run_cli(capsys, monkeypatch, "robots", "show", "plate_arm", "--json", "--robot-path", out_dir)
     doc = json.loads(shown)["fcl_check"]
     assert doc["samples"] == 400 and doc["self_collision"]["missed"] == 0
+    assert doc["obstacle_collision"]["exact_false_alarms"] == 0 and set(doc["bloat_mm"]) == set(caps)
     assert doc["floor_violation"]["false_alarm_rate"] == pytest.approx(check.false_alarm_rate("floor_violation"))
 
 

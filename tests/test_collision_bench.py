@@ -16,6 +16,11 @@ def test_bench_dict_has_the_documented_keys_and_no_miss():
     assert 0.0 <= r["false_alarm_rate"] <= 1.0
     cats = r["robots"]["gofa5"]["categories"]
     assert sum(c["fcl_positive"] for c in cats.values()) > 0
+    # the full verdict: FCL's on the flagged pairs, so no miss and no false alarm, near contact too
+    assert r["exact_missed_vs_fcl"] == 0 and r["exact_false_alarms_vs_fcl"] == 0 and r["exact_configs_per_s"] > 0
+    near = r["near_contact"]
+    assert near["configs"] > 0 and near["exact_missed_vs_fcl"] == 0 and near["exact_false_alarms_vs_fcl"] == 0
+    assert near["configs_per_s"] > 0 and near["exact_configs_per_s"] > 0 and near["fcl_configs_per_s"] > 0
 
 
 def test_cli_json_prints_one_object():

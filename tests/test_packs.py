@@ -241,6 +241,33 @@ def test_recorded_fcl_check_loads(pack_copy):
     assert check.false_alarm_rate("self_collision") == pytest.approx(2 / 90)
 
 
+TWO_LEVEL = """obstacles = 6
+obstacle_collision = { fcl = 30, capsules = 33, missed = 0, false_alarms = 3, exact_missed = 0, exact_false_alarms = 0 }
+bloat_mm = { base_link = 12.5, link_6 = 3.0 }
+"""
+
+
+def test_recorded_two_level_figures_load(pack_copy):
+    with open(pack_copy / PACK_FILE, "a") as fh:
+        fh.write(FCL_CHECK + TWO_LEVEL)
+    check = load_pack(pack_copy).fcl_check
+    assert check.categories() == ("self_collision", "floor_violation", "obstacle_collision")
+    assert check.self_collision.exact_missed is None and check.obstacle_collision.exact_false_alarms == 0
+    assert check.obstacles == 6 and check.bloat_mm == {"base_link": 12.5, "link_6": 3.0}
+
+
+@pytest.mark.parametrize("old, new, field, problem", [
+    ("base_link = 12.5", "base_link = -1", "collision.fcl_check.bloat_mm.base_link", "distance in mm"),
+    ("exact_missed = 0", "exact_missed = 31", "collision.fcl_check.obstacle_collision", "must not exceed"),
+    ("obstacles = 6", "obstacles = true", "collision.fcl_check.obstacles", "expected int"),
+])
+def test_broken_two_level_figures(pack_copy, old, new, field, problem):
+    with open(pack_copy / PACK_FILE, "a") as fh:
+        fh.write(FCL_CHECK + TWO_LEVEL.replace(old, new, 1))
+    message = _error(pack_copy)
+    assert f"field '{field}" in message and problem in message, message
+
+
 @pytest.mark.parametrize("old, new, field, problem", [
     ("samples = 100", "samples = 0", "collision.fcl_check.samples", "at least 1"),
     ("missed = 0, false_alarms = 2", "missed = 11, false_alarms = 2", "collision.fcl_check.self_collision",

@@ -11,6 +11,13 @@ joint limits) each with its own scene of `obstacles` mixed boxes/spheres/cylinde
 The two results are compared per category: misses (FCL finds, torch does not; must be 0) and
 false alarms (torch flags, FCL does not).
 
+The full verdict (`model.check(..., exact=True)`: the capsules, then FCL on the pairs they flag,
+`tscli.collision.exact`) is timed and compared the same way, on the random batch and on a
+near-contact-heavy set: random scenes (4 times the batch drawn) kept where the capsules report
+a self, obstacle, tool or floor contact, i.e. every configuration needs the narrow phase. On
+that set the fast model, the full verdict and FCL alone are timed in the same process
+(`near_contact`), so their ratios hold on a loaded machine too.
+
 Threads: with `threads=None` the torch check is timed with 1 and with 2 threads and the faster
 is used (on the 2-core machine 1 thread won: many small ops, thread start-up dominates).
 """
@@ -59,12 +66,22 @@ def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threa
     with_fk_s = median_seconds(lambda: model.check(kin.link_poses(q), q, obs), repeats)
     report = model.check(poses, q, obs)
 
+    exact_repeats = max(1, repeats // 4)
+    exact_s = median_seconds(lambda: model.check(poses, q, obs, exact=True), exact_repeats)
+    exact_report = model.check(poses, q, obs, exact=True)
+
     reference = FclReference(pack, model)
     t0 = time.perf_counter()
     result = reference.check(poses64.numpy(), obs)
     fcl_s = time.perf_counter() - t0
     stats = compare(report, result)
+    exact_stats = compare(exact_report, result)
+    near = near_contact_bench(pack, model, kin, batch, obstacles, repeats, seed)
     return {
+        "exact_configs_per_s": batch / exact_s,
+        "exact_missed_vs_fcl": sum(exact_stats[c].missed for c in COLLISION_CATEGORIES),
+        "exact_false_alarms_vs_fcl": sum(exact_stats[c].false_alarms for c in COLLISION_CATEGORIES),
+        "near_contact": near,
         "batch": batch,
         "obstacles": obstacles,
         "ms_per_batch": check_s * 1e3,
@@ -74,6 +91,40 @@ def bench_robot(pack: RobotPack, batch: int, obstacles: int, repeats: int, threa
         "fcl_configs_per_s": batch / fcl_s,
         "missed_vs_fcl": sum(s.missed for s in stats.values()),
         "categories": {name: _stats_dict(s) for name, s in stats.items()},
+    }
+
+
+def near_contact_bench(pack: RobotPack, model: CollisionModel, kin, batch: int, obstacles: int, repeats: int,
+                       seed: int) -> dict:
+    """The fast model, the full verdict and FCL alone on configurations the capsules flag (see the
+    module docstring): configs/s of each, and the misses and false alarms of both checks vs FCL."""
+    scenes = random_scenes(pack, 4 * batch, obstacles=obstacles, seed=seed + 1000)
+    poses64 = kin.to(torch.float64).link_poses(scenes.q)
+    flagged = model.check(poses64.float(), scenes.q.float(), scenes.obstacles)
+    contact = flagged.self_collision | flagged.obstacle_collision | flagged.tool_collision | flagged.floor_violation
+    rows = contact.nonzero().squeeze(1)[:batch]
+    n = int(rows.numel())
+    if n == 0:
+        return {"configs": 0}
+    poses64 = poses64[rows]
+    poses, q, obs = poses64.float(), scenes.q[rows].float(), scenes.obstacles.select(rows)
+    fast_s = median_seconds(lambda: model.check(poses, q, obs), repeats)
+    exact_s = median_seconds(lambda: model.check(poses, q, obs, exact=True), max(1, repeats // 4))
+    t0 = time.perf_counter()
+    result = FclReference(pack, model).check(poses64.numpy(), obs)
+    fcl_s = time.perf_counter() - t0
+    fast = compare(model.check(poses, q, obs), result)
+    exact = compare(model.check(poses, q, obs, exact=True), result)
+    return {
+        "configs": n,
+        "configs_per_s": n / fast_s,
+        "exact_configs_per_s": n / exact_s,
+        "fcl_configs_per_s": n / fcl_s,
+        "exact_speedup_vs_fcl": fcl_s / exact_s,
+        "missed_vs_fcl": sum(fast[c].missed for c in COLLISION_CATEGORIES),
+        "false_alarms_vs_fcl": sum(fast[c].false_alarms for c in COLLISION_CATEGORIES),
+        "exact_missed_vs_fcl": sum(exact[c].missed for c in COLLISION_CATEGORIES),
+        "exact_false_alarms_vs_fcl": sum(exact[c].false_alarms for c in COLLISION_CATEGORIES),
     }
 
 
@@ -109,19 +160,30 @@ def run_collision_bench(
     threads: int | None = None,
     seed: int = 0,
     packs_root: Path | None = None,
+    robot_paths: Sequence[Path] = (),
 ) -> dict:
-    """The benchmark over the built-in robots (or `robots`); returns one dict.
+    """The benchmark over the built-in robots (or `robots`: registry ids, found with `robot_paths`
+    searched too when given); returns one dict.
 
     Top-level keys: configs_per_s (all robots' configs / total check time), batch,
     missed_vs_fcl (sum over robots and categories), false_alarm_rate (false alarms / FCL-free
     cases over the collision categories self, obstacle, tool, floor), fcl_configs_per_s,
     speedup_vs_fcl, configs_per_s_with_fk, configs_per_cpu_s (the same check timed with process
     CPU time: robust to other jobs on a shared machine), load_average_1min, threads,
-    threads_measured, false_alarm_rate_by_category, robots (per-robot details).
+    threads_measured, false_alarm_rate_by_category, robots (per-robot details);
+    exact_configs_per_s, exact_missed_vs_fcl, exact_false_alarms_vs_fcl (the full verdict on the
+    random batch) and near_contact (configs, configs_per_s, exact_configs_per_s,
+    fcl_configs_per_s, exact_missed_vs_fcl, exact_false_alarms_vs_fcl on the near-contact set).
     """
-    root = packs_root or Path(robot_packs.__file__).parent
     ids = list(robots or robot_packs.BUILTIN_IDS)
-    packs = [load_pack(root / robot_id) for robot_id in ids]
+    if robot_paths:
+        from tscli.robots.registry import discover
+
+        registry = discover(robot_paths)
+        packs = [registry.get(robot_id) for robot_id in ids]
+    else:
+        root = packs_root or Path(robot_packs.__file__).parent
+        packs = [load_pack(root / robot_id) for robot_id in ids]
     before = torch.get_num_threads()
     measured = measure_threads(packs[0], batch, obstacles, max(5, repeats // 2), seed) if threads is None else {}
     chosen = threads if threads is not None else max(measured, key=measured.get)
@@ -142,7 +204,23 @@ def run_collision_bench(
     free = sum(batch - r["categories"][c]["fcl_positive"] for r in per_robot.values() for c in COLLISION_CATEGORIES)
     configs_per_s = total_rate("configs_per_s")
     fcl_rate = total_rate("fcl_configs_per_s")
+    near = [r["near_contact"] for r in per_robot.values() if r["near_contact"]["configs"]]
+
+    def near_rate(key: str) -> float | None:
+        return sum(x["configs"] for x in near) / sum(x["configs"] / x[key] for x in near) if near else None
+
     return {
+        "exact_configs_per_s": total_rate("exact_configs_per_s"),
+        "exact_missed_vs_fcl": sum(r["exact_missed_vs_fcl"] for r in per_robot.values()),
+        "exact_false_alarms_vs_fcl": sum(r["exact_false_alarms_vs_fcl"] for r in per_robot.values()),
+        "near_contact": {
+            "configs": sum(x["configs"] for x in near),
+            "configs_per_s": near_rate("configs_per_s"),
+            "exact_configs_per_s": near_rate("exact_configs_per_s"),
+            "fcl_configs_per_s": near_rate("fcl_configs_per_s"),
+            "exact_missed_vs_fcl": sum(x["exact_missed_vs_fcl"] for x in near),
+            "exact_false_alarms_vs_fcl": sum(x["exact_false_alarms_vs_fcl"] for x in near),
+        },
         "configs_per_s": configs_per_s,
         "batch": batch,
         "missed_vs_fcl": sum(r["missed_vs_fcl"] for r in per_robot.values()),

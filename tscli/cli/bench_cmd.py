@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+from typing import Optional
 
 import typer
 from tscli.cli.console import make_console
@@ -87,17 +89,20 @@ def _print_tracik(r: dict) -> None:
 def bench_collision(
     batch: int = typer.Option(1024, "--batch", min=1, help="Configurations per robot (one random scene each)."),
     obstacles: int = typer.Option(8, "--obstacles", min=0, help="Obstacles per scene (mixed boxes, spheres, cylinders)."),
-    robot: list[str] = typer.Option(None, "--robot", help="Built-in robot id(s); default: all three."),
+    robot: list[str] = typer.Option(None, "--robot", help="Robot id(s); default: the three built-in ones."),
+    robot_path: Optional[list[Path]] = typer.Option(
+        None, "--robot-path", help="Extra pack folder(s) to find --robot ids in (e.g. add-robot's --out)."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = measure 1 and 2, use the faster."),
     repeats: int = typer.Option(20, "--repeats", min=1, help="Timed calls per robot (median)."),
     seed: int = typer.Option(0, "--seed"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Batched capsule feasibility (torch) vs FCL on the collision meshes, same scenes."""
+    """Batched capsule feasibility (torch) and the full two-level verdict vs FCL on the collision
+    meshes, same scenes."""
     from tscli.bench.collision_bench import run_collision_bench
 
     r = run_collision_bench(batch=batch, obstacles=obstacles, robots=robot or None, repeats=repeats,
-                            threads=threads or None, seed=seed)
+                            threads=threads or None, seed=seed, robot_paths=tuple(robot_path or ()))
     if as_json:
         print(json.dumps(r, indent=2))
         return
@@ -119,6 +124,21 @@ def bench_collision(
                   f"(wall-clock figures above; 1-min load average {r['load_average_1min']:.1f} on this machine)")
     if r["threads_measured"]:
         console.print("threads measured: " + ", ".join(f"{k}: {v:,.0f} configs/s" for k, v in r["threads_measured"].items()))
+    v = Table(title="full verdict (capsules, then FCL on the pairs they flag) vs FCL alone, same process")
+    for col in ("robot", "set", "configs", "capsules configs/s", "full verdict configs/s", "FCL configs/s",
+                "full / FCL", "missed", "false alarms"):
+        v.add_column(col, justify="right")
+    for rid, rr in r["robots"].items():
+        v.add_row(rid, "random", str(r["batch"]), f"{rr['configs_per_s']:,.0f}", f"{rr['exact_configs_per_s']:,.0f}",
+                  f"{rr['fcl_configs_per_s']:,.0f}", f"{rr['exact_configs_per_s'] / rr['fcl_configs_per_s']:.1f}x",
+                  str(rr["exact_missed_vs_fcl"]), str(rr["exact_false_alarms_vs_fcl"]))
+        near = rr["near_contact"]
+        if near["configs"]:
+            v.add_row(rid, "near contact", str(near["configs"]), f"{near['configs_per_s']:,.0f}",
+                      f"{near['exact_configs_per_s']:,.0f}", f"{near['fcl_configs_per_s']:,.0f}",
+                      f"{near['exact_speedup_vs_fcl']:.1f}x", str(near["exact_missed_vs_fcl"]),
+                      str(near["exact_false_alarms_vs_fcl"]))
+    console.print(v)
 
 
 @bench_app.command("env")

@@ -102,26 +102,48 @@ def validate_against_fcl(
     return compare(report, result)
 
 
-def capsule_agreement(pack: RobotPack, samples: int, seed: int = 0, chunk: int = 4096) -> dict[str, CategoryStats]:
-    """Self-collision and floor agreement of the pack's capsules with FCL on its meshes.
+AGREEMENT_OBSTACLES = 6
+"""Random obstacles per configuration in `capsule_agreement`'s obstacle category (3 to this many)."""
+
+
+def capsule_agreement(pack: RobotPack, samples: int, seed: int = 0, chunk: int = 4096,
+                      obstacles: int = AGREEMENT_OBSTACLES) -> dict[str, tuple[CategoryStats, CategoryStats]]:
+    """Agreement of the capsules alone and of the two-level verdict with FCL on the pack's meshes.
 
     `samples` configurations uniform inside the joint limits (torch generator `seed`), no tool,
-    no obstacles, the floor at z = 0 and the pack's checked pairs, the capsule check in float32
-    as in the env. Returns {"self_collision": ..., "floor_violation": ...}.
+    the floor at z = 0 and the pack's checked pairs, the checks in float32 as in the env; each
+    configuration also gets 3 to `obstacles` random boxes, spheres and cylinders within reach
+    (generator `seed + 1`, so the configurations do not depend on it; 0: none). Returns
+    {"self_collision", "floor_violation", "obstacle_collision" (only with obstacles)} →
+    (capsules vs FCL, two-level verdict vs FCL).
     """
     from tscli.collision.config import FeasibilityConfig
+    from tscli.collision.exact import refine_report
     from tscli.collision.tool import ToolGeometry
 
     fk = PkLinkPoses(pack, dtype=torch.float64)
     q = random_configurations(pack, samples, torch.Generator().manual_seed(seed))
+    obs = None
+    if obstacles > 0:
+        reach = pack.datasheet.reach_measured_m or pack.datasheet.reach_m
+        shoulder_z = float(fk(torch.tensor([pack.home], dtype=torch.float64))[0, 1, 2, 3])
+        obs = random_obstacles(samples, obstacles, torch.Generator().manual_seed(seed + 1), reach=reach,
+                               centre_z=shoulder_z, min_count=min(3, obstacles))
     model = CollisionModel.from_pack(pack, fk.link_names, tool=ToolGeometry.none(), config=FeasibilityConfig())
     reference = FclReference(pack, model)
-    reports, results = [], []
+    fast, exact, results = [], [], []
     for start in range(0, samples, chunk):
         poses = fk(q[start : start + chunk])
-        reports.append(model.check(poses.to(model.dtype)))
-        results.append(reference.check(poses.numpy()))
-    report = FeasibilityReport(**{k: torch.cat([r.as_dict()[k] for r in reports]) for k in reports[0].as_dict()})
+        part = None if obs is None else obs.select(torch.arange(start, min(start + chunk, samples)))
+        report = model.check(poses.to(model.dtype), obstacles=part)
+        fast.append(FeasibilityReport(**{k: v.clone() for k, v in report.as_dict().items()}))
+        exact.append(refine_report(model, report, poses, part))  # FCL on the float64 poses, as the reference
+        results.append(reference.check(poses.numpy(), part))
+
+    def joined(reports: list[FeasibilityReport]) -> FeasibilityReport:
+        return FeasibilityReport(**{k: torch.cat([r.as_dict()[k] for r in reports]) for k in reports[0].as_dict()})
+
     result = FclResult(**{k: np.concatenate([getattr(r, k) for r in results]) for k in FclResult.CATEGORIES})
-    stats = compare(report, result)
-    return {name: stats[name] for name in ("self_collision", "floor_violation")}
+    fast_stats, exact_stats = compare(joined(fast), result), compare(joined(exact), result)
+    names = ("self_collision", "floor_violation") + (("obstacle_collision",) if obs is not None else ())
+    return {name: (fast_stats[name], exact_stats[name]) for name in names}

@@ -50,8 +50,10 @@ def pack_details(pack: RobotPack) -> dict[str, Any]:
     out["fcl_check"] = None if check is None else {
         "samples": check.samples,
         "seed": check.seed,
+        "obstacles": check.obstacles,
+        "bloat_mm": dict(check.bloat_mm),
         **{category: {**vars(getattr(check, category)), "false_alarm_rate": check.false_alarm_rate(category)}
-           for category in check.CATEGORIES},
+           for category in check.categories()},
     }
     return out
 
@@ -60,22 +62,43 @@ FALSE_ALARM_LIMIT = 0.05
 """`add-robot` and `robots show` warn when the capsules' false-alarm rate of a category is above this."""
 
 
+LABELS = {"self_collision": "self-collision", "floor_violation": "floor", "obstacle_collision": "obstacles"}
+
+
 def check_lines(check: FclCheck) -> list[tuple[str, bool]]:
-    """The capsule-vs-FCL figures of a `FclCheck` as text lines, each with a warning flag (a
-    missed collision, or a false-alarm rate above FALSE_ALARM_LIMIT, with what to do)."""
-    lines = [(f"capsules vs FCL on the meshes, {check.samples} random configurations (no tool, floor z = 0):", False)]
-    for category, label in (("self_collision", "self-collision"), ("floor_violation", "floor")):
+    """The capsule-vs-FCL figures of a `FclCheck` (and, where recorded, the two-level verdict's
+    and the capsules' bloat per link) as text lines, each with a warning flag (a missed
+    collision, or a false-alarm rate of the verdicts users read above FALSE_ALARM_LIMIT, with
+    what to do)."""
+    obstacles = f", 3 to {check.obstacles} random obstacles" if check.obstacles else ""
+    lines = [(f"collision check vs FCL on the meshes, {check.samples} random configurations (no tool, floor z = 0"
+              f"{obstacles}):", False)]
+    for category in check.categories():
+        label = LABELS[category]
         c = getattr(check, category)
         rate = check.false_alarm_rate(category)
-        lines.append((f"  {label}: FCL {100 * c.fcl / check.samples:.1f} %, capsules "
-                      f"{100 * c.capsules / check.samples:.1f} %, missed {c.missed}, false alarms {c.false_alarms} "
-                      f"= {100 * rate:.1f} % of the configurations FCL finds free", False))
-        if c.missed:
-            lines.append((f"{label}: the capsules missed {c.missed} collisions that FCL found on the meshes; "
-                          f"the capsules must enclose the meshes: please report this", True))
+        free = check.samples - c.fcl
+        line = (f"  {label}: FCL {100 * c.fcl / check.samples:.1f} %, capsules {100 * c.capsules / check.samples:.1f} "
+                f"% (missed {c.missed}, false alarms {c.false_alarms} = {100 * rate:.1f} % of the configurations FCL "
+                f"finds free)")
+        if c.exact_missed is not None:
+            exact_rate = c.exact_false_alarms / free if free else 0.0
+            line += (f"; two-level verdict: missed {c.exact_missed}, false alarms {c.exact_false_alarms} = "
+                     f"{100 * exact_rate:.1f} %")
+        lines.append((line, False))
+        if c.missed or c.exact_missed:
+            lines.append((f"{label}: {'the capsules' if c.missed else 'the two-level verdict'} missed "
+                          f"{c.missed or c.exact_missed} collisions that FCL found on the meshes; the capsules must "
+                          f"enclose the meshes: please report this", True))
         if rate > FALSE_ALARM_LIMIT:
+            meshes = (" (simulate, eval and the planner decide their contacts on the meshes; training checks the "
+                      "capsules alone)" if c.exact_missed is not None else "")
             lines.append((f"{label}: {100 * rate:.1f} % false alarms (over {100 * FALSE_ALARM_LIMIT:.0f} %): the "
-                          f"capsules are much larger than the meshes; try more capsules per link (--max-capsules), "
-                          f"end the chain earlier (--tip-link, e.g. before a gripper), or meshes without thin "
-                          f"flat parts", True))
+                          f"capsules are much larger than the meshes{meshes}; try more capsules per link "
+                          f"(--max-capsules), end the chain earlier (--tip-link, e.g. before a gripper), or meshes "
+                          f"without thin flat parts", True))
+    if check.bloat_mm:
+        bloat = ", ".join(f"{link} {value:.1f}" for link, value in check.bloat_mm.items())
+        lines.append((f"capsule bloat over the mesh (mm, the most a capsule distance understates the mesh's): {bloat}",
+                      False))
     return lines

@@ -61,15 +61,20 @@ class CheckCounts:
 
     Attributes:
         fcl: flagged by FCL on the meshes.
-        capsules: flagged by the capsule check.
+        capsules: flagged by the capsule check (the fast model alone).
         missed: flagged by FCL, not by the capsules (0 for a sound model).
         false_alarms: flagged by the capsules, not by FCL.
+        exact_missed, exact_false_alarms: the same for the final, two-level verdict (the
+            capsules' contacts decided on the meshes, `tscli.collision.exact`); None in packs
+            written before it was recorded.
     """
 
     fcl: int
     capsules: int
     missed: int
     false_alarms: int
+    exact_missed: int | None = None
+    exact_false_alarms: int | None = None
 
 
 @dataclass(frozen=True)
@@ -81,14 +86,27 @@ class FclCheck:
         seed: seed of those configurations (torch generator).
         self_collision, floor_violation: counts for the checked pairs and the floor at z = 0
             (no tool, no obstacles).
+        obstacle_collision: counts for the links against random obstacles (`obstacles` boxes,
+            spheres and cylinders within reach per configuration); None when not recorded.
+        obstacles: obstacles per configuration of that category (0 when not recorded).
+        bloat_mm: per link, how far its capsules reach beyond its mesh (mm, `link_bloat`);
+            empty when not recorded.
     """
 
     samples: int
     seed: int
     self_collision: CheckCounts
     floor_violation: CheckCounts
+    obstacle_collision: CheckCounts | None = None
+    obstacles: int = 0
+    bloat_mm: dict[str, float] = field(default_factory=dict)
 
     CATEGORIES = ("self_collision", "floor_violation")
+    OPTIONAL_CATEGORIES = ("obstacle_collision",)
+
+    def categories(self) -> tuple[str, ...]:
+        """The categories recorded in this check."""
+        return self.CATEGORIES + tuple(c for c in self.OPTIONAL_CATEGORIES if getattr(self, c) is not None)
 
     def false_alarm_rate(self, category: str) -> float:
         """False alarms / configurations FCL finds free in `category` (0 when none is free)."""
@@ -239,17 +257,31 @@ def _fcl_check(r: _Reader) -> FclCheck | None:
         raise r.fail(f"{key}.samples", f"must be at least 1, got {samples}")
     seed = r.get(f"{key}.seed", int)
     counts = {}
-    for category in FclCheck.CATEGORIES:
+    for category in FclCheck.CATEGORIES + FclCheck.OPTIONAL_CATEGORIES:
+        if category in FclCheck.OPTIONAL_CATEGORIES and r.get(f"{key}.{category}", dict, None) is None:
+            continue
         table = r.get(f"{key}.{category}", dict)
         values = {}
-        for name in ("fcl", "capsules", "missed", "false_alarms"):
+        for name in ("fcl", "capsules", "missed", "false_alarms", "exact_missed", "exact_false_alarms"):
             if name not in table:
+                if name.startswith("exact_"):
+                    continue
                 raise r.fail(f"{key}.{category}.{name}", "missing; add it (see docs/robot-packs.md)")
             values[name] = count(f"{key}.{category}.{name}", table[name], samples)
         if values["missed"] > values["fcl"] or values["false_alarms"] > values["capsules"]:
             raise r.fail(f"{key}.{category}", "missed must not exceed fcl, nor false_alarms capsules")
+        if values.get("exact_missed", 0) > values["fcl"]:
+            raise r.fail(f"{key}.{category}", "exact_missed must not exceed fcl")
         counts[category] = CheckCounts(**values)
-    return FclCheck(samples=samples, seed=seed, **counts)
+    obstacles = r.get(f"{key}.obstacles", int, 0)
+    if isinstance(obstacles, bool) or obstacles < 0:
+        raise r.fail(f"{key}.obstacles", f"expected a whole number >= 0, got {obstacles!r}")
+    bloat = r.get(f"{key}.bloat_mm", dict, {})
+    for link, value in bloat.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < 1e6:
+            raise r.fail(f"{key}.bloat_mm.{link}", f"expected a distance in mm >= 0, got {value!r}")
+    return FclCheck(samples=samples, seed=seed, obstacles=obstacles,
+                    bloat_mm={str(k): float(v) for k, v in bloat.items()}, **counts)
 
 
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:

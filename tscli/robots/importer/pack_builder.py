@@ -150,13 +150,22 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
     lines.append("]")
     if check is not None:
         lines += ["", "[collision.fcl_check]",
-                  f"# the capsules against FCL on the meshes over {check.samples} random configurations "
-                  f"(no tool, floor at z = 0)",
+                  f"# the capsules (capsules, missed, false_alarms) and the two-level verdict (exact_*) against "
+                  f"FCL on the meshes over {check.samples} random configurations (no tool, floor at z = 0, "
+                  f"3 to {check.obstacles} random obstacles each); bloat_mm: how far each link's capsules reach "
+                  f"beyond its mesh",
                   f"samples = {check.samples}", f"seed = {check.seed}"]
-        for category in FclCheck.CATEGORIES:
+        if check.obstacles:
+            lines.append(f"obstacles = {check.obstacles}")
+        for category in check.categories():
             c = getattr(check, category)
+            exact = ("" if c.exact_missed is None else
+                     f", exact_missed = {c.exact_missed}, exact_false_alarms = {c.exact_false_alarms}")
             lines.append(f"{category} = {{ fcl = {c.fcl}, capsules = {c.capsules}, missed = {c.missed}, "
-                         f"false_alarms = {c.false_alarms} }}")
+                         f"false_alarms = {c.false_alarms}{exact} }}")
+        if check.bloat_mm:
+            lines.append("bloat_mm = { " + ", ".join(f"{_str(link)} = {round(v, 1)}" for link, v in check.bloat_mm.items())
+                         + " }")
     for link, caps in capsules.items():
         lines += ["", "[[collision.links]]", f"name = {_str(link)}", f"mesh = {_str(spec.mesh_paths[link])}",
                   "capsules = ["]
@@ -190,7 +199,8 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     """Fit the capsules, sample the allowed pairs (meshes and capsules), reach and home, write
     robot.toml into `staging`, validate it and, with `spec.check_samples`, record the capsules'
     agreement with FCL on the meshes (`[collision.fcl_check]`)."""
-    from tscli.collision.validation import capsule_agreement
+    from tscli.collision.exact import link_bloat
+    from tscli.collision.validation import AGREEMENT_OBSTACLES, capsule_agreement
 
     urdf_text = (staging / "robot.urdf").read_text()
     meshes = load_link_meshes(staging, spec.mesh_paths)
@@ -217,10 +227,12 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     pack = load_pack(staging)
     check = None
     if spec.check_samples > 0:
-        stats = capsule_agreement(pack, spec.check_samples, seed=CHECK_SEED)
-        check = FclCheck(spec.check_samples, CHECK_SEED, **{
+        stats = capsule_agreement(pack, spec.check_samples, seed=CHECK_SEED, obstacles=AGREEMENT_OBSTACLES)
+        bloat = {name: 1000.0 * value for name, value in link_bloat(pack).items()}
+        check = FclCheck(spec.check_samples, CHECK_SEED, obstacles=AGREEMENT_OBSTACLES, bloat_mm=bloat, **{
             name: CheckCounts(fcl=s.fcl_positive, capsules=s.torch_positive, missed=s.missed,
-                              false_alarms=s.false_alarms) for name, s in stats.items()})
+                              false_alarms=s.false_alarms, exact_missed=e.missed, exact_false_alarms=e.false_alarms)
+            for name, (s, e) in stats.items()})
         (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check))
         pack = load_pack(staging)
     return MeasuredPack(pack, allowed, check)
