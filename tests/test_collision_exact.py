@@ -158,3 +158,42 @@ def test_bloat_of_a_capsule_around_a_cylinder_is_its_cap_height(tmp_path):
     mesh.export(path)
     cap = fit_capsule(np.asarray(mesh.vertices))
     assert capsule_bloat(path, (cap,)) == pytest.approx(radius + DEFAULT_MARGIN, abs=5e-4)
+
+
+def test_degenerate_faces_are_left_out_of_the_fcl_mesh(tmp_path):
+    """A zero-area face of a simplified MBM UR5 gripper mesh, posed as in a random scene, made FCL
+    report a sphere 57 mm away as touching (the capsules, right, did not): the mesh body drops it."""
+    import fcl
+
+    from tscli.collision.fcl_reference import degenerate_faces, mesh_body, primitive_body, touches
+    from tscli.collision.obstacles import SPHERE
+
+    sliver = np.array([[0.1520158350467682, 0.04629876837134361, 0.00059343298198655],
+                       [0.1333918571472168, 0.0273671243339777, 0.00057849020231515],
+                       [0.1333918571472168, 0.0273671243339777, 0.00057849020231515]])
+    link = np.eye(4)
+    link[:3] = [[0.5630231231637361, -0.395403980777911, 0.7257138931892745, 0.1313176245966538],
+                [-0.8251377544568919, -0.31824683275522236, 0.4667618660635288, 0.00668538062902839],
+                [0.04639664807710294, -0.8616116558091883, -0.505443078517214, 0.15894170044515415]]
+    ball = np.eye(4)
+    ball[:3, :3] = [[0.288784384727478, -0.9561818838119507, 0.04816443473100662],
+                    [0.12090248614549637, -0.01348274946212769, -0.9925728440284729],
+                    [0.9497295022010803, 0.29246270656585693, 0.11171115934848785]]
+    ball[:3, 3] = [0.062395129352808, -0.20962055027484894, 0.21521995961666107]
+    radius = 0.1011584997177124
+    box = trimesh.creation.box([0.02, 0.02, 0.02])
+    box.apply_translation([0.14, 0.03, 0.0])
+    vertices = np.concatenate([box.vertices, sliver])
+    faces = np.concatenate([box.faces, [[8, 9, 10]]])
+    assert degenerate_faces(vertices, faces).tolist() == [False] * 12 + [True]
+    path = tmp_path / "sliver.obj"
+    trimesh.Trimesh(vertices, faces, process=False).export(path)
+    body, sphere = mesh_body(path), primitive_body(SPHERE, np.array([radius]))
+    body.set_pose(link)
+    sphere.set_pose(ball)
+    assert len(body.params) == 12
+    assert not touches(body, sphere, fcl.CollisionRequest())
+    # the distance of the sphere's centre from the mesh is well above its radius
+    local = link[:3, :3].T @ (ball[:3, 3] - link[:3, 3])
+    _, distance, _ = trimesh.proximity.closest_point_naive(trimesh.Trimesh(vertices, faces, process=False), local[None])
+    assert distance[0] > radius + 0.04

@@ -101,14 +101,34 @@ class Body:
         return bool(np.linalg.norm([p[0], p[1], max(abs(p[2]) - half, 0.0)]) <= r)
 
 
+DEGENERATE_AREA = 1e-12
+"""Faces with less area than this times the squared bounding-box diagonal count as degenerate."""
+
+
+def degenerate_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: faces of (near) zero area (collinear or repeated corners).
+
+    They add nothing to the surface nor to a winding number, but FCL's primitive-vs-triangle
+    tests report contacts with them that are not there (a sphere 57 mm from such a mesh
+    "touching" it), so `mesh_body` leaves them out of the BVH.
+    """
+    if len(faces) == 0:
+        return np.zeros(0, dtype=bool)
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    return area <= DEGENERATE_AREA * diag * diag
+
+
 def mesh_body(path) -> Body:
-    """A body of a closed mesh file (link frame)."""
+    """A body of a closed mesh file (link frame), without its degenerate faces."""
     try:
         mesh = trimesh.load(path, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise PackError(f"{path}: cannot load collision mesh: {exc}") from None
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
+    f = f[~degenerate_faces(v, f)]
     bvh = fcl.BVHModel()
     bvh.beginModel(len(v), len(f))
     bvh.addSubModel(v, f.astype(np.int32))
