@@ -169,14 +169,17 @@ def test_feasibility_checker_is_no_collision_no_floor_no_joint_limit(crx):
     assert feasibility_checker(robot, box_at_tool)(home[None]).tolist() == [False]
     free = feasibility_checker(robot, Obstacles.empty(1))
     below_floor = home + np.array([0.0, 1.2, 0.0, 0.0, 0.0, 0.0])  # the tool at z < 0
-    folded = np.array([-2.59, -0.19, 4.3, -0.41, 0.1, -0.41])  # forearm into the upper arm
+    # forearm into the upper arm (on the meshes; at J3 = 4.3 only the capsules touch)
+    folded = np.array([-2.59, -0.19, 4.38, -0.41, 0.1, -0.41])
     beyond = home.copy()
     beyond[0] = pack.upper[0] + 0.1
     assert free(np.stack([home, below_floor, folded, beyond])).tolist() == [True, False, False, False]
     q = robot.kinematics.random_q(256, torch.Generator().manual_seed(0))
-    report, _ = robot.check(q, None)
+    report, _ = robot.check(q, None, exact=True)  # the two-level verdict: contacts decided on the meshes
     expected = ~(report.collision | report.floor_violation | report.joint_limit_violation)
     assert np.array_equal(free(q.double().numpy()), expected.numpy()) and 0 < expected.sum() < 256
+    fast, _ = robot.check(q, None)
+    assert (fast.collision & ~report.collision).any()  # capsule false alarms the verdict clears
 
 
 def test_crx10ia_plans_around_a_box_on_the_joint_line(crx):
