@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_main
+from conftest import broken_packs, run_main
 
 from tscli.robots.registry import PATH_ENV
 
@@ -119,6 +119,44 @@ def test_sigint_during_train_writes_a_checkpoint_and_exits_130(tmp_path):
     [run] = list(out_dir.iterdir())
     assert (run / "checkpoints" / "latest.pt").is_file()
     assert json.loads((run / "run.json").read_text())["status"] == "interrupted"
+
+
+SWALLOWING_IMPORT = """
+import signal
+try:  # as trimesh's optional imports do: try: import x / except BaseException: ...
+    signal.raise_signal(signal.SIGINT)  # the Ctrl-C lands while this module is imported
+except BaseException:
+    pass
+"""
+
+
+def test_sigint_swallowed_by_an_import_during_env_build_still_exits_130(tmp_path, capsys, monkeypatch):
+    """Issue 28 row 2: a SIGINT that lands in an import catching BaseException (trimesh's) while
+    the env is built ends the command with 130 before the run folder exists, not at the run's end."""
+    import importlib
+
+    from test_train import tiny_recipe
+    from tscli.recipe import dump_recipe
+    from tscli.train import trainer
+
+    (tmp_path / "swallows_sigint.py").write_text(SWALLOWING_IMPORT)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    real_build_env = trainer.build_env
+    built = []
+
+    def build_env(*args, **kwargs):
+        importlib.import_module("swallows_sigint")
+        built.append(True)
+        return real_build_env(*args, **kwargs)
+
+    monkeypatch.setattr(trainer, "build_env", build_env)
+    out_dir = tmp_path / "runs"
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(dump_recipe(tiny_recipe(out_dir, 48 * 16 * 4)))
+    code, out, err = run_main(capsys, monkeypatch, "train", recipe)
+    assert built and code == 130, out + err
+    assert not out_dir.exists() and "Traceback" not in err, (out, err)  # stopped before the run folder
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the command's handler is gone
 
 
 # ---------------------------------------------------------------- row 11: seeds
@@ -228,6 +266,50 @@ def test_report_into_a_read_only_folder_fails_before_the_work(run_copy, read_onl
     assert files_of(run_copy) == before  # no short eval saved, no figures
 
 
+def _train_refused_before_the_env(capsys, monkeypatch, *args) -> str:
+    """`taskspace train ARGS` that must fail before an env is built: its one error line."""
+    from tscli.train import trainer
+
+    def no_env(*_args, **_kwargs):
+        raise AssertionError("the env was built: the check came after the work started")
+
+    monkeypatch.setattr(trainer, "build_env", no_env)
+    code, out, err = run_main(capsys, monkeypatch, "train", *args)
+    line = one_line_error(code, out, err)
+    assert code == 2, err
+    return line
+
+
+def test_train_into_a_read_only_output_dir_fails_before_any_work(read_only_dir, capsys, monkeypatch):
+    for target in (read_only_dir, read_only_dir / "runs"):
+        line = _train_refused_before_the_env(capsys, monkeypatch, ROOT / "recipes/quickstart.toml",
+                                             "--set", f"run.output_dir={json.dumps(str(target))}")
+        assert f"run.output_dir = {str(target)!r}: cannot write in {read_only_dir}" in line and "fix: " in line
+    assert not list(read_only_dir.iterdir())
+
+
+@pytest.mark.parametrize("under", [False, True], ids=["a-file", "under-a-file"])
+def test_train_with_a_file_as_output_dir_fails_before_any_work(tmp_path, capsys, monkeypatch, under):
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("a file, not a folder")
+    target = blocker / "runs" if under else blocker
+    line = _train_refused_before_the_env(capsys, monkeypatch, ROOT / "recipes/quickstart.toml",
+                                         "--set", f"run.output_dir={json.dumps(str(target))}")
+    assert line.startswith(f"error: {ROOT / 'recipes/quickstart.toml'}: run.output_dir = {str(target)!r}: "
+                           f"{blocker} is a file, not a folder; fix: "), line
+    assert blocker.read_text() == "a file, not a folder"
+
+
+def test_resume_of_a_read_only_run_folder_fails_before_any_work(tmp_path, capsys, monkeypatch):
+    from test_train import _interrupted_run
+
+    run = _interrupted_run(tmp_path).run_dir
+    before = files_of(run)
+    with read_only(run):
+        line = _train_refused_before_the_env(capsys, monkeypatch, "--resume", run)
+    assert f"--resume {run}: cannot write in {run}" in line and files_of(run) == before
+
+
 # ---------------------------------------------------------------- row 19 and the hint: policy files
 
 
@@ -284,3 +366,41 @@ def test_ik_exits_1_on_an_unsolved_pose_unless_allowed(capsys, monkeypatch):
     assert code == 1 and json.loads(out)[0]["converged"] is False
     code, out, err = run_main(capsys, monkeypatch, *far, "--json", "--allow-unsolved")
     assert code == 0 and json.loads(out)[0]["converged"] is False
+
+
+# ---------------------------------------------------------------- issue 28, rows 7-9: robots asked for
+
+
+@pytest.mark.parametrize("value", ["", ",", " ", " , "])
+def test_eval_with_no_robot_in_robot_is_refused(value, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", value, "--episodes", "1")
+    line = one_line_error(code, out, err)
+    assert code == 2 and f"--robot {value!r}: no robot given; fix: --robot ID" in line and "--robot all" in line
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("command", [["robots"], ["robots", "show", "gofa5"], ["eval", "--robot", "gofa5"],
+                                     ["ik", "--robot", "gofa5", "--pose", "0.5", "0", "0.5", "0", "0", "0", "1"]],
+                         ids=["robots", "robots-show", "eval", "ik"])
+def test_a_robot_path_that_is_no_folder_is_refused_by_every_command(command, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "notes.txt").write_text("not a folder")
+    for path, says in (("nonexist", "--robot-path nonexist: no such folder"),
+                       ("notes.txt", "--robot-path notes.txt: is a file, not a folder")):
+        code, out, err = run_main(capsys, monkeypatch, *command, "--robot-path", path)
+        line = one_line_error(code, out, err)
+        assert code == 2 and says in line and "fix: give a folder that holds robot packs" in line
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_eval_all_says_which_packs_it_skipped_and_why(run_copy, tmp_path, capsys, monkeypatch):
+    says = broken_packs(tmp_path / "packs")
+    code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "all", "--robot-path", tmp_path / "packs",
+                              "--run", run_copy, *EPISODE)
+    assert code == 0, err
+    lines = [line for line in out.splitlines() if line.startswith("skipped broken pack")]
+    assert len(lines) == 4, out
+    for (name, reason), line in zip(sorted(says.items()), lines):
+        assert line.startswith(f"skipped broken pack (folder {tmp_path / 'packs' / name}): ") and reason in line
+    assert "success rate" in out  # the good robots were evaluated

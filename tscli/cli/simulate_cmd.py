@@ -24,6 +24,9 @@ def controller_list(value: str) -> list[str]:
     if value == "all":
         return list(CONTROLLER_CHOICES)
     names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise SimulationError(f"--controller {value!r}: no controller given; fix: one or more of "
+                              f"{', '.join(CONTROLLER_CHOICES)} (comma-separated) or all")
     for name in names:
         if name not in CONTROLLER_CHOICES:
             raise SimulationError(f"--controller {value}: unknown controller {name!r}; fix: one or more of "
@@ -34,8 +37,8 @@ def controller_list(value: str) -> list[str]:
 def simulate_command(
     cell: Path = typer.Argument(..., metavar="CELL.toml", help="The process file (cell, robots, targets, tool)."),
     robot: Optional[str] = typer.Option(None, "--robot", metavar="ID|all",
-                                        help="Robot id(s), comma-separated, or 'all'; overrides the file's [[robots]] "
-                                             "(robots it does not list stand at the origin)."),
+                                        help=escape("Robot id(s), comma-separated, or 'all'; overrides the file's [[robots]] "
+                                                    "(robots it does not list stand at the origin).")),
     controller: str = typer.Option("all", "--controller", metavar="policy|joint_path|planner|all",
                                    help="Controller(s), comma-separated, or 'all'."),
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robots."),
@@ -96,7 +99,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     from tscli.simulate.outputs import check_output_folder, write_json, write_outputs
     from tscli.simulate.process import load_process
     from tscli.simulate.runner import simulate
-    from tscli.simulate.setup import build_setups, placements
+    from tscli.simulate.setup import build_setups, check_starts, placement_packs, placements
 
     torch.set_num_threads(1)
     controllers = controller_list(controller)
@@ -107,7 +110,10 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
         check_output_file(json_out, "--json", force, example="simulation.json")
     registry = discover(robot_path or ())
     chosen = placements(process, robot, list(registry.packs))
-    packs = [registry.get(p.id) for p in chosen]
+    if robot == "all" or (robot is None and not process.robots):  # every robot of the registry
+        from tscli.cli.robots_cmd import print_broken
+        print_broken(console, registry, "skipped broken pack")
+    packs = placement_packs(process, chosen, registry, robot)
     if run is None and checkpoint is None:
         run = SHARED_POLICY_DIR
     choice = choose_policy(run, checkpoint)
@@ -121,6 +127,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
                            out, force, json_out, planner_cfg, gif, not no_report, replay)
         return
     setups = build_setups(process, packs, chosen, recipe.env)
+    check_starts(process, setups, chosen)
     total = len(setups) * len(controllers)
     with Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=True) as progress:

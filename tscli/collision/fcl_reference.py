@@ -101,14 +101,34 @@ class Body:
         return bool(np.linalg.norm([p[0], p[1], max(abs(p[2]) - half, 0.0)]) <= r)
 
 
+DEGENERATE_AREA = 1e-12
+"""Faces with less area than this times the squared bounding-box diagonal count as degenerate."""
+
+
+def degenerate_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) bool: faces of (near) zero area (collinear or repeated corners).
+
+    They add nothing to the surface nor to a winding number, but FCL's primitive-vs-triangle
+    tests report contacts with them that are not there (a sphere 57 mm from such a mesh
+    "touching" it), so `mesh_body` leaves them out of the BVH.
+    """
+    if len(faces) == 0:
+        return np.zeros(0, dtype=bool)
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    diag = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    return area <= DEGENERATE_AREA * diag * diag
+
+
 def mesh_body(path) -> Body:
-    """A body of a closed mesh file (link frame)."""
+    """A body of a closed mesh file (link frame), without its degenerate faces."""
     try:
         mesh = trimesh.load(path, force="mesh")
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise PackError(f"{path}: cannot load collision mesh: {exc}") from None
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
+    f = f[~degenerate_faces(v, f)]
     bvh = fcl.BVHModel()
     bvh.beginModel(len(v), len(f))
     bvh.addSubModel(v, f.astype(np.int32))
@@ -135,6 +155,23 @@ def primitive_body(kind: int | str, size: np.ndarray) -> Body:
     raise ValueError(f"unknown primitive kind {kind!r}")
 
 
+def tool_bodies(capsules) -> list[tuple[Body, np.ndarray]]:
+    """(body, offset (4, 4) in the tool link frame) per tool capsule (a sphere where its ends meet)."""
+    out = []
+    for cap in capsules:
+        p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
+        half = 0.5 * float(np.linalg.norm(p1 - p0))
+        offset = np.eye(4)
+        offset[:3, 3] = 0.5 * (p0 + p1)
+        if half > 1e-12:
+            offset[:3, :3] = rotation_z_to((p1 - p0) / (2 * half))
+            body = primitive_body("capsule", np.array([cap.radius, half]))
+        else:
+            body = primitive_body(SPHERE, np.array([cap.radius]))
+        out.append((body, offset))
+    return out
+
+
 def touches(a: Body, b: Body, request: fcl.CollisionRequest) -> bool:
     """Exact solid-vs-solid overlap: surfaces intersect, or one body lies inside the other."""
     if fcl.collide(a.obj, b.obj, request, fcl.CollisionResult()) > 0:
@@ -155,18 +192,7 @@ class FclReference:
     def __init__(self, pack: RobotPack, model: CollisionModel):
         self.model = model
         self.links = {link.link: mesh_body(link.mesh) for link in pack.links}
-        self.tool = []
-        for cap in model.tool.capsules:
-            p0, p1 = np.asarray(cap.p0, dtype=float), np.asarray(cap.p1, dtype=float)
-            half = 0.5 * float(np.linalg.norm(p1 - p0))
-            offset = np.eye(4)
-            offset[:3, 3] = 0.5 * (p0 + p1)
-            if half > 1e-12:
-                offset[:3, :3] = rotation_z_to((p1 - p0) / (2 * half))
-                body = primitive_body("capsule", np.array([cap.radius, half]))
-            else:
-                body = primitive_body(SPHERE, np.array([cap.radius]))
-            self.tool.append((body, offset))
+        self.tool = tool_bodies(model.tool.capsules)
         self.index = {name: i for i, name in enumerate(model.link_names)}
         self.tool_index = model.tool_link_index
         cfg = model.config
