@@ -185,3 +185,25 @@ def test_replay_plays_in_a_real_browser(post_sim, tmp_path):
     changed = np.abs(start.astype(int) - flagged.astype(int)).max(-1) > 40
     assert changed.mean() > 0.002  # the robots moved between the two times
     assert red_pixels(flagged) > red_pixels(start) + 200  # the robot turned red at the flagged step
+
+
+def test_eval_html_replays_the_recorded_episodes(tmp_path, capsys, monkeypatch):
+    from tscli.policy.source import SHARED_POLICY_DIR
+
+    out = tmp_path / "eval.html"
+    code, stdout, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia,gofa5", "--run", SHARED_POLICY_DIR,
+                                 "--episodes", "3", "--set", "env.episode_length=25", "--html", out)
+    assert code == 0, err
+    assert "eval.html" in stdout
+    names = node_names(recording(out.read_text()))
+    for rid in ("crx10ia", "gofa5"):
+        assert {f"/robots/{rid}/episode{e}/target/label" for e in range(3)} <= names
+        assert f"/robots/{rid}/episode0/trace" in names
+        assert any(n.startswith(f"/robots/{rid}/arm/") and n.endswith("/mesh") for n in names)
+    # an existing file is kept without --force; a folder is refused in one line
+    code, _, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", SHARED_POLICY_DIR,
+                            "--episodes", "1", "--html", out)
+    assert code == 2 and "--force" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--run", SHARED_POLICY_DIR,
+                            "--episodes", "1", "--html", tmp_path)
+    assert code == 2 and "is a folder" in err

@@ -1,5 +1,5 @@
 """`taskspace eval --robot ID|all [--run RUN | --checkpoint PATH] [--episodes N] [--seed S] [--json OUT]
-[--workers N | --address ADDR]`."""
+[--html FILE] [--workers N | --address ADDR]`."""
 
 from __future__ import annotations
 
@@ -47,6 +47,9 @@ def eval_command(
     episodes: int = typer.Option(100, "--episodes", "-n", min=1, help="Episodes per robot."),
     seed: int = seed_option(DEFAULT_SEED, "Scene seed (start pool, targets, obstacles)."),
     json_out: Optional[Path] = typer.Option(None, "--json", metavar="OUT", help="Also write the results as JSON to OUT."),
+    html_out: Optional[Path] = typer.Option(None, "--html", metavar="FILE",
+                                            help="Also write an interactive 3-D replay of the recorded episodes "
+                                                 "(the first episode of 3 envs per robot) to FILE."),
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
                                              help="Override a key of the policy's recipe (repeatable), e.g. --set env.episode_length=200."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing --json file."),
@@ -62,12 +65,15 @@ def eval_command(
 
     if json_out is not None:  # every output is checked before the evaluation starts
         check_output_file(json_out, "--json", force, example="eval.json")
+    if html_out is not None:
+        check_output_file(html_out, "--html", force, example="eval.html")
     registry = discover(robot_path or ())
     robots = robot_list(robot, registry)
     if robot == "all":
         print_broken(console, registry, "skipped broken pack")
     address = ray_address(address)
-    args = (run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry, robots)
+    args = (run, checkpoint, episodes, seed, json_out, html_out, set_, force, robot_path, workers, address, registry,
+            robots)
     if workers == 1 and not address:
         _evaluate(*args)
         return
@@ -76,7 +82,7 @@ def eval_command(
         _evaluate(*args)
 
 
-def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry,
+def _evaluate(run, checkpoint, episodes, seed, json_out, html_out, set_, force, robot_path, workers, address, registry,
               robots) -> None:
     from tscli.cluster import worker_robot_paths
     from tscli.eval.output import check_writable_folder
@@ -121,6 +127,22 @@ def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path
     if json_out is not None:
         write_eval_json(doc, json_out, force=force)
         console.print(f"wrote {escape(str(json_out))}", highlight=False)
+    if html_out is not None:
+        write_episodes_html(doc, recipe, registry, html_out)
+        console.print(f"wrote {escape(str(html_out))} (3-D replay of the recorded episodes)", highlight=False)
+
+
+def write_episodes_html(doc: dict, recipe, registry, path: Path) -> None:
+    """The eval's recorded episodes as a replay HTML file (`tscli.replay.episodes`), atomically."""
+    from tscli.train.run_folder import atomic_write_text
+    from tscli.eval.trajectory import EpisodeTrajectory
+    from tscli.policy.recipe import robot_env_config
+    from tscli.replay.episodes import episodes_replay
+
+    robots = {rid: (registry.get(rid), robot_env_config(recipe, rid, 1, int(doc["seed"])),
+                    [EpisodeTrajectory.from_json(t) for t in entry.get("trajectories", [])])
+              for rid, entry in doc["robots"].items()}
+    atomic_write_text(Path(path), episodes_replay(robots))
 
 
 def register(app: typer.Typer) -> None:

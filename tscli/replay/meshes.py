@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 
 from tscli.kinematics.urdf import origin_matrix, parse_urdf, floats_attr
-from tscli.robots.importer.meshes import geometry_mesh
+from tscli.importer.meshes import geometry_mesh
 
 MAX_LINK_FACES = 4000
 """Most triangles of one link's mesh in a replay."""
