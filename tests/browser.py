@@ -43,21 +43,21 @@ class ReplayPage:
         self.refused = refused
         self.console = console
 
-    def dismiss_notices(self) -> None:
-        """Close viser's notifications (e.g. 'Software WebGL rendering detected')."""
-        for button in self.page.locator("button.mantine-Notification-closeButton").all():
-            with contextlib.suppress(Exception):
-                button.click(timeout=2000)
-        self.page.wait_for_timeout(500)
+    def hide_notices(self) -> None:
+        """Hide viser's notifications (e.g. 'Software WebGL rendering detected') from the screenshots."""
+        self.page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+
+    def pause(self) -> None:
+        """Press the playback bar's pause button (it shows the play icon once paused)."""
+        # force: the bar re-renders every frame while playing, so Playwright's "stable" wait may never end
+        self.page.locator("button:has(svg.tabler-icon-player-pause-filled)").first.click(force=True)
+        self.page.wait_for_selector("button:has(svg.tabler-icon-player-play-filled)")
 
     def show_time(self, t: float, settle_ms: int = 1200) -> None:
-        """Pause the playback at t seconds (the time field of the playback bar)."""
-        field = self.page.locator("input:not([readonly])").first
-        for _ in range(3):  # while playing, the bar rewrites the field each frame; typing a time pauses it
-            field.fill(f"{t:g}")
-            self.page.wait_for_timeout(300)
-            if abs(float(field.input_value() or "nan") - t) < 0.051:
-                break
+        """Pause the playback and jump to t seconds (the time field of the playback bar)."""
+        if self.page.locator("button:has(svg.tabler-icon-player-pause-filled)").count():
+            self.pause()
+        self.page.locator("input:not([readonly])").first.fill(f"{t:g}", force=True)
         self.page.wait_for_timeout(settle_ms)
 
     def canvas_image(self) -> np.ndarray:
@@ -101,7 +101,7 @@ def open_replay(path: Path, timeout_ms: int = 90000):
             page.wait_for_function("() => !document.querySelector('.mantine-Progress-root')", timeout=timeout_ms)
             replay = ReplayPage(page, refused, console)
             page.wait_for_timeout(1500)
-            replay.dismiss_notices()
+            replay.hide_notices()
             yield replay
         finally:
             browser.close()

@@ -57,7 +57,7 @@ def simulate_command(
     no_replay: bool = typer.Option(False, "--no-replay", help="Skip replay.html (the interactive 3-D replay)."),
     flag_clearance: float = typer.Option(0.01, "--flag-clearance", metavar="M", min=0.0,
                                          help="replay.html marks the steps whose clearance to the obstacles is "
-                                              "below M metres (orange; collisions: red)."),
+                                              "below M metres (magenta; collisions: red)."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the (robot, controller) tasks on a local Ray instance with N workers "

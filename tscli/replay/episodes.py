@@ -9,7 +9,7 @@ target (a named frame: robot, episode, outcome) and its TCP trace are shown only
 (node `robots/ROBOT/episodeK`). Its steps are checked again here with the robot's runtime of the
 eval (`RobotRuntime.check`: the env's floor, tool and obstacles): a blocked step (collision,
 floor, joint limits) is red, a step whose clearance to the obstacles is below `clearance_m`
-orange, on the trace and on the robot while it is there.
+magenta, on the trace and on the robot while it is there.
 """
 
 from __future__ import annotations

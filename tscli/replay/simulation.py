@@ -9,7 +9,7 @@ target as a small RGB frame with its name; and per robot × controller a node
 `tscli.replay.meshes`), its tool (orange), its name on the tool, and the TCP trace (a line in the
 controller's colour, `CONTROLLER_RGB`). Every step the checker flagged is marked on the trace and
 with a dot: red (`BLOCKED_RGB`) where the edge into it passes a blocked state (collision, floor,
-joint limits), orange (`NEAR_RGB`) where the clearance to the obstacles fell below `clearance_m`;
+joint limits), magenta (`NEAR_RGB`) where the clearance to the obstacles fell below `clearance_m`;
 the robot itself turns that colour while it is at such a step.
 
 Time is the simulation's: each run's rows play at their `times`, all runs side by side from 0,
@@ -29,14 +29,14 @@ from tscli.replay.meshes import decimate, link_visuals, primitive_mesh
 from tscli.replay.scene import Recording, rgb255
 
 CLEARANCE_FLAG_M = 0.01
-"""Default clearance (m) below which a step is flagged (orange)."""
+"""Default clearance (m) below which a step is flagged (magenta)."""
 MAX_FRAMES = 600
 HOLD_S = 1.0
 CONTROLLER_RGB = {"policy": (31, 119, 180), "joint_path": (255, 127, 14), "planner": (44, 160, 44)}
 """Trace colours, as in the report's charts (matplotlib's C0, C1, C2)."""
 OTHER_RGB = (148, 103, 189)
-BLOCKED_RGB = (220, 20, 30)
-NEAR_RGB = (255, 165, 0)
+BLOCKED_RGB = (230, 0, 0)
+NEAR_RGB = (220, 0, 220)
 MAX_OBSTACLE_FACES = 20000
 VIEW_YAW_DEG, VIEW_PITCH_DEG = 40.0, -24.0
 """The camera's direction (as the report's snapshots: from (sin yaw, -cos yaw), looking down)."""
@@ -84,7 +84,7 @@ def view(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     radius = max(0.3, 0.5 * float(np.linalg.norm(hi - lo)))
     yaw, pitch = math.radians(VIEW_YAW_DEG), math.radians(VIEW_PITCH_DEG)
     direction = np.array([math.cos(pitch) * math.sin(yaw), -math.cos(pitch) * math.cos(yaw), -math.sin(pitch)])
-    return centre + 2.4 * radius * direction, centre
+    return centre + 2.0 * radius * direction, centre
 
 
 def _obstacles(rec: Recording, process) -> list[np.ndarray]:
