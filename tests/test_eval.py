@@ -18,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from tscli.eval import EvalError, EvalSettings, evaluate, read_eval_json, write_eval_json
+from tscli.output_paths import OutputPathError
 from tscli.policy.errors import PolicyError
 from tscli.policy.loaded import load_checkpoint, load_run
 from tscli.eval.metrics import robot_metrics, summary_stats, time_out_flags, wilson_interval
@@ -250,7 +251,7 @@ def test_json_output_is_not_overwritten_without_force(tiny_run, tmp_path):
     out = tmp_path / "eval.json"
     write_eval_json(doc, out)
     assert read_eval_json(out)["robots"]["crx10ia"]["episodes"] == 2
-    with pytest.raises(EvalError, match="--force"):
+    with pytest.raises(OutputPathError, match="--force"):
         write_eval_json(doc, out)
     write_eval_json(doc, out, force=True)
 

@@ -11,7 +11,8 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from test_eval import SHORT
-from tscli.eval import EvalError
+
+from tscli.output_paths import OutputPathError
 from tscli.policy.errors import PolicyError
 from tscli.policy.loaded import load_run
 from tscli.report import write_report
@@ -50,7 +51,7 @@ def test_report_refuses_to_overwrite_reuses_eval_files_and_cli_takes_newest_run(
     from tscli.cli.app import app
 
     write_report(run_copy, short_eval_episodes=3, snapshot_episodes=0)
-    with pytest.raises(EvalError, match="--force"):
+    with pytest.raises(OutputPathError, match="--force"):
         write_report(run_copy)
     monkeypatch.chdir(run_copy.parent.parent)  # holds runs/<the copy>
     runner = CliRunner()
@@ -108,7 +109,7 @@ def test_render_gif_of_one_episode(tiny_run, tmp_path):
     with Image.open(out) as im:
         assert im.format == "GIF" and im.size == (160, 120)
         assert getattr(im, "n_frames", 1) >= min(2, result.frames)
-    with pytest.raises(EvalError, match="--force"):
+    with pytest.raises(OutputPathError, match="--force"):
         render_episode_gif(load_run(tiny_run), "crx10ia", discover(), out, seed=4, overrides=SHORT)
 
 

@@ -42,7 +42,7 @@ def add_robot(
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
-    from tscli.eval.output import check_writable_folder
+    from tscli.output_paths import check_writable_folder
     from tscli.robots.describe import check_lines
     from tscli.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
     from tscli.importer.simplify import DEFAULT_MAX_FACES

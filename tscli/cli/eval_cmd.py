@@ -58,7 +58,7 @@ def eval_command(
 ) -> None:
     """Evaluate the deterministic policy on N fresh seeded scenes per robot (any robot in the registry)."""
     from tscli.cluster import ray_address, ray_session, warm_up
-    from tscli.eval.output import check_output_file
+    from tscli.output_paths import check_output_file
 
     if json_out is not None:  # every output is checked before the evaluation starts
         check_output_file(json_out, "--json", force, example="eval.json")
@@ -79,7 +79,7 @@ def eval_command(
 def _evaluate(run, checkpoint, episodes, seed, json_out, set_, force, robot_path, workers, address, registry,
               robots) -> None:
     from tscli.cluster import worker_robot_paths
-    from tscli.eval.output import check_writable_folder
+    from tscli.output_paths import check_writable_folder
     from tscli.policy.recipe import eval_recipe
     from tscli.eval.results import EVAL_DIR, evaluate, save_in_run, write_eval_json  # torch, the env: on use
     from tscli.policy.source import SHARED_POLICY_DIR, choose_policy

@@ -87,7 +87,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     import torch
 
     from tscli.cli.eval_cmd import describe_choice
-    from tscli.eval.output import check_output_file
+    from tscli.output_paths import check_output_file
     from tscli.policy.recipe import eval_recipe
     from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import discover

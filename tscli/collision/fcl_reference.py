@@ -9,16 +9,19 @@ the yardstick for the batched torch check and its benchmark baseline, not a fast
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import fcl
 import numpy as np
 import trimesh
 
-from tscli.collision.model import CollisionModel
 from tscli.collision.obstacles import BOX, CYLINDER, SPHERE, Obstacles
 from tscli.errors import PackError
 from tscli.kinematics.rotations_np import rotation_z_to
 from tscli.robots.pack import RobotPack
+
+if TYPE_CHECKING:
+    from tscli.collision.model import CollisionModel
 
 FLOOR_SIZE = 100.0
 """Edge length (m) of the box that stands for the floor half-space."""

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from tscli.eval.errors import EvalError
-from tscli.eval.output import check_output_file
+from tscli.output_paths import check_output_file
 from tscli.policy.loaded import LoadedPolicy
 from tscli.policy.recipe import eval_recipe
 from tscli.eval.runner import DETAIL_FIELDS, RobotEval, evaluate_robot

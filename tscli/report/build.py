@@ -19,8 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from tscli.eval.errors import EvalError
-from tscli.eval.output import check_output_file, check_writable_folder, nearest_existing
+from tscli.output_paths import OutputPathError, check_output_file, check_writable_folder, nearest_existing
 from tscli.policy.loaded import check_run_folder, load_run, read_run_info
 from tscli.policy.recipe import check_run_recipe, eval_recipe
 from tscli.eval.results import EVAL_DIR, eval_paths, evaluate, one_robot, read_eval_json
@@ -81,15 +80,15 @@ def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
 
 
 def check_report_paths(run_dir: Path, out: Path | None, force: bool) -> tuple[Path, Path]:
-    """(report file, figure folder) after checking they may be written (EvalError naming the path)."""
+    """(report file, figure folder) after checking they may be written (OutputPathError naming the path)."""
     out = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
     check_output_file(out, "-o", force, example=REPORT_FILE)
     figs = figure_dir(out)
     if figs.exists() and not figs.is_dir():
-        raise EvalError(f"{figs} is a file, but the report's figures go into a folder of that name; fix: move it, "
+        raise OutputPathError(f"{figs} is a file, but the report's figures go into a folder of that name; fix: move it, "
                         f"or -o another file")
     if figs.exists() and not force:
-        raise EvalError(f"{figs} exists; fix: pass --force to overwrite it, or -o another file")
+        raise OutputPathError(f"{figs} exists; fix: pass --force to overwrite it, or -o another file")
     return out, figs
 
 

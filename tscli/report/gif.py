@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tscli.eval.errors import EvalError
-from tscli.eval.output import check_output_file
+from tscli.output_paths import OutputPathError, check_output_file
 from tscli.policy.loaded import LoadedPolicy
 from tscli.policy.recipe import eval_recipe
 from tscli.eval.runner import evaluate_robot
@@ -39,11 +39,11 @@ class RenderResult:
 
 
 def check_gif_path(out: Path, force: bool) -> Path:
-    """`out` if a GIF may be written there (EvalError naming the path if not: a folder, an existing
+    """`out` if a GIF may be written there (OutputPathError naming the path if not: a folder, an existing
     file without force, not .gif, a folder that cannot be written)."""
     out = Path(out)
     if not out.is_dir() and out.suffix.lower() != ".gif":
-        raise EvalError(f"-o {out}: the output must be a .gif file; fix: -o {out.with_suffix('.gif')}")
+        raise OutputPathError(f"-o {out}: the output must be a .gif file; fix: -o {out.with_suffix('.gif')}")
     return check_output_file(out, "-o", force, example="episode.gif")
 
 

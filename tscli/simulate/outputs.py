@@ -12,7 +12,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from tscli.eval.output import check_writable_folder
+from tscli.output_paths import check_writable_folder
 from tscli.simulate.runner import SimulationResult, trajectory_text
 from tscli.simulate.setup import SimulationError
 

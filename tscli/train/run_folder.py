@@ -105,7 +105,7 @@ def check_output_dir(output_dir: str | Path, source: str = "the recipe") -> None
     """A one-line error naming `source` and `run.output_dir` unless run folders can be created in
     `output_dir` (a file in the way, no write permission, a read-only file system); creates nothing
     there (`tscli.eval.output.check_writable_folder` probes with a temporary file)."""
-    from tscli.eval.output import check_writable_folder
+    from tscli.output_paths import check_writable_folder
 
     check_writable_folder(Path(output_dir), f"{source}: run.output_dir = {str(output_dir)!r}",
                           "name a folder you can write in (it is created if missing), e.g. --set run.output_dir=runs")

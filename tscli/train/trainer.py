@@ -139,7 +139,7 @@ def _available_memory() -> int | None:
 def check_run_folder_writable(recipe: Recipe, point: ResumePoint | None, source: str = "the recipe") -> None:
     """Raise a one-line TaskspaceError when the run folder cannot be written: `run.output_dir` for
     a new run (a file in the way, no write permission), the run folder itself for a resumed one."""
-    from tscli.eval.output import check_writable_folder
+    from tscli.output_paths import check_writable_folder
 
     if point is None:
         check_output_dir(recipe.run.output_dir, source)
