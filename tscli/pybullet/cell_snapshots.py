@@ -158,7 +158,7 @@ class CellView:
         floor = float(setup.robot.collision.config.floor_z)
         with quiet_fds():
             self.world = PyBulletWorld([setup.pack], tool=setup.robot.collision.tool, floor_z_m=floor, visuals=True,
-                                       contact_queries=False)
+                                       contact_queries=False, models={setup.pack.id: setup.robot.collision})
             c = self.world.client
             p.changeVisualShape(self.world.floor, -1, textureUniqueId=floor_texture(c), physicsClientId=c)
         try:

@@ -36,7 +36,8 @@ class PyBulletCheck:
         self.env_ids = ids[:count]
         packs = [env.robots[int(env.robot_index[i])].pack for i in self.env_ids]
         tool = ToolGeometry.default(env.cfg.tool.length_m, env.cfg.tool.radius_m)
-        self.world = PyBulletWorld(packs, tool=tool, floor_z_m=env.cfg.workspace.floor_z_m)
+        self.world = PyBulletWorld(packs, tool=tool, floor_z_m=env.cfg.workspace.floor_z_m,
+                                   models={r.pack.id: r.collision for r in env.robots})
         self.dofs = [env.robots[int(env.robot_index[i])].kinematics.dof for i in self.env_ids]
         self.checked = 0
         self.pybullet_contacts = {k: 0 for k in CATEGORIES}

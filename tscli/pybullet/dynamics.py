@@ -28,7 +28,8 @@ class PyBulletDynamics:
         tool = ToolGeometry.default(env.cfg.tool.length_m, env.cfg.tool.radius_m)
         self.substeps = env.cfg.dynamic_substeps
         self.world = PyBulletWorld(packs, tool=tool, floor_z_m=env.cfg.workspace.floor_z_m,
-                                   time_step_s=env.cfg.control_period_s / self.substeps, gravity=-9.81)
+                                   time_step_s=env.cfg.control_period_s / self.substeps, gravity=-9.81,
+                                   models={r.pack.id: r.collision for r in env.robots})
         self.dofs = [env.robots[int(i)].kinematics.dof for i in env.robot_index]
 
     def place(self, env_ids: torch.Tensor, q: torch.Tensor) -> None:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from typing import Iterator, Sequence
+from typing import TYPE_CHECKING, Iterator, Mapping, Sequence
 
 import numpy as np
 import pybullet as p
@@ -36,6 +36,9 @@ from tscli.pybullet.markers import PARK_Z, PathTrace, box_outline_parts, frame_p
 from tscli.pybullet.robot_body import RobotBody
 from tscli.pybullet.shapes import CAPSULE, OBSTACLE_RGBA, TOOL_RGBA, ShapeFactory
 from tscli.pybullet.slot import ObstacleBody, Slot, ToolBody
+
+if TYPE_CHECKING:
+    from tscli.collision.model import CollisionModel
 from tscli.pybullet.transforms import as_numpy as _np
 from tscli.pybullet.transforms import matrix_to_pose, segment_frame, translation
 
@@ -64,6 +67,8 @@ class PyBulletWorld:
         time_step_s: physics time step of `step_position_control`.
         contact_queries: robots carry contact ghosts and tool bodies, so `contacts` works
             (False: lighter world for pure simulation / baselines; `contacts` raises).
+        models: the caller's collision models by pack id (an env's), whose tool pairs the tool
+            bodies then test; a pack without one gets a model built here.
         slots: per-slot bodies (`tscli.pybullet.slot.Slot`).
         floor: floor body id.
     """
@@ -79,6 +84,7 @@ class PyBulletWorld:
         time_step_s: float = 1.0 / 240.0,
         gravity: float = -9.81,
         contact_queries: bool = True,
+        models: Mapping[str, CollisionModel] | None = None,
     ):
         if not packs:
             raise SimError("PyBulletWorld needs at least one robot pack")
@@ -99,6 +105,7 @@ class PyBulletWorld:
         p.setPhysicsEngineParameter(fixedTimeStep=self.time_step_s, physicsClientId=self.client)
         self.shapes = ShapeFactory(self.client)
         self._skip_cache: dict[str, set[str]] = {}
+        self._models = dict(models or {})
         self.floor = self._make_floor(len(self.packs), reach)
         self.slots: list[Slot] = []
         for i, pack in enumerate(self.packs):
@@ -162,11 +169,13 @@ class PyBulletWorld:
         if not self.tool.capsules:
             return set()
         if pack.id not in self._skip_cache:
-            from tscli.collision.model import CollisionModel
-            from tscli.kinematics.kinematics import Kinematics
+            model = self._models.get(pack.id)
+            if model is None:
+                from tscli.collision.model import CollisionModel
+                from tscli.kinematics.kinematics import Kinematics
 
-            kin = Kinematics.from_pack(pack, tool_link=self.tool.link, dtype=torch.float64)
-            model = CollisionModel.from_pack(pack, kin.link_names, tool=self.tool)
+                kin = Kinematics.from_pack(pack, tool_link=self.tool.link, dtype=torch.float64)
+                model = CollisionModel.from_pack(pack, kin.link_names, tool=self.tool)
             self._skip_cache[pack.id] = set(pack.link_names) - set(model.tool_links)
         return self._skip_cache[pack.id]
 
