@@ -284,3 +284,35 @@ def test_ik_exits_1_on_an_unsolved_pose_unless_allowed(capsys, monkeypatch):
     assert code == 1 and json.loads(out)[0]["converged"] is False
     code, out, err = run_main(capsys, monkeypatch, *far, "--json", "--allow-unsolved")
     assert code == 0 and json.loads(out)[0]["converged"] is False
+
+
+# ---------------------------------------------------------------- issue 28: the framework's usage errors
+
+
+@pytest.mark.parametrize("args, option, bound", [
+    (["eval", "--robot", "crx10ia", "--workers", "0"], "'--workers' / '-w'", "greater than or equal to 1"),
+    (["eval", "--robot", "crx10ia", "-n", "0"], "'--episodes' / '-n'", "greater than or equal to 1"),
+    (["simulate", "process.toml", "--grid", "1"], "'--grid'", "greater than or equal to 2"),
+    (["bench", "ik", "--batch", "0"], "'--batch'", "greater than or equal to 3"),
+], ids=["workers", "episodes", "grid", "bench-batch"])
+def test_out_of_range_options_get_one_line_naming_the_option(args, option, bound, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, *args)
+    line = one_line_error(code, out, err)
+    assert code == 2 and "Usage:" not in err
+    command = "taskspace " + " ".join(a for a in args[:2] if a in ("eval", "simulate", "bench", "ik"))
+    assert line.startswith(f"error: {command}: Invalid value for {option}") and bound in line, line
+    assert line.endswith(f"fix: see {command} --help")
+
+
+def test_unknown_options_and_missing_ones_get_one_line(capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "sweep", "x.toml", "--bogus")
+    assert one_line_error(code, out, err) == "error: taskspace sweep: No such option: --bogus; fix: see taskspace sweep --help"
+    code, out, err = run_main(capsys, monkeypatch, "eval")
+    assert one_line_error(code, out, err) == "error: taskspace eval: Missing option '--robot'; fix: see taskspace eval --help"
+    assert code == 2
+
+
+def test_a_group_without_its_command_still_prints_its_help(capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "bench")
+    assert "Usage: taskspace bench" in out + err and "collision" in out + err

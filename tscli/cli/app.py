@@ -45,7 +45,7 @@ def main() -> None:
     is the KeyboardInterrupt), which exits 130 like a Ctrl-C outside click.
     """
     try:
-        code = app(standalone_mode=False)
+        code = app(prog_name="taskspace", standalone_mode=False)
     except TaskspaceError as exc:
         err_console.print(f"[bold red]error:[/] {plain(exc)}", highlight=False, soft_wrap=True)
         sys.exit(2)
@@ -62,11 +62,25 @@ def main() -> None:
         sys.exit(1)
     except Exception as exc:  # click usage errors carry their own exit code
         if isinstance(exc, _click_exception()):
-            exc.show()
+            if type(exc).__name__ == "NoArgsIsHelpError":  # `taskspace bench`: the help is the message
+                exc.show()
+            else:
+                err_console.print(f"[bold red]error:[/] {plain(usage_error_line(exc))}", highlight=False,
+                                  soft_wrap=True)
             sys.exit(exc.exit_code)
         raise
     if isinstance(code, int) and code:
         sys.exit(code)
+
+
+def usage_error_line(exc: Exception) -> str:
+    """A click error (unknown option, value out of range, missing argument) as one line, e.g.
+    "taskspace eval: Invalid value for '--workers': 0 is not in the range x>=1; fix: see taskspace eval --help"."""
+    message = " ".join(exc.format_message().split()).rstrip(".")
+    ctx = getattr(exc, "ctx", None)
+    if ctx is None:
+        return message
+    return f"{ctx.command_path}: {message}; fix: see {ctx.command_path} --help"
 
 
 def _click_exception() -> tuple[type, ...]:
