@@ -130,7 +130,10 @@ def test_sigint_during_train_writes_a_checkpoint_and_exits_130(tmp_path):
     ["render", "--robot", "crx10ia", "-o", "x.gif", "--seed", HUGE_SEED],
     ["report", "--seed", HUGE_SEED],
     ["ik", "--robot", "crx10ia", "--pose", "0.5", "0", "0.5", "0", "0", "0", "1", "--seed", HUGE_SEED],
-], ids=["eval", "eval-negative", "render", "report", "ik"])
+    ["bench", "ik", "--seed", HUGE_SEED],
+    ["bench", "env", "--seed", "18446744073709551617"],
+    ["bench", "collision", "--seed", "-1"],
+], ids=["eval", "eval-negative", "render", "report", "ik", "bench-ik", "bench-env", "bench-collision-negative"])
 def test_seed_out_of_range_is_refused_with_the_range(args, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run_main(capsys, monkeypatch, *args)
@@ -316,3 +319,27 @@ def test_unknown_options_and_missing_ones_get_one_line(capsys, monkeypatch):
 def test_a_group_without_its_command_still_prints_its_help(capsys, monkeypatch):
     code, out, err = run_main(capsys, monkeypatch, "bench")
     assert "Usage: taskspace bench" in out + err and "collision" in out + err
+
+
+# ---------------------------------------------------------------- issue 28: bench env sizes
+
+
+def test_bench_env_refuses_more_envs_than_training_allows_before_any_run(capsys, monkeypatch):
+    from tscli.bench import env_bench
+
+    monkeypatch.setattr(env_bench, "ReachEnv", lambda *a, **k: pytest.fail("built an env"))
+    code, out, err = run_main(capsys, monkeypatch, "bench", "env", "--envs", "25", "--envs", "1000000000")
+    line = one_line_error(code, out, err)
+    assert code == 2 and "--envs 1000000000: more than 1048576 envs" in line
+
+
+def test_bench_env_refuses_an_env_count_larger_than_memory(capsys, monkeypatch):
+    from tscli.bench import env_bench
+    from tscli.train import trainer
+
+    monkeypatch.setattr(trainer, "_available_memory", lambda: 2**30)
+    monkeypatch.setattr(env_bench, "ReachEnv", lambda *a, **k: pytest.fail("built an env"))
+    code, out, err = run_main(capsys, monkeypatch, "bench", "env", "--envs", "100000")
+    line = one_line_error(code, out, err)
+    assert "--envs 100000 needs ~122.1 GiB, and this machine has 1.0 GiB available; fix: lower --envs" in line
+    env_bench.check_env_count(256)  # the default sizes fit that memory

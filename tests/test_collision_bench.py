@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from tscli.bench.collision_bench import run_collision_bench
@@ -27,3 +28,26 @@ def test_cli_json_prints_one_object():
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout)  # exactly one JSON object on stdout
     assert doc["batch"] == 32 and doc["missed_vs_fcl"] == 0
+
+
+def test_an_unknown_robot_is_named_with_the_known_ones(capsys, monkeypatch):
+    from conftest import run_main
+
+    code, out, err = run_main(capsys, monkeypatch, "bench", "collision", "--robot", "nosuch", "--threads", "1")
+    assert code == 2 and "Traceback" not in err, err
+    assert err.strip().startswith("error: unknown robot 'nosuch'; known robots: ") and "crx10ia" in err
+    assert "robot.toml" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_batch_larger_than_memory_is_refused_before_allocating(capsys, monkeypatch):
+    from conftest import run_main
+    from tscli.bench import collision_bench
+    from tscli.train import trainer
+
+    monkeypatch.setattr(trainer, "_available_memory", lambda: 2**30)
+    monkeypatch.setattr(collision_bench, "random_scenes", lambda *a, **k: pytest.fail("allocated the batch"))
+    code, out, err = run_main(capsys, monkeypatch, "bench", "collision", "--batch", "1000000000", "--threads", "1")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--batch 1000000000 with --obstacles 8 needs ~" in err and "this machine has 1.0 GiB available" in err
+    assert "fix: lower --batch" in err
+    collision_bench.check_batch_memory(1024, 8)  # a batch that fits the same memory passes the check

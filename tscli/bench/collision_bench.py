@@ -30,9 +30,25 @@ from tscli.collision.config import FeasibilityConfig
 from tscli.collision.fcl_reference import FclReference, FclResult
 from tscli.collision.model import CollisionModel
 from tscli.collision.validation import CategoryStats, compare, random_scenes
-from tscli.robots.pack import RobotPack, load_pack
+from tscli.robots.pack import RobotPack
+from tscli.robots.registry import discover
 
 COLLISION_CATEGORIES = ("self_collision", "obstacle_collision", "tool_collision", "floor_violation")
+
+BYTES_PER_CONFIG = 16 * 1024
+BYTES_PER_CONFIG_OBSTACLE = 2 * 1024
+"""Peak memory of one configuration of the batch: BYTES_PER_CONFIG plus BYTES_PER_CONFIG_OBSTACLE per
+obstacle of its scene (the peak resident-set growth per configuration between batches of 2 048 and
+16 384 on the CRX was 7.5 kB plus 1.4 kB per obstacle; rounded up)."""
+
+
+def check_batch_memory(batch: int, obstacles: int) -> None:
+    """TaskspaceError (one line, `tscli.train.trainer.check_memory_need`) when a batch of `batch`
+    configurations with `obstacles` obstacles each cannot fit in the available memory."""
+    from tscli.train.trainer import check_memory_need
+
+    need = batch * (BYTES_PER_CONFIG + obstacles * BYTES_PER_CONFIG_OBSTACLE)
+    check_memory_need(need, f"--batch {batch} with --obstacles {obstacles}", "lower --batch (or --obstacles)")
 
 
 def workspace_config(pack: RobotPack) -> FeasibilityConfig:
@@ -108,9 +124,10 @@ def run_collision_bench(
     repeats: int = 20,
     threads: int | None = None,
     seed: int = 0,
-    packs_root: Path | None = None,
+    robot_path: Sequence[str | Path] = (),
 ) -> dict:
-    """The benchmark over the built-in robots (or `robots`); returns one dict.
+    """The benchmark over the built-in robots (or `robots`: ids in the registry, searched with
+    `robot_path` too; RegistryError naming the known ids for one it lacks); returns one dict.
 
     Top-level keys: configs_per_s (all robots' configs / total check time), batch,
     missed_vs_fcl (sum over robots and categories), false_alarm_rate (false alarms / FCL-free
@@ -119,9 +136,9 @@ def run_collision_bench(
     CPU time: robust to other jobs on a shared machine), load_average_1min, threads,
     threads_measured, false_alarm_rate_by_category, robots (per-robot details).
     """
-    root = packs_root or Path(robot_packs.__file__).parent
-    ids = list(robots or robot_packs.BUILTIN_IDS)
-    packs = [load_pack(root / robot_id) for robot_id in ids]
+    check_batch_memory(batch, obstacles)
+    registry = discover(robot_path)
+    packs = [registry.get(robot_id) for robot_id in (robots or robot_packs.BUILTIN_IDS)]
     before = torch.get_num_threads()
     measured = measure_threads(packs[0], batch, obstacles, max(5, repeats // 2), seed) if threads is None else {}
     chosen = threads if threads is not None else max(measured, key=measured.get)

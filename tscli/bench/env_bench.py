@@ -31,6 +31,25 @@ from tscli.env.reach_env import ReachEnv
 from tscli.robots.registry import discover
 
 
+BYTES_PER_ENV = 5 * 2**18
+"""Peak memory one env of this benchmark takes (1.25 MiB): the batched env and one robot, with its
+meshes, in each of the two PyBullet baselines' worlds (the peak resident-set growth per env between
+64 and 256 envs was ~1.0 MB; rounded up)."""
+
+
+def check_env_count(num_envs: int) -> None:
+    """TaskspaceError (one line) when `num_envs` is above training's env bound or cannot fit in the
+    available memory (`tscli.train.trainer.check_memory_need`), before anything is allocated."""
+    from tscli.errors import TaskspaceError
+    from tscli.recipe.validate import NUM_ENVS_MAX
+    from tscli.train.trainer import check_memory_need
+
+    if num_envs > NUM_ENVS_MAX:
+        raise TaskspaceError(f"--envs {num_envs}: more than {NUM_ENVS_MAX} envs (the most env.num_envs of a "
+                             f"recipe may ask for); fix: measure at most {NUM_ENVS_MAX}")
+    check_memory_need(num_envs * BYTES_PER_ENV, f"--envs {num_envs}", "lower --envs")
+
+
 def default_threads(num_envs: int) -> int:
     """Torch threads: 1 at every batch size.
 
@@ -44,7 +63,9 @@ def default_threads(num_envs: int) -> int:
 
 def bench_env(num_envs: int = 25, steps: int = 200, robots: list[str] | None = None, threads: int | None = None,
               verify: int = 0, baseline_steps: int = 50, seed: int = 0, robot_path=()) -> dict:
-    """Measure steps/s of the batched env (+ policy inference) and of the two naive baselines."""
+    """Measure steps/s of the batched env (+ policy inference) and of the two naive baselines
+    (`check_env_count` first)."""
+    check_env_count(num_envs)
     threads = threads or default_threads(num_envs)
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)

@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 
 import typer
-from tscli.cli.console import make_console
 from rich.table import Table
+
+from tscli.cli.console import make_console
+from tscli.cli.options import seed_option
 
 console = make_console()
 bench_app = typer.Typer(help="Benchmarks, each against a baseline measured in the same run.", no_args_is_help=True)
@@ -17,7 +19,7 @@ def bench_ik(
     batch: int = typer.Option(1024, "--batch", min=3, help="Incremental IK batch (mixed over the built-in robots)."),
     poses: int = typer.Option(1000, "--poses", min=1, help="Global IK: random reachable poses per robot."),
     baseline_poses: int = typer.Option(200, "--baseline-poses", min=0, help="Global IK baseline poses per robot (0: skip)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the random problems"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Incremental and global IK vs pytorch-kinematics' PseudoInverseIK, global IK vs TRAC-IK (if installed)."""
@@ -87,10 +89,10 @@ def _print_tracik(r: dict) -> None:
 def bench_collision(
     batch: int = typer.Option(1024, "--batch", min=1, help="Configurations per robot (one random scene each)."),
     obstacles: int = typer.Option(8, "--obstacles", min=0, help="Obstacles per scene (mixed boxes, spheres, cylinders)."),
-    robot: list[str] = typer.Option(None, "--robot", help="Built-in robot id(s); default: all three."),
+    robot: list[str] = typer.Option(None, "--robot", help="Robot id(s) in the registry (repeatable); default: the three built-in ones."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = measure 1 and 2, use the faster."),
     repeats: int = typer.Option(20, "--repeats", min=1, help="Timed calls per robot (median)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the configurations and scenes"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Batched capsule feasibility (torch) vs FCL on the collision meshes, same scenes."""
@@ -129,13 +131,15 @@ def bench_env_cmd(
                                        help="Steps of each naive PyBullet loop (minimal and matched work)."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 (see env_bench.default_threads)."),
     verify: int = typer.Option(0, "--verify", min=0, help="Envs cross-checked in PyBullet every step."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the env and the baselines"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (a list under 'runs' for several --envs)."),
 ) -> None:
     """End-to-end env steps/s (policy, IK, feasibility, reward, resets, observation) vs two naive PyBullet loops:
     a minimal one (IK + motors + step + contacts) and one doing our step's work (see tscli.bench.env_bench)."""
-    from tscli.bench.env_bench import bench_env
+    from tscli.bench.env_bench import bench_env, check_env_count
 
+    for n in envs:  # every count, before the first is measured
+        check_env_count(n)
     runs = [bench_env(n, steps=steps, threads=threads or None, verify=verify, baseline_steps=baseline_steps, seed=seed)
             for n in envs]
     if as_json:

@@ -43,8 +43,8 @@ from tscli.train.run_folder import (
 from tscli.train.distributed import leave_process_group, rank_device, rank_seed, ranks_from_env
 from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
-__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "scheduled_learning_rate", "seed_everything",
-           "train_run"]
+__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "check_memory_need", "scheduled_learning_rate",
+           "seed_everything", "train_run"]
 
 
 @dataclass
@@ -109,17 +109,20 @@ def check_memory(recipe: Recipe, source: str = "the recipe") -> None:
     The estimate is ENV_BYTES_PER_ENV per env plus rsl-rl's rollout storage (float32 observations
     for actor and critic, actions, means, stds, rewards, values, returns, log-probs per sample).
     """
-    available = _available_memory()
-    if available is None:
-        return
     obs_guess = 512  # more than any recipe's observation today (61 + 11 K floats)
     per_sample = 4 * (2 * obs_guess + 3 * 6 + 8)
     need = recipe.env.num_envs * (ENV_BYTES_PER_ENV + recipe.ppo.num_steps_per_env * per_sample)
-    if need > available:
-        raise TaskspaceError(
-            f"{source}: env.num_envs = {recipe.env.num_envs} with ppo.num_steps_per_env = "
-            f"{recipe.ppo.num_steps_per_env} needs ~{need / 2**30:.1f} GiB, and this machine has "
-            f"{available / 2**30:.1f} GiB available; fix: lower env.num_envs (or ppo.num_steps_per_env)")
+    check_memory_need(need, f"{source}: env.num_envs = {recipe.env.num_envs} with ppo.num_steps_per_env = "
+                            f"{recipe.ppo.num_steps_per_env}", "lower env.num_envs (or ppo.num_steps_per_env)")
+
+
+def check_memory_need(need: int, what: str, fix: str) -> None:
+    """Raise a one-line TaskspaceError "<what> needs ~X GiB, and this machine has Y GiB available;
+    fix: <fix>" when `need` bytes exceed the available memory (nothing where it cannot be read)."""
+    available = _available_memory()
+    if available is not None and need > available:
+        raise TaskspaceError(f"{what} needs ~{need / 2**30:.1f} GiB, and this machine has "
+                             f"{available / 2**30:.1f} GiB available; fix: {fix}")
 
 
 def _available_memory() -> int | None:
