@@ -215,6 +215,19 @@ def test_render_into_a_read_only_folder_fails_before_the_episode(run_copy, read_
     assert f"cannot write in {read_only_dir}" in line and "policy:" not in out  # before the policy was loaded
 
 
+@pytest.mark.parametrize("size", ["100000x100000", "10x10", "4097x360"])
+def test_render_refuses_a_frame_size_out_of_bounds_before_the_episode(run_copy, tmp_path, size):
+    """A real process: TinyRenderer aborts it (std::bad_alloc, exit 134) on a 100 000² image."""
+    cmd = [sys.executable, "-m", "tscli", "render", "--robot", "crx10ia", "--run", str(run_copy),
+           "--set", "env.episode_length=5", "-o", str(tmp_path / "episode.gif"), "--size", size]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                          env=dict(os.environ, XDG_DATA_HOME=str(tmp_path / "xdg"), COLUMNS="200",
+                                   PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])))
+    line = one_line_error(proc.returncode, proc.stdout, proc.stderr)
+    assert proc.returncode == 2 and f"--size {size}: each side must be 16 to 4096 pixels" in line
+    assert "policy:" not in proc.stdout and not (tmp_path / "episode.gif").exists()
+
+
 def test_render_to_a_folder_is_refused(run_copy, tmp_path, capsys, monkeypatch):
     code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--run", run_copy,
                               "-o", tmp_path, "--force")

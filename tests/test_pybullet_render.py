@@ -100,3 +100,10 @@ def test_png_and_gif_files(tmp_path, scene):
         save_png(frames[0].astype(float), tmp_path / "b.png")
     with pytest.raises(SimError, match="at least one frame"):
         write_gif([], tmp_path / "c.gif")
+
+
+@pytest.mark.parametrize("width, height", [(15, 100), (100, 15), (4097, 16), (16, 4097)])
+def test_snapshot_sizes_outside_the_bounds_are_refused(scene, width, height):
+    world, renderer, _ = scene
+    with pytest.raises(SimError, match=rf"image size {width}x{height}: each side must be 16 to 4096 pixels"):
+        renderer.snapshot(0, width, height)

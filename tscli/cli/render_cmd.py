@@ -26,20 +26,16 @@ def render_command(
     set_: Optional[list[str]] = typer.Option(None, "--set", metavar="KEY=VALUE", help="Override a recipe key (repeatable)."),
     fps: float = typer.Option(10.0, "--fps", min=0.5, help="GIF frames per second."),
     every: int = typer.Option(1, "--every", min=1, help="Keep every k-th step as a frame."),
-    size: str = typer.Option("480x360", "--size", metavar="WxH", help="Frame size in pixels."),
+    size: str = typer.Option("480x360", "--size", metavar="WxH", help="Frame size in pixels, each side 16 to 4096."),
     force: bool = typer.Option(False, "--force", help="Overwrite an existing output file."),
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
 ) -> None:
     """Render one evaluation episode (robot, obstacles, target frame, tool path) as an animated GIF."""
-    from tscli.errors import TaskspaceError
     from tscli.eval.source import choose_policy
-    from tscli.report.gif import check_gif_path, render_episode_gif
+    from tscli.report.gif import check_gif_path, parse_size, render_episode_gif
     from tscli.robots.registry import discover
 
-    try:
-        width, height = (int(v) for v in size.lower().split("x"))
-    except ValueError:
-        raise TaskspaceError(f"--size {size!r}: expected WIDTHxHEIGHT, e.g. 480x360") from None
+    width, height = parse_size(size)
     check_gif_path(out, force)  # before the episode runs
     registry = discover(robot_path or ())
     registry.get(robot)

@@ -18,7 +18,8 @@ from tscli.eval.settings import EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.report.replay import EpisodeReplay
 from tscli.robots.registry import Registry
-from tscli.sim.render import write_gif
+from tscli.sim.errors import SimError
+from tscli.sim.render import check_image_size, write_gif
 
 
 @dataclass
@@ -47,6 +48,17 @@ def check_gif_path(out: Path, force: bool) -> Path:
     return check_output_file(out, "-o", force, example="episode.gif")
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """(width, height) of a `--size WxH` value; SimError naming it when it is not two integers,
+    or a side lies outside the sizes a snapshot renders (`tscli.sim.render.check_image_size`)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise SimError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 480x360") from None
+    check_image_size(width, height, "--size")
+    return width, height
+
+
 def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, out: Path, seed: int,
                        overrides: list[str] = (), force: bool = False, width: int = 480, height: int = 360,
                        fps: float = 10.0, every: int = 1) -> RenderResult:
@@ -56,6 +68,7 @@ def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, 
         every: keep every this-many-th step as a frame (the start and end frames are always kept).
     """
     out = check_gif_path(out, force)
+    check_image_size(width, height, "frame size")  # before the episode runs
     if every < 1:
         raise EvalError(f"--every must be at least 1, got {every}")
     pack = registry.get(robot_id)

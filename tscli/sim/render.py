@@ -19,7 +19,20 @@ from tscli.sim.errors import SimError
 from tscli.sim.images import save_png, write_gif
 from tscli.sim.world import PyBulletWorld
 
-__all__ = ["Camera", "Renderer", "snapshot", "save_png", "write_gif"]
+__all__ = ["Camera", "Renderer", "check_image_size", "snapshot", "save_png", "write_gif", "MAX_IMAGE_SIDE",
+           "MIN_IMAGE_SIDE"]
+
+MIN_IMAGE_SIDE = 16
+MAX_IMAGE_SIDE = 4096
+"""Image sides a snapshot may have, in pixels. TinyRenderer allocates its colour, depth and shadow
+buffers for the whole image at once; at 100 000 x 100 000 the allocation aborts the process."""
+
+
+def check_image_size(width: int, height: int, what: str = "image size") -> None:
+    """SimError (one line, naming `what`) unless both sides lie in MIN_IMAGE_SIDE .. MAX_IMAGE_SIDE."""
+    if not (MIN_IMAGE_SIDE <= width <= MAX_IMAGE_SIDE and MIN_IMAGE_SIDE <= height <= MAX_IMAGE_SIDE):
+        raise SimError(f"{what} {width}x{height}: each side must be {MIN_IMAGE_SIDE} to {MAX_IMAGE_SIDE} pixels; "
+                       f"fix: e.g. 480x360")
 
 
 @dataclass
@@ -73,8 +86,7 @@ class Renderer:
 
     def snapshot(self, slot: int, width: int = 640, height: int = 480) -> np.ndarray:
         """An RGB image (height, width, 3) uint8 of `slot`, the other slots moved out of view."""
-        if width < 16 or height < 16:
-            raise SimError(f"image size {width}x{height} is too small; use at least 16x16")
+        check_image_size(width, height)
         view, proj = self.matrices(slot, width, height)
         cam = self.camera
         with self.world.isolate(slot):
