@@ -244,6 +244,17 @@ def test_report_into_a_read_only_folder_fails_before_the_work(run_copy, read_onl
     assert files_of(run_copy) == before  # no short eval saved, no figures
 
 
+def test_report_into_a_read_only_run_folder_names_no_option_that_was_not_given(run_copy, capsys, monkeypatch):
+    """Without -o the report goes into the run folder: the error says so and offers -o as the fix."""
+    before = files_of(run_copy)
+    with read_only(run_copy):
+        code, out, err = run_main(capsys, monkeypatch, "report", run_copy, "--episodes", "1")
+    line = one_line_error(code, out, err)
+    assert line.startswith(f"error: the report is written to {run_copy / 'report.md'}: cannot write in {run_copy}")
+    assert "-o " not in line.split("fix:")[0] and "fix: make the run folder writable, or pass -o FILE.md" in line
+    assert files_of(run_copy) == before
+
+
 # ---------------------------------------------------------------- row 19 and the hint: policy files
 
 

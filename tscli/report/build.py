@@ -81,9 +81,19 @@ def pick_eval_files(run_dir: Path) -> dict[str, tuple[Path, dict]]:
 
 
 def check_report_paths(run_dir: Path, out: Path | None, force: bool) -> tuple[Path, Path]:
-    """(report file, figure folder) after checking they may be written (EvalError naming the path)."""
-    out = Path(out) if out is not None else Path(run_dir) / REPORT_FILE
-    check_output_file(out, "-o", force, example=REPORT_FILE)
+    """(report file, figure folder) after checking they may be written (EvalError naming the path,
+    and `-o` only where it was given)."""
+    if out is None:
+        out = Path(run_dir) / REPORT_FILE
+        if out.is_dir():
+            raise EvalError(f"the report is written to {out}, and that is a folder; fix: move it, or pass "
+                            f"-o FILE.md")
+        if out.exists() and not force:
+            raise EvalError(f"{out} exists; fix: pass --force to overwrite it, or -o another file")
+        check_writable_folder(out.parent, f"the report is written to {out}",
+                              "make the run folder writable, or pass -o FILE.md in a folder you can write to")
+    else:
+        out = check_output_file(Path(out), "-o", force, example=REPORT_FILE)
     figs = figure_dir(out)
     if figs.exists() and not figs.is_dir():
         raise EvalError(f"{figs} is a file, but the report's figures go into a folder of that name; fix: move it, "
