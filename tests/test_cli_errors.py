@@ -271,8 +271,18 @@ def test_truncated_checkpoint_says_what_is_accepted_and_what_to_pass(run_copy, c
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
     code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", ckpt)
     line = one_line_error(code, out, err)
-    assert "truncated or corrupt" in line and "eval accepts a TorchScript export" in line
+    assert "truncated or corrupt" in line and "the policy must be a TorchScript export" in line
     assert f"--checkpoint {run_copy / 'export' / 'policy.pt'}" in line
+
+
+def test_render_of_a_truncated_checkpoint_names_no_other_command(run_copy, tmp_path, capsys, monkeypatch):
+    ckpt = run_copy / "checkpoints" / "latest.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+    code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--checkpoint", ckpt,
+                              "-o", tmp_path / "episode.gif")
+    line = one_line_error(code, out, err)
+    assert "truncated or corrupt" in line and "the policy must be a TorchScript export" in line
+    assert "eval" not in line.replace(str(tmp_path), "")
 
 
 def test_a_run_folder_given_as_checkpoint_points_to_run(run_copy, capsys, monkeypatch):

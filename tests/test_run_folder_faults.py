@@ -87,7 +87,7 @@ def test_eval_checkpoint_on_a_damaged_file(name, damage, tiny_run, tmp_path, cap
     code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", run / name,
                               "--episodes", "1", "--set", "env.episode_length=5")
     check(code, out, err, run, before, True, name)
-    assert "eval accepts a TorchScript export" in err and "fix:" in err
+    assert "the policy must be a TorchScript export" in err and "fix:" in err
 
 
 @pytest.mark.parametrize("damage", DAMAGE)

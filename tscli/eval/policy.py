@@ -150,7 +150,7 @@ def _read_meta(run_dir: Path | None) -> dict:
 
 ACCEPTED = ("a TorchScript export (RUN/export/policy.pt) or an rsl-rl checkpoint "
             "(RUN/checkpoints/model_<i>.pt or latest.pt)")
-"""What --checkpoint accepts, for error messages."""
+"""The policy files every command that loads one (eval, render, simulate, report) accepts, for error messages."""
 
 
 def _first_sentence(exc: BaseException) -> str:
@@ -172,7 +172,7 @@ def _unreadable(path: Path, why: str) -> EvalError:
         instead = f"pass --run {run_dir} (its export) or --checkpoint {export}"
     else:
         instead = "pass RUN/export/policy.pt of the run that trained it"
-    return EvalError(f"{path}: {why}; eval accepts {ACCEPTED}; fix: {instead}")
+    return EvalError(f"{path}: {why}; the policy must be {ACCEPTED}; fix: {instead}")
 
 
 def load_torchscript(path: Path, run_dir: Path | None = None) -> LoadedPolicy:
