@@ -123,6 +123,20 @@ def test_dry_run_lists_the_trials(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "sweeps").exists()
 
 
+def test_dry_run_of_a_large_grid_counts_every_trial_and_lists_the_ends(tmp_path, capsys, monkeypatch):
+    rates = ", ".join(f"{1e-4 * (1 + i):.4g}" for i in range(50))
+    path = write_sweep(tmp_path, TINY_SET + f'[search]\n"ppo.learning_rate" = [{rates}]\n'
+                                            f'"run.seed" = {list(range(20))}\n')
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("COLUMNS", "200")
+    code, out, err = run_main(capsys, monkeypatch, "sweep", path, "--dry-run")
+    assert code == 0, err
+    assert f"valid sweep {path}: 1,000 trials" in out and "sweep tiny: 1,000 trials of" in out
+    assert "trial000" in out and "trial039" in out and "trial995" in out and "trial999" in out
+    assert "… 955 more" in out and "trial040" not in out and "trial500" not in out
+    assert not (tmp_path / "sweeps").exists()
+
+
 def test_resume_refuses_a_folder_that_is_not_a_sweep(tmp_path, capsys, monkeypatch):
     code, _, err = run_main(capsys, monkeypatch, "sweep", "--resume", tmp_path)
     assert code == 2 and "not a sweep folder" in err
@@ -131,6 +145,17 @@ def test_resume_refuses_a_folder_that_is_not_a_sweep(tmp_path, capsys, monkeypat
 # ---------------------------------------------------------------- on Ray
 
 ray = pytest.importorskip("ray")
+
+
+def test_an_unreachable_cluster_leaves_no_sweep_folder(tmp_path, capsys, monkeypatch):
+    """Before the module's local Ray starts (a running instance would be used whatever --address says)."""
+    assert not ray.is_initialized()
+    path = write_sweep(tmp_path, TINY_SET + '[search]\n"run.seed" = [0]\n')
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, "sweep", path, "--address", "127.0.0.1:1")
+    assert code == 2 and "--address 127.0.0.1:1: no Ray head answers there" in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "sweeps").exists()  # no sweep.json that a --resume would refuse
 
 
 def _rows(sweep_dir: Path) -> list[dict]:

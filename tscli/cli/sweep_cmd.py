@@ -15,17 +15,30 @@ from tscli.errors import TaskspaceError
 console = make_console()
 
 
+LISTED_HEAD, LISTED_TAIL = 40, 5
+"""A dry run lists the first LISTED_HEAD and the last LISTED_TAIL trials of a larger grid (one row
+says how many are left out; every trial is still checked)."""
+
+
 def _trial_table(spec, recipes) -> Table:
     from tscli.recipe.toml_text import toml_value
     from tscli.sweep.spec import grid
 
-    table = Table(title=f"sweep {spec.name}: {len(recipes)} trials of {spec.recipe_path}")
+    table = Table(title=f"sweep {spec.name}: {len(recipes):,} trials of {spec.recipe_path}")
     table.add_column("trial")
     for key in spec.search:
         table.add_column(key, justify="right")
     table.add_column("steps", justify="right")
     table.add_column("iterations", justify="right")
-    for trial, recipe in zip(grid(spec), recipes):
+    rows = list(zip(grid(spec), recipes))
+    if len(rows) > LISTED_HEAD + LISTED_TAIL + 1:
+        left_out = len(rows) - LISTED_HEAD - LISTED_TAIL
+        rows = rows[:LISTED_HEAD] + [None] + rows[-LISTED_TAIL:]
+    for row in rows:
+        if row is None:
+            table.add_row(f"… {left_out:,} more", *([""] * (len(spec.search) + 2)))
+            continue
+        trial, recipe = row
         table.add_row(trial.name, *(toml_value(v) for v in trial.values.values()), f"{recipe.total_steps:,}",
                       str(recipe.num_iterations))
     ev = spec.eval
@@ -46,7 +59,7 @@ def sweep(
     robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
 ) -> None:
     """Train a grid of recipe variants on Ray Tune, evaluate each, and rank them (results.csv, report.md)."""
-    from tscli.cluster import ray_address, worker_robot_paths
+    from tscli.cluster import ray_address, ray_session, worker_robot_paths
     from tscli.sweep.spec import load_sweep
     from tscli.sweep.tune_run import check_trials, load_plan, new_sweep_dir, prepare
 
@@ -64,12 +77,15 @@ def sweep(
         plan = SweepPlan(spec, read_recipe_document(spec.recipe_path), str(output_dir.absolute() / "<new>"), paths)
     recipes = check_trials(plan)
     if dry_run:
-        console.print(f"[green]valid[/] sweep {escape(str(sweep_file or resume))}", highlight=False)
+        console.print(f"[green]valid[/] sweep {escape(str(sweep_file or resume))}: {len(recipes):,} trials",
+                      highlight=False)
         console.print(_trial_table(plan.spec, recipes))
         return
-    if resume is None:
-        plan = prepare(plan.spec, new_sweep_dir(plan.spec, output_dir), paths)
-    _run(plan, recipes, ray_address(address), resume is not None)
+    address = ray_address(address)
+    with ray_session(None, address):  # the cluster answers before a sweep folder exists
+        if resume is None:
+            plan = prepare(plan.spec, new_sweep_dir(plan.spec, output_dir), paths)
+        _run(plan, recipes, address, resume is not None)
 
 
 def _run(plan, recipes, address: str | None, resuming: bool) -> None:
