@@ -98,8 +98,10 @@ class KeySpec:
     owner: type
 
 
+@lru_cache(maxsize=None)
 def field_hints(cls: type) -> dict[str, Any]:
-    """Resolved type hints of a dataclass's fields."""
+    """Resolved type hints of a dataclass's fields (resolved once per class: every recipe build,
+    one per sweep trial, reads them; callers do not modify the dict)."""
     return typing.get_type_hints(cls)
 
 
