@@ -168,7 +168,10 @@ def test_sigint_swallowed_by_an_import_during_env_build_still_exits_130(tmp_path
     ["render", "--robot", "crx10ia", "-o", "x.gif", "--seed", HUGE_SEED],
     ["report", "--seed", HUGE_SEED],
     ["ik", "--robot", "crx10ia", "--pose", "0.5", "0", "0.5", "0", "0", "0", "1", "--seed", HUGE_SEED],
-], ids=["eval", "eval-negative", "render", "report", "ik"])
+    ["bench", "ik", "--seed", HUGE_SEED],
+    ["bench", "env", "--seed", "18446744073709551617"],
+    ["bench", "collision", "--seed", "-1"],
+], ids=["eval", "eval-negative", "render", "report", "ik", "bench-ik", "bench-env", "bench-collision-negative"])
 def test_seed_out_of_range_is_refused_with_the_range(args, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = run_main(capsys, monkeypatch, *args)
@@ -250,6 +253,19 @@ def test_render_into_a_read_only_folder_fails_before_the_episode(run_copy, read_
     assert f"cannot write in {read_only_dir}" in line and "policy:" not in out  # before the policy was loaded
 
 
+@pytest.mark.parametrize("size", ["100000x100000", "10x10", "4097x360"])
+def test_render_refuses_a_frame_size_out_of_bounds_before_the_episode(run_copy, tmp_path, size):
+    """A real process: TinyRenderer aborts it (std::bad_alloc, exit 134) on a 100 000² image."""
+    cmd = [sys.executable, "-m", "tscli", "render", "--robot", "crx10ia", "--run", str(run_copy),
+           "--set", "env.episode_length=5", "-o", str(tmp_path / "episode.gif"), "--size", size]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                          env=dict(os.environ, XDG_DATA_HOME=str(tmp_path / "xdg"), COLUMNS="200",
+                                   PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])))
+    line = one_line_error(proc.returncode, proc.stdout, proc.stderr)
+    assert proc.returncode == 2 and f"--size {size}: each side must be 16 to 4096 pixels" in line
+    assert "policy:" not in proc.stdout and not (tmp_path / "episode.gif").exists()
+
+
 def test_render_to_a_folder_is_refused(run_copy, tmp_path, capsys, monkeypatch):
     code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--run", run_copy,
                               "-o", tmp_path, "--force")
@@ -310,6 +326,17 @@ def test_resume_of_a_read_only_run_folder_fails_before_any_work(tmp_path, capsys
     assert f"--resume {run}: cannot write in {run}" in line and files_of(run) == before
 
 
+def test_report_into_a_read_only_run_folder_names_no_option_that_was_not_given(run_copy, capsys, monkeypatch):
+    """Without -o the report goes into the run folder: the error says so and offers -o as the fix."""
+    before = files_of(run_copy)
+    with read_only(run_copy):
+        code, out, err = run_main(capsys, monkeypatch, "report", run_copy, "--episodes", "1")
+    line = one_line_error(code, out, err)
+    assert line.startswith(f"error: the report is written to {run_copy / 'report.md'}: cannot write in {run_copy}")
+    assert "-o " not in line.split("fix:")[0] and "fix: make the run folder writable, or pass -o FILE.md" in line
+    assert files_of(run_copy) == before
+
+
 # ---------------------------------------------------------------- row 19 and the hint: policy files
 
 
@@ -326,8 +353,18 @@ def test_truncated_checkpoint_says_what_is_accepted_and_what_to_pass(run_copy, c
     ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
     code, out, err = run_main(capsys, monkeypatch, "eval", "--robot", "crx10ia", "--checkpoint", ckpt)
     line = one_line_error(code, out, err)
-    assert "truncated or corrupt" in line and "eval accepts a TorchScript export" in line
+    assert "truncated or corrupt" in line and "the policy must be a TorchScript export" in line
     assert f"--checkpoint {run_copy / 'export' / 'policy.pt'}" in line
+
+
+def test_render_of_a_truncated_checkpoint_names_no_other_command(run_copy, tmp_path, capsys, monkeypatch):
+    ckpt = run_copy / "checkpoints" / "latest.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 2])
+    code, out, err = run_main(capsys, monkeypatch, "render", "--robot", "crx10ia", "--checkpoint", ckpt,
+                              "-o", tmp_path / "episode.gif")
+    line = one_line_error(code, out, err)
+    assert "truncated or corrupt" in line and "the policy must be a TorchScript export" in line
+    assert "eval" not in line.replace(str(tmp_path), "")
 
 
 def test_a_run_folder_given_as_checkpoint_points_to_run(run_copy, capsys, monkeypatch):
@@ -404,3 +441,59 @@ def test_eval_all_says_which_packs_it_skipped_and_why(run_copy, tmp_path, capsys
     for (name, reason), line in zip(sorted(says.items()), lines):
         assert line.startswith(f"skipped broken pack (folder {tmp_path / 'packs' / name}): ") and reason in line
     assert "success rate" in out  # the good robots were evaluated
+
+
+# ---------------------------------------------------------------- issue 28: the framework's usage errors
+
+
+@pytest.mark.parametrize("args, option, bound", [
+    (["eval", "--robot", "crx10ia", "--workers", "0"], "'--workers' / '-w'", "greater than or equal to 1"),
+    (["eval", "--robot", "crx10ia", "-n", "0"], "'--episodes' / '-n'", "greater than or equal to 1"),
+    (["simulate", "process.toml", "--grid", "1"], "'--grid'", "greater than or equal to 2"),
+    (["bench", "ik", "--batch", "0"], "'--batch'", "greater than or equal to 3"),
+], ids=["workers", "episodes", "grid", "bench-batch"])
+def test_out_of_range_options_get_one_line_naming_the_option(args, option, bound, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run_main(capsys, monkeypatch, *args)
+    line = one_line_error(code, out, err)
+    assert code == 2 and "Usage:" not in err
+    command = "taskspace " + " ".join(a for a in args[:2] if a in ("eval", "simulate", "bench", "ik"))
+    assert line.startswith(f"error: {command}: Invalid value for {option}") and bound in line, line
+    assert line.endswith(f"fix: see {command} --help")
+
+
+def test_unknown_options_and_missing_ones_get_one_line(capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "sweep", "x.toml", "--bogus")
+    assert one_line_error(code, out, err) == "error: taskspace sweep: No such option: --bogus; fix: see taskspace sweep --help"
+    code, out, err = run_main(capsys, monkeypatch, "eval")
+    assert one_line_error(code, out, err) == "error: taskspace eval: Missing option '--robot'; fix: see taskspace eval --help"
+    assert code == 2
+
+
+def test_a_group_without_its_command_still_prints_its_help(capsys, monkeypatch):
+    code, out, err = run_main(capsys, monkeypatch, "bench")
+    assert "Usage: taskspace bench" in out + err and "collision" in out + err
+
+
+# ---------------------------------------------------------------- issue 28: bench env sizes
+
+
+def test_bench_env_refuses_more_envs_than_training_allows_before_any_run(capsys, monkeypatch):
+    from tscli.bench import env_bench
+
+    monkeypatch.setattr(env_bench, "ReachEnv", lambda *a, **k: pytest.fail("built an env"))
+    code, out, err = run_main(capsys, monkeypatch, "bench", "env", "--envs", "25", "--envs", "1000000000")
+    line = one_line_error(code, out, err)
+    assert code == 2 and "--envs 1000000000: more than 1048576 envs" in line
+
+
+def test_bench_env_refuses_an_env_count_larger_than_memory(capsys, monkeypatch):
+    from tscli.bench import env_bench
+    from tscli.train import trainer
+
+    monkeypatch.setattr(trainer, "_available_memory", lambda: 2**30)
+    monkeypatch.setattr(env_bench, "ReachEnv", lambda *a, **k: pytest.fail("built an env"))
+    code, out, err = run_main(capsys, monkeypatch, "bench", "env", "--envs", "100000")
+    line = one_line_error(code, out, err)
+    assert "--envs 100000 needs ~122.1 GiB, and this machine has 1.0 GiB available; fix: lower --envs" in line
+    env_bench.check_env_count(256)  # the default sizes fit that memory

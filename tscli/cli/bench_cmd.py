@@ -7,8 +7,10 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from tscli.cli.console import make_console
 from rich.table import Table
+
+from tscli.cli.console import make_console
+from tscli.cli.options import seed_option
 
 console = make_console()
 bench_app = typer.Typer(help="Benchmarks, each against a baseline measured in the same run.", no_args_is_help=True)
@@ -19,7 +21,7 @@ def bench_ik(
     batch: int = typer.Option(1024, "--batch", min=3, help="Incremental IK batch (mixed over the built-in robots)."),
     poses: int = typer.Option(1000, "--poses", min=1, help="Global IK: random reachable poses per robot."),
     baseline_poses: int = typer.Option(200, "--baseline-poses", min=0, help="Global IK baseline poses per robot (0: skip)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the random problems"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Incremental and global IK vs pytorch-kinematics' PseudoInverseIK, global IK vs TRAC-IK (if installed)."""
@@ -89,12 +91,12 @@ def _print_tracik(r: dict) -> None:
 def bench_collision(
     batch: int = typer.Option(1024, "--batch", min=1, help="Configurations per robot (one random scene each)."),
     obstacles: int = typer.Option(8, "--obstacles", min=0, help="Obstacles per scene (mixed boxes, spheres, cylinders)."),
-    robot: list[str] = typer.Option(None, "--robot", help="Robot id(s); default: the three built-in ones."),
+    robot: list[str] = typer.Option(None, "--robot", help="Robot id(s) in the registry (repeatable); default: the three built-in ones."),
     robot_path: Optional[list[Path]] = typer.Option(
         None, "--robot-path", help="Extra pack folder(s) to find --robot ids in (e.g. add-robot's --out)."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = measure 1 and 2, use the faster."),
     repeats: int = typer.Option(20, "--repeats", min=1, help="Timed calls per robot (median)."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the configurations and scenes"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Batched capsule feasibility (torch) and the full two-level verdict vs FCL on the collision
@@ -102,7 +104,7 @@ def bench_collision(
     from tscli.bench.collision_bench import run_collision_bench
 
     r = run_collision_bench(batch=batch, obstacles=obstacles, robots=robot or None, repeats=repeats,
-                            threads=threads or None, seed=seed, robot_paths=tuple(robot_path or ()))
+                            threads=threads or None, seed=seed, robot_path=tuple(robot_path or ()))
     if as_json:
         print(json.dumps(r, indent=2))
         return
@@ -149,13 +151,15 @@ def bench_env_cmd(
                                        help="Steps of each naive PyBullet loop (minimal and matched work)."),
     threads: int = typer.Option(0, "--threads", min=0, help="Torch threads; 0 = 1 (see env_bench.default_threads)."),
     verify: int = typer.Option(0, "--verify", min=0, help="Envs cross-checked in PyBullet every step."),
-    seed: int = typer.Option(0, "--seed"),
+    seed: int = seed_option(0, "Seed of the env and the baselines"),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object (a list under 'runs' for several --envs)."),
 ) -> None:
     """End-to-end env steps/s (policy, IK, feasibility, reward, resets, observation) vs two naive PyBullet loops:
     a minimal one (IK + motors + step + contacts) and one doing our step's work (see tscli.bench.env_bench)."""
-    from tscli.bench.env_bench import bench_env
+    from tscli.bench.env_bench import bench_env, check_env_count
 
+    for n in envs:  # every count, before the first is measured
+        check_env_count(n)
     runs = [bench_env(n, steps=steps, threads=threads or None, verify=verify, baseline_steps=baseline_steps, seed=seed)
             for n in envs]
     if as_json:
