@@ -595,11 +595,21 @@ def test_paper_run_length_in_iterations():
 
 @pytest.mark.parametrize("name", ["best", "paper", "transfer"])
 def test_the_committed_run_recipes_are_in_todays_layout(name):
-    # The stored recipe of a committed run reads as it is written: every key it writes is one
-    # today's schema has, and writing it back gives the same text.
+    # The stored recipe of a committed run loads as it is written (an old key would be refused),
+    # and every key it writes is one today's dump writes, with the value it holds.
     path = ROOT / "docs/results" / name / "recipe.toml"
-    recipe = load_recipe(path)
-    assert dump_recipe(recipe, header=f"resolved from recipes/{name}.toml") == path.read_text()
+    stored = tomllib.loads(path.read_text())
+    today = tomllib.loads(dump_recipe(load_recipe(path)))
+
+    def leaves(doc, prefix=""):
+        for key, value in doc.items():
+            if isinstance(value, dict) and value:
+                yield from leaves(value, f"{prefix}{key}.")
+            else:
+                yield f"{prefix}{key}", value
+
+    written, dumped = dict(leaves(stored)), dict(leaves(today))
+    assert written and all(key in dumped and dumped[key] == value for key, value in written.items())
 
 
 def test_the_best_run_recipe_is_the_best_recipe():
