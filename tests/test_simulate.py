@@ -316,6 +316,9 @@ def test_place_maps_base_positions_and_runs_the_best(tmp_path, capsys, monkeypat
     assert place["best_base_position_m"][0] == pytest.approx(-0.5)
     assert (out / "figures" / "place.png").stat().st_size > 1000
     assert "best placement" in stdout
+    from test_replay import node_names, recording  # the heat map lies on the replay's floor, a tile per position
+    names = node_names(recording((out / "replay.html").read_text()))
+    assert {f"/cell/placement_map/x{i}_y{j}" for i in range(3) for j in range(3)} <= names
     code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--place", "1,0,0,1", "-o", tmp_path / "o2")
     assert code != 0 and "X0 < X1" in err
 
