@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Optional
 
@@ -39,11 +38,15 @@ def add_robot(
     group: Optional[str] = typer.Option(None, "--group", help="SRDF planning group (default: the only one with a chain)."),
     home_state: Optional[str] = typer.Option(
         None, "--home-state", help="SRDF group_state used as home (default: the group's first)."),
+    joint_limits: Optional[Path] = typer.Option(
+        None, "--joint-limits", metavar="FILE",
+        help="MoveIt joint_limits.yaml: acceleration (and jerk) limits for the pack; its velocity limits replace "
+             "the URDF's."),
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
     from tscli.eval.output import check_writable_folder
-    from tscli.robots.describe import check_lines
+    from tscli.robots.describe import check_lines, joint_rows, limits_line
     from tscli.robots.importer import DEFAULT_CHECK_SAMPLES, ImportOptions, import_robot
     from tscli.robots.importer.simplify import DEFAULT_MAX_FACES
     from tscli.robots.registry import user_pack_dir
@@ -61,19 +64,20 @@ def add_robot(
             urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,
             acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
             robot_paths=tuple(robot_path or ()), max_capsules=max_capsules, check_samples=check_samples,
-            srdf=srdf, group=group, home_state=home_state,
+            srdf=srdf, group=group, home_state=home_state, joint_limits=joint_limits,
         ))
     pack = report.pack
     reach = pack.datasheet.reach_measured_m
     console.print(f"[bold green]added[/] [bold]{pack.id}[/] ({pack.model}): {pack.dof} DOF, "
                   f"{pack.base_link} -> {pack.tool_link} (flange {pack.flange_link})", highlight=False)
     table = Table(title="Joints")
-    for col in ("joint", "lower (deg)", "upper (deg)", "velocity (deg/s)", "home (deg)"):
+    header, rows = joint_rows(pack)
+    for col in header:
         table.add_column(col)
-    for i, name in enumerate(pack.joint_names):
-        values = (pack.lower[i], pack.upper[i], pack.velocity[i], pack.home[i])
-        table.add_row(name, *(f"{math.degrees(x):.1f}" for x in values))
+    for row in rows:
+        table.add_row(*row)
     console.print(table)
+    console.print(limits_line(pack), highlight=False, markup=False)
     meshes = ", ".join(f"{link} {a}->{b}" for link, (a, b) in report.faces.items())
     console.print(f"collision meshes (faces read -> simplified): {meshes}", highlight=False)
     console.print(f"reach measured: {reach * 1000:.0f} mm" if reach else "reach measured: -", highlight=False)

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from tscli.cli.console import make_console
-from tscli.robots.describe import check_lines, pack_details, pack_summary
+from tscli.robots.describe import check_lines, joint_rows, limits_line, pack_details, pack_summary
 from tscli.robots.registry import discover
 
 console = make_console()
@@ -67,12 +67,13 @@ def show_robot(
         quat = ", ".join(f"{v:.4f}" for v in pack.root_to_base_quat_xyzw)
         console.print(f"URDF root: {pack.root_frame}; base at [{xyz}] m, quat xyzw [{quat}] in it", highlight=False)
     joints = Table(title="Joints")
-    for col in ("joint", "lower (deg)", "upper (deg)", "velocity (deg/s)", "home (deg)"):
+    header, rows = joint_rows(pack)
+    for col in header:
         joints.add_column(col)
-    for i, name in enumerate(pack.joint_names):
-        joints.add_row(name, f"{math.degrees(pack.lower[i]):.1f}", f"{math.degrees(pack.upper[i]):.1f}",
-                       f"{math.degrees(pack.velocity[i]):.0f}", f"{math.degrees(pack.home[i]):.1f}")
+    for row in rows:
+        joints.add_row(*row)
     console.print(joints)
+    console.print(escape(limits_line(pack)), highlight=False)
     links = Table(title="Collision model (capsules in link frames)")
     for col in ("link", "capsules", "radius (mm)", "mesh"):
         links.add_column(col)

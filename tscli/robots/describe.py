@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from tscli.robots.pack import FclCheck, RobotPack
@@ -23,6 +24,9 @@ def pack_summary(pack: RobotPack) -> dict[str, Any]:
         "lower": list(pack.lower),
         "upper": list(pack.upper),
         "velocity": list(pack.velocity),
+        "acceleration": list(pack.acceleration) if pack.acceleration is not None else None,
+        "jerk": list(pack.jerk) if pack.jerk is not None else None,
+        "limits_source": pack.limits_source,
         "home": list(pack.home),
         "reach_m": pack.datasheet.reach_m,
         "reach_measured_m": pack.datasheet.reach_measured_m,
@@ -30,6 +34,31 @@ def pack_summary(pack: RobotPack) -> dict[str, Any]:
         "repeatability_mm": pack.datasheet.repeatability_mm,
         "source": pack.source,
     }
+
+
+def joint_rows(pack: RobotPack) -> tuple[list[str], list[list[str]]]:
+    """The joints table of `robots show` / `add-robot`: header and one row per joint, in degrees
+    (acceleration and jerk columns only where the pack has them)."""
+    header = ["joint", "lower (deg)", "upper (deg)", "velocity (deg/s)"]
+    header += ["acceleration (deg/s²)"] if pack.acceleration is not None else []
+    header += ["jerk (deg/s³)"] if pack.jerk is not None else []
+    rows = []
+    for i, name in enumerate(pack.joint_names):
+        row = [name, f"{math.degrees(pack.lower[i]):.1f}", f"{math.degrees(pack.upper[i]):.1f}",
+               f"{math.degrees(pack.velocity[i]):.0f}"]
+        row += [f"{math.degrees(pack.acceleration[i]):.0f}"] if pack.acceleration is not None else []
+        row += [f"{math.degrees(pack.jerk[i]):.0f}"] if pack.jerk is not None else []
+        rows.append(row + [f"{math.degrees(pack.home[i]):.1f}"])
+    return header + ["home (deg)"], rows
+
+
+def limits_line(pack: RobotPack) -> str:
+    """Where the pack's acceleration (and jerk) limits come from, one line."""
+    if pack.acceleration is None:
+        return ("acceleration limits: none in this pack (simulate's default timing estimates them: see "
+                "docs/process-simulation.md, Timing)")
+    what = "acceleration and jerk" if pack.jerk is not None else "acceleration (no jerk)"
+    return f"{what} limits: {pack.limits_source}"
 
 
 def pack_details(pack: RobotPack) -> dict[str, Any]:

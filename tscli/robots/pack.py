@@ -127,6 +127,11 @@ class RobotPack:
             is the root). Scenes and poses given in the URDF's frame are in this link's frame.
         root_to_base_xyz_m, root_to_base_quat_xyzw: the base link's pose in the root link
             (fixed; the identity when the base is the root); the quaternion is unit.
+        acceleration: per-joint acceleration limits (rad/s², m/s² prismatic), None when the pack
+            has none (`joints.acceleration_rad_s2`).
+        jerk: per-joint jerk limits (rad/s³), None when the pack has none (`joints.jerk_rad_s3`).
+        limits_source: where the acceleration (and jerk) limits come from: a data sheet, a vendor
+            file, or "estimate: ..." with how they were chosen ("" without them).
     """
 
     id: str
@@ -151,6 +156,9 @@ class RobotPack:
     root_link: str = ""
     root_to_base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     root_to_base_quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    acceleration: tuple[float, ...] | None = None
+    jerk: tuple[float, ...] | None = None
+    limits_source: str = ""
 
     @property
     def root_frame(self) -> str:
@@ -314,6 +322,30 @@ def _root(r: _Reader, base_link: str, urdf_links: set[str], urdf_name: str):
     return root_link, xyz, quat
 
 
+def _dynamic_limits(r: _Reader, dof: int):
+    """The optional `joints.acceleration_rad_s2`, `joints.jerk_rad_s3` and `joints.limits_source`:
+    each limit > 0; jerk only with acceleration; a source whenever there is a limit."""
+    values = {}
+    for key in ("acceleration_rad_s2", "jerk_rad_s3"):
+        if r.get(f"joints.{key}", list, None) is None:
+            values[key] = None
+            continue
+        limits = r.floats(f"joints.{key}", dof)
+        if any(v <= 0 for v in limits):
+            raise r.fail(f"joints.{key}", f"every limit must be > 0, got {list(limits)}")
+        values[key] = limits
+    acceleration, jerk = values["acceleration_rad_s2"], values["jerk_rad_s3"]
+    if jerk is not None and acceleration is None:
+        raise r.fail("joints.jerk_rad_s3", "jerk limits need acceleration limits; add joints.acceleration_rad_s2")
+    source = r.get("joints.limits_source", str, "")
+    if acceleration is not None and not source.strip():
+        raise r.fail("joints.limits_source", "missing; name where the acceleration limits come from (a data sheet, "
+                                             "a vendor file) or write \"estimate: ...\" and how they were chosen")
+    if acceleration is None and source:
+        raise r.fail("joints.limits_source", "given without joints.acceleration_rad_s2; add the limits or remove it")
+    return acceleration, jerk, source
+
+
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:
     """Read and validate a pack folder; raise PackError naming file and field on any problem."""
     root = Path(folder).resolve()
@@ -356,6 +388,7 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
     velocity = r.floats("joints.velocity_rad_s", dof)
     if any(v <= 0 for v in velocity):
         raise r.fail("joints.velocity_rad_s", "every velocity limit must be > 0")
+    acceleration, jerk, limits_source = _dynamic_limits(r, dof)
     home = r.floats("joints.home_rad", dof)
     for i, q in enumerate(home):
         if not lower[i] <= q <= upper[i]:
@@ -435,4 +468,7 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         root_link=root_link,
         root_to_base_xyz_m=root_xyz,
         root_to_base_quat_xyzw=root_quat,
+        acceleration=acceleration,
+        jerk=jerk,
+        limits_source=limits_source,
     )

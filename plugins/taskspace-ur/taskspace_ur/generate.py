@@ -41,6 +41,12 @@ RADII_M = {
 }
 """Collision radius per link (m): estimates of the arms' tube and housing radii, not vendor data."""
 
+ACCELERATION_RAD_S2 = 5.0
+"""Every joint's acceleration limit: Universal Robots' own MoveIt value for its arms."""
+LIMITS_SOURCE = ("Universal Robots' MoveIt config for its arms (UniversalRobots/Universal_Robots_ROS2_Driver "
+                 "ur_moveit_config/config/joint_limits.yaml: max_acceleration 5.0 rad/s^2 per joint, 'chosen "
+                 "conservatively'; the robot itself limits torques, not accelerations)")
+
 HOME_GUESS_DEG = (0.0, -90.0, 90.0, -90.0, -90.0, 0.0)
 """Preferred home: upper arm up, forearm forward, tool pointing down (used if collision-free)."""
 
@@ -100,6 +106,7 @@ def pack_spec(params: URParams, acm_samples: int, capsules: dict[str, tuple[Caps
         id=params.id, vendor="Universal Robots", model=params.model,
         base_link="base_link", flange_link="flange", tool_link="tool0", joint_names=JOINT_NAMES,
         lower=deg(params.lower_deg), upper=deg(params.upper_deg), velocity=deg(params.velocity_deg_s),
+        acceleration=(ACCELERATION_RAD_S2,) * len(JOINT_NAMES), limits_source=LIMITS_SOURCE,
         mesh_paths=MESH_PATHS, reach_m=params.reach_m, payload_kg=params.payload_kg,
         repeatability_mm=params.repeatability_mm, home=deg(HOME_GUESS_DEG), acm_samples=acm_samples,
         capsules=capsules,

@@ -79,6 +79,9 @@ class PackSpec:
             the base's fixed pose in it (`robot.root_link`, ...); "" writes none (the base is
             the root).
         root_note: comment written above them (how the pose was found).
+        acceleration, jerk: per-joint limits (rad/s², rad/s³) for `joints.acceleration_rad_s2` /
+            `joints.jerk_rad_s3`; None writes none.
+        limits_source: where they come from (`joints.limits_source`; required with them).
     """
 
     id: str
@@ -110,6 +113,9 @@ class PackSpec:
     root_to_base_xyz_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     root_to_base_quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
     root_note: str = ""
+    acceleration: tuple[float, ...] | None = None
+    jerk: tuple[float, ...] | None = None
+    limits_source: str = ""
 
 
 CHECK_SEED = 0
@@ -162,6 +168,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"lower_rad = {_list(spec.lower)}",
         f"upper_rad = {_list(spec.upper)}",
         f"velocity_rad_s = {_list(spec.velocity)}",
+        *_dynamic_lines(spec),
         *home_comment,
         f"home_rad = {_list(home)}",
         "",
@@ -197,6 +204,17 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
             lines.append(f"  {{ p0 = {_list(cap.p0)}, p1 = {_list(cap.p1)}, radius = {_num(cap.radius)} }},")
         lines.append("]")
     return "\n".join(lines) + "\n"
+
+
+def _dynamic_lines(spec: PackSpec) -> list[str]:
+    lines = []
+    if spec.acceleration is not None:
+        lines.append(f"acceleration_rad_s2 = {_list(spec.acceleration)}")
+    if spec.jerk is not None:
+        lines.append(f"jerk_rad_s3 = {_list(spec.jerk)}")
+    if spec.limits_source:
+        lines.append(f"limits_source = {_str(spec.limits_source)}")
+    return lines
 
 
 def _root_lines(spec: PackSpec) -> list[str]:
@@ -325,7 +343,8 @@ def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], ho
         links=tuple(LinkCollision(link, (staging / spec.mesh_paths[link]).resolve(), tuple(caps))
                     for link, caps in capsules.items()),
         root_link=spec.root_link, root_to_base_xyz_m=spec.root_to_base_xyz_m,
-        root_to_base_quat_xyzw=spec.root_to_base_quat_xyzw,
+        root_to_base_quat_xyzw=spec.root_to_base_quat_xyzw, acceleration=spec.acceleration, jerk=spec.jerk,
+        limits_source=spec.limits_source,
     )
 
 

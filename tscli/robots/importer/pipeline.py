@@ -30,6 +30,7 @@ from tscli.robots.importer.chain import ChainChoice, choose_chain, root_pose
 from tscli.robots.importer.meshes import find_package
 from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
 from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
+from tscli.robots.importer.joint_limits import read_joint_limits
 from tscli.robots.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
 from tscli.robots.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
@@ -65,6 +66,8 @@ class ImportOptions:
             allowed pairs (instead of sampling them).
         group: the SRDF's planning group; None: the only group with a chain.
         home_state: the group state used as home; None: the group's first.
+        joint_limits: MoveIt's joint_limits.yaml: acceleration (and jerk) limits for the pack,
+            its velocity limits replacing the URDF's (`tscli.robots.importer.joint_limits`).
     """
 
     urdf: Path
@@ -83,6 +86,7 @@ class ImportOptions:
     srdf: Path | None = None
     group: str | None = None
     home_state: str | None = None
+    joint_limits: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -213,6 +217,12 @@ def import_robot(options: ImportOptions) -> ImportReport:
                      f"{' or '.join(chain.gripper_tips)}")
     lower, upper, velocity = _limits(model, chain, notes)
     joint_names = tuple(j.name for j in chain.movable)
+    dynamic = None
+    if options.joint_limits is not None:
+        dynamic = read_joint_limits(options.joint_limits, joint_names)
+        if dynamic.velocity is not None:
+            velocity = tuple(v if v is not None else u for v, u in zip(dynamic.velocity, velocity))
+            notes.append(f"velocity limits from {options.joint_limits.name} where it gives them (replacing the URDF's)")
     home, home_label = None, ""
     state = srdf.state(group.name, options.home_state) if srdf is not None and group is not None else None
     if state is not None:
@@ -253,6 +263,9 @@ def import_robot(options: ImportOptions) -> ImportReport:
         allowed_pairs=srdf_pairs.allowed if srdf_pairs is not None else None,
         root_link=root.link, root_to_base_xyz_m=tuple(float(v) for v in root.pose[:3, 3]),
         root_to_base_quat_xyzw=matrix_to_quat(root.pose[:3, :3]), root_note=root_note,
+        acceleration=dynamic.acceleration if dynamic is not None else None,
+        jerk=dynamic.jerk if dynamic is not None else None,
+        limits_source=_clean(dynamic.source) if dynamic is not None else "",
         allowed_source=(f"the SRDF's disable_collisions ({srdf.path.name}) on the pack's links, instead of "
                         f"sampled pairs; a pair of links carrying merged fixed links is allowed when the SRDF "
                         f"disables every pair of their parts" if srdf is not None else ""),
