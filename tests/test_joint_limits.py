@@ -14,7 +14,7 @@ import pytest
 from conftest import run_main
 from test_packs import ALL_FOLDERS
 from tscli.errors import PackError
-from tscli.robots.importer.joint_limits import read_joint_limits
+from tscli.importer.joint_limits import read_joint_limits
 from tscli.robots.pack import PACK_FILE, load_pack
 
 NAMES = ("j1", "j2")

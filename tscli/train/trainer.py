@@ -26,7 +26,7 @@ from tscli.recipe.dump import dump_recipe
 from tscli.recipe.schema import Recipe
 from tscli.robots.registry import discover
 from tscli.train.export import export_policy
-from tscli.train.resume import ResumePoint, remove_partial_writes, resume_point, trim_metrics
+from tscli.train.resume import ResumePoint, last_logged_metrics, remove_partial_writes, resume_point, trim_metrics
 from tscli.train.run_folder import (
     CHECKPOINT_DIR,
     LATEST_CHECKPOINT,
@@ -36,15 +36,17 @@ from tscli.train.run_folder import (
     atomic_torch_save,
     atomic_write_bytes,
     atomic_write_text,
+    check_output_dir,
     new_run_dir,
     provenance,
     write_json,
 )
+from tscli.train.interrupt import interrupt_handled, raise_if_interrupted, sticky_interrupt
 from tscli.train.distributed import leave_process_group, rank_device, rank_seed, ranks_from_env
 from tscli.train.runner import ProgressCallback, TaskspaceRunner, scheduled_learning_rate, set_rng_state
 
-__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "scheduled_learning_rate", "seed_everything",
-           "train_run"]
+__all__ = ["TrainResult", "build_env", "check_device", "check_memory", "check_run_folder_writable",
+           "scheduled_learning_rate", "seed_everything", "train_run"]
 
 
 @dataclass
@@ -134,6 +136,18 @@ def _available_memory() -> int | None:
     return None
 
 
+def check_run_folder_writable(recipe: Recipe, point: ResumePoint | None, source: str = "the recipe") -> None:
+    """Raise a one-line TaskspaceError when the run folder cannot be written: `run.output_dir` for
+    a new run (a file in the way, no write permission), the run folder itself for a resumed one."""
+    from tscli.eval.output import check_writable_folder
+
+    if point is None:
+        check_output_dir(recipe.run.output_dir, source)
+    else:
+        check_writable_folder(point.run_dir, f"--resume {point.run_dir}",
+                              "make it writable, or copy it to a folder you can write in and resume the copy")
+
+
 def read_init_checkpoint(path: Path, source: str) -> dict:
     """The state of the rsl-rl checkpoint `path` that `run.init_checkpoint` names; TaskspaceError
     (one line) when it is missing or is not a checkpoint with an actor and a critic."""
@@ -190,12 +204,22 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         max_iterations: stop after this many iterations of this call (tests; the run stays resumable).
 
     A KeyboardInterrupt during training writes the last iteration boundary as `latest.pt` and ends
-    the run "interrupted"; any other exception marks run.json "failed" and propagates.
+    the run "interrupted"; any other exception marks run.json "failed" and propagates. A SIGINT
+    that other code swallowed (`tscli.train.interrupt`) still stops the run: once the env is built
+    (before the run folder is created: KeyboardInterrupt), after the iteration it landed in
+    ("interrupted"), or after the export (KeyboardInterrupt, run.json still "running":
+    `--resume` finishes it).
 
     Under torchrun (WORLD_SIZE > 1) every rank trains its own envs through rsl-rl's distributed
     PPO and rank 0 alone writes the run folder (`tscli.train.distributed`); a resumed job restores
     rank 0's envs from the checkpoint and starts the other ranks' envs afresh.
     """
+    with sticky_interrupt():
+        return _train_run(recipe, recipe_path, name, resume, on_progress, robot_path, max_iterations)
+
+
+def _train_run(recipe: Recipe, recipe_path: Path | None, name: str | None, resume: Path | ResumePoint | None,
+               on_progress: ProgressCallback | None, robot_path, max_iterations: int | None) -> TrainResult:
     resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
     source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
     check_device(recipe.run.device, source)
@@ -204,14 +228,17 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     else:
         point = resume_point(Path(resume), recipe) if resume is not None else None
     check_memory(recipe, source)
+    ranks = ranks_from_env()
+    if ranks.main:
+        check_run_folder_writable(recipe, point, source)
     init_path = Path(recipe.run.init_checkpoint) if point is None and recipe.run.init_checkpoint else None
     init_state = read_init_checkpoint(init_path, source) if init_path is not None else None
     if recipe.run.torch_threads > 0:
         torch.set_num_threads(recipe.run.torch_threads)
-    ranks = ranks_from_env()
     seed = rank_seed(recipe.run.seed, ranks.rank)
     seed_everything(seed)
     env = build_env(recipe, robot_path, source, seed)
+    raise_if_interrupted()  # a SIGINT swallowed while the env was built (trimesh's imports catch BaseException)
     if not ranks.main:  # a torchrun rank > 0 trains its own envs and writes nothing
         run_dir, info = None, {}
     elif point is not None:
@@ -258,6 +285,8 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         else:
             env.total_steps = int(extra["env"]["total_steps"])  # the same phase as rank 0
         start_iteration = point.iteration
+        if run_dir is not None:  # the final metrics of a run resumed at its last iteration (killed in its export)
+            runner.last_metrics = last_logged_metrics(run_dir / METRICS_FILE, point.iteration)
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
     wall_before = float(info.get("wall_time_s", 0.0))
@@ -266,6 +295,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     try:
         iteration = runner.train(start_iteration, stop_at)
     except KeyboardInterrupt:
+        interrupt_handled()
         interrupted = True
         if run_dir is not None:
             atomic_torch_save(runner.snapshot, run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT)
@@ -288,6 +318,7 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
     if finished:
         runner.alg.eval_mode()
         export_policy(runner, env, run_dir)
+        raise_if_interrupted()  # swallowed during the export: the run is left to `--resume`, as if killed there
     info.update({"status": "finished" if finished else ("interrupted" if interrupted else "paused"),
                  "wall_time_s": wall, "iterations": iteration, "steps": iteration * recipe.steps_per_iteration,
                  "final_metrics": last_metrics})

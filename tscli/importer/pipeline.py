@@ -24,16 +24,16 @@ import numpy as np
 from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES
 from tscli.errors import PackError
 from tscli.kinematics.urdf import UrdfModel, parse_urdf
-from tscli.robots.importer.analysis import AllowedPairs
+from tscli.importer.analysis import AllowedPairs
 from tscli.kinematics.rotations_np import matrix_to_quat
-from tscli.robots.importer.chain import ChainChoice, choose_chain, root_pose
-from tscli.robots.importer.meshes import find_package
-from tscli.robots.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
-from tscli.robots.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
-from tscli.robots.importer.joint_limits import read_joint_limits
-from tscli.robots.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
+from tscli.importer.chain import ChainChoice, choose_chain, root_pose
+from tscli.importer.joint_limits import read_joint_limits
+from tscli.importer.meshes import find_package
+from tscli.importer.pack_urdf import collect_geometry, continuous_limits, mesh_file_names, pack_urdf
+from tscli.importer.simplify import DEFAULT_MAX_FACES, MIN_PART_FACES, simplify_parts
+from tscli.importer.srdf import MappedPairs, Srdf, home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import FclCheck, RobotPack, load_pack
-from tscli.robots.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
+from tscli.importer.pack_builder import PackSpec, commit_folder, measure_pack, staging_folder
 from tscli.robots.registry import discover, user_pack_dir
 
 DEFAULT_VELOCITY = {"revolute": 1.0, "continuous": 1.0, "prismatic": 0.25}
@@ -67,7 +67,7 @@ class ImportOptions:
         group: the SRDF's planning group; None: the only group with a chain.
         home_state: the group state used as home; None: the group's first.
         joint_limits: MoveIt's joint_limits.yaml: acceleration (and jerk) limits for the pack,
-            its velocity limits replacing the URDF's (`tscli.robots.importer.joint_limits`).
+            its velocity limits replacing the URDF's (`tscli.importer.joint_limits`).
     """
 
     urdf: Path
@@ -170,7 +170,9 @@ def _limits(model: UrdfModel, chain: ChainChoice, notes: list[str]):
 def _check_destination(options: ImportOptions, robot_id: str, destination: Path) -> None:
     if destination.exists() and not options.force:
         raise PackError(f"{destination}: already exists; choose another --id or --out, or pass --force")
-    extra = list(options.robot_paths) + ([options.out_dir] if options.out_dir is not None else [])
+    # --out may name a folder still to be created: searched only once it is one
+    out_dir = [options.out_dir] if options.out_dir is not None and Path(options.out_dir).is_dir() else []
+    extra = list(options.robot_paths) + out_dir
     registry = discover(extra)
     existing = registry.packs.get(robot_id)
     if existing is not None and existing.root.resolve() != destination.resolve():
