@@ -263,7 +263,9 @@ def test_policy_controller_reaches_targets_and_reports_its_share(tmp_path, capsy
     assert 0.0 <= policy["policy_share"] <= 1.0
     assert all(s["position_error_m"] <= 0.005 and s["angle_error_deg"] <= 2.0 for s in policy["segments"])
     _, times, targets, q, _ = read_trajectory_csv(tmp_path / "out" / policy["trajectory_csv"])
-    assert len(targets) == policy["steps"] + 1
+    # the CSV holds the retimed trajectory: each segment's rows (no dwells here) after the start
+    assert len(targets) == sum(s["rows"] for s in policy["segments"]) + 1
+    assert times[-1] == pytest.approx(policy["cycle_time_s"], abs=1e-6)
 
 
 def test_an_existing_output_folder_is_kept_without_force(tmp_path, capsys, monkeypatch):

@@ -9,12 +9,11 @@ from rich.table import Table
 
 def fit_table(doc: dict) -> Table:
     """The robot-fit table: robots ranked by targets reached, then cycle time, per controller."""
-    from tscli.simulate.report import ranked_rows
+    from tscli.simulate.report import FIT_HEADER, ranked_rows
 
     table = Table(title=f"robot fit: {doc['cell']['name']}", title_justify="left", box=box.SIMPLE_HEAD,
                   pad_edge=False)
-    for col in ("controller", "robot", "reached", "cycle time", "path", "min clearance", "collisions", "policy share",
-                "wall"):
+    for col in FIT_HEADER:
         table.add_column(col, justify="left" if col in ("controller", "robot") else "right", no_wrap=True)
     for row in ranked_rows(doc):
         table.add_row(*row)

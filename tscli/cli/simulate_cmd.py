@@ -34,6 +34,14 @@ def controller_list(value: str) -> list[str]:
     return names
 
 
+def check_timing(value: str) -> None:
+    from tscli.simulate.setup import SimulationError
+    from tscli.simulate.timing import TIMINGS
+
+    if value not in TIMINGS:
+        raise SimulationError(f"--timing {value}: unknown timing; fix: --timing {' or --timing '.join(TIMINGS)}")
+
+
 def simulate_command(
     cell: Path = typer.Argument(..., metavar="CELL.toml", help="The process file (cell, robots, targets, tool)."),
     robot: Optional[str] = typer.Option(None, "--robot", metavar="ID|all",
@@ -50,6 +58,10 @@ def simulate_command(
     place: Optional[str] = typer.Option(None, "--place", metavar="X0,X1,Y0,Y1",
                                         help="Reachability map for one robot: base positions on a grid in this region."),
     grid: int = typer.Option(9, "--grid", metavar="M", min=2, help="Grid points per side for --place."),
+    timing: str = typer.Option("retimed", "--timing", metavar="retimed|velocity",
+                               help="Cycle time of the path retimed under the joint velocity, acceleration and jerk "
+                                    "limits (retimed), or of each edge at the velocity limits (velocity: no "
+                                    "acceleration, the older figure)."),
     planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per segment (s)."),
     seed: int = seed_option(0, "Seed of the IK restarts and the planner."),
     force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
@@ -67,9 +79,10 @@ def simulate_command(
     from tscli.simulate.setup import SimulationError
 
     address = ray_address(address)
+    check_timing(timing)
     args = dict(cell=cell, robot=robot, controller=controller, run=run, checkpoint=checkpoint, out=out,
-                json_out=json_out, gif=gif, place=place, grid=grid, planner_time=planner_time, seed=seed, force=force,
-                no_report=no_report, robot_path=robot_path, workers=workers, address=address)
+                json_out=json_out, gif=gif, place=place, grid=grid, timing=timing, planner_time=planner_time, seed=seed,
+                force=force, no_report=no_report, robot_path=robot_path, workers=workers, address=address)
     if workers == 1 and not address:
         _simulate(**args)
         return
@@ -82,8 +95,8 @@ def simulate_command(
         _simulate(**args)
 
 
-def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, place, grid, planner_time, seed, force,
-              no_report, robot_path, workers, address) -> None:
+def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, place, grid, timing, planner_time, seed,
+              force, no_report, robot_path, workers, address) -> None:
     import torch
 
     from tscli.cli.eval_cmd import describe_choice
@@ -119,7 +132,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     if place is not None:
         from tscli.cli.simulate_place import place_command_part
         place_command_part(console, process, chosen, packs, recipe, choice.policy, controllers, place, grid, seed,
-                           out, force, json_out, planner_cfg, gif, not no_report)
+                           out, force, json_out, planner_cfg, gif, not no_report, timing)
         return
     setups = build_setups(process, packs, chosen, recipe.env)
     check_starts(process, setups, chosen)
@@ -132,7 +145,8 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
             progress.update(task, advance=1, description=f"{robot_id} / {name} done")
 
         if workers == 1 and not address:
-            result = simulate(process, setups, controllers, choice.policy, recipe, planner_cfg, seed, on_progress)
+            result = simulate(process, setups, controllers, choice.policy, recipe, planner_cfg, seed, on_progress,
+                              timing=timing)
         else:
             from tscli.cluster import worker_robot_paths
             from tscli.simulate.sharded import simulate_on_ray
@@ -140,7 +154,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
             where = f"the Ray cluster at {address}" if address else f"a local Ray instance, {workers} workers"
             console.print(f"on {escape(where)}", highlight=False)
             result = simulate_on_ray(process, setups, chosen, controllers, choice.policy, recipe, planner_cfg, seed,
-                                     workers, address, worker_robot_paths(robot_path or ()), on_progress)
+                                     workers, address, worker_robot_paths(robot_path or ()), on_progress, timing)
     report = None
     if not no_report:
         from tscli.simulate.report import write_report

@@ -12,7 +12,7 @@ PLACE_BEST = 3
 
 
 def place_command_part(console, process, chosen, packs, recipe, policy, controllers, place, grid, seed, out, force,
-                       json_out, planner_cfg, gif=False, report=True) -> None:
+                       json_out, planner_cfg, gif=False, report=True, timing="retimed") -> None:
     from tscli.simulate.outputs import write_json, write_outputs
     from tscli.simulate.place import heat_map, parse_region, reachability
     from tscli.simulate.runner import simulate
@@ -33,7 +33,7 @@ def place_command_part(console, process, chosen, packs, recipe, policy, controll
     with Progress(console=console, transient=True) as progress:
         task = progress.add_task("controllers on the best placements", total=len(setups) * len(controllers))
         result = simulate(process, setups, controllers, policy, recipe, planner_cfg, seed,
-                          lambda rid, name: progress.update(task, advance=1), labels=labels)
+                          lambda rid, name: progress.update(task, advance=1), labels=labels, timing=timing)
     ranked = sorted(result.document()["robots"].items(),
                     key=lambda kv: (-max(c["targets_reached"] for c in kv[1]["controllers"].values()),
                                     min(c["cycle_time_s"] for c in kv[1]["controllers"].values())))

@@ -82,11 +82,11 @@ class Moment:
 
 def segment_end_rows(setup: RobotSetup, c: ControllerResult) -> list[int]:
     """(T,) index of each segment's last row in `c.rows` (its dwell row included); a segment
-    with no steps ends on the previous segment's row. The layout is `evaluate_runs`': the start
-    row, then per segment its steps and, when reached with a dwell, one dwell row."""
+    with no rows ends on the previous segment's row. The layout is `evaluate_runs`': the start
+    row, then per segment its rows and, when reached with a dwell, one dwell row."""
     ends, row = [], 0
     for target, seg in zip(setup.targets, c.summary["segments"]):
-        row += int(seg["steps"]) + (1 if seg["reached"] and target.dwell_s > 0 else 0)
+        row += int(seg.get("rows", seg["steps"])) + (1 if seg["reached"] and target.dwell_s > 0 else 0)
         ends.append(min(row, len(c.rows) - 1))
     return ends
 

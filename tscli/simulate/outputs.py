@@ -1,4 +1,5 @@
-"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv, OUT/results.json, OUT/report.md.
+"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv and .json (a JointTrajectory),
+OUT/results.json, OUT/report.md.
 
 Everything is written into a temporary folder next to OUT and moved into place at the end, so a
 failure leaves no half-written OUT, and an existing OUT is replaced only with `force`.
@@ -15,12 +16,17 @@ from pathlib import Path
 from tscli.eval.output import check_writable_folder
 from tscli.simulate.runner import SimulationResult, trajectory_text
 from tscli.simulate.setup import SimulationError
+from tscli.simulate.trajectory import joint_trajectory
 
 RESULTS_FILE = "results.json"
 
 
 def csv_name(robot_id: str, controller: str) -> str:
     return f"{robot_id}-{controller}.csv"
+
+
+def trajectory_json_name(robot_id: str, controller: str) -> str:
+    return f"{robot_id}-{controller}.json"
 
 
 def check_output_folder(out: Path, force: bool) -> None:
@@ -38,19 +44,23 @@ def check_output_folder(out: Path, force: bool) -> None:
 
 def write_outputs(result: SimulationResult, out: Path, force: bool = False, report=None,
                   extra: dict | None = None) -> dict:
-    """Write the CSVs, results.json and (with `report`, a callable (result, folder, document)) the
-    report into OUT; the JSON document (CSV paths relative to OUT, `extra` keys added)."""
+    """Write the CSVs, the JointTrajectory JSONs, results.json and (with `report`, a callable
+    (result, folder, document)) the report into OUT; the JSON document (CSV and JSON paths
+    relative to OUT, `extra` keys added)."""
     out = Path(out)
     check_output_folder(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
-        names = {}
+        names, json_names = {}, {}
         for rid, robot in result.robots.items():
             for name, c in robot.controllers.items():
                 names[(rid, name)] = csv_name(rid, name)
                 (tmp / names[(rid, name)]).write_text(trajectory_text(robot.setup, c))
-        doc = {**result.document(names), **(extra or {})}
+                json_names[(rid, name)] = trajectory_json_name(rid, name)
+                msg = joint_trajectory(robot.setup.pack.joint_names, c.times, c.rows, c.velocities, c.accelerations)
+                (tmp / json_names[(rid, name)]).write_text(json.dumps(msg) + "\n")
+        doc = {**result.document(names, json_names), **(extra or {})}
         (tmp / RESULTS_FILE).write_text(json.dumps(doc, indent=1) + "\n")
         if report is not None:
             report(result, tmp, doc)

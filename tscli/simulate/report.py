@@ -50,20 +50,23 @@ def ranked(doc: dict) -> list[tuple[str, str, dict]]:
 
 
 def ranked_rows(doc: dict) -> list[list[str]]:
-    """The robot-fit table as text cells: controller, robot, reached, cycle time, path length,
-    min clearance, collisions, policy share, wall time."""
+    """The robot-fit table as text cells: controller, robot, reached, cycle time, the velocity-only
+    cycle time beside a retimed one ("–" under `--timing velocity`), path length, min clearance,
+    collisions, policy share, wall time."""
     out = []
     for name, rid, e in ranked(doc):
         share = e.get("policy_share")
+        velocity_only = e.get("cycle_time_velocity_s") if e.get("timing", "velocity") != "velocity" else None
         out.append([name, rid, f"{e['targets_reached']}/{e['targets']}" + (" ✓" if e["completed"] else ""),
-                    _num(e["cycle_time_s"], ".2f", " s"), _num(e["path_length_m"], ".2f", " m"),
+                    _num(e["cycle_time_s"], ".2f", " s"), _num(velocity_only, ".2f", " s"),
+                    _num(e["path_length_m"], ".2f", " m"),
                     _num(e["min_clearance_m"], ".3f", " m"), str(e["collisions"]),
                     _num(share, ".2f") if name == "policy" else "–", _num(e["wall_time_s"], ".2f", " s")])
     return out
 
 
-FIT_HEADER = ["controller", "robot", "reached", "cycle time", "path", "min clearance", "collisions", "policy share",
-              "wall"]
+FIT_HEADER = ["controller", "robot", "reached", "cycle time", "velocity-only", "path", "min clearance", "collisions",
+              "policy share", "wall"]
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
@@ -75,12 +78,13 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 def segment_rows(entry: dict) -> list[list[str]]:
     return [[s["target"], "yes" if s["reached"] else "no", s["reason"] or "", _num(s["position_error_m"] * 1000, ".2f"),
              _num(s["angle_error_deg"], ".2f"), str(s["steps"]), _num(s["time_s"], ".2f"),
+             _num(s.get("time_velocity_s"), ".2f"),
              _num(s["path_length_m"], ".3f"), _num(s["min_clearance_m"], ".3f"), _num(s["fraction"], ".2f")]
             for s in entry["segments"]]
 
 
-SEGMENT_HEADER = ["target", "reached", "reason", "pos. error (mm)", "angle error (°)", "steps", "time (s)", "path (m)",
-                  "min clearance (m)", "fraction"]
+SEGMENT_HEADER = ["target", "reached", "reason", "pos. error (mm)", "angle error (°)", "steps", "time (s)",
+                  "velocity-only (s)", "path (m)", "min clearance (m)", "fraction"]
 
 
 def cycle_time_chart(doc: dict, path: Path) -> None:
@@ -142,8 +146,10 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
     cell = doc["cell"]
     lines = [f"# Process simulation: {cell['name']}", "",
              f"Process file: `{cell['source']}`; {len(cell['targets'])} targets, {len(cell['obstacles'])} obstacles. "
-             "Robots ranked per controller by targets reached, then cycle time (from the joint trajectory, "
-             "the joint velocity limits and the dwells). A target counts as reached only with zero colliding steps.",
+             "Robots ranked per controller by targets reached, then cycle time: the path retimed under the joint "
+             "velocity and acceleration limits, every target an exact stop, plus the dwells (`velocity-only`: each "
+             "edge at the joint velocity limits, no acceleration, the older figure; with `--timing velocity` the cycle "
+             "time is that one). A target counts as reached only with zero colliding steps.",
              "", "## Robot fit", "", markdown_table(FIT_HEADER, ranked_rows(doc)), ""]
     cycle_time_chart(doc, figures / "cycle_time.png")
     lines += [f"![cycle time]({FIGURES}/cycle_time.png)", ""]
@@ -160,7 +166,8 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
         lines += [f"![clearance]({FIGURES}/{rid}-clearance.png)", ""]
         for name, entry in robot["controllers"].items():
             lines += [f"### {rid} / {name}", "", markdown_table(SEGMENT_HEADER, segment_rows(entry)), "",
-                      f"Trajectory: `{entry['trajectory_csv']}`", ""]
+                      f"Trajectory: `{entry['trajectory_csv']}`"
+                      + (f", `{entry['trajectory_json']}`" if entry.get("trajectory_json") else ""), ""]
     path = folder / "report.md"
     path.write_text("\n".join(lines))
     return path

@@ -33,15 +33,16 @@ from tscli.simulate.setup import RobotSetup, build_setups
 
 
 def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
-             name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...]) -> dict:
+             name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...],
+             timing: str = "retimed") -> dict:
     """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
-    `labels`), from their target solutions; {label: ControllerResult}."""
+    `labels`), from their target solutions, timed by `timing`; {label: ControllerResult}."""
     torch.set_num_threads(1)
     registry = worker_registry(tuple(robot_paths))
     setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
     robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
     policy = policy_from_payload(payload) if payload is not None else None
-    run_controller(name, robots, policy, recipe, planner_cfg, seed)
+    run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing)
     return {label: r.controllers[name] for label, r in robots.items()}
 
 
@@ -50,13 +51,14 @@ def owned(result: ControllerResult) -> ControllerResult:
     numpy arrays back as read-only views of the object store, and torch warns on (and may not
     write) a tensor made from one, as the CSV writer does with `tcp_world`."""
     return dataclasses.replace(result, rows=np.array(result.rows), times=np.array(result.times),
-                               tcp_world=np.array(result.tcp_world), clearance=np.array(result.clearance))
+                               tcp_world=np.array(result.tcp_world), clearance=np.array(result.clearance),
+                               velocities=np.array(result.velocities), accelerations=np.array(result.accelerations))
 
 
 def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy,
                     recipe, planner_cfg=None, seed: int = 0, workers: int | None = None,
                     address: str | None = None, robot_paths: Iterable[str] = (),
-                    on_progress: ProgressCallback | None = None) -> SimulationResult:
+                    on_progress: ProgressCallback | None = None, timing: str = "retimed") -> SimulationResult:
     """`tscli.simulate.runner.simulate` with the controller runs as Ray tasks (the module
     docstring): a local instance with `workers` CPUs, or the cluster at `address`.
 
@@ -78,7 +80,7 @@ def simulate_on_ray(process, setups: list[RobotSetup], placements: list, control
             return task.remote(process_ref, [placements[i] for i in indices], [labels[i] for i in indices],
                                [robots[labels[i]].solutions for i in indices],
                                [robots[labels[i]].ik_time_s for i in indices], name,
-                               payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths)
+                               payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths, timing)
 
         pending = {}
         # the longest first: the policy's one batch, then the planners, then the joint lines

@@ -5,7 +5,8 @@ edge between consecutive rows is checked at states no further apart than `resolu
 joint (one batched feasibility call for the whole path), so a motion that sweeps through an
 obstacle between two control steps is found. Cycle time is the same formula for every
 controller: each edge at the speed where its slowest joint runs at its velocity limit
-(synchronous joint motion), plus the dwells.
+(synchronous joint motion), plus the dwells — the `--timing velocity` figure; the default
+retimes the path first (`tscli.simulate.timing`) and checks the retimed rows here.
 """
 
 from __future__ import annotations
@@ -96,33 +97,82 @@ def sample_waypoints(waypoints: torch.Tensor, velocity: torch.Tensor, period_s: 
 
 
 CSV_POSE_COLUMNS = ("x", "y", "z", "qx", "qy", "qz", "qw")
+VELOCITY_SUFFIX = "_velocity_rad_s"
+ACCELERATION_SUFFIX = "_acceleration_rad_s2"
 
 
 def trajectory_csv(joint_names: tuple[str, ...], times: np.ndarray, targets: list[str], rows: np.ndarray,
-                   tcp_world: np.ndarray) -> str:
-    """The CSV text: one line per control step: time_s, target, each joint (rad, the pack's joint
-    names as headers), the TCP x y z qx qy qz qw in the cell frame.
+                   tcp_world: np.ndarray, velocities: np.ndarray | None = None,
+                   accelerations: np.ndarray | None = None) -> str:
+    """The CSV text: one line per row: time_s, target, each joint (rad, the pack's joint names as
+    headers), the TCP x y z qx qy qz qw in the cell frame, then (when given) each joint's velocity
+    (`NAME_velocity_rad_s`) and acceleration (`NAME_acceleration_rad_s2`).
 
     Args:
         times: (R,) seconds. targets: (R,) the target each row moves to. rows: (R, n) joints.
-        tcp_world: (R, 4, 4) TCP poses in the cell frame.
+        tcp_world: (R, 4, 4) TCP poses in the cell frame. velocities, accelerations: (R, n).
     """
     quat = matrix_to_quat(torch.as_tensor(tcp_world[:, :3, :3], dtype=torch.float64)).numpy()
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(["time_s", "target", *joint_names, *CSV_POSE_COLUMNS])
+    extra = []
+    if velocities is not None:
+        extra += [f"{name}{VELOCITY_SUFFIX}" for name in joint_names]
+    if accelerations is not None:
+        extra += [f"{name}{ACCELERATION_SUFFIX}" for name in joint_names]
+    writer.writerow(["time_s", "target", *joint_names, *CSV_POSE_COLUMNS, *extra])
     for i in range(rows.shape[0]):
-        writer.writerow([f"{times[i]:.6f}", targets[i], *(f"{v:.9f}" for v in rows[i]),
-                         *(f"{v:.9f}" for v in tcp_world[i, :3, 3]), *(f"{v:.9f}" for v in quat[i])])
+        line = [f"{times[i]:.6f}", targets[i], *(f"{v:.9f}" for v in rows[i]),
+                *(f"{v:.9f}" for v in tcp_world[i, :3, 3]), *(f"{v:.9f}" for v in quat[i])]
+        if velocities is not None:
+            line += [f"{v:.9f}" for v in velocities[i]]
+        if accelerations is not None:
+            line += [f"{v:.9f}" for v in accelerations[i]]
+        writer.writerow(line)
     return out.getvalue()
 
 
 def read_trajectory_csv(path: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray, np.ndarray]:
     """(joint names, times (R,), targets (R,), joints (R, n), TCP x y z qx qy qz qw (R, 7)) of a CSV."""
+    names, times, targets, q, tcp, _, _ = read_trajectory_kinematics(path)
+    return names, times, targets, q, tcp
+
+
+def read_trajectory_kinematics(path: Path) -> tuple[list[str], np.ndarray, list[str], np.ndarray, np.ndarray,
+                                                   np.ndarray | None, np.ndarray | None]:
+    """`read_trajectory_csv` plus the joint velocities and accelerations (R, n) (None where the
+    CSV has no such columns)."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader)
         lines = list(reader)
-    n = len(header) - 2 - len(CSV_POSE_COLUMNS)
+    n = header.index(CSV_POSE_COLUMNS[0]) - 2
     data = np.array([[float(v) for i, v in enumerate(line) if i != 1] for line in lines]).reshape(len(lines), -1)
-    return header[2:2 + n], data[:, 0], [line[1] for line in lines], data[:, 1:1 + n], data[:, 1 + n:]
+    names = header[2:2 + n]
+    rest = data[:, 1 + n + len(CSV_POSE_COLUMNS):]
+    has_v = f"{names[0]}{VELOCITY_SUFFIX}" in header
+    has_a = f"{names[0]}{ACCELERATION_SUFFIX}" in header
+    velocities = rest[:, :n] if has_v else None
+    accelerations = rest[:, n * has_v:n * has_v + n] if has_a else None
+    return names, data[:, 0], [line[1] for line in lines], data[:, 1:1 + n], data[:, 1 + n:1 + n + 7], \
+        velocities, accelerations
+
+
+def joint_trajectory(joint_names: tuple[str, ...], times: np.ndarray, rows: np.ndarray, velocities: np.ndarray,
+                     accelerations: np.ndarray) -> dict:
+    """The rows as a ROS `trajectory_msgs/JointTrajectory` (JSON-ready): `joint_names` and
+    `points[{positions, velocities, accelerations, time_from_start: {sec, nanosec}}]`; a row whose
+    time is not after the previous point's (a zero-length edge) is left out, as the message needs
+    strictly increasing times."""
+    points, last = [], -math.inf
+    for i in range(rows.shape[0]):
+        t = float(times[i])
+        if t <= last:
+            continue
+        last = t
+        ns = round(t * 1e9)
+        points.append({"positions": [float(v) for v in rows[i]], "velocities": [float(v) for v in velocities[i]],
+                       "accelerations": [float(v) for v in accelerations[i]], "effort": [],
+                       "time_from_start": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}})
+    return {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": list(joint_names),
+            "points": points}
