@@ -199,3 +199,16 @@ def test_unknown_timing_is_one_line(tmp_path, capsys, monkeypatch):
     code, out, err = run_main(capsys, monkeypatch, "simulate", cell, "-o", tmp_path / "o", "--timing", "fast")
     assert code == 2 and "--timing fast" in err and "\n" not in err.strip(), err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_fit_table_shows_the_velocity_only_figure_beside_a_retimed_cycle_time(runs):
+    from tscli.simulate.report import fit_header, ranked_rows
+
+    (_, retimed), (_, velocity) = runs
+    header = fit_header(retimed)
+    assert header[3:5] == ["cycle time", "velocity-only"] and "velocity-only" not in fit_header(velocity)
+    for doc in (retimed, velocity):
+        assert all(len(row) == len(fit_header(doc)) for row in ranked_rows(doc))
+    row = next(r for r in ranked_rows(retimed) if r[0] == "joint_path")
+    entry = retimed["robots"]["gofa5"]["controllers"]["joint_path"]
+    assert row[3] == f"{entry['cycle_time_s']:.2f} s" and row[4] == f"{entry['cycle_time_velocity_s']:.2f} s"

@@ -100,12 +100,12 @@ def summary() -> str:
 
 
 def table(cell: str) -> str:
-    from tscli.simulate.report import FIT_HEADER, markdown_table, ranked_rows
+    from tscli.simulate.report import fit_header, markdown_table, ranked_rows
 
     doc = json.loads((HERE / cell / "results.json").read_text())
     rows = ranked_rows(doc)
     lines = [f"### {cell}", "", f"`taskspace simulate cells/{cell}.toml --robot all` "
-             f"([report]({'process-simulation'}/{cell}/report.md))", "", markdown_table(FIT_HEADER, rows), ""]
+             f"([report]({'process-simulation'}/{cell}/report.md))", "", markdown_table(fit_header(doc), rows), ""]
     return "\n".join(lines)
 
 

@@ -49,17 +49,28 @@ def ranked(doc: dict) -> list[tuple[str, str, dict]]:
     return rows
 
 
+def retimed(doc: dict) -> bool:
+    """Whether any controller entry of the document was retimed (it then has a velocity-only figure)."""
+    return any(e.get("timing", "velocity") != "velocity" for r in doc["robots"].values()
+               for e in r["controllers"].values())
+
+
+def fit_header(doc: dict) -> list[str]:
+    """The robot-fit table's columns (`velocity-only` only for a retimed document)."""
+    return [c for c in FIT_HEADER if c != "velocity-only" or retimed(doc)]
+
+
 def ranked_rows(doc: dict) -> list[list[str]]:
-    """The robot-fit table as text cells: controller, robot, reached, cycle time, the velocity-only
-    cycle time beside a retimed one ("–" under `--timing velocity`), path length, min clearance,
-    collisions, policy share, wall time."""
+    """The robot-fit table as text cells (`fit_header`): controller, robot, reached, cycle time,
+    the velocity-only cycle time beside a retimed one, path length, min clearance, collisions,
+    policy share, wall time."""
     out = []
+    beside = retimed(doc)
     for name, rid, e in ranked(doc):
         share = e.get("policy_share")
-        velocity_only = e.get("cycle_time_velocity_s") if e.get("timing", "velocity") != "velocity" else None
+        velocity_only = [_num(e.get("cycle_time_velocity_s"), ".2f", " s")] if beside else []
         out.append([name, rid, f"{e['targets_reached']}/{e['targets']}" + (" ✓" if e["completed"] else ""),
-                    _num(e["cycle_time_s"], ".2f", " s"), _num(velocity_only, ".2f", " s"),
-                    _num(e["path_length_m"], ".2f", " m"),
+                    _num(e["cycle_time_s"], ".2f", " s"), *velocity_only, _num(e["path_length_m"], ".2f", " m"),
                     _num(e["min_clearance_m"], ".3f", " m"), str(e["collisions"]),
                     _num(share, ".2f") if name == "policy" else "–", _num(e["wall_time_s"], ".2f", " s")])
     return out
@@ -150,7 +161,7 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
              "velocity and acceleration limits, every target an exact stop, plus the dwells (`velocity-only`: each "
              "edge at the joint velocity limits, no acceleration, the older figure; with `--timing velocity` the cycle "
              "time is that one). A target counts as reached only with zero colliding steps.",
-             "", "## Robot fit", "", markdown_table(FIT_HEADER, ranked_rows(doc)), ""]
+             "", "## Robot fit", "", markdown_table(fit_header(doc), ranked_rows(doc)), ""]
     cycle_time_chart(doc, figures / "cycle_time.png")
     lines += [f"![cycle time]({FIGURES}/cycle_time.png)", ""]
     try:
