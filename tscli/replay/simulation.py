@@ -201,3 +201,11 @@ def simulation_replay(result, clearance_m: float = CLEARANCE_FLAG_M, max_frames:
                 node.tint(flag_rgb(int(flags[i])))
             rec.sleep(ts[f + 1] - ts[f] if f + 1 < len(ts) else HOLD_S)
         return rec.html()
+
+
+def replay_writer(clearance_m: float | None, heat=None):
+    """The `write_outputs` replay callable (None without a replay): `simulation_replay` flagging
+    clearances below `clearance_m`, with the `--place` heat map `heat`."""
+    if clearance_m is None:
+        return None
+    return lambda result: simulation_replay(result, clearance_m, heat=heat)
