@@ -131,14 +131,14 @@ def test_gif_frames_are_the_runs_rows_at_real_time(result, written):
     names, folder = written
     c = result.robots[RID].controllers["joint_path"]
     rows = snap.gif_rows(len(c.rows))
-    assert rows == list(range(len(c.rows)))  # a short run: every row is a frame
+    assert len(rows) <= snap.GIF_MAX_FRAMES and rows[0] == 0 and rows[-1] == len(c.rows) - 1
     gif = Image.open(folder / names[1])
     assert gif.n_frames == len(rows) and gif.size == (snap.TILE_WIDTH, snap.TILE_HEIGHT)
     durations = []
     for k in range(gif.n_frames):
         gif.seek(k)
         durations.append(gif.info["duration"])
-    gaps = np.maximum(np.diff(c.times) * 1000, snap.GIF_MIN_FRAME_MS)
+    gaps = np.maximum(np.diff(c.times[rows]) * 1000, snap.GIF_MIN_FRAME_MS)  # each frame shown until the next row's time
     assert np.allclose(durations[:-1], gaps, atol=10) and durations[-1] == snap.GIF_HOLD_MS
     frames = snap.gif_rows(1000)
     assert len(frames) <= snap.GIF_MAX_FRAMES and frames[0] == 0 and frames[-1] == 999
