@@ -25,7 +25,7 @@ POST = ((0.6, 0.0, 0.4), (0.05, 0.05, 0.25))
 
 def target(name, position, motion="free", dwell=0.0):
     return NS(name=name, position_m=position, quat_xyzw=(0, 1, 0, 0), tolerance_m=0.005, tolerance_deg=2.0,
-              dwell_s=dwell, motion=motion)
+              dwell_s=dwell, motion=motion, joints_deg=None)
 
 
 TARGETS = [target("a", (0.6, 0.3, 0.4), dwell=0.5), target("b", (0.6, -0.3, 0.4)),

@@ -11,10 +11,11 @@ IK solution is skipped (no motion).
 
 - The joint goal of a free segment (`tscli.simulate.targets.goal_joints`): of the target's
   collision-free IK solutions and the one an LM iteration from the current joints reaches (the
-  current configuration branch), the quickest to reach by synchronous joint motion.
+  current configuration branch), the quickest to reach by synchronous joint motion; for a
+  target given by joints, joint_path and planner take those joints (`segment_goal`).
 - joint_path (no learning): the joint line to the joint goal, at the joint velocity limits.
-- planner: OMPL RRT-Connect in joint space to the joint goal, else to any collision-free IK
-  solution, the cell's feasibility check as validity checker, shortcut-simplified
+- planner: OMPL RRT-Connect in joint space to the joint goal, else (a target by pose) to any
+  collision-free IK solution, the cell's feasibility check as validity checker, shortcut-simplified
   (`tscli.simulate.planner`); each try has the configured time budget.
 - policy: the trained policy on `CellEnv` through its runtime layers (`tscli.runtime`):
   `tscli.simulate.cell_env.run_policy`, which uses the segment helpers here.
@@ -148,10 +149,17 @@ def run_segments(setup: RobotSetup, solutions: list[TargetIK], free_segment) -> 
     return runs
 
 
+def segment_goal(setup: RobotSetup, solutions: list[TargetIK], index: int, q: torch.Tensor) -> torch.Tensor:
+    """(n,) the joint goal of joint_path and the planner for free segment `index` from q (n,): the
+    target's own joints where it is given by joints, else `goal_joints`."""
+    given = setup.targets[index].joint_goal
+    return given.to(q.dtype) if given is not None else goal_joints(setup, solutions[index], index, q)
+
+
 def run_joint_path(setup: RobotSetup, solutions: list[TargetIK]) -> list[SegmentRun]:
     """The joint_path controller (see the module docstring)."""
     def free_segment(i: int, q: torch.Tensor) -> SegmentRun:
-        goal = goal_joints(setup, solutions[i], i, q)
+        goal = segment_goal(setup, solutions, i, q)
         return SegmentRun(i, sample_line(q, goal, setup.velocity, setup.control_period_s))
 
     return run_segments(setup, solutions, free_segment)
@@ -174,9 +182,9 @@ def run_planner(setup: RobotSetup, solutions: list[TargetIK], cfg) -> list[Segme
     def free_segment(i: int, q: torch.Tensor) -> SegmentRun:
         started = time.perf_counter()
         goals = solutions[i].joints
-        first = goal_joints(setup, solutions[i], i, q)
+        first = segment_goal(setup, solutions, i, q)
         plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), first[None].double().numpy(), cfg)
-        if plan.waypoints is None and goals.shape[0] > 1:
+        if plan.waypoints is None and goals.shape[0] > 1 and setup.targets[i].joint_goal is None:
             plan = plan_joint_path(is_valid, lower, upper, q.double().numpy(), goals.double().numpy(), cfg)
         spent = time.perf_counter() - started
         if plan.waypoints is None:  # the start in collision counts as one (the checker finds it)

@@ -61,15 +61,21 @@ class RobotPlacement:
 
 @dataclass(frozen=True)
 class Target:
-    """One TCP pose to reach (cell frame), how exactly, how long to stay, and how to get there."""
+    """One TCP pose to reach (cell frame), how exactly, how long to stay, and how to get there.
+
+    The pose is given either as `position_m` + `quat_xyzw`, or as joints (`joints_deg`, one
+    per joint of the robot; `position_m` and `quat_xyzw` None): the TCP pose there by each
+    robot's FK, and those joints the joint goal of joint_path and the planner.
+    """
 
     name: str
-    position_m: Vec3
-    quat_xyzw: Quat
+    position_m: Vec3 | None
+    quat_xyzw: Quat | None
     tolerance_m: float = DEFAULT_TOLERANCE_M
     tolerance_deg: float = DEFAULT_TOLERANCE_DEG
     dwell_s: float = 0.0
     motion: str = "free"
+    joints_deg: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)

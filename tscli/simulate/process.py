@@ -25,8 +25,10 @@ normalised on reading). Layout (every key but those marked required is optional)
     start_joints_deg = []                # default (and []): the pack's home
     [[targets]]                          # at least one
     name = "pick"                        # required, unique
-    position_m = [0.8, 0.0, 0.5]         # required: the TCP position
-    quat_xyzw = [0.0, 1.0, 0.0, 0.0]     # required: the TCP orientation
+    position_m = [0.8, 0.0, 0.5]         # required (or joints_deg): the TCP position
+    quat_xyzw = [0.0, 1.0, 0.0, 0.0]     # required (or joints_deg): the TCP orientation
+    joints_deg = [0, -30, 60, 0, 60, 0]  # instead of position_m + quat_xyzw: the joints (deg, one per
+                                         # joint of the robot); the TCP pose there by FK
     tolerance_m = 0.005
     tolerance_deg = 2.0
     dwell_s = 0.0
@@ -76,7 +78,7 @@ SHAPE_KEYS = {"box": ("size_m",), "sphere": ("radius_m",), "cylinder": ("radius_
               "mesh": ("file", "scale")}
 """Keys that belong to one shape (required ones: all but `scale`)."""
 ROBOT_KEYS = ("id", "base_position_m", "base_quat_xyzw", "start_joints_deg")
-TARGET_KEYS = ("name", "position_m", "quat_xyzw", "tolerance_m", "tolerance_deg", "dwell_s", "motion")
+TARGET_KEYS = ("name", "position_m", "quat_xyzw", "joints_deg", "tolerance_m", "tolerance_deg", "dwell_s", "motion")
 TOOL_KEYS = ("tcp_position_m", "tcp_quat_xyzw", "capsules", "mesh", "mesh_scale")
 CAPSULE_KEYS = ("p0_m", "p1_m", "radius_m")
 _TABLES = {"": TOP_KEYS, "cell": CELL_KEYS, "cell.obstacles[]": OBSTACLE_KEYS, "robots[]": ROBOT_KEYS,
@@ -89,6 +91,7 @@ _EXAMPLES = {
     "tolerance_deg": "2.0", "dwell_s": "0.0", "floor_z_m": "0.0", "scale": "0.001", "mesh_scale": "0.001",
     "name": '"pick"', "id": '"crx10ia"', "shape": '"box"', "file": '"part.stl"', "mesh": '"gripper.stl"',
     "scene": '"guard.scene"', "motion": '"free"', "start_joints_deg": "[0, 0, 0, 0, -90, 0]",
+    "joints_deg": "[0, -30, 60, 0, 60, 0]",
 }
 
 
@@ -400,8 +403,22 @@ def _robot(r: _Reader, table: dict[str, Any], path: str) -> RobotPlacement | Non
 def _target(r: _Reader, table: dict[str, Any], path: str, first: bool) -> Target | None:
     r.keys(table, path, "targets[]")
     name = r.string(table, "name", f"{path}.name")
-    position = r.vector(table, "position_m", f"{path}.position_m", 3)
-    quat = r.quaternion(table, "quat_xyzw", f"{path}.quat_xyzw")
+    joints: tuple[float, ...] | None = None
+    if "joints_deg" in table:
+        position = quat = None
+        for key in ("position_m", "quat_xyzw"):
+            if key in table:
+                r.problem(f"{path}.{key}", "a target has joints_deg and a pose",
+                          f"give either joints_deg or position_m + quat_xyzw: remove {key} or joints_deg")
+        value = table["joints_deg"]
+        if not (isinstance(value, list) and value and all(_is_number(v) and math.isfinite(v) for v in value)):
+            r.problem(f"{path}.joints_deg", f"must be a non-empty list of finite numbers (degrees), got "
+                      f"{toml_value(value)}", f"write {_example('joints_deg')} (one per joint of the robot)")
+        else:
+            joints = tuple(float(v) for v in value)
+    else:
+        position = r.vector(table, "position_m", f"{path}.position_m", 3)
+        quat = r.quaternion(table, "quat_xyzw", f"{path}.quat_xyzw")
     tol_m = r.number(table, "tolerance_m", f"{path}.tolerance_m", DEFAULT_TOLERANCE_M, ">0")
     tol_deg = r.number(table, "tolerance_deg", f"{path}.tolerance_deg", DEFAULT_TOLERANCE_DEG, ">0")
     dwell = r.number(table, "dwell_s", f"{path}.dwell_s", 0.0, ">=0")
@@ -415,9 +432,9 @@ def _target(r: _Reader, table: dict[str, Any], path: str, first: bool) -> Target
         r.problem(f"{path}.motion", "the first target cannot be linear (a linear move follows the line from the "
                   "previous target)", 'write motion = "free" for the first target')
         motion = None
-    if None in (name, position, quat, tol_m, tol_deg, dwell, motion):
+    if None in (name, tol_m, tol_deg, dwell, motion) or (joints is None and None in (position, quat)):
         return None
-    return Target(name, position, quat, tol_m, tol_deg, dwell, motion)  # type: ignore[arg-type]
+    return Target(name, position, quat, tol_m, tol_deg, dwell, motion, joints)  # type: ignore[arg-type]
 
 
 def _tool(r: _Reader, table: dict[str, Any]) -> ToolSpec | None:
@@ -574,7 +591,7 @@ def load_process(path: str | Path) -> Process:
     items = r.tables(doc["targets"], "targets") if "targets" in doc else []
     if "targets" not in doc or (isinstance(doc["targets"], list) and not doc["targets"]):
         r.problem("targets", "the process has no targets",
-                  'add at least one [[targets]] with name, position_m and quat_xyzw')
+                  'add at least one [[targets]] with name, position_m and quat_xyzw (or joints_deg)')
     for i, item in enumerate(items):
         target = _target(r, item, f"targets[{i}]", first=i == 0)
         if target is not None:

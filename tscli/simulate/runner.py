@@ -8,7 +8,7 @@ Per robot, the targets' IK solutions are solved once (`tscli.simulate.targets`);
 controller then runs the whole process (`tscli.simulate.controllers`) and its rows are checked
 by one checker (`tscli.simulate.trajectory`). A segment is reached when the TCP ends within the
 target's tolerances with no colliding step; its reason otherwise, first that applies:
-`unreachable`, `no_collision_free_ik` (from the IK), `collision`, the controller's own
+`unreachable`, `no_collision_free_ik`, `joint_goal_blocked` (from the IK), `collision`, the controller's own
 (`timeout`, `linear_path_blocked`), `linear_path_blocked` (a linear segment's TCP strayed from
 the straight line by more than the target's `tolerance_m`; `fraction` is then cut where it
 first did), `timeout` (it ended outside the tolerances).
@@ -30,7 +30,8 @@ from tscli.kinematics.rotations_np import matrix_to_quat
 from tscli.simulate.cell_env import run_policy
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner
 from tscli.simulate.setup import RobotSetup
-from tscli.simulate.targets import TargetIK, target_solutions
+from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UNREACHABLE, TargetIK,
+                                    target_solutions)
 from tscli.simulate.trajectory import check_path, trajectory_csv
 
 CONTROLLERS = ("policy", "joint_path", "planner")
@@ -129,7 +130,7 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
                 fraction = min(fraction if fraction is not None else 1.0, float(progress[int(off[0]) - 1]))
                 failure = failure or LINEAR_PATH_BLOCKED
             deviation = float(deviation.max())
-        reason = failure if failure in ("unreachable", "no_collision_free_ik") else None
+        reason = failure if failure in (UNREACHABLE, NO_COLLISION_FREE_IK, JOINT_GOAL_BLOCKED) else None
         if reason is None and hits:
             reason = COLLISION
         reason = reason or failure or (None if within else TIMEOUT)
@@ -137,8 +138,11 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         motion = float(check.edge_time.sum())
         dwell = target.dwell_s if reason is None else 0.0
         clearance = float(check.clearance.min()) if check.clearance.numel() else math.inf
+        joint_error = (float((rows[-1] - target.joint_goal.to(rows.dtype)).abs().max())
+                       if target.joint_goal is not None else None)
         segments.append({"target": target.name, "reached": reason is None, "reason": reason,
                          "position_error_m": float(d), "angle_error_deg": math.degrees(float(a)),
+                         "joint_goal_error_rad": joint_error,
                          "steps": int(run.rows.shape[0]), "time_s": motion + dwell,
                          "path_length_m": check.path_length_m, "min_clearance_m": clearance,
                          "fraction": fraction, "max_line_deviation_m": deviation})

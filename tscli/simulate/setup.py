@@ -39,6 +39,8 @@ class SimTarget:
         tool_base: (4, 4) float32 the tool-link pose that puts the TCP there (base frame).
         tolerance_m, tolerance_rad: how close the TCP must get.
         dwell_s: time spent at the target once reached. motion: "free" or "linear".
+        joint_goal: (n,) float32 the target's joints (rad) for a target given by `joints_deg`
+            (the pose above is their FK), else None.
     """
 
     name: str
@@ -50,6 +52,7 @@ class SimTarget:
     tolerance_rad: float
     dwell_s: float
     motion: str
+    joint_goal: torch.Tensor | None = None
 
 
 @dataclass
@@ -158,36 +161,59 @@ def robot_runtime(pack: RobotPack, env_cfg: EnvConfig, floor_z_m: float, tool=No
     return RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
 
 
+LIMIT_SLACK_RAD = 1e-6
+"""Joints given in degrees this far outside a limit are taken as at the limit (rounding)."""
+
+
+def joints_in_limits(pack: RobotPack, degrees: tuple[float, ...], where: str, key: str, fix_missing: str
+                     ) -> torch.Tensor:
+    """(n,) float32 joints (rad) of `degrees` (the value of `key`), clamped onto the limits where
+    they are off by rounding only; SimulationError on a wrong count or a joint outside the limits."""
+    if len(degrees) != pack.dof:
+        raise SimulationError(f"{where}: {key} has {len(degrees)} values, robot {pack.id} has "
+                              f"{pack.dof} joints ({', '.join(pack.joint_names)}); fix: give {pack.dof} angles "
+                              f"in degrees{fix_missing}")
+    q = [math.radians(d) for d in degrees]
+    for name, value, lo, hi in zip(pack.joint_names, q, pack.lower, pack.upper):
+        if not lo - LIMIT_SLACK_RAD <= value <= hi + LIMIT_SLACK_RAD:
+            raise SimulationError(f"{where}: {key}: joint {name} = {math.degrees(value):.2f}° is outside "
+                                  f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]; fix: a value inside the limits")
+    clamped = [min(max(v, lo), hi) for v, lo, hi in zip(q, pack.lower, pack.upper)]
+    return torch.tensor(clamped, dtype=torch.float32)
+
+
 def start_joints(pack: RobotPack, degrees: tuple[float, ...] | None, where: str) -> torch.Tensor:
     """(n,) the start joints: `start_joints_deg` or the pack's home; SimulationError on a wrong
     count or joints outside the limits."""
     if degrees is None or len(degrees) == 0:
         return torch.tensor(pack.home, dtype=torch.float32)
-    if len(degrees) != pack.dof:
-        raise SimulationError(f"{where}: start_joints_deg has {len(degrees)} values, robot {pack.id} has "
-                              f"{pack.dof} joints ({', '.join(pack.joint_names)}); fix: give {pack.dof} angles "
-                              f"in degrees or leave it out (the pack's home)")
-    q = [math.radians(d) for d in degrees]
-    for name, value, lo, hi in zip(pack.joint_names, q, pack.lower, pack.upper):
-        if not lo - 1e-9 <= value <= hi + 1e-9:
-            raise SimulationError(f"{where}: start_joints_deg: joint {name} = {math.degrees(value):.2f}° is outside "
-                                  f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]; fix: a value inside the limits")
-    return torch.tensor(q, dtype=torch.float32)
+    return joints_in_limits(pack, degrees, where, "start_joints_deg", " or leave it out (the pack's home)")
 
 
-def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray) -> list[SimTarget]:
-    """The process targets (position_m, quat_xyzw, tolerances, ...) in a robot's base frame."""
+def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray, pack: RobotPack | None = None,
+                 kinematics=None, where: str = "") -> list[SimTarget]:
+    """The process targets (position_m, quat_xyzw, tolerances, ...) in a robot's base frame; a
+    target given by `joints_deg` posed by the robot's FK (`kinematics`, the chain of `pack`;
+    SimulationError naming `where` and the target when its joints do not fit the robot)."""
     base_inv = np.linalg.inv(base_pose)
     tcp_inv = np.linalg.inv(tcp)
     out = []
     for i, t in enumerate(targets):
-        world = np.eye(4)
-        world[:3, :3] = quat_to_matrix(t.quat_xyzw)
-        world[:3, 3] = t.position_m
+        joint_goal = None
+        if t.joints_deg is not None:
+            if pack is None or kinematics is None:
+                raise ValueError("a target by joints needs the robot's pack and kinematics")
+            joint_goal = joints_in_limits(pack, t.joints_deg, where, f"targets[{i}].joints_deg ({t.name})", "")
+            tool = kinematics.fk(joint_goal[None])[0].double().numpy()
+            world = base_pose @ tool @ tcp
+        else:
+            world = np.eye(4)
+            world[:3, :3] = quat_to_matrix(t.quat_xyzw)
+            world[:3, 3] = t.position_m
         in_base = base_inv @ world
         out.append(SimTarget(t.name, i, world, torch.tensor(in_base, dtype=torch.float32),
                              torch.tensor(in_base @ tcp_inv, dtype=torch.float32), float(t.tolerance_m),
-                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion))
+                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion, joint_goal))
     return out
 
 
@@ -254,5 +280,6 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
         out.append(RobotSetup(pack, robot, pose, torch.tensor(tcp, dtype=torch.float32),
                               obstacles_in_base(primitives, pose), [p.name for p in primitives],
                               start_joints(pack, placement.start_joints_deg, where),
-                              make_targets(process.targets, pose, tcp), env_cfg.control_period_s))
+                              make_targets(process.targets, pose, tcp, pack, robot.kinematics, where),
+                              env_cfg.control_period_s))
     return out

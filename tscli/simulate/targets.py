@@ -1,12 +1,14 @@
 """Per target of a process: its collision-free IK solutions, or why there are none.
 
     solutions = target_solutions(setup, generator)   # one TargetIK per target
-    solutions[i].reason     # None, "unreachable" or "no_collision_free_ik"
+    solutions[i].reason     # None, "unreachable", "no_collision_free_ik" or "joint_goal_blocked"
     goal_joints(setup, solutions[i], i, q)   # the collision-free solution quickest to reach from q
 
 A global IK (random restarts, `tscli.ik.global_ik`) runs `seeds` times per target, all targets in
 one batch; converged solutions (always inside the joint limits) are de-duplicated and checked
-against the cell (self, obstacles, tool, floor).
+against the cell (self, obstacles, tool, floor). A target given by joints has those joints as
+its first solution (they reach its pose by construction) when they are collision-free, and
+`joint_goal_blocked` as its reason when they are not.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from tscli.simulate.setup import RobotSetup, blocked
 
 UNREACHABLE = "unreachable"
 NO_COLLISION_FREE_IK = "no_collision_free_ik"
+JOINT_GOAL_BLOCKED = "joint_goal_blocked"
 
 
 @dataclass
@@ -29,7 +32,8 @@ class TargetIK:
     Attributes:
         joints: (S, n) distinct collision-free solutions (S may be 0).
         found: solutions within the joint limits before the collision check.
-        reason: None when S > 0, else UNREACHABLE (no solution at all) or NO_COLLISION_FREE_IK.
+        reason: None when S > 0, else UNREACHABLE (no solution at all) or NO_COLLISION_FREE_IK;
+            JOINT_GOAL_BLOCKED for a target by joints whose joints are not collision-free.
     """
 
     joints: torch.Tensor
@@ -47,11 +51,22 @@ def target_solutions(setup: RobotSetup, generator: torch.Generator, seeds: int =
     T = poses.shape[0]
     result = GlobalIK(kin).solve(poses.repeat_interleave(seeds, 0), generator=generator)
     free = ~blocked(setup.check(result.joints))
+    given = [t.joint_goal for t in setup.targets if t.joint_goal is not None]
+    given_free = (~blocked(setup.check(torch.stack(given)))).tolist() if given else []
     out = []
-    for t in range(T):
+    for t, target in enumerate(setup.targets):
         rows = slice(t * seeds, (t + 1) * seeds)
         ok = result.converged[rows]
         q = result.joints[rows][ok]
+        if target.joint_goal is not None:
+            goal = target.joint_goal[None].to(q.dtype)
+            if not given_free.pop(0):
+                out.append(TargetIK(q[:0], int(distinct(torch.cat([goal, q]), joint_tolerance_rad).shape[0]),
+                                    JOINT_GOAL_BLOCKED))
+                continue
+            q_free = distinct(torch.cat([goal, q[free[rows][ok]]]), joint_tolerance_rad)
+            out.append(TargetIK(q_free, int(distinct(torch.cat([goal, q]), joint_tolerance_rad).shape[0]), None))
+            continue
         q_free = distinct(q[free[rows][ok]], joint_tolerance_rad)
         found = int(distinct(q, joint_tolerance_rad).shape[0])
         reason = None if q_free.shape[0] else (UNREACHABLE if found == 0 else NO_COLLISION_FREE_IK)
