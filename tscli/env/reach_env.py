@@ -160,7 +160,7 @@ class ReachEnv:
         elif [(r.envs.start, r.envs.stop) for r in robots] != bounds:
             raise TaskspaceError(f"ReachEnv: prebuilt robots must cover the env slices {bounds}")
         self.robots: list[RobotRuntime] = list(robots)
-        self.pools: list[ScenePool] = [build_pool(r, cfg.targets, self.generator) for r in self.robots]
+        self.pools: list[ScenePool] = self._build_pools()
         B = self.num_envs
         self.n_max = max(r.kinematics.dof for r in self.robots)
         self.robot_index = torch.cat([torch.full((r.count,), i) for i, r in enumerate(self.robots)])
@@ -220,6 +220,10 @@ class ReachEnv:
             self.dynamics = PyBulletDynamics(self)
             self.dynamics.place(torch.arange(B), self.q)
         self._obs = self._observe()
+
+    def _build_pools(self) -> list[ScenePool]:
+        """The start pool of each robot (`build_pool`, from the env's generator)."""
+        return [build_pool(r, self.cfg.targets, self.generator) for r in self.robots]
 
     # ------------------------------------------------------------------ phase
     @property

@@ -17,9 +17,16 @@ from tscli.collision.model import CollisionModel
 from tscli.collision.obstacles import Obstacles
 from tscli.collision.report import FeasibilityReport
 from tscli.collision.tool import ToolGeometry
-from tscli.env.config import EnvConfig
+from tscli.env.config import EnvConfig, WorkspaceConfig
 from tscli.kinematics.kinematics import Kinematics
 from tscli.robots.pack import RobotPack
+
+
+def workspace_box(ws: WorkspaceConfig, reach: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The workspace box (lo, hi corners, base frame, m) of `ws` for a robot of this reach."""
+    lo = (-ws.half_extent_xy * reach, -ws.half_extent_xy * reach, ws.floor_z_m + ws.z_min_m)
+    hi = (ws.half_extent_xy * reach, ws.half_extent_xy * reach, ws.floor_z_m + ws.z_max * reach)
+    return lo, hi
 
 
 @dataclass
@@ -53,8 +60,7 @@ class RobotRuntime:
         kin = Kinematics.from_pack(pack, dtype=torch.float32)
         reach = pack.datasheet.reach_measured_m or pack.datasheet.reach_m
         ws = cfg.workspace
-        lo = (-ws.half_extent_xy * reach, -ws.half_extent_xy * reach, ws.floor_z_m + ws.z_min_m)
-        hi = (ws.half_extent_xy * reach, ws.half_extent_xy * reach, ws.floor_z_m + ws.z_max * reach)
+        lo, hi = workspace_box(ws, reach)
         feas = FeasibilityConfig(workspace_lo=lo, workspace_hi=hi, floor_z=ws.floor_z_m,
                                  ik_position_tol=cfg.ik_tolerance_m,
                                  ik_angle_tol=math.radians(cfg.ik_tolerance_deg))

@@ -6,7 +6,8 @@
     runtime = PolicyRuntime(env, recipe.eval) # the policy's runtime layers, as in eval
 
 Episodes never draw random scenes here: the joints carry over from one segment to the next and
-the obstacles are the cell's. The recipe's terminations are off (a segment ends when the runner
+the obstacles are the cell's; no start pool is sampled (each env starts at its setup's start
+joints). The recipe's terminations are off (a segment ends when the runner
 says so: target reached, or the episode length spent); the observation, action scaling and
 runtime layers are the policy's own.
 """
@@ -49,6 +50,7 @@ class CellEnv(ReachEnv):
         for phase in cfg.phases:
             phase.success_margin = 0.0
         self._cells: list[RobotSetup] | None = None
+        self._starts = [s.start_q for s in setups]
         robots = [dataclasses.replace(s.robot, envs=slice(i, i + 1)) for i, s in enumerate(setups)]
         super().__init__(cfg, [s.pack for s in setups], robots=robots)
         self._cells = setups
@@ -57,9 +59,20 @@ class CellEnv(ReachEnv):
             self.q[i, :s.dof] = s.start_q
             self.tool[i] = s.robot.kinematics.fk(s.start_q[None])[0]
 
+    def _build_pools(self) -> list:
+        return []  # the cells give the start joints: nothing to sample
+
     def _draw_scenes(self, mask: torch.Tensor) -> None:
-        if self._cells is None:  # construction: ReachEnv starts with sampled scenes
-            super()._draw_scenes(mask)
+        """Construction only (later segments are set by `place`): each env at its setup's start
+        joints, with its target there."""
+        if self._cells is not None:
+            return
+        for i, (robot, q) in enumerate(zip(self.robots, self._starts)):
+            if bool(mask[i]):
+                self.q[i, :q.numel()] = q
+                self.target_q[i, :q.numel()] = q
+                tool = robot.kinematics.fk(q[None])[0]
+                self.tool[i], self.commanded[i], self.target[i] = tool, tool, tool
 
     def place(self, ids: torch.Tensor, target: torch.Tensor, goal_q: list[torch.Tensor | None]) -> None:
         """Start a segment in the envs ids (R,) from their current joints: target (R, 4, 4) tool-link

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -18,7 +19,7 @@ from tscli.collision.obstacles import Obstacles
 from tscli.collision.tool import ToolGeometry
 from tscli.collision.report import FeasibilityReport
 from tscli.env.config import EnvConfig
-from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.robot_runtime import RobotRuntime, workspace_box
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.robots.pack import RobotPack
@@ -155,10 +156,25 @@ def check_starts(process, setups: list[RobotSetup], robot_placements: list) -> N
 
 
 def robot_runtime(pack: RobotPack, env_cfg: EnvConfig, floor_z_m: float, tool=None) -> RobotRuntime:
-    """The robot's runtime for one env with the cell's floor (base frame) and tool geometry."""
+    """The robot's runtime for one env in a cell: the floor check at the cell's floor (base frame),
+    the cell's tool geometry, and no workspace check.
+
+    A cell's rules are its own (obstacles, floor, self, joint limits: `blocked`); the recipe's
+    workspace box is a training rule, so the env's steps, the probes and the runtime layers do
+    not refuse a pose outside it. The box itself stays the recipe's, in the base frame as in
+    training (its bottom on the recipe's floor, not the cell's), for the policy's observations.
+    """
     cfg = copy.deepcopy(env_cfg)
-    cfg.workspace.floor_z_m = float(floor_z_m)
-    return RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
+    cfg.workspace.floor_z_m = float(floor_z_m)  # the floor check (and the links it covers) at the cell's floor
+    runtime = RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
+    lo, hi = workspace_box(env_cfg.workspace, runtime.reach)
+    return dataclasses.replace(
+        runtime, workspace_lo=torch.tensor(lo), workspace_hi=torch.tensor(hi),
+        collision=_without_workspace(runtime.collision), scene_collision=_without_workspace(runtime.scene_collision))
+
+
+def _without_workspace(model):
+    return dataclasses.replace(model, config=dataclasses.replace(model.config, workspace_lo=None, workspace_hi=None))
 
 
 LIMIT_SLACK_RAD = 1e-6
@@ -255,12 +271,14 @@ def placement_packs(process, robot_placements: list, registry, robot_option: str
 
 
 def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cfg: EnvConfig,
-                 base_poses: list[np.ndarray] | None = None) -> list[RobotSetup]:
+                 base_poses: list[np.ndarray] | None = None, runtimes: dict | None = None) -> list[RobotSetup]:
     """One `RobotSetup` per placement (packs in the same order).
 
     Args:
         env_cfg: the policy recipe's env config (tool default, IK tolerances, control period).
         base_poses: (4, 4) cell ← base per placement instead of the placements' own (`--place`).
+        runtimes: a cache of robot runtimes to use and fill, shared by calls for processes with
+            the same tool geometry (`bench motion`); None: one for this call.
     """
     from tscli.simulate.cell import base_pose, cell_primitives, floor_in_base, obstacles_in_base
     from tscli.simulate.tool import tcp_offset, tool_geometry
@@ -268,7 +286,7 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
     primitives = cell_primitives(process)
     tcp = tcp_offset(process.tool)
     tool = tool_geometry(process.tool, ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m))
-    robots: dict[tuple[str, float], RobotRuntime] = {}  # one runtime per robot and floor height
+    robots: dict[tuple[str, float], RobotRuntime] = {} if runtimes is None else runtimes  # per robot and floor
     out = []
     for i, (pack, placement) in enumerate(zip(packs, robot_placements)):
         where = f"{process.source}: robots[{i}] ({pack.id})"
