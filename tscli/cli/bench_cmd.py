@@ -193,3 +193,105 @@ def bench_env_cmd(
 
 def register(app: typer.Typer) -> None:
     app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("motion")
+def bench_motion(
+    folder: Path = typer.Argument(..., metavar="DIR", help="Folder of scenario folders (sceneNNNN.yaml + requestNNNN.yaml)."),
+    robot: str = typer.Option(..., "--robot", metavar="ID", help="The robot the problems were written for."),
+    robot_path: Optional[list[Path]] = typer.Option(None, "--robot-path", help="Extra folder(s) to search for robot packs."),
+    controller: str = typer.Option("all", "--controller", metavar="policy,planner,joint_path|all",
+                                   help="Controller(s), comma-separated, or 'all'."),
+    scenarios: Optional[str] = typer.Option(None, "--scenarios", metavar="S,..",
+                                            help="Scenario folders to run (comma-separated; default: all)."),
+    problems: Optional[str] = typer.Option(None, "--problems", metavar="A-B", help="Problem numbers to run (inclusive)."),
+    tolerance_m: float = typer.Option(0.01, "--tolerance-m", min=1e-6, help="TCP position tolerance (m)."),
+    tolerance_deg: float = typer.Option(5.0, "--tolerance-deg", min=1e-6, help="TCP orientation tolerance (deg)."),
+    planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per try (s)."),
+    run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robot."),
+    checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the IK restarts and the planner."),
+    workers: int = typer.Option(1, "--workers", "-w", min=1,
+                                help="Run the planner and joint_path per problem (and the policy's batch) on a local "
+                                     "Ray instance with N workers."),
+    address: Optional[str] = typer.Option(None, "--address", metavar="ADDR",
+                                          help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS if set)."),
+    json_out: Optional[Path] = typer.Option(None, "--json", metavar="FILE", help="Also write the results JSON to FILE."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --json file."),
+) -> None:
+    """MotionBenchMaker-style problems (MoveIt scene + request YAML) with the policy, an RRT-Connect
+    planner and the joint line, one checker for all; a table per scenario."""
+    import torch
+    from rich.markup import escape
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from tscli.bench.motion import BenchSettings, find_problems, parse_range, run_motion_bench
+    from tscli.cli.eval_cmd import describe_choice
+    from tscli.cli.simulate_cmd import controller_list
+    from tscli.cluster import ray_address, worker_robot_paths
+    from tscli.eval.output import check_output_file
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.robots.registry import discover
+
+    torch.set_num_threads(1)
+    controllers = controller_list(controller)
+    first, last = parse_range(problems) if problems is not None else (None, None)
+    names = [s.strip() for s in scenarios.split(",") if s.strip()] if scenarios is not None else None
+    found = find_problems(folder, names, first, last)
+    if json_out is not None:
+        check_output_file(json_out, "--json", force, example="motion.json")
+    pack = discover(robot_path or ()).get(robot)
+    choice = choose_policy(run or (SHARED_POLICY_DIR if checkpoint is None else None), checkpoint)
+    recipe = eval_recipe(choice.policy.recipe_path)
+    address = ray_address(address)
+    settings = BenchSettings(tolerance_m, tolerance_deg, planner_time, seed, workers, address,
+                             tuple(worker_robot_paths(robot_path or ())))
+    console.print(escape(describe_choice(choice)), highlight=False)
+    where = (f"; on the Ray cluster at {address}" if address else
+             f"; on a local Ray instance, {workers} workers" if workers > 1 else "")
+    console.print(f"{len(found)} problems in {len({p.scenario for p in found})} scenarios, robot {escape(robot)}, "
+                  f"controllers {', '.join(controllers)}{escape(where)}", highlight=False)
+    with Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as progress:
+        task = progress.add_task("bench motion", total=len(found) * (1 + len(controllers)))
+
+        def on_progress(problem, stage: str) -> None:
+            progress.update(task, advance=1, description=f"{problem.label} {stage}")
+
+        doc = run_motion_bench(found, pack, controllers, choice.policy, recipe, settings, on_progress)
+    _print_motion_table(doc, controllers)
+    if json_out is not None:
+        from tscli.simulate.outputs import write_json
+        write_json(doc, json_out)
+        console.print(f"wrote {escape(str(json_out))}", highlight=False)
+
+
+def _print_motion_table(doc: dict, controllers: list[str]) -> None:
+    """Per scenario (and all): problems, valid ones, per controller solved / valid and the median
+    wall time per problem."""
+    t = Table(title=f"bench motion: {doc['robot']}; solved: TCP within {doc['tolerance_m']:g} m / "
+                    f"{doc['tolerance_deg']:g}°, no collision or joint-limit violation; planner budget "
+                    f"{doc['planner_time_s']:g} s")
+    t.add_column("scenario")
+    t.add_column("problems", justify="right")
+    t.add_column("valid", justify="right")
+    for name in controllers:
+        t.add_column(f"{name}: solved, median wall", justify="right")
+    counts: dict[str, int] = {}
+    for p in doc["problems"]:
+        counts[p["scenario"]] = counts.get(p["scenario"], 0) + 1
+    counts["all"] = len(doc["problems"])
+    for scenario, per in doc["summary"].items():
+        valid = next(iter(per.values()))["valid"] if per else 0
+        cells = []
+        for name in controllers:
+            s = per[name]
+            if s["success_rate"] is None:
+                cells.append("-")
+            else:
+                cells.append(f"{s['solved']}/{s['valid']} ({s['success_rate']:.0%}), {s['median_wall_time_s']:.3g} s")
+        t.add_row(scenario, str(counts[scenario]), str(valid), *cells, style="bold" if scenario == "all" else None)
+    console.print(t)
+    console.print("valid: start and goal free by the two-level verdict (self, obstacles, floor, joint limits); the "
+                  "policy's wall time per problem is its one batch's divided by the problems", highlight=False)

@@ -2,6 +2,7 @@
 
     result = simulate_on_ray(process, setups, chosen, controllers, policy, recipe, planner_cfg, seed,
                              workers=2, address=None, robot_paths=[], on_progress=...)
+    run_controllers_on_ray(processes, placements, robots, controllers, ...)   # robots in several processes
 
 The caller solves every robot's target IK (`solve_targets`, as one process does) and sends the
 solutions with the tasks. A task is one (robot, controller) for `joint_path` and `planner`, and
@@ -14,7 +15,8 @@ from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
 copied out of Ray's read-only object store: `owned`), so the document is
 identical to `simulate` in one process apart from the wall times — and, for the planner, as
 long as neither of its time budgets cuts a solve or a simplification (a cut one depends on the
-machine's speed in one process too).
+machine's speed in one process too). `run_controllers_on_ray` is the same for robots that each
+stand in their own process (`bench motion`: one per problem).
 """
 
 from __future__ import annotations
@@ -35,10 +37,17 @@ from tscli.simulate.setup import RobotSetup, build_setups
 def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
              name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...]) -> dict:
     """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
-    `labels`), from their target solutions; {label: ControllerResult}."""
+    `labels`) from their target solutions; `process`: the one process they all stand in, or a
+    list of processes, one per placement (their setups sharing robot runtimes). {label:
+    ControllerResult}."""
     torch.set_num_threads(1)
     registry = worker_registry(tuple(robot_paths))
-    setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
+    if isinstance(process, list):
+        runtimes: dict = {}
+        setups = [build_setups(each, [registry.get(p.id)], [p], recipe.env, runtimes=runtimes)[0]
+                  for each, p in zip(process, placements)]
+    else:
+        setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
     robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
     policy = policy_from_payload(payload) if payload is not None else None
     run_controller(name, robots, policy, recipe, planner_cfg, seed)
@@ -67,15 +76,31 @@ def simulate_on_ray(process, setups: list[RobotSetup], placements: list, control
     other tasks are cancelled.
     """
     robots = solve_targets(setups, None, seed)
+    run_controllers_on_ray([process] * len(placements), placements, robots, controllers, policy, recipe,
+                           planner_cfg, seed, workers, address, robot_paths, on_progress)
+    return SimulationResult(process, robots)
+
+
+def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, RobotResult], controllers: list[str],
+                           policy, recipe, planner_cfg=None, seed: int = 0, workers: int | None = None,
+                           address: str | None = None, robot_paths: Iterable[str] = (),
+                           on_progress: ProgressCallback | None = None) -> None:
+    """Each controller on every robot of `robots` (their target solutions solved) as Ray tasks,
+    stored in each robot's `controllers` in the order of `controllers` (as `run_controller`
+    stores them): the policy as one task over all robots (one batch), joint_path and planner as
+    one task per robot. Robot i of `robots` stands in `processes[i]` at `placements[i]`."""
     labels = list(robots)
     results: dict[tuple[str, str], object] = {}
     with ray_session(workers, address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(run_task)
-        process_ref, recipe_ref, paths = ray.put(process), ray.put(recipe), tuple(robot_paths)
+        recipe_ref, paths = ray.put(recipe), tuple(robot_paths)
+        one = all(p is processes[0] for p in processes)
+        shared = ray.put(processes[0]) if one else None
         payload = ray.put(policy_payload(policy)) if "policy" in controllers else None
 
         def submit(name: str, indices: list[int]):
-            return task.remote(process_ref, [placements[i] for i in indices], [labels[i] for i in indices],
+            return task.remote(shared if one else [processes[i] for i in indices],
+                               [placements[i] for i in indices], [labels[i] for i in indices],
                                [robots[labels[i]].solutions for i in indices],
                                [robots[labels[i]].ik_time_s for i in indices], name,
                                payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths)
@@ -105,4 +130,3 @@ def simulate_on_ray(process, setups: list[RobotSetup], placements: list, control
     for name in controllers:
         for label in labels:
             robots[label].controllers[name] = results[(label, name)]
-    return SimulationResult(process, robots)
