@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tscli.eval.errors import EvalError
-from tscli.eval.output import check_output_file
+from tscli.output_paths import OutputPathError, check_output_file
 from tscli.policy.loaded import LoadedPolicy
 from tscli.policy.recipe import eval_recipe
 from tscli.eval.runner import evaluate_robot
@@ -18,7 +18,8 @@ from tscli.eval.settings import EvalSettings
 from tscli.eval.trajectory import EpisodeTrajectory
 from tscli.pybullet.replay import EpisodeReplay
 from tscli.robots.registry import Registry
-from tscli.pybullet.render import write_gif
+from tscli.pybullet.errors import SimError
+from tscli.pybullet.render import check_image_size, write_gif
 
 
 @dataclass
@@ -39,12 +40,23 @@ class RenderResult:
 
 
 def check_gif_path(out: Path, force: bool) -> Path:
-    """`out` if a GIF may be written there (EvalError naming the path if not: a folder, an existing
+    """`out` if a GIF may be written there (OutputPathError naming the path if not: a folder, an existing
     file without force, not .gif, a folder that cannot be written)."""
     out = Path(out)
     if not out.is_dir() and out.suffix.lower() != ".gif":
-        raise EvalError(f"-o {out}: the output must be a .gif file; fix: -o {out.with_suffix('.gif')}")
+        raise OutputPathError(f"-o {out}: the output must be a .gif file; fix: -o {out.with_suffix('.gif')}")
     return check_output_file(out, "-o", force, example="episode.gif")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """(width, height) of a `--size WxH` value; SimError naming it when it is not two integers,
+    or a side lies outside the sizes a snapshot renders (`tscli.pybullet.render.check_image_size`)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise SimError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 480x360") from None
+    check_image_size(width, height, "--size")
+    return width, height
 
 
 def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, out: Path, seed: int,
@@ -56,6 +68,7 @@ def render_episode_gif(policy: LoadedPolicy, robot_id: str, registry: Registry, 
         every: keep every this-many-th step as a frame (the start and end frames are always kept).
     """
     out = check_gif_path(out, force)
+    check_image_size(width, height, "frame size")  # before the episode runs
     if every < 1:
         raise EvalError(f"--every must be at least 1, got {every}")
     pack = registry.get(robot_id)
