@@ -233,7 +233,7 @@ def bench_motion(
     from tscli.cli.eval_cmd import describe_choice
     from tscli.cli.simulate_cmd import controller_list
     from tscli.cluster import ray_address, worker_robot_paths
-    from tscli.eval.output import check_output_file
+    from tscli.output_paths import check_output_file
     from tscli.policy.recipe import eval_recipe
     from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.robots.registry import discover
