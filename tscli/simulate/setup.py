@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -18,7 +19,7 @@ from tscli.collision.obstacles import Obstacles
 from tscli.collision.tool import ToolGeometry
 from tscli.collision.report import FeasibilityReport
 from tscli.env.config import EnvConfig
-from tscli.env.robot_runtime import RobotRuntime
+from tscli.env.robot_runtime import RobotRuntime, workspace_box
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.robots.pack import RobotPack
@@ -39,6 +40,8 @@ class SimTarget:
         tool_base: (4, 4) float32 the tool-link pose that puts the TCP there (base frame).
         tolerance_m, tolerance_rad: how close the TCP must get.
         dwell_s: time spent at the target once reached. motion: "free" or "linear".
+        joint_goal: (n,) float32 the target's joints (rad) for a target given by `joints_deg`
+            (the pose above is their FK), else None.
     """
 
     name: str
@@ -50,6 +53,7 @@ class SimTarget:
     tolerance_rad: float
     dwell_s: float
     motion: str
+    joint_goal: torch.Tensor | None = None
 
 
 @dataclass
@@ -152,10 +156,46 @@ def check_starts(process, setups: list[RobotSetup], robot_placements: list) -> N
 
 
 def robot_runtime(pack: RobotPack, env_cfg: EnvConfig, floor_z_m: float, tool=None) -> RobotRuntime:
-    """The robot's runtime for one env with the cell's floor (base frame) and tool geometry."""
+    """The robot's runtime for one env in a cell: the floor check at the cell's floor (base frame),
+    the cell's tool geometry, and no workspace check.
+
+    A cell's rules are its own (obstacles, floor, self, joint limits: `blocked`); the recipe's
+    workspace box is a training rule, so the env's steps, the probes and the runtime layers do
+    not refuse a pose outside it. The box itself stays the recipe's, in the base frame as in
+    training (its bottom on the recipe's floor, not the cell's), for the policy's observations.
+    """
     cfg = copy.deepcopy(env_cfg)
-    cfg.workspace.floor_z_m = float(floor_z_m)
-    return RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
+    cfg.workspace.floor_z_m = float(floor_z_m)  # the floor check (and the links it covers) at the cell's floor
+    runtime = RobotRuntime.build(pack, slice(0, 1), cfg, tool=tool)
+    lo, hi = workspace_box(env_cfg.workspace, runtime.reach)
+    return dataclasses.replace(
+        runtime, workspace_lo=torch.tensor(lo), workspace_hi=torch.tensor(hi),
+        collision=_without_workspace(runtime.collision), scene_collision=_without_workspace(runtime.scene_collision))
+
+
+def _without_workspace(model):
+    return dataclasses.replace(model, config=dataclasses.replace(model.config, workspace_lo=None, workspace_hi=None))
+
+
+LIMIT_SLACK_RAD = 1e-6
+"""Joints given in degrees this far outside a limit are taken as at the limit (rounding)."""
+
+
+def joints_in_limits(pack: RobotPack, degrees: tuple[float, ...], where: str, key: str, fix_missing: str
+                     ) -> torch.Tensor:
+    """(n,) float32 joints (rad) of `degrees` (the value of `key`), clamped onto the limits where
+    they are off by rounding only; SimulationError on a wrong count or a joint outside the limits."""
+    if len(degrees) != pack.dof:
+        raise SimulationError(f"{where}: {key} has {len(degrees)} values, robot {pack.id} has "
+                              f"{pack.dof} joints ({', '.join(pack.joint_names)}); fix: give {pack.dof} angles "
+                              f"in degrees{fix_missing}")
+    q = [math.radians(d) for d in degrees]
+    for name, value, lo, hi in zip(pack.joint_names, q, pack.lower, pack.upper):
+        if not lo - LIMIT_SLACK_RAD <= value <= hi + LIMIT_SLACK_RAD:
+            raise SimulationError(f"{where}: {key}: joint {name} = {math.degrees(value):.2f}° is outside "
+                                  f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]; fix: a value inside the limits")
+    clamped = [min(max(v, lo), hi) for v, lo, hi in zip(q, pack.lower, pack.upper)]
+    return torch.tensor(clamped, dtype=torch.float32)
 
 
 def start_joints(pack: RobotPack, degrees: tuple[float, ...] | None, where: str) -> torch.Tensor:
@@ -163,31 +203,33 @@ def start_joints(pack: RobotPack, degrees: tuple[float, ...] | None, where: str)
     count or joints outside the limits."""
     if degrees is None or len(degrees) == 0:
         return torch.tensor(pack.home, dtype=torch.float32)
-    if len(degrees) != pack.dof:
-        raise SimulationError(f"{where}: start_joints_deg has {len(degrees)} values, robot {pack.id} has "
-                              f"{pack.dof} joints ({', '.join(pack.joint_names)}); fix: give {pack.dof} angles "
-                              f"in degrees or leave it out (the pack's home)")
-    q = [math.radians(d) for d in degrees]
-    for name, value, lo, hi in zip(pack.joint_names, q, pack.lower, pack.upper):
-        if not lo - 1e-9 <= value <= hi + 1e-9:
-            raise SimulationError(f"{where}: start_joints_deg: joint {name} = {math.degrees(value):.2f}° is outside "
-                                  f"[{math.degrees(lo):.1f}°, {math.degrees(hi):.1f}°]; fix: a value inside the limits")
-    return torch.tensor(q, dtype=torch.float32)
+    return joints_in_limits(pack, degrees, where, "start_joints_deg", " or leave it out (the pack's home)")
 
 
-def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray) -> list[SimTarget]:
-    """The process targets (position_m, quat_xyzw, tolerances, ...) in a robot's base frame."""
+def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray, pack: RobotPack | None = None,
+                 kinematics=None, where: str = "") -> list[SimTarget]:
+    """The process targets (position_m, quat_xyzw, tolerances, ...) in a robot's base frame; a
+    target given by `joints_deg` posed by the robot's FK (`kinematics`, the chain of `pack`;
+    SimulationError naming `where` and the target when its joints do not fit the robot)."""
     base_inv = np.linalg.inv(base_pose)
     tcp_inv = np.linalg.inv(tcp)
     out = []
     for i, t in enumerate(targets):
-        world = np.eye(4)
-        world[:3, :3] = quat_to_matrix(t.quat_xyzw)
-        world[:3, 3] = t.position_m
+        joint_goal = None
+        if t.joints_deg is not None:
+            if pack is None or kinematics is None:
+                raise ValueError("a target by joints needs the robot's pack and kinematics")
+            joint_goal = joints_in_limits(pack, t.joints_deg, where, f"targets[{i}].joints_deg ({t.name})", "")
+            tool = kinematics.fk(joint_goal[None])[0].double().numpy()
+            world = base_pose @ tool @ tcp
+        else:
+            world = np.eye(4)
+            world[:3, :3] = quat_to_matrix(t.quat_xyzw)
+            world[:3, 3] = t.position_m
         in_base = base_inv @ world
         out.append(SimTarget(t.name, i, world, torch.tensor(in_base, dtype=torch.float32),
                              torch.tensor(in_base @ tcp_inv, dtype=torch.float32), float(t.tolerance_m),
-                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion))
+                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion, joint_goal))
     return out
 
 
@@ -229,12 +271,14 @@ def placement_packs(process, robot_placements: list, registry, robot_option: str
 
 
 def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cfg: EnvConfig,
-                 base_poses: list[np.ndarray] | None = None) -> list[RobotSetup]:
+                 base_poses: list[np.ndarray] | None = None, runtimes: dict | None = None) -> list[RobotSetup]:
     """One `RobotSetup` per placement (packs in the same order).
 
     Args:
         env_cfg: the policy recipe's env config (tool default, IK tolerances, control period).
         base_poses: (4, 4) cell ← base per placement instead of the placements' own (`--place`).
+        runtimes: a cache of robot runtimes to use and fill, shared by calls for processes with
+            the same tool geometry (`bench motion`); None: one for this call.
     """
     from tscli.simulate.cell import base_pose, cell_primitives, floor_in_base, obstacles_in_base
     from tscli.simulate.tool import tcp_offset, tool_geometry
@@ -242,7 +286,7 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
     primitives = cell_primitives(process)
     tcp = tcp_offset(process.tool)
     tool = tool_geometry(process.tool, ToolGeometry.default(env_cfg.tool.length_m, env_cfg.tool.radius_m))
-    robots: dict[tuple[str, float], RobotRuntime] = {}  # one runtime per robot and floor height
+    robots: dict[tuple[str, float], RobotRuntime] = {} if runtimes is None else runtimes  # per robot and floor
     out = []
     for i, (pack, placement) in enumerate(zip(packs, robot_placements)):
         where = f"{process.source}: robots[{i}] ({pack.id})"
@@ -254,5 +298,6 @@ def build_setups(process, packs: list[RobotPack], robot_placements: list, env_cf
         out.append(RobotSetup(pack, robot, pose, torch.tensor(tcp, dtype=torch.float32),
                               obstacles_in_base(primitives, pose), [p.name for p in primitives],
                               start_joints(pack, placement.start_joints_deg, where),
-                              make_targets(process.targets, pose, tcp), env_cfg.control_period_s))
+                              make_targets(process.targets, pose, tcp, pack, robot.kinematics, where),
+                              env_cfg.control_period_s))
     return out
