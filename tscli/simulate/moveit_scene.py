@@ -198,6 +198,19 @@ def _shape(reader: _Reader, source: str, name: str, object_pose: np.ndarray) -> 
     )
 
 
+def read_scene_text(path: str | Path, shown: str, missing_fix: str, unreadable_fix: str) -> str:
+    """The UTF-8 text of a scene file; a SceneError naming it as `shown` when it is missing (fix:
+    `missing_fix`) or cannot be read as UTF-8 text (fix: `unreadable_fix`)."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError(shown, 0, f"file not found ({path.resolve()})", missing_fix) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(shown, 0, f"cannot be read as UTF-8 text ({type(exc).__name__}: {exc})",
+                         unreadable_fix) from None
+
+
 def read_moveit_scene(path: str | Path, display: str | None = None) -> list[ObstacleEntry]:
     """Every shape of a MoveIt `.scene` file as an obstacle entry in the cell frame.
 
@@ -212,16 +225,9 @@ def read_moveit_scene(path: str | Path, display: str | None = None) -> list[Obst
     Raises:
         SceneError: the file is missing or unreadable, or a record is malformed (file and line).
     """
-    path = Path(path)
     shown = str(path) if display is None else display
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneError(shown, 0, f"file not found ({path.resolve()})",
-                         "give the .scene file's path relative to the process file's folder") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(shown, 0, f"cannot be read as UTF-8 text ({type(exc).__name__}: {exc})",
-                         "give a MoveIt .scene text file") from None
+    text = read_scene_text(path, shown, "give the .scene file's path relative to the process file's folder",
+                           "give a MoveIt .scene text file")
     lines = text.splitlines()
     if not lines:
         raise SceneError(shown, 1, "the file is empty", "write the scene name, the objects and a final line '.'")

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from tscli.kinematics.rotations_np import matrix_to_quat, quat_to_matrix
-from tscli.simulate.moveit_scene import SceneError
+from tscli.simulate.moveit_scene import SceneError, read_scene_text
 from tscli.simulate.model import ObstacleEntry
 
 PRIMITIVE_TYPES = {1: "box", 2: "sphere", 3: "cylinder", 4: "cone"}
@@ -212,16 +212,8 @@ def _kind(node: Any) -> str:
 def _load(path: str | Path, display: str | None, what: str) -> tuple[Any, _Doc]:
     import yaml
 
-    path = Path(path)
     shown = str(path) if display is None else display
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneError(shown, 0, f"file not found ({path.resolve()})",
-                         f"give the {what} file's path") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SceneError(shown, 0, f"cannot be read as UTF-8 text ({type(exc).__name__}: {exc})",
-                         f"give a MoveIt {what} YAML file") from None
+    text = read_scene_text(path, shown, f"give the {what} file's path", f"give a MoveIt {what} YAML file")
     try:
         doc = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml when built in
     except yaml.YAMLError as exc:
