@@ -95,12 +95,22 @@ def mbm(tmp_path_factory):
 @needs_mbm
 def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monkeypatch):
     packs, problems = mbm
-    out = tmp_path / "motion.json"
+    out, html = tmp_path / "motion.json", tmp_path / "replays"
     code, stdout, err = run_main(capsys, monkeypatch, "bench", "motion", problems, "--robot", "mbm_ur5_bench",
                                  "--robot-path", packs, "--controller", "all", "--problems", "1-1",
-                                 "--planner-time", "0.3", "--json", out)
+                                 "--planner-time", "0.3", "--json", out, "--html", html)
     assert code == 0, err
-    assert "3 problems in 3 scenarios" in stdout and "valid" in stdout
+    assert "3 problems in 3 scenarios" in stdout and "valid" in stdout and "wrote 3 replays" in stdout
+    # one self-contained replay per problem, every controller in it
+    assert sorted(f.name for f in html.iterdir()) == ["box_ur5-0001.html", "cage_ur5-0001.html",
+                                                      "table_pick_ur5-0001.html"]
+    from test_replay import node_names, recording
+    nodes = node_names(recording((html / "box_ur5-0001.html").read_text()))
+    assert {f"/robots/mbm_ur5_bench/{name}" for name in ("policy", "joint_path", "planner")} <= {
+        "/" + n.lstrip("/") for n in nodes if n.count("/") <= 3}, sorted(nodes)[:20]
+    code, _, err = run_main(capsys, monkeypatch, "bench", "motion", problems, "--robot", "mbm_ur5_bench",
+                            "--robot-path", packs, "--problems", "1-1", "--html", html)
+    assert code == 2 and "box_ur5-0001.html exists; fix: pass --force" in err
     doc = json.loads(out.read_text())
     assert {"robot", "tolerance_m", "tolerance_deg", "problems", "summary"} <= set(doc)
     assert doc["robot"] == "mbm_ur5_bench" and doc["tolerance_m"] == 0.01 and doc["tolerance_deg"] == 5.0

@@ -216,13 +216,36 @@ ProgressCallback = Callable[[MotionProblem, str], None]
 controller's name as its run is done (at once for an invalid problem)."""
 
 
+def html_name(problem: MotionProblem) -> str:
+    """The replay file of one problem: SCENARIO-NNNN.html."""
+    return f"{problem.scenario}-{problem.index:04d}.html"
+
+
+def check_html_folder(folder: Path, problems: list[MotionProblem], force: bool) -> None:
+    """OutputPathError (one line) unless the replays of `problems` may be written into `folder`:
+    a folder that can be written, and no replay there already unless `force`."""
+    from tscli.output_paths import OutputPathError, check_writable_folder
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputPathError(f"--html {folder}: a file, not a folder; fix: name a folder for the replays")
+    check_writable_folder(folder, f"--html {folder}")
+    if not force:
+        taken = [folder / html_name(p) for p in problems if (folder / html_name(p)).exists()]
+        if taken:
+            raise OutputPathError(f"{taken[0]} exists; fix: pass --force to overwrite it, or --html another folder")
+
+
 def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers: list[str], policy, recipe,
-                     settings: BenchSettings, on_progress: ProgressCallback | None = None) -> dict:
+                     settings: BenchSettings, on_progress: ProgressCallback | None = None,
+                     html_dir: Path | None = None) -> dict:
     """Run `controllers` on every problem (the module docstring); the JSON document.
 
     Args:
         policy, recipe: the `LoadedPolicy` and its `Recipe` (the recipe's env also sets the
             control period and IK settings of every controller, as in `simulate`).
+        html_dir: where to write each problem's 3-D replay (`html_name`) after it ran, every
+            controller in one file (`tscli.replay.simulation`); None: none.
     """
     from tscli.simulate.planner import PlannerConfig
     from tscli.simulate.runner import run_controller, solve_targets
@@ -271,11 +294,25 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
         for (problem, _, _, _, entry), label in zip(valid, labels):
             for name in controllers:
                 entry["controllers"][name] = _entry(robots[label].controllers[name], name)
+        if html_dir is not None:
+            _write_replays(Path(html_dir), valid, labels, robots)
     return finite_or_none({
         "robot": pack.id, "tolerance_m": settings.tolerance_m, "tolerance_deg": settings.tolerance_deg,
         "planner_time_s": settings.planner_time_s, "rollouts": 1,
         "policy": str(policy.source) if policy is not None else None,
         "problems": entries, "summary": summarise(entries, controllers)})
+
+
+def _write_replays(folder: Path, valid: list, labels: list[str], robots: dict) -> None:
+    """One replay per problem that ran (its robot under its pack id, every controller)."""
+    from tscli.replay.simulation import simulation_replay
+    from tscli.simulate.runner import SimulationResult
+    from tscli.train.run_folder import atomic_write_text
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for (problem, process, _, _, _), label in zip(valid, labels):
+        result = SimulationResult(process, {robots[label].setup.pack.id: robots[label]})
+        atomic_write_text(folder / html_name(problem), simulation_replay(result))
 
 
 def _skipped(reason: str) -> dict:

@@ -214,14 +214,16 @@ def bench_motion(
     planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per try (s)."),
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robot."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the IK restarts and the planner."),
+    seed: int = seed_option(0, "Seed of the IK restarts and the planner"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "
                                      "Ray instance with N workers."),
     address: Optional[str] = typer.Option(None, "--address", metavar="ADDR",
                                           help="Run on the Ray cluster at ADDR (default: $RAY_ADDRESS if set)."),
     json_out: Optional[Path] = typer.Option(None, "--json", metavar="FILE", help="Also write the results JSON to FILE."),
-    force: bool = typer.Option(False, "--force", help="Replace an existing --json file."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --json file (and --html files)."),
+    html: Optional[Path] = typer.Option(None, "--html", metavar="DIR",
+                                        help="Write a 3-D replay of each problem that ran: DIR/SCENARIO-NNNN.html."),
 ) -> None:
     """MotionBenchMaker-style problems (MoveIt scene + request YAML) with the policy, an RRT-Connect
     planner and the joint line, one checker for all; a table per scenario."""
@@ -245,6 +247,9 @@ def bench_motion(
     found = find_problems(folder, names, first, last)
     if json_out is not None:
         check_output_file(json_out, "--json", force, example="motion.json")
+    if html is not None:
+        from tscli.bench.motion import check_html_folder
+        check_html_folder(html, found, force)
     pack = discover(robot_path or ()).get(robot)
     choice = choose_policy(run or (SHARED_POLICY_DIR if checkpoint is None else None), checkpoint)
     recipe = eval_recipe(choice.policy.recipe_path)
@@ -263,8 +268,11 @@ def bench_motion(
         def on_progress(problem, stage: str) -> None:
             progress.update(task, advance=1, description=f"{problem.label} {stage}")
 
-        doc = run_motion_bench(found, pack, controllers, choice.policy, recipe, settings, on_progress)
+        doc = run_motion_bench(found, pack, controllers, choice.policy, recipe, settings, on_progress, html_dir=html)
     _print_motion_table(doc, controllers)
+    if html is not None:
+        ran = sum(1 for p in doc["problems"] if p["start_valid"] and p["goal_valid"] is not False)
+        console.print(f"wrote {ran} replays to {escape(str(html))}/", highlight=False)
     if json_out is not None:
         from tscli.simulate.outputs import write_json
         write_json(doc, json_out)
