@@ -743,3 +743,49 @@ def test_enclosing_convex_respects_the_budget_and_contains_every_vertex():
     parts = [trimesh.creation.box(extents=[0.1, 0.1, 0.1]).apply_translation([x, 0, 0]) for x in (0, 1)]
     two = simplify_parts(parts, 2000)
     assert len(two.faces) == 24 and two.volume == pytest.approx(2e-3)  # two pieces, not one hull
+
+
+def sphere_twin(urdf: Path, radius: float = 0.02) -> Path:
+    """The URDF with every arm link's <collision> replaced by three spheres along its axis
+    (VAMP-style), too small to hold the link: the importer has to grow them."""
+    import re
+
+    text = urdf.read_text()
+    for i, length in enumerate(ARM6["lengths"], start=1):
+        spheres = "".join(f'<collision><origin xyz="0 0 {z:.4f}"/><geometry><sphere radius="{radius}"/></geometry>'
+                          f'</collision>' for z in (0.0, length / 2, length))
+        text = re.sub(rf'(<link name="link{i}">.*?)<collision>.*?</collision>', rf"\g<1>{spheres}", text, count=1,
+                      flags=re.S)
+    twin = urdf.with_name("spheres.urdf")
+    twin.write_text(text)
+    return twin
+
+
+def test_collision_urdf_spheres_are_the_fast_model_grown_to_hold_the_meshes(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6)
+    link_mesh(ARM6["lengths"][1], 0.05).export(urdf.parent / "meshes" / "link2.obj")  # not the dense one
+    code, out, err = add(capsys, monkeypatch, urdf, "--collision-urdf", str(sphere_twin(urdf)), "--samples", "300",
+                         "--check-samples", "300", "--out", tmp_path / "packs")
+    assert code == 0, err
+    pack = load_pack(tmp_path / "packs" / "test_arm")
+    caps = {link.link: link.capsules for link in pack.links}
+    for i in range(1, 7):
+        assert len(caps[f"link{i}"]) == 3 and all(c.p0 == c.p1 for c in caps[f"link{i}"]), caps[f"link{i}"]  # spheres
+        assert all(c.radius > 0.02 for c in caps[f"link{i}"])  # grown: 2 cm spheres cannot hold a 3-6 cm link
+    assert len(caps["base_link"]) >= 1  # no spheres given for it: fitted to its mesh
+    check = pack.fcl_check  # random configurations and obstacles: nothing FCL finds is missed, the verdict exact
+    for category in check.categories():
+        counts = getattr(check, category)
+        assert counts.missed == 0 and counts.exact_missed == 0 and counts.exact_false_alarms == 0, (category, counts)
+    assert check.obstacle_collision.fcl > 0
+    assert "fast model: the <collision> elements of spheres.urdf" in (tmp_path / "packs" / "test_arm" / "robot.toml").read_text()
+
+
+def test_collision_urdf_of_another_robot_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
+    urdf = write_arm(tmp_path / "src", ARM6)
+    other = write_arm(tmp_path / "other", ARM6, name="other_arm")
+    other.write_text(other.read_text().replace('"link6"', '"link6b"'))
+    code, out, err = add(capsys, monkeypatch, urdf, "--collision-urdf", str(other), "--samples", "50",
+                         "--out", tmp_path / "packs")
+    assert_one_line_error(code, err, "--collision-urdf: no link 'link6'", "fix: give a URDF of the same robot")
+    assert not (tmp_path / "packs" / "test_arm").exists()

@@ -42,6 +42,10 @@ def add_robot(
         None, "--joint-limits", metavar="FILE",
         help="MoveIt joint_limits.yaml: acceleration (and jerk) limits for the pack; its velocity limits replace "
              "the URDF's."),
+    collision_urdf: Optional[Path] = typer.Option(
+        None, "--collision-urdf", metavar="FILE",
+        help="A second URDF of the robot whose <collision> elements (spheres, boxes, cylinders, meshes) are the "
+             "fast check's geometry instead of fitted capsules, grown to hold the meshes."),
 ) -> None:
     """Import a URDF as a robot pack: meshes, chain, limits, allowed pairs, reach and home pose."""
     from tscli.collision.capsule_fit import DEFAULT_MAX_CAPSULES  # heavy imports only when the command runs
@@ -64,7 +68,7 @@ def add_robot(
             urdf=urdf, robot_id=robot_id, base_link=base_link, tip_link=tip_link, out_dir=out, force=force,
             acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
             robot_paths=tuple(robot_path or ()), max_capsules=max_capsules, check_samples=check_samples,
-            srdf=srdf, group=group, home_state=home_state, joint_limits=joint_limits,
+            srdf=srdf, group=group, home_state=home_state, joint_limits=joint_limits, collision_urdf=collision_urdf,
         ))
     pack = report.pack
     reach = pack.datasheet.reach_measured_m

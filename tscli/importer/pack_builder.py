@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from tscli.collision.capsule_fit import DEFAULT_MARGIN, DEFAULT_MAX_CAPSULES, fit_capsules, point_capsule_distance
 from tscli.collision.model import CollisionModel
@@ -64,6 +65,9 @@ class PackSpec:
         capsules: link → the capsules its mesh was built from (a generator's triangulated
             capsules), kept as that link's collision capsules (radius + the fit margin) instead
             of the fitted ones; they must enclose the mesh.
+        capsules_grow: given capsules that leave part of a mesh outside are grown (every radius
+            of the link by the largest gap, bounded on the mesh subdivided to `GROW_EDGE_M` edges,
+            plus that edge) instead of refused (`--collision-urdf`).
         max_capsules: most capsules fitted to one link (`fit_capsules`).
         check_samples: random configurations for the recorded capsule-vs-FCL check; 0: none.
         source: the file named in errors about the robot (the user's URDF); None: the staged
@@ -102,6 +106,7 @@ class PackSpec:
     acm_samples: int = 5000
     notes: tuple[str, ...] = ()
     capsules: dict[str, tuple[Capsule, ...]] | None = None
+    capsules_grow: bool = False
     max_capsules: int = DEFAULT_MAX_CAPSULES
     check_samples: int = 0
     source: Path | None = None
@@ -117,6 +122,11 @@ class PackSpec:
     jerk: tuple[float, ...] | None = None
     limits_source: str = ""
 
+
+GROW_EDGE_M = 0.005
+"""Edge length (m) the mesh is subdivided to when given capsules are grown to hold it: every point
+of a face lies within one edge of a vertex, and a capsule's distance changes at most as fast as the
+point moves, so growing by the largest vertex gap plus this edge holds the whole mesh."""
 
 CHECK_SEED = 0
 """Seed of the configurations of the recorded capsule-vs-FCL check."""
@@ -361,16 +371,23 @@ def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], ho
 
 
 def _link_capsules(spec: PackSpec, link: str, mesh, staging: Path) -> list[Capsule]:
-    """The given capsules of `link` (inflated by the fit margin), else capsules fitted to its mesh
-    (`fit_capsules`, at most `spec.max_capsules`).
+    """The given capsules of `link` (inflated by the fit margin; with `spec.capsules_grow` grown to
+    hold the whole mesh, `GROW_EDGE_M`), else capsules fitted to its mesh (`fit_capsules`, at most
+    `spec.max_capsules`).
 
-    Raises PackError when given capsules leave a mesh vertex outside all of them.
+    Raises PackError when given capsules leave a mesh vertex outside all of them (and may not grow).
     """
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     given = (spec.capsules or {}).get(link)
     if not given:
         return list(fit_capsules(vertices, np.asarray(mesh.faces), max_capsules=spec.max_capsules))
     caps = [Capsule(tuple(map(float, c.p0)), tuple(map(float, c.p1)), float(c.radius) + DEFAULT_MARGIN) for c in given]
+    if spec.capsules_grow:
+        dense, _ = trimesh.remesh.subdivide_to_size(vertices, np.asarray(mesh.faces), max_edge=GROW_EDGE_M)
+        gap = float(np.min([point_capsule_distance(dense, c) for c in caps], axis=0).max())
+        if gap + GROW_EDGE_M > 0.0:
+            caps = [Capsule(c.p0, c.p1, c.radius + max(gap, 0.0) + GROW_EDGE_M) for c in caps]
+        return caps
     outside = float(np.min([point_capsule_distance(vertices, c) for c in caps], axis=0).max())
     if outside > 0.0:
         raise PackError(f"{staging / spec.mesh_paths[link]}: the capsules given for {link!r} do not enclose its mesh "

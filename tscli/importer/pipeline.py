@@ -68,6 +68,8 @@ class ImportOptions:
         home_state: the group state used as home; None: the group's first.
         joint_limits: MoveIt's joint_limits.yaml: acceleration (and jerk) limits for the pack,
             its velocity limits replacing the URDF's (`tscli.importer.joint_limits`).
+        collision_urdf: a second URDF of the robot whose collision elements are the fast model's
+            geometry instead of fitted capsules (`tscli.importer.collision_urdf`).
     """
 
     urdf: Path
@@ -87,6 +89,7 @@ class ImportOptions:
     group: str | None = None
     home_state: str | None = None
     joint_limits: Path | None = None
+    collision_urdf: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -255,13 +258,23 @@ def import_robot(options: ImportOptions) -> ImportReport:
     root_note = (f"the base's pose in the URDF's root link {root.link!r} (fixed joints "
                  f"{', '.join(root.joints)})" if root.joints else
                  "the base link is the URDF's root" if root.stopped_at is None else "")
+    fast = None
+    if options.collision_urdf is not None:
+        from tscli.importer.collision_urdf import collision_urdf_capsules
+
+        fast = collision_urdf_capsules(options.collision_urdf, chain)
+        notes.append(f"fast model: the <collision> elements of {options.collision_urdf.name} as capsules (a sphere "
+                     f"one of length 0) on {len(fast)} links, each link's grown to hold its mesh; the other links' "
+                     f"capsules fitted to their meshes")
     spec = PackSpec(
         id=robot_id, vendor=_clean(options.vendor or "unknown"),
         model=_clean(options.model or model.name or model.path.stem),
         base_link=chain.base, flange_link=chain.flange, tool_link=chain.tip,
         joint_names=joint_names, lower=lower, upper=upper, velocity=velocity,
         mesh_paths=mesh_paths, acm_samples=options.acm_samples, max_capsules=options.max_capsules,
-        check_samples=options.check_samples, source=model.path, home=home, home_on_meshes=home is not None, home_label=home_label,
+        capsules=fast, capsules_grow=fast is not None,
+        check_samples=options.check_samples, source=model.path, home=home, home_on_meshes=home is not None,
+        home_label=home_label,
         allowed_pairs=srdf_pairs.allowed if srdf_pairs is not None else None,
         root_link=root.link, root_to_base_xyz_m=tuple(float(v) for v in root.pose[:3, 3]),
         root_to_base_quat_xyzw=matrix_to_quat(root.pose[:3, :3]), root_note=root_note,
