@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+import tarfile
 from pathlib import Path
 
 import pytest
@@ -72,3 +73,23 @@ def local_ray():
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
     yield ray
     ray.shutdown()
+
+
+MBM_UR5 = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5"
+"""MotionBenchMaker's UR5 where the project's shared data lies (never copied into the repository)."""
+needs_mbm = pytest.mark.skipif(not (MBM_UR5 / "problems.tar.bz2").is_file(),
+                               reason="../shared/mbm/ur5 (MotionBenchMaker UR5) absent")
+
+
+def unpack_mbm(folder: Path, names: set[str] | None = None) -> Path:
+    """MBM's problems.tar.bz2 (only the members `names`, None: all) unpacked into `folder`; its problems/."""
+    with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
+        members = None if names is None else [m for m in tar.getmembers() if m.name in names]
+        tar.extractall(folder, members=members, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
+    return folder / "problems"
+
+
+@pytest.fixture(scope="session")
+def mbm_problems(tmp_path_factory) -> Path:
+    """problems.tar.bz2 unpacked once per test session into a scratch folder."""
+    return unpack_mbm(tmp_path_factory.mktemp("mbm"))

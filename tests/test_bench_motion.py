@@ -6,17 +6,13 @@ from __future__ import annotations
 
 import json
 import math
-import tarfile
 from pathlib import Path
 
 import pytest
 
-from conftest import run_main
+from conftest import MBM_UR5, needs_mbm, run_main, unpack_mbm
 from tscli.bench.motion import MotionBenchError, find_problems, parse_range
 
-MBM_UR5 = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5"
-needs_mbm = pytest.mark.skipif(not (MBM_UR5 / "problems.tar.bz2").is_file(),
-                               reason="../shared/mbm/ur5 (MotionBenchMaker UR5) absent")
 ENTRY_KEYS = {"solved", "reason", "position_error_m", "angle_error_deg", "joint_goal_error_rad", "collisions",
               "path_length_rad", "cycle_time_s", "wall_time_s"}
 
@@ -85,11 +81,7 @@ def mbm(tmp_path_factory):
                                robot_paths=(packs,)))
     problems = tmp_path_factory.mktemp("mbm") / "problems"
     wanted = {f"problems/{s}_ur5/{kind}0001.yaml" for s in ("table_pick", "box", "cage") for kind in ("scene", "request")}
-    with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
-        members = [m for m in tar.getmembers() if m.name in wanted]
-        tar.extractall(problems.parent, members=members,
-                       **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
-    return packs, problems
+    return packs, unpack_mbm(problems.parent, wanted)
 
 
 @needs_mbm

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from conftest import run_main
+from test_add_robot import isolated_home  # noqa: F401 (its HOME and robot-path isolation)
 from test_packs import ALL_FOLDERS
 from tscli.errors import PackError
 from tscli.importer.joint_limits import read_joint_limits
@@ -143,15 +144,6 @@ def test_bad_joint_limits_files_fail_in_one_line(case, tmp_path):
 
 
 # ---------------------------------------------------------------- add-robot --joint-limits, robots show
-
-
-@pytest.fixture
-def isolated_home(tmp_path, monkeypatch):
-    monkeypatch.setenv("HOME", str(tmp_path / "home"))
-    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "xdg"))
-    for var in ("TASKSPACE_ROBOT_PATH", "ROS_PACKAGE_PATH", "AMENT_PREFIX_PATH"):
-        monkeypatch.delenv(var, raising=False)
-    return tmp_path
 
 
 def arm_limits_yaml(tmp_path: Path, acceleration: str = "4.0") -> Path:

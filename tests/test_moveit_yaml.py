@@ -6,22 +6,19 @@ problems (skipped when ../shared/mbm is absent)."""
 from __future__ import annotations
 
 import math
-import tarfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import needs_mbm
 from tscli.kinematics.rotations_np import quat_to_matrix
 from tscli.simulate.moveit_scene import SceneError, read_moveit_scene
 from tscli.simulate.moveit_yaml import read_motion_request, read_planning_scene
 from tscli.simulate.process import ProcessError, load_process
 
 DATA = Path(__file__).parent / "data" / "cells"
-MBM_UR5 = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5"
 SCENARIOS = ("table_pick", "table_under_pick", "box", "bookshelf_small", "bookshelf_tall", "bookshelf_thin", "cage")
-needs_mbm = pytest.mark.skipif(not (MBM_UR5 / "problems.tar.bz2").is_file(),
-                               reason="../shared/mbm/ur5 (MotionBenchMaker UR5) absent")
 
 
 def _pose(entry) -> np.ndarray:
@@ -283,14 +280,6 @@ def test_process_file_refuses_a_bad_or_object_allowing_yaml_scene(tmp_path):
 
 
 # ---------------------------------------------------------------- MotionBenchMaker UR5
-
-
-@pytest.fixture(scope="module")
-def mbm_problems(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("mbm")
-    with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
-        tar.extractall(out, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
-    return out / "problems"
 
 
 def _check_problem(folder: Path, index: int) -> int:

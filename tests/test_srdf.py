@@ -10,13 +10,13 @@ from pathlib import Path
 import pytest
 import torch
 
+from conftest import MBM_UR5
 from test_add_robot import ARM6, add, assert_one_line_error, isolated_home, leftovers, write_arm  # noqa: F401
 from tscli.errors import PackError
 from tscli.kinematics.urdf import parse_urdf
 from tscli.importer.srdf import home_from_state, pack_allowed_pairs, parse_srdf
 from tscli.robots.pack import load_pack, pair_key
 
-MBM_UR5 = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5"
 
 GRIPPER = """
 <link name="gripper_base"><collision><origin xyz="0 0 0.02"/><geometry><cylinder radius="0.04" length="0.04"/>
@@ -214,17 +214,6 @@ def mbm_import(tmp_path_factory):
     return import_robot(ImportOptions(urdf=MBM_UR5 / "ur5.urdf", srdf=MBM_UR5 / "ur5.srdf", out_dir=out,
                                       robot_id="mbm_ur5_test", acm_samples=300, check_samples=0, max_capsules=1,
                                       robot_paths=(out,)))
-
-
-@pytest.fixture(scope="module")
-def mbm_problems(tmp_path_factory) -> Path:
-    """problems.tar.bz2 unpacked into a scratch folder (never into the repository)."""
-    import tarfile
-
-    out = tmp_path_factory.mktemp("mbm")
-    with tarfile.open(MBM_UR5 / "problems.tar.bz2") as tar:
-        tar.extractall(out, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
-    return out / "problems"
 
 
 @needs_mbm
