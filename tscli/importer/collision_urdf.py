@@ -20,9 +20,9 @@ import numpy as np
 from tscli.collision.capsule_fit import fit_capsule
 from tscli.errors import PackError
 from tscli.importer.chain import ChainChoice
-from tscli.importer.meshes import geometry_mesh
-from tscli.importer.pack_urdf import rest_position
-from tscli.kinematics.urdf import UrdfModel, floats_attr, origin_matrix, parse_urdf
+from tscli.importer.meshes import geometry_mesh, primitive_size
+from tscli.importer.pack_urdf import baked_links
+from tscli.kinematics.urdf import UrdfModel, origin_matrix, parse_urdf
 from tscli.robots.pack import Capsule
 
 
@@ -34,29 +34,21 @@ def _capsule(shape, pose: np.ndarray, urdf: Path, where: str, geometry) -> Capsu
         p = pose @ np.array([*v, 1.0])
         return (float(p[0]), float(p[1]), float(p[2]))
 
+    if tag == "mesh":
+        mesh, _ = geometry_mesh(geometry, urdf, where)
+        cap = fit_capsule(np.asarray(mesh.vertices, dtype=np.float64), margin=0.0)
+        return Capsule(point(cap.p0), point(cap.p1), cap.radius)
+    size = primitive_size(shape, urdf, where)
     if tag == "sphere":
-        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <sphere>", urdf)
-        if radius <= 0:
-            raise PackError(f"{urdf}: {where}: <sphere radius> must be > 0")
-        return Capsule(point((0, 0, 0)), point((0, 0, 0)), float(radius))
+        return Capsule(point((0, 0, 0)), point((0, 0, 0)), float(size[0]))
     if tag in ("cylinder", "capsule"):
-        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <{tag}>", urdf)
-        (length,) = floats_attr(shape, "length", 1, (0.0,), f"{where} <{tag}>", urdf)
-        if radius <= 0 or length <= 0:
-            raise PackError(f"{urdf}: {where}: <{tag}> needs radius and length > 0")
+        radius, length = size
         return Capsule(point((0, 0, -length / 2)), point((0, 0, length / 2)), float(radius))
-    if tag == "box":
-        size = floats_attr(shape, "size", 3, (), f"{where} <box>", urdf)
-        if not size or min(size) <= 0:
-            raise PackError(f"{urdf}: {where}: <box size> must be three positive numbers")
-        axis = int(np.argmax(size))
-        others = [s for i, s in enumerate(size) if i != axis]
-        end = np.zeros(3)
-        end[axis] = size[axis] / 2
-        return Capsule(point(-end), point(end), 0.5 * math.hypot(*others))
-    mesh, _ = geometry_mesh(geometry, urdf, where)
-    cap = fit_capsule(np.asarray(mesh.vertices, dtype=np.float64), margin=0.0)
-    return Capsule(point(cap.p0), point(cap.p1), cap.radius)
+    axis = int(np.argmax(size))  # a box: the capsule along its longest side
+    others = [s for i, s in enumerate(size) if i != axis]
+    end = np.zeros(3)
+    end[axis] = size[axis] / 2
+    return Capsule(point(-end), point(end), 0.5 * math.hypot(*others))
 
 
 def _link_capsules(model: UrdfModel, link: str, pose: np.ndarray) -> list[Capsule]:
@@ -79,7 +71,6 @@ def collision_urdf_capsules(path: Path, chain: ChainChoice) -> dict[str, tuple[C
     chain, or none of the chain's links has a collision element in it.
     """
     model = parse_urdf(path)
-    on_chain = {j.name for j in chain.joints}
     for link in chain.links:
         if link not in model.links:
             raise PackError(f"{model.path}: --collision-urdf: no link {link!r} (a link of the chain "
@@ -91,12 +82,8 @@ def collision_urdf_capsules(path: Path, chain: ChainChoice) -> dict[str, tuple[C
     out: dict[str, tuple[Capsule, ...]] = {}
     for link in chain.links:
         caps = _link_capsules(model, link, np.eye(4))
-        stack = [(j, np.eye(4)) for j in model.child_joints[link] if j.name not in on_chain]
-        while stack:
-            joint, above = stack.pop()
-            pose = above @ joint.origin @ joint.motion(rest_position(model, joint))
-            caps += _link_capsules(model, joint.child, pose)
-            stack += [(j, pose) for j in model.child_joints[joint.child]]
+        for child, pose, _ in baked_links(model, chain, link):
+            caps += _link_capsules(model, child, pose)
         if caps:
             out[link] = tuple(caps)
     if not out:

@@ -134,6 +134,29 @@ def read_mesh(path: Path, urdf: Path, where: str) -> trimesh.Trimesh:
     return mesh
 
 
+def primitive_size(shape: ET.Element, urdf: Path, where: str) -> tuple[float, ...]:
+    """The checked dimensions of a primitive `<geometry>` child: box (sx, sy, sz), cylinder and
+    capsule (radius, length), sphere (radius,); PackError (one line) when they are missing or not > 0."""
+    tag = shape.tag
+    if tag == "box":
+        size = floats_attr(shape, "size", 3, (), f"{where} <box>", urdf)
+        if not size or min(size) <= 0:
+            raise PackError(f"{urdf}: {where}: <box size> must be three positive numbers")
+        return tuple(size)
+    if tag in ("cylinder", "capsule"):
+        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <{tag}>", urdf)
+        (length,) = floats_attr(shape, "length", 1, (0.0,), f"{where} <{tag}>", urdf)
+        if radius <= 0 or length <= 0:
+            raise PackError(f"{urdf}: {where}: <{tag}> needs radius and length > 0")
+        return radius, length
+    if tag == "sphere":
+        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <sphere>", urdf)
+        if radius <= 0:
+            raise PackError(f"{urdf}: {where}: <sphere radius> must be > 0")
+        return (radius,)
+    raise PackError(f"{urdf}: {where}: unknown geometry <{tag}>; expected mesh, box, cylinder or sphere")
+
+
 def geometry_mesh(geometry: ET.Element, urdf: Path, where: str) -> tuple[trimesh.Trimesh, str]:
     """The mesh of one `<geometry>` element in its element frame, and where it came from."""
     shape = next(iter(geometry), None)
@@ -149,25 +172,14 @@ def geometry_mesh(geometry: ET.Element, urdf: Path, where: str) -> tuple[trimesh
         scale = floats_attr(shape, "scale", 3, (1.0, 1.0, 1.0), f"{where} <mesh>", urdf)
         mesh.apply_transform(np.diag([*scale, 1.0]))
         return mesh, str(path)
+    size = primitive_size(shape, urdf, where)
     if tag == "box":
-        size = floats_attr(shape, "size", 3, (), f"{where} <box>", urdf)
-        if not size or min(size) <= 0:
-            raise PackError(f"{urdf}: {where}: <box size> must be three positive numbers")
         return trimesh.creation.box(extents=size), "box"
-    if tag in ("cylinder", "capsule"):
-        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <{tag}>", urdf)
-        (length,) = floats_attr(shape, "length", 1, (0.0,), f"{where} <{tag}>", urdf)
-        if radius <= 0 or length <= 0:
-            raise PackError(f"{urdf}: {where}: <{tag}> needs radius and length > 0")
-        if tag == "capsule":
-            return trimesh.creation.capsule(height=length, radius=radius, count=[16, 16]), "capsule"
-        return trimesh.creation.cylinder(radius=radius, height=length, sections=32), "cylinder"
-    if tag == "sphere":
-        (radius,) = floats_attr(shape, "radius", 1, (0.0,), f"{where} <sphere>", urdf)
-        if radius <= 0:
-            raise PackError(f"{urdf}: {where}: <sphere radius> must be > 0")
-        return trimesh.creation.icosphere(subdivisions=2, radius=radius), "sphere"
-    raise PackError(f"{urdf}: {where}: unknown geometry <{tag}>; expected mesh, box, cylinder or sphere")
+    if tag == "capsule":
+        return trimesh.creation.capsule(height=size[1], radius=size[0], count=[16, 16]), "capsule"
+    if tag == "cylinder":
+        return trimesh.creation.cylinder(radius=size[0], height=size[1], sections=32), "cylinder"
+    return trimesh.creation.icosphere(subdivisions=2, radius=size[0]), "sphere"
 
 
 def link_collision_parts(link: ET.Element, urdf: Path) -> list[GeometryPart]:

@@ -19,6 +19,7 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from typing import Iterator
 
 import numpy as np
 import trimesh
@@ -56,24 +57,31 @@ def rest_position(model: UrdfModel, joint: UrdfJoint, depth: int = 0) -> float:
     return q
 
 
+def baked_links(model: UrdfModel, chain: ChainChoice, link: str) -> Iterator[tuple[str, np.ndarray, bool]]:
+    """The links below chain link `link` off the chain: (name, pose in `link`'s frame with every
+    off-chain joint at its rest position, whether a movable joint lies above it)."""
+    on_chain = {j.name for j in chain.joints}
+    stack = [(j, np.eye(4), False) for j in model.child_joints[link] if j.name not in on_chain]
+    while stack:
+        joint, above, moved = stack.pop()
+        pose = above @ joint.origin @ joint.motion(rest_position(model, joint))
+        moved = moved or joint.movable
+        yield joint.child, pose, moved
+        stack += [(j, pose, moved) for j in model.child_joints[joint.child]]
+
+
 def collect_geometry(model: UrdfModel, chain: ChainChoice) -> dict[str, LinkGeometry]:
     """Chain link -> its collision parts plus those of the off-chain subtrees below it.
 
     Raises PackError (from the mesh reader) for a missing or unreadable collision mesh.
     """
-    on_chain = {j.name for j in chain.joints}
     out: dict[str, LinkGeometry] = {}
     for link in chain.links:
         geometry = LinkGeometry(parts=[p.mesh for p in link_collision_parts(model.links[link].element, model.path)])
-        stack = [(j, np.eye(4), False) for j in model.child_joints[link] if j.name not in on_chain]
-        while stack:
-            joint, above, moved = stack.pop()
-            pose = above @ joint.origin @ joint.motion(rest_position(model, joint))
-            moved = moved or joint.movable
-            (geometry.moving if moved else geometry.rigid).append(joint.child)
-            for part in link_collision_parts(model.links[joint.child].element, model.path):
+        for child, pose, moved in baked_links(model, chain, link):
+            (geometry.moving if moved else geometry.rigid).append(child)
+            for part in link_collision_parts(model.links[child].element, model.path):
                 geometry.parts.append(part.mesh.copy().apply_transform(pose))
-            stack += [(j, pose, moved) for j in model.child_joints[joint.child]]
         out[link] = geometry
     return out
 
