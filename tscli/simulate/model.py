@@ -66,6 +66,9 @@ class Target:
     The pose is given either as `position_m` + `quat_xyzw`, or as joints (`joints_deg`, one
     per joint of the robot; `position_m` and `quat_xyzw` None): the TCP pose there by each
     robot's FK, and those joints the joint goal of joint_path and the planner.
+
+    `zone_m`: the blend radius through this target (0: an exact stop). `speed_mm_s`: the TCP
+    speed of a linear move into it (None: as fast as the joint limits allow).
     """
 
     name: str
@@ -76,6 +79,8 @@ class Target:
     dwell_s: float = 0.0
     motion: str = "free"
     joints_deg: tuple[float, ...] | None = None
+    zone_m: float = 0.0
+    speed_mm_s: float | None = None
 
 
 @dataclass(frozen=True)
