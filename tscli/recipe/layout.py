@@ -19,7 +19,6 @@ Key paths in messages and `--set` use the recipe's spelling: "reward.success_bon
 from __future__ import annotations
 
 import dataclasses
-import typing
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -27,6 +26,7 @@ from typing import Any
 from tscli.env.config import EnvConfig, PhaseConfig
 from tscli.recipe.schema import PPOConfig, Recipe, RunConfig
 from tscli.runtime.config import EvalConfig
+from tscli.toml_reader import field_default, field_hints, is_table_type, type_name
 
 TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
     "run": (RunConfig, ("run",)),
@@ -98,31 +98,10 @@ class KeySpec:
     owner: type
 
 
-@lru_cache(maxsize=None)
-def field_hints(cls: type) -> dict[str, Any]:
-    """Resolved type hints of a dataclass's fields (resolved once per class: every recipe build,
-    one per sweep trial, reads them; callers do not modify the dict)."""
-    return typing.get_type_hints(cls)
-
-
-def field_default(f: dataclasses.Field) -> Any:
-    """A field's default value (a fresh one for factories), or `dataclasses.MISSING`."""
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
-        return f.default_factory()  # type: ignore[misc]
-    return dataclasses.MISSING
-
-
 def table_fields(table: str, cls: type) -> list[tuple[dataclasses.Field, Any]]:
     """Fields that a recipe table may set: (field, hint), without moved keys and sub-tables' own."""
     hints = field_hints(cls)
     return [(f, hints[f.name]) for f in dataclasses.fields(cls) if f"{table}.{f.name}" not in MOVED_KEYS]
-
-
-def is_table_type(hint: Any) -> bool:
-    """Whether a field type is written as a TOML table (a nested dataclass)."""
-    return isinstance(hint, type) and dataclasses.is_dataclass(hint)
 
 
 @lru_cache(maxsize=1)
@@ -152,22 +131,6 @@ def table_names() -> list[str]:
         if spec.table not in names:
             names.append(spec.table)
     return names
-
-
-def type_name(hint: Any) -> str:
-    """How a type is written in messages and docs: "int", "float", "list of strings", ..."""
-    simple = {int: "integer", float: "number", str: "string", bool: "boolean"}
-    if hint in simple:
-        return simple[hint]
-    origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin in (list, tuple):
-        item = args[0]
-        if is_table_type(item):
-            return "array of tables"
-        return f"list of {simple.get(item, str(item))}s"
-    if is_table_type(hint):
-        return "table"
-    return str(hint)
 
 
 def get_path(recipe: Recipe, attrs: tuple[str, ...]) -> Any:

@@ -1,34 +1,9 @@
-"""One problem found in a recipe, and how a list of them becomes one `RecipeError`."""
+"""How a recipe's problems (`tscli.toml_reader.Problem`) become one `RecipeError`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from tscli.errors import RecipeError
-
-
-@dataclass(frozen=True)
-class Problem:
-    """A single thing wrong with a recipe.
-
-    Attributes:
-        key: dotted key path as written in the recipe ("ppo.learning_rate", "phases[1].until_step").
-        message: what is wrong ("= -0.001 must be > 0").
-        fix: what to write instead ("set a positive learning rate, e.g. 3e-4").
-        inputs: the other keys a consistency check read ("env.num_envs" for the mini-batch
-            split): where one of them failed its type check, the problem is a consequence of its
-            default and is not reported.
-    """
-
-    key: str
-    message: str
-    fix: str
-    inputs: tuple[str, ...] = ()
-
-    def line(self, source: str, origin: str = "") -> str:
-        """The one-line report: file (and the `--set` it came from), key, problem, fix."""
-        where = f"{source} ({origin})" if origin else source
-        return f"{where}: {self.key}: {self.message}; fix: {self.fix}"
+from tscli.toml_reader import Problem
 
 
 def is_under(key: str, prefix: str) -> bool:

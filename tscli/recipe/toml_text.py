@@ -1,31 +1,12 @@
-"""A small TOML writer for recipes (values, tables, arrays of tables); `tomllib` reads it back."""
+"""A small TOML writer for recipes (tables, arrays of tables; values by `toml_value`); `tomllib` reads it back."""
 
 from __future__ import annotations
 
-import json
-import math
 from typing import Any
 
+from tscli.toml_reader import toml_value
 
-def toml_value(value: Any) -> str:
-    """One value as TOML: strings quoted, booleans lower-case, floats always with '.' or 'e'."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
-    return json.dumps(str(value))
+__all__ = ["dumps", "toml_value"]
 
 
 def _is_table_list(value: Any) -> bool:

@@ -10,7 +10,7 @@ import re
 from typing import Any
 
 from tscli.env.observations import observed_obstacle_count
-from tscli.recipe.problem import Problem
+from tscli.toml_reader import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
 from tscli.recipe.toml_text import toml_value
 
