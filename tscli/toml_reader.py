@@ -225,8 +225,9 @@ class TomlReader:
         elsewhere: (table, key) → the fix for an unknown key that is a key of another table, or None.
         moved: "table.key" → fix, for dataclass fields the file spells elsewhere: such a key is not
             read in that table and is reported as "is not a key of this table".
-        builders: dataclass → build(keys, raw, path): the caller's object from the dataclass read for
-            one table (its raw TOML table and key path at hand), or INVALID after reporting.
+        builders: dataclass → build(reader, keys, raw, path): the caller's object from the dataclass
+            read for one table (its raw TOML table and key path at hand, problems recorded on
+            `reader`), or INVALID.
 
     Attributes:
         problems: every problem found, in the order found.
@@ -234,7 +235,7 @@ class TomlReader:
 
     def __init__(self, *, missing: str = "is required", qualified: bool = False,
                  elsewhere: Callable[[str, str], str | None] | None = None, moved: dict[str, str] | None = None,
-                 builders: dict[type, Callable[[Any, dict, str], Any]] | None = None) -> None:
+                 builders: dict[type, Callable[[TomlReader, Any, dict, str], Any]] | None = None) -> None:
         self.problems: list[Problem] = []
         self.missing_message = missing
         self.qualified = qualified
@@ -281,10 +282,7 @@ class TomlReader:
         """
         header = f"[{table}]" if header is None else header
         if not isinstance(raw, dict):
-            self.problem(path, f"expected a table, got {article(value_kind(raw))} {toml_value(raw)}",
-                         f"write {header} followed by its keys" if header.startswith("[[") else
-                         f"write {header} as a table of keys")
-            return INVALID
+            return self._not_a_table(raw, path, header)
         fields = self.fields(cls, table)
         names = [f.name for f, _ in fields]
         for name in raw:
@@ -313,7 +311,13 @@ class TomlReader:
             return INVALID
         keys = cls(**values)
         build = self.builders.get(cls)
-        return build(keys, raw, path) if build else keys
+        return build(self, keys, raw, path) if build else keys
+
+    def _not_a_table(self, raw: Any, path: str, header: str) -> Any:
+        self.problem(path, f"expected a table, got {article(value_kind(raw))} {toml_value(raw)}",
+                     f"write {header} followed by its keys" if header.startswith("[[") else
+                     f"write {header} as a table of keys")
+        return INVALID
 
     def value(self, raw: Any, hint: Any, path: str, table: str = "", default: Any = dataclasses.MISSING,
               meta: typing.Mapping[str, Any] | None = None) -> Any:
@@ -336,7 +340,7 @@ class TomlReader:
             return self.table(raw, hint, path, table)
         origin, args = typing.get_origin(hint), typing.get_args(hint)
         if origin is dict:
-            return dict(raw) if isinstance(raw, dict) else wrong("table")
+            return dict(raw) if isinstance(raw, dict) else self._not_a_table(raw, path, f"[{table or path}]")
         numbers, length = _numbers(hint)
         if numbers:
             return self._numbers(raw, origin, length, path, hint, default, meta)

@@ -31,27 +31,20 @@ every trial's recipe before anything runs.
 
 from __future__ import annotations
 
-import difflib
 import itertools
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Literal
 
 from tscli.errors import RecipeError, TaskspaceError
-from tscli.recipe.problem import Problem
-from tscli.recipe.toml_text import toml_value
+from tscli.toml_reader import TomlReader, key, toml_value
 
 
 class SweepError(TaskspaceError):
     """A sweep file or sweep folder that cannot be run; the message lists every problem, one per line."""
 
 
-TOP_KEYS = ("name", "recipe", "set", "search", "eval", "resources", "scheduler")
-EVAL_KEYS = ("robots", "episodes", "seed", "metric", "mode")
-RESOURCE_KEYS = ("cpus_per_trial", "max_concurrent")
-SCHEDULER_KEYS = ("kind", "metric", "mode", "grace_period", "reduction_factor")
 SCHEDULERS = ("asha",)
 
 EVAL_METRICS = (
@@ -72,10 +65,10 @@ TRAIN_METRICS = ("success_rate", "final_distance_m", "final_angle_deg")
 class EvalPart:
     """The eval that scores a trial (see the module docstring)."""
 
-    robots: list[str] = field(default_factory=list)
+    robots: list[str] = key(factory=list, example='["crx10ia", "gofa5"]')
     episodes: int = 500
     seed: int = 1000
-    metric: str = "success_rate"
+    metric: Literal[EVAL_METRICS] = key("success_rate", noun="per-robot eval figure")  # type: ignore[valid-type]
     mode: str = "max"
 
 
@@ -83,11 +76,32 @@ class EvalPart:
 class SchedulerPart:
     """An early-stopping scheduler on the training figure `metric` (ASHA)."""
 
-    kind: str = "asha"
-    metric: str = "success_rate"
+    kind: Literal[SCHEDULERS] = key("asha", noun="scheduler")  # type: ignore[valid-type]
+    metric: Literal[TRAIN_METRICS] = key("success_rate", noun="training figure")  # type: ignore[valid-type]
     mode: str = "max"
     grace_period: int = 1
     reduction_factor: float = 2.0
+
+
+@dataclass
+class _Resources:
+    """The [resources] table."""
+
+    cpus_per_trial: float = 1.0
+    max_concurrent: int = key(0, bound=">=0", example="0 (as many as fit) or a positive limit")
+
+
+@dataclass
+class _SweepFile:
+    """A sweep file's keys as written (checked by `parse_sweep`)."""
+
+    name: str | None = key(None, example='"lr"')
+    recipe: str | None = key(None, example='"recipes/quickstart.toml" (relative to the sweep file)', nonempty=True)
+    set: dict[str, Any] = field(default_factory=dict)
+    search: dict[str, Any] | None = None
+    eval: EvalPart = field(default_factory=EvalPart)
+    resources: _Resources = field(default_factory=_Resources)
+    scheduler: SchedulerPart | None = None
 
 
 @dataclass
@@ -127,94 +141,47 @@ class Trial:
         return f"trial{self.index:03d}"
 
 
-def _did_you_mean(key: str, known: tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(key, known, n=1)
-    return f"did you mean {close[0]!r}? " if close else ""
+def _mode(r: TomlReader, part: EvalPart | SchedulerPart, raw: dict, prefix: str) -> None:
+    """`part.mode`: as written ("max" or "min"), else max for success rates and min for the rest."""
+    default = "max" if part.metric.endswith("success_rate") else "min"
+    if "mode" not in raw:
+        part.mode = default
+    elif part.mode not in ("max", "min"):
+        r.problem(f"{prefix}.mode", f"'{part.mode}' must be \"max\" or \"min\"", f"write mode = \"{default}\"")
+        part.mode = default
 
 
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _unknown(problems: list[Problem], table: dict, known: tuple[str, ...], prefix: str) -> None:
-    for key in table:
-        if key not in known:
-            problems.append(Problem(f"{prefix}{key}", "unknown key",
-                                    f"{_did_you_mean(key, known)}known keys: {', '.join(known)}"))
-
-
-def _table(problems: list[Problem], doc: dict, key: str) -> dict:
-    value = doc.get(key, {})
-    if not isinstance(value, dict):
-        problems.append(Problem(key, f"must be a table, got {value!r}", f"write it as [{key}] with key = value lines"))
-        return {}
-    return value
-
-
-def _parse_eval(problems: list[Problem], table: dict) -> EvalPart:
-    _unknown(problems, table, EVAL_KEYS, "eval.")
-    part = EvalPart()
-    robots = table.get("robots", [])
-    if not (isinstance(robots, list) and all(isinstance(r, str) and r for r in robots)):
-        problems.append(Problem("eval.robots", f"must be a list of robot ids, got {robots!r}",
-                                'write e.g. robots = ["crx10ia", "gofa5"] (taskspace robots lists them)'))
-    else:
-        part.robots = list(robots)
-    for key, low in (("episodes", 1), ("seed", 0)):
-        value = table.get(key, getattr(part, key))
-        if not isinstance(value, int) or isinstance(value, bool) or value < low or (key == "seed" and value >= 2**32):
-            problems.append(Problem(f"eval.{key}", f"= {value!r} must be an integer from {low}"
-                                    + (" to 2^32 - 1" if key == "seed" else ""), f"write e.g. {key} = {getattr(part, key)}"))
-        else:
-            setattr(part, key, value)
-    metric = table.get("metric", part.metric)
-    if metric not in EVAL_METRICS:
-        problems.append(Problem("eval.metric", f"{metric!r} is not a per-robot eval figure",
-                                f"{_did_you_mean(str(metric), EVAL_METRICS)}use one of {', '.join(EVAL_METRICS)}"))
-    else:
-        part.metric = metric
-    part.mode = _mode(problems, table, "eval", part.metric)
+def _eval(r: TomlReader, part: EvalPart, raw: dict, path: str) -> EvalPart:
+    for name, low in (("episodes", 1), ("seed", 0)):
+        value = getattr(part, name)
+        if value < low or (name == "seed" and value >= 2**32):
+            r.problem(f"eval.{name}", f"= {value} must be an integer from {low}" + (" to 2^32 - 1" if name == "seed" else ""),
+                      f"write e.g. {name} = {getattr(EvalPart, name)}")
+            setattr(part, name, getattr(EvalPart, name))
+    _mode(r, part, raw, "eval")
     return part
 
 
-def _mode(problems: list[Problem], table: dict, prefix: str, metric: str) -> str:
-    default = "max" if metric.endswith("success_rate") else "min"
-    mode = table.get("mode", default)
-    if mode not in ("max", "min"):
-        problems.append(Problem(f"{prefix}.mode", f"{mode!r} must be \"max\" or \"min\"",
-                                f"write mode = \"{default}\""))
-        return default
-    return mode
-
-
-def _parse_scheduler(problems: list[Problem], table: dict) -> SchedulerPart | None:
-    if not table:
+def _scheduler(r: TomlReader, part: SchedulerPart, raw: dict, path: str) -> SchedulerPart | None:
+    if not raw:
         return None
-    _unknown(problems, table, SCHEDULER_KEYS, "scheduler.")
-    part = SchedulerPart()
-    kind = table.get("kind")
-    if kind not in SCHEDULERS:
-        problems.append(Problem("scheduler.kind", f"{kind!r} is not a scheduler", 'write kind = "asha" '
-                                "(or remove [scheduler] to run every trial to the end)"))
-    metric = table.get("metric", part.metric)
-    if metric not in TRAIN_METRICS:
-        problems.append(Problem("scheduler.metric", f"{metric!r} is not a training figure",
-                                f"{_did_you_mean(str(metric), TRAIN_METRICS)}use one of {', '.join(TRAIN_METRICS)}"))
-    else:
-        part.metric = metric
-    part.mode = _mode(problems, table, "scheduler", part.metric)
-    grace = table.get("grace_period", part.grace_period)
-    if not isinstance(grace, int) or isinstance(grace, bool) or grace < 1:
-        problems.append(Problem("scheduler.grace_period", f"= {grace!r} must be an integer >= 1 (iterations)",
-                                "write e.g. grace_period = 10"))
-    else:
-        part.grace_period = grace
-    factor = table.get("reduction_factor", part.reduction_factor)
-    if not _is_number(factor) or factor <= 1:
-        problems.append(Problem("scheduler.reduction_factor", f"= {factor!r} must be a number > 1",
-                                "write e.g. reduction_factor = 2"))
-    else:
-        part.reduction_factor = float(factor)
+    if "kind" not in raw:
+        r.missing("scheduler.kind", 'kind = "asha"', "[scheduler] (or remove [scheduler] to run every trial to the end)")
+    _mode(r, part, raw, "scheduler")
+    if part.grace_period < 1:
+        r.problem("scheduler.grace_period", f"= {part.grace_period} must be an integer >= 1 (iterations)",
+                  "write e.g. grace_period = 10")
+    if part.reduction_factor <= 1:
+        r.problem("scheduler.reduction_factor", f"= {toml_value(part.reduction_factor)} must be a number > 1",
+                  "write e.g. reduction_factor = 2")
+    return part
+
+
+def _resources(r: TomlReader, part: _Resources, raw: dict, path: str) -> _Resources:
+    if part.cpus_per_trial <= 0:
+        r.problem("resources.cpus_per_trial", f"= {toml_value(raw['cpus_per_trial'])} must be a number > 0",
+                  "write e.g. cpus_per_trial = 1")
+        part.cpus_per_trial = 1.0
     return part
 
 
@@ -235,57 +202,43 @@ def read_sweep_document(path: Path) -> dict:
 def parse_sweep(doc: dict, path: Path) -> SweepSpec:
     """A `SweepSpec` from a parsed sweep document (`path` names it in messages and anchors `recipe`)."""
     path = Path(path)
-    problems: list[Problem] = []
-    _unknown(problems, doc, TOP_KEYS, "")
-    name = doc.get("name", path.stem)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name.startswith("."):
-        problems.append(Problem("name", f"= {name!r} must be a folder-safe name", 'write e.g. name = "lr"'))
-        name = path.stem
-    recipe = doc.get("recipe")
+    r = TomlReader(builders={EvalPart: _eval, SchedulerPart: _scheduler, _Resources: _resources})
+    keys = r.table(doc, _SweepFile, "", "", "")
     recipe_path = Path()
-    if not isinstance(recipe, str) or not recipe:
-        problems.append(Problem("recipe", "missing" if recipe is None else f"must be a path, got {recipe!r}",
-                                'write e.g. recipe = "recipes/quickstart.toml" (relative to the sweep file)'))
+    if keys.recipe is None:
+        if "recipe" not in doc:
+            r.missing("recipe", 'recipe = "recipes/quickstart.toml" (relative to the sweep file)', "")
     else:
-        recipe_path = (path.parent / recipe) if not Path(recipe).is_absolute() else Path(recipe)
+        recipe_path = (path.parent / keys.recipe) if not Path(keys.recipe).is_absolute() else Path(keys.recipe)
         if not recipe_path.is_file():
-            problems.append(Problem("recipe", f"{recipe!r} is not a file ({recipe_path})",
-                                    "name an existing recipe, relative to the sweep file"))
-    fixed = _table(problems, doc, "set")
-    search = _table(problems, doc, "search")
-    if "search" in doc and not search and isinstance(doc.get("search"), dict):
-        problems.append(Problem("search", "is empty", 'list at least one key, e.g. "run.seed" = [0, 1]'))
-    if "search" not in doc:
-        problems.append(Problem("search", "missing", 'add a [search] table, e.g. "ppo.learning_rate" = [3e-4, 1e-3]'))
-    for key, values in search.items():
+            r.problem("recipe", f"{keys.recipe!r} is not a file ({recipe_path})",
+                      "name an existing recipe, relative to the sweep file")
+    name = path.stem if keys.name is None else keys.name
+    if not name or any(c in name for c in "/\\") or name.startswith("."):
+        r.problem("name", f"= {toml_value(name)} must be a folder-safe name", 'write e.g. name = "lr"')
+        name = path.stem
+    fixed, search = keys.set, keys.search
+    if search is None:
+        if "search" not in doc:
+            r.problem("search", "missing", 'add a [search] table, e.g. "ppo.learning_rate" = [3e-4, 1e-3]')
+        search = {}
+    elif not search:
+        r.problem("search", "is empty", 'list at least one key, e.g. "run.seed" = [0, 1]')
+    for name_, values in search.items():
         if not isinstance(values, list) or not values:
-            problems.append(Problem(f"search.{key}", f"must be a non-empty list of values, got {values!r}",
-                                    f"write e.g. \"{key}\" = [{toml_value(values) if not isinstance(values, list) else '...'}]"))
-        elif key in fixed:
-            problems.append(Problem(f"search.{key}", "is also in [set]", "remove it from one of the two tables"))
+            r.problem(f"search.{name_}", f"must be a non-empty list of values, got {toml_value(values)}",
+                      f"write e.g. \"{name_}\" = [{toml_value(values) if not isinstance(values, list) else '...'}]")
+        elif name_ in fixed:
+            r.problem(f"search.{name_}", "is also in [set]", "remove it from one of the two tables")
         elif len({toml_value(v) for v in values}) != len(values):
-            problems.append(Problem(f"search.{key}", f"lists a value twice ({toml_value(values)})",
-                                    "list each value once"))
-    part = _parse_eval(problems, _table(problems, doc, "eval"))
-    resources = _table(problems, doc, "resources")
-    _unknown(problems, resources, RESOURCE_KEYS, "resources.")
-    cpus = resources.get("cpus_per_trial", 1)
-    if not _is_number(cpus) or cpus <= 0:
-        problems.append(Problem("resources.cpus_per_trial", f"= {cpus!r} must be a number > 0",
-                                "write e.g. cpus_per_trial = 1"))
-        cpus = 1
-    concurrent = resources.get("max_concurrent", 0)
-    if not isinstance(concurrent, int) or isinstance(concurrent, bool) or concurrent < 0:
-        problems.append(Problem("resources.max_concurrent", f"= {concurrent!r} must be an integer >= 0",
-                                "write max_concurrent = 0 (as many as fit) or a positive limit"))
-        concurrent = 0
-    scheduler = _parse_scheduler(problems, _table(problems, doc, "scheduler"))
-    if problems:
-        count = f"{len(problems)} problem" + ("s" if len(problems) > 1 else "")
-        raise SweepError(f"invalid sweep file {path} ({count}):\n" + "\n".join(p.line(str(path)) for p in problems))
+            r.problem(f"search.{name_}", f"lists a value twice ({toml_value(values)})", "list each value once")
+    if r.problems:
+        count = f"{len(r.problems)} problem" + ("s" if len(r.problems) > 1 else "")
+        raise SweepError(f"invalid sweep file {path} ({count}):\n" + "\n".join(p.line(str(path)) for p in r.problems))
     return SweepSpec(path=path, name=name, recipe_path=recipe_path, fixed=dict(fixed),
-                     search={k: list(v) for k, v in search.items()}, eval=part, cpus_per_trial=float(cpus),
-                     max_concurrent=concurrent, scheduler=scheduler, document=doc)
+                     search={k: list(v) for k, v in search.items()}, eval=keys.eval,
+                     cpus_per_trial=float(keys.resources.cpus_per_trial),
+                     max_concurrent=keys.resources.max_concurrent, scheduler=keys.scheduler, document=doc)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
