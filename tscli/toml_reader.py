@@ -208,6 +208,12 @@ def example(name: str, hint: Any, default: Any = dataclasses.MISSING, meta: typi
     return value if name.endswith("]") else f"{name} = {value}"
 
 
+def field_example(cls: type, name: str) -> str:
+    """`example` for the field `name` of the dataclass `cls` ("radius_m = 0.05")."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return example(name, field_hints(cls)[name], field_default(f), f.metadata)
+
+
 def _leaf(path: str) -> str:
     return path.rsplit(".", 1)[-1]
 
@@ -350,7 +356,9 @@ class TomlReader:
             if raw not in args:
                 close = did_you_mean(raw, args, cutoff=0.5)
                 self.problem(path, f"'{raw}' is not {article(meta.get('noun') or 'valid value')}",
-                             f"did you mean '{close}'?" if close else f"write one of {', '.join(args)}")
+                             f"did you mean '{close}'?" if close else
+                             f"write {leaf} = {toml_value(args[0])}" if len(args) == 1 else
+                             f"write one of {', '.join(args)}")
                 return INVALID
             return raw
         if origin in (list, tuple):
@@ -383,7 +391,7 @@ class TomlReader:
                 return wrong("integer")
             if isinstance(raw, float) and not (raw.is_integer() and abs(raw) < 2**53):
                 return wrong("integer")
-            return self._bounded(int(raw), path, hint, default, meta)
+            return self._bounded(int(raw), raw, path, hint, default, meta)
         if hint is float:
             if isinstance(raw, bool) or not isinstance(raw, (int, float)):
                 return wrong("number")
@@ -391,13 +399,15 @@ class TomlReader:
                 self.problem(path, f"= {toml_value(raw)} is not a finite number",
                              f"write a finite number, e.g. {example(_leaf(path), hint, default, meta)}")
                 return INVALID
-            return self._bounded(float(raw), path, hint, default, meta)
+            return self._bounded(float(raw), raw, path, hint, default, meta)
         raise TypeError(f"TomlReader has no rule for the type {hint!r} at {path}")
 
-    def _bounded(self, value: float, path: str, hint: Any, default: Any, meta: typing.Mapping[str, Any]) -> Any:
+    def _bounded(self, value: float, raw: Any, path: str, hint: Any, default: Any,
+                 meta: typing.Mapping[str, Any]) -> Any:
+        """`value` (read from `raw`) if it keeps meta["bound"], else INVALID after a problem."""
         bound = meta.get("bound")
         if (bound == ">0" and value <= 0) or (bound == ">=0" and value < 0):
-            self.problem(path, f"= {toml_value(value)} must be {bound[:-1]} {bound[-1]}",
+            self.problem(path, f"= {toml_value(raw)} must be {bound[:-1]} {bound[-1]}",
                          f"write {example(_leaf(path), hint, default, meta)}")
             return INVALID
         return value

@@ -12,7 +12,8 @@ import dataclasses
 import inspect
 import re
 
-from tscli.recipe.layout import KeySpec, all_keys, table_names, type_name
+from tscli.recipe.layout import KeySpec, all_keys, table_names
+from tscli.toml_reader import type_name
 from tscli.recipe.toml_text import toml_value
 
 _UNITS = {

@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from tscli.recipe.layout import MOVED_KEYS, TERM_TABLES, TOP_TABLES, get_path, is_table_type, table_fields
+from tscli.recipe.layout import MOVED_KEYS, TERM_TABLES, TOP_TABLES, get_path, table_fields
 from tscli.recipe.schema import Recipe
 from tscli.recipe.toml_text import dumps
+from tscli.toml_reader import is_table_type
 
 
 def _table_dict(obj: Any, table: str) -> dict[str, Any]:

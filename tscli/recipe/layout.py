@@ -26,7 +26,7 @@ from typing import Any
 from tscli.env.config import EnvConfig, PhaseConfig
 from tscli.recipe.schema import PPOConfig, Recipe, RunConfig
 from tscli.runtime.config import EvalConfig
-from tscli.toml_reader import field_default, field_hints, is_table_type, type_name
+from tscli.toml_reader import field_default, field_hints, is_table_type
 
 TOP_TABLES: dict[str, tuple[type, tuple[str, ...]]] = {
     "run": (RunConfig, ("run",)),

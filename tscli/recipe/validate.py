@@ -10,9 +10,9 @@ import re
 from typing import Any
 
 from tscli.env.observations import observed_obstacle_count
-from tscli.toml_reader import Problem
 from tscli.recipe.schema import ACTIVATIONS, SCHEDULES, Recipe
 from tscli.recipe.toml_text import toml_value
+from tscli.toml_reader import Problem
 
 OBSTACLE_KINDS = ("box", "sphere", "cylinder")
 """Obstacle shapes the scene can draw."""

@@ -45,17 +45,21 @@ the start pose differs between robots. The base must be upright (a rotation abou
 1e-6 on the normalised quaternion's x and y) because the floor check runs in the robot base
 frame as a plane z = const.
 
+The tables are dataclasses below (`_FileKeys` and the ones it holds), read by
+`tscli.toml_reader` (unknown keys with a did-you-mean, types, missing keys); a builder per table
+checks what spans keys (shape keys, unit quaternions, files) and makes the model's objects.
 Every problem found is reported at once: `ProcessError` lists one line per problem,
-"FILE: KEY: what is wrong; fix: what to write", unknown keys with a did-you-mean.
+"FILE: KEY: what is wrong; fix: what to write".
 """
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
+from dataclasses import dataclass, fields
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -63,36 +67,91 @@ from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations_np import unit_quat_problem
 from tscli.simulate.model import (DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_M, IDENTITY, ObstacleEntry, Process, Quat,
                                   RobotPlacement, Target, ToolSpec, Vec3)
-from tscli.recipe.problem import Problem
-from tscli.recipe.toml_text import toml_value
-
+from tscli.toml_reader import INVALID, Problem, TomlReader, field_example, key, toml_value
 SHAPES = ("box", "sphere", "cylinder", "mesh")
 MOTIONS = ("free", "linear")
 UPRIGHT_TOLERANCE = 1e-6
 """Largest |x| and |y| of a normalised base quaternion still taken as a rotation about z."""
 
-TOP_KEYS = ("name", "cell", "robots", "targets", "tool")
-CELL_KEYS = ("floor_z_m", "scene", "obstacles")
-OBSTACLE_KEYS = ("name", "shape", "size_m", "radius_m", "length_m", "file", "scale", "position_m", "quat_xyzw")
 SHAPE_KEYS = {"box": ("size_m",), "sphere": ("radius_m",), "cylinder": ("radius_m", "length_m"),
               "mesh": ("file", "scale")}
 """Keys that belong to one shape (required ones: all but `scale`)."""
-ROBOT_KEYS = ("id", "base_position_m", "base_quat_xyzw", "start_joints_deg")
-TARGET_KEYS = ("name", "position_m", "quat_xyzw", "joints_deg", "tolerance_m", "tolerance_deg", "dwell_s", "motion")
-TOOL_KEYS = ("tcp_position_m", "tcp_quat_xyzw", "capsules", "mesh", "mesh_scale")
-CAPSULE_KEYS = ("p0_m", "p1_m", "radius_m")
-_TABLES = {"": TOP_KEYS, "cell": CELL_KEYS, "cell.obstacles[]": OBSTACLE_KEYS, "robots[]": ROBOT_KEYS,
-           "targets[]": TARGET_KEYS, "tool": TOOL_KEYS, "tool.capsules[]": CAPSULE_KEYS}
-_EXAMPLES = {
-    "position_m": "[0.5, 0.0, 0.3]", "base_position_m": "[0.0, 0.0, 0.0]", "tcp_position_m": "[0.0, 0.0, 0.1]",
-    "p0_m": "[0.0, 0.0, 0.0]", "p1_m": "[0.0, 0.0, 0.1]", "size_m": "[0.1, 0.2, 0.3]",
-    "quat_xyzw": "[0.0, 0.0, 0.0, 1.0]", "base_quat_xyzw": "[0.0, 0.0, 0.0, 1.0]",
-    "tcp_quat_xyzw": "[0.0, 0.0, 0.0, 1.0]", "radius_m": "0.05", "length_m": "0.3", "tolerance_m": "0.005",
-    "tolerance_deg": "2.0", "dwell_s": "0.0", "floor_z_m": "0.0", "scale": "0.001", "mesh_scale": "0.001",
-    "name": '"pick"', "id": '"crx10ia"', "shape": '"box"', "file": '"part.stl"', "mesh": '"gripper.stl"',
-    "scene": '"guard.scene"', "motion": '"free"', "start_joints_deg": "[0, 0, 0, 0, -90, 0]",
-    "joints_deg": "[0, -30, 60, 0, 60, 0]",
-}
+
+_QUAT = "[0.0, 0.0, 0.0, 1.0] (x, y, z, w; the identity)"
+
+
+# The file's tables as written (`tscli.toml_reader` reads them; the builders below check what spans
+# keys and turn them into the model's objects). Field order is the order problems are reported in.
+
+@dataclass(kw_only=True)
+class _ObstacleKeys:
+    name: str = key(nonempty=True, example='"pick"')
+    shape: Literal[SHAPES] = key(noun="shape", example='"box"')  # type: ignore[valid-type]
+    position_m: Vec3 = key(example="[0.5, 0.0, 0.3]")
+    quat_xyzw: Quat = key(IDENTITY, example=_QUAT)
+    size_m: Vec3 | None = key(None, bound=">0", example="[0.1, 0.2, 0.3]")
+    radius_m: float | None = key(None, bound=">0", example="0.05")
+    length_m: float | None = key(None, bound=">0", example="0.3")
+    file: str | None = key(None, nonempty=True, example='"part.stl"')
+    scale: Any = 1.0
+
+
+@dataclass(kw_only=True)
+class _CellKeys:
+    floor_z_m: float = key(0.0, example="0.0")
+    scene: str | None = key(None, nonempty=True, example='"guard.scene"')
+    obstacles: list[_ObstacleKeys] = key(factory=list)
+
+
+@dataclass(kw_only=True)
+class _RobotKeys:
+    id: str = key(nonempty=True, example='"crx10ia"')
+    base_position_m: Vec3 = key((0.0, 0.0, 0.0), example="[0.0, 0.0, 0.0]")
+    base_quat_xyzw: Quat = key(IDENTITY, example=_QUAT)
+    start_joints_deg: tuple[float, ...] = key((), example="[0, 0, 0, 0, -90, 0] (one per joint), or [] for the pack's home")
+
+
+@dataclass(kw_only=True)
+class _TargetKeys:
+    name: str = key(nonempty=True, example='"pick"')
+    position_m: Vec3 | None = key(None, example="[0.5, 0.0, 0.3]")
+    quat_xyzw: Quat | None = key(None, example=_QUAT)
+    joints_deg: tuple[float, ...] | None = key(None, nonempty=True,
+                                               example="[0, -30, 60, 0, 60, 0] (one per joint of the robot)")
+    tolerance_m: float = key(DEFAULT_TOLERANCE_M, bound=">0")
+    tolerance_deg: float = key(DEFAULT_TOLERANCE_DEG, bound=">0")
+    dwell_s: float = key(0.0, bound=">=0")
+    motion: Literal[MOTIONS] = key("free", noun="motion")  # type: ignore[valid-type]
+
+
+@dataclass(kw_only=True)
+class _CapsuleKeys:
+    p0_m: Vec3 = key(example="[0.0, 0.0, 0.0]")
+    p1_m: Vec3 = key(example="[0.0, 0.0, 0.1]")
+    radius_m: float = key(bound=">0", example="0.05")
+
+
+@dataclass(kw_only=True)
+class _ToolKeys:
+    tcp_position_m: Vec3 = key((0.0, 0.0, 0.0), example="[0.0, 0.0, 0.1]")
+    tcp_quat_xyzw: Quat = key(IDENTITY, example=_QUAT)
+    capsules: list[_CapsuleKeys] | None = None
+    mesh: str | None = key(None, nonempty=True, example='"gripper.stl"')
+    mesh_scale: Any = 1.0
+
+
+@dataclass(kw_only=True)
+class _FileKeys:
+    name: str | None = key(None, nonempty=True, example='"pick"')
+    cell: _CellKeys = key(factory=_CellKeys)
+    robots: list[_RobotKeys] = key(factory=list)
+    targets: list[_TargetKeys] = key(factory=list)
+    tool: _ToolKeys | None = None
+
+
+_TABLES = {"": _FileKeys, "cell": _CellKeys, "cell.obstacles": _ObstacleKeys, "robots": _RobotKeys,
+           "targets": _TargetKeys, "tool": _ToolKeys, "tool.capsules": _CapsuleKeys}
+"""Every table of the file by name, for "'key' belongs in [table]"."""
 
 
 class ProcessError(TaskspaceError):
@@ -107,210 +166,70 @@ class ProcessError(TaskspaceError):
         self.problems = list(problems) if problems is not None else [message]
 
 
-_MISSING = object()
-
-
-def _article(noun: str) -> str:
-    return ("an " if noun[:1] in "aeiou" else "a ") + noun
-
-
-def _kind(value: Any) -> str:
-    if isinstance(value, bool):
-        return "boolean"
-    if isinstance(value, (int, float)):
-        return "number"
-    if isinstance(value, str):
-        return "string"
-    if isinstance(value, dict):
-        return "table"
-    if isinstance(value, list):
-        return "list"
-    return type(value).__name__
-
-
-def _leaf(path: str) -> str:
-    return path.rsplit(".", 1)[-1]
-
-
-def _example(path: str) -> str:
-    leaf = _leaf(path)
-    return f"{leaf} = {_EXAMPLES.get(leaf, '...')}"
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-class _Reader:
-    """Typed reads of TOML values that record problems instead of raising."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
-        self.problems: list[Problem] = []
-
-    def problem(self, key: str, message: str, fix: str) -> None:
-        self.problems.append(Problem(key, message, fix))
-
-    def keys(self, table: dict[str, Any], path: str, kind: str) -> None:
-        """Report keys of `table` (at `path`, of table kind `kind` in _TABLES) that it does not have."""
-        valid = _TABLES[kind]
-        for key in table:
-            if key in valid:
-                continue
-            where = f"{path}.{key}" if path else key
-            close = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
-            if close:
-                fix = f"did you mean '{close[0]}'?"
-            else:
-                homes = [name for name, keys in _TABLES.items() if key in keys and name != kind]
-                if homes:
-                    home = homes[0].replace("[]", "")
-                    fix = f"'{key}' belongs in [{home}]" if home else f"'{key}' belongs at the top of the file"
-                else:
-                    shown = ", ".join(valid)
-                    fix = f"remove it; valid keys{f' in [{path}]' if path else ''}: {shown}"
-            self.problem(where, "unknown key", fix)
-
-    def table(self, value: Any, path: str) -> dict[str, Any] | None:
-        if isinstance(value, dict):
-            return value
-        self.problem(path, f"expected a table, got {_article(_kind(value))} {toml_value(value)}",
-                     f"write [{path}] as a table of keys")
+def _elsewhere(table: str, name: str) -> str | None:
+    """The fix for a key of another table of the process file."""
+    home = next((t for t, cls in _TABLES.items() if t != table and name in {f.name for f in fields(cls)}), None)
+    if home is None:
         return None
+    return f"'{name}' belongs in [{home}]" if home else f"'{name}' belongs at the top of the file"
 
-    def tables(self, value: Any, path: str) -> list[dict[str, Any]]:
-        """An array of tables (`[[path]]`); non-table items are reported and skipped."""
-        if isinstance(value, dict):
-            self.problem(path, "expected an array of tables, got a single table",
-                         f"write [[{path}]] (two brackets) before each entry")
-            return []
-        if not isinstance(value, list):
-            self.problem(path, f"expected an array of tables, got {_article(_kind(value))} {toml_value(value)}",
-                         f"write [[{path}]] (two brackets) before each entry")
-            return []
-        out = []
-        for i, item in enumerate(value):
-            if isinstance(item, dict):
-                out.append(item)
-            else:
-                self.problem(f"{path}[{i}]", f"expected a table, got {_article(_kind(item))} {toml_value(item)}",
-                             f"write [[{path}]] followed by its keys")
-        return out if len(out) == len(value) else []
 
-    def string(self, table: dict[str, Any], key: str, path: str, default: Any = _MISSING) -> str | None:
-        value = table.get(key, _MISSING)
-        if value is _MISSING:
-            if default is _MISSING:
-                self.problem(path, "is missing", f"add {_example(path)}")
-                return None
-            return default
-        if not isinstance(value, str) or not value.strip():
-            got = "an empty string" if isinstance(value, str) else f"{_article(_kind(value))} {toml_value(value)}"
-            self.problem(path, f"expected a non-empty string, got {got}", f"write {_example(path)}")
-            return None
-        return value
-
-    def number(self, table: dict[str, Any], key: str, path: str, default: Any = _MISSING,
-               minimum: str = "") -> float | None:
-        """A finite number; minimum "" (any), ">0" or ">=0"."""
-        value = table.get(key, _MISSING)
-        if value is _MISSING:
-            if default is _MISSING:
-                self.problem(path, "is missing", f"add {_example(path)}")
-                return None
-            return default
-        if not _is_number(value):
-            self.problem(path, f"expected a number, got {_article(_kind(value))} {toml_value(value)}",
-                         f"write {_example(path)}")
-            return None
-        if not math.isfinite(value):
-            self.problem(path, f"= {toml_value(value)} is not a finite number", f"write {_example(path)}")
-            return None
-        if (minimum == ">0" and value <= 0) or (minimum == ">=0" and value < 0):
-            bound = "> 0" if minimum == ">0" else ">= 0"
-            self.problem(path, f"= {toml_value(value)} must be {bound}", f"write {_example(path)}")
-            return None
-        return float(value)
-
-    def vector(self, table: dict[str, Any], key: str, path: str, n: int, default: Any = _MISSING,
-               positive: bool = False) -> tuple[float, ...] | None:
-        value = table.get(key, _MISSING)
-        if value is _MISSING:
-            if default is _MISSING:
-                self.problem(path, "is missing", f"add {_example(path)}")
-                return None
-            return default
-        what = f"{n} {'positive ' if positive else ''}finite numbers"
-        ok = (isinstance(value, list) and len(value) == n and all(_is_number(v) for v in value)
-              and all(math.isfinite(v) for v in value) and (not positive or all(v > 0 for v in value)))
-        if not ok:
-            self.problem(path, f"must be {what}, got {toml_value(value)}", f"write {_example(path)}")
-            return None
-        return tuple(float(v) for v in value)
-
-    def quaternion(self, table: dict[str, Any], key: str, path: str, default: Any = _MISSING) -> Quat | None:
-        """A unit quaternion x y z w (norm 1 within QUAT_NORM_TOLERANCE, `taskspace ik`'s rule),
-        normalised; another norm is a problem."""
-        value = table.get(key, _MISSING)
-        if value is _MISSING:
-            if default is _MISSING:
-                self.problem(path, "is missing", f"add {_example(path)} (x, y, z, w; the identity)")
-                return None
-            return default
-        ok = (isinstance(value, list) and len(value) == 4 and all(_is_number(v) for v in value)
-              and all(math.isfinite(v) for v in value))
-        norm = math.sqrt(sum(v * v for v in value)) if ok else 0.0
-        if not ok or not norm > 1e-9:
-            self.problem(path, f"must be 4 numbers (x, y, z, w) with non-zero norm, got {toml_value(value)}",
-                         f"write {_example(path)} (x, y, z, w; the identity)")
-            return None
-        problem = unit_quat_problem(value)
-        if problem is not None:
-            self.problem(path, f"= {toml_value(value)} {problem}",
-                         "give a unit quaternion (x, y, z, w): divide each number by the norm")
-            return None
-        return tuple(float(v) / norm for v in value)  # type: ignore[return-value]
-
-    def scale(self, table: dict[str, Any], key: str, path: str) -> Vec3 | None:
-        """One positive number or three (default 1)."""
-        value = table.get(key, 1.0)
-        if _is_number(value) and math.isfinite(value) and value > 0:
-            return (float(value),) * 3
-        if (isinstance(value, list) and len(value) == 3 and all(_is_number(v) and math.isfinite(v) and v > 0
-                                                                for v in value)):
-            return tuple(float(v) for v in value)  # type: ignore[return-value]
-        self.problem(path, f"must be one positive number or 3, got {toml_value(value)}",
-                     f"write {_leaf(path)} = 0.001 (millimetres to metres) or [1.0, 1.0, 2.0]")
+def _unit(r: TomlReader, quat: Quat | None, raw: dict[str, Any], name: str, path: str) -> Quat | None:
+    """A quaternion read as 4 numbers, refused unless unit (`taskspace ik`'s rule), normalised; the
+    default (the key left out) as it is."""
+    if name not in raw or quat is None:
+        return quat
+    norm = math.sqrt(sum(v * v for v in quat))
+    if not norm > 1e-9:
+        r.problem(f"{path}.{name}", f"must be 4 numbers (x, y, z, w) with non-zero norm, got {toml_value(raw[name])}",
+                  f"write {name} = {_QUAT}")
         return None
+    problem = unit_quat_problem(quat)
+    if problem is not None:
+        r.problem(f"{path}.{name}", f"= {toml_value(raw[name])} {problem}",
+                  "give a unit quaternion (x, y, z, w): divide each number by the norm")
+        return None
+    return tuple(v / norm for v in quat)  # type: ignore[return-value]
 
-    def file(self, table: dict[str, Any], key: str, path: str, what: str) -> Path | None:
-        """A file named relative to the process file's folder (or absolute) that exists."""
-        name = self.string(table, key, path)
-        if name is None:
-            return None
-        resolved = Path(name) if Path(name).is_absolute() else self.folder / name
-        if not resolved.is_file():
-            resolved = resolved.resolve()
-            self.problem(path, f"{what} '{name}' not found (looked for {resolved})",
-                         "give its path relative to the process file's folder, or an absolute path")
-            return None
-        return resolved
 
-    def mesh(self, table: dict[str, Any], key: str, path: str, scale: Vec3 | None
-             ) -> tuple[np.ndarray, np.ndarray] | None:
-        """A mesh file's triangles (V, 3) float64 scaled, (F, 3) int64, both read-only."""
-        resolved = self.file(table, key, path, "mesh file")
-        if resolved is None or scale is None:
-            return None
-        got = read_mesh_file(resolved)
-        if isinstance(got, str):
-            self.problem(path, f"cannot read mesh '{table[key]}': {got}",
-                         "give an STL, OBJ, PLY or DAE file with triangles")
-            return None
-        vertices, faces = got
-        vertices = vertices * np.asarray(scale)
-        vertices.flags.writeable = False
-        return vertices, faces
+def _scale(r: TomlReader, value: Any, path: str) -> Vec3 | None:
+    """One positive number or three (default 1)."""
+    def positive(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+    if positive(value):
+        return (float(value),) * 3
+    if isinstance(value, list) and len(value) == 3 and all(positive(v) for v in value):
+        return tuple(float(v) for v in value)  # type: ignore[return-value]
+    r.problem(path, f"must be one positive number or 3, got {toml_value(value)}",
+              f"write {path.rsplit('.', 1)[-1]} = 0.001 (millimetres to metres) or [1.0, 1.0, 2.0]")
+    return None
+
+
+def _file(r: TomlReader, folder: Path, name: str, path: str, what: str) -> Path | None:
+    """A file named relative to the process file's folder (or absolute) that exists."""
+    resolved = Path(name) if Path(name).is_absolute() else folder / name
+    if not resolved.is_file():
+        r.problem(path, f"{what} '{name}' not found (looked for {resolved.resolve()})",
+                  "give its path relative to the process file's folder, or an absolute path")
+        return None
+    return resolved
+
+
+def _mesh(r: TomlReader, folder: Path, name: str, path: str, scale: Vec3 | None
+          ) -> tuple[np.ndarray, np.ndarray] | None:
+    """A mesh file's triangles (V, 3) float64 scaled, (F, 3) int64, both read-only."""
+    resolved = _file(r, folder, name, path, "mesh file")
+    if resolved is None or scale is None:
+        return None
+    got = read_mesh_file(resolved)
+    if isinstance(got, str):
+        r.problem(path, f"cannot read mesh '{name}': {got}", "give an STL, OBJ, PLY or DAE file with triangles")
+        return None
+    vertices, faces = got
+    vertices = vertices * np.asarray(scale)
+    vertices.flags.writeable = False
+    return vertices, faces
 
 
 def read_mesh_file(path: Path) -> tuple[np.ndarray, np.ndarray] | str:
@@ -336,155 +255,105 @@ def read_mesh_file(path: Path) -> tuple[np.ndarray, np.ndarray] | str:
     return vertices, faces
 
 
-def _obstacle(r: _Reader, table: dict[str, Any], path: str, source: str) -> ObstacleEntry | None:
-    r.keys(table, path, "cell.obstacles[]")
-    name = r.string(table, "name", f"{path}.name")
-    shape = r.string(table, "shape", f"{path}.shape")
-    position = r.vector(table, "position_m", f"{path}.position_m", 3)
-    quat = r.quaternion(table, "quat_xyzw", f"{path}.quat_xyzw", IDENTITY)
-    if shape is not None and shape not in SHAPES:
-        close = difflib.get_close_matches(shape, SHAPES, n=1, cutoff=0.5)
-        r.problem(f"{path}.shape", f"'{shape}' is not a shape",
-                  f"did you mean '{close[0]}'?" if close else f"write one of {', '.join(SHAPES)}")
-        shape = None
-    if shape is None:
-        return None
-    own = SHAPE_KEYS[shape]
-    have = " and ".join(k for k in own if k != "scale")
-    for key in dict.fromkeys(k for keys in SHAPE_KEYS.values() for k in keys):
-        if key in table and key not in own:
-            others = " or ".join(f'"{s}"' for s, keys in SHAPE_KEYS.items() if key in keys)
-            r.problem(f"{path}.{key}", f"a {shape} has no {key} (a {shape} takes {have})",
-                      f"remove {key}, or set shape = {others}")
-    size = radius = length = None
+def _obstacle(r: TomlReader, k: _ObstacleKeys, raw: dict[str, Any], path: str, folder: Path,
+              shown: str) -> ObstacleEntry | Any:
+    own = SHAPE_KEYS[k.shape]
+    have = " and ".join(name for name in own if name != "scale")
+    for name in dict.fromkeys(n for names in SHAPE_KEYS.values() for n in names):
+        if name in raw and name not in own:
+            others = " or ".join(f'"{s}"' for s, names in SHAPE_KEYS.items() if name in names)
+            r.problem(f"{path}.{name}", f"a {k.shape} has no {name} (a {k.shape} takes {have})",
+                      f"remove {name}, or set shape = {others}")
+    for name in own:
+        if name != "scale" and name not in raw:
+            r.missing(f"{path}.{name}", field_example(_ObstacleKeys, name), "[[cell.obstacles]]")
+    quat = _unit(r, k.quat_xyzw, raw, "quat_xyzw", path)
     mesh = None
-    if shape == "box":
-        size = r.vector(table, "size_m", f"{path}.size_m", 3, positive=True)
-    if shape in ("sphere", "cylinder"):
-        radius = r.number(table, "radius_m", f"{path}.radius_m", minimum=">0")
-    if shape == "cylinder":
-        length = r.number(table, "length_m", f"{path}.length_m", minimum=">0")
-    if shape == "mesh":
-        mesh = r.mesh(table, "file", f"{path}.file", r.scale(table, "scale", f"{path}.scale"))
-    required = {"box": size, "sphere": radius, "cylinder": radius if length is not None else None, "mesh": mesh}
-    if None in (name, position, quat) or required[shape] is None:
-        return None
+    if k.shape == "mesh" and k.file is not None:
+        mesh = _mesh(r, folder, k.file, f"{path}.file", _scale(r, k.scale, f"{path}.scale"))
+    required = {"box": k.size_m, "sphere": k.radius_m, "cylinder": k.radius_m if k.length_m is not None else None,
+                "mesh": mesh}
+    if quat is None or required[k.shape] is None:
+        return INVALID
     return ObstacleEntry(
-        name=name, shape=shape, position_m=position, quat_xyzw=quat, size_m=size,  # type: ignore[arg-type]
-        radius_m=radius or 0.0, length_m=length or 0.0,
-        mesh_vertices=mesh[0] if mesh else None, mesh_faces=mesh[1] if mesh else None, source=source,
+        name=k.name, shape=k.shape, position_m=k.position_m, quat_xyzw=quat, size_m=k.size_m,
+        radius_m=k.radius_m or 0.0, length_m=k.length_m or 0.0,
+        mesh_vertices=mesh[0] if mesh else None, mesh_faces=mesh[1] if mesh else None, source=f"{shown} {path}",
     )
 
 
-def _robot(r: _Reader, table: dict[str, Any], path: str) -> RobotPlacement | None:
-    r.keys(table, path, "robots[]")
-    robot_id = r.string(table, "id", f"{path}.id")
-    position = r.vector(table, "base_position_m", f"{path}.base_position_m", 3, (0.0, 0.0, 0.0))
-    quat = r.quaternion(table, "base_quat_xyzw", f"{path}.base_quat_xyzw", IDENTITY)
+def _robot(r: TomlReader, k: _RobotKeys, raw: dict[str, Any], path: str) -> RobotPlacement | Any:
+    quat = _unit(r, k.base_quat_xyzw, raw, "base_quat_xyzw", path)
     if quat is not None and max(abs(quat[0]), abs(quat[1])) > UPRIGHT_TOLERANCE:
         r.problem(f"{path}.base_quat_xyzw",
-                  f"= {toml_value(table['base_quat_xyzw'])} tilts the base (not a rotation about z only)",
+                  f"= {toml_value(raw['base_quat_xyzw'])} tilts the base (not a rotation about z only)",
                   "give a rotation about z, [0.0, 0.0, sin(yaw/2), cos(yaw/2)]: the robot stands upright, as the "
                   "floor check runs in the robot base frame")
         quat = None
-    joints: tuple[float, ...] | None = None
-    value = table.get("start_joints_deg", [])
-    if not (isinstance(value, list) and all(_is_number(v) and math.isfinite(v) for v in value)):
-        r.problem(f"{path}.start_joints_deg", f"must be a list of finite numbers (degrees), got {toml_value(value)}",
-                  "write start_joints_deg = [0, 0, 0, 0, -90, 0] (one per joint), or [] for the pack's home")
-        return None
-    if value:
-        joints = tuple(float(v) for v in value)
-    if None in (robot_id, position, quat):
-        return None
-    return RobotPlacement(robot_id, position, quat, joints)  # type: ignore[arg-type]
+    if quat is None:
+        return INVALID
+    return RobotPlacement(k.id, k.base_position_m, quat, k.start_joints_deg or None)
 
 
-def _target(r: _Reader, table: dict[str, Any], path: str, first: bool) -> Target | None:
-    r.keys(table, path, "targets[]")
-    name = r.string(table, "name", f"{path}.name")
-    joints: tuple[float, ...] | None = None
-    if "joints_deg" in table:
+def _target(r: TomlReader, k: _TargetKeys, raw: dict[str, Any], path: str) -> Target | Any:
+    quat = k.quat_xyzw
+    if "joints_deg" in raw:
+        for name in ("position_m", "quat_xyzw"):
+            if name in raw:
+                r.problem(f"{path}.{name}", "a target has joints_deg and a pose",
+                          f"give either joints_deg or position_m + quat_xyzw: remove {name} or joints_deg")
         position = quat = None
-        for key in ("position_m", "quat_xyzw"):
-            if key in table:
-                r.problem(f"{path}.{key}", "a target has joints_deg and a pose",
-                          f"give either joints_deg or position_m + quat_xyzw: remove {key} or joints_deg")
-        value = table["joints_deg"]
-        if not (isinstance(value, list) and value and all(_is_number(v) and math.isfinite(v) for v in value)):
-            r.problem(f"{path}.joints_deg", f"must be a non-empty list of finite numbers (degrees), got "
-                      f"{toml_value(value)}", f"write {_example('joints_deg')} (one per joint of the robot)")
-        else:
-            joints = tuple(float(v) for v in value)
     else:
-        position = r.vector(table, "position_m", f"{path}.position_m", 3)
-        quat = r.quaternion(table, "quat_xyzw", f"{path}.quat_xyzw")
-    tol_m = r.number(table, "tolerance_m", f"{path}.tolerance_m", DEFAULT_TOLERANCE_M, ">0")
-    tol_deg = r.number(table, "tolerance_deg", f"{path}.tolerance_deg", DEFAULT_TOLERANCE_DEG, ">0")
-    dwell = r.number(table, "dwell_s", f"{path}.dwell_s", 0.0, ">=0")
-    motion = r.string(table, "motion", f"{path}.motion", "free")
-    if motion is not None and motion not in MOTIONS:
-        close = difflib.get_close_matches(motion, MOTIONS, n=1, cutoff=0.5)
-        r.problem(f"{path}.motion", f"'{motion}' is not a motion",
-                  f"did you mean '{close[0]}'?" if close else 'write motion = "free" or motion = "linear"')
-        motion = None
-    if motion == "linear" and first:
+        for name in ("position_m", "quat_xyzw"):
+            if name not in raw:
+                r.missing(f"{path}.{name}", field_example(_TargetKeys, name), "[[targets]]")
+        position, quat = k.position_m, _unit(r, k.quat_xyzw, raw, "quat_xyzw", path)
+    motion = k.motion
+    if motion == "linear" and path == "targets[0]":
         r.problem(f"{path}.motion", "the first target cannot be linear (a linear move follows the line from the "
                   "previous target)", 'write motion = "free" for the first target')
-        motion = None
-    if None in (name, tol_m, tol_deg, dwell, motion) or (joints is None and None in (position, quat)):
-        return None
-    return Target(name, position, quat, tol_m, tol_deg, dwell, motion, joints)  # type: ignore[arg-type]
+    if k.joints_deg is None and None in (position, quat):
+        return INVALID
+    return Target(k.name, position, quat, k.tolerance_m, k.tolerance_deg, k.dwell_s, motion,  # type: ignore[arg-type]
+                  k.joints_deg)
 
 
-def _tool(r: _Reader, table: dict[str, Any]) -> ToolSpec | None:
-    r.keys(table, "tool", "tool")
-    position = r.vector(table, "tcp_position_m", "tool.tcp_position_m", 3, (0.0, 0.0, 0.0))
-    quat = r.quaternion(table, "tcp_quat_xyzw", "tool.tcp_quat_xyzw", IDENTITY)
-    capsules = None
-    mesh = None
+def _tool(r: TomlReader, k: _ToolKeys, raw: dict[str, Any], path: str, folder: Path) -> ToolSpec | Any:
     ok = True
-    if "capsules" in table and "mesh" in table:
+    if "capsules" in raw and "mesh" in raw:
         r.problem("tool.mesh", "[tool] has both capsules and mesh", "keep one of them")
         ok = False
-    if "mesh_scale" in table and "mesh" not in table:
+    if "mesh_scale" in raw and "mesh" not in raw:
         r.problem("tool.mesh_scale", "mesh_scale without a mesh", 'add mesh = "gripper.stl", or remove mesh_scale')
         ok = False
-    if "capsules" in table:
-        items = r.tables(table["capsules"], "tool.capsules")
-        if table["capsules"] == []:
-            r.problem("tool.capsules", "is empty",
-                      "write capsules = [{ p0_m = [0, 0, 0], p1_m = [0, 0, 0.1], radius_m = 0.03 }], or remove it")
-        read = []
-        for i, item in enumerate(items):
-            path = f"tool.capsules[{i}]"
-            r.keys(item, path, "tool.capsules[]")
-            p0 = r.vector(item, "p0_m", f"{path}.p0_m", 3)
-            p1 = r.vector(item, "p1_m", f"{path}.p1_m", 3)
-            radius = r.number(item, "radius_m", f"{path}.radius_m", minimum=">0")
-            if None in (p0, p1, radius):
-                ok = False
-            else:
-                read.append((p0, p1, radius))
-        capsules = tuple(read) if items and ok else None
-        ok = ok and capsules is not None
-    if "mesh" in table:
-        mesh = r.mesh(table, "mesh", "tool.mesh", r.scale(table, "mesh_scale", "tool.mesh_scale"))
+    if raw.get("capsules") == []:
+        r.problem("tool.capsules", "is empty",
+                  "write capsules = [{ p0_m = [0, 0, 0], p1_m = [0, 0, 0.1], radius_m = 0.03 }], or remove it")
+        ok = False
+    capsules = tuple((c.p0_m, c.p1_m, c.radius_m) for c in k.capsules) if k.capsules else None
+    mesh = None
+    if k.mesh is not None:
+        mesh = _mesh(r, folder, k.mesh, "tool.mesh", _scale(r, k.mesh_scale, "tool.mesh_scale"))
         ok = ok and mesh is not None
-    if not ok or None in (position, quat):
-        return None
-    return ToolSpec(position, quat, capsules,  # type: ignore[arg-type]
-                    mesh[0] if mesh else None, mesh[1] if mesh else None)
+    quat = _unit(r, k.tcp_quat_xyzw, raw, "tcp_quat_xyzw", path)
+    if not ok or quat is None:
+        return INVALID
+    return ToolSpec(k.tcp_position_m, quat, capsules, mesh[0] if mesh else None, mesh[1] if mesh else None)
 
 
-def _unique(r: _Reader, names: list[tuple[str, str, str]], what: str, fix: str) -> None:
+def _unique(r: TomlReader, names: list[tuple[str, str, str]], what: str, fix: str) -> None:
     """Report every (name, key, origin) whose name an earlier one already has."""
     first: dict[str, str] = {}
-    for name, key, origin in names:
+    for name, where, origin in names:
         if name in first:
-            r.problem(key, f"{what} '{name}' is used twice (first by {first[name]})", fix)
+            r.problem(where, f"{what} '{name}' is used twice (first by {first[name]})", fix)
         else:
             first[name] = origin
+
+
+def _items(value: Any) -> list[dict[str, Any]]:
+    """The tables of an array of tables as written (nothing where it is not one)."""
+    return [item for item in value if isinstance(item, dict)] if isinstance(value, list) else []
 
 
 def _raise(problems: list[Problem], shown: str) -> None:
@@ -547,28 +416,22 @@ def load_process(path: str | Path) -> Process:
     except tomllib.TOMLDecodeError as exc:
         line = f"{shown}: not valid TOML ({exc}); fix: correct the syntax at that line and column"
         raise ProcessError(line) from None
-    r = _Reader(path.parent)
-    r.keys(doc, "", "")
-    name = r.string(doc, "name", "name", path.stem)
-
-    cell = r.table(doc.get("cell", {}), "cell") or {}
-    r.keys(cell, "cell", "cell")
-    floor = r.number(cell, "floor_z_m", "cell.floor_z_m", 0.0)
-    obstacles: list[ObstacleEntry] = []
+    folder = path.parent
+    r = TomlReader(missing="is missing", elsewhere=_elsewhere, builders={
+        _ObstacleKeys: partial(_obstacle, folder=folder, shown=shown), _RobotKeys: _robot, _TargetKeys: _target,
+        _ToolKeys: partial(_tool, folder=folder)})
+    keys = r.table(doc, _FileKeys, "", "", "")
+    raw_cell = doc.get("cell") if isinstance(doc.get("cell"), dict) else {}
+    obstacles: list[ObstacleEntry] = list(keys.cell.obstacles)
     names: list[tuple[str, str, str]] = []  # (name, key it is reported at, where it came from)
-    if "obstacles" in cell:
-        for i, item in enumerate(r.tables(cell["obstacles"], "cell.obstacles")):
-            where = f"cell.obstacles[{i}]"
-            entry = _obstacle(r, item, where, f"{shown} {where}")
-            if entry is not None:
-                obstacles.append(entry)
-            if isinstance(item.get("name"), str):
-                names.append((item["name"], f"{where}.name", where))
-    if "scene" in cell:
-        scene = r.file(cell, "scene", "cell.scene", "scene file")
+    for i, item in enumerate(_items(raw_cell.get("obstacles"))):
+        if isinstance(item.get("name"), str):
+            names.append((item["name"], f"cell.obstacles[{i}].name", f"cell.obstacles[{i}]"))
+    if keys.cell.scene is not None:
+        scene = _file(r, folder, keys.cell.scene, "cell.scene", "scene file")
         if scene is not None:
             try:
-                entries = _scene_entries(scene, str(cell["scene"]))
+                entries = _scene_entries(scene, keys.cell.scene)
             except SceneError as exc:
                 r.problem("cell.scene", f"{exc.path}" + (f" line {exc.line}" if exc.line else "") + f": {exc.what}",
                           exc.fix)
@@ -576,35 +439,14 @@ def load_process(path: str | Path) -> Process:
                 obstacles.extend(entries)
                 names.extend((e.name, "cell.scene", e.source) for e in entries)
     _unique(r, names, "obstacle", "give every obstacle its own name (a .scene file's are OBJECT/INDEX)")
-
-    robots: list[RobotPlacement] = []
-    items = r.tables(doc["robots"], "robots") if "robots" in doc else []
-    for i, item in enumerate(items):
-        placement = _robot(r, item, f"robots[{i}]")
-        if placement is not None:
-            robots.append(placement)
-    _unique(r, [(item["id"], f"robots[{i}].id", f"robots[{i}]") for i, item in enumerate(items)
+    _unique(r, [(item["id"], f"robots[{i}].id", f"robots[{i}]") for i, item in enumerate(_items(doc.get("robots")))
                 if isinstance(item.get("id"), str)], "robot id",
             "list each robot once (to compare placements of one robot, use --place)")
-
-    targets: list[Target] = []
-    items = r.tables(doc["targets"], "targets") if "targets" in doc else []
-    if "targets" not in doc or (isinstance(doc["targets"], list) and not doc["targets"]):
+    if "targets" not in doc or doc["targets"] == []:
         r.problem("targets", "the process has no targets",
                   'add at least one [[targets]] with name, position_m and quat_xyzw (or joints_deg)')
-    for i, item in enumerate(items):
-        target = _target(r, item, f"targets[{i}]", first=i == 0)
-        if target is not None:
-            targets.append(target)
-    _unique(r, [(item["name"], f"targets[{i}].name", f"targets[{i}]") for i, item in enumerate(items)
+    _unique(r, [(item["name"], f"targets[{i}].name", f"targets[{i}]") for i, item in enumerate(_items(doc.get("targets")))
                 if isinstance(item.get("name"), str)], "target", "give every target its own name")
-
-    tool = None
-    if "tool" in doc:
-        table = r.table(doc["tool"], "tool")
-        tool = _tool(r, table) if table is not None else None
-
     _raise(r.problems, shown)
-    assert name is not None and floor is not None
-    return Process(name=name, source=path, floor_z_m=floor, obstacles=tuple(obstacles), robots=tuple(robots),
-                   targets=tuple(targets), tool=tool)
+    return Process(name=path.stem if keys.name is None else keys.name, source=path, floor_z_m=keys.cell.floor_z_m,
+                   obstacles=tuple(obstacles), robots=tuple(keys.robots), targets=tuple(keys.targets), tool=keys.tool)
