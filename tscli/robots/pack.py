@@ -378,6 +378,78 @@ def _dynamic_limits(r: _Reader, dof: int):
     return acceleration, jerk, source
 
 
+def _joints(r: _Reader, dof: int, urdf_joints: dict[str, str], urdf_name: str):
+    """[joints]: names (movable joints of the URDF), position limits, velocity limits and home."""
+    names = r.strings("joints.names", dof)
+    for name in names:
+        if urdf_joints.get(name) not in MOVABLE_JOINT_TYPES:
+            raise r.fail("joints.names", f"{name!r} is not a movable joint of {urdf_name}")
+    lower = r.floats("joints.lower_rad", dof)
+    upper = r.floats("joints.upper_rad", dof)
+    for i, (lo, hi) in enumerate(zip(lower, upper)):
+        if not lo < hi:
+            raise r.fail("joints.lower_rad", f"joint {names[i]}: lower {lo} is not below upper {hi}")
+    velocity = r.floats("joints.velocity_rad_s", dof)
+    if any(v <= 0 for v in velocity):
+        raise r.fail("joints.velocity_rad_s", "every velocity limit must be > 0")
+    return names, lower, upper, velocity
+
+
+def _home(r: _Reader, names: tuple[str, ...], lower: tuple[float, ...], upper: tuple[float, ...], dof: int):
+    """`joints.home_rad`, inside the position limits."""
+    home = r.floats("joints.home_rad", dof)
+    for i, q in enumerate(home):
+        if not lower[i] <= q <= upper[i]:
+            raise r.fail("joints.home_rad", f"joint {names[i]}: {q} is outside [{lower[i]}, {upper[i]}]")
+    return home
+
+
+def _collision_link(r: _Reader, path: Path, root: Path, entry: Any, key: str, urdf_links: set[str],
+                    urdf_name: str) -> LinkCollision:
+    """One `[[collision.links]]` entry (at `key`): a URDF link, its mesh file and its capsules."""
+    if not isinstance(entry, dict):
+        raise r.fail(key, "expected a table with name, mesh and capsules")
+    sub = _Reader(path, entry)
+    name = sub.get("name", str)
+    if name not in urdf_links:
+        raise r.fail(f"{key}.name", f"link {name!r} is not in {urdf_name}")
+    mesh = (root / sub.get("mesh", str)).resolve()
+    if not mesh.is_file():
+        raise r.fail(f"{key}.mesh", f"file {mesh} does not exist")
+    capsules = []
+    for j, cap in enumerate(sub.get("capsules", list)):
+        ckey = f"{key}.capsules[{j}]"
+        if not isinstance(cap, dict):
+            raise r.fail(ckey, "expected a table {p0, p1, radius}")
+        radius = cap.get("radius")
+        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
+            raise r.fail(f"{ckey}.radius", f"expected a number > 0, got {radius!r}")
+        capsules.append(
+            Capsule(
+                p0=r.floats(f"{ckey}.p0", 3, cap.get("p0", [])),
+                p1=r.floats(f"{ckey}.p1", 3, cap.get("p1", [])),
+                radius=float(radius),
+            )
+        )
+    if not capsules:
+        raise r.fail(f"{key}.capsules", f"link {name!r} needs at least one capsule")
+    return LinkCollision(link=name, mesh=mesh, capsules=tuple(capsules))
+
+
+def _allowed_pairs(r: _Reader, links: list[LinkCollision]) -> frozenset[tuple[str, str]]:
+    """`collision.allowed_pairs`: pairs of links that have collision geometry."""
+    collision_names = {link.link for link in links}
+    allowed = set()
+    for i, pair in enumerate(r.get("collision.allowed_pairs", list, [])):
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
+            raise r.fail(f"collision.allowed_pairs[{i}]", f"expected [link, link], got {pair!r}")
+        for name in pair:
+            if name not in collision_names:
+                raise r.fail(f"collision.allowed_pairs[{i}]", f"{name!r} has no collision geometry")
+        allowed.add(pair_key(*pair))
+    return frozenset(allowed)
+
+
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:
     """Read and validate a pack folder; raise PackError naming file and field on any problem."""
     root = Path(folder).resolve()
@@ -407,24 +479,9 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         frames[key] = name
 
     root_link, root_xyz, root_quat = _root(r, frames["base_link"], urdf_links, urdf.name)
-
-    names = r.strings("joints.names", dof)
-    for name in names:
-        if urdf_joints.get(name) not in MOVABLE_JOINT_TYPES:
-            raise r.fail("joints.names", f"{name!r} is not a movable joint of {urdf.name}")
-    lower = r.floats("joints.lower_rad", dof)
-    upper = r.floats("joints.upper_rad", dof)
-    for i, (lo, hi) in enumerate(zip(lower, upper)):
-        if not lo < hi:
-            raise r.fail("joints.lower_rad", f"joint {names[i]}: lower {lo} is not below upper {hi}")
-    velocity = r.floats("joints.velocity_rad_s", dof)
-    if any(v <= 0 for v in velocity):
-        raise r.fail("joints.velocity_rad_s", "every velocity limit must be > 0")
+    names, lower, upper, velocity = _joints(r, dof, urdf_joints, urdf.name)
     acceleration, jerk, limits_source = _dynamic_limits(r, dof)
-    home = r.floats("joints.home_rad", dof)
-    for i, q in enumerate(home):
-        if not lower[i] <= q <= upper[i]:
-            raise r.fail("joints.home_rad", f"joint {names[i]}: {q} is outside [{lower[i]}, {upper[i]}]")
+    home = _home(r, names, lower, upper, dof)
 
     datasheet = Datasheet(
         reach_m=r.get("datasheet.reach_m", float),
@@ -433,49 +490,12 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         reach_measured_m=r.get("datasheet.reach_measured_m", float, None),
     )
 
-    links = []
     entries = r.get("collision.links", list)
     if not entries:
         raise r.fail("collision.links", "at least one link with collision geometry is needed")
-    for i, entry in enumerate(entries):
-        key = f"collision.links[{i}]"
-        if not isinstance(entry, dict):
-            raise r.fail(key, "expected a table with name, mesh and capsules")
-        sub = _Reader(path, entry)
-        name = sub.get("name", str)
-        if name not in urdf_links:
-            raise r.fail(f"{key}.name", f"link {name!r} is not in {urdf.name}")
-        mesh = (root / sub.get("mesh", str)).resolve()
-        if not mesh.is_file():
-            raise r.fail(f"{key}.mesh", f"file {mesh} does not exist")
-        capsules = []
-        for j, cap in enumerate(sub.get("capsules", list)):
-            ckey = f"{key}.capsules[{j}]"
-            if not isinstance(cap, dict):
-                raise r.fail(ckey, "expected a table {p0, p1, radius}")
-            radius = cap.get("radius")
-            if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
-                raise r.fail(f"{ckey}.radius", f"expected a number > 0, got {radius!r}")
-            capsules.append(
-                Capsule(
-                    p0=r.floats(f"{ckey}.p0", 3, cap.get("p0", [])),
-                    p1=r.floats(f"{ckey}.p1", 3, cap.get("p1", [])),
-                    radius=float(radius),
-                )
-            )
-        if not capsules:
-            raise r.fail(f"{key}.capsules", f"link {name!r} needs at least one capsule")
-        links.append(LinkCollision(link=name, mesh=mesh, capsules=tuple(capsules)))
-
-    collision_names = {link.link for link in links}
-    allowed = set()
-    for i, pair in enumerate(r.get("collision.allowed_pairs", list, [])):
-        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
-            raise r.fail(f"collision.allowed_pairs[{i}]", f"expected [link, link], got {pair!r}")
-        for name in pair:
-            if name not in collision_names:
-                raise r.fail(f"collision.allowed_pairs[{i}]", f"{name!r} has no collision geometry")
-        allowed.add(pair_key(*pair))
+    links = [_collision_link(r, path, root, entry, f"collision.links[{i}]", urdf_links, urdf.name)
+             for i, entry in enumerate(entries)]
+    allowed = _allowed_pairs(r, links)
 
     return RobotPack(
         id=robot_id,
@@ -494,7 +514,7 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         home=home,
         datasheet=datasheet,
         links=tuple(links),
-        allowed_pairs=frozenset(allowed),
+        allowed_pairs=allowed,
         source=source,
         fcl_check=_fcl_check(r),
         root_link=root_link,
