@@ -426,7 +426,8 @@ class TomlReader:
               and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in raw)
               and (bound != ">0" or all(v > 0 for v in raw)) and (bound != ">=0" or all(v >= 0 for v in raw)))
         if not ok:
-            self.problem(path, f"must be {what}, got {toml_value(raw)}", f"write {example(_leaf(path), hint, default, meta)}")
+            self.problem(path, f"must be {what}, got {toml_value(raw)}",
+                         f"write {example(_leaf(path), hint, default, meta)}")
             return INVALID
         values = [float(v) for v in raw]
         return values if origin is list else tuple(values)

@@ -20,7 +20,8 @@ def _elsewhere(table: str, key: str) -> str | None:
     homes = [s.path for s in all_keys() if s.name == key]
     if not homes:
         return None
-    return f"'{key}' belongs in {homes[0].rsplit('.', 1)[0].replace('[]', '')}: did you mean '{homes[0].replace('[]', '[0]')}'?"
+    table_of = homes[0].rsplit(".", 1)[0].replace("[]", "")
+    return f"'{key}' belongs in {table_of}: did you mean '{homes[0].replace('[]', '[0]')}'?"
 
 
 def recipe_reader() -> TomlReader:

@@ -68,6 +68,8 @@ from tscli.kinematics.rotations_np import unit_quat_problem
 from tscli.simulate.model import (DEFAULT_TOLERANCE_DEG, DEFAULT_TOLERANCE_M, IDENTITY, ObstacleEntry, Process, Quat,
                                   RobotPlacement, Target, ToolSpec, Vec3)
 from tscli.toml_reader import INVALID, Problem, TomlReader, field_example, key, toml_value
+
+
 SHAPES = ("box", "sphere", "cylinder", "mesh")
 MOTIONS = ("free", "linear")
 UPRIGHT_TOLERANCE = 1e-6
@@ -85,7 +87,7 @@ _QUAT = "[0.0, 0.0, 0.0, 1.0] (x, y, z, w; the identity)"
 
 @dataclass(kw_only=True)
 class _ObstacleKeys:
-    name: str = key(nonempty=True, example='"pick"')
+    name: str = key(nonempty=True, example='"wall"')
     shape: Literal[SHAPES] = key(noun="shape", example='"box"')  # type: ignore[valid-type]
     position_m: Vec3 = key(example="[0.5, 0.0, 0.3]")
     quat_xyzw: Quat = key(IDENTITY, example=_QUAT)
@@ -108,7 +110,8 @@ class _RobotKeys:
     id: str = key(nonempty=True, example='"crx10ia"')
     base_position_m: Vec3 = key((0.0, 0.0, 0.0), example="[0.0, 0.0, 0.0]")
     base_quat_xyzw: Quat = key(IDENTITY, example=_QUAT)
-    start_joints_deg: tuple[float, ...] = key((), example="[0, 0, 0, 0, -90, 0] (one per joint), or [] for the pack's home")
+    start_joints_deg: tuple[float, ...] = key(
+        (), example="[0, 0, 0, 0, -90, 0] (one per joint), or [] for the pack's home")
 
 
 @dataclass(kw_only=True)
@@ -445,7 +448,8 @@ def load_process(path: str | Path) -> Process:
     if "targets" not in doc or doc["targets"] == []:
         r.problem("targets", "the process has no targets",
                   'add at least one [[targets]] with name, position_m and quat_xyzw (or joints_deg)')
-    _unique(r, [(item["name"], f"targets[{i}].name", f"targets[{i}]") for i, item in enumerate(_items(doc.get("targets")))
+    targets = _items(doc.get("targets"))
+    _unique(r, [(item["name"], f"targets[{i}].name", f"targets[{i}]") for i, item in enumerate(targets)
                 if isinstance(item.get("name"), str)], "target", "give every target its own name")
     _raise(r.problems, shown)
     return Process(name=path.stem if keys.name is None else keys.name, source=path, floor_z_m=keys.cell.floor_z_m,

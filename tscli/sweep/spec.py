@@ -24,9 +24,10 @@
 
 Trials are the cartesian product of the [search] lists, in file order with the last key varying
 fastest; trial k's overrides are the [set] entries then its grid values (`--set` syntax, so
-"phases[1].until_step" works). `load_sweep` reports every problem of the file at once, one line
-each in the recipe's style (file: key: problem; fix: ...); `trial_recipes` builds and validates
-every trial's recipe before anything runs.
+"phases[1].until_step" works). `load_sweep` reads the file's tables as the dataclasses below
+through `tscli.toml_reader` and reports every problem of the file at once, one line each in the
+recipe's style (file: key: problem; fix: ...); `trial_recipes` builds and validates every
+trial's recipe before anything runs.
 """
 
 from __future__ import annotations
@@ -152,10 +153,16 @@ def _mode(r: TomlReader, part: EvalPart | SchedulerPart, raw: dict, prefix: str)
 
 
 def _eval(r: TomlReader, part: EvalPart, raw: dict, path: str) -> EvalPart:
+    """[eval] past its types: robot ids not empty, episodes and seed in range, the mode."""
+    if not all(part.robots):
+        r.problem("eval.robots", f"has an empty robot id ({toml_value(raw['robots'])})",
+                  'write e.g. robots = ["crx10ia", "gofa5"] (taskspace robots lists them)')
+        part.robots = []
     for name, low in (("episodes", 1), ("seed", 0)):
         value = getattr(part, name)
         if value < low or (name == "seed" and value >= 2**32):
-            r.problem(f"eval.{name}", f"= {value} must be an integer from {low}" + (" to 2^32 - 1" if name == "seed" else ""),
+            top = " to 2^32 - 1" if name == "seed" else ""
+            r.problem(f"eval.{name}", f"= {value} must be an integer from {low}{top}",
                       f"write e.g. {name} = {getattr(EvalPart, name)}")
             setattr(part, name, getattr(EvalPart, name))
     _mode(r, part, raw, "eval")
@@ -163,21 +170,24 @@ def _eval(r: TomlReader, part: EvalPart, raw: dict, path: str) -> EvalPart:
 
 
 def _scheduler(r: TomlReader, part: SchedulerPart, raw: dict, path: str) -> SchedulerPart | None:
+    """[scheduler] past its types (None when empty): kind given, the mode, grace period and reduction in range."""
     if not raw:
         return None
     if "kind" not in raw:
-        r.missing("scheduler.kind", 'kind = "asha"', "[scheduler] (or remove [scheduler] to run every trial to the end)")
+        r.missing("scheduler.kind", 'kind = "asha"',
+                  "[scheduler] (or remove [scheduler] to run every trial to the end)")
     _mode(r, part, raw, "scheduler")
     if part.grace_period < 1:
         r.problem("scheduler.grace_period", f"= {part.grace_period} must be an integer >= 1 (iterations)",
                   "write e.g. grace_period = 10")
     if part.reduction_factor <= 1:
-        r.problem("scheduler.reduction_factor", f"= {toml_value(part.reduction_factor)} must be a number > 1",
+        r.problem("scheduler.reduction_factor", f"= {toml_value(raw['reduction_factor'])} must be a number > 1",
                   "write e.g. reduction_factor = 2")
     return part
 
 
 def _resources(r: TomlReader, part: _Resources, raw: dict, path: str) -> _Resources:
+    """[resources] past its types: cpus_per_trial > 0."""
     if part.cpus_per_trial <= 0:
         r.problem("resources.cpus_per_trial", f"= {toml_value(raw['cpus_per_trial'])} must be a number > 0",
                   "write e.g. cpus_per_trial = 1")
@@ -224,14 +234,14 @@ def parse_sweep(doc: dict, path: Path) -> SweepSpec:
         search = {}
     elif not search:
         r.problem("search", "is empty", 'list at least one key, e.g. "run.seed" = [0, 1]')
-    for name_, values in search.items():
+    for swept, values in search.items():
         if not isinstance(values, list) or not values:
-            r.problem(f"search.{name_}", f"must be a non-empty list of values, got {toml_value(values)}",
-                      f"write e.g. \"{name_}\" = [{toml_value(values) if not isinstance(values, list) else '...'}]")
-        elif name_ in fixed:
-            r.problem(f"search.{name_}", "is also in [set]", "remove it from one of the two tables")
+            r.problem(f"search.{swept}", f"must be a non-empty list of values, got {toml_value(values)}",
+                      f"write e.g. \"{swept}\" = [{toml_value(values) if not isinstance(values, list) else '...'}]")
+        elif swept in fixed:
+            r.problem(f"search.{swept}", "is also in [set]", "remove it from one of the two tables")
         elif len({toml_value(v) for v in values}) != len(values):
-            r.problem(f"search.{name_}", f"lists a value twice ({toml_value(values)})", "list each value once")
+            r.problem(f"search.{swept}", f"lists a value twice ({toml_value(values)})", "list each value once")
     if r.problems:
         count = f"{len(r.problems)} problem" + ("s" if len(r.problems) > 1 else "")
         raise SweepError(f"invalid sweep file {path} ({count}):\n" + "\n".join(p.line(str(path)) for p in r.problems))
