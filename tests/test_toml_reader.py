@@ -38,7 +38,7 @@ class Machine:
 
 def read(text: str, **options: Any) -> tuple[Any, list[Problem]]:
     reader = TomlReader(**options)
-    return reader.table(tomllib.loads(text), Machine, "", "", ""), reader.problems
+    return reader.table(tomllib.loads(text), Machine, "", ""), reader.problems
 
 
 def lines(problems: list[Problem]) -> list[str]:
@@ -154,10 +154,10 @@ def test_a_builder_turns_each_table_into_the_callers_object_and_can_report():
 
     reader = TomlReader(builders={Pad: pad})
     doc = tomllib.loads('id = "m"\n[[pads]]\nname = "a"\nsize_m = [1, 1, 1]\n[[pads]]\nname = "b"\nsize_m = [1, 1, 1]\n')
-    assert reader.table(doc, Machine, "", "", "").pads == [("pads[0]", "a"), ("pads[1]", "b")]
+    assert reader.table(doc, Machine, "", "").pads == [("pads[0]", "a"), ("pads[1]", "b")]
     reader = TomlReader(builders={Pad: pad})
     doc["pads"][1]["size_m"] = [2, 1, 1]
-    assert reader.table(doc, Machine, "", "", "").pads == []  # the array failed: the default stays
+    assert reader.table(doc, Machine, "", "").pads == []  # the array failed: the default stays
     assert lines(reader.problems) == ["m.toml: pads[1].size_m: is too wide; fix: write at most 1 m"]
 
 
@@ -174,4 +174,4 @@ def test_a_type_without_a_rule_is_a_programming_error():
         when: complex = 0j
 
     with pytest.raises(TypeError, match="no rule for the type"):
-        TomlReader().table({"when": 1}, Odd, "", "", "")
+        TomlReader().table({"when": 1}, Odd, "", "")

@@ -284,9 +284,11 @@ class TomlReader:
             raw: the TOML value found for the table.
             table: the table's name ("env.obstacles", "targets"), for moved keys and messages.
             path: the key path in messages ("env.obstacles", "targets[2]"; "" for the file itself).
-            header: how the table is written ("[env.obstacles]", "[[targets]]", "" for the top).
+            header: how the table is written ("[env.obstacles]", "[[targets]]", "" for the top);
+                default "[table]" ("" for the top).
         """
-        header = f"[{table}]" if header is None else header
+        if header is None:
+            header = f"[{table}]" if table else ""
         if not isinstance(raw, dict):
             return self._not_a_table(raw, path, header)
         fields = self.fields(cls, table)

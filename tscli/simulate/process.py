@@ -423,7 +423,7 @@ def load_process(path: str | Path) -> Process:
     r = TomlReader(missing="is missing", elsewhere=_elsewhere, builders={
         _ObstacleKeys: partial(_obstacle, folder=folder, shown=shown), _RobotKeys: _robot, _TargetKeys: _target,
         _ToolKeys: partial(_tool, folder=folder)})
-    keys = r.table(doc, _FileKeys, "", "", "")
+    keys = r.table(doc, _FileKeys, "", "")
     raw_cell = doc.get("cell") if isinstance(doc.get("cell"), dict) else {}
     obstacles: list[ObstacleEntry] = list(keys.cell.obstacles)
     names: list[tuple[str, str, str]] = []  # (name, key it is reported at, where it came from)

@@ -213,7 +213,7 @@ def parse_sweep(doc: dict, path: Path) -> SweepSpec:
     """A `SweepSpec` from a parsed sweep document (`path` names it in messages and anchors `recipe`)."""
     path = Path(path)
     r = TomlReader(builders={EvalPart: _eval, SchedulerPart: _scheduler, _Resources: _resources})
-    keys = r.table(doc, _SweepFile, "", "", "")
+    keys = r.table(doc, _SweepFile, "", "")
     recipe_path = Path()
     if keys.recipe is None:
         if "recipe" not in doc:
