@@ -92,8 +92,10 @@ def test_an_unknown_key_of_another_table_and_a_moved_key_name_where_they_belong(
                                     'e.g. "name"'),
     ('id = "m"\ntags = "a"\n', 'm.toml: tags: expected a list of strings, got a string "a"; fix: write a list of '
                                'strings, e.g. tags = ["name"]'),
-    ('id = "m"\nweights = [1, "x"]\n', 'm.toml: weights: must be a list of finite numbers, got [1, "x"]; fix: '
-                                       'write weights = [0.5]'),
+    ('id = "m"\nweights = [1, "x"]\n', 'm.toml: weights[1]: expected a number, got a string "x"; fix: write a '
+                                       'number, e.g. 0.5'),
+    ('id = "m"\njoints = [1, "x"]\n', 'm.toml: joints: must be a non-empty list of finite numbers, got [1, "x"]; '
+                                      'fix: write joints = [0.5]'),
     ('id = "m"\njoints = []\n', "m.toml: joints: must be a non-empty list of finite numbers, got []; fix: write "
                                 "joints = [0.5]"),
     ('id = "m"\nmode = "fats"\n', "m.toml: mode: 'fats' is not a mode; fix: did you mean 'fast'?"),

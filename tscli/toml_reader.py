@@ -12,8 +12,8 @@ What a field's type hint means in the file:
     bool, int, float, str            the TOML scalar (an integral float is taken for an int; a
                                      float must be finite)
     Literal["a", "b"]                one of those strings ("'c' is not a <noun>", did-you-mean)
-    tuple[float, float, float]       exactly that many finite numbers, checked as a whole
-    list[float], tuple[float, ...]   a list of finite numbers, checked as a whole
+    tuple[float, float, float]       a vector: exactly that many finite numbers, checked as a whole
+    tuple[float, ...]                a vector of any length (joints), checked as a whole
     list[X], tuple[X, ...]           a list, each item checked as X ("key[i]")
     a dataclass                      a table, read by the same rules ("key.sub")
     list[a dataclass]                an array of tables ([[key]]), each item "key[i]"
@@ -21,7 +21,7 @@ What a field's type hint means in the file:
     X | None                         X, where None is the default (TOML has no null)
 
 `key(...)` adds what a hint cannot say: the example shown in fixes, a lower bound
-(`bound=">0"` or `">=0"`, numbers and number lists), `nonempty` strings and lists, and the noun
+(`bound=">0"` or `">=0"`, numbers and vectors), `nonempty` strings, lists and vectors, and the noun
 of a Literal. Every problem is a `Problem` (key path, what is wrong, the fix); the callers turn
 them into their one-line-per-problem errors with the file name. A value that fails its check is
 reported and left at the field's default; a table with a required field missing or invalid is
@@ -128,10 +128,8 @@ def _optional(hint: Any) -> Any:
 
 
 def _numbers(hint: Any) -> tuple[bool, int | None]:
-    """(whether `hint` is a sequence of floats, its fixed length or None)."""
+    """(whether `hint` is a tuple of floats, checked as a whole; its fixed length or None)."""
     origin, args = typing.get_origin(hint), typing.get_args(hint)
-    if origin is list and args == (float,):
-        return True, None
     if origin is tuple and args and all(a is float for a in args if a is not Ellipsis):
         return True, None if Ellipsis in args else len(args)
     return False, None
@@ -351,7 +349,7 @@ class TomlReader:
             return dict(raw) if isinstance(raw, dict) else self._not_a_table(raw, path, f"[{table or path}]")
         numbers, length = _numbers(hint)
         if numbers:
-            return self._numbers(raw, origin, length, path, hint, default, meta)
+            return self._numbers(raw, length, path, hint, default, meta)
         if origin is Literal:
             if not isinstance(raw, str):
                 return wrong("string")
@@ -414,9 +412,10 @@ class TomlReader:
             return INVALID
         return value
 
-    def _numbers(self, raw: Any, origin: Any, length: int | None, path: str, hint: Any, default: Any,
+    def _numbers(self, raw: Any, length: int | None, path: str, hint: Any, default: Any,
                  meta: typing.Mapping[str, Any]) -> Any:
-        """A list of finite numbers (`length` of them if set), bounded by meta["bound"], as a whole."""
+        """A vector: a list of finite numbers (`length` of them if set), bounded by meta["bound"],
+        checked as a whole; a tuple of floats."""
         bound = meta.get("bound", "")
         positive = {">0": "positive ", ">=0": "non-negative "}.get(bound, "")
         if length is not None:
@@ -431,8 +430,7 @@ class TomlReader:
             self.problem(path, f"must be {what}, got {toml_value(raw)}",
                          f"write {example(_leaf(path), hint, default, meta)}")
             return INVALID
-        values = [float(v) for v in raw]
-        return values if origin is list else tuple(values)
+        return tuple(float(v) for v in raw)
 
     def tables(self, raw: Any, cls: type, path: str, table: str) -> Any:
         """A list of `cls` from an array of tables (`[[table]]`), or INVALID if any item is bad."""
