@@ -221,51 +221,40 @@ def train_run(recipe: Recipe, recipe_path: Path | None = None, name: str | None 
         return _train_run(recipe, recipe_path, name, resume, on_progress, robot_path, max_iterations)
 
 
-def _train_run(recipe: Recipe, recipe_path: Path | None, name: str | None, resume: Path | ResumePoint | None,
-               on_progress: ProgressCallback | None, robot_path, max_iterations: int | None) -> TrainResult:
-    resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
-    source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
-    check_device(recipe.run.device, source)
-    if isinstance(resume, ResumePoint):
-        point = resume
-    else:
-        point = resume_point(Path(resume), recipe) if resume is not None else None
-    check_memory(recipe, source)
-    ranks = ranks_from_env()
-    if ranks.main:
-        check_run_folder_writable(recipe, point, source)
-    init_path = Path(recipe.run.init_checkpoint) if point is None and recipe.run.init_checkpoint else None
-    init_state = read_init_checkpoint(init_path, source) if init_path is not None else None
-    if recipe.run.torch_threads > 0:
-        torch.set_num_threads(recipe.run.torch_threads)
-    seed = rank_seed(recipe.run.seed, ranks.rank)
-    seed_everything(seed)
-    env = build_env(recipe, robot_path, source, seed)
-    raise_if_interrupted()  # a SIGINT swallowed while the env was built (trimesh's imports catch BaseException)
-    if not ranks.main:  # a torchrun rank > 0 trains its own envs and writes nothing
-        run_dir, info = None, {}
-    elif point is not None:
+def _open_run_folder(recipe: Recipe, recipe_path: Path | None, name: str | None, point: ResumePoint | None,
+                     ranks) -> tuple[Path | None, dict]:
+    """The run folder and its run.json record: the resumed run's (partial writes removed, metrics
+    trimmed to the checkpoint, latest.pt the checkpoint it continues from), a new one with the
+    resolved recipe, or none on a torchrun rank > 0 (it trains its own envs and writes nothing)."""
+    if not ranks.main:
+        return None, {}
+    if point is not None:
         run_dir = point.run_dir
-        info = point.info
         remove_partial_writes(run_dir)
         trim_metrics(run_dir / METRICS_FILE, point.iteration)
         if point.source.name != LATEST_CHECKPOINT:  # latest.pt is the checkpoint the run continues from
             atomic_write_bytes(run_dir / CHECKPOINT_DIR / LATEST_CHECKPOINT, point.source.read_bytes())
-    else:
-        run_dir = new_run_dir(Path(recipe.run.output_dir), name or recipe.run.name or
-                              (recipe_path.stem if recipe_path else "run"))
-        atomic_write_text(run_dir / RECIPE_FILE, dump_recipe(recipe, header=f"resolved from {recipe_path}"))
-        info = provenance(recipe.run.seed)
-        info.update({"recipe": str(recipe_path) if recipe_path else None, "status": "running",
-                     "total_steps": recipe.total_steps, "num_envs": recipe.env.num_envs,
-                     "robots": list(recipe.env.robots), "wall_time_s": 0.0})
-        if ranks.distributed:
-            info.update({"world_size": ranks.world_size,
-                         "rank_seeds": [rank_seed(recipe.run.seed, r) for r in range(ranks.world_size)]})
-        write_json(run_dir / RUN_FILE, info)
+        return run_dir, point.info
+    run_dir = new_run_dir(Path(recipe.run.output_dir), name or recipe.run.name or
+                          (recipe_path.stem if recipe_path else "run"))
+    atomic_write_text(run_dir / RECIPE_FILE, dump_recipe(recipe, header=f"resolved from {recipe_path}"))
+    info = provenance(recipe.run.seed)
+    info.update({"recipe": str(recipe_path) if recipe_path else None, "status": "running",
+                 "total_steps": recipe.total_steps, "num_envs": recipe.env.num_envs,
+                 "robots": list(recipe.env.robots), "wall_time_s": 0.0})
+    if ranks.distributed:
+        info.update({"world_size": ranks.world_size,
+                     "rank_seeds": [rank_seed(recipe.run.seed, r) for r in range(ranks.world_size)]})
+    write_json(run_dir / RUN_FILE, info)
+    return run_dir, info
 
-    runner = TaskspaceRunner(env, recipe, run_dir, on_progress if ranks.main else None,
-                             device=rank_device(recipe.run.device, ranks))
+
+def _load_start(runner: TaskspaceRunner, env, point: ResumePoint | None, ranks, run_dir: Path | None,
+                init_state: dict | None, init_path: Path | None, source: str) -> int:
+    """Load what the run starts from into `runner` and `env`, and return its first iteration: the
+    networks of `run.init_checkpoint` (actor and critic only, the optimizer fresh; a new run folder
+    is removed when they do not fit), or everything of the resumed checkpoint (rank 0's envs and
+    random state; the other ranks take its step count only)."""
     start_iteration = 0
     if init_state is not None:  # the actor and critic only: the optimizer stays fresh
         try:
@@ -290,6 +279,35 @@ def _train_run(recipe: Recipe, recipe_path: Path | None, name: str | None, resum
         start_iteration = point.iteration
         if run_dir is not None:  # the final metrics of a run resumed at its last iteration (killed in its export)
             runner.last_metrics = last_logged_metrics(run_dir / METRICS_FILE, point.iteration)
+    return start_iteration
+
+
+def _train_run(recipe: Recipe, recipe_path: Path | None, name: str | None, resume: Path | ResumePoint | None,
+               on_progress: ProgressCallback | None, robot_path, max_iterations: int | None) -> TrainResult:
+    resume_dir = resume.run_dir if isinstance(resume, ResumePoint) else resume
+    source = str(Path(resume_dir) / RECIPE_FILE) if resume_dir is not None else str(recipe_path or "the recipe")
+    check_device(recipe.run.device, source)
+    if isinstance(resume, ResumePoint):
+        point = resume
+    else:
+        point = resume_point(Path(resume), recipe) if resume is not None else None
+    check_memory(recipe, source)
+    ranks = ranks_from_env()
+    if ranks.main:
+        check_run_folder_writable(recipe, point, source)
+    init_path = Path(recipe.run.init_checkpoint) if point is None and recipe.run.init_checkpoint else None
+    init_state = read_init_checkpoint(init_path, source) if init_path is not None else None
+    if recipe.run.torch_threads > 0:
+        torch.set_num_threads(recipe.run.torch_threads)
+    seed = rank_seed(recipe.run.seed, ranks.rank)
+    seed_everything(seed)
+    env = build_env(recipe, robot_path, source, seed)
+    raise_if_interrupted()  # a SIGINT swallowed while the env was built (trimesh's imports catch BaseException)
+    run_dir, info = _open_run_folder(recipe, recipe_path, name, point, ranks)
+
+    runner = TaskspaceRunner(env, recipe, run_dir, on_progress if ranks.main else None,
+                             device=rank_device(recipe.run.device, ranks))
+    start_iteration = _load_start(runner, env, point, ranks, run_dir, init_state, init_path, source)
     total_iterations = recipe.num_iterations
     stop_at = total_iterations if max_iterations is None else min(total_iterations, start_iteration + max_iterations)
     wall_before = float(info.get("wall_time_s", 0.0))
