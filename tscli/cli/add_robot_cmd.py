@@ -25,7 +25,13 @@ def add_robot(
     samples: int = typer.Option(5000, "--samples", help="Random configurations for the allowed-collision pairs."),
     max_faces: Optional[int] = typer.Option(
         None, "--max-faces", help="Face budget per link collision mesh (default 2000)."),
-    vendor: Optional[str] = typer.Option(None, "--vendor", help="Vendor name for robot.toml."),
+    vendor: Optional[str] = typer.Option(
+        None, "--vendor", help="Vendor name for robot.toml (default: unknown); FANUC, ABB or \"Universal Robots\" "
+                               "make `simulate --program auto` write that vendor's program."),
+    j23_factor: Optional[int] = typer.Option(
+        None, "--j23-factor", min=-1, max=1, metavar="-1|0|1",
+        help="FANUC's J2/J3 interaction for robot.toml (controller J3 = J3_urdf - factor * J2_urdf; ROS-Industrial's "
+             "J23_factor for the model): FANUC programs need it."),
     model: Optional[str] = typer.Option(None, "--model", help="Model name for robot.toml (default: robot name)."),
     robot_path: Optional[list[Path]] = typer.Option(
         None, "--robot-path", help="Extra pack folder(s) searched when checking that the id is new."),
@@ -69,6 +75,7 @@ def add_robot(
             acm_samples=samples, max_faces=max_faces, vendor=vendor, model=model,
             robot_paths=tuple(robot_path or ()), max_capsules=max_capsules, check_samples=check_samples,
             srdf=srdf, group=group, home_state=home_state, joint_limits=joint_limits, collision_urdf=collision_urdf,
+            j23_factor=j23_factor,
         ))
     pack = report.pack
     reach = pack.datasheet.reach_measured_m

@@ -62,6 +62,13 @@ def simulate_command(
                                help="Cycle time of the path retimed under the joint velocity, acceleration and jerk "
                                     "limits (retimed), or of each edge at the velocity limits (velocity: no "
                                     "acceleration, the older figure)."),
+    program: str = typer.Option("auto", "--program", metavar="auto|fanuc|rapid|urscript|none",
+                                help="Write a robot program per robot and completed controller run "
+                                     "(OUT/ID-CONTROLLER.ls|.mod|.script): auto picks each robot's vendor format "
+                                     "(FANUC, ABB, Universal Robots; others get none); none writes none."),
+    program_deviation_mm: float = typer.Option(1.0, "--program-deviation-mm", metavar="MM", min=0.001,
+                                               help="How far (TCP, mm) the program's joint interpolation between its "
+                                                    "points may stray from the simulated path."),
     planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per segment (s)."),
     seed: int = seed_option(0, "Seed of the IK restarts and the planner."),
     force: bool = typer.Option(False, "--force", help="Replace an existing OUT folder / --json file."),
@@ -84,8 +91,11 @@ def simulate_command(
 
     address = ray_address(address)
     check_timing(timing)
+    from tscli.programs.formats import CHOICES, ProgramError
+    if program not in CHOICES:
+        raise ProgramError(f"--program {program}: unknown format; fix: one of {', '.join(CHOICES)}")
     args = dict(cell=cell, robot=robot, controller=controller, run=run, checkpoint=checkpoint, out=out,
-                json_out=json_out, gif=gif, place=place, grid=grid, timing=timing, planner_time=planner_time, seed=seed,
+                program=program, program_tolerance_m=program_deviation_mm / 1000.0, json_out=json_out, gif=gif, place=place, grid=grid, timing=timing, planner_time=planner_time, seed=seed,
                 force=force, no_report=no_report, robot_path=robot_path, workers=workers, address=address,
                 replay=None if no_replay else flag_clearance)
     if workers == 1 and not address:
@@ -101,7 +111,8 @@ def simulate_command(
 
 
 def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, place, grid, timing, planner_time, seed,
-              force, no_report, robot_path, workers, address, replay) -> None:
+              force, no_report, robot_path, workers, address, replay, program="auto",
+              program_tolerance_m=0.001) -> None:
     import torch
 
     from tscli.cli.eval_cmd import describe_choice
@@ -127,6 +138,13 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
         from tscli.cli.robots_cmd import print_broken
         print_broken(console, registry, "skipped broken pack")
     packs = placement_packs(process, chosen, registry, robot)
+    from tscli.programs.formats import check_program_choice
+    from tscli.programs.write import program_writer
+    formats = check_program_choice(packs, program)  # before anything runs: a format a robot cannot take
+    for _, note in formats.values():
+        if note:
+            console.print(f"note: {escape(note)}", highlight=False)
+    programs = program_writer({rid: fmt for rid, (fmt, _) in formats.items()}, program_tolerance_m)
     if run is None and checkpoint is None:
         run = SHARED_POLICY_DIR
     choice = choose_policy(run, checkpoint)
@@ -137,7 +155,7 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
     if place is not None:
         from tscli.cli.simulate_place import place_command_part
         place_command_part(console, process, chosen, packs, recipe, choice.policy, controllers, place, grid, seed,
-                           out, force, json_out, planner_cfg, gif, not no_report, replay, timing)
+                           out, force, json_out, planner_cfg, gif, not no_report, replay, timing, programs)
         return
     setups = build_setups(process, packs, chosen, recipe.env)
     check_starts(process, setups, chosen)
@@ -166,11 +184,20 @@ def _simulate(cell, robot, controller, run, checkpoint, out, json_out, gif, plac
         report = lambda res, folder, doc: write_report(res, folder, doc, gif=gif)  # noqa: E731
     from tscli.replay.simulation import replay_writer
 
-    doc = write_outputs(result, out, force, report, replay=replay_writer(replay))
+    doc = write_outputs(result, out, force, report, replay=replay_writer(replay), programs=programs)
     print_fit_table(console, doc)
+    written = [c["program"]["file"] for r in doc["robots"].values() for c in r["controllers"].values()
+               if c.get("program")]
     console.print(f"wrote {escape(str(out))}/ (results.json, one CSV per robot and controller"
-                  f"{', replay.html' if replay is not None else ''}{', report.md' if report else ''})",
-                  highlight=False)
+                  f"{', replay.html' if replay is not None else ''}{', report.md' if report else ''}"
+                  f"{', programs: ' + ', '.join(written) if written else ''})", highlight=False)
+    for r in doc["robots"].values():
+        for name, c in r["controllers"].items():
+            entry = c.get("program")
+            if entry and not entry["collision_free"]:
+                console.print(f"[yellow]warning:[/] {escape(entry['file'])}: the program's path collides "
+                              f"({entry['collisions']} edges) where the simulated one did not; lower "
+                              f"--program-deviation-mm", highlight=False)
     if json_out is not None:
         write_json(doc, json_out)
         console.print(f"wrote {escape(str(json_out))}", highlight=False)

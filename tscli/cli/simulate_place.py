@@ -12,8 +12,10 @@ PLACE_BEST = 3
 
 
 def place_command_part(console, process, chosen, packs, recipe, policy, controllers, place, grid, seed, out, force,
-                       json_out, planner_cfg, gif=False, report=True, replay=None, timing="retimed") -> None:
-    """The `--place` run; `replay`: the clearance (m) replay.html flags (None: no replay.html)."""
+                       json_out, planner_cfg, gif=False, report=True, replay=None, timing="retimed",
+                       programs=None) -> None:
+    """The `--place` run; `replay`: the clearance (m) replay.html flags (None: no replay.html);
+    `programs`: the robot programs' writer (`tscli.programs.write.program_writer`) or None."""
     from tscli.replay.simulation import replay_writer
     from tscli.simulate.outputs import write_json, write_outputs
     from tscli.simulate.place import heat_map, parse_region, reachability
@@ -59,7 +61,7 @@ def place_command_part(console, process, chosen, packs, recipe, policy, controll
                     f"(+). Best: **{best_label}**.\n\n![placement]({FIGURES}/place.png)\n\n")
             path.write_text(text.replace("## Robot fit", head + "## Robot fit", 1))
 
-    doc = write_outputs(result, out, force, write, extra, replay=replay_writer(replay, heat=pmap))
+    doc = write_outputs(result, out, force, write, extra, replay=replay_writer(replay, heat=pmap), programs=programs)
     print_fit_table(console, doc)
     console.print(f"best placement of {escape(pack.id)}: {escape(best_label)} (base x, y in m)", highlight=False)
     console.print(f"wrote {escape(str(out))}/", highlight=False)

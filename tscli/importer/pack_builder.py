@@ -86,6 +86,7 @@ class PackSpec:
         acceleration, jerk: per-joint limits (rad/s², rad/s³) for `joints.acceleration_rad_s2` /
             `joints.jerk_rad_s3`; None writes none.
         limits_source: where they come from (`joints.limits_source`; required with them).
+        j23_factor: FANUC's J2/J3 interaction for `robot.j23_factor` (None writes none).
     """
 
     id: str
@@ -121,6 +122,7 @@ class PackSpec:
     acceleration: tuple[float, ...] | None = None
     jerk: tuple[float, ...] | None = None
     limits_source: str = ""
+    j23_factor: int | None = None
 
 
 GROW_EDGE_M = 0.005
@@ -171,6 +173,7 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
         f"base_link = {_str(spec.base_link)}",
         f"flange_link = {_str(spec.flange_link)}",
         f"tool_link = {_str(spec.tool_link)}",
+        *([] if spec.j23_factor is None else [f"j23_factor = {spec.j23_factor}"]),
         *_root_lines(spec),
         "",
         "[joints]",
@@ -366,7 +369,7 @@ def _draft(staging: Path, spec: PackSpec, capsules: dict[str, list[Capsule]], ho
                     for link, caps in capsules.items()),
         root_link=spec.root_link, root_to_base_xyz_m=spec.root_to_base_xyz_m,
         root_to_base_quat_xyzw=spec.root_to_base_quat_xyzw, acceleration=spec.acceleration, jerk=spec.jerk,
-        limits_source=spec.limits_source,
+        limits_source=spec.limits_source, j23_factor=spec.j23_factor,
     )
 
 

@@ -70,6 +70,7 @@ class ImportOptions:
             its velocity limits replacing the URDF's (`tscli.importer.joint_limits`).
         collision_urdf: a second URDF of the robot whose collision elements are the fast model's
             geometry instead of fitted capsules (`tscli.importer.collision_urdf`).
+        j23_factor: FANUC's J2/J3 interaction for robot.toml (-1, 0 or 1; None: not written).
     """
 
     urdf: Path
@@ -90,6 +91,7 @@ class ImportOptions:
     home_state: str | None = None
     joint_limits: Path | None = None
     collision_urdf: Path | None = None
+    j23_factor: int | None = None
 
 
 @dataclass(frozen=True)
@@ -280,7 +282,7 @@ def import_robot(options: ImportOptions) -> ImportReport:
         root_to_base_quat_xyzw=matrix_to_quat(root.pose[:3, :3]), root_note=root_note,
         acceleration=dynamic.acceleration if dynamic is not None else None,
         jerk=dynamic.jerk if dynamic is not None else None,
-        limits_source=_clean(dynamic.source) if dynamic is not None else "",
+        limits_source=_clean(dynamic.source) if dynamic is not None else "", j23_factor=options.j23_factor,
         allowed_source=(f"the SRDF's disable_collisions ({srdf.path.name}) on the pack's links, instead of "
                         f"sampled pairs; a pair of links carrying merged fixed links is allowed when the SRDF "
                         f"disables every pair of their parts" if srdf is not None else ""),

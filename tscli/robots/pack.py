@@ -150,6 +150,9 @@ class RobotPack:
         jerk: per-joint jerk limits (rad/s³), None when the pack has none (`joints.jerk_rad_s3`).
         limits_source: where the acceleration (and jerk) limits come from: a data sheet, a vendor
             file, or "estimate: ..." with how they were chosen ("" without them).
+        j23_factor: FANUC's J2/J3 interaction (`robot.j23_factor`, -1, 0 or 1): the controller's
+            J3 = J3_urdf - j23_factor * J2_urdf, as ROS-Industrial's FANUC driver's `J23_factor`;
+            None when the pack does not say (FANUC programs need it, `tscli.programs.joints`).
     """
 
     id: str
@@ -177,6 +180,7 @@ class RobotPack:
     acceleration: tuple[float, ...] | None = None
     jerk: tuple[float, ...] | None = None
     limits_source: str = ""
+    j23_factor: int | None = None
 
     @property
     def root_frame(self) -> str:
@@ -503,4 +507,13 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         acceleration=acceleration,
         jerk=jerk,
         limits_source=limits_source,
+        j23_factor=_j23_factor(r),
     )
+
+
+def _j23_factor(r: _Reader) -> int | None:
+    """The optional `robot.j23_factor`: -1, 0 or 1."""
+    value = r.get("robot.j23_factor", int, None)
+    if value is not None and value not in (-1, 0, 1):
+        raise r.fail("robot.j23_factor", f"expected -1, 0 or 1 (FANUC's J2/J3 interaction), got {value}")
+    return value

@@ -1,5 +1,5 @@
-"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv and .json (a JointTrajectory),
-OUT/results.json, OUT/replay.html, OUT/report.md.
+"""What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv and .json (a JointTrajectory), the
+robot programs (OUT/ID-CONTROLLER.ls|.mod|.script, by a callable from `tscli.programs`), OUT/results.json, OUT/replay.html, OUT/report.md.
 
 Everything is written into a temporary folder next to OUT and moved into place at the end, so a
 failure leaves no half-written OUT, and an existing OUT is replaced only with `force`.
@@ -44,10 +44,12 @@ def check_output_folder(out: Path, force: bool) -> None:
 
 
 def write_outputs(result: SimulationResult, out: Path, force: bool = False, report=None,
-                  extra: dict | None = None, replay=None) -> dict:
-    """Write the CSVs, the JointTrajectory JSONs, results.json, (with `replay`, a callable (result) →
-    HTML text) replay.html and (with `report`, a callable (result, folder, document)) the report into
-    OUT; the JSON document (CSV and JSON paths relative to OUT, `extra` keys added)."""
+                  extra: dict | None = None, replay=None, programs=None) -> dict:
+    """Write the CSVs, the JointTrajectory JSONs, (with `programs`, a callable (result, folder) →
+    {(robot, controller): entry or None} that writes robot programs into the folder) the programs,
+    results.json, (with `replay`, a callable (result) → HTML text) replay.html and (with `report`, a
+    callable (result, folder, document)) the report into OUT; the JSON document (CSV and JSON paths
+    relative to OUT, each controller's `program` entry where `programs` is given, `extra` keys added)."""
     out = Path(out)
     check_output_folder(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -62,6 +64,9 @@ def write_outputs(result: SimulationResult, out: Path, force: bool = False, repo
                 msg = joint_trajectory(robot.setup.pack.joint_names, c.times, c.rows, c.velocities, c.accelerations)
                 (tmp / json_names[(rid, name)]).write_text(json.dumps(msg) + "\n")
         doc = {**result.document(names, json_names), **(extra or {})}
+        if programs is not None:
+            for (rid, name), entry in programs(result, tmp).items():
+                doc["robots"][rid]["controllers"][name]["program"] = entry
         (tmp / RESULTS_FILE).write_text(json.dumps(doc, indent=1) + "\n")
         if replay is not None:
             (tmp / REPLAY_FILE).write_text(replay(result), encoding="utf-8")
