@@ -41,7 +41,8 @@ demo: venv
 	$(VENV)/bin/taskspace train recipes/quickstart.toml --name demo
 	$(VENV)/bin/taskspace eval --robot all --episodes 200
 	$(VENV)/bin/taskspace report
-	$(VENV)/bin/taskspace simulate cells/pick_and_place.toml --robot lrmate200id4s,crx10ia,gofa5 -o simulations/demo --force
+	$(VENV)/bin/taskspace simulate cells/pick_and_place.toml --robot lrmate200id4s,crx10ia,gofa5,ur5e --program auto \
+	  -o simulations/demo --force
 
 clean-venv:
 	rm -rf $(VENV)

@@ -290,6 +290,28 @@ def test_seven_dof_arm_with_package_paths_and_out_dir(tmp_path, capsys, monkeypa
     assert code == 0 and "arm7" in [r["id"] for r in json.loads(out)["robots"]]
 
 
+def test_vendor_and_j23_factor_go_to_the_pack_and_pick_its_program(tmp_path, capsys, monkeypatch):
+    from tscli.programs.formats import program_format
+
+    urdf = write_arm(tmp_path / "src", ARM6)
+    out_dir = tmp_path / "packs"
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir, "--id", "arm_fanuc", "--vendor", "FANUC",
+                       "--j23-factor", "1")
+    assert code == 0, err
+    pack = load_pack(out_dir / "arm_fanuc")
+    assert pack.vendor == "FANUC" and pack.j23_factor == 1
+    assert "j23_factor = 1" in (out_dir / "arm_fanuc" / "robot.toml").read_text()
+    assert program_format(pack, "auto") == ("fanuc", None)
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir, "--id", "arm_plain")
+    assert code == 0, err
+    plain = load_pack(out_dir / "arm_plain")
+    assert plain.vendor == "unknown" and plain.j23_factor is None
+    fmt, note = program_format(plain, "auto")
+    assert fmt is None and "add-robot --vendor" in note
+    code, _, err = add(capsys, monkeypatch, urdf, "--out", out_dir, "--id", "arm_bad", "--j23-factor", "2")
+    assert code == 2 and "--j23-factor" in err and not (out_dir / "arm_bad").exists()
+
+
 def test_package_found_on_ros_package_path(tmp_path, monkeypatch):
     package = tmp_path / "ws" / "src" / "group" / "my_pkg"
     (package / "meshes").mkdir(parents=True)

@@ -4,6 +4,7 @@ number read from the results.
 
     .venv/bin/python docs/process-simulation/build.py            # all cells (minutes on 2 cores)
     .venv/bin/python docs/process-simulation/build.py --tables   # only re-read the results.json files
+    .venv/bin/python docs/process-simulation/build.py --programs # only the robot programs' examples
 
 Each cell's output goes to docs/process-simulation/<cell>/ (results.json, report.md, figures/),
 with the shipped policy; the policy controller of each policy in OTHERS to
@@ -27,6 +28,9 @@ OTHERS = [("process", "docs/results/process"), ("best", "docs/results/best"), ("
 """(label, run folder) of the policies compared with the shipped one."""
 BUILT_IN = ("lrmate200id4s", "crx10ia", "gofa5")
 BEGIN, END = "<!-- GENERATED: robot-fit tables -->", "<!-- END GENERATED -->"
+PROGRAMS_BEGIN, PROGRAMS_END = "<!-- GENERATED: robot programs -->", "<!-- END GENERATED PROGRAMS -->"
+PROGRAM_CELL, PROGRAM_ROBOTS = "seam", ("crx10ia", "gofa5", "ur5e")
+"""The cell and robots (one per vendor) of the example programs; joint_path's programs are shown."""
 
 
 def run(cell: str, *extra: str, folder: str | None = None) -> None:
@@ -109,8 +113,37 @@ def table(cell: str) -> str:
     return "\n".join(lines)
 
 
+def programs() -> str:
+    """Simulate PROGRAM_CELL with joint_path on PROGRAM_ROBOTS (this checkout's code) and return
+    the three programs it writes, as markdown, with the command."""
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        args = ["simulate", f"cells/{PROGRAM_CELL}.toml", "--robot", ",".join(PROGRAM_ROBOTS), "--controller",
+                "joint_path", "--no-report", "--no-replay"]
+        subprocess.run([sys.executable, "-m", "tscli", *args, "-o", str(out)], cwd=ROOT, check=True,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+        doc = json.loads((out / "results.json").read_text())
+        parts = [f"`taskspace {' '.join(args)} -o OUT` writes, among its other files:", ""]
+        for rid in PROGRAM_ROBOTS:
+            entry = doc["robots"][rid]["controllers"]["joint_path"]["program"]
+            parts += [f"`OUT/{entry['file']}` ({entry['points']} points, deviation {entry['max_deviation_mm']:.4f} mm, "
+                      f"re-check: {entry['collisions']} colliding edges, clearance "
+                      f"{entry['min_clearance_m'] * 1000:.0f} mm):", "", "```", (out / entry["file"]).read_text().rstrip(),
+                      "```", ""]
+    return "\n".join(parts)
+
+
 def main() -> None:
     sys.path.insert(0, str(ROOT))
+    if "--programs" in sys.argv:
+        text = DOC.read_text()
+        head, rest = text.split(PROGRAMS_BEGIN, 1)
+        _, tail = rest.split(PROGRAMS_END, 1)
+        DOC.write_text(head + PROGRAMS_BEGIN + "\n\n" + programs() + "\n" + PROGRAMS_END + tail)
+        return
     if "--tables" not in sys.argv:
         for cell in CELLS:
             run(cell)

@@ -9,7 +9,8 @@
 Joint moves take their speed as a share of the joints' maximum speed (`k%`, the move's
 `joint_speed_fraction`), linear moves in mm/sec; zones per `tscli.programs.zones`. Joints are
 in the controller's convention (`tscli.programs.joints`: J3 with the J2/J3 interaction), degrees,
-3 decimals. The tool is UTOOL 1 (set it to the TCP the header states), user frame 0.
+3 decimals. The tool is UTOOL 1 (set it to the TCP the remarks state), user frame 0; remarks are
+short (FANUC's 32 characters).
 """
 
 from __future__ import annotations
@@ -31,12 +32,20 @@ REMARK_LIMIT = 32
 """FANUC's limits for a program name, a position or program comment, and a remark (`!...`) line."""
 
 
-def tool_remark(program: Program) -> str:
-    """UTOOL's values: x y z (mm) and w p r (deg, FANUC's fixed-axis xyz angles) of the TCP."""
+def remarks(program: Program) -> list[str]:
+    """The remark lines (each at most REMARK_LIMIT characters): UTOOL 1's values, x y z (mm) and
+    w p r (deg, FANUC's fixed-axis x y z angles) of the TCP; where the program comes from; its
+    deviation bound and re-check; that no controller ran it."""
     t = program.tcp_flange
     w, p, r = Rotation.from_matrix(t[:3, :3]).as_euler("xyz", degrees=True)
     x, y, z = (1000.0 * v for v in t[:3, 3])
-    return f"UTOOL 1: {x:.1f},{y:.1f},{z:.1f} mm {w:.1f},{p:.1f},{r:.1f} deg"
+    figures = program.deviation
+    lines = [f"UTOOL1 xyz mm {x:.1f},{y:.1f},{z:.1f}", f"UTOOL1 wpr deg {w:.1f},{p:.1f},{r:.1f}",
+             f"taskspace {program.controller}", f"robot {program.robot}"]
+    if figures:
+        lines.append(f"within {figures['deviation_bound_mm']:g} mm, {figures['collisions']} hits")
+    lines.append("not run on a FANUC controller")
+    return [part for line in lines for part in textwrap.wrap(line, REMARK_LIMIT)]
 
 
 def write_fanuc(program: Program, now: float | None = None) -> str:
@@ -44,8 +53,7 @@ def write_fanuc(program: Program, now: float | None = None) -> str:
     name = identifier(program.name, NAME_LIMIT, upper=True)
     stamp = time.strftime("DATE %y-%m-%d  TIME %H:%M:%S", time.gmtime(time.time() if now is None else now))
     body = ["UFRAME_NUM=0", "UTOOL_NUM=1"]
-    body += [f"!{part}" for line in [tool_remark(program), *program.comments]
-             for part in textwrap.wrap(line, REMARK_LIMIT)]
+    body += [f"!{line}" for line in remarks(program)]
     for move in program.moves:
         point = program.points[move.point]
         label = f'P[{move.point + 1}:"{point.target[:COMMENT_LIMIT]}"]' if point.target else f"P[{move.point + 1}]"
