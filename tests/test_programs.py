@@ -209,6 +209,13 @@ def test_a_program_that_cuts_the_planners_corner_is_rechecked_and_reported(tmp_p
     assert loose["program"]["min_clearance_m"] < 0
     assert tight["program"]["collision_free"] and tight["program"]["points"] > loose["program"]["points"]
     assert tight["program"]["max_deviation_mm"] <= 1.0
+    out = tmp_path / "none"
+    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "planner", "-o", out,
+                            "--no-report", "--no-replay", "--program", "none")
+    assert code == 0, err
+    assert json.loads((out / "results.json").read_text())["robots"]["crx10ia"]["controllers"]["planner"][
+        "program"] is None
+    assert not list(out.glob("*.ls"))
 
 
 @pytest.mark.parametrize("program, robot, says", [

@@ -95,7 +95,8 @@ def simulate_command(
     if program not in CHOICES:
         raise ProgramError(f"--program {program}: unknown format; fix: one of {', '.join(CHOICES)}")
     args = dict(cell=cell, robot=robot, controller=controller, run=run, checkpoint=checkpoint, out=out,
-                program=program, program_tolerance_m=program_deviation_mm / 1000.0, json_out=json_out, gif=gif, place=place, grid=grid, timing=timing, planner_time=planner_time, seed=seed,
+                program=program, program_tolerance_m=program_deviation_mm / 1000.0, json_out=json_out, gif=gif,
+                place=place, grid=grid, timing=timing, planner_time=planner_time, seed=seed,
                 force=force, no_report=no_report, robot_path=robot_path, workers=workers, address=address,
                 replay=None if no_replay else flag_clearance)
     if workers == 1 and not address:

@@ -62,7 +62,8 @@ def write_rapid(program: Program) -> str:
     name = identifier(program.name, NAME_LIMIT)
     t = program.tcp_flange
     tool = "tcp_tool"
-    frame = "[[" + ",".join(_num(1000.0 * v) for v in t[:3, 3]) + "],[" + ",".join(_num(v, 6) for v in _wxyz(t[:3, :3])) + "]]"
+    frame = ("[[" + ",".join(_num(1000.0 * v) for v in t[:3, 3]) + "],["
+             + ",".join(_num(v, 6) for v in _wxyz(t[:3, :3])) + "]]")
     lines = [f"MODULE {name}"]
     lines += [f"    ! {line}" for line in program.comments]
     lines += ["    ! tool: the TCP on tool0, with tool0's load; set the real tool's mass and centre of gravity",

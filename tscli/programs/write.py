@@ -29,11 +29,8 @@ def program_name(label: str, controller: str, fmt: str) -> str:
 
 
 def program_writer(formats: dict[str, str | None], tolerance_m: float = DEFAULT_TOLERANCE_M
-                   ) -> Callable[[object, Path], dict] | None:
-    """The `write_outputs` callable writing programs in the format of each pack id (None: none),
-    or None when no robot gets one."""
-    if not any(formats.values()):
-        return None
+                   ) -> Callable[[object, Path], dict]:
+    """The `write_outputs` callable writing programs in the format of each pack id (None: none)."""
 
     def write(result, folder: Path) -> dict:
         entries = {}

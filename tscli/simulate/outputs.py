@@ -1,5 +1,6 @@
 """What `taskspace simulate` writes: OUT/ID-CONTROLLER.csv and .json (a JointTrajectory), the
-robot programs (OUT/ID-CONTROLLER.ls|.mod|.script, by a callable from `tscli.programs`), OUT/results.json, OUT/replay.html, OUT/report.md.
+robot programs (OUT/ID-CONTROLLER.ls|.mod|.script, by a callable from `tscli.programs`),
+OUT/results.json, OUT/replay.html, OUT/report.md.
 
 Everything is written into a temporary folder next to OUT and moved into place at the end, so a
 failure leaves no half-written OUT, and an existing OUT is replaced only with `force`.
