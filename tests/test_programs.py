@@ -235,6 +235,29 @@ def test_a_format_the_robot_cannot_take_is_one_line_before_anything_runs(program
     assert "Traceback" not in err and not out.exists() and not list(tmp_path.iterdir())
 
 
+def test_a_pack_of_another_vendor_gets_no_program_and_a_note(tmp_path, capsys, monkeypatch):
+    packs = tmp_path / "packs"
+    shutil.copytree(ROOT / "robot_packs" / "gofa5", packs / "arm_x")
+    toml = packs / "arm_x" / "robot.toml"
+    toml.write_text(toml.read_text().replace('id = "gofa5"', 'id = "arm_x"').replace('vendor = "ABB"',
+                                                                                   'vendor = "Acme"'))
+    out = tmp_path / "out"
+    code, stdout, err = run_main(capsys, monkeypatch, "simulate", ROOT / "cells" / "seam.toml", "--robot", "arm_x",
+                                 "--robot-path", packs, "--controller", "joint_path", "-o", out, "--no-report",
+                                 "--no-replay")
+    assert code == 0, err
+    text = " ".join(stdout.split())
+    assert "note: arm_x: vendor 'Acme' has no program format, no program written" in text
+    doc = json.loads((out / "results.json").read_text())
+    entry = doc["robots"]["arm_x"]["controllers"]["joint_path"]
+    assert entry["completed"] and entry["program"] is None
+    assert not [p for p in out.iterdir() if p.suffix in (".ls", ".mod", ".script")]
+    code, _, err = run_main(capsys, monkeypatch, "simulate", ROOT / "cells" / "seam.toml", "--robot", "arm_x",
+                            "--robot-path", packs, "--program", "rapid", "-o", tmp_path / "out2")
+    assert code == 2 and "robot arm_x is a 'Acme' robot" in " ".join(err.split())
+    assert not (tmp_path / "out2").exists()
+
+
 def test_auto_and_explicit_choice_by_vendor():
     crx, gofa, ur = get_pack("crx10ia"), get_pack("gofa5"), get_pack("ur5e")
     assert program_format(crx, "auto") == ("fanuc", None)

@@ -13,6 +13,7 @@ def pack_summary(pack: RobotPack) -> dict[str, Any]:
     return {
         "id": pack.id,
         "vendor": pack.vendor,
+        "j23_factor": pack.j23_factor,
         "model": pack.model,
         "dof": pack.dof,
         "urdf": str(pack.urdf),
