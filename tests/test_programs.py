@@ -111,7 +111,8 @@ def test_programs_read_back_to_the_csv_rows(pick_and_place, robot):
             cursor += hit
             matched.append(cursor)
         for target, row in _segment_rows(targets).items():
-            at_target = [m for m in matched if targets[m] == target and np.abs(q[m] - q[row]).max() < 1e-9]
+            at_target = [m for m in matched  # the row, or one as near it as the format's decimals tell apart
+                         if targets[m] == target and np.degrees(np.abs(q[m] - q[row])).max() <= 2e-3]
             assert at_target or fmt == "rapid", f"{entry['file']}: target {target!r} (row {row}) missing"
         # the moves into the process's linear targets are linear, a dwell is a wait, the last an exact stop
         linear = sum(m.kind in LINEAR_KINDS for m in moves)
@@ -351,3 +352,55 @@ end
     for reader, text in ((read_fanuc, ls.replace("/END\n", "")), (read_rapid, mod.replace("ENDMODULE", ""))):
         with pytest.raises(ValueError):
             reader(text)
+
+
+THREE_FREE = """name = "three"
+[[robots]]
+id = "gofa5"
+[[targets]]
+name = "a"
+position_m = [0.55, 0.25, 0.45]
+quat_xyzw = [1.0, 0.0, 0.0, 0.0]
+[[targets]]
+name = "b"
+position_m = [0.55, -0.25, 0.45]
+quat_xyzw = [1.0, 0.0, 0.0, 0.0]
+[[targets]]
+name = "c"
+position_m = [0.40, -0.25, 0.35]
+quat_xyzw = [1.0, 0.0, 0.0, 0.0]
+"""
+
+
+def test_a_target_is_an_exact_stop_unless_the_simulation_blended_it(tmp_path):
+    """The program's zone at a target follows the simulation's verdict (a segment's `zone.applied`):
+    an exact stop as simulated, or a point on the checked blend that blends like a via point."""
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.programs.build import build_program
+    from tscli.robots.registry import discover
+    from tscli.simulate.process import load_process
+    from tscli.simulate.runner import simulate
+    from tscli.simulate.setup import build_setups, placements
+
+    cell = tmp_path / "three.toml"
+    cell.write_text(THREE_FREE)
+    process = load_process(cell)
+    registry = discover(())
+    chosen = placements(process, None, list(registry.packs))
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    setups = build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)
+    robot = simulate(process, setups, ["joint_path"]).robots["gofa5"]
+    run = robot.controllers["joint_path"]
+    assert run.summary["completed"]
+
+    def target_zones(tolerance_m: float) -> dict[str, float]:
+        program, check = build_program(robot.setup, run, process, "joint_path", tolerance_m)
+        assert check["collision_free"] and check["max_deviation_mm"] <= tolerance_m * 1000
+        return {program.points[m.point].target: m.zone_m for m in program.moves if program.points[m.point].target}
+
+    assert target_zones(0.001) == {"a": 0.0, "b": 0.0, "c": 0.0}
+    run.summary["segments"][1]["zone"] = {"zone_m": 0.05, "applied": True}
+    assert target_zones(0.002) == {"a": 0.0, "b": 0.002, "c": 0.0}
+    run.summary["segments"][2]["zone"] = {"zone_m": 0.05, "applied": True}  # the last target stops all the same
+    assert target_zones(0.002)["c"] == 0.0

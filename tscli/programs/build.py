@@ -5,8 +5,11 @@
 The run's trajectory (the CSV's rows, retimed) is walked segment by segment (each target's last
 row, then its dwell row if any):
 - a free segment becomes joint moves through `tscli.programs.waypoints.subsample`'s points, the
-  target's row last; via points blend with a zone of `tolerance_m`, the target gets its own
-  `zone_m` (0, an exact stop, where it has a dwell or is the last);
+  target's row last; via points blend with a zone of `tolerance_m`. A target is an exact stop
+  (zone 0) as in the simulation, unless the simulation blended its corner (the segment's
+  `zone.applied`, with `zone_m` > 0): then the checked path already rounds the corner, its row
+  is a point on that curve and blends like a via point, so the program follows the blend that
+  was checked rather than asking the controller for its own;
 - a linear segment becomes one linear move to the target (the controller draws the line itself).
 The first move goes to the start joints at APPROACH_SPEED_FRACTION of the limits (where the robot
 is before the program is unknown).
@@ -36,9 +39,10 @@ APPROACH_SPEED_FRACTION = 0.1
 """The first move (to the start joints, from wherever the robot is): this share of the limits."""
 
 
-def segment_ends(result, setup) -> list[tuple[object, int, int, bool]]:
-    """(target, first row, target row, has a dwell row) of every segment of a controller run, in
-    order; the first row is the previous segment's target row (row 0 for the first)."""
+def segment_ends(result, setup) -> list[tuple[object, int, int, bool, bool]]:
+    """(target, first row, target row, has a dwell row, blended) of every segment of a controller
+    run, in order; the first row is the previous segment's target row (row 0 for the first);
+    blended: the simulation rounded the corner at the target (its `zone` entry says `applied`)."""
     by_name = {t.name: t for t in setup.targets}
     out, cursor = [], 0
     for seg in result.summary["segments"]:
@@ -47,7 +51,8 @@ def segment_ends(result, setup) -> list[tuple[object, int, int, bool]]:
         dwell = bool(seg["reached"]) and target.dwell_s > 0
         if end >= len(result.row_targets) or (end > cursor and result.row_targets[end] != target.name):
             raise ValueError(f"segment {target.name!r}: rows {cursor}..{end} do not match the trajectory")
-        out.append((target, cursor, end, dwell))
+        zone = seg.get("zone")
+        out.append((target, cursor, end, dwell, isinstance(zone, dict) and bool(zone.get("applied"))))
         cursor = end + 1 if dwell else end
     return out
 
@@ -84,11 +89,11 @@ def build_program(setup, result, process, controller: str, tolerance_m: float = 
     path = [rows[:1]]
     deviations, joint_dev = [0.0], [0.0]
     ends = segment_ends(result, setup)
-    for i, (target, a, b, dwell) in enumerate(ends):
+    for i, (target, a, b, dwell, blended) in enumerate(ends):
         if b == a:
             continue  # no motion (a target reached where the last ended)
         spec = model_targets[target.index]
-        zone = 0.0 if dwell or i == len(ends) - 1 else float(getattr(spec, "zone_m", 0.0) or 0.0)
+        zone = tolerance_m if blended and not dwell and i < len(ends) - 1 else 0.0
         dwell_s = target.dwell_s if dwell else 0.0
         if target.motion == "linear":
             points.append(point(b, target.name))
