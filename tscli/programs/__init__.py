@@ -1,9 +1,9 @@
 """Robot programs out of a simulation: FANUC `.LS`, ABB RAPID `.mod`, URScript `.script`.
 
-    fmt = program_format(pack, "auto")               # the choice by vendor (`formats`)
-    program = build_program(setup, controller, process, "planner")   # waypoints, speeds, zones (`build`)
-    text = WRITERS[fmt](program)                      # one writer per format
-    points = READERS[fmt](text)                       # one reader per format, from the documented syntax
+    fmt, note = program_format(pack, "auto")          # the choice by vendor (`formats`)
+    program, check = build_program(setup, result, process, "planner")  # points, speeds, zones, re-check (`build`)
+    text = WRITERS[fmt](program)                      # one writer per format (`write`: fanuc, rapid, urscript)
+    read = read_fanuc(text)                           # one reader per format (`readers`), from the documented syntax
 
 A program's points are a subsample of the checked (retimed) joint path (`waypoints`): joint
 interpolation between consecutive points stays within a stated TCP deviation of the path, every

@@ -84,6 +84,7 @@ def build_program(setup, result, process, controller: str, tolerance_m: float = 
         return ProgramPoint(rows[row].copy(), base_tcp[row].copy(), row, target)
 
     points = [point(0)]
+    # the approach: a share of the joint limits; its TCP figures (RAPID writes v100 for it) are nominal
     moves = [ProgramMove(0, JOINT, APPROACH_SPEED_FRACTION, APPROACH_SPEED_FRACTION * float(limits.velocity.max()),
                          APPROACH_SPEED_FRACTION * float(limits.acceleration.max()), 100.0, 1000.0, 90.0)]
     path = [rows[:1]]
