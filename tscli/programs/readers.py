@@ -41,7 +41,8 @@ class ReadProgram:
 # ------------------------------------------------------------------ FANUC .LS
 
 _LS_LINE = re.compile(r"^\s*(\d+):\s*(.*?)\s*;\s*$")
-_LS_MOTION = re.compile(r"^(J|L|C)\s+P\[(\d+)(?::\s*\"[^\"]*\")?\]\s+(\d+(?:\.\d+)?)\s*(%|mm/sec|cm/min|inch/min|deg/sec"
+_LS_MOTION = re.compile(r"^(J|L|C)\s+P\[(\d+)(?::\s*\"[^\"]*\")?\]\s+(\d+(?:\.\d+)?)\s*"
+                        r"(%|mm/sec|cm/min|inch/min|deg/sec"
                         r"|sec|msec)\s+(FINE|CNT\s*\d+)(.*)$")
 _LS_WAIT = re.compile(r"^WAIT\s+(\d+(?:\.\d*)?)\s*\(sec\)$")
 _LS_POS = re.compile(r"P\[(\d+)(?::\s*\"[^\"]*\")?\]\s*\{(.*?)\}\s*;", re.S)
@@ -197,7 +198,8 @@ def read_rapid(text: str) -> ReadProgram:
 
 _UR_DEF = re.compile(r"^def\s+(\w+)\s*\(\s*\)\s*:\s*$")
 _UR_CALL = re.compile(r"^(movej|movel|movep|sleep|set_tcp)\s*\((.*)\)\s*$")
-_UR_ORDER = {"movej": ("q", "a", "v", "t", "r"), "movel": ("pose", "a", "v", "t", "r"), "movep": ("pose", "a", "v", "r")}
+_UR_ORDER = {"movej": ("q", "a", "v", "t", "r"), "movel": ("pose", "a", "v", "t", "r"),
+             "movep": ("pose", "a", "v", "r")}
 
 
 def read_urscript(text: str) -> ReadProgram:
