@@ -33,6 +33,11 @@ normalised on reading). Layout (every key but those marked required is optional)
     tolerance_deg = 2.0
     dwell_s = 0.0
     motion = "free"                      # free | linear (not allowed on the first target)
+    zone_m = 0.0                         # blend radius through the target (0: exact stop; not on the
+                                         # first target); a target with a dwell, a linear one or one
+                                         # before a linear one, and the last, stay exact stops
+    speed_mm_s = 50.0                    # linear targets only: the TCP speed of the move into it
+                                         # (default: as fast as the joint limits allow)
     [tool]
     tcp_position_m = [0.0, 0.0, 0.12]    # the TCP in the tool link frame; default 0
     tcp_quat_xyzw = [0.0, 0.0, 0.0, 1.0]
@@ -78,7 +83,8 @@ SHAPE_KEYS = {"box": ("size_m",), "sphere": ("radius_m",), "cylinder": ("radius_
               "mesh": ("file", "scale")}
 """Keys that belong to one shape (required ones: all but `scale`)."""
 ROBOT_KEYS = ("id", "base_position_m", "base_quat_xyzw", "start_joints_deg")
-TARGET_KEYS = ("name", "position_m", "quat_xyzw", "joints_deg", "tolerance_m", "tolerance_deg", "dwell_s", "motion")
+TARGET_KEYS = ("name", "position_m", "quat_xyzw", "joints_deg", "tolerance_m", "tolerance_deg", "dwell_s", "motion",
+               "zone_m", "speed_mm_s")
 TOOL_KEYS = ("tcp_position_m", "tcp_quat_xyzw", "capsules", "mesh", "mesh_scale")
 CAPSULE_KEYS = ("p0_m", "p1_m", "radius_m")
 _TABLES = {"": TOP_KEYS, "cell": CELL_KEYS, "cell.obstacles[]": OBSTACLE_KEYS, "robots[]": ROBOT_KEYS,
@@ -91,7 +97,7 @@ _EXAMPLES = {
     "tolerance_deg": "2.0", "dwell_s": "0.0", "floor_z_m": "0.0", "scale": "0.001", "mesh_scale": "0.001",
     "name": '"pick"', "id": '"crx10ia"', "shape": '"box"', "file": '"part.stl"', "mesh": '"gripper.stl"',
     "scene": '"guard.scene"', "motion": '"free"', "start_joints_deg": "[0, 0, 0, 0, -90, 0]",
-    "joints_deg": "[0, -30, 60, 0, 60, 0]",
+    "joints_deg": "[0, -30, 60, 0, 60, 0]", "zone_m": "0.05", "speed_mm_s": "50.0",
 }
 
 
@@ -432,9 +438,23 @@ def _target(r: _Reader, table: dict[str, Any], path: str, first: bool) -> Target
         r.problem(f"{path}.motion", "the first target cannot be linear (a linear move follows the line from the "
                   "previous target)", 'write motion = "free" for the first target')
         motion = None
-    if None in (name, tol_m, tol_deg, dwell, motion) or (joints is None and None in (position, quat)):
+    zone = r.number(table, "zone_m", f"{path}.zone_m", 0.0, ">=0")
+    if zone and first:
+        r.problem(f"{path}.zone_m", f"= {toml_value(table['zone_m'])} on the first target (a zone blends the move "
+                  "into a target with the move out of it; the first move starts at rest)",
+                  "remove zone_m from the first target, or write zone_m = 0.0")
+        zone = None
+    speed = r.number(table, "speed_mm_s", f"{path}.speed_mm_s", None, ">0")
+    if speed is not None and motion == "free":
+        r.problem(f"{path}.speed_mm_s", "a TCP speed on a free target (a free move runs as fast as the joint limits "
+                  "allow; only a linear move has a TCP speed)",
+                  'write motion = "linear" to move the TCP along the line at that speed, or remove speed_mm_s')
+        speed = None
+    if "speed_mm_s" in table and speed is None or None in (name, tol_m, tol_deg, dwell, motion, zone) or (
+            joints is None and None in (position, quat)):
         return None
-    return Target(name, position, quat, tol_m, tol_deg, dwell, motion, joints)  # type: ignore[arg-type]
+    return Target(name, position, quat, tol_m, tol_deg, dwell, motion, joints, zone,  # type: ignore[arg-type]
+                  speed)
 
 
 def _tool(r: _Reader, table: dict[str, Any]) -> ToolSpec | None:

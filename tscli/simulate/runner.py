@@ -39,7 +39,7 @@ from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UNREACHABLE, TargetIK,
                                     target_solutions)
 from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path
-from tscli.simulate.trajectory import check_path, edge_times, trajectory_csv
+from tscli.simulate.trajectory import PathCheck, check_path, edge_times, trajectory_csv
 
 CONTROLLERS = ("policy", "joint_path", "planner")
 COLLISION = "collision"
@@ -144,17 +144,42 @@ def edge_kinematics(rows: torch.Tensor, edge_time: torch.Tensor) -> tuple[np.nda
     return v, a
 
 
-def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None
+SPEED_HELD = 0.98
+"""A linear segment held its requested TCP speed when the retimed TCP reached this share of it."""
+
+
+def tcp_arc(setup: RobotSetup, rows: torch.Tensor) -> np.ndarray:
+    """(R,) cumulative TCP path length (m) along rows (R, n), 0 at row 0."""
+    p = setup.tcp_poses(rows.to(torch.float32))[:, :3, 3].double().numpy()
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+
+
+def velocity_edges(setup: RobotSetup, rows: torch.Tensor, speed_mm_s: float | None = None) -> torch.Tensor:
+    """(R - 1,) seconds per edge of rows (R, n) with no acceleration model (`--timing velocity`):
+    the slowest joint at its velocity limit (`edge_times`), and with `speed_mm_s` no edge's TCP
+    faster than that."""
+    edge = edge_times(rows, setup.velocity)
+    if speed_mm_s is None or rows.shape[0] < 2:
+        return edge
+    tcp_time = torch.as_tensor(np.diff(tcp_arc(setup, rows)) / (speed_mm_s / 1000.0), dtype=edge.dtype)
+    return torch.maximum(edge, tcp_time)
+
+
+def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None, speed_mm_s: float | None = None
                ) -> tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray, str]:
     """A segment's rows (S + 1, n), its start first, as the trajectory to check and report:
     (rows, times from 0 (S' + 1,), velocities, accelerations, parameterization). With `limits`
-    the path retimed under them (`tscli.simulate.timing.retime_path`), else the rows themselves
-    at the velocity limits (`edge_times`)."""
+    the path retimed under them (`tscli.simulate.timing.retime_path`), and with `speed_mm_s` the
+    TCP's arc length a path coordinate limited to that speed; else the rows themselves at the
+    velocity limits (`velocity_edges`)."""
     if limits is None:
-        edge = edge_times(rows, setup.velocity)
+        edge = velocity_edges(setup, rows, speed_mm_s)
         v, a = edge_kinematics(rows, edge)
         return rows, np.concatenate([[0.0], np.cumsum(edge.double().numpy())]), v, a, "velocity"
-    timed = retime_path(rows.double().numpy(), limits)
+    extra = extra_v = None
+    if speed_mm_s is not None:
+        extra, extra_v = tcp_arc(setup, rows)[:, None], np.array([speed_mm_s / 1000.0])
+    timed = retime_path(rows.double().numpy(), limits, extra=extra, extra_velocity=extra_v)
     if timed.method == "none":  # no motion: the controller's rows (a start in collision stays one edge)
         zero = np.zeros((rows.shape[0], rows.shape[1]))
         return rows, np.zeros(rows.shape[0]), zero, zero.copy(), "none"
@@ -162,66 +187,264 @@ def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None
             timed.method)
 
 
+@dataclass
+class _Piece:
+    """One segment's trajectory as checked: rows (S + 1, n) its start first, times (S + 1,) from
+    0, velocities and accelerations (S + 1, n), the parameterization, and the check of its rows."""
+
+    rows: torch.Tensor
+    times: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+    method: str
+    check: PathCheck
+
+
+def _verdict(target, run: SegmentRun, piece: _Piece, zone_m: float = 0.0) -> dict:
+    """The module docstring's rules on one segment: reason (None: reached), errors, line fields.
+    `zone_m` > 0: a blended target, reached when its TCP passed within zone_m of the position
+    (the errors are those at the closest approach, the piece's last row)."""
+    check = piece.check
+    _, d, a = pose_error(check.tcp[-1:], target.tcp_base[None])
+    hits = int(check.collides.sum())
+    if zone_m > 0:
+        within = float(d) <= zone_m
+    else:
+        within = float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad
+    fraction, deviation, failure = run.fraction, None, run.failure
+    if target.motion == "linear" and run.rows.shape[0]:
+        deviation, progress = line_deviation(check.tcp[:, :3, 3].double(), target.tcp_base[:3, 3].double())
+        off = (deviation > target.tolerance_m).nonzero()
+        if off.numel():
+            fraction = min(fraction if fraction is not None else 1.0, float(progress[int(off[0]) - 1]))
+            failure = failure or LINEAR_PATH_BLOCKED
+        deviation = float(deviation.max())
+    reason = failure if failure in (UNREACHABLE, NO_COLLISION_FREE_IK, JOINT_GOAL_BLOCKED) else None
+    if reason is None and hits:
+        reason = COLLISION
+    reason = reason or failure or (None if within else TIMEOUT)
+    return {"reason": reason, "d": float(d), "a": float(a), "hits": hits, "fraction": fraction,
+            "deviation": deviation}
+
+
+def tcp_speeds(piece: _Piece) -> tuple[float | None, float | None, np.ndarray, np.ndarray]:
+    """(max, mean) TCP speed (mm/s) of a piece (None without motion), and per edge its speed
+    (mm/s) and length (m)."""
+    p = piece.check.tcp[:, :3, 3].double().numpy()
+    length = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    dt = np.diff(piece.times)
+    speed = np.where(dt > 0, length / np.where(dt > 0, dt, 1.0), 0.0) * 1000.0
+    if piece.times[-1] <= 0 or not length.size:
+        return None, None, speed, length
+    return float(speed.max()), float(length.sum() / piece.times[-1] * 1000.0), speed, length
+
+
+def zone_exact_reason(setups_targets, i: int, timing: str) -> str | None:
+    """Why target `i` (zone_m > 0) is an exact stop by rule, or None where it may blend:
+    "velocity_timing" (no acceleration: nothing to gain), "dwell", "linear_move" (a linear move
+    into it), "next_linear" (a linear move out of it), "last_target"."""
+    target = setups_targets[i]
+    if timing != "retimed":
+        return "velocity_timing"
+    if target.dwell_s > 0:
+        return "dwell"
+    if target.motion == "linear":
+        return "linear_move"
+    if i + 1 >= len(setups_targets):
+        return "last_target"
+    if setups_targets[i + 1].motion == "linear":
+        return "next_linear"
+    return None
+
+
+def _blend_group(setup: RobotSetup, limits: JointLimits, ctrl: list[torch.Tensor], first: int, last: int,
+                 blends: dict) -> tuple[list[_Piece] | None, dict[int, str], dict[int, float]]:
+    """Segments first..last (each corner between them blended: `blends[i]` the `CornerBlend` at
+    target i) retimed as one path and checked; split at each blended target's closest approach.
+
+    Returns (pieces, zones that fall back with their reason, closest approach per blended target);
+    pieces None when a zone falls back (the caller drops it and tries again)."""
+    parts, curve_ranges, length = [], {}, 0
+    for i in range(first, last + 1):
+        rows = ctrl[i]
+        lo = blends[i - 1].skip_out if i > first else 0
+        hi = blends[i].keep_in if i < last else rows.shape[0]
+        if i > first and i < last and lo >= hi:
+            return None, {i: "zones_overlap"}, {}
+        parts.append(rows[lo:hi])
+        length += hi - lo
+        if i < last:
+            curve_ranges[i] = (length, length + blends[i].curve.shape[0] - 1)
+            parts.append(blends[i].curve)
+            length += blends[i].curve.shape[0]
+    path = torch.cat(parts)
+    index = np.arange(path.shape[0], dtype=np.float64)[:, None]
+    timed = retime_path(path.double().numpy(), limits, extra=index, extra_velocity=np.array([math.inf]))
+    if timed.method != "toppra":
+        return None, {i: "no_parameterization" for i in curve_ranges}, {}
+    rows = torch.as_tensor(timed.positions, dtype=path.dtype)
+    check = check_path(setup, rows)
+    at = timed.extra[:, 0]
+    center = {i: setup.targets[i].tcp_base[:3, 3].double() for i in curve_ranges}
+    tcp = check.tcp[:, :3, 3].double()
+    splits, passes, fallback, previous = [0], {}, {}, 0
+    for i, (lo, hi) in curve_ranges.items():
+        window = np.nonzero((at >= lo - 0.5) & (at <= hi + 0.5))[0]
+        window = window[window > previous]
+        if not window.size:
+            window = np.array([previous + 1 + int(np.argmin(np.abs(at[previous + 1:] - (lo + hi) / 2)))])
+        d = (tcp[window] - center[i]).norm(dim=-1)
+        k = int(window[int(d.argmin())])
+        passes[i] = float(d.min())
+        if passes[i] > setup.targets[i].zone_m:
+            fallback[i] = "outside_zone"
+        splits.append(k)
+        previous = k
+    splits.append(rows.shape[0] - 1)
+    hits = check.collides.nonzero()[:, 0].numpy()
+    for e in hits:  # the corner nearest to a colliding edge falls back
+        nearest = min(curve_ranges, key=lambda i: 0 if curve_ranges[i][0] <= at[e + 1] <= curve_ranges[i][1]
+                      else min(abs(at[e + 1] - curve_ranges[i][0]), abs(at[e + 1] - curve_ranges[i][1])))
+        fallback.setdefault(nearest, COLLISION)
+    if fallback:
+        return None, fallback, passes
+    pieces = []
+    for a, b in zip(splits[:-1], splits[1:]):
+        part = PathCheck(check.collides[a:b], check.clearance[a:b], check.tcp[a:b + 1], check.edge_time[a:b])
+        vel = timed.velocities[a:b + 1].copy()
+        pieces.append(_Piece(rows[a:b + 1], timed.times[a:b + 1] - timed.times[a], vel,
+                             timed.accelerations[a:b + 1].copy(), "toppra-blended", part))
+    return pieces, {}, passes
+
+
+def _apply_zones(setup: RobotSetup, runs: list[SegmentRun], ctrl: list[torch.Tensor], pieces: list[_Piece],
+                 verdicts: list[dict], limits: JointLimits | None, timing: str) -> dict[int, dict]:
+    """Blend the corners at targets with zone_m > 0 where allowed (`zone_exact_reason`, both
+    segments reached exactly, a blend in the zone: `tscli.simulate.blend`), replacing the
+    pieces of each blended run of segments; the `zone` entry of each such target."""
+    from tscli.simulate.blend import corner_blend
+
+    zones: dict[int, dict] = {}
+    blends: dict = {}
+    tried: dict[tuple[int, int], tuple] = {}
+    by_index = {run.target: k for k, run in enumerate(runs)}
+    for k, run in enumerate(runs):
+        target = setup.targets[run.target]
+        if target.zone_m <= 0:
+            continue
+        zones[k] = {"zone_m": target.zone_m, "applied": False, "radius_m": None, "pass_distance_m": None,
+                    "reason": zone_exact_reason(setup.targets, run.target, timing)}
+        if zones[k]["reason"] is None and (k + 1 >= len(runs) or by_index.get(run.target + 1) != k + 1):
+            zones[k]["reason"] = "last_target"
+        if zones[k]["reason"] is None and (verdicts[k]["reason"] is not None or verdicts[k + 1]["reason"] is not None):
+            zones[k]["reason"] = "not_reached"
+        if zones[k]["reason"] is None:
+            blend = corner_blend(setup, ctrl[k], ctrl[k + 1], target.tcp_base[:3, 3].double(), target.zone_m)
+            if isinstance(blend, str):
+                zones[k]["reason"] = blend
+            else:
+                blends[k] = blend
+                zones[k]["radius_m"] = blend.radius_m
+    while blends:
+        groups, k = [], 0
+        while k < len(runs):
+            j = k
+            while j in blends:
+                j += 1
+            if j > k:
+                groups.append((k, j))
+            k = j + 1
+        for key in groups:
+            if key not in tried:  # a group's corners are all those between its ends: the same group, the same result
+                tried[key] = _blend_group(setup, limits, ctrl, *key, blends)
+        results = [(first, last, *tried[(first, last)]) for first, last in groups]
+        fallbacks = [(fallback, passes) for _, _, group_pieces, fallback, passes in results if group_pieces is None]
+        for fallback, passes in fallbacks:  # those zones are exact stops; the rest are tried again
+            for i, why in fallback.items():
+                zones[i].update(reason=why, radius_m=None, pass_distance_m=passes.get(i))
+                blends.pop(i)
+        if fallbacks:
+            continue
+        for first, last, group_pieces, _, passes in results:
+            pieces[first:last + 1] = group_pieces
+            for i, d in passes.items():
+                zones[i].update(applied=True, pass_distance_m=d)
+        break
+    return zones
+
+
 def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float, name: str,
                   timing: str = "retimed") -> ControllerResult:
     """Check a controller's segment runs and summarise them (the module docstring's rules).
 
     With `timing` "retimed" each segment's path is first retimed under the pack's velocity and
-    acceleration (and jerk) limits (`timed_rows`), and what is checked, timed and written is
-    that trajectory; "velocity" keeps the controller's rows at the velocity limits. The
-    velocity-only figure is reported beside the retimed one (`cycle_time_velocity_s`).
+    acceleration (and jerk) limits (`timed_rows`; a linear target's `speed_mm_s` limits the TCP
+    speed), the corners at targets with a zone blended (`_apply_zones`), and what is checked,
+    timed and written is that trajectory; "velocity" keeps the controller's rows at the velocity
+    limits. The velocity-only figure (exact stops) is reported beside the retimed one
+    (`cycle_time_velocity_s`).
     """
     if timing not in TIMINGS:
         raise ValueError(f"unknown timing {timing!r}")
     limits = joint_limits(setup.pack) if timing == "retimed" else None
     q = setup.start_q
     n = q.numel()
-    all_rows, all_times, all_targets, all_clear, all_blocked = [q[None]], [0.0], ["start"], [], []
-    all_vel, all_acc = [np.zeros((1, n))], [np.zeros((1, n))]
-    segments, t_now, collisions, steps_total, own_total, t_velocity = [], 0.0, 0, 0, 0, 0.0
+    ctrl, pieces, verdicts, velocity_times = [], [], [], []
     for run in runs:
         target = setup.targets[run.target]
+        speed = target.speed_mm_s if target.motion == "linear" else None
         controller_rows = torch.cat([q[None], run.rows.to(q.dtype)])
-        velocity_motion = float(edge_times(controller_rows, setup.velocity).sum())
-        rows, seg_times, vel, acc, method = timed_rows(setup, controller_rows, limits)
-        check = check_path(setup, rows)
-        _, d, a = pose_error(check.tcp[-1:], target.tcp_base[None])
-        hits = int(check.collides.sum())
-        within = float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad
-        fraction, deviation, failure = run.fraction, None, run.failure
-        if target.motion == "linear" and run.rows.shape[0]:
-            deviation, progress = line_deviation(check.tcp[:, :3, 3].double(), target.tcp_base[:3, 3].double())
-            off = (deviation > target.tolerance_m).nonzero()
-            if off.numel():
-                fraction = min(fraction if fraction is not None else 1.0, float(progress[int(off[0]) - 1]))
-                failure = failure or LINEAR_PATH_BLOCKED
-            deviation = float(deviation.max())
-        reason = failure if failure in (UNREACHABLE, NO_COLLISION_FREE_IK, JOINT_GOAL_BLOCKED) else None
-        if reason is None and hits:
-            reason = COLLISION
-        reason = reason or failure or (None if within else TIMEOUT)
+        velocity_times.append(float(velocity_edges(setup, controller_rows, speed).sum()))
+        rows, seg_times, vel, acc, method = timed_rows(setup, controller_rows, limits, speed)
+        piece = _Piece(rows, seg_times, vel, acc, method, check_path(setup, rows))
+        ctrl.append(controller_rows)
+        pieces.append(piece)
+        verdicts.append(_verdict(target, run, piece))
+        if run.rows.shape[0]:
+            q = run.rows[-1].to(q.dtype)
+    zones = _apply_zones(setup, runs, ctrl, pieces, verdicts, limits, timing)
+
+    all_rows, all_times, all_targets, all_clear, all_blocked = [setup.start_q[None]], [0.0], ["start"], [], []
+    all_vel, all_acc = [np.zeros((1, n))], [np.zeros((1, n))]
+    segments, t_now, collisions, steps_total, own_total, t_velocity = [], 0.0, 0, 0, 0, 0.0
+    for k, (run, piece) in enumerate(zip(runs, pieces)):
+        target = setup.targets[run.target]
+        zone = zones.get(k)
+        blended = zone is not None and zone["applied"]
+        verdict = _verdict(target, run, piece, target.zone_m if blended else 0.0)
+        rows, seg_times, check, reason = piece.rows, piece.times, piece.check, verdict["reason"]
         motion = float(seg_times[-1])
         dwell = target.dwell_s if reason is None else 0.0
         clearance = float(check.clearance.min()) if check.clearance.numel() else math.inf
         moved = rows.shape[0] - 1
         joint_error = (float((rows[-1] - target.joint_goal.to(rows.dtype)).abs().max())
                        if target.joint_goal is not None else None)
+        speed_max, speed_mean, edge_speed, edge_length = tcp_speeds(piece)
+        requested = target.speed_mm_s if target.motion == "linear" else None
+        held = held_share = None
+        if requested is not None and speed_max is not None:
+            held = speed_max >= SPEED_HELD * requested
+            fast = edge_speed >= SPEED_HELD * requested
+            held_share = float(edge_length[fast].sum() / edge_length.sum()) if edge_length.sum() > 0 else None
         segments.append({"target": target.name, "reached": reason is None, "reason": reason,
-                         "position_error_m": float(d), "angle_error_deg": math.degrees(float(a)),
+                         "position_error_m": verdict["d"], "angle_error_deg": math.degrees(verdict["a"]),
                          "joint_goal_error_rad": joint_error,
                          "steps": int(run.rows.shape[0]), "rows": moved, "time_s": motion + dwell,
-                         "time_velocity_s": velocity_motion + dwell, "parameterization": method,
+                         "time_velocity_s": velocity_times[k] + dwell, "parameterization": piece.method,
                          "path_length_m": check.path_length_m, "min_clearance_m": clearance,
-                         "fraction": fraction, "max_line_deviation_m": deviation})
+                         "fraction": verdict["fraction"], "max_line_deviation_m": verdict["deviation"],
+                         "tcp_speed_max_mm_s": speed_max, "tcp_speed_mean_mm_s": speed_mean,
+                         "speed_mm_s": requested, "speed_held": held, "speed_held_share": held_share,
+                         "zone": zone})
         all_rows.append(rows[1:])
         all_times.extend((t_now + seg_times[1:]).tolist())
         all_targets.extend([target.name] * moved)
         all_clear.append(check.clearance)
         all_blocked.append(check.collides)
-        all_vel.append(vel[1:])
-        all_acc.append(acc[1:])
+        all_vel.append(piece.vel[1:])
+        all_acc.append(piece.acc[1:])
         t_now += motion
-        t_velocity += velocity_motion + dwell
+        t_velocity += velocity_times[k] + dwell
         if dwell > 0:
             all_rows.append(rows[-1:])
             all_times.append(t_now + dwell)
@@ -231,12 +454,10 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
             all_vel.append(np.zeros((1, n)))
             all_acc.append(np.zeros((1, n)))
             t_now += dwell
-        collisions += hits
+        collisions += verdict["hits"]
         steps_total += int(run.rows.shape[0])
         if run.policy_commanded is not None:
             own_total += int(run.policy_commanded.sum())
-        if run.rows.shape[0]:
-            q = run.rows[-1].to(q.dtype)
     rows_np = torch.cat(all_rows).double().numpy()
     start = check_path(setup, setup.start_q[None].repeat(2, 1))
     clear_np = torch.cat([start.clearance[:1]] + all_clear).double().numpy()
@@ -249,6 +470,7 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
                "path_length_m": float(sum(s["path_length_m"] for s in segments)),
                "min_clearance_m": float(clear_np.min()) if clear_np.size else math.inf,
                "collisions": collisions, "steps": steps_total, "wall_time_s": wall_time_s,
+               "zones_applied": sum(1 for z in zones.values() if z["applied"]),
                "segments": segments}
     if name == "policy":
         summary["policy_share"] = own_total / steps_total if steps_total else None

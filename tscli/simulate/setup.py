@@ -42,6 +42,8 @@ class SimTarget:
         dwell_s: time spent at the target once reached. motion: "free" or "linear".
         joint_goal: (n,) float32 the target's joints (rad) for a target given by `joints_deg`
             (the pose above is their FK), else None.
+        zone_m: the blend radius through the target (0: an exact stop).
+        speed_mm_s: a linear target's TCP speed (None: as fast as the joint limits allow).
     """
 
     name: str
@@ -54,6 +56,8 @@ class SimTarget:
     dwell_s: float
     motion: str
     joint_goal: torch.Tensor | None = None
+    zone_m: float = 0.0
+    speed_mm_s: float | None = None
 
 
 @dataclass
@@ -229,7 +233,8 @@ def make_targets(targets, base_pose: np.ndarray, tcp: np.ndarray, pack: RobotPac
         in_base = base_inv @ world
         out.append(SimTarget(t.name, i, world, torch.tensor(in_base, dtype=torch.float32),
                              torch.tensor(in_base @ tcp_inv, dtype=torch.float32), float(t.tolerance_m),
-                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion, joint_goal))
+                             math.radians(float(t.tolerance_deg)), float(t.dwell_s), t.motion, joint_goal,
+                             float(t.zone_m), t.speed_mm_s))
     return out
 
 

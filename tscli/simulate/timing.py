@@ -19,7 +19,8 @@ Two libraries, each where it is exact:
   between them (at a sample or midway) is tightened and the path solved again.
 
 Both start and end at rest. `extra` adds path coordinates with their own velocity limit (a
-TCP arc length with a TCP speed limit: `tscli.simulate.runner`), followed but not returned.
+TCP arc length with a TCP speed limit, the waypoint index with none: `tscli.simulate.runner`);
+the trajectory follows them, and `TimedPath.extra` holds their values at the samples.
 """
 
 from __future__ import annotations
@@ -77,7 +78,8 @@ class TimedPath:
     Attributes:
         times: (S,) seconds from the start. positions, velocities, accelerations: (S, n).
         duration: seconds (times[-1]).
-        method: "ruckig", "toppra" or "none" (no motion).
+        method: "ruckig", "toppra", "ruckig-stops" or "none" (no motion).
+        extra: (S, m) the `extra` path coordinates at the samples (None without them).
     """
 
     times: np.ndarray
@@ -86,6 +88,11 @@ class TimedPath:
     accelerations: np.ndarray
     duration: float
     method: str
+    extra: np.ndarray | None = None
+
+
+UNBOUNDED = 1e12
+"""The velocity or acceleration limit given to a path coordinate that has none (TOPP-RA needs a number)."""
 
 
 def distinct(waypoints: np.ndarray) -> np.ndarray:
@@ -102,7 +109,8 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
 
     Args:
         extra: (K, m) further path coordinates (e.g. the TCP's arc length), each with a velocity
-            limit `extra_velocity` (m,); they bound the speed along the path but are not returned.
+            limit `extra_velocity` (m,) (inf: none); they bound the speed along the path, and their
+            values at the samples are returned in `TimedPath.extra`.
 
     Where TOPP-RA finds no parameterization, the path stops at every waypoint (method
     "ruckig-stops").
@@ -111,11 +119,13 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
     keep = distinct(waypoints)
     points = waypoints[keep]
     n = waypoints.shape[1]
-    if points.shape[0] < 2:
-        zero = np.zeros((1, n))
-        return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none")
     if extra is not None:
         extra = np.asarray(extra, dtype=np.float64)[keep]
+        extra_velocity = np.asarray(extra_velocity, dtype=np.float64)
+    if points.shape[0] < 2:
+        zero = np.zeros((1, n))
+        return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none",
+                         None if extra is None else extra[-1:].copy())
     if points.shape[0] == 2:
         return _line(points[0], points[1], limits, sample_s, extra, extra_velocity)
     try:
@@ -134,7 +144,7 @@ def _stops(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.n
     times = np.concatenate([parts[0].times[:1]] + [p.times[1:] + t for p, t in zip(parts, offsets)])
     stack = lambda name: np.concatenate([getattr(parts[0], name)[:1]] + [getattr(p, name)[1:] for p in parts])  # noqa: E731
     return TimedPath(times, stack("positions"), stack("velocities"), stack("accelerations"), float(offsets[-1]),
-                     "ruckig-stops")
+                     "ruckig-stops", None if extra is None else stack("extra"))
 
 
 def sample_times(duration: float, sample_s: float) -> np.ndarray:
@@ -157,7 +167,7 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
     j_s = math.inf if limits.jerk is None else float(np.min(limits.jerk[moving] / share[moving]))
     if extra is not None:  # extra coordinates grow linearly along the line too
         e_share = np.abs(extra[1] - extra[0]) / length
-        e_moving = e_share > 0
+        e_moving = (e_share > 0) & np.isfinite(extra_velocity)
         if e_moving.any():
             v_s = min(v_s, float(np.min(extra_velocity[e_moving] / e_share[e_moving])))
     otg = ruckig.Ruckig(1)
@@ -177,7 +187,9 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
     u = delta / length
     positions = q0[None] + s[:, :1] * u[None]
     positions[-1] = q1
-    return TimedPath(times, positions, s[:, 1:2] * u[None], s[:, 2:3] * u[None], float(traj.duration), "ruckig")
+    along = None if extra is None else extra[0][None] + s[:, :1] / length * (extra[1] - extra[0])[None]
+    return TimedPath(times, positions, s[:, 1:2] * u[None], s[:, 2:3] * u[None], float(traj.duration), "ruckig",
+                     along)
 
 
 def _grid(ss: np.ndarray) -> np.ndarray:
@@ -204,7 +216,7 @@ def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.
     coords = points if extra is None else np.concatenate([points, extra], axis=1)
     velocity, acceleration = limits.velocity, limits.acceleration
     if extra is not None:
-        velocity = np.concatenate([velocity, extra_velocity])
+        velocity = np.concatenate([velocity, np.where(np.isfinite(extra_velocity), extra_velocity, UNBOUNDED)])
         acceleration = np.concatenate([acceleration, np.full(extra.shape[1], np.inf)])
     path = toppra.SplineInterpolator(ss, coords)
     grid = _grid(ss)
@@ -225,12 +237,15 @@ def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.
     accelerations = np.asarray(traj(times, 2))[:, :n]
     positions[0], positions[-1] = points[0], points[-1]
     velocities[[0, -1]] = 0.0
-    return TimedPath(times, positions, velocities, accelerations, duration, "toppra")
+    along = None if extra is None else np.asarray(traj(times))[:, n:]
+    if along is not None:
+        along[0], along[-1] = extra[0], extra[-1]
+    return TimedPath(times, positions, velocities, accelerations, duration, "toppra", along)
 
 
 def _toppra_solve(toppra, path, grid: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray):
     """One TOPP-RA solve, rest to rest, piecewise-constant path acceleration between gridpoints."""
-    acc = np.where(np.isfinite(acceleration), acceleration, 1e12)  # an unbounded coordinate: no real bound
+    acc = np.where(np.isfinite(acceleration), acceleration, UNBOUNDED)  # an unbounded coordinate: no real bound
     constraints = [toppra.constraint.JointVelocityConstraint(np.stack([-velocity, velocity], axis=1)),
                    toppra.constraint.JointAccelerationConstraint(np.stack([-acc, acc], axis=1))]
     instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
