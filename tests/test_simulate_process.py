@@ -67,6 +67,7 @@ def test_minimal_file_takes_the_defaults(tmp_path):
     p = load_process(path)
     assert (p.name, p.floor_z_m, p.obstacles, p.robots, p.tool) == ("min", 0.0, (), (), None)
     assert p.targets[0].motion == "free" and p.targets[0].tolerance_m == 0.005
+    assert (p.targets[0].zone_m, p.targets[0].speed_mm_s) == (0.0, None)
 
 
 TARGET = '[[targets]]\nname = "a"\nposition_m = [0.5, 0.0, 0.4]\nquat_xyzw = [0.0, 1.0, 0.0, 0.0]\n'
@@ -92,6 +93,12 @@ BAD = [
     ("bad motion", TARGET + 'motion = "lin"\n', "targets[0].motion", "did you mean 'linear'?"),
     ("first target linear", TARGET + 'motion = "linear"\n', "targets[0].motion", "first target cannot be linear"),
     ("duplicate target", TARGET + TARGET, "targets[1].name", "used twice"),
+    ("negative zone", TARGET + TARGET.replace('"a"', '"b"') + "zone_m = -0.01\n", "targets[1].zone_m", "must be >= 0"),
+    ("zone on the first target", TARGET + "zone_m = 0.05\n", "targets[0].zone_m", "on the first target"),
+    ("zero speed", TARGET + TARGET.replace('"a"', '"b"') + 'motion = "linear"\nspeed_mm_s = 0\n',
+     "targets[1].speed_mm_s", "must be > 0"),
+    ("speed on a free target", TARGET + TARGET.replace('"a"', '"b"') + "speed_mm_s = 50\n", "targets[1].speed_mm_s",
+     'write motion = "linear"'),
     ("no targets", 'name = "x"\n', "targets", "no targets"),
     ("bad shape", TARGET + BOX_OBSTACLE.replace('"box"', '"boxx"'), "cell.obstacles[0].shape", "did you mean 'box'?"),
     ("box without size", TARGET + BOX_OBSTACLE.replace("size_m = [0.1, 0.1, 0.1]\n", ""),

@@ -40,6 +40,8 @@ DUPLICATE_RAD = 1e-9
 MAX_GRIDPOINTS = 1000
 """TOPP-RA's grid: the waypoints' path positions, thinned to at most this many, at least MIN_GRIDPOINTS."""
 MIN_GRIDPOINTS = 100
+END_REFINE = 8
+"""The first and last grid interval are halved this many times towards the path's ends (`_grid`)."""
 MAX_TIGHTENING = 4
 LIMIT_SLACK = 1e-3
 """TOPP-RA holds the limits at its gridpoints; where the sampled trajectory (and the midpoints
@@ -194,13 +196,21 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
 
 def _grid(ss: np.ndarray) -> np.ndarray:
     """TOPP-RA gridpoints: the waypoints' path positions thinned to MAX_GRIDPOINTS, or refined
-    (even subdivision of each interval) to at least MIN_GRIDPOINTS."""
+    (even subdivision of each interval) to at least MIN_GRIDPOINTS; then the first and last
+    interval halved END_REFINE times towards the ends, where the path starts and stops at rest
+    (TOPP-RA's path acceleration is constant per interval: a ramp shorter than one interval would
+    otherwise be stretched over it)."""
     if ss.size > MAX_GRIDPOINTS:
         pick = np.unique(np.round(np.linspace(0, ss.size - 1, MAX_GRIDPOINTS)).astype(int))
-        return ss[pick]
-    parts = max(1, math.ceil(MIN_GRIDPOINTS / (ss.size - 1)))
-    fine = [np.linspace(a, b, parts + 1)[:-1] for a, b in zip(ss[:-1], ss[1:])]
-    return np.concatenate(fine + [ss[-1:]])
+        grid = ss[pick]
+    else:
+        parts = max(1, math.ceil(MIN_GRIDPOINTS / (ss.size - 1)))
+        fine = [np.linspace(a, b, parts + 1)[:-1] for a, b in zip(ss[:-1], ss[1:])]
+        grid = np.concatenate(fine + [ss[-1:]])
+    halves = 0.5 ** np.arange(1, END_REFINE + 1)
+    head = grid[0] + (grid[1] - grid[0]) * halves
+    tail = grid[-1] - (grid[-1] - grid[-2]) * halves
+    return np.unique(np.concatenate([grid, head, tail]))
 
 
 def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.ndarray | None,
