@@ -14,6 +14,7 @@ from PIL import Image
 from tscli.collision.obstacles import Box, Obstacles
 from tscli.policy.recipe import eval_recipe
 from tscli.robots.registry import get_pack
+from tscli.simulate.model import Target
 from tscli.pybullet import cell_snapshots as snap
 from tscli.simulate.runner import simulate
 from tscli.simulate.setup import RobotSetup, make_targets, robot_runtime, start_joints
@@ -24,8 +25,7 @@ POST = ((0.6, 0.0, 0.4), (0.05, 0.05, 0.25))
 
 
 def target(name, position, motion="free", dwell=0.0):
-    return NS(name=name, position_m=position, quat_xyzw=(0, 1, 0, 0), tolerance_m=0.005, tolerance_deg=2.0,
-              dwell_s=dwell, motion=motion, joints_deg=None)
+    return Target(name, position, (0, 1, 0, 0), tolerance_m=0.005, tolerance_deg=2.0, dwell_s=dwell, motion=motion)
 
 
 TARGETS = [target("a", (0.6, 0.3, 0.4), dwell=0.5), target("b", (0.6, -0.3, 0.4)),

@@ -86,16 +86,36 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
+def zone_text(zone: dict | None) -> str:
+    """A segment's zone cell: "" (exact stop asked for), "0.05 m: passed at 2.1 mm", "0.05 m: exact (dwell)"."""
+    if not zone:
+        return ""
+    if zone["applied"]:
+        return f"{zone['zone_m']:g} m: passed at {zone['pass_distance_m'] * 1000:.1f} mm"
+    return f"{zone['zone_m']:g} m: exact ({zone['reason']})"
+
+
+def speed_text(s: dict) -> str:
+    """A segment's TCP speed cell: "max / mean" in mm/s, with the requested speed of a linear move."""
+    if s.get("tcp_speed_max_mm_s") is None:
+        return "–"
+    text = f"{s['tcp_speed_max_mm_s']:.0f} / {s['tcp_speed_mean_mm_s']:.0f}"
+    if s.get("speed_mm_s") is not None:
+        text += f" (asked {s['speed_mm_s']:g}{', held' if s['speed_held'] else ', not held'})"
+    return text
+
+
 def segment_rows(entry: dict) -> list[list[str]]:
     return [[s["target"], "yes" if s["reached"] else "no", s["reason"] or "", _num(s["position_error_m"] * 1000, ".2f"),
              _num(s["angle_error_deg"], ".2f"), str(s["steps"]), _num(s["time_s"], ".2f"),
              _num(s.get("time_velocity_s"), ".2f"),
-             _num(s["path_length_m"], ".3f"), _num(s["min_clearance_m"], ".3f"), _num(s["fraction"], ".2f")]
+             _num(s["path_length_m"], ".3f"), _num(s["min_clearance_m"], ".3f"), _num(s["fraction"], ".2f"),
+             zone_text(s.get("zone")), speed_text(s)]
             for s in entry["segments"]]
 
 
 SEGMENT_HEADER = ["target", "reached", "reason", "pos. error (mm)", "angle error (°)", "steps", "time (s)",
-                  "velocity-only (s)", "path (m)", "min clearance (m)", "fraction"]
+                  "velocity-only (s)", "path (m)", "min clearance (m)", "fraction", "zone", "TCP speed max / mean (mm/s)"]
 
 
 def cycle_time_chart(doc: dict, path: Path) -> None:
@@ -158,9 +178,10 @@ def write_report(result: SimulationResult, folder: Path, doc: dict, gif: bool = 
     lines = [f"# Process simulation: {cell['name']}", "",
              f"Process file: `{cell['source']}`; {len(cell['targets'])} targets, {len(cell['obstacles'])} obstacles. "
              "Robots ranked per controller by targets reached, then cycle time: the path retimed under the joint "
-             "velocity and acceleration limits, every target an exact stop, plus the dwells (`velocity-only`: each "
-             "edge at the joint velocity limits, no acceleration, the older figure; with `--timing velocity` the cycle "
-             "time is that one). A target counts as reached only with zero colliding steps.",
+             "velocity and acceleration limits, every target an exact stop but those blended by a zone, plus the dwells "
+             "(`velocity-only`: each edge at the joint velocity limits, no acceleration, every target an exact stop, "
+             "the older figure; with `--timing velocity` the cycle time is that one). A target counts as reached only "
+             "with zero colliding steps; a blended one when its TCP passed within the zone.",
              ""]
     if (folder / "replay.html").is_file():
         lines += ["Interactive 3-D replay of every robot and controller (open in a browser, no network needed): "

@@ -6,8 +6,9 @@
 
 Two libraries, each where it is exact:
 
-- a straight joint line (two distinct waypoints): Ruckig (`ruckig`, the community version:
-  state to state) on the path parameter s ∈ [0, L] along the line, so the joints stay on the
+- a straight joint line (two distinct waypoints, or waypoints in order along one line:
+  `on_one_line`): Ruckig (`ruckig`, the community version: state to state) on the path
+  parameter s ∈ [0, L] along the line, so the joints stay on the
   line and arrive together: the limits of s are the tightest of each joint's limit divided by
   its share of the line. With jerk limits the profile is jerk-limited (S-curve), without them
   trapezoidal (infinite jerk).
@@ -104,6 +105,22 @@ def distinct(waypoints: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.nonzero(step)[0] + 1])
 
 
+COLLINEAR_RAD = 1e-6
+"""Waypoints no further than this (in joint space) from the straight line of their ends, in order along it,
+are that line (a joint line sampled at control steps: Ruckig times it exactly)."""
+
+
+def on_one_line(points: np.ndarray, tolerance: float = COLLINEAR_RAD) -> bool:
+    """Whether the points (K, n) lie on the straight line points[0] → points[-1], in order along it."""
+    axis = points[-1] - points[0]
+    length2 = float(axis @ axis)
+    if length2 == 0.0:
+        return False
+    s = (points - points[0]) @ axis / length2
+    off = np.linalg.norm(points - (points[0] + s[:, None] * axis), axis=1)
+    return bool(off.max() <= tolerance and np.all(np.diff(s) >= 0.0))
+
+
 def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SAMPLE_S,
                 extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None) -> TimedPath:
     """The fastest rest-to-rest motion along waypoints (K, n) within `limits` (module docstring),
@@ -128,8 +145,8 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
         zero = np.zeros((1, n))
         return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none",
                          None if extra is None else extra[-1:].copy())
-    if points.shape[0] == 2:
-        return _line(points[0], points[1], limits, sample_s, extra, extra_velocity)
+    if points.shape[0] == 2 or (extra is None and on_one_line(points)):
+        return _line(points[0], points[-1], limits, sample_s, extra, extra_velocity)
     try:
         return _toppra(points, limits, sample_s, extra, extra_velocity)
     except RuntimeError:
