@@ -9,13 +9,21 @@ Each cell's output goes to docs/process-simulation/<cell>/ (results.json, report
 with the shipped policy; the policy controller of each policy in OTHERS to
 docs/process-simulation/<cell>-<label>/ (results.json). The per-step CSVs are left out of the
 repository (rerun the command to get them).
+
+Zones: `pick_and_place` with a via point over the divider (between `lift` and `above_place`),
+written to a temporary folder as a copy of the cell, run without zones
+(docs/process-simulation/pick_and_place-via/) and with `zone_m = ZONE_M` on every target but the
+first (pick_and_place-zones/): only the via can blend, the others are exact stops by rule (a
+dwell or a linear neighbour), which results.json says per segment.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -27,15 +35,80 @@ OTHERS = [("process", "docs/results/process"), ("best", "docs/results/best"), ("
 """(label, run folder) of the policies compared with the shipped one."""
 BUILT_IN = ("lrmate200id4s", "crx10ia", "gofa5")
 BEGIN, END = "<!-- GENERATED: robot-fit tables -->", "<!-- END GENERATED -->"
+ZONE_M = 0.05
+VIA = ('[[targets]]\nname = "over_divider"\nposition_m = [0.40, 0.0, 0.50]\nquat_xyzw = [1.0, 0.0, 0.0, 0.0]\n\n')
+"""The via point the zone comparison adds to pick_and_place, before `above_place`."""
+CONTROLLERS = ("policy", "joint_path", "planner")
 
 
-def run(cell: str, *extra: str, folder: str | None = None) -> None:
+def run(cell: str, *extra: str, folder: str | None = None, path: Path | None = None) -> None:
     out = HERE / (folder or cell)
-    command = [str(ROOT / ".venv" / "bin" / "taskspace"), "simulate", f"cells/{cell}.toml", "--robot", "all",
+    source = str(path) if path is not None else f"cells/{cell}.toml"
+    command = [str(ROOT / ".venv" / "bin" / "taskspace"), "simulate", source, "--robot", "all",
                "-o", str(out.relative_to(ROOT)), "--force", *extra]
     subprocess.run(command, cwd=ROOT, check=True)
     for csv in out.glob("*.csv"):
         csv.unlink()
+
+
+def zone_cells(folder: Path) -> tuple[Path, Path]:
+    """pick_and_place with the via point (VIA), without and with zones (ZONE_M on every target but
+    the first), written into folder."""
+    text = (ROOT / "cells" / "pick_and_place.toml").read_text()
+    at = text.index('[[targets]]\nname = "above_place"')
+    via = text[:at] + VIA + text[at:]
+    zoned = re.sub(r'(\[\[targets\]\]\nname = "(?!above_pick")[^"]+"\n)', rf"\1zone_m = {ZONE_M}\n", via)
+    paths = folder / "pick_and_place_via.toml", folder / "pick_and_place_zones.toml"
+    paths[0].write_text(via.replace('name = "pick_and_place"', 'name = "pick_and_place_via"', 1))
+    paths[1].write_text(zoned.replace('name = "pick_and_place"', 'name = "pick_and_place_zones"', 1))
+    return paths
+
+
+def cycle_times(cell: str) -> str:
+    """Per robot and controller: the velocity-only and the retimed cycle time and their ratio, and
+    the policy's cycle time against the planner's with either timing."""
+    from tscli.simulate.report import markdown_table
+
+    doc = json.loads((HERE / cell / "results.json").read_text())
+    rows = []
+    for rid, r in doc["robots"].items():
+        row = [rid]
+        for name in CONTROLLERS:
+            e = r["controllers"][name]
+            row += [f"{e['cycle_time_velocity_s']:.2f} s", f"{e['cycle_time_s']:.2f} s",
+                    f"{e['cycle_time_s'] / e['cycle_time_velocity_s']:.2f}×"]
+        policy, planner = r["controllers"]["policy"], r["controllers"]["planner"]
+        row += [f"{policy['cycle_time_velocity_s'] / planner['cycle_time_velocity_s']:.2f}×",
+                f"{policy['cycle_time_s'] / planner['cycle_time_s']:.2f}×"]
+        rows.append(row)
+    header = ["robot"] + [f"{name}: {what}" for name in CONTROLLERS for what in ("velocity-only", "retimed", "ratio")]
+    header += ["policy / planner, velocity-only", "policy / planner, retimed"]
+    return f"#### {cell}: cycle time, velocity-only and retimed\n\n" + markdown_table(header, rows) + "\n"
+
+
+def zones_table() -> str:
+    """pick_and_place with the via point, without and with zones: cycle times per robot and controller."""
+    from tscli.simulate.report import markdown_table
+
+    exact = json.loads((HERE / "pick_and_place-via" / "results.json").read_text())["robots"]
+    zoned = json.loads((HERE / "pick_and_place-zones" / "results.json").read_text())["robots"]
+    rows = []
+    for rid in exact:
+        for name in CONTROLLERS:
+            e, z = exact[rid]["controllers"][name], zoned[rid]["controllers"][name]
+            applied = [s for s in z["segments"] if s["zone"] and s["zone"]["applied"]]
+            passes = ", ".join(f"{s['target']} at {s['zone']['pass_distance_m'] * 1000:.1f} mm" for s in applied)
+            others = sorted({s["zone"]["reason"] for s in z["segments"] if s["zone"] and not s["zone"]["applied"]})
+            rows.append([rid, name, f"{e['targets_reached']}/{e['targets']}", f"{e['cycle_time_s']:.2f} s",
+                         f"{z['targets_reached']}/{z['targets']}", f"{z['cycle_time_s']:.2f} s",
+                         f"{z['cycle_time_s'] / e['cycle_time_s']:.3f}×", str(z["zones_applied"]), passes or "–",
+                         ", ".join(others)])
+    header = ["robot", "controller", "exact: reached", "exact: cycle", f"zones {ZONE_M} m: reached", "zones: cycle",
+              "zones / exact", "zones applied", "passed at", "exact stops by rule or fallback"]
+    return ("### pick_and_place with zones\n\n"
+            f"`cells/pick_and_place.toml` with a via point `over_divider` at [0.40, 0.0, 0.50] before `above_place`, "
+            f"without zones and with `zone_m = {ZONE_M}` on every target but the first "
+            "(`docs/process-simulation/build.py` writes both copies).\n\n" + markdown_table(header, rows) + "\n")
 
 
 def policies(cell: str) -> list[tuple[str, dict]]:
@@ -116,10 +189,15 @@ def main() -> None:
             run(cell)
             for label, path in OTHERS:
                 run(cell, "--controller", "policy", "--run", path, "--no-report", folder=f"{cell}-{label}")
+        with tempfile.TemporaryDirectory() as tmp:
+            via, zoned = zone_cells(Path(tmp))
+            run("pick_and_place", "--no-report", "--no-replay", folder="pick_and_place-via", path=via)
+            run("pick_and_place", "--no-report", "--no-replay", folder="pick_and_place-zones", path=zoned)
     text = DOC.read_text()
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    body = "\n".join(table(c) + "\n" + comparison(c) for c in CELLS)
+    body = "\n".join(table(c) + "\n" + cycle_times(c) + "\n" + comparison(c) for c in CELLS)
+    body += "\n" + zones_table()
     body += "\n### Summary: policy against planner\n\n" + summary()
     DOC.write_text(head + BEGIN + "\n\n" + body + "\n" + END + tail)
 

@@ -13,8 +13,8 @@ then the move out from where its TCP leaves the sphere (q_b). The curve's TCP is
 within zone_m of the target (its samples' distance, measured by FK); where it does not, r is
 shrunk (BLEND_SHRINK, at most BLEND_TRIES times) and the blend refused after that.
 
-The caller (`tscli.simulate.runner`) retimes the joined path without a stop at the target and
-checks it with the one checker; a blend that collides falls back to the exact stop.
+The caller (`tscli.simulate.runner`) retimes the joined path (`densify`: rows no further apart
+than the curve's samples) without a stop at the target and checks it with the one checker; a blend that collides falls back to the exact stop.
 """
 
 from __future__ import annotations
@@ -76,6 +76,20 @@ def bezier(q_a: torch.Tensor, q_t: torch.Tensor, q_b: torch.Tensor, step_rad: fl
     count = max(2, math.ceil(span / step_rad))
     s = torch.arange(1, count, dtype=q_a.dtype)[:, None] / count
     return (1 - s) ** 2 * q_a[None] + 2 * s * (1 - s) * q_t[None] + s ** 2 * q_b[None]
+
+
+def densify(rows: torch.Tensor, step_rad: float = BLEND_STEP_RAD) -> torch.Tensor:
+    """rows (K, n) with each edge split evenly so that no two consecutive rows are further apart
+    than step_rad in any joint (the spline TOPP-RA times through them then follows the edges
+    instead of swinging between far-apart rows and the Bézier's dense samples)."""
+    if rows.shape[0] < 2:
+        return rows
+    delta = rows[1:] - rows[:-1]
+    parts = (delta.abs().amax(dim=1) / step_rad).ceil().clamp_min(1).long()
+    edge = torch.repeat_interleave(torch.arange(rows.shape[0] - 1), parts)
+    first = torch.cumsum(parts, 0) - parts
+    s = (torch.arange(edge.numel()) - first[edge]).to(rows.dtype) / parts[edge].to(rows.dtype)
+    return torch.cat([rows[edge] + s[:, None] * delta[edge], rows[-1:]])
 
 
 def corner_blend(setup: RobotSetup, into: torch.Tensor, out: torch.Tensor, center: torch.Tensor,

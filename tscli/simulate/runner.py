@@ -264,6 +264,8 @@ def _blend_group(setup: RobotSetup, limits: JointLimits, ctrl: list[torch.Tensor
 
     Returns (pieces, zones that fall back with their reason, closest approach per blended target);
     pieces None when a zone falls back (the caller drops it and tries again)."""
+    from tscli.simulate.blend import densify
+
     parts, curve_ranges, length = [], {}, 0
     for i in range(first, last + 1):
         rows = ctrl[i]
@@ -271,8 +273,15 @@ def _blend_group(setup: RobotSetup, limits: JointLimits, ctrl: list[torch.Tensor
         hi = blends[i].keep_in if i < last else rows.shape[0]
         if i > first and i < last and lo >= hi:
             return None, {i: "zones_overlap"}, {}
-        parts.append(rows[lo:hi])
-        length += hi - lo
+        straight = rows[lo:hi]
+        if i > first:  # from the last curve's end q_b
+            straight = densify(torch.cat([blends[i - 1].curve[-1:], straight]))[1:]
+        if i < last:  # up to the next curve's start q_a
+            straight = densify(torch.cat([straight, blends[i].curve[:1]]))[:-1]
+        else:
+            straight = densify(straight)
+        parts.append(straight)
+        length += straight.shape[0]
         if i < last:
             curve_ranges[i] = (length, length + blends[i].curve.shape[0] - 1)
             parts.append(blends[i].curve)
