@@ -14,6 +14,7 @@ import pytest
 
 from conftest import run_main
 from tscli.robots.registry import get_pack
+from tscli.simulate.report import SEGMENT_HEADER, segment_rows
 from tscli.simulate.timing import joint_limits
 from tscli.simulate.trajectory import read_trajectory_kinematics
 
@@ -85,6 +86,10 @@ def test_a_blended_corner_is_faster_and_its_tcp_stays_in_the_zone(tmp_path, caps
     # the blended trajectory keeps the joint limits
     limits = joint_limits(get_pack(ROBOT))
     assert np.all(np.abs(vel) <= limits.velocity * (1 + 2e-3))
+    # the report's segment table says how the zone went
+    cells = segment_rows(blended)[1]
+    assert cells[SEGMENT_HEADER.index("zone")] == f"0.1 m: passed at {seg['zone']['pass_distance_m'] * 1000:.1f} mm"
+    assert segment_rows(exact)[1][SEGMENT_HEADER.index("zone")] == ""
 
 
 def test_a_blend_that_would_hit_an_obstacle_falls_back_to_the_exact_stop(tmp_path, capsys, monkeypatch):
@@ -105,6 +110,7 @@ def test_a_blend_that_would_hit_an_obstacle_falls_back_to_the_exact_stop(tmp_pat
     assert fallback["completed"] and fallback["collisions"] == 0 and fallback["zones_applied"] == 0
     zone_entry = fallback["segments"][1]["zone"]
     assert zone_entry["applied"] is False and zone_entry["reason"] == "collision"
+    assert segment_rows(fallback)[1][SEGMENT_HEADER.index("zone")] == "0.1 m: exact (collision)"
     assert fallback["cycle_time_s"] == pytest.approx(exact["cycle_time_s"], rel=1e-9)
 
 
@@ -155,6 +161,7 @@ def test_a_linear_segment_runs_at_its_tcp_speed(tmp_path, capsys, monkeypatch):
     assert duration == pytest.approx(t[-1] - t[0], abs=1e-6)
     assert 0.2 / (v / 1000) <= duration <= 0.2 / (v / 1000) + (v / 1000) / a_tcp + 0.02  # + 2 samples of slack
     assert seg["time_velocity_s"] == pytest.approx(0.2 / (v / 1000), rel=1e-3)  # velocity-only: L / v, no ramps
+    assert segment_rows(entry)[1][SEGMENT_HEADER.index("TCP speed max / mean (mm/s)")].endswith("(asked 50, held)")
 
 
 def test_a_speed_beyond_the_joint_limits_is_not_held(tmp_path, capsys, monkeypatch):

@@ -7,14 +7,16 @@ A free move into a target and the free move out of it meet at the target's joint
 is a sphere of radius r around the target's TCP position, r = zone_m, capped at half the TCP
 distance to the previous and to the next target (so neighbouring zones never overlap, as a
 controller shrinks overlapping zones). The blended path follows the move in up to where its TCP
-enters the sphere (joints q_a, found on the edge that crosses it), then a quadratic Bézier in
-joint space from q_a to q_b with q_t as its control point (tangent to both moves at its ends),
+enters the sphere (joints q_a, found on the edge that crosses it), then a cubic Bézier in
+joint space from q_a to q_b tangent to the moves' edges there (for straight moves into and out of
+q_t, as joint_path's, the quadratic Bézier with q_t as its control point: `bezier`),
 then the move out from where its TCP leaves the sphere (q_b). The curve's TCP is checked to stay
 within zone_m of the target (its samples' distance, measured by FK); where it does not, r is
 shrunk (BLEND_SHRINK, at most BLEND_TRIES times) and the blend refused after that.
 
-The caller (`tscli.simulate.runner`) retimes the joined path (`densify`: rows no further apart
-than the curve's samples) without a stop at the target and checks it with the one checker; a blend that collides falls back to the exact stop.
+The caller (`tscli.simulate.runner`) retimes the joined path (the edges into and out of the
+curve split to its spacing by `densify`) without a stop at the target and checks it with the one
+checker; a blend that collides falls back to the exact stop.
 """
 
 from __future__ import annotations
@@ -69,19 +71,35 @@ def _crossing(setup: RobotSetup, q_out: torch.Tensor, q_in: torch.Tensor, center
     return states[int(inside.float().argmax())]
 
 
-def bezier(q_a: torch.Tensor, q_t: torch.Tensor, q_b: torch.Tensor, step_rad: float = BLEND_STEP_RAD) -> torch.Tensor:
-    """(M, n) interior samples of the quadratic Bézier q_a → q_b with control point q_t (its ends
-    excluded), no two consecutive ones (nor the ends) further apart than step_rad in any joint."""
-    span = float(torch.maximum((q_t - q_a).abs().amax(), (q_b - q_t).abs().amax())) * 2.0
+def _unit(v: torch.Tensor, fallback: torch.Tensor) -> torch.Tensor:
+    norm = float(v.norm())
+    return v / norm if norm > 1e-12 else fallback / max(float(fallback.norm()), 1e-12)
+
+
+def bezier(q_a: torch.Tensor, q_t: torch.Tensor, q_b: torch.Tensor, d_in: torch.Tensor | None = None,
+           d_out: torch.Tensor | None = None, step_rad: float = BLEND_STEP_RAD) -> torch.Tensor:
+    """(M, n) interior samples (its ends excluded) of the cubic Bézier q_a → q_b leaving q_a along
+    the unit direction d_in and arriving at q_b along d_out, its inner control points
+    2/3 |q_t - q_a| and 2/3 |q_b - q_t| from the ends (the corner q_t's distances): with d_in
+    towards q_t and d_out away from it (straight moves into and out of the corner) it is the
+    quadratic Bézier with control point q_t. Consecutive samples (and the ends) are no further
+    apart than step_rad in any joint."""
+    d_in = _unit(q_t - q_a if d_in is None else d_in, q_t - q_a)
+    d_out = _unit(q_b - q_t if d_out is None else d_out, q_b - q_t)
+    p1 = q_a + (2.0 / 3.0) * float((q_t - q_a).norm()) * d_in
+    p2 = q_b - (2.0 / 3.0) * float((q_b - q_t).norm()) * d_out
+    span = 3.0 * max(float((p1 - q_a).abs().amax()), float((p2 - p1).abs().amax()), float((q_b - p2).abs().amax()))
     count = max(2, math.ceil(span / step_rad))
     s = torch.arange(1, count, dtype=q_a.dtype)[:, None] / count
-    return (1 - s) ** 2 * q_a[None] + 2 * s * (1 - s) * q_t[None] + s ** 2 * q_b[None]
+    return ((1 - s) ** 3 * q_a[None] + 3 * s * (1 - s) ** 2 * p1[None] + 3 * s ** 2 * (1 - s) * p2[None]
+            + s ** 3 * q_b[None])
 
 
 def densify(rows: torch.Tensor, step_rad: float = BLEND_STEP_RAD) -> torch.Tensor:
     """rows (K, n) with each edge split evenly so that no two consecutive rows are further apart
-    than step_rad in any joint (the spline TOPP-RA times through them then follows the edges
-    instead of swinging between far-apart rows and the Bézier's dense samples)."""
+    than step_rad in any joint (the edges next to a Bézier: the spline TOPP-RA times through the
+    rows then follows them instead of swinging between a far-apart row and the curve's dense
+    samples)."""
     if rows.shape[0] < 2:
         return rows
     delta = rows[1:] - rows[:-1]
@@ -110,7 +128,7 @@ def corner_blend(setup: RobotSetup, into: torch.Tensor, out: torch.Tensor, cente
         k, m = int(outside_in[-1]), int(outside_out[0])  # last row of the move in outside, first of the move out
         q_a = _crossing(setup, into[k], into[k + 1], center, radius)
         q_b = _crossing(setup, out[m], out[m - 1], center, radius)
-        curve = torch.cat([q_a[None], bezier(q_a, q_t, q_b), q_b[None]])
+        curve = torch.cat([q_a[None], bezier(q_a, q_t, q_b, into[k + 1] - into[k], out[m] - out[m - 1]), q_b[None]])
         d = (setup.tcp_poses(curve)[:, :3, 3].double() - center).norm(dim=-1)
         if float(d.max()) <= zone_m:
             return CornerBlend(curve, k + 1, m, radius, float(d.max()), float(d.min()))

@@ -274,12 +274,10 @@ def _blend_group(setup: RobotSetup, limits: JointLimits, ctrl: list[torch.Tensor
         if i > first and i < last and lo >= hi:
             return None, {i: "zones_overlap"}, {}
         straight = rows[lo:hi]
-        if i > first:  # from the last curve's end q_b
-            straight = densify(torch.cat([blends[i - 1].curve[-1:], straight]))[1:]
-        if i < last:  # up to the next curve's start q_a
-            straight = densify(torch.cat([straight, blends[i].curve[:1]]))[:-1]
-        else:
-            straight = densify(straight)
+        if i > first:  # the edge from the last curve's end q_b, at the curve's spacing
+            straight = torch.cat([densify(torch.cat([blends[i - 1].curve[-1:], straight[:1]]))[1:], straight[1:]])
+        if i < last:  # the edge up to the next curve's start q_a, at the curve's spacing
+            straight = torch.cat([straight[:-1], densify(torch.cat([straight[-1:], blends[i].curve[:1]]))[:-1]])
         parts.append(straight)
         length += straight.shape[0]
         if i < last:

@@ -41,6 +41,9 @@ DUPLICATE_RAD = 1e-9
 MAX_GRIDPOINTS = 1000
 """TOPP-RA's grid: the waypoints' path positions, thinned to at most this many, at least MIN_GRIDPOINTS."""
 MIN_GRIDPOINTS = 100
+GRID_STEP_RAD = 0.02
+"""TOPP-RA's grid spacing along the path (joint-space distance): at most GRID_STEP_RAD and at most
+1 / MIN_GRIDPOINTS of the path, within MAX_GRIDPOINTS (`_grid`)."""
 END_REFINE = 8
 """The first and last grid interval are halved this many times towards the path's ends (`_grid`)."""
 MAX_TIGHTENING = 4
@@ -212,8 +215,10 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
 
 
 def _grid(ss: np.ndarray) -> np.ndarray:
-    """TOPP-RA gridpoints: the waypoints' path positions thinned to MAX_GRIDPOINTS, or refined
-    (even subdivision of each interval) to at least MIN_GRIDPOINTS; then the first and last
+    """TOPP-RA gridpoints: the waypoints' path positions thinned to MAX_GRIDPOINTS, or each
+    interval subdivided evenly to at most min(path length / MIN_GRIDPOINTS, GRID_STEP_RAD) (wider
+    where that would pass MAX_GRIDPOINTS), so that the grid is as fine between far-apart waypoints
+    as between close ones; then the first and last
     interval halved END_REFINE times towards the ends, where the path starts and stops at rest
     (TOPP-RA's path acceleration is constant per interval: a ramp shorter than one interval would
     otherwise be stretched over it)."""
@@ -221,8 +226,11 @@ def _grid(ss: np.ndarray) -> np.ndarray:
         pick = np.unique(np.round(np.linspace(0, ss.size - 1, MAX_GRIDPOINTS)).astype(int))
         grid = ss[pick]
     else:
-        parts = max(1, math.ceil(MIN_GRIDPOINTS / (ss.size - 1)))
-        fine = [np.linspace(a, b, parts + 1)[:-1] for a, b in zip(ss[:-1], ss[1:])]
+        step = min(ss[-1] / MIN_GRIDPOINTS, GRID_STEP_RAD)
+        if ss[-1] / step + ss.size > MAX_GRIDPOINTS:
+            step = ss[-1] / (MAX_GRIDPOINTS - ss.size)
+        parts = np.maximum(1, np.ceil(np.diff(ss) / step - 1e-9)).astype(int)
+        fine = [np.linspace(a, b, k + 1)[:-1] for a, b, k in zip(ss[:-1], ss[1:], parts)]
         grid = np.concatenate(fine + [ss[-1:]])
     halves = 0.5 ** np.arange(1, END_REFINE + 1)
     head = grid[0] + (grid[1] - grid[0]) * halves
