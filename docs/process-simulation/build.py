@@ -7,8 +7,8 @@ number read from the results.
 
 Each cell's output goes to docs/process-simulation/<cell>/ (results.json, report.md, figures/),
 with the shipped policy; the policy controller of each policy in OTHERS to
-docs/process-simulation/<cell>-<label>/ (results.json). The per-step CSVs are left out of the
-repository (rerun the command to get them).
+docs/process-simulation/<cell>-<label>/ (results.json). The per-step CSVs and JointTrajectory
+JSONs are left out of the repository, and no replay.html is written (rerun the command to get them).
 
 Zones: `pick_and_place` with a via point over the divider (between `lift` and `above_place`),
 written to a temporary folder as a copy of the cell, run without zones
@@ -45,10 +45,10 @@ def run(cell: str, *extra: str, folder: str | None = None, path: Path | None = N
     out = HERE / (folder or cell)
     source = str(path) if path is not None else f"cells/{cell}.toml"
     command = [str(ROOT / ".venv" / "bin" / "taskspace"), "simulate", source, "--robot", "all",
-               "-o", str(out.relative_to(ROOT)), "--force", *extra]
+               "-o", str(out.relative_to(ROOT)), "--force", "--no-replay", *extra]
     subprocess.run(command, cwd=ROOT, check=True)
-    for csv in out.glob("*.csv"):
-        csv.unlink()
+    for trajectory in [*out.glob("*.csv"), *out.glob("*-*.json")]:  # the CSVs and JointTrajectory JSONs
+        trajectory.unlink()
 
 
 def zone_cells(folder: Path) -> tuple[Path, Path]:
@@ -191,8 +191,8 @@ def main() -> None:
                 run(cell, "--controller", "policy", "--run", path, "--no-report", folder=f"{cell}-{label}")
         with tempfile.TemporaryDirectory() as tmp:
             via, zoned = zone_cells(Path(tmp))
-            run("pick_and_place", "--no-report", "--no-replay", folder="pick_and_place-via", path=via)
-            run("pick_and_place", "--no-report", "--no-replay", folder="pick_and_place-zones", path=zoned)
+            run("pick_and_place", "--no-report", folder="pick_and_place-via", path=via)
+            run("pick_and_place", "--no-report", folder="pick_and_place-zones", path=zoned)
     text = DOC.read_text()
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
