@@ -18,6 +18,13 @@ pack's velocity, acceleration and jerk limits (`tscli.simulate.timing`) before t
 trajectory checked, timed and written is the retimed one; "velocity" runs each edge of the
 controller's rows at the speed where its slowest joint hits its velocity limit (no
 acceleration). The velocity-only cycle time is reported with either.
+
+Zones (retimed only): where consecutive free segments meet at a target with `zone_m` > 0, the
+corner is blended (`tscli.simulate.blend`) and the joined path retimed and checked as one; a
+blended target is reached when the TCP passed within `zone_m` of it, and a blend that collides
+falls back to the exact stop (`_apply_zones`; each segment's `zone` says what happened). A
+linear target's `speed_mm_s` limits the TCP speed (`timed_rows`); every segment reports its TCP
+speed (`tcp_speeds`).
 """
 
 from __future__ import annotations
