@@ -6,8 +6,9 @@
 
 Two libraries, each where it is exact:
 
-- a straight joint line (two distinct waypoints): Ruckig (`ruckig`, the community version:
-  state to state) on the path parameter s ∈ [0, L] along the line, so the joints stay on the
+- a straight joint line (two distinct waypoints, or waypoints in order along one line:
+  `on_one_line`): Ruckig (`ruckig`, the community version: state to state) on the path
+  parameter s ∈ [0, L] along the line, so the joints stay on the
   line and arrive together: the limits of s are the tightest of each joint's limit divided by
   its share of the line. With jerk limits the profile is jerk-limited (S-curve), without them
   trapezoidal (infinite jerk).
@@ -19,7 +20,8 @@ Two libraries, each where it is exact:
   between them (at a sample or midway) is tightened and the path solved again.
 
 Both start and end at rest. `extra` adds path coordinates with their own velocity limit (a
-TCP arc length with a TCP speed limit: `tscli.simulate.runner`), followed but not returned.
+TCP arc length with a TCP speed limit, the waypoint index with none: `tscli.simulate.runner`);
+the trajectory follows them, and `TimedPath.extra` holds their values at the samples.
 """
 
 from __future__ import annotations
@@ -39,6 +41,11 @@ DUPLICATE_RAD = 1e-9
 MAX_GRIDPOINTS = 1000
 """TOPP-RA's grid: the waypoints' path positions, thinned to at most this many, at least MIN_GRIDPOINTS."""
 MIN_GRIDPOINTS = 100
+GRID_STEP_RAD = 0.02
+"""TOPP-RA's grid spacing along the path (joint-space distance): at most GRID_STEP_RAD and at most
+1 / MIN_GRIDPOINTS of the path, within MAX_GRIDPOINTS (`_grid`)."""
+END_REFINE = 8
+"""The first and last grid interval are halved this many times towards the path's ends (`_grid`)."""
 MAX_TIGHTENING = 4
 LIMIT_SLACK = 1e-3
 """TOPP-RA holds the limits at its gridpoints; where the sampled trajectory (and the midpoints
@@ -77,7 +84,8 @@ class TimedPath:
     Attributes:
         times: (S,) seconds from the start. positions, velocities, accelerations: (S, n).
         duration: seconds (times[-1]).
-        method: "ruckig", "toppra" or "none" (no motion).
+        method: "ruckig", "toppra", "ruckig-stops" or "none" (no motion).
+        extra: (S, m) the `extra` path coordinates at the samples (None without them).
     """
 
     times: np.ndarray
@@ -86,6 +94,11 @@ class TimedPath:
     accelerations: np.ndarray
     duration: float
     method: str
+    extra: np.ndarray | None = None
+
+
+UNBOUNDED = 1e12
+"""The velocity or acceleration limit given to a path coordinate that has none (TOPP-RA needs a number)."""
 
 
 def distinct(waypoints: np.ndarray) -> np.ndarray:
@@ -95,6 +108,22 @@ def distinct(waypoints: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.nonzero(step)[0] + 1])
 
 
+COLLINEAR_RAD = 1e-6
+"""Waypoints no further than this (in joint space) from the straight line of their ends, in order along it,
+are that line (a joint line sampled at control steps: Ruckig times it exactly)."""
+
+
+def on_one_line(points: np.ndarray, tolerance: float = COLLINEAR_RAD) -> bool:
+    """Whether the points (K, n) lie on the straight line points[0] → points[-1], in order along it."""
+    axis = points[-1] - points[0]
+    length2 = float(axis @ axis)
+    if length2 == 0.0:
+        return False
+    s = (points - points[0]) @ axis / length2
+    off = np.linalg.norm(points - (points[0] + s[:, None] * axis), axis=1)
+    return bool(off.max() <= tolerance and np.all(np.diff(s) >= 0.0))
+
+
 def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SAMPLE_S,
                 extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None) -> TimedPath:
     """The fastest rest-to-rest motion along waypoints (K, n) within `limits` (module docstring),
@@ -102,7 +131,8 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
 
     Args:
         extra: (K, m) further path coordinates (e.g. the TCP's arc length), each with a velocity
-            limit `extra_velocity` (m,); they bound the speed along the path but are not returned.
+            limit `extra_velocity` (m,) (inf: none); they bound the speed along the path, and their
+            values at the samples are returned in `TimedPath.extra`.
 
     Where TOPP-RA finds no parameterization, the path stops at every waypoint (method
     "ruckig-stops").
@@ -111,13 +141,15 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
     keep = distinct(waypoints)
     points = waypoints[keep]
     n = waypoints.shape[1]
-    if points.shape[0] < 2:
-        zero = np.zeros((1, n))
-        return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none")
     if extra is not None:
         extra = np.asarray(extra, dtype=np.float64)[keep]
-    if points.shape[0] == 2:
-        return _line(points[0], points[1], limits, sample_s, extra, extra_velocity)
+        extra_velocity = np.asarray(extra_velocity, dtype=np.float64)
+    if points.shape[0] < 2:
+        zero = np.zeros((1, n))
+        return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none",
+                         None if extra is None else extra[-1:].copy())
+    if points.shape[0] == 2 or (extra is None and on_one_line(points)):
+        return _line(points[0], points[-1], limits, sample_s, extra, extra_velocity)
     try:
         return _toppra(points, limits, sample_s, extra, extra_velocity)
     except RuntimeError:
@@ -134,7 +166,7 @@ def _stops(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.n
     times = np.concatenate([parts[0].times[:1]] + [p.times[1:] + t for p, t in zip(parts, offsets)])
     stack = lambda name: np.concatenate([getattr(parts[0], name)[:1]] + [getattr(p, name)[1:] for p in parts])  # noqa: E731
     return TimedPath(times, stack("positions"), stack("velocities"), stack("accelerations"), float(offsets[-1]),
-                     "ruckig-stops")
+                     "ruckig-stops", None if extra is None else stack("extra"))
 
 
 def sample_times(duration: float, sample_s: float) -> np.ndarray:
@@ -157,7 +189,7 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
     j_s = math.inf if limits.jerk is None else float(np.min(limits.jerk[moving] / share[moving]))
     if extra is not None:  # extra coordinates grow linearly along the line too
         e_share = np.abs(extra[1] - extra[0]) / length
-        e_moving = e_share > 0
+        e_moving = (e_share > 0) & np.isfinite(extra_velocity)
         if e_moving.any():
             v_s = min(v_s, float(np.min(extra_velocity[e_moving] / e_share[e_moving])))
     otg = ruckig.Ruckig(1)
@@ -177,18 +209,33 @@ def _line(q0: np.ndarray, q1: np.ndarray, limits: JointLimits, sample_s: float,
     u = delta / length
     positions = q0[None] + s[:, :1] * u[None]
     positions[-1] = q1
-    return TimedPath(times, positions, s[:, 1:2] * u[None], s[:, 2:3] * u[None], float(traj.duration), "ruckig")
+    along = None if extra is None else extra[0][None] + s[:, :1] / length * (extra[1] - extra[0])[None]
+    return TimedPath(times, positions, s[:, 1:2] * u[None], s[:, 2:3] * u[None], float(traj.duration), "ruckig",
+                     along)
 
 
 def _grid(ss: np.ndarray) -> np.ndarray:
-    """TOPP-RA gridpoints: the waypoints' path positions thinned to MAX_GRIDPOINTS, or refined
-    (even subdivision of each interval) to at least MIN_GRIDPOINTS."""
+    """TOPP-RA gridpoints: the waypoints' path positions thinned to MAX_GRIDPOINTS, or each
+    interval subdivided evenly to at most min(path length / MIN_GRIDPOINTS, GRID_STEP_RAD) (wider
+    where that would pass MAX_GRIDPOINTS), so that the grid is as fine between far-apart waypoints
+    as between close ones; then the first and last
+    interval halved END_REFINE times towards the ends, where the path starts and stops at rest
+    (TOPP-RA's path acceleration is constant per interval: a ramp shorter than one interval would
+    otherwise be stretched over it)."""
     if ss.size > MAX_GRIDPOINTS:
         pick = np.unique(np.round(np.linspace(0, ss.size - 1, MAX_GRIDPOINTS)).astype(int))
-        return ss[pick]
-    parts = max(1, math.ceil(MIN_GRIDPOINTS / (ss.size - 1)))
-    fine = [np.linspace(a, b, parts + 1)[:-1] for a, b in zip(ss[:-1], ss[1:])]
-    return np.concatenate(fine + [ss[-1:]])
+        grid = ss[pick]
+    else:
+        step = min(ss[-1] / MIN_GRIDPOINTS, GRID_STEP_RAD)
+        if ss[-1] / step + ss.size > MAX_GRIDPOINTS:
+            step = ss[-1] / (MAX_GRIDPOINTS - ss.size)
+        parts = np.maximum(1, np.ceil(np.diff(ss) / step - 1e-9)).astype(int)
+        fine = [np.linspace(a, b, k + 1)[:-1] for a, b, k in zip(ss[:-1], ss[1:], parts)]
+        grid = np.concatenate(fine + [ss[-1:]])
+    halves = 0.5 ** np.arange(1, END_REFINE + 1)
+    head = grid[0] + (grid[1] - grid[0]) * halves
+    tail = grid[-1] - (grid[-1] - grid[-2]) * halves
+    return np.unique(np.concatenate([grid, head, tail]))
 
 
 def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.ndarray | None,
@@ -204,7 +251,7 @@ def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.
     coords = points if extra is None else np.concatenate([points, extra], axis=1)
     velocity, acceleration = limits.velocity, limits.acceleration
     if extra is not None:
-        velocity = np.concatenate([velocity, extra_velocity])
+        velocity = np.concatenate([velocity, np.where(np.isfinite(extra_velocity), extra_velocity, UNBOUNDED)])
         acceleration = np.concatenate([acceleration, np.full(extra.shape[1], np.inf)])
     path = toppra.SplineInterpolator(ss, coords)
     grid = _grid(ss)
@@ -225,12 +272,15 @@ def _toppra(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.
     accelerations = np.asarray(traj(times, 2))[:, :n]
     positions[0], positions[-1] = points[0], points[-1]
     velocities[[0, -1]] = 0.0
-    return TimedPath(times, positions, velocities, accelerations, duration, "toppra")
+    along = None if extra is None else np.asarray(traj(times))[:, n:]
+    if along is not None:
+        along[0], along[-1] = extra[0], extra[-1]
+    return TimedPath(times, positions, velocities, accelerations, duration, "toppra", along)
 
 
 def _toppra_solve(toppra, path, grid: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray):
     """One TOPP-RA solve, rest to rest, piecewise-constant path acceleration between gridpoints."""
-    acc = np.where(np.isfinite(acceleration), acceleration, 1e12)  # an unbounded coordinate: no real bound
+    acc = np.where(np.isfinite(acceleration), acceleration, UNBOUNDED)  # an unbounded coordinate: no real bound
     constraints = [toppra.constraint.JointVelocityConstraint(np.stack([-velocity, velocity], axis=1)),
                    toppra.constraint.JointAccelerationConstraint(np.stack([-acc, acc], axis=1))]
     instance = toppra.algorithm.TOPPRA(constraints, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
