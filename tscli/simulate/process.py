@@ -33,6 +33,11 @@ normalised on reading). Layout (every key but those marked required is optional)
     tolerance_deg = 2.0
     dwell_s = 0.0
     motion = "free"                      # free | linear (not allowed on the first target)
+    zone_m = 0.0                         # blend radius through the target (0: exact stop; not on the
+                                         # first target); a target with a dwell, a linear one or one
+                                         # before a linear one, and the last, stay exact stops
+    speed_mm_s = 50.0                    # linear targets only: the TCP speed of the move into it
+                                         # (default: as fast as the joint limits allow)
     [tool]
     tcp_position_m = [0.0, 0.0, 0.12]    # the TCP in the tool link frame; default 0
     tcp_quat_xyzw = [0.0, 0.0, 0.0, 1.0]
@@ -125,6 +130,8 @@ class _TargetKeys:
     tolerance_deg: float = key(DEFAULT_TOLERANCE_DEG, bound=">0")
     dwell_s: float = key(0.0, bound=">=0")
     motion: Literal[MOTIONS] = key("free", noun="motion")  # type: ignore[valid-type]
+    zone_m: float = key(0.0, bound=">=0", example="0.05")
+    speed_mm_s: float | None = key(None, bound=">0", example="50.0")
 
 
 @dataclass(kw_only=True)
@@ -315,10 +322,18 @@ def _target(r: TomlReader, k: _TargetKeys, raw: dict[str, Any], path: str) -> Ta
     if motion == "linear" and path == "targets[0]":
         r.problem(f"{path}.motion", "the first target cannot be linear (a linear move follows the line from the "
                   "previous target)", 'write motion = "free" for the first target')
+    if k.zone_m and path == "targets[0]":
+        r.problem(f"{path}.zone_m", f"= {toml_value(raw['zone_m'])} on the first target (a zone blends the move "
+                  "into a target with the move out of it; the first move starts at rest)",
+                  "remove zone_m from the first target, or write zone_m = 0.0")
+    if k.speed_mm_s is not None and raw.get("motion", "free") == "free":
+        r.problem(f"{path}.speed_mm_s", "a TCP speed on a free target (a free move runs as fast as the joint limits "
+                  "allow; only a linear move has a TCP speed)",
+                  'write motion = "linear" to move the TCP along the line at that speed, or remove speed_mm_s')
     if k.joints_deg is None and None in (position, quat):
         return INVALID
     return Target(k.name, position, quat, k.tolerance_m, k.tolerance_deg, k.dwell_s, motion,  # type: ignore[arg-type]
-                  k.joints_deg)
+                  k.joints_deg, k.zone_m, k.speed_mm_s)
 
 
 def _tool(r: TomlReader, k: _ToolKeys, raw: dict[str, Any], path: str, folder: Path) -> ToolSpec | Any:
