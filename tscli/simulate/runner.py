@@ -45,7 +45,7 @@ from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun,
 from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UNREACHABLE, TargetIK,
                                     target_solutions)
-from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path
+from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path, retime_stops
 from tscli.simulate.trajectory import PathCheck, check_path, edge_times, trajectory_csv
 
 CONTROLLERS = ("policy", "joint_path", "planner")
@@ -172,13 +172,13 @@ def velocity_edges(setup: RobotSetup, rows: torch.Tensor, speed_mm_s: float | No
     return torch.maximum(edge, tcp_time)
 
 
-def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None, speed_mm_s: float | None = None
-               ) -> tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray, str]:
+def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None, speed_mm_s: float | None = None,
+               stops: bool = False) -> tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray, str]:
     """A segment's rows (S + 1, n), its start first, as the trajectory to check and report:
     (rows, times from 0 (S' + 1,), velocities, accelerations, parameterization). With `limits`
     the path retimed under them (`tscli.simulate.timing.retime_path`), and with `speed_mm_s` the
-    TCP's arc length a path coordinate limited to that speed; else the rows themselves at the
-    velocity limits (`velocity_edges`)."""
+    TCP's arc length a path coordinate limited to that speed (`stops`: rest to rest along every
+    edge, `retime_stops`); else the rows themselves at the velocity limits (`velocity_edges`)."""
     if limits is None:
         edge = velocity_edges(setup, rows, speed_mm_s)
         v, a = edge_kinematics(rows, edge)
@@ -186,12 +186,33 @@ def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None
     extra = extra_v = None
     if speed_mm_s is not None:
         extra, extra_v = tcp_arc(setup, rows)[:, None], np.array([speed_mm_s / 1000.0])
-    timed = retime_path(rows.double().numpy(), limits, extra=extra, extra_velocity=extra_v)
+    retime = retime_stops if stops else retime_path
+    timed = retime(rows.double().numpy(), limits, extra=extra, extra_velocity=extra_v)
     if timed.method == "none":  # no motion: the controller's rows (a start in collision stays one edge)
         zero = np.zeros((rows.shape[0], rows.shape[1]))
         return rows, np.zeros(rows.shape[0]), zero, zero.copy(), "none"
     return (torch.as_tensor(timed.positions, dtype=rows.dtype), timed.times, timed.velocities, timed.accelerations,
             timed.method)
+
+
+def follow_rows(setup: RobotSetup, controller_rows: torch.Tensor, limits: JointLimits, speed_mm_s: float | None,
+                piece: "_Piece") -> "_Piece":
+    """A retimed segment whose checked trajectory is blocked where the controller's own rows
+    (S + 1, n) are not (the spline through the rows swung into an obstacle or past a joint limit)
+    is retimed closer to the rows: first the spline through the rows split to BLEND_STEP_RAD
+    ("-dense"), then rest to rest along each of the rows' edges ("ruckig-stops", exactly the rows'
+    path). The first whose check is clean is returned; `piece` when the rows themselves are blocked
+    or neither is clean."""
+    from tscli.simulate.blend import densify
+
+    if check_path(setup, controller_rows).collides.any():
+        return piece
+    for rows, stops in ((densify(controller_rows), False), (controller_rows, True)):
+        rows, times, vel, acc, method = timed_rows(setup, rows, limits, speed_mm_s, stops=stops)
+        check = check_path(setup, rows)
+        if not check.collides.any():
+            return _Piece(rows, times, vel, acc, method if stops else f"{method}-dense", check)
+    return piece
 
 
 @dataclass
@@ -411,6 +432,8 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         velocity_times.append(float(velocity_edges(setup, controller_rows, speed).sum()))
         rows, seg_times, vel, acc, method = timed_rows(setup, controller_rows, limits, speed)
         piece = _Piece(rows, seg_times, vel, acc, method, check_path(setup, rows))
+        if limits is not None and piece.check.collides.any():
+            piece = follow_rows(setup, controller_rows, limits, speed, piece)
         ctrl.append(controller_rows)
         pieces.append(piece)
         verdicts.append(_verdict(target, run, piece))

@@ -156,6 +156,22 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
         return _stops(points, limits, sample_s, extra, extra_velocity)
 
 
+def retime_stops(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SAMPLE_S,
+                 extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None) -> TimedPath:
+    """Rest to rest along every edge of waypoints (K, n) (method "ruckig-stops"): the path is
+    exactly the waypoints' straight edges, at the cost of a stop at each waypoint. `retime_path`'s
+    arguments."""
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    keep = distinct(waypoints)
+    points = waypoints[keep]
+    if extra is not None:
+        extra = np.asarray(extra, dtype=np.float64)[keep]
+        extra_velocity = np.asarray(extra_velocity, dtype=np.float64)
+    if points.shape[0] < 2:
+        return retime_path(waypoints, limits, sample_s, extra, extra_velocity)
+    return _stops(points, limits, sample_s, extra, extra_velocity)
+
+
 def _stops(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.ndarray | None,
            extra_velocity: np.ndarray | None) -> TimedPath:
     """Rest to rest along each edge of the points (where TOPP-RA finds no parameterization):
