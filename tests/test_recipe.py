@@ -41,7 +41,7 @@ def one_problem(path: Path, overrides: list[str] = ()) -> str:
 
 # ---------------------------------------------------------------- shipped recipes
 
-@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer", "best", "cells", "process"])
+@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer", "best", "cells", "process", "motion"])
 def test_shipped_recipes_validate(name):
     recipe = load_recipe(RECIPES / f"{name}.toml")
     assert recipe.run.name == name
@@ -373,7 +373,7 @@ def test_out_of_range_set_value_is_marked():
 
 # ---------------------------------------------------------------- resolved recipe, docs
 
-@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer", "best", "cells", "process"])
+@pytest.mark.parametrize("name", ["paper", "paper-faithful", "quickstart", "transfer", "best", "cells", "process", "motion"])
 def test_resolved_recipe_round_trips(name, tmp_path):
     recipe = load_recipe(RECIPES / f"{name}.toml")
     text = dump_recipe(recipe, header=f"resolved from recipes/{name}.toml")
