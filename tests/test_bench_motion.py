@@ -45,6 +45,7 @@ def test_problems_are_found_by_scenario_and_number(tmp_path):
     ("box", ["--problems", "40-50"], "no problems numbered 40-50 in box_ur5"),
     ("box", ["--scenarios", "shelf"], "--scenarios: 'shelf' is not a scenario"),
     ("orphan", [], "request0001.yaml: no scene0001.yaml beside it"),
+    ("box", ["--timing", "fast"], "--timing fast: unknown timing; fix: --timing retimed or --timing velocity"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, setup, args, says):
     folder = tmp_path / "problems"
@@ -106,6 +107,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
     doc = json.loads(out.read_text())
     assert {"robot", "tolerance_m", "tolerance_deg", "problems", "summary"} <= set(doc)
     assert doc["robot"] == "mbm_ur5_bench" and doc["tolerance_m"] == 0.01 and doc["tolerance_deg"] == 5.0
+    assert doc["timing"] == "retimed" and doc["rollouts"] == 1
     assert [(p["scenario"], p["index"]) for p in doc["problems"]] == [("box_ur5", 1), ("cage_ur5", 1),
                                                                       ("table_pick_ur5", 1)]
     names = ("policy", "joint_path", "planner")

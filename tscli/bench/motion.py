@@ -23,7 +23,7 @@ obstacles; one rollout per problem), its wall time per problem the batch's divid
 problems; joint_path and the planner run per problem (`--workers` / `--address`: as Ray tasks,
 `tscli.simulate.sharded.run_controllers_on_ray`).
 
-The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "rollouts", "policy",
+The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "timing", "rollouts", "policy",
 "problems": [{"scenario", "index", "start_valid", "goal_valid", "controllers": {NAME: {"solved",
 "reason", "position_error_m", "angle_error_deg", "joint_goal_error_rad", "collisions",
 "path_length_rad", "cycle_time_s", "wall_time_s"}}}], "summary": {SCENARIO: {NAME: {"valid",
@@ -85,6 +85,9 @@ class BenchSettings:
         seed: seed of the IK restarts and the planner.
         workers, address: Ray (`--workers N` > 1 or `--address`); 1 and None: in this process.
         robot_paths: pack folders the Ray workers search.
+        timing: "retimed" (every controller's path retimed under the pack's velocity and
+            acceleration limits, then checked, as in `simulate`) or "velocity" (the controller's
+            own rows, each edge at the velocity limits).
     """
 
     tolerance_m: float = 0.01
@@ -94,6 +97,7 @@ class BenchSettings:
     workers: int = 1
     address: str | None = None
     robot_paths: tuple[str, ...] = ()
+    timing: str = "retimed"
 
 
 def parse_range(text: str) -> tuple[int, int]:
@@ -287,10 +291,10 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             from tscli.simulate.sharded import run_controllers_on_ray
             run_controllers_on_ray([v[1] for v in valid], [v[2] for v in valid], robots, controllers, policy,
                                    recipe, planner_cfg, settings.seed, settings.workers, settings.address,
-                                   settings.robot_paths, progress)
+                                   settings.robot_paths, progress, settings.timing)
         else:
             for name in controllers:
-                run_controller(name, robots, policy, recipe, planner_cfg, settings.seed, progress)
+                run_controller(name, robots, policy, recipe, planner_cfg, settings.seed, progress, settings.timing)
         for (problem, _, _, _, entry), label in zip(valid, labels):
             for name in controllers:
                 entry["controllers"][name] = _entry(robots[label].controllers[name], name)
@@ -298,7 +302,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             _write_replays(Path(html_dir), valid, labels, robots)
     return finite_or_none({
         "robot": pack.id, "tolerance_m": settings.tolerance_m, "tolerance_deg": settings.tolerance_deg,
-        "planner_time_s": settings.planner_time_s, "rollouts": 1,
+        "planner_time_s": settings.planner_time_s, "timing": settings.timing, "rollouts": 1,
         "policy": str(policy.source) if policy is not None else None,
         "problems": entries, "summary": summarise(entries, controllers)})
 

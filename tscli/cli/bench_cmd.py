@@ -212,6 +212,10 @@ def bench_motion(
     tolerance_m: float = typer.Option(0.01, "--tolerance-m", min=1e-6, help="TCP position tolerance (m)."),
     tolerance_deg: float = typer.Option(5.0, "--tolerance-deg", min=1e-6, help="TCP orientation tolerance (deg)."),
     planner_time: float = typer.Option(2.0, "--planner-time", min=0.0001, help="RRT-Connect time budget per try (s)."),
+    timing: str = typer.Option("retimed", "--timing", metavar="retimed|velocity",
+                               help="Check and time each path retimed under the joint velocity and acceleration "
+                                    "limits (retimed), or the controller's own rows at the velocity limits "
+                                    "(velocity)."),
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robot."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
     seed: int = seed_option(0, "Seed of the IK restarts and the planner"),
@@ -233,7 +237,7 @@ def bench_motion(
 
     from tscli.bench.motion import BenchSettings, find_problems, parse_range, run_motion_bench
     from tscli.cli.eval_cmd import describe_choice
-    from tscli.cli.simulate_cmd import controller_list
+    from tscli.cli.simulate_cmd import check_timing, controller_list
     from tscli.cluster import ray_address, worker_robot_paths
     from tscli.output_paths import check_output_file
     from tscli.policy.recipe import eval_recipe
@@ -242,6 +246,7 @@ def bench_motion(
 
     torch.set_num_threads(1)
     controllers = controller_list(controller)
+    check_timing(timing)
     first, last = parse_range(problems) if problems is not None else (None, None)
     names = [s.strip() for s in scenarios.split(",") if s.strip()] if scenarios is not None else None
     found = find_problems(folder, names, first, last)
@@ -255,7 +260,7 @@ def bench_motion(
     recipe = eval_recipe(choice.policy.recipe_path)
     address = ray_address(address)
     settings = BenchSettings(tolerance_m, tolerance_deg, planner_time, seed, workers, address,
-                             tuple(worker_robot_paths(robot_path or ())))
+                             tuple(worker_robot_paths(robot_path or ())), timing)
     console.print(escape(describe_choice(choice)), highlight=False)
     where = (f"; on the Ray cluster at {address}" if address else
              f"; on a local Ray instance, {workers} workers" if workers > 1 else "")
