@@ -206,15 +206,16 @@ def test_dynamic_mode_tracks_ik_under_position_control(registry):
     assert all(summary[r]["success_rate"] > 0.5 for r in BUILTINS), summary
 
 
-def test_docs_list_every_observation_and_reward_term():
+def test_docs_list_every_observation_reward_and_scene_term():
     from pathlib import Path
 
     from tscli.env.observations import OBSERVATION_TERMS
     from tscli.env.rewards import REWARD_TERMS
+    from tscli.env.scenes import SCENE_TERMS
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "environment.md").read_text()
-    for name in list(OBSERVATION_TERMS) + list(REWARD_TERMS):
-        assert f"`{name}`" in doc, name
+    for name in list(OBSERVATION_TERMS) + list(REWARD_TERMS) + list(SCENE_TERMS):
+        assert f"| `{name}` |" in doc, name
 
 
 def test_proximity_penalty_starts_below_its_distance():
