@@ -212,3 +212,39 @@ def test_the_fit_table_shows_the_velocity_only_figure_beside_a_retimed_cycle_tim
     row = next(r for r in ranked_rows(retimed) if r[0] == "joint_path")
     entry = retimed["robots"]["gofa5"]["controllers"]["joint_path"]
     assert row[3] == f"{entry['cycle_time_s']:.2f} s" and row[4] == f"{entry['cycle_time_velocity_s']:.2f} s"
+
+
+def joint_cell(start_deg: list[float], goal_deg: list[float]) -> str:
+    return (f'name = "one_joint"\n\n[[robots]]\nid = "gofa5"\nstart_joints_deg = {start_deg}\n\n'
+            f'[[targets]]\nname = "goal"\njoints_deg = {goal_deg}\n')
+
+
+@pytest.mark.parametrize("moves", [{0: 60.0}, {0: 10.0}, {0: 50.0, 3: -40.0}],
+                         ids=["one joint, cruise", "one joint, triangular", "two joints, synchronous"])
+def test_a_cell_with_a_joint_target_times_its_move_by_the_closed_form(tmp_path, capsys, monkeypatch, moves):
+    """`simulate` of a cell whose only target is a joint target: joint_path's cycle time is the
+    trapezoid of the move along its joint line under the pack's limits (each joint's limit over
+    its share of the line, the tightest taken), within 1 %."""
+    from tscli.robots.registry import get_pack
+
+    pack = get_pack("gofa5")
+    start = [round(math.degrees(v), 3) for v in pack.home]
+    goal = list(start)
+    for j, d in moves.items():
+        goal[j] += d
+    cell = tmp_path / "one_joint.toml"
+    cell.write_text(joint_cell(start, goal))
+    code, _, err = run_main(capsys, monkeypatch, "simulate", cell, "--controller", "joint_path", "-o", tmp_path / "out",
+                            "--json", tmp_path / "r.json", "--no-report", "--no-replay", "--program", "none")
+    assert code == 0, err
+    entry = json.loads((tmp_path / "r.json").read_text())["robots"]["gofa5"]["controllers"]["joint_path"]
+    assert entry["completed"]
+    delta = np.radians(np.asarray(goal) - np.asarray(start))
+    length = float(np.linalg.norm(delta))
+    share = np.abs(delta) / length
+    lim = joint_limits(pack)
+    moving = share > 0
+    v_s = float(np.min(lim.velocity[moving] / share[moving]))
+    a_s = float(np.min(lim.acceleration[moving] / share[moving]))
+    assert entry["cycle_time_s"] == pytest.approx(trapezoid_time(length, v_s, a_s), rel=1e-2)
+    assert entry["segments"][0]["parameterization"] == "ruckig"
