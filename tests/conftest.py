@@ -93,3 +93,14 @@ def unpack_mbm(folder: Path, names: set[str] | None = None) -> Path:
 def mbm_problems(tmp_path_factory) -> Path:
     """problems.tar.bz2 unpacked once per test session into a scratch folder."""
     return unpack_mbm(tmp_path_factory.mktemp("mbm"))
+
+
+@pytest.fixture
+def default_sigint():
+    """Python's own SIGINT handler while the test runs: an earlier test in the same process (Ray's
+    init) may have left another one, over which training does not install its sticky interrupt."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)

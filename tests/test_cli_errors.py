@@ -130,7 +130,8 @@ except BaseException:
 """
 
 
-def test_sigint_swallowed_by_an_import_during_env_build_still_exits_130(tmp_path, capsys, monkeypatch):
+def test_sigint_swallowed_by_an_import_during_env_build_still_exits_130(tmp_path, capsys, monkeypatch,
+                                                                            default_sigint):
     """Issue 28 row 2: a SIGINT that lands in an import catching BaseException (trimesh's) while
     the env is built ends the command with 130 before the run folder exists, not at the run's end."""
     import importlib

@@ -125,17 +125,6 @@ def _swallowed_sigint() -> None:
         pass
 
 
-@pytest.fixture
-def default_sigint():
-    """Python's own SIGINT handler while the test runs: an earlier test in the same process (Ray's
-    init) may have left another one, over which training does not install its sticky interrupt."""
-    import signal
-
-    before = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, before)
-
-
 def test_a_sigint_swallowed_during_an_iteration_stops_the_run_at_its_end(tmp_path, monkeypatch, default_sigint):
     real_step = ReachEnv.step
     calls = {"n": 0}
