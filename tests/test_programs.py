@@ -17,7 +17,7 @@ from conftest import run_main
 from tscli.programs.formats import ProgramError, program_format
 from tscli.programs.joints import from_controller, to_controller
 from tscli.programs.readers import read_fanuc, read_rapid, read_urscript
-from tscli.programs.waypoints import deviation_m, interpolate, subsample
+from tscli.simulate.waypoints import deviation_m, interpolate, subsample
 from tscli.robots.registry import get_pack
 from tscli.simulate.trajectory import read_trajectory_csv
 

@@ -4,7 +4,7 @@
 
 The run's trajectory (the CSV's rows, retimed) is walked segment by segment (each target's last
 row, then its dwell row if any):
-- a free segment becomes joint moves through `tscli.programs.waypoints.subsample`'s points, the
+- a free segment becomes joint moves through `tscli.simulate.waypoints.subsample`'s points, the
   target's row last; via points blend with a zone of `tolerance_m`. A target is an exact stop
   (zone 0) as in the simulation, unless the simulation blended its corner (the segment's
   `zone.applied`, with `zone_m` > 0): then the checked path already rounds the corner, its row
@@ -31,7 +31,7 @@ import torch
 from tscli.json_text import finite_or_none
 from tscli.programs.model import JOINT, LINEAR, Program, ProgramMove, ProgramPoint
 from tscli.programs.moves import move_between, tcp_rates
-from tscli.programs.waypoints import DEFAULT_TOLERANCE_M, interpolate, subsample
+from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M, interpolate, subsample
 from tscli.simulate.timing import joint_limits
 from tscli.simulate.trajectory import check_path
 

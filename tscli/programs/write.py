@@ -19,7 +19,7 @@ from tscli.programs.fanuc import write_fanuc
 from tscli.programs.formats import EXTENSIONS
 from tscli.programs.rapid import write_rapid
 from tscli.programs.urscript import write_urscript
-from tscli.programs.waypoints import DEFAULT_TOLERANCE_M
+from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M
 
 WRITERS = {"fanuc": write_fanuc, "rapid": write_rapid, "urscript": write_urscript}
 

@@ -47,9 +47,18 @@ from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UN
                                     target_solutions)
 from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path, retime_stops
 from tscli.simulate.trajectory import PathCheck, check_path, edge_times, trajectory_csv
+from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M, subsample
 
 CONTROLLERS = ("policy", "joint_path", "planner")
 COLLISION = "collision"
+WAYPOINT_CONTROLLERS = ("policy",)
+"""Controllers whose free segments are retimed through their waypoints first (`waypoint_rows`):
+the policy's rows are uneven control steps; joint_path's rows are one joint line already, the
+planner's are its corners joined by straight edges."""
+WAYPOINT_MIN_ROWS = 4
+"""A free segment with more rows than this (its start included) is retimed through its waypoints."""
+PATH_DEVIATION_M = DEFAULT_TOLERANCE_M
+"""The TCP deviation the waypoints' joint interpolation may have from the controller's rows (1 mm)."""
 
 ProgressCallback = Callable[[str, str], None]
 """Called as (robot id, controller) when a controller run has finished."""
@@ -212,6 +221,37 @@ def follow_rows(setup: RobotSetup, controller_rows: torch.Tensor, limits: JointL
         check = check_path(setup, rows)
         if not check.collides.any():
             return _Piece(rows, times, vel, acc, method if stops else f"{method}-dense", check)
+    return piece
+
+
+def waypoint_rows(setup: RobotSetup, rows: torch.Tensor, deviation_m: float = PATH_DEVIATION_M) -> torch.Tensor:
+    """(K, n) the fewest of a segment's rows (S + 1, n), first and last kept, whose joint-space
+    interpolation keeps the TCP within deviation_m of every row (`tscli.simulate.waypoints.subsample`,
+    the robot programs' points)."""
+    def tcp(q: np.ndarray) -> np.ndarray:
+        return setup.tcp_poses(torch.as_tensor(q, dtype=torch.float32)).double().numpy()[:, :3, 3]
+
+    return rows[subsample(rows.double().numpy(), tcp, deviation_m)]
+
+
+def retimed_piece(setup: RobotSetup, controller_rows: torch.Tensor, limits: JointLimits | None,
+                  speed_mm_s: float | None = None, waypoints: bool = False) -> "_Piece":
+    """One segment's trajectory as checked. With `waypoints` (and limits, a free segment of more
+    than WAYPOINT_MIN_ROWS rows) the path through `waypoint_rows` is retimed first
+    ("<method>-waypoints") and taken where its check is clean; else, or where it is blocked, the
+    controller's rows (S + 1, n) are retimed (`timed_rows`), and where that is blocked,
+    `follow_rows`."""
+    if waypoints and limits is not None and speed_mm_s is None and controller_rows.shape[0] > WAYPOINT_MIN_ROWS:
+        reduced = waypoint_rows(setup, controller_rows)
+        if reduced.shape[0] < controller_rows.shape[0]:
+            rows, seg_times, vel, acc, method = timed_rows(setup, reduced, limits)
+            check = check_path(setup, rows)
+            if not check.collides.any():
+                return _Piece(rows, seg_times, vel, acc, f"{method}-waypoints", check)
+    rows, seg_times, vel, acc, method = timed_rows(setup, controller_rows, limits, speed_mm_s)
+    piece = _Piece(rows, seg_times, vel, acc, method, check_path(setup, rows))
+    if limits is not None and piece.check.collides.any():
+        piece = follow_rows(setup, controller_rows, limits, speed_mm_s, piece)
     return piece
 
 
@@ -430,10 +470,8 @@ def evaluate_runs(setup: RobotSetup, runs: list[SegmentRun], wall_time_s: float,
         speed = target.speed_mm_s if target.motion == "linear" else None
         controller_rows = torch.cat([q[None], run.rows.to(q.dtype)])
         velocity_times.append(float(velocity_edges(setup, controller_rows, speed).sum()))
-        rows, seg_times, vel, acc, method = timed_rows(setup, controller_rows, limits, speed)
-        piece = _Piece(rows, seg_times, vel, acc, method, check_path(setup, rows))
-        if limits is not None and piece.check.collides.any():
-            piece = follow_rows(setup, controller_rows, limits, speed, piece)
+        free = target.motion != "linear"
+        piece = retimed_piece(setup, controller_rows, limits, speed, waypoints=free and name in WAYPOINT_CONTROLLERS)
         ctrl.append(controller_rows)
         pieces.append(piece)
         verdicts.append(_verdict(target, run, piece))
