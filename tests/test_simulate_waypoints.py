@@ -1,4 +1,4 @@
-"""A free segment of the policy is retimed through its waypoints (`tscli.simulate.runner.retimed_piece`,
+"""A free segment of the policy (and the planner) is retimed through its waypoints (`tscli.simulate.runner.retimed_piece`,
 `waypoint_rows`): a jittery joint line is faster through them than through every row and stays
 within the deviation bound of the rows; where the path through the waypoints is blocked and the
 rows are not, the segment falls back to the rows (`follow_rows`)."""

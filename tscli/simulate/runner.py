@@ -17,7 +17,10 @@ Timing (`timing`): "retimed" (the default) retimes each segment's path rest to r
 pack's velocity, acceleration and jerk limits (`tscli.simulate.timing`) before the check, so the
 trajectory checked, timed and written is the retimed one; "velocity" runs each edge of the
 controller's rows at the speed where its slowest joint hits its velocity limit (no
-acceleration). The velocity-only cycle time is reported with either.
+acceleration). The velocity-only cycle time is reported with either. A free segment of the
+policy or the planner (WAYPOINT_CONTROLLERS) is retimed through its waypoints (`waypoint_rows`: the fewest rows whose joint interpolation keeps
+the TCP within PATH_DEVIATION_M of the rows, as the robot programs' points), falling back to its
+rows where that path is blocked (`retimed_piece`).
 
 Zones (retimed only): where consecutive free segments meet at a target with `zone_m` > 0, the
 corner is blended (`tscli.simulate.blend`) and the joined path retimed and checked as one; a
@@ -51,10 +54,10 @@ from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M, subsample
 
 CONTROLLERS = ("policy", "joint_path", "planner")
 COLLISION = "collision"
-WAYPOINT_CONTROLLERS = ("policy",)
+WAYPOINT_CONTROLLERS = ("policy", "planner")
 """Controllers whose free segments are retimed through their waypoints first (`waypoint_rows`):
-the policy's rows are uneven control steps; joint_path's rows are one joint line already, the
-planner's are its corners joined by straight edges."""
+the policy's rows are uneven control steps, the planner's its corners joined by densified straight
+edges; joint_path's rows are one joint line already (timed as that line by Ruckig)."""
 WAYPOINT_MIN_ROWS = 4
 """A free segment with more rows than this (its start included) is retimed through its waypoints."""
 PATH_DEVIATION_M = DEFAULT_TOLERANCE_M

@@ -3,7 +3,10 @@
     keep = subsample(rows, tcp, tolerance_m=0.001)        # indices into rows, first and last kept
     deviation_m(rows, keep, tcp)                          # (R,) what joint interpolation between them misses
 
-Between two kept rows a and b the program moves by joint interpolation; a row k between them is
+Used by the robot programs (`tscli.programs.build`: a program's joint moves) and by the retiming
+of the policy's segments (`tscli.simulate.runner.waypoint_rows`).
+
+Between two kept rows a and b the path moves by joint interpolation; a row k between them is
 compared with the interpolated configuration at k's share of the joint-space arc length from a
 to b: the distance of the two TCP positions. `subsample` keeps a row only where dropping it would
 take that distance past `tolerance_m` (greedy from the start: the furthest b, found by doubling
@@ -17,7 +20,7 @@ from typing import Callable
 import numpy as np
 
 DEFAULT_TOLERANCE_M = 0.001
-"""The TCP deviation a program's joint interpolation may have from the simulated path (1 mm)."""
+"""The TCP deviation the joint interpolation between the kept rows may have from the rows (1 mm)."""
 
 TcpFn = Callable[[np.ndarray], np.ndarray]
 """(B, n) joints → (B, 3) TCP positions (m)."""
