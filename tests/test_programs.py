@@ -220,8 +220,8 @@ def test_a_program_that_cuts_the_planners_corner_is_rechecked_and_reported(tmp_p
 
 
 @pytest.mark.parametrize("program, robot, says", [
-    ("rapid", "crx10ia", "--program rapid: robot crx10ia is a 'FANUC' robot"),
-    ("urscript", "gofa5", "--program urscript: robot gofa5 is a 'ABB' robot"),
+    ("rapid", "crx10ia", "--program rapid: robot crx10ia's vendor is 'FANUC', not 'ABB'"),
+    ("urscript", "gofa5", "--program urscript: robot gofa5's vendor is 'ABB', not 'Universal Robots'"),
     ("fanuc", "ur5e", "--program fanuc: robot ur5e"),
     ("kuka", "gofa5", "--program kuka: unknown format"),
 ])
@@ -255,7 +255,7 @@ def test_a_pack_of_another_vendor_gets_no_program_and_a_note(tmp_path, capsys, m
     assert not [p for p in out.iterdir() if p.suffix in (".ls", ".mod", ".script")]
     code, _, err = run_main(capsys, monkeypatch, "simulate", ROOT / "cells" / "seam.toml", "--robot", "arm_x",
                             "--robot-path", packs, "--program", "rapid", "-o", tmp_path / "out2")
-    assert code == 2 and "robot arm_x is a 'Acme' robot" in " ".join(err.split())
+    assert code == 2 and "robot arm_x's vendor is 'Acme', not 'ABB'" in " ".join(err.split())
     assert not (tmp_path / "out2").exists()
 
 
@@ -268,7 +268,7 @@ def test_auto_and_explicit_choice_by_vendor():
     unknown = dataclasses.replace(gofa, vendor="unknown")
     fmt, note = program_format(unknown, "auto")
     assert fmt is None and "vendor 'unknown' has no program format" in note and "add-robot --vendor" in note
-    with pytest.raises(ProgramError, match="--program rapid: robot gofa5 is a 'unknown' robot"):
+    with pytest.raises(ProgramError, match="--program rapid: robot gofa5's vendor is 'unknown', not 'ABB'"):
         program_format(unknown, "rapid")
     no_j23 = dataclasses.replace(crx, j23_factor=None)
     assert program_format(no_j23, "auto")[0] is None

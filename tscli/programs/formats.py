@@ -47,8 +47,8 @@ def program_format(pack, requested: str) -> tuple[str | None, str | None]:
                           f"{J23_FIX.format(path=pack.root / 'robot.toml')}")
         return own, None
     if own != requested:
-        raise ProgramError(f"--program {requested}: robot {pack.id} is a {pack.vendor!r} robot, a "
-                           f"{VENDOR_NAMES[requested]} program is not for it; fix: --program auto (each robot its "
+        raise ProgramError(f"--program {requested}: robot {pack.id}'s vendor is {pack.vendor!r}, not "
+                           f"{VENDOR_NAMES[requested]!r}; fix: --program auto (each robot its "
                            f"vendor's format), or --robot with {VENDOR_NAMES[requested]} robots only, or "
                            f"{fix_vendor}")
     if requested == "fanuc" and pack.j23_factor is None:
