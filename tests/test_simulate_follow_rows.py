@@ -67,3 +67,27 @@ def test_rows_riding_a_joint_limit_are_followed_without_passing_it(tmp_path):
     assert float(followed.rows[:, j].max()) <= upper + 1e-6
     assert followed.times[-1] >= spline.times[-1] * 0.99  # following the rows closer is not faster
     torch.testing.assert_close(followed.rows[-1], rows[-1])
+
+
+def test_a_step_past_a_joint_limit_is_reported_as_joint_limit_not_collision(tmp_path):
+    """The verdict's reason names what blocked: rows that leave the joint limits, no contact."""
+    from tscli.simulate.controllers import SegmentRun
+    from tscli.simulate.runner import evaluate_runs
+
+    cell = tmp_path / "free.toml"
+    cell.write_text(CELL)
+    process = load_process(cell)
+    registry = discover(())
+    chosen = placements(process, None, list(registry.packs))
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    setup = build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)[0]
+    j = 5
+    past = setup.start_q.clone()
+    past[j] = setup.pack.upper[j] + 0.05
+    rows = torch.stack([setup.start_q + (past - setup.start_q) * s for s in (0.5, 1.0)]
+                       + [setup.start_q.clone()])
+    run = SegmentRun(target=0, rows=rows)
+    check = check_path(setup, torch.cat([setup.start_q[None], rows]))
+    assert check.past_limits.any() and not check.contacts.any()
+    segment = evaluate_runs(setup, [run], 0.0, "joint_path", timing="velocity").summary["segments"][0]
+    assert segment["reason"] == "joint_limit"

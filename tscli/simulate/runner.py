@@ -8,7 +8,8 @@ Per robot, the targets' IK solutions are solved once (`tscli.simulate.targets`);
 controller then runs the whole process (`tscli.simulate.controllers`) and its rows are checked
 by one checker (`tscli.simulate.trajectory`). A segment is reached when the TCP ends within the
 target's tolerances with no colliding step; its reason otherwise, first that applies:
-`unreachable`, `no_collision_free_ik`, `joint_goal_blocked` (from the IK), `collision`, the controller's own
+`unreachable`, `no_collision_free_ik`, `joint_goal_blocked` (from the IK), `collision` (`joint_limit` where
+every blocked edge only passes a joint limit), the controller's own
 (`timeout`, `linear_path_blocked`), `linear_path_blocked` (a linear segment's TCP strayed from
 the straight line by more than the target's `tolerance_m`; `fraction` is then cut where it
 first did), `timeout` (it ended outside the tolerances).
@@ -54,6 +55,7 @@ from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M, subsample
 
 CONTROLLERS = ("policy", "joint_path", "planner")
 COLLISION = "collision"
+JOINT_LIMIT = "joint_limit"
 WAYPOINT_CONTROLLERS = ("policy", "planner")
 """Controllers whose free segments are retimed through their waypoints first (`waypoint_rows`):
 the policy's rows are uneven control steps, the planner's its corners joined by densified straight
@@ -292,7 +294,8 @@ def _verdict(target, run: SegmentRun, piece: _Piece, zone_m: float = 0.0) -> dic
         deviation = float(deviation.max())
     reason = failure if failure in (UNREACHABLE, NO_COLLISION_FREE_IK, JOINT_GOAL_BLOCKED) else None
     if reason is None and hits:
-        reason = COLLISION
+        limits_only = check.contacts is not None and not bool(check.contacts.any())
+        reason = JOINT_LIMIT if limits_only else COLLISION
     reason = reason or failure or (None if within else TIMEOUT)
     return {"reason": reason, "d": float(d), "a": float(a), "hits": hits, "fraction": fraction,
             "deviation": deviation}
@@ -388,7 +391,9 @@ def _blend_group(setup: RobotSetup, limits: JointLimits, ctrl: list[torch.Tensor
         return None, fallback, passes
     pieces = []
     for a, b in zip(splits[:-1], splits[1:]):
-        part = PathCheck(check.collides[a:b], check.clearance[a:b], check.tcp[a:b + 1], check.edge_time[a:b])
+        part = PathCheck(check.collides[a:b], check.clearance[a:b], check.tcp[a:b + 1], check.edge_time[a:b],
+                         None if check.past_limits is None else check.past_limits[a:b],
+                         None if check.contacts is None else check.contacts[a:b])
         vel = timed.velocities[a:b + 1].copy()
         pieces.append(_Piece(rows[a:b + 1], timed.times[a:b + 1] - timed.times[a], vel,
                              timed.accelerations[a:b + 1].copy(), "toppra-blended", part))

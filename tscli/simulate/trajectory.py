@@ -31,6 +31,8 @@ class PathCheck:
     Attributes:
         collides: (T,) bool, the edge into row t + 1 passes a blocked state (collision, floor,
             joint limits).
+        past_limits: (T,) bool, the edge passes a state outside the joint limits.
+        contacts: (T,) bool, the edge passes a state in collision or below the floor.
         clearance: (T,) metres, the smallest distance of the body (links and tool) to the cell's
             obstacles along the edge (inf without obstacles).
         tcp: (T + 1, 4, 4) TCP poses of the rows in the base frame.
@@ -41,6 +43,8 @@ class PathCheck:
     clearance: torch.Tensor
     tcp: torch.Tensor
     edge_time: torch.Tensor
+    past_limits: torch.Tensor | None = None
+    contacts: torch.Tensor | None = None
 
     @property
     def path_length_m(self) -> float:
@@ -62,24 +66,30 @@ def check_path(setup: RobotSetup, rows: torch.Tensor, resolution_rad: float = 0.
     tcp = setup.tcp_poses(rows)
     if T <= 0:
         empty = torch.zeros(0)
-        return PathCheck(torch.zeros(0, dtype=torch.bool), empty, tcp, empty)
+        return PathCheck(torch.zeros(0, dtype=torch.bool), empty, tcp, empty, torch.zeros(0, dtype=torch.bool),
+                         torch.zeros(0, dtype=torch.bool))
     delta = rows[1:] - rows[:-1]
     parts = (delta.abs().amax(dim=1) / resolution_rad).ceil().clamp_min(1).long()  # (T,)
     edge = torch.repeat_interleave(torch.arange(T), parts)
     first = torch.cumsum(parts, 0) - parts
     s = ((torch.arange(edge.numel()) - first[edge] + 1).to(torch.float32) / parts[edge].to(torch.float32))
     states = rows[edge] + s[:, None] * delta[edge]  # each edge's states, its end row included
-    bad, clear = [], []
+    bad, limit, contact, clear = [], [], [], []
     for a in range(0, states.shape[0], chunk):
         report = setup.check(states[a:a + chunk])
         bad.append(blocked(report))
+        limit.append(report.joint_limit_violation)
+        contact.append(report.self_collision | report.obstacle_collision | report.tool_collision
+                       | report.floor_violation)
         c = report.obstacle_clearance
         clear.append(c.amin(dim=1) if c is not None and c.shape[1] else torch.full((report.collision.shape[0],),
                                                                                      math.inf))
     bad_t, clear_t = torch.cat(bad), torch.cat(clear)
     collides = torch.zeros(T).scatter_reduce(0, edge, bad_t.float(), "amax") > 0.5
+    past_limits = torch.zeros(T).scatter_reduce(0, edge, torch.cat(limit).float(), "amax") > 0.5
+    contacts = torch.zeros(T).scatter_reduce(0, edge, torch.cat(contact).float(), "amax") > 0.5
     clearance = torch.full((T,), math.inf).scatter_reduce(0, edge, clear_t.float(), "amin")
-    return PathCheck(collides, clearance, tcp, edge_times(rows, setup.velocity))
+    return PathCheck(collides, clearance, tcp, edge_times(rows, setup.velocity), past_limits, contacts)
 
 
 def sample_line(q_from: torch.Tensor, q_to: torch.Tensor, velocity: torch.Tensor, period_s: float) -> torch.Tensor:
