@@ -72,9 +72,6 @@ def build_program(setup, result, process, controller: str, tolerance_m: float = 
     times = np.asarray(result.times, dtype=np.float64)
     base_tcp = setup.tcp_poses(torch.as_tensor(rows, dtype=torch.float32)).double().numpy()  # (R, 4, 4)
 
-    def tcp(q: np.ndarray) -> np.ndarray:
-        return setup.tcp_poses(torch.as_tensor(q, dtype=torch.float32)).double().numpy()[:, :3, 3]
-
     positions = base_tcp[:, :3, 3]
     limits = joint_limits(setup.pack)
     rates = tcp_rates(base_tcp, times)
@@ -103,7 +100,7 @@ def build_program(setup, result, process, controller: str, tolerance_m: float = 
                                       getattr(spec, "speed_mm_s", None)))
             path.append(rows[a + 1:b + 1])
             continue
-        keep = [a + k for k in subsample(rows[a:b + 1], tcp, tolerance_m, positions[a:b + 1])]
+        keep = [a + k for k in subsample(rows[a:b + 1], setup.tcp_positions, tolerance_m, positions[a:b + 1])]
         for j, (k0, k1) in enumerate(zip(keep[:-1], keep[1:])):
             last = j == len(keep) - 2
             points.append(point(k1, target.name if last else None))
@@ -112,7 +109,7 @@ def build_program(setup, result, process, controller: str, tolerance_m: float = 
                                       zone if last else tolerance_m, dwell_s if last else 0.0))
             if k1 - k0 >= 2:
                 line = interpolate(rows, k0, k1)
-                deviations.append(float(np.linalg.norm(tcp(line) - positions[k0 + 1:k1], axis=1).max()))
+                deviations.append(float(np.linalg.norm(setup.tcp_positions(line) - positions[k0 + 1:k1], axis=1).max()))
                 joint_dev.append(math.degrees(float(np.abs(line - rows[k0 + 1:k1]).max())))
         path.append(rows[keep[1:]])
     program_path = np.concatenate(path)

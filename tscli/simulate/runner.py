@@ -19,9 +19,10 @@ pack's velocity, acceleration and jerk limits (`tscli.simulate.timing`) before t
 trajectory checked, timed and written is the retimed one; "velocity" runs each edge of the
 controller's rows at the speed where its slowest joint hits its velocity limit (no
 acceleration). The velocity-only cycle time is reported with either. A free segment of the
-policy or the planner (WAYPOINT_CONTROLLERS) is retimed through its waypoints (`waypoint_rows`: the fewest rows whose joint interpolation keeps
-the TCP within PATH_DEVIATION_M of the rows, as the robot programs' points), falling back to its
-rows where that path is blocked (`retimed_piece`).
+policy or the planner (WAYPOINT_CONTROLLERS) is retimed through its waypoints (`waypoint_rows`:
+the fewest rows whose joint interpolation keeps the TCP within PATH_DEVIATION_M of the rows, as
+the robot programs' points), falling back to its rows where that path is blocked
+(`retimed_piece`).
 
 Zones (retimed only): where consecutive free segments meet at a target with `zone_m` > 0, the
 corner is blended (`tscli.simulate.blend`) and the joined path retimed and checked as one; a
@@ -49,7 +50,7 @@ from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun,
 from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UNREACHABLE, TargetIK,
                                     target_solutions)
-from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path, retime_stops
+from tscli.simulate.timing import TIMINGS, JointLimits, joint_limits, retime_path
 from tscli.simulate.trajectory import PathCheck, check_path, edge_times, trajectory_csv
 from tscli.simulate.waypoints import DEFAULT_TOLERANCE_M, subsample
 
@@ -192,7 +193,7 @@ def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None
     (rows, times from 0 (S' + 1,), velocities, accelerations, parameterization). With `limits`
     the path retimed under them (`tscli.simulate.timing.retime_path`), and with `speed_mm_s` the
     TCP's arc length a path coordinate limited to that speed (`stops`: rest to rest along every
-    edge, `retime_stops`); else the rows themselves at the velocity limits (`velocity_edges`)."""
+    edge); else the rows themselves at the velocity limits (`velocity_edges`)."""
     if limits is None:
         edge = velocity_edges(setup, rows, speed_mm_s)
         v, a = edge_kinematics(rows, edge)
@@ -200,8 +201,7 @@ def timed_rows(setup: RobotSetup, rows: torch.Tensor, limits: JointLimits | None
     extra = extra_v = None
     if speed_mm_s is not None:
         extra, extra_v = tcp_arc(setup, rows)[:, None], np.array([speed_mm_s / 1000.0])
-    retime = retime_stops if stops else retime_path
-    timed = retime(rows.double().numpy(), limits, extra=extra, extra_velocity=extra_v)
+    timed = retime_path(rows.double().numpy(), limits, extra=extra, extra_velocity=extra_v, stops=stops)
     if timed.method == "none":  # no motion: the controller's rows (a start in collision stays one edge)
         zero = np.zeros((rows.shape[0], rows.shape[1]))
         return rows, np.zeros(rows.shape[0]), zero, zero.copy(), "none"
@@ -233,10 +233,7 @@ def waypoint_rows(setup: RobotSetup, rows: torch.Tensor, deviation_m: float = PA
     """(K, n) the fewest of a segment's rows (S + 1, n), first and last kept, whose joint-space
     interpolation keeps the TCP within deviation_m of every row (`tscli.simulate.waypoints.subsample`,
     the robot programs' points)."""
-    def tcp(q: np.ndarray) -> np.ndarray:
-        return setup.tcp_poses(torch.as_tensor(q, dtype=torch.float32)).double().numpy()[:, :3, 3]
-
-    return rows[subsample(rows.double().numpy(), tcp, deviation_m)]
+    return rows[subsample(rows.double().numpy(), setup.tcp_positions, deviation_m)]
 
 
 def retimed_piece(setup: RobotSetup, controller_rows: torch.Tensor, limits: JointLimits | None,

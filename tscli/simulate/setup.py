@@ -95,6 +95,11 @@ class RobotSetup:
         """(B, n) joints → (B, 4, 4) TCP poses in the base frame."""
         return self.robot.kinematics.fk(q.to(torch.float32)) @ self.tcp
 
+    def tcp_positions(self, q: np.ndarray) -> np.ndarray:
+        """(B, n) joints (numpy) → (B, 3) float64 TCP positions in the base frame (the
+        `tscli.simulate.waypoints` TcpFn)."""
+        return self.tcp_poses(torch.as_tensor(q, dtype=torch.float32)).double().numpy()[:, :3, 3]
+
     def to_world(self, poses: torch.Tensor) -> np.ndarray:
         """(B, 4, 4) base-frame poses → (B, 4, 4) float64 cell-frame poses."""
         return self.base_pose[None] @ poses.double().numpy()

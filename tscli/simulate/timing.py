@@ -125,7 +125,8 @@ def on_one_line(points: np.ndarray, tolerance: float = COLLINEAR_RAD) -> bool:
 
 
 def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SAMPLE_S,
-                extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None) -> TimedPath:
+                extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None,
+                stops: bool = False) -> TimedPath:
     """The fastest rest-to-rest motion along waypoints (K, n) within `limits` (module docstring),
     sampled every `sample_s` (the end included).
 
@@ -134,8 +135,8 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
             limit `extra_velocity` (m,) (inf: none); they bound the speed along the path, and their
             values at the samples are returned in `TimedPath.extra`.
 
-    Where TOPP-RA finds no parameterization, the path stops at every waypoint (method
-    "ruckig-stops").
+    Where TOPP-RA finds no parameterization, or with `stops`, the path stops at every waypoint
+    (method "ruckig-stops": exactly the waypoints' straight edges).
     """
     waypoints = np.asarray(waypoints, dtype=np.float64)
     keep = distinct(waypoints)
@@ -148,28 +149,14 @@ def retime_path(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SA
         zero = np.zeros((1, n))
         return TimedPath(np.zeros(1), waypoints[-1:].copy(), zero, zero.copy(), 0.0, "none",
                          None if extra is None else extra[-1:].copy())
+    if stops:
+        return _stops(points, limits, sample_s, extra, extra_velocity)
     if points.shape[0] == 2 or (extra is None and on_one_line(points)):
         return _line(points[0], points[-1], limits, sample_s, extra, extra_velocity)
     try:
         return _toppra(points, limits, sample_s, extra, extra_velocity)
     except RuntimeError:
         return _stops(points, limits, sample_s, extra, extra_velocity)
-
-
-def retime_stops(waypoints: np.ndarray, limits: JointLimits, sample_s: float = SAMPLE_S,
-                 extra: np.ndarray | None = None, extra_velocity: np.ndarray | None = None) -> TimedPath:
-    """Rest to rest along every edge of waypoints (K, n) (method "ruckig-stops"): the path is
-    exactly the waypoints' straight edges, at the cost of a stop at each waypoint. `retime_path`'s
-    arguments."""
-    waypoints = np.asarray(waypoints, dtype=np.float64)
-    keep = distinct(waypoints)
-    points = waypoints[keep]
-    if extra is not None:
-        extra = np.asarray(extra, dtype=np.float64)[keep]
-        extra_velocity = np.asarray(extra_velocity, dtype=np.float64)
-    if points.shape[0] < 2:
-        return retime_path(waypoints, limits, sample_s, extra, extra_velocity)
-    return _stops(points, limits, sample_s, extra, extra_velocity)
 
 
 def _stops(points: np.ndarray, limits: JointLimits, sample_s: float, extra: np.ndarray | None,
