@@ -24,6 +24,33 @@ def run_main(capsys, monkeypatch, *args) -> tuple[int, str, str]:
     return code, out.out, out.err
 
 
+def cell_setups(cell: Path, text: str):
+    """Write `text` to the process file `cell` and build it as `simulate` does (every registered
+    robot it names, the shipped policy's env config): (process, [RobotSetup per robot])."""
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.robots.registry import discover
+    from tscli.simulate.process import load_process
+    from tscli.simulate.setup import build_setups, placements
+
+    cell.write_text(text)
+    process = load_process(cell)
+    registry = discover(())
+    chosen = placements(process, None, list(registry.packs))
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    return process, build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)
+
+
+def polyline_distance(points, line):
+    """(P,) distance of each of points (P, 3) from the polyline through line (L, 3) (numpy)."""
+    import numpy as np
+
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    s = np.clip(np.einsum("pld,ld->pl", points[:, None] - a[None], ab) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
+    return np.linalg.norm(points[:, None] - (a[None] + s[..., None] * ab[None]), axis=2).min(axis=1)
+
+
 def broken_packs(folder: Path) -> dict[str, str]:
     """Four broken copies of the GoFa pack under `folder`: {pack folder name: what its reason says}."""
     import robot_packs

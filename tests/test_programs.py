@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_main
+from conftest import cell_setups, run_main
 from tscli.programs.formats import ProgramError, program_format
 from tscli.programs.joints import from_controller, to_controller
 from tscli.programs.readers import read_fanuc, read_rapid, read_urscript
@@ -375,21 +374,10 @@ quat_xyzw = [1.0, 0.0, 0.0, 0.0]
 def test_a_target_is_an_exact_stop_unless_the_simulation_blended_it(tmp_path):
     """The program's zone at a target follows the simulation's verdict (a segment's `zone.applied`):
     an exact stop as simulated, or a point on the checked blend that blends like a via point."""
-    from tscli.policy.recipe import eval_recipe
-    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
     from tscli.programs.build import build_program
-    from tscli.robots.registry import discover
-    from tscli.simulate.process import load_process
     from tscli.simulate.runner import simulate
-    from tscli.simulate.setup import build_setups, placements
 
-    cell = tmp_path / "three.toml"
-    cell.write_text(THREE_FREE)
-    process = load_process(cell)
-    registry = discover(())
-    chosen = placements(process, None, list(registry.packs))
-    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
-    setups = build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)
+    process, setups = cell_setups(tmp_path / "three.toml", THREE_FREE)
     robot = simulate(process, setups, ["joint_path"]).robots["gofa5"]
     run = robot.controllers["joint_path"]
     assert run.summary["completed"]

@@ -7,7 +7,6 @@ from __future__ import annotations
 import base64
 import json
 import re
-from pathlib import Path
 
 import msgspec
 import numpy as np
@@ -16,7 +15,7 @@ import trimesh
 import zstandard
 
 from browser import open_replay
-from conftest import run_main
+from conftest import cell_setups, run_main
 from tscli.replay.meshes import MAX_LINK_FACES, decimate, link_visuals
 from tscli.replay.simulation import (BLOCKED_RGB, HOLD_S, NEAR_RGB, frame_times, rows_at, simulation_replay,
                                      step_flags, trace_segments)
@@ -73,20 +72,10 @@ def node_names(rec: dict) -> set[str]:
 @pytest.fixture(scope="module")
 def post_sim(tmp_path_factory):
     """The joint_path run of the post cell (library calls, as the CLI makes them) and its replay file."""
-    from tscli.policy.recipe import eval_recipe
-    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
-    from tscli.simulate.process import load_process
     from tscli.simulate.runner import simulate
-    from tscli.simulate.setup import build_setups, placements
 
     tmp = tmp_path_factory.mktemp("replay")
-    cell = tmp / "post.toml"
-    cell.write_text(CELL)
-    process = load_process(cell)
-    registry = discover(())
-    chosen = placements(process, None, list(registry.packs))
-    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
-    setups = build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)
+    process, setups = cell_setups(tmp / "post.toml", CELL)
     result = simulate(process, setups, ["joint_path"])
     path = tmp / "replay.html"
     path.write_text(simulation_replay(result, clearance_m=0.02), encoding="utf-8")

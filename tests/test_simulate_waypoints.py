@@ -1,20 +1,18 @@
-"""A free segment of the policy (and the planner) is retimed through its waypoints (`tscli.simulate.runner.retimed_piece`,
-`waypoint_rows`): a jittery joint line is faster through them than through every row and stays
-within the deviation bound of the rows; where the path through the waypoints is blocked and the
-rows are not, the segment falls back to the rows (`follow_rows`)."""
+"""Retiming a segment near its rows (`tscli.simulate.runner`): a free segment of the policy (and
+the planner) is retimed through its waypoints (`retimed_piece`, `waypoint_rows`): a jittery joint
+line is faster through them than through every row and stays within the deviation bound of the
+rows; where a retimed path is blocked and the rows are not, the segment is retimed closer to the
+rows (`follow_rows`); a step that only passes a joint limit is reported as `joint_limit`."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
-from tscli.policy.recipe import eval_recipe
-from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
-from tscli.robots.registry import discover
-from tscli.simulate.process import load_process
-from tscli.simulate.runner import PATH_DEVIATION_M, retimed_piece, timed_rows, waypoint_rows
-from tscli.simulate.setup import build_setups, placements
+from conftest import cell_setups, polyline_distance
+from tscli.simulate.controllers import SegmentRun
+from tscli.simulate.runner import (PATH_DEVIATION_M, _Piece, evaluate_runs, follow_rows, retimed_piece, timed_rows,
+                                   waypoint_rows)
 from tscli.simulate.timing import joint_limits
 from tscli.simulate.trajectory import check_path
 from tscli.simulate.waypoints import deviation_m, subsample
@@ -33,25 +31,32 @@ quat_xyzw = [1.0, 0.0, 0.0, 0.0]
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
-    cell = tmp_path_factory.mktemp("free") / "free.toml"
-    cell.write_text(CELL)
-    process = load_process(cell)
-    registry = discover(())
-    chosen = placements(process, None, list(registry.packs))
-    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
-    return build_setups(process, [registry.get(p.id) for p in chosen], chosen, recipe.env)[0]
+    return cell_setups(tmp_path_factory.mktemp("free") / "free.toml", CELL)[1][0]
 
 
-def tcp_fn(setup):
-    return lambda q: setup.tcp_poses(torch.as_tensor(q, dtype=torch.float32)).double().numpy()[:, :3, 3]
+JOINT, ALONG = 5, 3
+"""The joint whose upper limit `riding_limit_rows` rides, and the joint that moves meanwhile."""
 
 
-def polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """(P,) distance of each point (P, 3) from the polyline through line (L, 3)."""
-    a, b = line[:-1][None], line[1:][None]  # (1, L - 1, 3)
-    ab = b - a
-    t = np.clip(((points[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0.0, 1.0)
-    return np.linalg.norm(points[:, None] - (a + t[..., None] * ab), axis=-1).min(axis=1)
+def riding_limit_rows(setup) -> torch.Tensor:
+    """(21, n) rows from the start: JOINT steeply up to its upper limit, along it while ALONG
+    moves, and back down: corners a spline through them overshoots."""
+    q0 = setup.start_q.double()
+    upper = float(setup.pack.upper[JOINT])
+    rows = [q0.clone()]
+    for s in torch.linspace(0.2, 1.0, 5, dtype=torch.float64):
+        q = q0.clone()
+        q[JOINT] = q0[JOINT] + s * (upper - q0[JOINT])
+        rows.append(q)
+    for s in torch.linspace(0.1, 1.0, 10, dtype=torch.float64):
+        q = rows[5].clone()
+        q[ALONG] = q0[ALONG] + 0.8 * s
+        rows.append(q)
+    for s in torch.linspace(0.2, 1.0, 5, dtype=torch.float64):
+        q = rows[15].clone()
+        q[JOINT] = upper - s * (upper - q0[JOINT])
+        rows.append(q)
+    return torch.stack(rows).to(setup.start_q.dtype)
 
 
 def test_a_jittery_joint_line_is_faster_through_its_waypoints_and_stays_within_the_bound(setup):
@@ -75,33 +80,18 @@ def test_a_jittery_joint_line_is_faster_through_its_waypoints_and_stays_within_t
     torch.testing.assert_close(fast.rows[0], rows[0])
     torch.testing.assert_close(fast.rows[-1], rows[-1])  # the target's row kept
 
-    keep = subsample(rows.double().numpy(), tcp_fn(setup), PATH_DEVIATION_M)
+    keep = subsample(rows.double().numpy(), setup.tcp_positions, PATH_DEVIATION_M)
     assert len(keep) < rows.shape[0]
-    assert float(deviation_m(rows.double().numpy(), keep, tcp_fn(setup)).max()) <= PATH_DEVIATION_M
+    assert float(deviation_m(rows.double().numpy(), keep, setup.tcp_positions).max()) <= PATH_DEVIATION_M
     # the retimed trajectory's TCP stays within the bound of the rows' TCP path
-    row_tcp = tcp_fn(setup)(rows.double().numpy())
+    row_tcp = setup.tcp_positions(rows.double().numpy())
     traj_tcp = fast.check.tcp[:, :3, 3].double().numpy()
     assert float(polyline_distance(traj_tcp, row_tcp).max()) <= PATH_DEVIATION_M + 1e-4
 
 
 def test_a_blocked_path_through_the_waypoints_falls_back_to_the_rows(setup):
-    q0 = setup.start_q.double()
-    j, k = 5, 3  # the last joint rides its upper limit while joint 4 moves: corners a spline overshoots
-    upper = float(setup.pack.upper[j])
-    rows = [q0.clone()]
-    for s in torch.linspace(0.2, 1.0, 5, dtype=torch.float64):
-        q = q0.clone()
-        q[j] = q0[j] + s * (upper - q0[j])
-        rows.append(q)
-    for s in torch.linspace(0.1, 1.0, 10, dtype=torch.float64):
-        q = rows[5].clone()
-        q[k] = q0[k] + 0.8 * s
-        rows.append(q)
-    for s in torch.linspace(0.2, 1.0, 5, dtype=torch.float64):
-        q = rows[15].clone()
-        q[j] = upper - s * (upper - q0[j])
-        rows.append(q)
-    rows = torch.stack(rows).to(setup.start_q.dtype)
+    j, upper = JOINT, float(setup.pack.upper[JOINT])
+    rows = riding_limit_rows(setup)
     assert not check_path(setup, rows).collides.any()
     limits = joint_limits(setup.pack)
 
@@ -115,3 +105,35 @@ def test_a_blocked_path_through_the_waypoints_falls_back_to_the_rows(setup):
     assert not piece.check.collides.any()
     assert float(piece.rows[:, j].max()) <= upper + 1e-6
     torch.testing.assert_close(piece.rows[-1], rows[-1])
+
+
+def test_rows_riding_a_joint_limit_are_followed_without_passing_it(setup):
+    rows = riding_limit_rows(setup)
+    upper = float(setup.pack.upper[JOINT])
+    assert not check_path(setup, rows).collides.any()  # the rows themselves are clean
+
+    limits = joint_limits(setup.pack)
+    timed = timed_rows(setup, rows, limits)
+    spline = _Piece(*timed, check_path(setup, timed[0]))
+    assert spline.method == "toppra"
+    assert float(spline.rows[:, JOINT].max()) > upper  # the spline through them overshoots the limit ...
+    assert spline.check.collides.any()  # ... and the checker blocks it
+
+    followed = follow_rows(setup, rows, limits, None, spline)
+    assert followed.method in ("toppra-dense", "ruckig-stops")
+    assert not followed.check.collides.any()
+    assert float(followed.rows[:, JOINT].max()) <= upper + 1e-6
+    assert followed.times[-1] >= spline.times[-1] * 0.99  # following the rows closer is not faster
+    torch.testing.assert_close(followed.rows[-1], rows[-1])
+
+
+def test_a_step_past_a_joint_limit_is_reported_as_joint_limit_not_collision(setup):
+    """The verdict's reason names what blocked: rows that leave the joint limits, no contact."""
+    past = setup.start_q.clone()
+    past[JOINT] = setup.pack.upper[JOINT] + 0.05
+    rows = torch.stack([setup.start_q + (past - setup.start_q) * s for s in (0.5, 1.0)] + [setup.start_q.clone()])
+    check = check_path(setup, torch.cat([setup.start_q[None], rows]))
+    assert check.past_limits.any() and not check.contacts.any()
+    run = SegmentRun(target=0, rows=rows)
+    segment = evaluate_runs(setup, [run], 0.0, "joint_path", timing="velocity").summary["segments"][0]
+    assert segment["reason"] == "joint_limit"

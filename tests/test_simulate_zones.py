@@ -6,13 +6,12 @@ rules; bad input."""
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_main
+from conftest import polyline_distance, run_main
 from tscli.robots.registry import get_pack
 from tscli.simulate.report import SEGMENT_HEADER, segment_rows
 from tscli.simulate.timing import joint_limits
@@ -34,14 +33,6 @@ def v_cell(zone: float, obstacle: str = "") -> str:
     """Three targets in a V at one height, the corner at CORNER with zone_m = zone."""
     return (f'[[robots]]\nid = "{ROBOT}"\n\n' + obstacle + target("a", [0.45, 0.25, 0.35])
             + target("b", CORNER.tolist(), f"zone_m = {zone}") + target("c", [0.45, -0.25, 0.35]) + ROD_TOOL)
-
-
-def polyline_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """(P,) distance of each of points (P, 3) from the polyline through line (L, 3)."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    s = np.clip(np.einsum("pld,ld->pl", points[:, None] - a[None], ab) / np.maximum((ab * ab).sum(1), 1e-18), 0, 1)
-    return np.linalg.norm(points[:, None] - (a[None] + s[..., None] * ab[None]), axis=2).min(axis=1)
 
 
 def simulate(tmp_path: Path, capsys, monkeypatch, body: str, name: str, *args: str) -> tuple[dict, Path]:
