@@ -795,10 +795,13 @@ def test_collision_urdf_spheres_are_the_fast_model_grown_to_hold_the_meshes(tmp_
         assert len(caps[f"link{i}"]) == 3 and all(c.p0 == c.p1 for c in caps[f"link{i}"]), caps[f"link{i}"]  # spheres
         assert all(c.radius > 0.02 for c in caps[f"link{i}"])  # grown: 2 cm spheres cannot hold a 3-6 cm link
     assert len(caps["base_link"]) >= 1  # no spheres given for it: fitted to its mesh
-    check = pack.fcl_check  # random configurations and obstacles: nothing FCL finds is missed, the verdict exact
+    # random configurations and obstacles: the two-level verdict is exact; the capsules miss
+    # nothing FCL finds but on the exact pairs, which they skip
+    check = pack.fcl_check
     for category in check.categories():
         counts = getattr(check, category)
-        assert counts.missed == 0 and counts.exact_missed == 0 and counts.exact_false_alarms == 0, (category, counts)
+        assert counts.exact_missed == 0 and counts.exact_false_alarms == 0, (category, counts)
+        assert counts.missed == 0 or (category == "self_collision" and pack.exact_pairs), (category, counts)
     assert check.obstacle_collision.fcl > 0
     assert "fast model: the <collision> elements of spheres.urdf" in (tmp_path / "packs" / "test_arm" / "robot.toml").read_text()
 

@@ -141,6 +141,45 @@ def test_env_step_verdicts_use_the_two_level_check_when_asked(packs):
         assert (getattr(exact, name).numpy() == truth[name]).all(), name
 
 
+def test_an_exact_pair_leaves_the_capsule_check_and_is_decided_on_the_meshes(packs):
+    """The pair whose capsules touch most often made an exact pair: the capsule check no longer
+    flags configurations where only its capsules touch, the two-level verdict still equals FCL on
+    the meshes (that pair included), alone and in a mixed batch."""
+    import dataclasses
+
+    from tscli.importer.analysis import capsule_pair_hits
+
+    pack = packs[0]
+    scenes = random_scenes(pack, 300, obstacles=6, seed=21, min_count=3)
+    model = CollisionModel.from_pack(pack, scenes.link_names)
+    poses, q = scenes.link_poses.float(), scenes.q.float()
+    pairs, hits = capsule_pair_hits(model, poses)
+    column = int(hits.sum(axis=0).argmax())
+    pair = pairs[column]
+    exact_pack = dataclasses.replace(pack, exact_pairs=frozenset({pair}))
+    exact_model = CollisionModel.from_pack(exact_pack, scenes.link_names)
+    assert exact_model.exact_link_pairs == (pair,) and exact_model.exact_pairs.shape[0] > 0
+    assert exact_model.self_pairs.shape[0] + exact_model.exact_pairs.shape[0] == model.self_pairs.shape[0]
+    fast = model.check(poses, q, scenes.obstacles).self_collision.numpy()
+    skipped = exact_model.check(poses, q, scenes.obstacles).self_collision.numpy()
+    only_pair = hits[:, column] & (hits.sum(axis=1) == 1)
+    assert only_pair.any(), "no configuration where the pair's capsules alone touch: the test exercises nothing"
+    assert fast[only_pair].all() and not skipped[only_pair].any()
+    assert not (skipped & ~fast).any()
+    truth = fcl_flags(FclReference(exact_pack, exact_model), poses, scenes.obstacles)
+    exact = flags(exact_model.check(poses, q, scenes.obstacles, exact=True))
+    for name in CONTACT_CATEGORIES:
+        assert (exact[name] == truth[name]).all(), name
+    index = torch.arange(300) % 2
+    other = CollisionModel.from_pack(packs[1], random_scenes(packs[1], 1, seed=0).link_names)
+    width = max(len(exact_model.link_names), len(other.link_names))
+    padded = torch.eye(4).expand(300, width, 4, 4).clone()
+    padded[:, :len(exact_model.link_names)] = poses
+    report = MultiRobotCollision([exact_model, other], index).check(padded, None, scenes.obstacles, exact=True)
+    rows = (index == 0).nonzero().squeeze(1)
+    assert (report.self_collision[rows].numpy() == truth["self_collision"][rows.numpy()]).all()
+
+
 def test_capsules_enclose_the_meshes(packs):
     builtin = [load_pack(Path(robot_packs.__file__).parent / rid) for rid in robot_packs.BUILTIN_IDS]
     for pack in list(packs) + builtin:

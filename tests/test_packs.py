@@ -196,6 +196,24 @@ def test_broken_field(pack_copy, pattern, replacement, field, problem):
     assert f"field '{field}" in message and problem in message, message
 
 
+def test_exact_pairs_load_and_leave_the_capsule_check(pack_copy):
+    _edit(pack_copy, r"^allowed_pairs = \[", 'exact_pairs = [["link_2", "link_6"]]\nallowed_pairs = [')
+    pack = load_pack(pack_copy)
+    assert pack.exact_pairs == frozenset({("link_2", "link_6")})
+    assert ("link_2", "link_6") in pack.checked_pairs()  # still checked: by the exact check
+
+
+@pytest.mark.parametrize("pair, problem", [
+    ('["link_1", "link_2"]', "also in collision.allowed_pairs"),
+    ('["link_2", "link_66"]', "'link_66' has no collision geometry"),
+    ('["link_2"]', "expected [link, link]"),
+])
+def test_broken_exact_pairs(pack_copy, pair, problem):
+    _edit(pack_copy, r"^allowed_pairs = \[", f"exact_pairs = [{pair}]\nallowed_pairs = [")
+    message = _error(pack_copy)
+    assert "field 'collision.exact_pairs" in message and problem in message, message
+
+
 def test_missing_urdf(pack_copy):
     (pack_copy / "robot.urdf").unlink()
     message = _error(pack_copy)

@@ -116,17 +116,20 @@ def test_import_takes_chain_home_and_pairs_from_the_srdf(tmp_path, capsys, monke
     pack = load_pack(tmp_path / "packs" / "test_arm")
     assert (pack.base_link, pack.tool_link) == ("base_link", "tool0")  # the automatic tip would also be tool0
     assert pack.home == pytest.approx(READY)
-    # exactly the SRDF's pairs (not their union with sampled ones): link4-tool0 stays checked
-    # because link4-finger is not disabled; the gripper parts' own pair is inside tool0
-    expected = {pair_key(a, b) for a, b in ADJACENT[:6]} | {("link6", "tool0"), ("link5", "tool0")}
+    # the SRDF's pairs (not their union with sampled ones); link4-tool0, whose link4-finger part
+    # pair the SRDF leaves checked, is allowed only because its meshes touch in no sample
+    # (MoveIt's "never" rule for that part pair); the gripper parts' own pair is inside tool0
+    expected = {pair_key(a, b) for a, b in ADJACENT[:6]} | {("link6", "tool0"), ("link5", "tool0"),
+                                                            ("link4", "tool0")}
     assert pack.allowed_pairs == frozenset(expected)
-    assert ("link4", "tool0") in pack.checked_pairs()
+    assert ("link4", "tool0") not in pack.checked_pairs()
     text = (pack.root / "robot.toml").read_text()
+    assert '["link4", "tool0"],  # srdf: 1 of 2 part pairs; the meshes never touch in' in text
     assert "# allowed pairs: the SRDF's disable_collisions (test_arm.srdf)" in text
     assert "# home_rad: the SRDF's group_state 'ready' of group 'arm'" in text
     assert "link4-tool0 (1 of 2 part pairs)" in " ".join(text.split())
     assert "home: the SRDF's group_state 'ready' (free on the meshes)" in out
-    assert "allowed pairs from the SRDF (instead of sampled): 8" in " ".join(out.split())
+    assert "allowed pairs from the SRDF (instead of sampled): 9" in " ".join(out.split())
     assert "that the SRDF leaves checked (" in " ".join(out.split())
 
 
@@ -222,11 +225,15 @@ def test_mbm_ur5_imports_with_its_srdf(mbm_import):
     assert (pack.base_link, pack.tool_link, pack.dof) == ("base_link", "ee_link", 6)
     assert pack.home == pytest.approx([0.0, -1.57, 0.0, -1.57, 0.0, 0.0])  # group_state "home", joint order
     assert mbm_import.home_source == "given" and mbm_import.home_state == "home"
-    assert pack.allowed_pairs == frozenset(MBM_ALLOWED)
-    # the pair the SRDF leaves checked (issue 29: its capsules overlap at the MBM start pose)
-    assert ("base_link", "upper_arm_link") in pack.checked_pairs()
-    # fts_robotside (merged into ee_link) against the wrists is not disabled by the SRDF
+    # fts_robotside (merged into ee_link) against the wrists is not disabled by the SRDF, but the
+    # merged meshes never touch in the samples (the nearest parts turn about wrist_3's axis), so
+    # those two pairs are allowed, as MBM's own scenes' allowed_collision_matrix allows them
+    assert pack.allowed_pairs == frozenset(MBM_ALLOWED | {("ee_link", "wrist_1_link"), ("ee_link", "wrist_2_link")})
     assert any("ee_link-wrist_1_link (10 of 11 part pairs)" in note for note in mbm_import.notes)
+    # the pair the SRDF leaves checked (issue 29: its capsules overlap at the MBM start pose):
+    # its capsules touch in most configurations, its meshes in few, so the exact check decides it
+    assert ("base_link", "upper_arm_link") in pack.checked_pairs()
+    assert pack.exact_pairs == frozenset({("base_link", "upper_arm_link")})
     assert math.isclose(pack.lower[0], -math.pi, abs_tol=1e-6)
 
 

@@ -92,19 +92,19 @@ def add_robot(
     meshes = ", ".join(f"{link} {a}->{b}" for link, (a, b) in report.faces.items())
     console.print(f"collision meshes (faces read -> simplified): {meshes}", highlight=False)
     console.print(f"reach measured: {reach * 1000:.0f} mm" if reach else "reach measured: -", highlight=False)
-    console.print(f"self-collision: {len(pack.allowed_pairs)} allowed pairs, {len(pack.checked_pairs())} checked",
+    console.print(f"self-collision: {len(pack.allowed_pairs)} allowed pairs, {len(pack.checked_pairs())} checked"
+                  + (f" ({len(pack.exact_pairs)} of them by the exact check only)" if pack.exact_pairs else ""),
                   highlight=False)
     if report.srdf_pairs is not None:
         _srdf_lines(report)
     capsules = ", ".join(f"{link.link} {len(link.capsules)}" for link in pack.links)
     console.print(f"capsules per link: {capsules}", highlight=False)
-    hidden = report.allowed.hidden_by_capsules() if report.allowed is not None else {}
-    if hidden:
-        pairs = ", ".join(f"{a}-{b} (meshes touch in {100 * f:.1f} %)" for (a, b), f in sorted(hidden.items()))
-        console.print(f"[yellow]note:[/] allowed because their capsules touch in nearly every configuration, so "
-                      f"these mesh collisions are not checked: {pairs}", highlight=False)
+    if pack.exact_pairs and report.allowed is not None:
+        pairs = ", ".join(f"{a}-{b} ({report.allowed.touch_comment((a, b))})" for a, b in sorted(pack.exact_pairs))
+        console.print(f"[yellow]note:[/] left to the exact check (the capsule check skips them; the two-level verdict "
+                      f"decides them on the meshes): {pairs}", highlight=False)
     if report.check is not None:
-        for line, warn in check_lines(report.check):
+        for line, warn in check_lines(report.check, pack.exact_pairs):
             console.print(f"[yellow]warning:[/] {line}" if warn else line, highlight=False)
     for note in report.notes[2:]:
         console.print(f"[dim]note:[/] {note}", highlight=False)
@@ -130,7 +130,7 @@ def _srdf_lines(report) -> None:
                       + (f" ({', '.join(f'{a}-{b}' for a, b in extra)})" if extra else "")
                       + f", and it would check {len(fewer)} that the SRDF allows", highlight=False)
     checked = [pair for pair in (pair_key(a, b) for a, b in pack.checked_pairs())
-               if allowed.capsule_fraction.get(pair, 0.0) >= 0.95]
+               if allowed.capsule_fraction.get(pair, 0.0) >= 0.95 and pair not in pack.exact_pairs]
     if checked:
         pairs = ", ".join(f"{a}-{b} (capsules {100 * allowed.capsule_fraction[(a, b)]:.1f} %, meshes "
                           f"{100 * allowed.mesh_fraction.get((a, b), 0.0):.1f} %)" for a, b in checked)

@@ -87,11 +87,13 @@ def show_robot(
                       ", ".join(f"{c.radius * 1000:.0f}" for c in link.capsules), link.mesh.name)
     console.print(links)
     pairs = pack.checked_pairs()
-    console.print(f"self-collision: {len(pairs)} checked pairs, {len(pack.allowed_pairs)} allowed")
+    console.print(f"self-collision: {len(pairs)} checked pairs, {len(pack.allowed_pairs)} allowed"
+                  + (f"; left to the exact check: {', '.join(f'{a}-{b}' for a, b in sorted(pack.exact_pairs))}"
+                     if pack.exact_pairs else ""), highlight=False)
     if pack.fcl_check is None:
         console.print("capsules vs FCL: not recorded in this pack (taskspace add-robot records it)")
     else:
-        for line, warn in check_lines(pack.fcl_check):
+        for line, warn in check_lines(pack.fcl_check, pack.exact_pairs):
             console.print(f"[yellow]warning:[/] {line}" if warn else line, highlight=False)
 
 

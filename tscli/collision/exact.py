@@ -3,9 +3,10 @@
 Level 1 is `check_feasibility` on capsules that enclose each link's mesh (`capsule_fit`): a
 capsule distance is never above the distance of the meshes it holds, so a configuration the
 capsules call free is free on the meshes (no miss, by construction; `enclosure_gap` measures
-it). Level 2 (`refine`) takes the configurations where level 1 flags a self, obstacle, tool or
-floor contact and decides each pair whose capsule distance is below `config.margin` on the
-exact geometry, batched over those configurations only:
+it), except for the pack's `exact_pairs`, which level 1 skips. Level 2 (`refine`) takes the
+configurations where level 1 flags a self, obstacle, tool or floor contact, or where the
+capsules of an exact pair touch, and decides each pair whose capsule distance is below
+`config.margin` on the exact geometry, batched over those configurations only:
 - link vs link, link vs obstacle, tool vs link and tool vs obstacle: python-fcl
   (`fcl_reference.touches`: BVH of the link mesh, obstacle primitives, the tool's capsules,
   plus the containment test); with `config.margin > 0`, FCL's distance below the margin;
@@ -100,6 +101,11 @@ def _candidates(model: "CollisionModel", link_poses: torch.Tensor, obstacles: Ob
                 out.self[n].add((owner[i], owner[j]))
             else:  # (tool capsule, robot capsule)
                 out.tool[n].add(("link", i - nr, owner[j]))
+    if model.exact_pairs.numel():
+        exact = model.exact_pairs.tolist()
+        for n, p in (pair_distances(a, b, radius, model.exact_pairs) < margin).nonzero().tolist():
+            i, j = exact[p]
+            out.self[n].add((owner[i], owner[j]))
     if obstacles is not None and obstacles.count > 0:
         obs = obstacles.to(a.device, a.dtype)
         near = (obstacle_distances(a, b, radius, obs, cfg) < margin).nonzero().tolist()
@@ -128,8 +134,9 @@ def refine(model: "CollisionModel", link_poses: torch.Tensor, obstacles: Obstacl
         obstacles: (N, K) obstacles of these configurations (batch N, or 1), or None.
 
     Returns {category: (N,) bool} for the `CONTACT_CATEGORIES`: True where a pair the capsules
-    flag touches on the meshes (nearer than `config.margin` when it is positive). A category
-    with no flagged pair in a configuration is False there (the capsules enclose the meshes).
+    flag (an exact pair included) touches on the meshes (nearer than `config.margin` when it is
+    positive). A category with no flagged pair in a configuration is False there (the capsules
+    enclose the meshes).
     """
     cfg = model.config
     n_cfg = link_poses.shape[0]
@@ -199,12 +206,29 @@ def refine(model: "CollisionModel", link_poses: torch.Tensor, obstacles: Obstacl
     return out
 
 
+def exact_pairs_near(model: "CollisionModel", link_poses: torch.Tensor) -> torch.Tensor:
+    """(B,) bool: the capsules of one of the model's exact pairs are nearer than the margin in
+    `link_poses` (B, L, 4, 4), so the pair must be decided on the meshes."""
+    if not model.exact_pairs.numel():
+        return torch.zeros(link_poses.shape[0], dtype=torch.bool, device=link_poses.device)
+    a, b = capsule_segments(model, link_poses.to(model.dtype))
+    d = pair_distances(a, b, model.capsule_radius, model.exact_pairs)
+    return (d < model.config.margin).any(dim=1)
+
+
+def needs_refine(model: "CollisionModel", report: FeasibilityReport, link_poses: torch.Tensor) -> torch.Tensor:
+    """(B,) bool: the configurations level 2 must decide: a contact flag of the capsules' `report`,
+    or an exact pair whose capsules touch (`exact_pairs_near`)."""
+    flagged = report.self_collision | report.obstacle_collision | report.tool_collision | report.floor_violation
+    return flagged | exact_pairs_near(model, link_poses).to(flagged.device)
+
+
 def refine_report(model: "CollisionModel", report: FeasibilityReport, link_poses: torch.Tensor,
                   obstacles: Obstacles | None = None) -> FeasibilityReport:
     """`report` (of `link_poses` (B, L, 4, 4), `obstacles` (B or 1, K)) with its contact flags
-    decided on the meshes where the capsules raised one (`refine`); changed in place, returned."""
-    flagged = report.self_collision | report.obstacle_collision | report.tool_collision | report.floor_violation
-    rows = flagged.nonzero().squeeze(1)
+    decided on the meshes where the capsules raised one or touch for an exact pair (`refine`);
+    changed in place, returned."""
+    rows = needs_refine(model, report, link_poses).nonzero().squeeze(1)
     if rows.numel() == 0:
         return report
     obs = None

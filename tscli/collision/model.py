@@ -39,14 +39,20 @@ class CollisionModel:
         capsule_p0, capsule_p1: segment ends in that frame (C, 3).
         capsule_radius: radii (C,).
         num_robot_capsules: robot capsules come first, tool capsules after them.
-        self_pairs: robot capsule index pairs of the checked link pairs (P, 2) int64.
+        self_pairs: robot capsule index pairs of the checked link pairs the capsules decide
+            (P, 2) int64 (every checked pair but the pack's `exact_pairs`).
+        exact_pairs: robot capsule index pairs of the pack's `exact_pairs` (E, 2) int64: the
+            capsule check skips them; the two-level verdict decides them on the meshes wherever
+            their capsules touch.
         tool_pairs: (tool capsule, robot capsule) index pairs (Q, 2) int64.
         all_pairs: self_pairs then tool_pairs (P + Q, 2), evaluated in one call.
         floor_capsules: capsules checked against the floor (those of `floor_links`, and the
             tool's) (F,) int64.
         tool_link_index: index into link_names of the tool link (workspace check).
         lower, upper: joint limits (dof,) rad.
-        self_link_pairs: the checked link pairs, by name (for the FCL reference and reports).
+        self_link_pairs: every checked link pair, the exact ones included, by name (for the FCL
+            reference and reports).
+        exact_link_pairs: the pack's `exact_pairs`, by name.
         tool_links: robot links checked against the tool, by name.
         floor_links: robot links checked against the floor, by name: the links some joint moves,
             minus those whose height is constant and whose mesh clears `config.floor_z`
@@ -73,6 +79,8 @@ class CollisionModel:
     lower: torch.Tensor
     upper: torch.Tensor
     self_link_pairs: tuple[tuple[str, str], ...]
+    exact_pairs: torch.Tensor
+    exact_link_pairs: tuple[tuple[str, str], ...]
     tool_links: tuple[str, ...]
     floor_links: tuple[str, ...]
     tool: ToolGeometry
@@ -130,7 +138,10 @@ class CollisionModel:
             radius.append(cap.radius)
 
         link_pairs = tuple(pack.checked_pairs())
-        self_pairs = [(i, j) for a, b in link_pairs for i in caps_of[a] for j in caps_of[b]]
+        exact_links = tuple(pair for pair in link_pairs if pair_key(*pair) in pack.exact_pairs)
+        self_pairs = [(i, j) for a, b in link_pairs if (a, b) not in exact_links
+                      for i in caps_of[a] for j in caps_of[b]]
+        exact_pairs = [(i, j) for a, b in exact_links for i in caps_of[a] for j in caps_of[b]]
 
         ancestry = movable_ancestry(pack.urdf, pack.base_link, list(pack.link_names) + [tool_link])
         tool_depth = len(ancestry[tool_link])
@@ -172,6 +183,8 @@ class CollisionModel:
             lower=real(pack.lower),
             upper=real(pack.upper),
             self_link_pairs=tuple(pair_key(a, b) for a, b in link_pairs),
+            exact_pairs=long(exact_pairs, 2),
+            exact_link_pairs=tuple(pair_key(a, b) for a, b in exact_links),
             tool_links=tool_links,
             floor_links=floor_links,
             tool=tool,
@@ -200,8 +213,9 @@ class CollisionModel:
         (link_poses (B, L, 4, 4), q (B, dof), obstacles (B or 1, K), residuals (B,)).
 
         exact: the two-level verdict (`tscli.collision.exact`): where the capsules report a self,
-        obstacle, tool or floor contact, the flagged pairs are decided on the meshes with FCL;
-        the distances stay the capsules' (lower bounds). False: the capsules alone (conservative).
+        obstacle, tool or floor contact, or the capsules of an exact pair touch, the flagged pairs
+        are decided on the meshes with FCL; the distances stay the capsules' (lower bounds).
+        False: the capsules alone (conservative, except for the pack's `exact_pairs`, skipped).
         """
         report = check_feasibility(self, link_poses, q, obstacles, position_error, angle_error)
         if exact:

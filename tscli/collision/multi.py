@@ -195,10 +195,16 @@ class MultiRobotCollision:
         return report
 
     def _refine(self, report: FeasibilityReport, link_poses: torch.Tensor, obstacles: Obstacles | None) -> None:
-        """Decide the report's contact flags on the meshes where the capsules raised one (in place)."""
-        from tscli.collision.exact import CONTACT_CATEGORIES, refine
+        """Decide the report's contact flags on the meshes where the capsules raised one or touch
+        for an exact pair (in place)."""
+        from tscli.collision.exact import CONTACT_CATEGORIES, exact_pairs_near, refine
 
         flagged = report.self_collision | report.obstacle_collision | report.tool_collision | report.floor_violation
+        for r, model in enumerate(self.models):
+            if model.exact_pairs.numel():
+                mine = (self.robot_index == r).nonzero().squeeze(1).to(flagged.device)
+                near = exact_pairs_near(model, link_poses[mine, :len(model.link_names)]).to(flagged.device)
+                flagged[mine] |= near
         rows = flagged.nonzero().squeeze(1)
         if rows.numel() == 0:
             return

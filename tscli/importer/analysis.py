@@ -56,6 +56,11 @@ class ChainModel:
         return {name: poses[:, i] for i, name in enumerate(names)}
 
 
+EXACT_CAPSULE_SHARE = 0.5
+"""A checked pair whose capsules touch in at least this share of the sampled configurations (and
+its meshes in at most half as many) is an exact pair of the pack (`RobotPack.exact_pairs`)."""
+
+
 def load_chain_model(urdf_text: str, base_link: str, tip_link: str, meshes: dict[str, trimesh.Trimesh],
                      lower: np.ndarray, upper: np.ndarray, urdf: Path = Path("robot.urdf")) -> ChainModel:
     """Build the chain of the URDF text (`urdf` names it in errors) and the link bookkeeping
@@ -103,8 +108,8 @@ class AllowedPairs:
     """Allowed-collision pairs with the reason each was allowed.
 
     Attributes:
-        reasons: pair -> "adjacent", "default", "always", "always (capsules)" or "never" (sampled),
-            or "srdf: REASONS" (taken from an SRDF, see `srdf.pack_allowed_pairs`).
+        reasons: pair -> "adjacent", "default", "always" or "never" (sampled), or "srdf: REASONS"
+            (taken from an SRDF, see `srdf.pack_allowed_pairs`).
         mesh_fraction: pair -> share of the samples in which the pair's meshes touch.
         capsule_fraction: pair -> share of the samples in which the pair's capsules touch.
     """
@@ -117,16 +122,28 @@ class AllowedPairs:
     def pairs(self) -> frozenset[tuple[str, str]]:
         return frozenset(self.reasons)
 
-    def hidden_by_capsules(self) -> dict[tuple[str, str], float]:
-        """Pairs allowed because their capsules (not their meshes) always touch -> mesh fraction."""
-        return {p: self.mesh_fraction.get(p, 0.0) for p, why in self.reasons.items() if why == "always (capsules)"}
+    def exact_pairs(self, checked: list[tuple[str, str]] | tuple[tuple[str, str], ...]) -> list[tuple[str, str]]:
+        """The pairs of `checked` (not allowed) to leave to the exact check: their capsules touch in
+        at least `EXACT_CAPSULE_SHARE` of the samples and their meshes in at most half as many
+        (the capsules would flag most configurations for a pair that rarely touches)."""
+        out = []
+        for a, b in checked:
+            key = pair_key(a, b)
+            caps, mesh = self.capsule_fraction.get(key, 0.0), self.mesh_fraction.get(key, 0.0)
+            if key not in self.reasons and caps >= EXACT_CAPSULE_SHARE and mesh <= 0.5 * caps:
+                out.append(key)
+        return sorted(out)
+
+    def touch_comment(self, pair: tuple[str, str]) -> str:
+        """The sampled touch rates of `pair`, meshes and capsules (for robot.toml)."""
+        return (f"meshes touch in {100 * self.mesh_fraction.get(pair, 0.0):.1f} %, capsules in "
+                f"{100 * self.capsule_fraction.get(pair, 0.0):.1f} % of the samples")
 
     def comment(self, pair: tuple[str, str]) -> str:
         """The reason with the sampled touch rates where they matter (for robot.toml)."""
         why = self.reasons[pair]
         if why.startswith("always") and pair in self.mesh_fraction:
-            return (f"{why}: meshes touch in {100 * self.mesh_fraction[pair]:.1f} %, capsules in "
-                    f"{100 * self.capsule_fraction[pair]:.1f} % of the samples")
+            return f"{why}: {self.touch_comment(pair)}"
         if why.startswith("srdf") and self.mesh_fraction.get(pair, 0.0) > 0.0:
             return f"{why}; meshes touch in {100 * self.mesh_fraction[pair]:.1f} % of the samples"
         return why
@@ -168,10 +185,10 @@ def allowed_collision_pairs(model: ChainModel, capsules: CollisionModel, default
     `capsules` must check every pair (a model of the pack without allowed pairs). A pair is
     allowed when it is adjacent (a link and its nearest ancestor with a mesh, or two links no
     joint moves), when its meshes touch in `default_q` ("default") or in at least
-    `always_fraction` of the samples ("always"), when its capsules touch that often ("always
-    (capsules)": checking it would reject nearly every configuration), or when its meshes
-    do not touch in any sample ("never": skipping it can miss no collision of the meshes in the
-    sample, however often its capsules touch).
+    `always_fraction` of the samples ("always"), or when its meshes do not touch in any sample
+    ("never": skipping it can miss no collision of the meshes in the sample, however often its
+    capsules touch). A checked pair whose capsules touch in most samples is left to the exact
+    check (`AllowedPairs.exact_pairs`), not allowed.
     """
     names = list(model.meshes)
     reasons: dict[tuple[str, str], str] = {}
@@ -202,8 +219,6 @@ def allowed_collision_pairs(model: ChainModel, capsules: CollisionModel, default
                 continue
             if n_mesh >= always_fraction * samples:
                 reasons[key] = "always"
-            elif n_caps >= always_fraction * samples:
-                reasons[key] = "always (capsules)"
             elif n_mesh == 0:
                 reasons[key] = "never"
     return AllowedPairs(reasons, mesh_fraction, capsule_fraction)
@@ -264,9 +279,12 @@ def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np
     nearest to zero.
 
     Free means: no checked pair of `capsules` touching and no floor violation (the floor rules
-    of `capsules.floor_links`). The capsules enclose the meshes, so the meshes are free too.
+    of `capsules.floor_links`); an exact pair whose capsules touch is decided on the meshes
+    (`tscli.collision.exact`). The capsules enclose the meshes, so the meshes are free too.
     Raises NoFreeHome (a ValueError) when none of the configurations is free.
     """
+    from tscli.collision.exact import exact_pairs_near, refine
+
     n = len(model.lower)
     zero = np.clip(np.zeros(n), model.lower, model.upper)
     preferred = np.stack(list(candidates or []) + [zero, (model.lower + model.upper) / 2])
@@ -278,6 +296,9 @@ def choose_home(model: ChainModel, capsules: CollisionModel, candidates: list[np
         poses = link_poses(model, capsules.link_names, batch).to(capsules.dtype)
         report = capsules.check(poses)
         free = (~report.self_collision & ~report.floor_violation).numpy()
+        near = (exact_pairs_near(capsules, poses).numpy() & free).nonzero()[0]
+        if near.size:
+            free[near] &= ~refine(capsules, poses[torch.from_numpy(near)])["self_collision"]
         if free.any():
             return batch[int(np.argmax(free))]
     raise _no_free_home(capsules, poses, len(preferred) + len(random))

@@ -75,6 +75,9 @@ class PackSpec:
         allowed_pairs: given allowed pairs (pair -> reason, written as its comment), used instead
             of the sampled ones (an SRDF's matrix); the sampling still runs for the touch rates.
         allowed_source: what the given pairs come from, for the comment above them.
+        partial_pairs: pairs whose given source disables only some part pairs (pair -> (disabled,
+            part pairs), `srdf.MappedPairs.partial`): allowed too when their meshes touch in no
+            sample (the part pairs left checked never touch: MoveIt's "never" rule).
         home_on_meshes: keep `home` when the meshes are free there (FCL: checked pairs and the
             floor), even where the capsules touch; else `home` must be free for the capsules.
         home_label: where `home` comes from (e.g. an SRDF group state), for the comment above
@@ -113,6 +116,7 @@ class PackSpec:
     source: Path | None = None
     allowed_pairs: dict[tuple[str, str], str] | None = None
     allowed_source: str = ""
+    partial_pairs: dict[tuple[str, str], tuple[int, int]] | None = None
     home_on_meshes: bool = False
     home_label: str = ""
     root_link: str = ""
@@ -152,10 +156,11 @@ def _strs(values) -> str:
 
 
 def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
-               capsules: dict[str, list], allowed: AllowedPairs, check: FclCheck | None = None,
-               home_given: bool = True) -> str:
-    """The robot.toml text for a measured pack (`check`: the FCL agreement to record;
-    `home_given`: whether `home` is the spec's home, for the `home_label` comment)."""
+               capsules: dict[str, list], allowed: AllowedPairs, exact: list[tuple[str, str]] = (),
+               check: FclCheck | None = None, home_given: bool = True) -> str:
+    """The robot.toml text for a measured pack (`exact`: the pairs left to the exact check;
+    `check`: the FCL agreement to record; `home_given`: whether `home` is the spec's home, for
+    the `home_label` comment)."""
     home_comment = []
     if spec.home_label:
         home_comment = [f"# home_rad: {spec.home_label}" if home_given else
@@ -201,6 +206,12 @@ def robot_toml(spec: PackSpec, home: np.ndarray, reach_measured: float,
     for (a, b) in sorted(allowed.reasons):
         lines.append(f"  [{_str(a)}, {_str(b)}],  # {allowed.comment((a, b))}")
     lines.append("]")
+    if exact:
+        lines += ["# exact pairs: checked pairs whose capsules touch in most configurations while their meshes rarely "
+                  "do; the capsule check skips them, the two-level verdict decides them on the meshes",
+                  "exact_pairs = ["]
+        lines += [f"  [{_str(a)}, {_str(b)}],  # {allowed.touch_comment((a, b))}" for a, b in exact]
+        lines.append("]")
     if check is not None:
         lines += ["", "[collision.fcl_check]",
                   f"# the capsules (capsules, missed, false_alarms) and the two-level verdict (exact_*) against "
@@ -299,8 +310,14 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     sampled = allowed_collision_pairs(model, every_pair, home_guess, samples=spec.acm_samples)
     allowed = sampled
     if spec.allowed_pairs is not None:
-        allowed = AllowedPairs(dict(spec.allowed_pairs), sampled.mesh_fraction, sampled.capsule_fraction)
+        reasons = dict(spec.allowed_pairs)
+        for key, (disabled, parts) in (spec.partial_pairs or {}).items():
+            if sampled.mesh_fraction.get(key, 0.0) == 0.0:
+                reasons[key] = (f"srdf: {disabled} of {parts} part pairs; the meshes never touch in "
+                                f"{spec.acm_samples} samples")
+        allowed = AllowedPairs(reasons, sampled.mesh_fraction, sampled.capsule_fraction)
     checked_pack = replace(draft, allowed_pairs=allowed.pairs)
+    checked_pack = replace(checked_pack, exact_pairs=frozenset(allowed.exact_pairs(checked_pack.checked_pairs())))
     checked = CollisionModel.from_pack(checked_pack, frames, tool=ToolGeometry.none())
     home = None
     if spec.home is not None and spec.home_on_meshes and _mesh_free(model, checked_pack, checked, home_guess):
@@ -311,7 +328,8 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
     except NoFreeHome as exc:
         raise PackError(f"{source}: {no_home_message(exc, spec)}") from None
     given = spec.home is not None and bool(np.array_equal(home, home_guess))
-    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, home_given=given))
+    exact = sorted(checked_pack.exact_pairs)
+    (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, exact, home_given=given))
     pack = load_pack(staging)
     check = None
     if spec.check_samples > 0:
@@ -321,7 +339,8 @@ def measure_pack(staging: Path, spec: PackSpec) -> MeasuredPack:
             name: CheckCounts(fcl=s.fcl_positive, capsules=s.torch_positive, missed=s.missed,
                               false_alarms=s.false_alarms, exact_missed=e.missed, exact_false_alarms=e.false_alarms)
             for name, (s, e) in stats.items()})
-        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, check, home_given=given))
+        (staging / PACK_FILE).write_text(robot_toml(spec, home, reach, capsules, allowed, exact, check,
+                                                    home_given=given))
         pack = load_pack(staging)
     return MeasuredPack(pack, allowed, check, sampled, "given" if given else "searched")
 

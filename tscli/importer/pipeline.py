@@ -278,6 +278,7 @@ def import_robot(options: ImportOptions) -> ImportReport:
         check_samples=options.check_samples, source=model.path, home=home, home_on_meshes=home is not None,
         home_label=home_label,
         allowed_pairs=srdf_pairs.allowed if srdf_pairs is not None else None,
+        partial_pairs=srdf_pairs.partial if srdf_pairs is not None else None,
         root_link=root.link, root_to_base_xyz_m=tuple(float(v) for v in root.pose[:3, 3]),
         root_to_base_quat_xyzw=matrix_to_quat(root.pose[:3, :3]), root_note=root_note,
         acceleration=dynamic.acceleration if dynamic is not None else None,
@@ -285,7 +286,8 @@ def import_robot(options: ImportOptions) -> ImportReport:
         limits_source=_clean(dynamic.source) if dynamic is not None else "", j23_factor=options.j23_factor,
         allowed_source=(f"the SRDF's disable_collisions ({srdf.path.name}) on the pack's links, instead of "
                         f"sampled pairs; a pair of links carrying merged fixed links is allowed when the SRDF "
-                        f"disables every pair of their parts" if srdf is not None else ""),
+                        f"disables every pair of their parts, or some and their meshes never touch in the samples"
+                        if srdf is not None else ""),
         notes=tuple(_clean(n) for n in notes + ["data sheet: payload and repeatability unknown (0); "
                                                 "reach_m is the measured reach"]),
     )
@@ -324,7 +326,8 @@ def _srdf_notes(model: UrdfModel, srdf: Srdf, pairs: MappedPairs) -> list[str]:
         notes.append(f"the SRDF is for robot {srdf.robot_name!r}, the URDF is {model.name!r}")
     if pairs.partial:
         listed = ", ".join(f"{a}-{b} ({n} of {m} part pairs)" for (a, b), (n, m) in sorted(pairs.partial.items()))
-        notes.append(f"checked although the SRDF disables some of their merged parts' pairs: {listed}")
+        notes.append(f"the SRDF disables some of their merged parts' pairs (allowed when their meshes never touch in "
+                     f"the samples, else checked): {listed}")
     return notes
 
 

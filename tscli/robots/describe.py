@@ -80,6 +80,7 @@ def pack_details(pack: RobotPack) -> dict[str, Any]:
     out["root_to_base_quat_xyzw"] = list(pack.root_to_base_quat_xyzw)
     out["allowed_pairs"] = sorted(list(p) for p in pack.allowed_pairs)
     out["checked_pairs"] = [list(p) for p in pack.checked_pairs()]
+    out["exact_pairs"] = sorted(list(p) for p in pack.exact_pairs)
     check = pack.fcl_check
     out["fcl_check"] = None if check is None else {
         "samples": check.samples,
@@ -99,11 +100,12 @@ FALSE_ALARM_LIMIT = 0.05
 LABELS = {"self_collision": "self-collision", "floor_violation": "floor", "obstacle_collision": "obstacles"}
 
 
-def check_lines(check: FclCheck) -> list[tuple[str, bool]]:
+def check_lines(check: FclCheck, exact_pairs=()) -> list[tuple[str, bool]]:
     """The capsule-vs-FCL figures of a `FclCheck` (and, where recorded, the two-level verdict's
     and the capsules' bloat per link) as text lines, each with a warning flag (a missed
     collision, or a false-alarm rate of the verdicts users read above FALSE_ALARM_LIMIT, with
-    what to do)."""
+    what to do). `exact_pairs`: the pack's pairs the capsule check skips (their collisions are
+    the capsules' expected misses when the two-level verdict misses none)."""
     obstacles = f", 3 to {check.obstacles} random obstacles" if check.obstacles else ""
     lines = [(f"collision check vs FCL on the meshes, {check.samples} random configurations (no tool, floor z = 0"
               f"{obstacles}):", False)]
@@ -120,7 +122,12 @@ def check_lines(check: FclCheck) -> list[tuple[str, bool]]:
             line += (f"; two-level verdict: missed {c.exact_missed}, false alarms {c.exact_false_alarms} = "
                      f"{100 * exact_rate:.1f} %")
         lines.append((line, False))
-        if c.missed or c.exact_missed:
+        skipped = category == "self_collision" and exact_pairs and c.missed and c.exact_missed == 0
+        if skipped:
+            pairs = ", ".join(f"{a}-{b}" for a, b in sorted(exact_pairs))
+            lines.append((f"{label}: the capsule check skips the exact pairs ({pairs}), so its {c.missed} misses are "
+                          f"theirs; the two-level verdict decides them on the meshes", False))
+        elif c.missed or c.exact_missed:
             lines.append((f"{label}: {'the capsules' if c.missed else 'the two-level verdict'} missed "
                           f"{c.missed or c.exact_missed} collisions that FCL found on the meshes; the capsules must "
                           f"enclose the meshes: please report this", True))

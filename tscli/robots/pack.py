@@ -138,6 +138,10 @@ class RobotPack:
         datasheet: vendor figures.
         links: collision geometry per link, chain order.
         allowed_pairs: link pairs that self-collision checks skip (sorted name pairs).
+        exact_pairs: checked link pairs that the capsules do not decide (their capsules touch in
+            most configurations while their meshes rarely do): the capsule check skips them and
+            the two-level verdict decides them on the meshes wherever their capsules touch
+            (`tscli.collision.exact`). Sorted name pairs, disjoint from `allowed_pairs`.
         source: where the pack was found (entry point or folder); set by the registry.
         fcl_check: the capsule model's agreement with FCL on the meshes, as recorded when the
             pack was written (`[collision.fcl_check]`); None when not recorded.
@@ -172,6 +176,7 @@ class RobotPack:
     datasheet: Datasheet
     links: tuple[LinkCollision, ...]
     allowed_pairs: frozenset[tuple[str, str]] = field(default_factory=frozenset)
+    exact_pairs: frozenset[tuple[str, str]] = field(default_factory=frozenset)
     source: str = ""
     fcl_check: FclCheck | None = None
     root_link: str = ""
@@ -440,18 +445,28 @@ def _collision_link(r: _Reader, path: Path, root: Path, entry: Any, key: str, ur
     return LinkCollision(link=name, mesh=mesh, capsules=tuple(capsules))
 
 
-def _allowed_pairs(r: _Reader, links: list[LinkCollision]) -> frozenset[tuple[str, str]]:
-    """`collision.allowed_pairs`: pairs of links that have collision geometry."""
+def _link_pairs(r: _Reader, links: list[LinkCollision], key: str) -> frozenset[tuple[str, str]]:
+    """`collision.<key>`: a list of [link, link] pairs of links that have collision geometry."""
     collision_names = {link.link for link in links}
-    allowed = set()
-    for i, pair in enumerate(r.get("collision.allowed_pairs", list, [])):
+    pairs = set()
+    for i, pair in enumerate(r.get(f"collision.{key}", list, [])):
         if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) for p in pair)):
-            raise r.fail(f"collision.allowed_pairs[{i}]", f"expected [link, link], got {pair!r}")
+            raise r.fail(f"collision.{key}[{i}]", f"expected [link, link], got {pair!r}")
         for name in pair:
             if name not in collision_names:
-                raise r.fail(f"collision.allowed_pairs[{i}]", f"{name!r} has no collision geometry")
-        allowed.add(pair_key(*pair))
-    return frozenset(allowed)
+                raise r.fail(f"collision.{key}[{i}]", f"{name!r} has no collision geometry")
+        pairs.add(pair_key(*pair))
+    return frozenset(pairs)
+
+
+def _exact_pairs(r: _Reader, links: list[LinkCollision], allowed: frozenset[tuple[str, str]]
+                 ) -> frozenset[tuple[str, str]]:
+    """`collision.exact_pairs`: checked pairs left to the exact check (none of them allowed)."""
+    exact = _link_pairs(r, links, "exact_pairs")
+    for pair in sorted(exact & allowed):
+        raise r.fail("collision.exact_pairs", f"{list(pair)} is also in collision.allowed_pairs; an allowed pair is "
+                     f"never checked, so list it in one of the two")
+    return exact
 
 
 def load_pack(folder: str | Path, source: str = "") -> RobotPack:
@@ -499,7 +514,8 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         raise r.fail("collision.links", "at least one link with collision geometry is needed")
     links = [_collision_link(r, path, root, entry, f"collision.links[{i}]", urdf_links, urdf.name)
              for i, entry in enumerate(entries)]
-    allowed = _allowed_pairs(r, links)
+    allowed = _link_pairs(r, links, "allowed_pairs")
+    exact = _exact_pairs(r, links, allowed)
 
     return RobotPack(
         id=robot_id,
@@ -519,6 +535,7 @@ def load_pack(folder: str | Path, source: str = "") -> RobotPack:
         datasheet=datasheet,
         links=tuple(links),
         allowed_pairs=allowed,
+        exact_pairs=exact,
         source=source,
         fcl_check=_fcl_check(r),
         root_link=root_link,
