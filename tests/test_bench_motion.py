@@ -91,7 +91,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
     out, html = tmp_path / "motion.json", tmp_path / "replays"
     code, stdout, err = run_main(capsys, monkeypatch, "bench", "motion", problems, "--robot", "mbm_ur5_bench",
                                  "--robot-path", packs, "--controller", "all", "--problems", "1-1",
-                                 "--planner-time", "0.3", "--json", out, "--html", html)
+                                 "--planner-time", "0.3", "--rollouts", "2", "--json", out, "--html", html)
     assert code == 0, err
     assert "3 problems in 3 scenarios" in stdout and "valid" in stdout and "wrote 3 replays" in stdout
     # one self-contained replay per problem, every controller in it
@@ -107,7 +107,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
     doc = json.loads(out.read_text())
     assert {"robot", "tolerance_m", "tolerance_deg", "problems", "summary"} <= set(doc)
     assert doc["robot"] == "mbm_ur5_bench" and doc["tolerance_m"] == 0.01 and doc["tolerance_deg"] == 5.0
-    assert doc["timing"] == "retimed" and doc["rollouts"] == 1
+    assert doc["timing"] == "retimed" and doc["rollouts"] == 2 and doc["rollout_noise"] == 0.3
     assert [(p["scenario"], p["index"]) for p in doc["problems"]] == [("box_ur5", 1), ("cage_ur5", 1),
                                                                       ("table_pick_ur5", 1)]
     names = ("policy", "joint_path", "planner")
@@ -118,7 +118,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
         assert p["start_valid"] is True and p["goal_valid"] is True
         assert set(p["controllers"]) == set(names)
         for name, c in p["controllers"].items():
-            assert set(c) == ENTRY_KEYS
+            assert set(c) == (ENTRY_KEYS | {"rollout"} if name == "policy" else ENTRY_KEYS)
             # one checker: solved exactly when no reason; a collision reason exactly when a step collided
             assert c["solved"] == (c["reason"] is None)
             assert (c["reason"] == "collision") == (c["collisions"] > 0), (name, c)
@@ -129,6 +129,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
         assert p["controllers"]["joint_path"]["joint_goal_error_rad"] < 1e-5
         # the policy moves from the MBM start (the arm upright, outside the recipe's workspace box)
         assert p["controllers"]["policy"]["path_length_rad"] > 0.1, p["controllers"]["policy"]
+        assert p["controllers"]["policy"]["rollout"] in (0, 1)
         policy_walls.append(p["controllers"]["policy"]["wall_time_s"])
     assert len(set(policy_walls)) == 1  # one batch, its wall time divided by the problems
     summary = doc["summary"]

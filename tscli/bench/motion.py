@@ -18,15 +18,19 @@ A problem is **valid** when its start and its joint goal are both free by the tw
 only valid problems are run. Then, as in `simulate` (`tscli.simulate.runner`): every target's IK
 solutions, each controller, and one checker for all: a problem is **solved** when the TCP ends
 within the tolerances with no colliding step and no joint-limit violation. The policy runs all
-valid problems of the run in one batch (`run_policy`, one env per problem with its own
-obstacles; one rollout per problem), its wall time per problem the batch's divided by the
-problems; joint_path and the planner run per problem (`--workers` / `--address`: as Ray tasks,
+valid problems of the run in one batch (`run_policy_rollouts`, one env per problem and
+rollout, each with its problem's obstacles; `--rollouts K` seeded rollouts per problem, the
+first the policy's own, the others with action noise; a problem's rollout is kept by the
+controller's own step verdicts, `tscli.simulate.cell_env.Rollouts`), its wall time per problem
+the batch's divided by the problems; joint_path and the planner run per problem (`--workers` / `--address`: as Ray tasks,
 `tscli.simulate.sharded.run_controllers_on_ray`).
 
-The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "timing", "rollouts", "policy",
+The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "timing", "rollouts",
+"rollout_noise", "policy",
 "problems": [{"scenario", "index", "start_valid", "goal_valid", "controllers": {NAME: {"solved",
 "reason", "position_error_m", "angle_error_deg", "joint_goal_error_rad", "collisions",
-"path_length_rad", "cycle_time_s", "wall_time_s"}}}], "summary": {SCENARIO: {NAME: {"valid",
+"path_length_rad", "cycle_time_s", "wall_time_s"} (the policy's also "rollout": the one kept)}}],
+"summary": {SCENARIO: {NAME: {"valid",
 "solved", "success_rate", "median_wall_time_s"}}}}`, the summary with an "all" entry over
 every scenario. An invalid problem's controllers say `solved: false` and the reason
 (`start_invalid`, `goal_invalid`), their figures null.
@@ -88,6 +92,8 @@ class BenchSettings:
         timing: "retimed" (every controller's path retimed under the pack's velocity and
             acceleration limits, then checked, as in `simulate`) or "velocity" (the controller's
             own rows, each edge at the velocity limits).
+        rollouts, rollout_noise: the policy's seeded rollouts per problem, in its one batch, and
+            the action noise of all but the first (`tscli.simulate.cell_env.Rollouts`).
     """
 
     tolerance_m: float = 0.01
@@ -98,6 +104,8 @@ class BenchSettings:
     address: str | None = None
     robot_paths: tuple[str, ...] = ()
     timing: str = "retimed"
+    rollouts: int = 1
+    rollout_noise: float = 0.3
 
 
 def parse_range(text: str) -> tuple[int, int]:
@@ -251,6 +259,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
         html_dir: where to write each problem's 3-D replay (`html_name`) after it ran, every
             controller in one file (`tscli.replay.simulation`); None: none.
     """
+    from tscli.simulate.cell_env import Rollouts
     from tscli.simulate.planner import PlannerConfig
     from tscli.simulate.runner import run_controller, solve_targets
     from tscli.simulate.setup import blocked, build_setups
@@ -278,6 +287,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             if on_progress:
                 on_progress(problem, name)
     planner_cfg = PlannerConfig(time_budget_s=settings.planner_time_s, seed=settings.seed)
+    rollouts = Rollouts(settings.rollouts, settings.rollout_noise)
     if valid:
         labels = [problem.label for problem, *_ in valid]
         robots = solve_targets([v[3] for v in valid], labels, settings.seed)
@@ -291,10 +301,11 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             from tscli.simulate.sharded import run_controllers_on_ray
             run_controllers_on_ray([v[1] for v in valid], [v[2] for v in valid], robots, controllers, policy,
                                    recipe, planner_cfg, settings.seed, settings.workers, settings.address,
-                                   settings.robot_paths, progress, settings.timing)
+                                   settings.robot_paths, progress, settings.timing, rollouts)
         else:
             for name in controllers:
-                run_controller(name, robots, policy, recipe, planner_cfg, settings.seed, progress, settings.timing)
+                run_controller(name, robots, policy, recipe, planner_cfg, settings.seed, progress, settings.timing,
+                               rollouts)
         for (problem, _, _, _, entry), label in zip(valid, labels):
             for name in controllers:
                 entry["controllers"][name] = _entry(robots[label].controllers[name], name)
@@ -302,7 +313,8 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             _write_replays(Path(html_dir), valid, labels, robots)
     return finite_or_none({
         "robot": pack.id, "tolerance_m": settings.tolerance_m, "tolerance_deg": settings.tolerance_deg,
-        "planner_time_s": settings.planner_time_s, "timing": settings.timing, "rollouts": 1,
+        "planner_time_s": settings.planner_time_s, "timing": settings.timing,
+        "rollouts": settings.rollouts, "rollout_noise": settings.rollout_noise,
         "policy": str(policy.source) if policy is not None else None,
         "problems": entries, "summary": summarise(entries, controllers)})
 
@@ -336,7 +348,7 @@ def _entry(result, name: str) -> dict:
             "position_error_m": segment["position_error_m"], "angle_error_deg": segment["angle_error_deg"],
             "joint_goal_error_rad": segment["joint_goal_error_rad"], "collisions": summary["collisions"],
             "path_length_rad": joint_path_length(result.rows), "cycle_time_s": summary["cycle_time_s"],
-            "wall_time_s": wall}
+            "wall_time_s": wall, **({"rollout": summary["rollout"]} if name == "policy" else {})}
 
 
 def summarise(entries: list[dict], controllers: list[str]) -> dict:

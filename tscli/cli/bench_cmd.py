@@ -218,7 +218,13 @@ def bench_motion(
                                     "(velocity)."),
     run: Optional[Path] = typer.Option(None, "--run", metavar="RUN", help="Run folder whose policy drives the robot."),
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
-    seed: int = seed_option(0, "Seed of the IK restarts and the planner"),
+    rollouts: int = typer.Option(1, "--rollouts", "-k", min=1, max=64,
+                                 help="Policy rollouts per problem in its one batch: the policy's own, then K-1 with "
+                                      "action noise; a problem is solved when the rollout kept by the policy's own "
+                                      "step verdicts is."),
+    rollout_noise: float = typer.Option(0.3, "--rollout-noise", min=0.0, max=2.0,
+                                        help="Std of the action noise of rollouts 2..K (actions are in [-1, 1])."),
+    seed: int = seed_option(0, "Seed of the IK restarts, the planner and the rollouts' noise"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "
                                      "Ray instance with N workers."),
@@ -260,7 +266,7 @@ def bench_motion(
     recipe = eval_recipe(choice.policy.recipe_path)
     address = ray_address(address)
     settings = BenchSettings(tolerance_m, tolerance_deg, planner_time, seed, workers, address,
-                             tuple(worker_robot_paths(robot_path or ())), timing)
+                             tuple(worker_robot_paths(robot_path or ())), timing, rollouts, rollout_noise)
     console.print(escape(describe_choice(choice)), highlight=False)
     where = (f"; on the Ray cluster at {address}" if address else
              f"; on a local Ray instance, {workers} workers" if workers > 1 else "")
@@ -310,5 +316,8 @@ def _print_motion_table(doc: dict, controllers: list[str]) -> None:
                 cells.append(f"{s['solved']}/{s['valid']} ({s['success_rate']:.0%}), {s['median_wall_time_s']:.3g} s")
         t.add_row(scenario, str(counts[scenario]), str(valid), *cells, style="bold" if scenario == "all" else None)
     console.print(t)
+    rollouts = (f" ({doc['rollouts']} rollouts per problem in it, action noise {doc['rollout_noise']:g} on all but "
+                f"the first)" if doc.get("rollouts", 1) > 1 else "")
     console.print("valid: start and goal free by the two-level verdict (self, obstacles, floor, joint limits); the "
-                  "policy's wall time per problem is its one batch's divided by the problems", highlight=False)
+                  f"policy's wall time per problem is its one batch's divided by the problems{rollouts}",
+                  highlight=False)

@@ -97,8 +97,51 @@ ends short of the target the env starts a second from where the robot stands (a 
 the runtime layers reset), as a cell controller would."""
 
 
+@dataclasses.dataclass(frozen=True)
+class Rollouts:
+    """K seeded rollouts of the policy per setup, in one batch.
+
+    Attributes:
+        count: rollouts per setup (K ≥ 1). Rollout 0 is the policy's own deterministic one;
+            rollouts 1..K-1 add Gaussian noise of std `noise` to every action (a generator
+            seeded with the run's seed), so they leave the policy's local minima by other ways.
+        noise: that std, in the action's units (actions are clipped to [-1, 1] per axis).
+
+    The rollout kept per setup is decided from the controller's own step verdicts (no result
+    of the trajectory checker): the rollout that reached every target in the fewest steps, else
+    rollout 0. A setup's other rollouts stop when one of its rollouts has reached every target.
+    """
+
+    count: int = 1
+    noise: float = 0.3
+
+
+def run_policy_rollouts(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
+                        rollouts: Rollouts, seed: int = 0) -> tuple[list[list[SegmentRun]], list[int]]:
+    """`run_policy` with `rollouts.count` rollouts per setup in one batch (`Rollouts`): the
+    segment runs of the rollout kept per setup, and its number (0..K-1) per setup."""
+    K, N = rollouts.count, len(setups)
+    if K == 1:
+        return run_policy(setups, solutions, policy, recipe, seed), [0] * N
+    noise = torch.cat([torch.zeros(N)] + [torch.full((N,), float(rollouts.noise))] * (K - 1))
+    batch = run_policy(setups * K, solutions * K, policy, recipe, seed, action_noise=noise,
+                       groups=list(range(N)) * K)
+    kept_runs, kept = [], []
+    for i in range(N):
+        done = [k for k in range(K) if _reached_all(batch[k * N + i], len(setups[i].targets))]
+        k = min(done, key=lambda k: sum(int(r.rows.shape[0]) for r in batch[k * N + i])) if done else 0
+        kept.append(k)
+        kept_runs.append(batch[k * N + i])
+    return kept_runs, kept
+
+
+def _reached_all(runs: list[SegmentRun], targets: int) -> bool:
+    return len(runs) == targets and all(r.failure is None for r in runs)
+
+
 def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
-               seed: int = 0) -> list[list[SegmentRun]]:
+               seed: int = 0, action_noise: torch.Tensor | None = None,
+               groups: list[int] | None = None) -> list[list[SegmentRun]]:
     """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
     stepped together through the recipe's runtime layers (one batched step costs about what one
     env's does). The segment runs of each setup, in order.
@@ -111,6 +154,10 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     Args:
         solutions: per setup, the `TargetIK` of each target.
         policy: a `tscli.policy.loaded.LoadedPolicy`. recipe: the policy's `Recipe`.
+        action_noise: (B,) std of Gaussian noise added to each setup's actions (seeded with
+            `seed`; actions clipped to [-1, 1]); None: the policy's actions as they are.
+        groups: per setup a group number: when a setup has reached all its targets, the other
+            setups of its group stop where they are (rollouts of one problem); None: no groups.
     """
     from tscli.runtime.runtime import PolicyRuntime
 
@@ -119,10 +166,15 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     runtime = PolicyRuntime(env, recipe.eval)
     runs: list[list[SegmentRun]] = [[] for _ in setups]
     lanes = [_Lane(s, sol, env.max_episode_length) for s, sol in zip(setups, solutions)]
+    generator = torch.Generator().manual_seed(seed)
     with torch.inference_mode():
         _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
         while any(lane.active for lane in lanes):
-            runtime.step(policy.act(runtime.get_observations()["policy"]))
+            actions = policy.act(runtime.get_observations()["policy"])
+            if action_noise is not None:
+                noise = torch.randn(actions.shape, generator=generator) * action_noise[:, None]
+                actions = (actions + noise.to(actions.dtype)).clamp(-1.0, 1.0)
+            runtime.step(actions)
             placing = []
             for i, lane in enumerate(lanes):
                 if lane.active:
@@ -130,8 +182,20 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
                                                    bool(runtime.policy_commanded[i]), runs[i]))
                 else:
                     placing.append(None)
+            if groups is not None:
+                _stop_siblings(lanes, runs, groups, placing)
             _place(env, lanes, placing)
     return runs
+
+
+def _stop_siblings(lanes: list["_Lane"], runs: list[list[SegmentRun]], groups: list[int], placing: list) -> None:
+    """Stop the active lanes of every group one of whose lanes has reached all its targets."""
+    done = {groups[i] for i, lane in enumerate(lanes)
+            if not lane.active and _reached_all(runs[i], len(lane.setup.targets))}
+    for j, lane in enumerate(lanes):
+        if lane.active and groups[j] in done:
+            lane.active = False
+            placing[j] = None
 
 
 def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tensor | None] | None]) -> None:

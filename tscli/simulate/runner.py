@@ -45,7 +45,7 @@ import torch
 from tscli.json_text import finite_or_none
 from tscli.kinematics.rotations import pose_error
 from tscli.kinematics.rotations_np import matrix_to_quat
-from tscli.simulate.cell_env import run_policy
+from tscli.simulate.cell_env import Rollouts, run_policy_rollouts
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, run_joint_path, run_planner
 from tscli.simulate.setup import RobotSetup
 from tscli.simulate.targets import (JOINT_GOAL_BLOCKED, NO_COLLISION_FREE_IK, UNREACHABLE, TargetIK,
@@ -572,26 +572,30 @@ def solve_targets(setups: list[RobotSetup], labels: list[str] | None = None, see
 
 
 def run_controller(name: str, robots: dict[str, RobotResult], policy=None, recipe=None, planner_cfg=None,
-                   seed: int = 0, on_progress: ProgressCallback | None = None, timing: str = "retimed") -> None:
+                   seed: int = 0, on_progress: ProgressCallback | None = None, timing: str = "retimed",
+                   rollouts=None) -> None:
     """Run controller `name` on every robot of `robots`, storing its `ControllerResult` in each
     robot's `controllers`.
 
-    The policy controller runs all robots in one batch (`run_policy`): its `wall_time_s` is the
+    The policy controller runs all robots in one batch (`run_policy_rollouts`): its `wall_time_s` is the
     batch's, with `batched_with` the number of robots in it.
 
     Args:
         policy, recipe: the `LoadedPolicy` and its `Recipe` (needed for the policy controller).
         planner_cfg: `tscli.simulate.planner.PlannerConfig` (default: its defaults, seeded with `seed`).
         timing: "retimed" or "velocity" (`evaluate_runs`).
+        rollouts: `tscli.simulate.cell_env.Rollouts` for the policy (None: one rollout per robot);
+            the summary gives `rollouts` (K) and `rollout` (the one kept).
     """
     if name == "policy":
+        rollouts = rollouts or Rollouts()
         started = time.perf_counter()
-        batch = run_policy([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
-                           policy, recipe, seed)
+        batch, kept = run_policy_rollouts([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
+                                          policy, recipe, rollouts, seed)
         wall = time.perf_counter() - started
-        for (label, r), runs in zip(robots.items(), batch):
+        for (label, r), runs, k in zip(robots.items(), batch, kept):
             r.controllers[name] = evaluate_runs(r.setup, runs, wall, name, timing)
-            r.controllers[name].summary["batched_with"] = len(robots)
+            r.controllers[name].summary.update(batched_with=len(robots), rollouts=rollouts.count, rollout=k)
             if on_progress:
                 on_progress(label, name)
         return

@@ -36,9 +36,10 @@ from tscli.simulate.setup import RobotSetup, build_setups
 
 def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
              name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...],
-             timing: str = "retimed") -> dict:
+             timing: str = "retimed", rollouts=None) -> dict:
     """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
-    `labels`) from their target solutions, timed by `timing`; `process`: the one process they all
+    `labels`) from their target solutions, timed by `timing` (`rollouts`: the policy's, as in
+    `run_controller`); `process`: the one process they all
     stand in, or a list of processes, one per placement (their setups sharing robot runtimes).
     {label: ControllerResult}."""
     torch.set_num_threads(1)
@@ -51,7 +52,7 @@ def run_task(process, placements: list, labels: list[str], solutions: list, ik_t
         setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
     robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
     policy = policy_from_payload(payload) if payload is not None else None
-    run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing)
+    run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing, rollouts=rollouts)
     return {label: r.controllers[name] for label, r in robots.items()}
 
 
@@ -87,12 +88,13 @@ def simulate_on_ray(process, setups: list[RobotSetup], placements: list, control
 def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, RobotResult], controllers: list[str],
                            policy, recipe, planner_cfg=None, seed: int = 0, workers: int | None = None,
                            address: str | None = None, robot_paths: Iterable[str] = (),
-                           on_progress: ProgressCallback | None = None, timing: str = "retimed") -> None:
+                           on_progress: ProgressCallback | None = None, timing: str = "retimed",
+                           rollouts=None) -> None:
     """Each controller on every robot of `robots` (their target solutions solved) as Ray tasks,
     stored in each robot's `controllers` in the order of `controllers` (as `run_controller`
     stores them): the policy as one task over all robots (one batch), joint_path and planner as
-    one task per robot, each timed by `timing`. Robot i of `robots` stands in `processes[i]` at
-    `placements[i]`."""
+    one task per robot, each timed by `timing` (`rollouts`: the policy's, `run_controller`). Robot
+    i of `robots` stands in `processes[i]` at `placements[i]`."""
     labels = list(robots)
     results: dict[tuple[str, str], object] = {}
     with ray_session(workers, address) as ray:
@@ -107,7 +109,8 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
                                [placements[i] for i in indices], [labels[i] for i in indices],
                                [robots[labels[i]].solutions for i in indices],
                                [robots[labels[i]].ik_time_s for i in indices], name,
-                               payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths, timing)
+                               payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths, timing,
+                               rollouts)
 
         pending = {}
         # the longest first: the policy's one batch, then the planners, then the joint lines
