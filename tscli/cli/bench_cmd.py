@@ -223,7 +223,7 @@ def bench_motion(
                                       "action noise; a problem is solved when the rollout kept by the policy's own "
                                       "step verdicts is."),
     rollout_noise: float = typer.Option(0.3, "--rollout-noise", min=0.0, max=2.0,
-                                        help="Std of the action noise of rollouts 2..K (actions are in [-1, 1])."),
+                                        help="Std of the action noise of rollouts 2..K (in the policy's action units)."),
     seed: int = seed_option(0, "Seed of the IK restarts, the planner and the rollouts' noise"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "

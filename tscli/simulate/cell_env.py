@@ -105,7 +105,8 @@ class Rollouts:
         count: rollouts per setup (K ≥ 1). Rollout 0 is the policy's own deterministic one;
             rollouts 1..K-1 add Gaussian noise of std `noise` to every action (a generator
             seeded with the run's seed), so they leave the policy's local minima by other ways.
-        noise: that std, in the action's units (actions are clipped to [-1, 1] per axis).
+        noise: that std, in the action's units (the env clips the step the noisy action makes
+            as it clips the policy's own).
 
     The rollout kept per setup is decided from the controller's own step verdicts (no result
     of the trajectory checker): the rollout that reached every target in the fewest steps, else
@@ -155,7 +156,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
         solutions: per setup, the `TargetIK` of each target.
         policy: a `tscli.policy.loaded.LoadedPolicy`. recipe: the policy's `Recipe`.
         action_noise: (B,) std of Gaussian noise added to each setup's actions (seeded with
-            `seed`; actions clipped to [-1, 1]); None: the policy's actions as they are.
+            `seed`); None: the policy's actions as they are.
         groups: per setup a group number: when a setup has reached all its targets, the other
             setups of its group stop where they are (rollouts of one problem); None: no groups.
     """
@@ -173,7 +174,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
             actions = policy.act(runtime.get_observations()["policy"])
             if action_noise is not None:
                 noise = torch.randn(actions.shape, generator=generator) * action_noise[:, None]
-                actions = (actions + noise.to(actions.dtype)).clamp(-1.0, 1.0)
+                actions = actions + noise.to(actions.dtype)
             runtime.step(actions)
             placing = []
             for i, lane in enumerate(lanes):
