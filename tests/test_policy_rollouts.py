@@ -12,7 +12,7 @@ from conftest import cell_setups
 from tscli.policy.recipe import eval_recipe
 from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
 from tscli.simulate.cell_env import Rollouts, run_policy, run_policy_rollouts
-from tscli.simulate.targets import target_solutions
+from tscli.simulate.targets import goal_joints, motion_time, target_solutions
 
 CELL = '''name = "two_targets"
 
@@ -93,3 +93,27 @@ def test_a_problems_rollouts_stop_when_one_reaches_its_targets(cell):
     assert sum(r.rows.shape[0] for r in alone[1]) > steps  # without the group it wanders on
     (kept,), (k,) = run_policy_rollouts([setup], [solutions], policy, recipe, Rollouts(2, 2.0), seed=1)
     assert k == 0 and same(kept, own)
+
+
+def test_branch_ranks_order_the_goals_distinct_solutions_by_motion_time(cell):
+    setup, solutions, _, _ = cell
+    q = setup.start_q
+    target = solutions[0]
+    assert target.joints.shape[0] >= 2, "the target must have several IK branches here"
+    first = goal_joints(setup, target, 0, q)
+    second = goal_joints(setup, target, 0, q, rank=1)
+    assert float((second - first).abs().max()) > 0.01  # another branch
+    assert float(motion_time(q, second[None], setup.velocity)) >= float(motion_time(q, first[None], setup.velocity))
+    assert any(torch.allclose(second, s, atol=1e-6) for s in target.joints)
+    ranked = [goal_joints(setup, target, 0, q, rank=r) for r in range(64)]
+    count = len({tuple(round(v, 4) for v in r.tolist()) for r in ranked})
+    assert torch.equal(ranked[count], first)  # counted modulo the distinct solutions
+
+
+def test_branch_rollouts_aim_at_other_solutions(cell):
+    setup, solutions, policy, recipe = cell
+    own, other = run_policy([setup] * 2, [solutions] * 2, policy, recipe, ranks=[0, 1])
+    (alone,) = run_policy([setup], [solutions], policy, recipe)
+    assert same(own, alone) and apart(other, own)
+    (kept,), (k,) = run_policy_rollouts([setup], [solutions], policy, recipe, Rollouts(2, 0.0, branches=True))
+    assert k in (0, 1)

@@ -20,13 +20,14 @@ solutions, each controller, and one checker for all: a problem is **solved** whe
 within the tolerances with no colliding step and no joint-limit violation. The policy runs all
 valid problems of the run in one batch (`run_policy_rollouts`, one env per problem and
 rollout, each with its problem's obstacles; `--rollouts K` seeded rollouts per problem, the
-first the policy's own, the others with action noise; a problem's rollout is kept by the
+first the policy's own, the others with action noise and, with `--rollout-branches`, each aimed
+at another IK solution of the goal; a problem's rollout is kept by the
 controller's own step verdicts, `tscli.simulate.cell_env.Rollouts`), its wall time per problem
 the batch's divided by the problems; joint_path and the planner run per problem (`--workers` / `--address`: as Ray tasks,
 `tscli.simulate.sharded.run_controllers_on_ray`).
 
 The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "timing", "rollouts",
-"rollout_noise", "policy",
+"rollout_noise", "rollout_branches", "policy",
 "problems": [{"scenario", "index", "start_valid", "goal_valid", "controllers": {NAME: {"solved",
 "reason", "position_error_m", "angle_error_deg", "joint_goal_error_rad", "collisions",
 "path_length_rad", "cycle_time_s", "wall_time_s"} (the policy's also "rollout": the one kept)}}],
@@ -92,8 +93,9 @@ class BenchSettings:
         timing: "retimed" (every controller's path retimed under the pack's velocity and
             acceleration limits, then checked, as in `simulate`) or "velocity" (the controller's
             own rows, each edge at the velocity limits).
-        rollouts, rollout_noise: the policy's seeded rollouts per problem, in its one batch, and
-            the action noise of all but the first (`tscli.simulate.cell_env.Rollouts`).
+        rollouts, rollout_noise, rollout_branches: the policy's seeded rollouts per problem, in
+            its one batch, the action noise of all but the first, and whether rollout k aims at
+            the goal's k-th quickest IK solution (`tscli.simulate.cell_env.Rollouts`).
     """
 
     tolerance_m: float = 0.01
@@ -106,6 +108,7 @@ class BenchSettings:
     timing: str = "retimed"
     rollouts: int = 1
     rollout_noise: float = 0.3
+    rollout_branches: bool = False
 
 
 def parse_range(text: str) -> tuple[int, int]:
@@ -287,7 +290,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             if on_progress:
                 on_progress(problem, name)
     planner_cfg = PlannerConfig(time_budget_s=settings.planner_time_s, seed=settings.seed)
-    rollouts = Rollouts(settings.rollouts, settings.rollout_noise)
+    rollouts = Rollouts(settings.rollouts, settings.rollout_noise, settings.rollout_branches)
     if valid:
         labels = [problem.label for problem, *_ in valid]
         robots = solve_targets([v[3] for v in valid], labels, settings.seed)
@@ -315,6 +318,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
         "robot": pack.id, "tolerance_m": settings.tolerance_m, "tolerance_deg": settings.tolerance_deg,
         "planner_time_s": settings.planner_time_s, "timing": settings.timing,
         "rollouts": settings.rollouts, "rollout_noise": settings.rollout_noise,
+        "rollout_branches": settings.rollout_branches,
         "policy": str(policy.source) if policy is not None else None,
         "problems": entries, "summary": summarise(entries, controllers)})
 

@@ -224,6 +224,9 @@ def bench_motion(
                                       "step verdicts is."),
     rollout_noise: float = typer.Option(0.3, "--rollout-noise", min=0.0, max=2.0,
                                         help="Std of the action noise of rollouts 2..K (in the policy's action units)."),
+    rollout_branches: bool = typer.Option(False, "--rollout-branches",
+                                          help="Rollout k aims its joint path at the goal's k-th quickest collision-free "
+                                               "IK solution (another branch) instead of the quickest."),
     seed: int = seed_option(0, "Seed of the IK restarts, the planner and the rollouts' noise"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "
@@ -266,7 +269,7 @@ def bench_motion(
     recipe = eval_recipe(choice.policy.recipe_path)
     address = ray_address(address)
     settings = BenchSettings(tolerance_m, tolerance_deg, planner_time, seed, workers, address,
-                             tuple(worker_robot_paths(robot_path or ())), timing, rollouts, rollout_noise)
+                             tuple(worker_robot_paths(robot_path or ())), timing, rollouts, rollout_noise, rollout_branches)
     console.print(escape(describe_choice(choice)), highlight=False)
     where = (f"; on the Ray cluster at {address}" if address else
              f"; on a local Ray instance, {workers} workers" if workers > 1 else "")
@@ -316,8 +319,9 @@ def _print_motion_table(doc: dict, controllers: list[str]) -> None:
                 cells.append(f"{s['solved']}/{s['valid']} ({s['success_rate']:.0%}), {s['median_wall_time_s']:.3g} s")
         t.add_row(scenario, str(counts[scenario]), str(valid), *cells, style="bold" if scenario == "all" else None)
     console.print(t)
+    branches = ", each at another IK branch of the goal" if doc.get("rollout_branches") else ""
     rollouts = (f" ({doc['rollouts']} rollouts per problem in it, action noise {doc['rollout_noise']:g} on all but "
-                f"the first)" if doc.get("rollouts", 1) > 1 else "")
+                f"the first{branches})" if doc.get("rollouts", 1) > 1 else "")
     console.print("valid: start and goal free by the two-level verdict (self, obstacles, floor, joint limits); the "
                   f"policy's wall time per problem is its one batch's divided by the problems{rollouts}",
                   highlight=False)

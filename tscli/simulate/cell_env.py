@@ -107,6 +107,9 @@ class Rollouts:
             seeded with the run's seed), so they leave the policy's local minima by other ways.
         noise: that std, in the action's units (the env clips the step the noisy action makes
             as it clips the policy's own).
+        branches: rollout k aims its joint path at the k-th quickest of the target's distinct
+            collision-free IK solutions (`goal_joints` rank k, modulo their number) instead of
+            the quickest; False: every rollout at the quickest.
 
     The rollout kept per setup is decided from the controller's own step verdicts (no result
     of the trajectory checker): the rollout that reached every target in the fewest steps, else
@@ -115,6 +118,7 @@ class Rollouts:
 
     count: int = 1
     noise: float = 0.3
+    branches: bool = False
 
 
 def run_policy_rollouts(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
@@ -125,8 +129,9 @@ def run_policy_rollouts(setups: list[RobotSetup], solutions: list[list[TargetIK]
     if K == 1:
         return run_policy(setups, solutions, policy, recipe, seed), [0] * N
     noise = torch.cat([torch.zeros(N)] + [torch.full((N,), float(rollouts.noise))] * (K - 1))
+    ranks = [k for k in range(K) for _ in range(N)] if rollouts.branches else None
     batch = run_policy(setups * K, solutions * K, policy, recipe, seed, action_noise=noise,
-                       groups=list(range(N)) * K)
+                       groups=list(range(N)) * K, ranks=ranks)
     kept_runs, kept = [], []
     for i in range(N):
         done = [k for k in range(K) if _reached_all(batch[k * N + i], len(setups[i].targets))]
@@ -142,7 +147,7 @@ def _reached_all(runs: list[SegmentRun], targets: int) -> bool:
 
 def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
                seed: int = 0, action_noise: torch.Tensor | None = None,
-               groups: list[int] | None = None) -> list[list[SegmentRun]]:
+               groups: list[int] | None = None, ranks: list[int] | None = None) -> list[list[SegmentRun]]:
     """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
     stepped together through the recipe's runtime layers (one batched step costs about what one
     env's does). The segment runs of each setup, in order.
@@ -159,6 +164,8 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
             `seed`); None: the policy's actions as they are.
         groups: per setup a group number: when a setup has reached all its targets, the other
             setups of its group stop where they are (rollouts of one problem); None: no groups.
+        ranks: per setup the rank of the joint goal of its free segments (`goal_joints`: 0 the
+            quickest solution to reach, 1 the next, ...); None: 0 for all.
     """
     from tscli.runtime.runtime import PolicyRuntime
 
@@ -166,7 +173,8 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     env.total_steps = policy.trained_steps if policy.trained_steps is not None else recipe.total_steps
     runtime = PolicyRuntime(env, recipe.eval)
     runs: list[list[SegmentRun]] = [[] for _ in setups]
-    lanes = [_Lane(s, sol, env.max_episode_length) for s, sol in zip(setups, solutions)]
+    ranks = ranks or [0] * len(setups)
+    lanes = [_Lane(s, sol, env.max_episode_length, r) for s, sol, r in zip(setups, solutions, ranks)]
     generator = torch.Generator().manual_seed(seed)
     with torch.inference_mode():
         _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
@@ -209,8 +217,8 @@ def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tens
 class _Lane:
     """The policy controller's progress through the targets of one setup (one env)."""
 
-    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int):
-        self.setup, self.solutions, self.episode_length = setup, solutions, episode_length
+    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int, rank: int = 0):
+        self.setup, self.solutions, self.episode_length, self.rank = setup, solutions, episode_length, rank
         self.tcp_inv = torch.linalg.inv(setup.tcp)
         self.q = setup.start_q.clone()
         self.index = -1
@@ -242,7 +250,7 @@ class _Lane:
 
     def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
         free = self.goals.shape[0] == 1  # a linear segment's waypoints stay in the branch (LM from q)
-        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q) if free else None
+        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q, self.rank) if free else None
         return self.goals[self.k] @ self.tcp_inv, joints
 
     def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]

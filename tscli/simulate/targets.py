@@ -3,6 +3,7 @@
     solutions = target_solutions(setup, generator)   # one TargetIK per target
     solutions[i].reason     # None, "unreachable", "no_collision_free_ik" or "joint_goal_blocked"
     goal_joints(setup, solutions[i], i, q)   # the collision-free solution quickest to reach from q
+    goal_joints(setup, solutions[i], i, q, rank=1)   # the next quickest (another IK branch)
 
 A global IK (random restarts, `tscli.ik.global_ik`) runs `seeds` times per target, all targets in
 one batch; converged solutions (always inside the joint limits) are de-duplicated and checked
@@ -105,9 +106,14 @@ def local_solution(setup: RobotSetup, index: int, q: torch.Tensor) -> torch.Tens
     return result.joints[0]
 
 
-def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor) -> torch.Tensor:
+def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor, rank: int = 0) -> torch.Tensor:
     """(n,) the joint goal of a segment to target `index` from q (n,): of its collision-free
-    solutions and the one in q's own branch (`local_solution`), the quickest to reach."""
+    solutions and the one in q's own branch (`local_solution`), the quickest to reach (rank 0),
+    or the rank-th quickest of the distinct ones (counted modulo their number)."""
     local = local_solution(setup, index, q)
     candidates = target.joints if local is None else torch.cat([local[None], target.joints])
-    return nearest(candidates, q, setup.velocity)
+    if rank == 0:
+        return nearest(candidates, q, setup.velocity)
+    order = torch.argsort(motion_time(q, candidates, setup.velocity), stable=True)
+    ranked = distinct(candidates[order], 0.01)
+    return ranked[rank % ranked.shape[0]]
