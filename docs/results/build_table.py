@@ -273,7 +273,13 @@ PROCESS_HISTORY = """
 
 The bar (issue 17): on every example cell and robot where the planner completes the process, the
 policy controller completes it too, collision-free, within 1.25× the planner's cycle time, with a
-policy share ≥ 0.8, and the shipped policy keeps ≥ 0.995 on the standard reach eval. Counted with
+policy share ≥ 0.8, and the shipped policy keeps ≥ 0.995 on the standard reach eval. (The counts
+below used the velocity-only cycle time; with the retimed timing of issue 31 the shipped policy
+met the bar on 11 / 19, and 13 / 19 once the policy's and the planner's free segments were
+retimed through their 1 mm waypoints instead of a spline through every row (policy retimed /
+velocity-only 1.97–3.32× → 1.92–3.21×, mean 2.45 → 2.38; planner mean 2.03 → 1.96 in one paired
+run; against the planner results committed before, with the policy alone through its waypoints:
+14 / 19): docs/process-simulation.md, "The example cells".) Counted with
 `.venv/bin/python benchmarks/process_bar.py --run RUN` (the 19 cell × robot processes the planner
 completes); standard reach eval: `taskspace eval --run RUN --robot all --episodes 2000 --set
 'scenes={}' --set env.obstacles.max_count=3 --set env.targets.wide_fraction=0` (seed 1000, 5 mm /
@@ -493,6 +499,34 @@ def side_by_side() -> list[str]:
         lines.append(f"| {label} | {paper} | " + " | ".join(col[key] for _, col in cols) + " |")
     return lines
 
+MOTION_HISTORY = """## MotionBenchMaker (issue 30): how the figures of docs/motion-benchmark.md came about
+
+Problems 1–10 of each of the 7 UR5 scenarios (70), `taskspace bench motion ... --problems 1-10`
+on the 2-core machine, unless a line says 1–90; problems 91–100 never run, the Panda never used.
+
+- First run as imported (capsules flag a self-collision in every configuration of the MBM UR5;
+  1-min load 5.4–11 from other work): policy 0 / 70, planner 17 / 70 (2.17 s median wall),
+  joint line 0 / 70.
+- A **diagnostic** pack with the two blinding pairs (`ee_link`–`wrist_2_link`,
+  `base_link`–`upper_arm_link`) allowed — its checker skipped them too, so not a benchmark
+  figure: shipped policy 8 / 70 (velocity timing), `recipes/motion.toml` 1.51 M steps 9 / 70
+  (box 8); on the real pack both 0 / 70 (median final error 0.57 m / 107° and 0.52 m / 97°).
+  Before dfc7222 the retimed spline overshot the ±π wrist limits by up to 3.3 mrad and was
+  counted as colliding steps (shipped, diagnostic pack: 4 / 70 retimed against 8 / 70 velocity).
+- The import rules of session 15 (the SRDF-partial pairs allowed when their meshes never touch,
+  `base_link`–`upper_arm_link` an exact pair), quiet machine: shipped policy 8 / 70 (2.19 s per
+  problem, batch 153 s), planner 23 / 70 (2.11 s), joint line 0 / 70; `recipes/motion.toml`
+  1.51 M steps 9 / 70 (box 8 / 10, bookshelf_tall 1; 3.52 s per problem); shipped with 4
+  rollouts (noise 0.3) 14 / 70 (10.5 s per problem beside a test suite).
+- `recipes/motion.toml` with the MBM UR5 as a fifth training robot, 1.0 M steps from the
+  1.51 M-step motion checkpoint (19 min, quiet machine; success on its mix 0.78, the MBM UR5
+  0.63, its obstacle collisions 36 % early on): 6 / 70 (box 4, bookshelf_tall 1, table_pick 1),
+  3.71 s per problem. Not kept.
+- Problems 1–90 (630), shipped policy, `--controller all --workers 2`, nothing else running:
+  policy 65 / 630 (box 38, bookshelf_small 15, tall 8, thin 4; tables and cage 0), 2.16 s per
+  problem (batch 1 359 s); planner 291 / 630 (2.09 s median); joint line 13 / 630.
+"""
+
 
 def main() -> None:
     text = "\n".join([
@@ -513,6 +547,7 @@ def main() -> None:
         PROCESS_HISTORY,
         PAPER_FAITHFUL_HISTORY,
         BEST_HISTORY,
+        MOTION_HISTORY,
     ])
     (HERE / "README.md").write_text(text)
     print(f"wrote {HERE / 'README.md'}")
