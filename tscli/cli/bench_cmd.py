@@ -220,8 +220,8 @@ def bench_motion(
     checkpoint: Optional[Path] = typer.Option(None, "--checkpoint", metavar="PATH", help="A policy file instead."),
     rollouts: int = typer.Option(1, "--rollouts", "-k", min=1, max=64,
                                  help="Policy rollouts per problem in its one batch: the policy's own, then K-1 with "
-                                      "action noise; a problem is solved when the rollout kept by the policy's own "
-                                      "step verdicts is."),
+                                      "action noise (and, with --rollout-branches, other IK branches of the goal); a "
+                                      "problem is solved when the rollout kept by the policy's own step verdicts is."),
     rollout_noise: float = typer.Option(0.3, "--rollout-noise", min=0.0, max=2.0,
                                         help="Std of the action noise of rollouts 2..K (in the policy's action units)."),
     rollout_branches: bool = typer.Option(False, "--rollout-branches",
