@@ -142,3 +142,30 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
             assert s["valid"] == len(runs)
             assert s["solved"] == sum(p["controllers"][name]["solved"] for p in runs)
             assert s["success_rate"] == pytest.approx(s["solved"] / s["valid"])
+
+
+@needs_mbm
+def test_workers_give_the_one_process_results(mbm, local_ray, tmp_path, capsys, monkeypatch):
+    """With --workers the policy's batch runs in one task and its paths are checked in further
+    tasks (one per problem here): every figure but the wall times is the one-process run's."""
+    packs, problems = mbm
+    docs = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"motion{workers}.json"
+        code, _, err = run_main(capsys, monkeypatch, "bench", "motion", problems, "--robot", "mbm_ur5_bench",
+                                "--robot-path", packs, "--controller", "policy,joint_path", "--problems", "1-1",
+                                "--workers", workers, "--json", out)
+        assert code == 0, err
+        docs[workers] = json.loads(out.read_text())
+    for one, many in zip(docs["1"]["problems"], docs["2"]["problems"]):
+        for name in ("policy", "joint_path"):
+            a, b = (dict(p["controllers"][name]) for p in (one, many))
+            a.pop("wall_time_s"), b.pop("wall_time_s")
+            assert a == b, (one["scenario"], name)
+
+
+def test_parts_split_contiguously():
+    from tscli.simulate.sharded import _parts
+    assert _parts(10, 4) == [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9]]
+    assert _parts(3, 8) == [[0], [1], [2]]
+    assert _parts(0, 8) == []

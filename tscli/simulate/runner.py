@@ -589,15 +589,8 @@ def run_controller(name: str, robots: dict[str, RobotResult], policy=None, recip
     """
     if name == "policy":
         rollouts = rollouts or Rollouts()
-        started = time.perf_counter()
-        batch, kept = run_policy_rollouts([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
-                                          policy, recipe, rollouts, seed)
-        wall = time.perf_counter() - started
-        for (label, r), runs, k in zip(robots.items(), batch, kept):
-            r.controllers[name] = evaluate_runs(r.setup, runs, wall, name, timing)
-            r.controllers[name].summary.update(batched_with=len(robots), rollouts=rollouts.count, rollout=k)
-            if on_progress:
-                on_progress(label, name)
+        batch = run_policy_batch(robots, policy, recipe, rollouts, seed)
+        evaluate_policy_batch(robots, batch, timing, on_progress)
         return
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}")
@@ -613,6 +606,42 @@ def run_controller(name: str, robots: dict[str, RobotResult], policy=None, recip
         r.controllers[name] = evaluate_runs(r.setup, runs, time.perf_counter() - started, name, timing)
         if on_progress:
             on_progress(label, name)
+
+
+@dataclass
+class PolicyBatch:
+    """The policy controller's one batch over some robots, before the checker.
+
+    Attributes:
+        runs: per robot, the segment runs of the rollout kept. kept: per robot, that rollout's
+            number. wall_time_s: the batch's wall time. rollouts: rollouts per robot (K).
+        robots: the robots in the batch (the `batched_with` of each result).
+    """
+
+    runs: list
+    kept: list[int]
+    wall_time_s: float
+    rollouts: int
+    robots: int
+
+
+def run_policy_batch(robots: dict[str, RobotResult], policy, recipe, rollouts, seed: int = 0) -> PolicyBatch:
+    """The policy on all `robots` (their target solutions solved) in one batch, timed."""
+    started = time.perf_counter()
+    runs, kept = run_policy_rollouts([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
+                                     policy, recipe, rollouts, seed)
+    return PolicyBatch(runs, kept, time.perf_counter() - started, rollouts.count, len(robots))
+
+
+def evaluate_policy_batch(robots: dict[str, RobotResult], batch: PolicyBatch, timing: str = "retimed",
+                          on_progress: ProgressCallback | None = None) -> None:
+    """Check and summarise the batch's runs of `robots` (in the batch's order; a part of the
+    batch's robots with that part of its runs and kept), stored as their `policy` results."""
+    for (label, r), runs, k in zip(robots.items(), batch.runs, batch.kept):
+        r.controllers["policy"] = evaluate_runs(r.setup, runs, batch.wall_time_s, "policy", timing)
+        r.controllers["policy"].summary.update(batched_with=batch.robots, rollouts=batch.rollouts, rollout=k)
+        if on_progress:
+            on_progress(label, "policy")
 
 
 def simulate(process, setups: list[RobotSetup], controllers: list[str], policy=None, recipe=None,

@@ -8,7 +8,10 @@ The caller solves every robot's target IK (`solve_targets`, as one process does)
 solutions with the tasks. A task is one (robot, controller) for `joint_path` and `planner`, and
 one task for the `policy` controller on all robots of the process: the policy runs them in one
 batch as a one-process run does (a batch of B robots rounds its floating-point sums otherwise
-than B batches of one, so splitting it would change the trajectories). Each task rebuilds its
+than B batches of one, so splitting it would change the trajectories); that task returns the
+batch's runs unchecked, and the checker runs on them in further tasks (`check_task`: one for the
+robots of one process, up to `CHECK_PARTS` for robots that each stand in their own process), so
+checking the paths of a large batch is spread over the workers. Each task rebuilds its
 robots' setups from the process, the placements and the recipe's env (`build_setups`, the packs
 from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
 `ControllerResult`s; the caller puts them together in the one-process order (their arrays
@@ -29,8 +32,9 @@ import torch
 
 from tscli.cluster import ray_session, task_error, worker_registry
 from tscli.policy.payload import policy_from_payload, policy_payload
-from tscli.simulate.runner import (ControllerResult, ProgressCallback, RobotResult, SimulationResult, run_controller,
-                                   solve_targets)
+from tscli.simulate.cell_env import Rollouts
+from tscli.simulate.runner import (ControllerResult, PolicyBatch, ProgressCallback, RobotResult, SimulationResult,
+                                   evaluate_policy_batch, run_controller, run_policy_batch, solve_targets)
 from tscli.simulate.setup import RobotSetup, build_setups
 
 
@@ -41,7 +45,27 @@ def run_task(process, placements: list, labels: list[str], solutions: list, ik_t
     `labels`) from their target solutions, timed by `timing` (`rollouts`: the policy's, as in
     `run_controller`); `process`: the one process they all
     stand in, or a list of processes, one per placement (their setups sharing robot runtimes).
-    {label: ControllerResult}."""
+    {label: ControllerResult}; for the policy its unchecked `PolicyBatch` (`check_task` checks it)."""
+    robots = _robots(process, placements, labels, solutions, ik_times, recipe, robot_paths)
+    policy = policy_from_payload(payload) if payload is not None else None
+    if name == "policy":
+        return run_policy_batch(robots, policy, recipe, rollouts or Rollouts(), seed)
+    run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing, rollouts=rollouts)
+    return {label: r.controllers[name] for label, r in robots.items()}
+
+
+def check_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float], recipe,
+               robot_paths: tuple[str, ...], timing: str, batch: PolicyBatch) -> dict:
+    """One task (runs in a worker): the checker on a part of the policy's batch (`batch` holds
+    the runs of these robots only). {label: ControllerResult}."""
+    robots = _robots(process, placements, labels, solutions, ik_times, recipe, robot_paths)
+    evaluate_policy_batch(robots, batch, timing)
+    return {label: r.controllers["policy"] for label, r in robots.items()}
+
+
+def _robots(process, placements: list, labels: list[str], solutions: list, ik_times: list[float], recipe,
+            robot_paths: tuple[str, ...]) -> dict[str, RobotResult]:
+    """The robots of a task, their setups rebuilt from the process(es) and placements."""
     torch.set_num_threads(1)
     registry = worker_registry(tuple(robot_paths))
     if isinstance(process, list):
@@ -50,10 +74,7 @@ def run_task(process, placements: list, labels: list[str], solutions: list, ik_t
                   for each, p in zip(process, placements)]
     else:
         setups = build_setups(process, [registry.get(p.id) for p in placements], placements, recipe.env)
-    robots = {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
-    policy = policy_from_payload(payload) if payload is not None else None
-    run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing, rollouts=rollouts)
-    return {label: r.controllers[name] for label, r in robots.items()}
+    return {label: RobotResult(s, sol, t) for label, s, sol, t in zip(labels, setups, solutions, ik_times)}
 
 
 def owned(result: ControllerResult) -> ControllerResult:
@@ -64,6 +85,16 @@ def owned(result: ControllerResult) -> ControllerResult:
                                tcp_world=np.array(result.tcp_world), clearance=np.array(result.clearance),
                                blocked=np.array(result.blocked), velocities=np.array(result.velocities),
                                accelerations=np.array(result.accelerations))
+
+
+CHECK_PARTS = 8
+"""The policy's batch is checked in at most this many tasks (contiguous parts of its robots)."""
+
+
+def _parts(count: int, parts: int) -> list[list[int]]:
+    """0..count-1 in at most `parts` contiguous parts of nearly equal size."""
+    size = -(-count // parts) if count else 1
+    return [list(range(i, min(i + size, count))) for i in range(0, count, size)]
 
 
 def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy,
@@ -99,6 +130,7 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
     results: dict[tuple[str, str], object] = {}
     with ray_session(workers, address) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(run_task)
+        checker = ray.remote(num_cpus=1, max_retries=0)(check_task)
         recipe_ref, paths = ray.put(recipe), tuple(robot_paths)
         one = all(p is processes[0] for p in processes)
         shared = ray.put(processes[0]) if one else None
@@ -111,6 +143,18 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
                                [robots[labels[i]].ik_time_s for i in indices], name,
                                payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths, timing,
                                rollouts)
+
+        def check(batch: PolicyBatch) -> list:
+            refs = []
+            # robots of one process are checked together (their setups are built together)
+            for part in [list(range(len(labels)))] if one else _parts(len(labels), CHECK_PARTS):
+                own = dataclasses.replace(batch, runs=[batch.runs[i] for i in part], kept=[batch.kept[i] for i in part])
+                refs.append(checker.remote(shared if one else [processes[i] for i in part],
+                                           [placements[i] for i in part], [labels[i] for i in part],
+                                           [robots[labels[i]].solutions for i in part],
+                                           [robots[labels[i]].ik_time_s for i in part], recipe_ref, paths, timing,
+                                           own))
+            return refs
 
         pending = {}
         # the longest first: the policy's one batch, then the planners, then the joint lines
@@ -127,6 +171,9 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
                         done = ray.get(ref)
                     except Exception as exc:  # noqa: BLE001 - Ray wraps the task's own error
                         raise task_error(exc) from None
+                    if isinstance(done, PolicyBatch):  # its checks, in parts, on the free workers
+                        pending.update({r: name for r in check(done)})
+                        continue
                     for label, controller_result in done.items():
                         results[(label, name)] = owned(controller_result)
                         if on_progress:
