@@ -525,6 +525,9 @@ on the 2-core machine, unless a line says 1–90; problems 91–100 never run, t
 - Problems 1–90 (630), shipped policy, `--controller all --workers 2`, nothing else running:
   policy 65 / 630 (box 38, bookshelf_small 15, tall 8, thin 4; tables and cage 0), 2.16 s per
   problem (batch 1 359 s); planner 291 / 630 (2.09 s median); joint line 13 / 630.
+- The policy's paths checked on all Ray workers instead of in its batch's task: problems 1–5
+  (35), `--controller policy --workers 2`, quiet machine, 3 min 20 s → 2 min 33 s wall in all
+  (batch 70 s → 68 s), every figure but the wall times the same.
 """
 
 
