@@ -588,7 +588,6 @@ def run_controller(name: str, robots: dict[str, RobotResult], policy=None, recip
             the summary gives `rollouts` (K) and `rollout` (the one kept).
     """
     if name == "policy":
-        rollouts = rollouts or Rollouts()
         batch = run_policy_batch(robots, policy, recipe, rollouts, seed)
         evaluate_policy_batch(robots, batch, timing, on_progress)
         return
@@ -625,8 +624,11 @@ class PolicyBatch:
     robots: int
 
 
-def run_policy_batch(robots: dict[str, RobotResult], policy, recipe, rollouts, seed: int = 0) -> PolicyBatch:
-    """The policy on all `robots` (their target solutions solved) in one batch, timed."""
+def run_policy_batch(robots: dict[str, RobotResult], policy, recipe, rollouts: Rollouts | None = None,
+                     seed: int = 0) -> PolicyBatch:
+    """The policy on all `robots` (their target solutions solved) in one batch, timed
+    (`rollouts` None: one per robot)."""
+    rollouts = rollouts or Rollouts()
     started = time.perf_counter()
     runs, kept = run_policy_rollouts([r.setup for r in robots.values()], [r.solutions for r in robots.values()],
                                      policy, recipe, rollouts, seed)

@@ -8,10 +8,11 @@ The caller solves every robot's target IK (`solve_targets`, as one process does)
 solutions with the tasks. A task is one (robot, controller) for `joint_path` and `planner`, and
 one task for the `policy` controller on all robots of the process: the policy runs them in one
 batch as a one-process run does (a batch of B robots rounds its floating-point sums otherwise
-than B batches of one, so splitting it would change the trajectories); that task returns the
-batch's runs unchecked, and the checker runs on them in further tasks (`check_task`: one for the
-robots of one process, up to `CHECK_PARTS` for robots that each stand in their own process), so
-checking the paths of a large batch is spread over the workers. Each task rebuilds its
+than B batches of one, so splitting it would change the trajectories). For robots that each
+stand in their own process (`run_controllers_on_ray`, `bench motion`) that task returns the
+batch's runs unchecked and the checker runs on them in up to `CHECK_PARTS` further tasks
+(`check_task`), so checking the paths of a large batch is spread over the workers; the robots of
+one process are checked in the policy's task (their setups are built together). Each task rebuilds its
 robots' setups from the process, the placements and the recipe's env (`build_setups`, the packs
 from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
 `ControllerResult`s; the caller puts them together in the one-process order (their arrays
@@ -32,7 +33,6 @@ import torch
 
 from tscli.cluster import ray_session, task_error, worker_registry
 from tscli.policy.payload import policy_from_payload, policy_payload
-from tscli.simulate.cell_env import Rollouts
 from tscli.simulate.runner import (ControllerResult, PolicyBatch, ProgressCallback, RobotResult, SimulationResult,
                                    evaluate_policy_batch, run_controller, run_policy_batch, solve_targets)
 from tscli.simulate.setup import RobotSetup, build_setups
@@ -40,16 +40,16 @@ from tscli.simulate.setup import RobotSetup, build_setups
 
 def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
              name: str, payload: dict | None, recipe, planner_cfg, seed: int, robot_paths: tuple[str, ...],
-             timing: str = "retimed", rollouts=None) -> dict:
+             timing: str = "retimed", rollouts=None, unchecked: bool = False) -> dict | PolicyBatch:
     """One task (runs in a worker): controller `name` on the robots `placements` (keyed by
     `labels`) from their target solutions, timed by `timing` (`rollouts`: the policy's, as in
     `run_controller`); `process`: the one process they all
     stand in, or a list of processes, one per placement (their setups sharing robot runtimes).
-    {label: ControllerResult}; for the policy its unchecked `PolicyBatch` (`check_task` checks it)."""
+    {label: ControllerResult}; with `unchecked`, the policy's `PolicyBatch` (`check_task` checks it)."""
     robots = _robots(process, placements, labels, solutions, ik_times, recipe, robot_paths)
     policy = policy_from_payload(payload) if payload is not None else None
-    if name == "policy":
-        return run_policy_batch(robots, policy, recipe, rollouts or Rollouts(), seed)
+    if name == "policy" and unchecked:
+        return run_policy_batch(robots, policy, recipe, rollouts, seed)
     run_controller(name, robots, policy, recipe, planner_cfg, seed, timing=timing, rollouts=rollouts)
     return {label: r.controllers[name] for label, r in robots.items()}
 
@@ -142,14 +142,13 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
                                [robots[labels[i]].solutions for i in indices],
                                [robots[labels[i]].ik_time_s for i in indices], name,
                                payload if name == "policy" else None, recipe_ref, planner_cfg, seed, paths, timing,
-                               rollouts)
+                               rollouts, unchecked=not one)
 
         def check(batch: PolicyBatch) -> list:
             refs = []
-            # robots of one process are checked together (their setups are built together)
-            for part in [list(range(len(labels)))] if one else _parts(len(labels), CHECK_PARTS):
+            for part in _parts(len(labels), CHECK_PARTS):
                 own = dataclasses.replace(batch, runs=[batch.runs[i] for i in part], kept=[batch.kept[i] for i in part])
-                refs.append(checker.remote(shared if one else [processes[i] for i in part],
+                refs.append(checker.remote([processes[i] for i in part],
                                            [placements[i] for i in part], [labels[i] for i in part],
                                            [robots[labels[i]].solutions for i in part],
                                            [robots[labels[i]].ik_time_s for i in part], recipe_ref, paths, timing,
@@ -171,7 +170,7 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
                         done = ray.get(ref)
                     except Exception as exc:  # noqa: BLE001 - Ray wraps the task's own error
                         raise task_error(exc) from None
-                    if isinstance(done, PolicyBatch):  # its checks, in parts, on the free workers
+                    if isinstance(done, PolicyBatch):  # unchecked: its checks, in parts, on the free workers
                         pending.update({r: name for r in check(done)})
                         continue
                     for label, controller_result in done.items():

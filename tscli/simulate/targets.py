@@ -24,6 +24,9 @@ from tscli.simulate.setup import RobotSetup, blocked
 UNREACHABLE = "unreachable"
 NO_COLLISION_FREE_IK = "no_collision_free_ik"
 JOINT_GOAL_BLOCKED = "joint_goal_blocked"
+BRANCH_TOLERANCE_RAD = 0.01
+"""Goal candidates closer than this in every joint are one branch (`goal_joints`' ranks): the
+local solution converges only to within the LM's tolerance of its twin among the solutions."""
 
 
 @dataclass
@@ -115,5 +118,5 @@ def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor
     if rank == 0:
         return nearest(candidates, q, setup.velocity)
     order = torch.argsort(motion_time(q, candidates, setup.velocity), stable=True)
-    ranked = distinct(candidates[order], 0.01)
+    ranked = distinct(candidates[order], BRANCH_TOLERANCE_RAD)
     return ranked[rank % ranked.shape[0]]
