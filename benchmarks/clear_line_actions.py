@@ -40,9 +40,9 @@ def main() -> None:
         last[:] = [(bool(clear > 0), float(action[0].abs().max()))]
         return step(self, action)
 
-    def logged_after_step(self, q, own, runs):
+    def logged_after_step(self, q, own, runs, reached):
         segments.setdefault(self.setup.targets[self.index].name, []).append(last[0])
-        return after_step(self, q, own, runs)
+        return after_step(self, q, own, runs, reached)
 
     PolicyRuntime.step = logged_step
     cell_env._Lane.after_step = logged_after_step

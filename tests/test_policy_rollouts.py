@@ -1,9 +1,13 @@
 """The policy's seeded rollouts (`tscli.simulate.cell_env.Rollouts`): rollout 0 is the policy's
 own run; the others add seeded action noise and so take other paths; a problem's rollouts stop
 once one of them has reached its targets; the rollout kept is decided from the controller's own
-step verdicts."""
+step verdicts; with an approach distance each free segment goes through an approach pose
+first."""
 
 from __future__ import annotations
+
+import copy
+import dataclasses
 
 import pytest
 import torch
@@ -11,8 +15,12 @@ import torch
 from conftest import cell_setups
 from tscli.policy.recipe import eval_recipe
 from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
-from tscli.simulate.cell_env import Rollouts, run_policy, run_policy_rollouts
-from tscli.simulate.targets import goal_joints, motion_time, target_solutions
+from tscli.env.reach_env import ReachEnv
+from tscli.errors import TaskspaceError
+from tscli.kinematics.rotations import pose_error
+from tscli.simulate.cell_env import APPROACH_TOLERANCE, CellEnv, Rollouts, run_policy, run_policy_rollouts
+from tscli.simulate.targets import (approach_axes, approach_waypoint, goal_joints, line_free, motion_time,
+                                    target_solutions)
 
 CELL = '''name = "two_targets"
 
@@ -117,3 +125,75 @@ def test_branch_rollouts_aim_at_other_solutions(cell):
     assert same(own, alone) and apart(other, own)
     (kept,), (k,) = run_policy_rollouts([setup], [solutions], policy, recipe, Rollouts(2, 0.0, branches=True))
     assert k in (0, 1)
+
+
+def test_approach_axes_put_the_tools_direction_first(cell):
+    setup, *_ = cell
+    axes = approach_axes(setup)
+    assert axes.shape == (6, 3)
+    # the default tool is a capsule along the flange's z axis, the TCP at its tip: it points +z
+    assert torch.allclose(axes[0], setup.tcp[:3, 2], atol=1e-6)
+    assert torch.allclose(torch.linalg.norm(axes, dim=1), torch.ones(6))
+    assert torch.linalg.matrix_rank(axes) == 3 and axes.unique(dim=0).shape[0] == 6
+
+
+def test_approach_waypoint_lies_back_along_an_axis_in_the_goals_branch(cell):
+    setup, solutions, _, _ = cell
+    goal = goal_joints(setup, solutions[0], 0, setup.start_q)
+    tcp_goal = setup.targets[0].tcp_base
+    axes = approach_axes(setup)
+    seen = []
+    for choice in range(2):
+        pose, q = approach_waypoint(setup, 0, goal, 0.1, choice)
+        back = (tcp_goal[:3, 3] - pose[:3, 3]) / 0.1  # unit vector, the chosen axis in the base frame
+        axis = back @ tcp_goal[:3, :3]  # in the TCP frame
+        assert any(torch.allclose(axis, a, atol=1e-4) for a in axes)
+        assert torch.allclose(pose[:3, :3], tcp_goal[:3, :3])  # the target's orientation
+        _, d, a = pose_error(setup.tcp_poses(q[None]), pose[None])
+        assert float(d) < 1e-3 and float(a) < 1e-2  # its joints reach it
+        assert float((q - goal).abs().max()) < 1.0  # the goal's branch, not another solution
+        assert line_free(setup, q, goal)
+        seen.append(axis)
+    assert not torch.allclose(seen[0], seen[1])  # choice 1: another axis
+    assert torch.allclose(seen[0], axes[0], atol=1e-4)  # choice 0: the tool's direction, free here
+
+
+def test_no_approach_waypoint_beyond_the_robots_reach(cell):
+    setup, solutions, _, _ = cell
+    goal = goal_joints(setup, solutions[0], 0, setup.start_q)
+    assert approach_waypoint(setup, 0, goal, 3.0) is None
+
+
+def test_approach_rollouts_pass_through_the_approach_pose(cell):
+    setup, solutions, policy, recipe = cell
+    (direct,) = run_policy([setup], [solutions], policy, recipe)
+    (runs,) = run_policy([setup], [solutions], policy, recipe, approach_m=0.1)
+    assert all(r.failure is None for r in runs), "the policy must reach both targets through their approaches"
+    goal = goal_joints(setup, solutions[0], 0, setup.start_q)
+    pose, _ = approach_waypoint(setup, 0, goal, 0.1)
+    first = runs[0].rows
+    _, d, a = pose_error(setup.tcp_poses(first), pose[None].expand(first.shape[0], 4, 4))
+    near = (d <= APPROACH_TOLERANCE[0]) & (a <= APPROACH_TOLERANCE[1])
+    assert bool(near[:-1].any()), "the first segment passes its approach pose before the target"
+    _, d_direct, _ = pose_error(setup.tcp_poses(direct[0].rows), pose[None].expand(direct[0].rows.shape[0], 4, 4))
+    assert float(d_direct.min()) > float(d[near].min())  # the direct run does not come as close to it
+
+
+def test_setups_sharing_a_runtime_are_one_robot_of_the_env(cell):
+    setup, solutions, policy, recipe = cell
+    other = dataclasses.replace(setup, robot=copy.copy(setup.robot))  # the same robot, its own runtime object
+    env = CellEnv(recipe.env, [setup, setup, other, setup])
+    assert [(r.envs.start, r.envs.stop) for r in env.robots] == [(0, 2), (2, 3), (3, 4)]
+    assert env.robot_index.tolist() == [0, 0, 1, 2]
+    shared = run_policy([setup, setup], [solutions] * 2, policy, recipe)
+    apart = run_policy([setup, other], [solutions] * 2, policy, recipe)
+    assert same(shared[0], apart[0]) and same(shared[1], apart[1]) and same(shared[0], apart[1])
+
+
+def test_prebuilt_robots_must_cover_the_envs(cell):
+    setup, _, _, recipe = cell
+    cfg = copy.deepcopy(recipe.env)
+    cfg.robots, cfg.num_envs = [setup.pack.id] * 2, 3
+    gap = [dataclasses.replace(setup.robot, envs=slice(0, 1)), dataclasses.replace(setup.robot, envs=slice(2, 3))]
+    with pytest.raises(TaskspaceError, match="contiguous slices"):
+        ReachEnv(cfg, [setup.pack] * 2, robots=gap)

@@ -27,7 +27,7 @@ the batch's divided by the problems; joint_path and the planner run per problem 
 `tscli.simulate.sharded.run_controllers_on_ray`).
 
 The document: `{"robot", "tolerance_m", "tolerance_deg", "planner_time_s", "timing", "rollouts",
-"rollout_noise", "rollout_branches", "policy",
+"rollout_noise", "rollout_branches", "rollout_approach_m", "policy",
 "problems": [{"scenario", "index", "start_valid", "goal_valid", "controllers": {NAME: {"solved",
 "reason", "position_error_m", "angle_error_deg", "joint_goal_error_rad", "collisions",
 "path_length_rad", "cycle_time_s", "wall_time_s"} (the policy's also "rollout": the one kept)}}],
@@ -93,9 +93,10 @@ class BenchSettings:
         timing: "retimed" (every controller's path retimed under the pack's velocity and
             acceleration limits, then checked, as in `simulate`) or "velocity" (the controller's
             own rows, each edge at the velocity limits).
-        rollouts, rollout_noise, rollout_branches: the policy's seeded rollouts per problem, in
-            its one batch, the action noise of all but the first, and whether rollout k aims at
-            the goal's k-th quickest IK solution (`tscli.simulate.cell_env.Rollouts`).
+        rollouts, rollout_noise, rollout_branches, rollout_approach_m: the policy's seeded
+            rollouts per problem, in its one batch, the action noise of all but the first,
+            whether rollout k aims at the goal's k-th quickest IK solution, and the distance of
+            the approach pose it goes through first (0: none) (`tscli.simulate.cell_env.Rollouts`).
     """
 
     tolerance_m: float = 0.01
@@ -109,6 +110,7 @@ class BenchSettings:
     rollouts: int = 1
     rollout_noise: float = 0.3
     rollout_branches: bool = False
+    rollout_approach_m: float = 0.0
 
 
 def parse_range(text: str) -> tuple[int, int]:
@@ -290,7 +292,8 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
             if on_progress:
                 on_progress(problem, name)
     planner_cfg = PlannerConfig(time_budget_s=settings.planner_time_s, seed=settings.seed)
-    rollouts = Rollouts(settings.rollouts, settings.rollout_noise, settings.rollout_branches)
+    rollouts = Rollouts(settings.rollouts, settings.rollout_noise, settings.rollout_branches,
+                        settings.rollout_approach_m)
     if valid:
         labels = [problem.label for problem, *_ in valid]
         robots = solve_targets([v[3] for v in valid], labels, settings.seed)
@@ -318,7 +321,7 @@ def run_motion_bench(problems: list[MotionProblem], pack: RobotPack, controllers
         "robot": pack.id, "tolerance_m": settings.tolerance_m, "tolerance_deg": settings.tolerance_deg,
         "planner_time_s": settings.planner_time_s, "timing": settings.timing,
         "rollouts": settings.rollouts, "rollout_noise": settings.rollout_noise,
-        "rollout_branches": settings.rollout_branches,
+        "rollout_branches": settings.rollout_branches, "rollout_approach_m": settings.rollout_approach_m,
         "policy": str(policy.source) if policy is not None else None,
         "problems": entries, "summary": summarise(entries, controllers)})
 

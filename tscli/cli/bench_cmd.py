@@ -227,6 +227,10 @@ def bench_motion(
     rollout_branches: bool = typer.Option(False, "--rollout-branches",
                                           help="Rollout k aims its joint path at the goal's k-th quickest collision-free "
                                                "IK solution (another branch) instead of the quickest."),
+    rollout_approach: float = typer.Option(0.0, "--rollout-approach", metavar="M", min=0.0, max=1.0,
+                                           help="The policy goes first to an approach pose M metres back from the "
+                                                "goal along a TCP axis (the tool's own first; rollout k its k-th "
+                                                "that has a free joint line into the goal), then in; 0: straight."),
     seed: int = seed_option(0, "Seed of the IK restarts, the planner and the rollouts' noise"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "
@@ -269,7 +273,8 @@ def bench_motion(
     recipe = eval_recipe(choice.policy.recipe_path)
     address = ray_address(address)
     settings = BenchSettings(tolerance_m, tolerance_deg, planner_time, seed, workers, address,
-                             tuple(worker_robot_paths(robot_path or ())), timing, rollouts, rollout_noise, rollout_branches)
+                             tuple(worker_robot_paths(robot_path or ())), timing, rollouts, rollout_noise, rollout_branches,
+                             rollout_approach)
     console.print(escape(describe_choice(choice)), highlight=False)
     where = (f"; on the Ray cluster at {address}" if address else
              f"; on a local Ray instance, {workers} workers" if workers > 1 else "")
@@ -322,6 +327,8 @@ def _print_motion_table(doc: dict, controllers: list[str]) -> None:
     branches = ", each at another IK branch of the goal" if doc.get("rollout_branches") else ""
     rollouts = (f" ({doc['rollouts']} rollouts per problem in it, action noise {doc['rollout_noise']:g} on all but "
                 f"the first{branches})" if doc.get("rollouts", 1) > 1 else "")
+    if doc.get("rollout_approach_m"):
+        rollouts += f"; through an approach pose {doc['rollout_approach_m']:g} m back from the goal"
     console.print("valid: start and goal free by the two-level verdict (self, obstacles, floor, joint limits); the "
                   f"policy's wall time per problem is its one batch's divided by the problems{rollouts}",
                   highlight=False)

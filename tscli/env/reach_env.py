@@ -140,8 +140,9 @@ class ReachEnv:
     def __init__(self, cfg: EnvConfig, packs: list[RobotPack], device: str = "cpu",
                  robots: list[RobotRuntime] | None = None, episodes: EpisodeNumbers | None = None):
         """Args:
-            robots: prebuilt robot runtimes, one per pack, over the env slices `split_envs` gives
-                (a process cell's floor and tool); None: built from cfg.
+            robots: prebuilt robot runtimes, one per pack, over contiguous env slices that cover
+                every env (a process cell's floor and tool); None: built from cfg, over the
+                slices `split_envs` gives.
             episodes: the global episode index of each env's episodes under `env.episode_seeds`;
                 None: env e's k-th episode is e + k × B.
         """
@@ -153,12 +154,14 @@ class ReachEnv:
         self.num_actions = NUM_ACTIONS
         self.max_episode_length = cfg.episode_length
         self.generator = torch.Generator().manual_seed(cfg.seed)
-        counts = split_envs(cfg.num_envs, len(packs), cfg.robot_weights)
-        bounds = [(sum(counts[:i]), sum(counts[:i + 1])) for i in range(len(counts))]
         if robots is None:
+            counts = split_envs(cfg.num_envs, len(packs), cfg.robot_weights)
+            bounds = [(sum(counts[:i]), sum(counts[:i + 1])) for i in range(len(counts))]
             robots = [RobotRuntime.build(pack, slice(a, b), cfg) for pack, (a, b) in zip(packs, bounds)]
-        elif [(r.envs.start, r.envs.stop) for r in robots] != bounds:
-            raise TaskspaceError(f"ReachEnv: prebuilt robots must cover the env slices {bounds}")
+        elif [r.envs.start for r in robots] != [0] + [r.envs.stop for r in robots[:-1]] \
+                or robots[-1].envs.stop != cfg.num_envs or any(r.count < 1 for r in robots):
+            raise TaskspaceError(f"ReachEnv: prebuilt robots must cover the {cfg.num_envs} envs in contiguous "
+                                 f"slices, got {[(r.envs.start, r.envs.stop) for r in robots]}")
         self.robots: list[RobotRuntime] = list(robots)
         self.pools: list[ScenePool] = self._build_pools()
         B = self.num_envs

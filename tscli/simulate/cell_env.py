@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 
 import torch
 
@@ -26,16 +27,20 @@ from tscli.env.reach_env import ReachEnv
 from tscli.kinematics.rotations import pose_error
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, line_poses, no_motion, off_the_line
 from tscli.simulate.setup import RobotSetup
-from tscli.simulate.targets import TargetIK, goal_joints
+from tscli.simulate.targets import TargetIK, approach_waypoint, goal_joints
 
 
 class CellEnv(ReachEnv):
     """A `ReachEnv` with one env per robot setup whose scenes are set by `place` (see the module
-    docstring); the setups may be different robots, or one robot at different placements."""
+    docstring); the setups may be different robots, or one robot at different placements.
+    Consecutive setups that share one robot runtime (the same robot, floor and tool: the
+    problems of `bench motion`, a setup's rollouts) are one robot of the env, checked and solved
+    in one batched call."""
 
     def __init__(self, env_cfg: EnvConfig, setups: list[RobotSetup], seed: int = 0):
         cfg = copy.deepcopy(env_cfg)
-        cfg.robots = [s.pack.id for s in setups]
+        groups = _runtime_groups(setups)
+        cfg.robots = [setups[g.start].pack.id for g in groups]
         cfg.robot_weights = []
         cfg.num_envs = len(setups)
         cfg.seed = seed
@@ -51,8 +56,8 @@ class CellEnv(ReachEnv):
             phase.success_margin = 0.0
         self._cells: list[RobotSetup] | None = None
         self._starts = [s.start_q for s in setups]
-        robots = [dataclasses.replace(s.robot, envs=slice(i, i + 1)) for i, s in enumerate(setups)]
-        super().__init__(cfg, [s.pack for s in setups], robots=robots)
+        robots = [dataclasses.replace(setups[g.start].robot, envs=g) for g in groups]
+        super().__init__(cfg, [setups[g.start].pack for g in groups], robots=robots)
         self._cells = setups
         self.obstacles = Obstacles.cat([s.obstacles.to(dtype=torch.float32) for s in setups], K)
         for i, s in enumerate(setups):
@@ -67,7 +72,8 @@ class CellEnv(ReachEnv):
         joints, with its target there."""
         if self._cells is not None:
             return
-        for i, (robot, q) in enumerate(zip(self.robots, self._starts)):
+        for i, q in enumerate(self._starts):
+            robot = self.robots[int(self.robot_index[i])]
             if bool(mask[i]):
                 self.q[i, :q.numel()] = q
                 self.target_q[i, :q.numel()] = q
@@ -91,6 +97,21 @@ class CellEnv(ReachEnv):
         self._obs = self._observe()
 
 
+APPROACH_TOLERANCE = (0.03, math.radians(15.0))
+"""(m, rad) how close the policy must come to a free segment's approach pose before it moves on
+into the target (`Rollouts.approach_m`): a waypoint, not a target."""
+
+def _runtime_groups(setups: list[RobotSetup]) -> list[slice]:
+    """The env slices of runs of consecutive setups with the same `RobotRuntime` object."""
+    groups: list[slice] = []
+    for i, s in enumerate(setups):
+        if groups and s.robot is setups[i - 1].robot:
+            groups[-1] = slice(groups[-1].start, i + 1)
+        else:
+            groups.append(slice(i, i + 1))
+    return groups
+
+
 POLICY_EPISODES = 2
 """Episodes (of the recipe's length) the policy controller gets per segment: where the first
 ends short of the target the env starts a second from where the robot stands (a retry, with
@@ -110,6 +131,11 @@ class Rollouts:
         branches: rollout k aims its joint path at the k-th quickest of the target's distinct
             collision-free IK solutions (`goal_joints` rank k, modulo their number) instead of
             the quickest; False: every rollout at the quickest.
+        approach_m: > 0: every free segment of every rollout first goes to an approach pose,
+            the target's TCP pose moved back this far along one of the TCP's axes, whose joints
+            are in the IK branch the rollout aims at and from which the joint line into the
+            target is free (`approach_waypoint`, rollout k its k-th such axis); then into the
+            target. 0: straight to the target.
 
     The rollout kept per setup is decided from the controller's own step verdicts (no result
     of the trajectory checker): the rollout that reached every target in the fewest steps, else
@@ -119,6 +145,7 @@ class Rollouts:
     count: int = 1
     noise: float = 0.3
     branches: bool = False
+    approach_m: float = 0.0
 
 
 def run_policy_rollouts(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
@@ -127,11 +154,12 @@ def run_policy_rollouts(setups: list[RobotSetup], solutions: list[list[TargetIK]
     segment runs of the rollout kept per setup, and its number (0..K-1) per setup."""
     K, N = rollouts.count, len(setups)
     if K == 1:
-        return run_policy(setups, solutions, policy, recipe, seed), [0] * N
+        return run_policy(setups, solutions, policy, recipe, seed, approach_m=rollouts.approach_m), [0] * N
     noise = torch.cat([torch.zeros(N)] + [torch.full((N,), float(rollouts.noise))] * (K - 1))
-    ranks = [k for k in range(K) for _ in range(N)] if rollouts.branches else None
+    index = [k for k in range(K) for _ in range(N)]
     batch = run_policy(setups * K, solutions * K, policy, recipe, seed, action_noise=noise,
-                       groups=list(range(N)) * K, ranks=ranks)
+                       groups=list(range(N)) * K, ranks=index if rollouts.branches else None,
+                       approach_m=rollouts.approach_m, approach_choices=index)
     kept_runs, kept = [], []
     for i in range(N):
         done = [k for k in range(K) if _reached_all(batch[k * N + i], len(setups[i].targets))]
@@ -147,7 +175,8 @@ def _reached_all(runs: list[SegmentRun], targets: int) -> bool:
 
 def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy, recipe,
                seed: int = 0, action_noise: torch.Tensor | None = None,
-               groups: list[int] | None = None, ranks: list[int] | None = None) -> list[list[SegmentRun]]:
+               groups: list[int] | None = None, ranks: list[int] | None = None, approach_m: float = 0.0,
+               approach_choices: list[int] | None = None) -> list[list[SegmentRun]]:
     """The policy controller on several robot setups at once: one `CellEnv` with an env per setup,
     stepped together through the recipe's runtime layers (one batched step costs about what one
     env's does). The segment runs of each setup, in order.
@@ -155,7 +184,9 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     A free segment is at most `POLICY_EPISODES` episodes towards the target (the second starts
     where the first ended); a linear one of W waypoints gives the policy the Cartesian waypoints
     (`line_poses`) one after another, each within the target's tolerances, at most
-    `POLICY_EPISODES` × episode length + 2 W steps in all.
+    `POLICY_EPISODES` × episode length + 2 W steps in all. With `approach_m` a free segment goes
+    through its approach pose first (`Rollouts.approach_m`; within `APPROACH_TOLERANCE`), with
+    one more episode length of steps.
 
     Args:
         solutions: per setup, the `TargetIK` of each target.
@@ -166,6 +197,8 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
             setups of its group stop where they are (rollouts of one problem); None: no groups.
         ranks: per setup the rank of the joint goal of its free segments (`goal_joints`: 0 the
             quickest solution to reach, 1 the next, ...); None: 0 for all.
+        approach_m: the approach distance of free segments (0: none).
+        approach_choices: per setup which approach axis (`approach_waypoint`'s choice); None: 0.
     """
     from tscli.runtime.runtime import PolicyRuntime
 
@@ -174,7 +207,9 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     runtime = PolicyRuntime(env, recipe.eval)
     runs: list[list[SegmentRun]] = [[] for _ in setups]
     ranks = ranks or [0] * len(setups)
-    lanes = [_Lane(s, sol, env.max_episode_length, r) for s, sol, r in zip(setups, solutions, ranks)]
+    choices = approach_choices or [0] * len(setups)
+    lanes = [_Lane(s, sol, env.max_episode_length, r, approach_m, c)
+             for s, sol, r, c in zip(setups, solutions, ranks, choices)]
     generator = torch.Generator().manual_seed(seed)
     with torch.inference_mode():
         _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
@@ -184,17 +219,35 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
                 noise = torch.randn(actions.shape, generator=generator) * action_noise[:, None]
                 actions = actions + noise.to(actions.dtype)
             runtime.step(actions)
+            reached = _reached(env, lanes)
             placing = []
             for i, lane in enumerate(lanes):
                 if lane.active:
                     placing.append(lane.after_step(env.q[i, :lane.setup.dof].clone(),
-                                                   bool(runtime.policy_commanded[i]), runs[i]))
+                                                   bool(runtime.policy_commanded[i]), runs[i], reached[i]))
                 else:
                     placing.append(None)
             if groups is not None:
                 _stop_siblings(lanes, runs, groups, placing)
             _place(env, lanes, placing)
     return runs
+
+
+def _reached(env: CellEnv, lanes: list["_Lane"]) -> list[bool]:
+    """Per lane whether its TCP is within the tolerances of its current goal (False for the lanes
+    that are done), the TCP poses of all envs of a robot by one FK call."""
+    out = [False] * len(lanes)
+    for robot in env.robots:
+        ids = [i for i in range(robot.envs.start, robot.envs.stop) if lanes[i].active]
+        if not ids:
+            continue
+        index = torch.tensor(ids)
+        tcp = robot.kinematics.fk(env.q[index, :robot.kinematics.dof]) @ torch.stack([lanes[i].setup.tcp for i in ids])
+        _, d, a = pose_error(tcp, torch.stack([lanes[i].goals[lanes[i].k] for i in ids]))
+        tolerance = torch.tensor([lanes[i].tolerances[lanes[i].k] for i in ids], dtype=d.dtype)  # (R, 2)
+        for i, ok in zip(ids, ((d <= tolerance[:, 0]) & (a <= tolerance[:, 1])).tolist()):
+            out[i] = ok
+    return out
 
 
 def _stop_siblings(lanes: list["_Lane"], runs: list[list[SegmentRun]], groups: list[int], placing: list) -> None:
@@ -217,8 +270,10 @@ def _place(env, lanes: list["_Lane"], goals: list[tuple[torch.Tensor, torch.Tens
 class _Lane:
     """The policy controller's progress through the targets of one setup (one env)."""
 
-    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int, rank: int = 0):
+    def __init__(self, setup: RobotSetup, solutions: list[TargetIK], episode_length: int, rank: int = 0,
+                 approach_m: float = 0.0, approach_choice: int = 0):
         self.setup, self.solutions, self.episode_length, self.rank = setup, solutions, episode_length, rank
+        self.approach_m, self.approach_choice = approach_m, approach_choice
         self.tcp_inv = torch.linalg.inv(setup.tcp)
         self.q = setup.start_q.clone()
         self.index = -1
@@ -239,28 +294,47 @@ class _Lane:
         if target.motion == "linear" and off_the_line(self.setup, self.index, self.q):
             runs.append(SegmentRun(self.index, no_motion(self.setup), LINEAR_PATH_BLOCKED, 0.0))
             return self.next_segment(runs)
-        if target.motion == "linear":
+        tolerance = (target.tolerance_m, target.tolerance_rad)
+        if target.motion == "linear":  # the waypoints stay in the branch (LM from q): no joint goals
             self.goals = line_poses(self.setup.tcp_poses(self.q[None])[0], target.tcp_base)
+            self.joint_goals = [None] * self.goals.shape[0]
+            self.tolerances = [tolerance] * self.goals.shape[0]
+            self.budget = POLICY_EPISODES * self.episode_length + 2 * self.goals.shape[0]
         else:
-            self.goals = target.tcp_base[None]
-        W = self.goals.shape[0]
-        self.budget = POLICY_EPISODES * self.episode_length + (0 if W == 1 else 2 * W)
+            joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q, self.rank)
+            self.goals, self.joint_goals, self.tolerances = target.tcp_base[None], [joints], [tolerance]
+            self.budget = POLICY_EPISODES * self.episode_length
+            way = self._approach(joints)
+            if way is not None:
+                self.goals = torch.stack([way[0], target.tcp_base])
+                self.joint_goals = [way[1], joints]
+                self.tolerances = [APPROACH_TOLERANCE, tolerance]
+                self.budget += self.episode_length
         self.k, self.rows, self.own = 0, [], []
         return self._goal()
 
-    def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
-        free = self.goals.shape[0] == 1  # a linear segment's waypoints stay in the branch (LM from q)
-        joints = goal_joints(self.setup, self.solutions[self.index], self.index, self.q, self.rank) if free else None
-        return self.goals[self.k] @ self.tcp_inv, joints
+    def _approach(self, joints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The approach waypoint of a free segment aiming at joints (n,), or None (none asked for,
+        the TCP already that close to the target, or no axis gives one)."""
+        if self.approach_m <= 0:
+            return None
+        _, d, _ = pose_error(self.setup.tcp_poses(self.q[None]), self.setup.targets[self.index].tcp_base[None])
+        if float(d) <= self.approach_m:
+            return None
+        return approach_waypoint(self.setup, self.index, joints, self.approach_m, self.approach_choice)
 
-    def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun]
+    def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        return self.goals[self.k] @ self.tcp_inv, self.joint_goals[self.k]
+
+    def after_step(self, q: torch.Tensor, own: bool, runs: list[SegmentRun], reached: bool
                    ) -> tuple[torch.Tensor, torch.Tensor | None] | None:
-        """Record a step; the next goal to place when this one was reached or the budget is spent."""
+        """Record a step to q (n,) (`own`: the policy's; `reached`: the current goal reached, within
+        its tolerances); the next goal to place when this one was reached or the budget is spent."""
         self.q = q
         self.rows.append(q)
         self.own.append(own)
         target = self.setup.targets[self.index]
-        if _within(self.setup, q, self.goals[self.k], target):
+        if reached:
             self.k += 1
             if self.k < self.goals.shape[0]:
                 return self._goal()
@@ -273,7 +347,3 @@ class _Lane:
                                torch.tensor(self.own, dtype=torch.bool)))
         return self.next_segment(runs)
 
-
-def _within(setup: RobotSetup, q: torch.Tensor, tcp_goal: torch.Tensor, target) -> bool:
-    _, d, a = pose_error(setup.tcp_poses(q[None]), tcp_goal[None])
-    return float(d) <= target.tolerance_m and float(a) <= target.tolerance_rad

@@ -14,6 +14,7 @@ its first solution (they reach its pose by construction) when they are collision
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -120,3 +121,62 @@ def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor
     order = torch.argsort(motion_time(q, candidates, setup.velocity), stable=True)
     ranked = distinct(candidates[order], BRANCH_TOLERANCE_RAD)
     return ranked[rank % ranked.shape[0]]
+
+
+APPROACH_STEP_RAD = 0.02
+"""Largest joint step between the configurations an approach's joint line is checked at."""
+
+
+def approach_axes(setup: RobotSetup) -> torch.Tensor:
+    """(6, 3) the TCP frame's six signed axes (unit vectors in the TCP frame), ordered by how far
+    the tool link's collision geometry (its capsules and the tool's, radius included) reaches
+    along them from the tool link's origin: the direction the tool points first."""
+    model = setup.robot.collision
+    own = model.capsule_link == model.tool_link_index
+    ends = torch.cat([model.capsule_p0[own], model.capsule_p1[own]]).to(torch.float32)  # (2C, 3) tool-link frame
+    radius = torch.cat([model.capsule_radius[own]] * 2).to(torch.float32)
+    rotation = setup.tcp[:3, :3]  # tool link ← TCP
+    axes = torch.cat([rotation.T, -rotation.T])  # (6, 3) TCP axes ±x, ±y, ±z
+    if ends.shape[0] == 0:
+        return axes
+    reach = ((ends @ rotation) @ axes.T + radius[:, None]).amax(dim=0)  # (6,) along each axis
+    return axes[torch.argsort(reach, descending=True, stable=True)]
+
+
+def approach_waypoint(setup: RobotSetup, index: int, goal_q: torch.Tensor, distance_m: float, choice: int = 0
+                      ) -> tuple[torch.Tensor, torch.Tensor] | None:
+    """An approach to target `index` for a segment aiming at its solution goal_q (n,): the TCP pose
+    (4, 4, base frame) `distance_m` back from the target along one of the TCP's axes and its joints
+    (n,), or None when no axis gives one.
+
+    The candidates are the six axes of `approach_axes` (the tool's own direction first); one counts
+    when an LM iteration from goal_q reaches its pose (the goal's IK branch), that configuration is
+    collision-free and the straight joint line from it into goal_q is free (checked every
+    `APPROACH_STEP_RAD`). `choice` picks among those that count (modulo their number).
+    """
+    from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
+
+    tcp_goal = setup.targets[index].tcp_base
+    axes = approach_axes(setup)  # (6, 3) TCP frame
+    poses = tcp_goal[None].repeat(6, 1, 1)
+    poses[:, :3, 3] = tcp_goal[:3, 3] - distance_m * (axes @ tcp_goal[:3, :3].T)  # back along the axis
+    ik = IncrementalIK(setup.robot.kinematics, IncrementalIKConfig(max_iterations=100))
+    tool_poses = poses @ torch.linalg.inv(setup.tcp)
+    result = ik.solve(goal_q[None].repeat(6, 1).to(torch.float32), tool_poses)
+    ok = result.converged & ~blocked(setup.check(result.joints))
+    found = []
+    for a in torch.nonzero(ok).flatten().tolist():
+        if line_free(setup, result.joints[a], goal_q):
+            found.append(a)
+    if not found:
+        return None
+    a = found[choice % len(found)]
+    return poses[a], result.joints[a]
+
+
+def line_free(setup: RobotSetup, q0: torch.Tensor, q1: torch.Tensor) -> bool:
+    """Whether the straight joint line q0 → q1 (n,) is free in the cell (`blocked`), checked every
+    `APPROACH_STEP_RAD` in the joint that moves most."""
+    steps = max(1, math.ceil(float((q1 - q0).abs().max()) / APPROACH_STEP_RAD))
+    s = torch.linspace(0.0, 1.0, steps + 1)[:, None]
+    return not bool(blocked(setup.check(q0[None] + s * (q1 - q0)[None])).any())
