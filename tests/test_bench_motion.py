@@ -169,3 +169,32 @@ def test_parts_split_contiguously():
     assert _parts(10, 4) == [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9]]
     assert _parts(3, 8) == [[0], [1], [2]]
     assert _parts(0, 8) == []
+
+
+@needs_mbm
+def test_the_approach_line_into_a_cage_is_clear_by_the_meshes_not_the_capsules(mbm):
+    """Where the gripper goes between a cage's bars the capsules touch them and the meshes do not:
+    the straight joint line from the approach pose into the goal is blocked for the capsules and
+    clear by the two-level verdict, the one the stall handover uses under `exact_collision`."""
+    from tscli.bench.motion import find_problems, problem_process
+    from tscli.env.joint_line import joint_path_blocked
+    from tscli.policy.recipe import eval_recipe
+    from tscli.policy.source import SHARED_POLICY_DIR, choose_policy
+    from tscli.robots.registry import discover
+    from tscli.simulate.cell_env import CellEnv
+    from tscli.simulate.setup import build_setups
+    from tscli.simulate.targets import approach_waypoint, line_free
+
+    packs, problems = mbm
+    pack = discover([packs]).get("mbm_ur5_bench")
+    recipe = eval_recipe(choose_policy(SHARED_POLICY_DIR, None).policy.recipe_path)
+    (problem,) = find_problems(problems, ["cage"], 1, 1)
+    process, placement = problem_process(problem, pack, 0.01, 5.0)
+    (setup,) = build_setups(process, [pack], [placement], recipe.env)
+    assert CellEnv(recipe.env, [setup]).cfg.exact_collision  # the policy controller's env: contacts on the meshes
+    goal = setup.targets[0].joint_goal
+    _, q = approach_waypoint(setup, 0, goal, 0.1)
+    assert line_free(setup, q, goal)
+    capsules = joint_path_blocked(setup.robot, q[None], goal[None], setup.obstacles, workspace=True)
+    meshes = joint_path_blocked(setup.robot, q[None], goal[None], setup.obstacles, workspace=True, exact=True)
+    assert bool(capsules[0]) and not bool(meshes[0])

@@ -6,7 +6,8 @@ that would reach the target (drifting away, or cycling between two poses) would 
 until the time-out. Once an episode has made no progress for `stall_handover_steps` steps (the
 env's `steps_without_progress`: no new best distance by 1 mm or angle by 0.5°) and the
 joint-space line from the current joints to the goal joints is clear of obstacles,
-self-collision, the floor and the workspace bounds, the base step takes over for the rest of the
+self-collision, the floor and the workspace bounds (by the env's own verdict: the two-level one
+under `env.exact_collision`, else the capsules), the base step takes over for the rest of the
 episode: the policy's share is 0. A base step into a blocked line would end in a collision where
 the stalled policy would only time out. Where the line is blocked, every `stall_handover_steps`
 stalled steps `stall_handover_branches` other IK solutions of the target are tried
@@ -62,7 +63,7 @@ class StallHandover:
             n = robot.kinematics.dof
             action = env.action
             blocked = joint_path_blocked(robot, env.q[ids, :n], action.goal_q[ids, :n], env.obstacles.select(ids),
-                                         workspace=True)
+                                         workspace=True, exact=env.cfg.exact_collision)
             self.handed_over[ids[~blocked]] = True
             retry = ids[blocked & (env.steps_without_progress[ids] % self.steps == 0)]
             if retry.numel() == 0 or self.branches == 0:
@@ -71,7 +72,7 @@ class StallHandover:
             goal, found = clear_branch(robot, action.goals.global_ik[r], env.q[retry, :n], env.target[retry],
                                        env.obstacles.select(retry), max_translation[retry], max_rotation, reach,
                                        env.max_episode_length - env.episode_length_buf[retry],
-                                       self.branches, action.generator)
+                                       self.branches, action.generator, exact=env.cfg.exact_collision)
             action.goal_q[retry[found], :n] = goal[found].to(action.goal_q.dtype)
             self.handed_over[retry[found]] = True
 
@@ -84,8 +85,8 @@ class StallHandover:
 
 def clear_branch(robot: RobotRuntime, global_ik: GlobalIK, q: torch.Tensor, target: torch.Tensor, obstacles: Obstacles,
                  max_translation: torch.Tensor, max_rotation: float, joint_reach: torch.Tensor | None,
-                 steps_left: torch.Tensor, tries: int, generator: torch.Generator | None = None
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
+                 steps_left: torch.Tensor, tries: int, generator: torch.Generator | None = None,
+                 exact: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
     """Another joint goal for envs whose joint line to their goal is blocked: of `tries` global IK
     solutions of each target (random seeds, one batch), the one whose straight joint line from q
     is clear of obstacles, self-collision, the floor and the workspace bounds (`joint_line`) and
@@ -100,6 +101,7 @@ def clear_branch(robot: RobotRuntime, global_ik: GlobalIK, q: torch.Tensor, targ
         max_translation: (E,) metres per step. max_rotation: radians per step.
         joint_reach: (n,) how far each joint moves in one step, or None (no limit).
         steps_left: (E,) steps before the episode's time-out.
+        exact: the lines' contacts by the two-level verdict (`joint_line`); False: the capsules.
 
     Returns:
         goal (E, n) (meaningless where not found) and found (E,) bool.
@@ -108,7 +110,7 @@ def clear_branch(robot: RobotRuntime, global_ik: GlobalIK, q: torch.Tensor, targ
     rows = torch.arange(E).repeat_interleave(tries)
     solution = global_ik.solve(target[rows], generator=generator)
     goals = solution.joints.to(q.dtype)
-    blocked, tool = joint_line(robot, q[rows], goals, obstacles.select(rows), workspace=True)
+    blocked, tool = joint_line(robot, q[rows], goals, obstacles.select(rows), workspace=True, exact=exact)
     S = tool.shape[1]
     _, moved, turned = pose_error(tool[:, :-1].reshape(-1, 4, 4), tool[:, 1:].reshape(-1, 4, 4))
     steps = torch.maximum(moved.reshape(-1, S - 1) / max_translation[rows, None],
