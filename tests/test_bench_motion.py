@@ -183,7 +183,7 @@ def test_the_approach_line_into_a_cage_is_clear_by_the_meshes_not_the_capsules(m
     from tscli.robots.registry import discover
     from tscli.simulate.cell_env import CellEnv
     from tscli.simulate.setup import build_setups
-    from tscli.simulate.targets import approach_waypoint, line_free
+    from tscli.simulate.targets import approach_waypoints, line_free
 
     packs, problems = mbm
     pack = discover([packs]).get("mbm_ur5_bench")
@@ -193,7 +193,7 @@ def test_the_approach_line_into_a_cage_is_clear_by_the_meshes_not_the_capsules(m
     (setup,) = build_setups(process, [pack], [placement], recipe.env)
     assert CellEnv(recipe.env, [setup]).cfg.exact_collision  # the policy controller's env: contacts on the meshes
     goal = setup.targets[0].joint_goal
-    _, q = approach_waypoint(setup, 0, goal, 0.1)
+    ((_, q),) = approach_waypoints(setup, 0, goal, 0.1)
     assert line_free(setup, q, goal)
     capsules = joint_path_blocked(setup.robot, q[None], goal[None], setup.obstacles, workspace=True)
     meshes = joint_path_blocked(setup.robot, q[None], goal[None], setup.obstacles, workspace=True, exact=True)

@@ -19,7 +19,7 @@ from tscli.env.reach_env import ReachEnv
 from tscli.errors import TaskspaceError
 from tscli.kinematics.rotations import pose_error
 from tscli.simulate.cell_env import APPROACH_TOLERANCE, CellEnv, Rollouts, run_policy, run_policy_rollouts
-from tscli.simulate.targets import (approach_axes, approach_waypoint, goal_joints, line_free, motion_time,
+from tscli.simulate.targets import (approach_axes, approach_waypoints, goal_joints, line_free, motion_time,
                                     target_solutions)
 
 CELL = '''name = "two_targets"
@@ -144,7 +144,7 @@ def test_approach_waypoint_lies_back_along_an_axis_in_the_goals_branch(cell):
     axes = approach_axes(setup)
     seen = []
     for choice in range(2):
-        pose, q = approach_waypoint(setup, 0, goal, 0.1, choice)
+        ((pose, q),) = approach_waypoints(setup, 0, goal, 0.1, choice)
         back = (tcp_goal[:3, 3] - pose[:3, 3]) / 0.1  # unit vector, the chosen axis in the base frame
         axis = back @ tcp_goal[:3, :3]  # in the TCP frame
         assert any(torch.allclose(axis, a, atol=1e-4) for a in axes)
@@ -158,10 +158,22 @@ def test_approach_waypoint_lies_back_along_an_axis_in_the_goals_branch(cell):
     assert torch.allclose(seen[0], axes[0], atol=1e-4)  # choice 0: the tool's direction, free here
 
 
-def test_no_approach_waypoint_beyond_the_robots_reach(cell):
+def test_an_approach_chain_steps_out_along_one_axis_with_free_lines(cell):
     setup, solutions, _, _ = cell
     goal = goal_joints(setup, solutions[0], 0, setup.start_q)
-    assert approach_waypoint(setup, 0, goal, 3.0) is None
+    tcp_goal = setup.targets[0].tcp_base
+    chain = approach_waypoints(setup, 0, goal, 0.3)
+    assert len(chain) == 3  # 0.3, 0.2, 0.1 m back, outermost first
+    back = [float(torch.linalg.norm(tcp_goal[:3, 3] - pose[:3, 3])) for pose, _ in chain]
+    assert back == pytest.approx([0.3, 0.2, 0.1], abs=1e-5)
+    directions = [(tcp_goal[:3, 3] - pose[:3, 3]) / d for (pose, _), d in zip(chain, back)]
+    assert all(torch.allclose(v, directions[0], atol=1e-4) for v in directions)
+    joints = [q for _, q in chain] + [goal]
+    assert all(line_free(setup, a, b) for a, b in zip(joints, joints[1:]))
+    # far beyond the reach the chain stops where a waypoint has no solution
+    long = approach_waypoints(setup, 0, goal, 3.0)
+    assert 3 <= len(long) < 30
+    assert float(torch.linalg.norm(long[0][0][:3, 3])) < 1.5  # the GoFa reaches 0.95 m
 
 
 def test_approach_rollouts_pass_through_the_approach_pose(cell):
@@ -170,7 +182,7 @@ def test_approach_rollouts_pass_through_the_approach_pose(cell):
     (runs,) = run_policy([setup], [solutions], policy, recipe, approach_m=0.1)
     assert all(r.failure is None for r in runs), "the policy must reach both targets through their approaches"
     goal = goal_joints(setup, solutions[0], 0, setup.start_q)
-    pose, _ = approach_waypoint(setup, 0, goal, 0.1)
+    ((pose, _),) = approach_waypoints(setup, 0, goal, 0.1)
     first = runs[0].rows
     _, d, a = pose_error(setup.tcp_poses(first), pose[None].expand(first.shape[0], 4, 4))
     near = (d <= APPROACH_TOLERANCE[0]) & (a <= APPROACH_TOLERANCE[1])

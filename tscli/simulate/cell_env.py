@@ -27,7 +27,7 @@ from tscli.env.reach_env import ReachEnv
 from tscli.kinematics.rotations import pose_error
 from tscli.simulate.controllers import LINEAR_PATH_BLOCKED, TIMEOUT, SegmentRun, line_poses, no_motion, off_the_line
 from tscli.simulate.setup import RobotSetup
-from tscli.simulate.targets import TargetIK, approach_waypoint, goal_joints
+from tscli.simulate.targets import TargetIK, approach_waypoints, goal_joints
 
 
 class CellEnv(ReachEnv):
@@ -98,8 +98,8 @@ class CellEnv(ReachEnv):
 
 
 APPROACH_TOLERANCE = (0.03, math.radians(15.0))
-"""(m, rad) how close the policy must come to a free segment's approach pose before it moves on
-into the target (`Rollouts.approach_m`): a waypoint, not a target."""
+"""(m, rad) how close the policy must come to each approach pose of a free segment before it moves
+on towards the target (`Rollouts.approach_m`): waypoints, not targets."""
 
 def _runtime_groups(setups: list[RobotSetup]) -> list[slice]:
     """The env slices of runs of consecutive setups with the same `RobotRuntime` object."""
@@ -131,11 +131,11 @@ class Rollouts:
         branches: rollout k aims its joint path at the k-th quickest of the target's distinct
             collision-free IK solutions (`goal_joints` rank k, modulo their number) instead of
             the quickest; False: every rollout at the quickest.
-        approach_m: > 0: every free segment of every rollout first goes to an approach pose,
-            the target's TCP pose moved back this far along one of the TCP's axes, whose joints
-            are in the IK branch the rollout aims at and from which the joint line into the
-            target is free (`approach_waypoint`, rollout k its k-th such axis); then into the
-            target. 0: straight to the target.
+        approach_m: > 0: every free segment of every rollout first goes to an approach: poses
+            back from the target along one of the TCP's axes, every 0.1 m up to this far, in the
+            IK branch the rollout aims at, each with a free joint line to the next one in
+            (`approach_waypoints`, rollout k its k-th such axis); it goes to the outermost, then
+            through the others into the target. 0: straight to the target.
 
     The rollout kept per setup is decided from the controller's own step verdicts (no result
     of the trajectory checker): the rollout that reached every target in the fewest steps, else
@@ -185,8 +185,8 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     where the first ended); a linear one of W waypoints gives the policy the Cartesian waypoints
     (`line_poses`) one after another, each within the target's tolerances, at most
     `POLICY_EPISODES` × episode length + 2 W steps in all. With `approach_m` a free segment goes
-    through its approach pose first (`Rollouts.approach_m`; within `APPROACH_TOLERANCE`), with
-    one more episode length of steps.
+    through its approach poses first (`Rollouts.approach_m`; each within `APPROACH_TOLERANCE`),
+    with one more episode length of steps.
 
     Args:
         solutions: per setup, the `TargetIK` of each target.
@@ -198,7 +198,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
         ranks: per setup the rank of the joint goal of its free segments (`goal_joints`: 0 the
             quickest solution to reach, 1 the next, ...); None: 0 for all.
         approach_m: the approach distance of free segments (0: none).
-        approach_choices: per setup which approach axis (`approach_waypoint`'s choice); None: 0.
+        approach_choices: per setup which approach axis (`approach_waypoints`' choice); None: 0.
     """
     from tscli.runtime.runtime import PolicyRuntime
 
@@ -305,23 +305,23 @@ class _Lane:
             self.goals, self.joint_goals, self.tolerances = target.tcp_base[None], [joints], [tolerance]
             self.budget = POLICY_EPISODES * self.episode_length
             way = self._approach(joints)
-            if way is not None:
-                self.goals = torch.stack([way[0], target.tcp_base])
-                self.joint_goals = [way[1], joints]
-                self.tolerances = [APPROACH_TOLERANCE, tolerance]
+            if way:
+                self.goals = torch.stack([pose for pose, _ in way] + [target.tcp_base])
+                self.joint_goals = [q for _, q in way] + [joints]
+                self.tolerances = [APPROACH_TOLERANCE] * len(way) + [tolerance]
                 self.budget += self.episode_length
         self.k, self.rows, self.own = 0, [], []
         return self._goal()
 
-    def _approach(self, joints: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor] | None:
-        """The approach waypoint of a free segment aiming at joints (n,), or None (none asked for,
-        the TCP already that close to the target, or no axis gives one)."""
+    def _approach(self, joints: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """The approach waypoints of a free segment aiming at joints (n,) (`approach_waypoints`),
+        or [] (none asked for, the TCP already that close to the target, or no axis gives one)."""
         if self.approach_m <= 0:
-            return None
+            return []
         _, d, _ = pose_error(self.setup.tcp_poses(self.q[None]), self.setup.targets[self.index].tcp_base[None])
         if float(d) <= self.approach_m:
-            return None
-        return approach_waypoint(self.setup, self.index, joints, self.approach_m, self.approach_choice)
+            return []
+        return approach_waypoints(self.setup, self.index, joints, self.approach_m, self.approach_choice)
 
     def _goal(self) -> tuple[torch.Tensor, torch.Tensor | None]:
         return self.goals[self.k] @ self.tcp_inv, self.joint_goals[self.k]

@@ -123,6 +123,8 @@ def goal_joints(setup: RobotSetup, target: TargetIK, index: int, q: torch.Tensor
     return ranked[rank % ranked.shape[0]]
 
 
+APPROACH_STEP_M = 0.1
+"""Spacing of an approach's waypoints along its axis."""
 APPROACH_STEP_RAD = 0.02
 """Largest joint step between the configurations an approach's joint line is checked at."""
 
@@ -143,35 +145,44 @@ def approach_axes(setup: RobotSetup) -> torch.Tensor:
     return axes[torch.argsort(reach, descending=True, stable=True)]
 
 
-def approach_waypoint(setup: RobotSetup, index: int, goal_q: torch.Tensor, distance_m: float, choice: int = 0
-                      ) -> tuple[torch.Tensor, torch.Tensor] | None:
-    """An approach to target `index` for a segment aiming at its solution goal_q (n,): the TCP pose
-    (4, 4, base frame) `distance_m` back from the target along one of the TCP's axes and its joints
-    (n,), or None when no axis gives one.
+def approach_waypoints(setup: RobotSetup, index: int, goal_q: torch.Tensor, distance_m: float, choice: int = 0
+                       ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The approach to target `index` for a segment aiming at its solution goal_q (n,): TCP poses
+    (4, 4, base frame) back from the target along one of the TCP's axes, every `APPROACH_STEP_M`
+    up to `distance_m`, each with its joints (n,); outermost first, [] when no axis gives one.
 
-    The candidates are the six axes of `approach_axes` (the tool's own direction first); one counts
-    when an LM iteration from goal_q reaches its pose (the goal's IK branch), that configuration is
-    collision-free and the straight joint line from it into goal_q is free (checked every
-    `APPROACH_STEP_RAD`). `choice` picks among those that count (modulo their number).
+    The candidates are the six axes of `approach_axes` (the tool's own direction first). Along an
+    axis the waypoints are solved from the target outwards, each by an LM iteration from the one
+    inside it (goal_q for the first: the goal's IK branch); a waypoint counts while its
+    configuration is collision-free and the straight joint line from it to the one inside is free
+    (checked every `APPROACH_STEP_RAD`); the chain stops at the first that does not. An axis counts
+    when its first waypoint does; `choice` picks among those that count (modulo their number).
     """
     from tscli.ik.incremental import IncrementalIK, IncrementalIKConfig
 
     tcp_goal = setup.targets[index].tcp_base
-    axes = approach_axes(setup)  # (6, 3) TCP frame
-    poses = tcp_goal[None].repeat(6, 1, 1)
-    poses[:, :3, 3] = tcp_goal[:3, 3] - distance_m * (axes @ tcp_goal[:3, :3].T)  # back along the axis
+    axes = approach_axes(setup) @ tcp_goal[:3, :3].T  # (6, 3) in the base frame
+    steps = max(1, math.ceil(distance_m / APPROACH_STEP_M - 1e-9))
     ik = IncrementalIK(setup.robot.kinematics, IncrementalIKConfig(max_iterations=100))
-    tool_poses = poses @ torch.linalg.inv(setup.tcp)
-    result = ik.solve(goal_q[None].repeat(6, 1).to(torch.float32), tool_poses)
-    ok = result.converged & ~blocked(setup.check(result.joints))
-    found = []
-    for a in torch.nonzero(ok).flatten().tolist():
-        if line_free(setup, result.joints[a], goal_q):
-            found.append(a)
-    if not found:
-        return None
-    a = found[choice % len(found)]
-    return poses[a], result.joints[a]
+    tcp_inv = torch.linalg.inv(setup.tcp)
+    inner = goal_q[None].repeat(6, 1).to(torch.float32)
+    alive = torch.ones(6, dtype=torch.bool)
+    chains: list[list[tuple[torch.Tensor, torch.Tensor]]] = [[] for _ in range(6)]
+    for k in range(1, steps + 1):
+        poses = tcp_goal[None].repeat(6, 1, 1)
+        poses[:, :3, 3] = tcp_goal[:3, 3] - min(k * APPROACH_STEP_M, distance_m) * axes
+        result = ik.solve(inner, poses @ tcp_inv)
+        alive &= result.converged & ~blocked(setup.check(result.joints))
+        for a in torch.nonzero(alive).flatten().tolist():
+            if line_free(setup, result.joints[a], inner[a]):
+                chains[a].append((poses[a], result.joints[a]))
+            else:
+                alive[a] = False
+        inner = result.joints
+        if not alive.any():
+            break
+    found = [chain[::-1] for chain in chains if chain]
+    return found[choice % len(found)] if found else []
 
 
 def line_free(setup: RobotSetup, q0: torch.Tensor, q1: torch.Tensor) -> bool:
