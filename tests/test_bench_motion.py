@@ -108,6 +108,7 @@ def test_a_three_problem_run_keeps_the_json_contract(mbm, tmp_path, capsys, monk
     assert {"robot", "tolerance_m", "tolerance_deg", "problems", "summary"} <= set(doc)
     assert doc["robot"] == "mbm_ur5_bench" and doc["tolerance_m"] == 0.01 and doc["tolerance_deg"] == 5.0
     assert doc["timing"] == "retimed" and doc["rollouts"] == 2 and doc["rollout_noise"] == 0.3
+    assert doc["rollout_approach_m"] == 0.3 and doc["rollout_branches"] is False  # the defaults
     assert [(p["scenario"], p["index"]) for p in doc["problems"]] == [("box_ur5", 1), ("cage_ur5", 1),
                                                                       ("table_pick_ur5", 1)]
     names = ("policy", "joint_path", "planner")

@@ -110,7 +110,7 @@ class BenchSettings:
     rollouts: int = 1
     rollout_noise: float = 0.3
     rollout_branches: bool = False
-    rollout_approach_m: float = 0.0
+    rollout_approach_m: float = 0.3
 
 
 def parse_range(text: str) -> tuple[int, int]:

@@ -227,10 +227,10 @@ def bench_motion(
     rollout_branches: bool = typer.Option(False, "--rollout-branches",
                                           help="Rollout k aims its joint path at the goal's k-th quickest collision-free "
                                                "IK solution (another branch) instead of the quickest."),
-    rollout_approach: float = typer.Option(0.0, "--rollout-approach", metavar="M", min=0.0, max=1.0,
-                                           help="The policy goes first to an approach pose M metres back from the "
-                                                "goal along a TCP axis (the tool's own first; rollout k its k-th "
-                                                "that has a free joint line into the goal), then in; 0: straight."),
+    rollout_approach: float = typer.Option(0.3, "--rollout-approach", metavar="M", min=0.0, max=1.0,
+                                           help="The policy goes first to approach poses back from the goal along a "
+                                                "TCP axis, every 0.1 m up to M metres (the tool's own axis first; "
+                                                "rollout k its k-th that has one), then in along them; 0: straight."),
     seed: int = seed_option(0, "Seed of the IK restarts, the planner and the rollouts' noise"),
     workers: int = typer.Option(1, "--workers", "-w", min=1,
                                 help="Run the planner and joint_path per problem (and the policy's batch) on a local "
