@@ -2,7 +2,7 @@
 runtime (what `bench motion` builds: one robot of the env over all its envs, each check and IK
 solve one call) against the same setups each with its own copy of the runtime (one robot per
 env, the env looping over them), in the same process, on the same problems. Prints both, the
-ratio, and whether the two gave the same steps.
+ratio, on how many problems the two gave the same steps and how many reached their goal.
 
     .venv/bin/python benchmarks/motion_batch.py /tmp/mbm/problems --robot mbm_ur5 \
         --robot-path /tmp/mbmpacks --problems 1-3 [--rollouts 1] [--approach 0]
@@ -55,19 +55,23 @@ def main() -> None:
     solutions = [target_solutions(s, torch.Generator().manual_seed(0)) for s in shared]
     own = [dataclasses.replace(s, robot=copy.copy(s.robot)) for s in shared]  # a runtime object each
     rollouts = Rollouts(args.rollouts, 0.3, False, args.approach)
-    times, rows = {}, {}
+    times, rows, reached = {}, {}, {}
     for name, setups in (("one runtime per env", own), ("shared runtime", shared)):
         started = time.perf_counter()
         runs, _ = run_policy_rollouts(setups, solutions, policy, recipe, rollouts)
         times[name] = time.perf_counter() - started
         rows[name] = [torch.cat([r.rows for r in rs]) for rs in runs]
-    same = all(a.shape == b.shape and torch.allclose(a, b, atol=1e-4)
+        reached[name] = sum(all(r.failure is None for r in rs) for rs in runs)
+    same = sum(a.shape == b.shape and torch.allclose(a, b, atol=1e-4)
                for a, b in zip(rows["one runtime per env"], rows["shared runtime"]))
     steps = sum(r.shape[0] for r in rows["shared runtime"])
     print(f"{len(problems)} problems, {args.rollouts} rollout(s), approach {args.approach:g} m, {steps} steps")
     for name, t in times.items():
-        print(f"  {name:20s} {t:8.1f} s  ({t / len(problems):.3f} s per problem)")
-    print(f"  ratio {times['one runtime per env'] / times['shared runtime']:.1f}x; same steps: {same}")
+        print(f"  {name:20s} {t:8.1f} s  ({t / len(problems):.3f} s per problem), goal reached on "
+              f"{reached[name]} (the controller's verdict)")
+    print(f"  ratio {times['one runtime per env'] / times['shared runtime']:.1f}x; the same steps (1e-4 rad) on "
+          f"{same} of {len(problems)} problems (float32 rounding differs with the batch size; a near-tie "
+          f"verdict can then send a run another way)")
 
 
 if __name__ == "__main__":

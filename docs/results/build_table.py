@@ -528,6 +528,20 @@ on the 2-core machine, unless a line says 1–90; problems 91–100 never run, t
 - The policy's paths checked on all Ray workers instead of in its batch's task: problems 1–5
   (35), `--controller policy --workers 2`, quiet machine, 3 min 20 s → 2 min 33 s wall in all
   (batch 70 s → 68 s), every figure but the wall times the same.
+- Session 17, `--controller policy`, two runs at a time (one core each, so wall times are upper
+  bounds), shipped policy, 1 rollout: the stall handover's line judged by the env's two-level
+  verdict instead of the capsules (which touch a cage bar or box wall where the meshes do not):
+  8 → 22 / 70 (bookshelf_small 3, tall 8, box 6, table_pick 5), 0.79 s per problem (the env now
+  one robot over all problems: 2.19 s before); with an approach through poses back from the
+  goal along the gripper's axis (`--rollout-approach`): 0.1 m 35 / 70 (1.19 s), 0.3 m (every
+  0.1 m) 40 / 70 (1.05 s; table_under_pick 4, cage 0), 0.5 m 34 / 70 (1.21 s). With 4 rollouts
+  (noise 0.3) and 0.3 m: 46 / 70 (bookshelf_small 8, tall 10, thin 9, box 9, cage 1,
+  table_pick 5, table_under_pick 4), 4.05 s per problem. An approach of 0.1 m in an earlier
+  experiment without the handover fix (a two-target process per problem): 8 → 14 / 70.
+- The same commit's reach eval (standard scenes, 2 000 episodes, seed 1000): 0.9995 / 0.9980 /
+  0.9990 / 0.9930 / 0.9935 (LR Mate, CRX, GoFa, UR5e, UR10e; before 0.9995 / 0.9980 / 0.9990 /
+  0.9930 / 0.9940); the process bar (`benchmarks/process_bar.py --run tscli/data/policy`)
+  13 / 19, line for line the same as at the commit before (8c24bff).
 """
 
 

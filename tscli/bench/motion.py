@@ -19,9 +19,10 @@ only valid problems are run. Then, as in `simulate` (`tscli.simulate.runner`): e
 solutions, each controller, and one checker for all: a problem is **solved** when the TCP ends
 within the tolerances with no colliding step and no joint-limit violation. The policy runs all
 valid problems of the run in one batch (`run_policy_rollouts`, one env per problem and
-rollout, each with its problem's obstacles; `--rollouts K` seeded rollouts per problem, the
-first the policy's own, the others with action noise and, with `--rollout-branches`, each aimed
-at another IK solution of the goal; a problem's rollout is kept by the
+rollout, each with its problem's obstacles, each going through an approach of the goal first
+(`--rollout-approach`); `--rollouts K` seeded rollouts per problem, the first the policy's own,
+the others with action noise and, with `--rollout-branches`, each aimed at another IK solution
+of the goal; a problem's rollout is kept by the
 controller's own step verdicts, `tscli.simulate.cell_env.Rollouts`), its wall time per problem
 the batch's divided by the problems; joint_path and the planner run per problem (`--workers` / `--address`: as Ray tasks,
 `tscli.simulate.sharded.run_controllers_on_ray`).
