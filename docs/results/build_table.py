@@ -542,6 +542,13 @@ on the 2-core machine, unless a line says 1–90; problems 91–100 never run, t
   0.9990 / 0.9930 / 0.9935 (LR Mate, CRX, GoFa, UR5e, UR10e; before 0.9995 / 0.9980 / 0.9990 /
   0.9930 / 0.9940); the process bar (`benchmarks/process_bar.py --run tscli/data/policy`)
   13 / 19, line for line the same as at the commit before (8c24bff).
+- Problems 1–90 (630) with the defaults of f53c085 (1 rollout, 0.3 m approach), `--controller
+  all --workers 2`, nothing else running, 42 min wall: policy 339 / 630 (bookshelf_small 64,
+  tall 69, thin 77, box 54, table_pick 54, table_under_pick 21, cage 0), 1.13 s per problem
+  (batch 713 s); planner 287 / 630 (2.09 s median); joint line 13 / 630.
+- `benchmarks/motion_batch.py --problems 1-3 --approach 0.3` (21 problems, quiet machine): the
+  env as one robot over all problems 30.0 s against 66.6 s with one robot per problem (2.2×),
+  the same steps on 19 of 21 problems, 11 goals reached in both.
 """
 
 
