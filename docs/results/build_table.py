@@ -549,6 +549,10 @@ on the 2-core machine, unless a line says 1–90; problems 91–100 never run, t
 - `benchmarks/motion_batch.py --problems 1-3 --approach 0.3` (21 problems, quiet machine): the
   env as one robot over all problems 30.0 s against 66.6 s with one robot per problem (2.2×),
   the same steps on 19 of 21 problems, 11 goals reached in both.
+- Levers tried on problems 1–10 after that run (two at a time, one core each): three episodes per
+  segment instead of two (`POLICY_EPISODES = 3` in a worktree of b573347, not shipped): 44 / 70
+  (bookshelf_small 8, tall 9, thin 9, box 8, table_pick 5, table_under_pick 5), 1.43 s per
+  problem; `--rollouts 2` (noise 0.3): 41 / 70, 2.08 s; the shipped defaults 40 / 70, 1.05 s.
 """
 
 
