@@ -101,6 +101,7 @@ APPROACH_TOLERANCE = (0.03, math.radians(15.0))
 """(m, rad) how close the policy must come to each approach pose of a free segment before it moves
 on towards the target (`Rollouts.approach_m`): waypoints, not targets."""
 
+
 def _runtime_groups(setups: list[RobotSetup]) -> list[slice]:
     """The env slices of runs of consecutive setups with the same `RobotRuntime` object."""
     groups: list[slice] = []
@@ -211,6 +212,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     lanes = [_Lane(s, sol, env.max_episode_length, r, approach_m, c)
              for s, sol, r, c in zip(setups, solutions, ranks, choices)]
     generator = torch.Generator().manual_seed(seed)
+    tcp = torch.stack([s.tcp for s in setups])  # (B, 4, 4) tool link ← TCP per env
     with torch.inference_mode():
         _place(env, lanes, [lane.next_segment(runs[i]) for i, lane in enumerate(lanes)])
         while any(lane.active for lane in lanes):
@@ -219,7 +221,7 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
                 noise = torch.randn(actions.shape, generator=generator) * action_noise[:, None]
                 actions = actions + noise.to(actions.dtype)
             runtime.step(actions)
-            reached = _reached(env, lanes)
+            reached = _reached(env, lanes, tcp)
             placing = []
             for i, lane in enumerate(lanes):
                 if lane.active:
@@ -233,17 +235,18 @@ def run_policy(setups: list[RobotSetup], solutions: list[list[TargetIK]], policy
     return runs
 
 
-def _reached(env: CellEnv, lanes: list["_Lane"]) -> list[bool]:
-    """Per lane whether its TCP is within the tolerances of its current goal (False for the lanes
-    that are done), the TCP poses of all envs of a robot by one FK call."""
+def _reached(env: CellEnv, lanes: list["_Lane"], tcp: torch.Tensor) -> list[bool]:
+    """Per lane whether its TCP (tool link ← TCP per env: tcp (B, 4, 4)) is within the tolerances
+    of its current goal (False for the lanes that are done), the TCP poses of all envs of a robot
+    by one FK call."""
     out = [False] * len(lanes)
     for robot in env.robots:
         ids = [i for i in range(robot.envs.start, robot.envs.stop) if lanes[i].active]
         if not ids:
             continue
         index = torch.tensor(ids)
-        tcp = robot.kinematics.fk(env.q[index, :robot.kinematics.dof]) @ torch.stack([lanes[i].setup.tcp for i in ids])
-        _, d, a = pose_error(tcp, torch.stack([lanes[i].goals[lanes[i].k] for i in ids]))
+        poses = robot.kinematics.fk(env.q[index, :robot.kinematics.dof]) @ tcp[index]
+        _, d, a = pose_error(poses, torch.stack([lanes[i].goals[lanes[i].k] for i in ids]))
         tolerance = torch.tensor([lanes[i].tolerances[lanes[i].k] for i in ids], dtype=d.dtype)  # (R, 2)
         for i, ok in zip(ids, ((d <= tolerance[:, 0]) & (a <= tolerance[:, 1])).tolist()):
             out[i] = ok

@@ -21,6 +21,7 @@ import torch
 
 from tscli.ik.global_ik import GlobalIK
 from tscli.simulate.setup import RobotSetup, blocked
+from tscli.simulate.trajectory import check_path
 
 UNREACHABLE = "unreachable"
 NO_COLLISION_FREE_IK = "no_collision_free_ik"
@@ -186,8 +187,7 @@ def approach_waypoints(setup: RobotSetup, index: int, goal_q: torch.Tensor, dist
 
 
 def line_free(setup: RobotSetup, q0: torch.Tensor, q1: torch.Tensor) -> bool:
-    """Whether the straight joint line q0 → q1 (n,) is free in the cell (`blocked`), checked every
-    `APPROACH_STEP_RAD` in the joint that moves most."""
-    steps = max(1, math.ceil(float((q1 - q0).abs().max()) / APPROACH_STEP_RAD))
-    s = torch.linspace(0.0, 1.0, steps + 1)[:, None]
-    return not bool(blocked(setup.check(q0[None] + s * (q1 - q0)[None])).any())
+    """Whether the straight joint line from a free q0 to q1 (n,) is free in the cell: its states
+    after q0, every `APPROACH_STEP_RAD` in the joint that moves most, by the trajectory checker
+    (`check_path`)."""
+    return not bool(check_path(setup, torch.stack([q0, q1]), APPROACH_STEP_RAD).collides.any())
