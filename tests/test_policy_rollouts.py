@@ -209,3 +209,30 @@ def test_prebuilt_robots_must_cover_the_envs(cell):
     gap = [dataclasses.replace(setup.robot, envs=slice(0, 1)), dataclasses.replace(setup.robot, envs=slice(2, 3))]
     with pytest.raises(TaskspaceError, match="contiguous slices"):
         ReachEnv(cfg, [setup.pack] * 2, robots=gap)
+
+
+def test_the_policys_path_does_not_depend_on_the_joint_velocity_limits(tmp_path):
+    """The controller makes a path, timed afterwards: a robot with joints ten times slower takes the
+    same steps (no per-control-period joint clamp, which would leave the policy short of every step
+    it commands), and only its synchronous step times grow."""
+    from tscli.robots.registry import discover
+    from tscli.simulate.process import load_process
+    from tscli.simulate.setup import build_setups, placements
+
+    (tmp_path / "cell.toml").write_text(CELL)
+    process = load_process(tmp_path / "cell.toml")
+    pack = discover(()).get("gofa5")
+    slow = dataclasses.replace(pack, velocity=tuple(v / 10 for v in pack.velocity))
+    policy = choose_policy(SHARED_POLICY_DIR, None).policy
+    recipe = eval_recipe(policy.recipe_path)
+    assert recipe.env.sim2real.limit_joint_velocity  # the policy was trained with the clamp
+    (chosen,) = placements(process, None, [pack.id])
+    runs = []
+    for p in (pack, slow):
+        (setup,) = build_setups(process, [p], [chosen], recipe.env)
+        (r,) = run_policy([setup], [target_solutions(setup, torch.Generator().manual_seed(0))], policy, recipe)
+        assert all(s.failure is None for s in r), f"the policy reaches both targets with {p.velocity} rad/s"
+        runs.append(r)
+    assert same(runs[0], runs[1])
+    env = CellEnv(recipe.env, [setup])
+    assert env.ik_dt is None

@@ -48,6 +48,7 @@ class CellEnv(ReachEnv):
         cfg.scene_diagnostics = False
         cfg.exact_collision = True  # the steps' collision verdicts on the meshes, as the trajectory checker's
         cfg.verify_with_pybullet = 0
+        cfg.sim2real.limit_joint_velocity = False  # a path, retimed afterwards: no 10 Hz joint clamp
         cfg.targets.pool_size = min(cfg.targets.pool_size, 64)
         K = max(s.obstacles.count for s in setups)
         cfg.obstacles.max_count = K
