@@ -8,8 +8,10 @@
 Episodes never draw random scenes here: the joints carry over from one segment to the next and
 the obstacles are the cell's; no start pool is sampled (each env starts at its setup's start
 joints). The recipe's terminations are off (a segment ends when the runner
-says so: target reached, or the episode length spent); the observation, action scaling and
-runtime layers are the policy's own.
+says so: target reached, or the episode length spent); the IK steps are not clamped to velocity
+limit × control period (the controller makes a path, which is timed afterwards: a robot with slow
+joints takes the same steps as a fast one); the observation, action scaling and runtime layers
+are the policy's own.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ class CellEnv(ReachEnv):
         cfg.scene_diagnostics = False
         cfg.exact_collision = True  # the steps' collision verdicts on the meshes, as the trajectory checker's
         cfg.verify_with_pybullet = 0
-        cfg.sim2real.limit_joint_velocity = False  # a path, retimed afterwards: no 10 Hz joint clamp
+        cfg.sim2real.limit_joint_velocity = False  # a path, timed afterwards (module docstring)
         cfg.targets.pool_size = min(cfg.targets.pool_size, 64)
         K = max(s.obstacles.count for s in setups)
         cfg.obstacles.max_count = K
