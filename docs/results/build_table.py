@@ -553,6 +553,23 @@ on the 2-core machine, unless a line says 1–90; problems 91–100 never run, t
   segment instead of two (`POLICY_EPISODES = 3` in a worktree of b573347, not shipped): 44 / 70
   (bookshelf_small 8, tall 9, thin 9, box 8, table_pick 5, table_under_pick 5), 1.43 s per
   problem; `--rollouts 2` (noise 0.3): 41 / 70, 2.08 s; the shipped defaults 40 / 70, 1.05 s.
+- Session 18: the MBM UR5's joints run at 0.5 rad/s (its URDF), so the policy controller's IK
+  steps, clamped to velocity × control period as in training, moved at most 0.05 rad a step
+  (the training robots 0.2–1.6 rad): an IK failure on every step, and in box 11 the policy
+  pushing into a wall with every step refused from step 100 on. The cell env no longer clamps
+  (its path is retimed afterwards; a gofa5 with joints ten times slower takes the same steps,
+  tests/test_policy_rollouts.py): problems 1–10 40 → 46 / 70 (1.08 s per problem), 11–20 39 → 47
+  (1.22 s), two at a time, one core each. On top of it, not shipped (two at a time): three
+  episodes per segment 46 and 47 (the third repeats the second step for step; 1.40 / 1.42 s);
+  the second episode aimed at the next approach axis 46 and 47 (other paths on 42 failures,
+  none solved); the runtime layers reset at every placement (a handover no longer carries into
+  the next waypoint or target) 44 and 46. The process bar 13 / 19, line for line as before; the
+  reach eval does not use the cell env.
+- Problems 1–90 with the defaults of 43a4df9, `--controller all --workers 2`, nothing else
+  running, 49 min wall: policy 419 / 630 (bookshelf_small 76, tall 80, thin 83, box 73,
+  table_pick 74, table_under_pick 33, cage 0), 1.14 s per problem (batch 719 s), median retimed
+  cycle time of its solved problems 36.7 s (46.6 s at f53c085); planner 276 / 630 (47, 22, 14,
+  62, 68, 63, 0), 2.09 s median; joint line 13 / 630.
 """
 
 
