@@ -165,13 +165,6 @@ def test_workers_give_the_one_process_results(mbm, local_ray, tmp_path, capsys, 
             assert a == b, (one["scenario"], name)
 
 
-def test_parts_split_contiguously():
-    from tscli.simulate.sharded import _parts
-    assert _parts(10, 4) == [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9]]
-    assert _parts(3, 8) == [[0], [1], [2]]
-    assert _parts(0, 8) == []
-
-
 @needs_mbm
 def test_the_approach_line_into_a_cage_is_clear_by_the_meshes_not_the_capsules(mbm):
     """Where the gripper goes between a cage's bars the capsules touch them and the meshes do not:

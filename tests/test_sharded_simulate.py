@@ -90,3 +90,16 @@ def test_results_from_the_workers_are_writable_arrays(local_ray, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert trajectory_text(robot.setup, run).startswith("time_s,target,")
+
+
+def test_the_policys_checks_are_split_into_parts_of_about_equal_work():
+    from tscli.simulate.sharded import _parts
+
+    costs = [1.0] * 80 + [40.0] * 10  # a run of cheap problems, then ten costly ones (a cage)
+    parts = _parts(costs, 8)
+    assert sorted(i for p in parts for i in p) == list(range(90))  # each robot once
+    loads = [sum(costs[i] for i in p) for p in parts]
+    assert max(loads) <= 2 * min(loads)  # contiguous parts of 12 would be 12 against 280
+    assert loads == sorted(loads, reverse=True)  # the costliest part first
+    assert _parts([3.0, 1.0], 8) == [[0], [1]]  # never an empty part
+    assert _parts([], 8) == []

@@ -11,7 +11,8 @@ batch as a one-process run does (a batch of B robots rounds its floating-point s
 than B batches of one, so splitting it would change the trajectories). For robots that each
 stand in their own process (`run_controllers_on_ray`, `bench motion`) that task returns the
 batch's runs unchecked and the checker runs on them in up to `CHECK_PARTS` further tasks
-(`check_task`), so checking the paths of a large batch is spread over the workers; the robots of
+(`check_task`), parts of about equal work by the runs' path lengths (`_parts`), so checking the
+paths of a large batch is spread over the workers; the robots of
 one process are checked in the policy's task (their setups are built together). Each task rebuilds its
 robots' setups from the process, the placements and the recipe's env (`build_setups`, the packs
 from `tscli.cluster.worker_registry`), runs `run_controller` and returns the
@@ -88,13 +89,33 @@ def owned(result: ControllerResult) -> ControllerResult:
 
 
 CHECK_PARTS = 8
-"""The policy's batch is checked in at most this many tasks (contiguous parts of its robots)."""
+"""The policy's batch is checked in at most this many tasks (parts of its robots of about equal work)."""
 
 
-def _parts(count: int, parts: int) -> list[list[int]]:
-    """0..count-1 in at most `parts` contiguous parts of nearly equal size."""
-    size = -(-count // parts) if count else 1
-    return [list(range(i, min(i + size, count))) for i in range(0, count, size)]
+def _parts(costs: list[float], parts: int) -> list[list[int]]:
+    """The indices of costs in at most `parts` non-empty parts of nearly equal total cost, the
+    costliest part first: each index, costliest first, joins the part with the least so far."""
+    bins: list[list[int]] = [[] for _ in range(min(parts, len(costs)))]
+    load = [0.0] * len(bins)
+    for i in sorted(range(len(costs)), key=lambda i: -costs[i]):
+        b = load.index(min(load))
+        bins[b].append(i)
+        load[b] += costs[i]
+    order = sorted(range(len(bins)), key=lambda b: -load[b])
+    return [sorted(bins[b]) for b in order]
+
+
+def _check_cost(runs: list) -> float:
+    """About the work of checking one robot's segment runs: the joint path's length in its
+    largest-moving joint over the checker's 0.01 rad (the edges' states) plus its rows (the
+    retiming)."""
+    cost = 0.0
+    for run in runs:
+        rows = run.rows
+        cost += float(rows.shape[0])
+        if rows.shape[0] > 1:
+            cost += float((rows[1:] - rows[:-1]).abs().amax(dim=1).sum()) / 0.01
+    return cost
 
 
 def simulate_on_ray(process, setups: list[RobotSetup], placements: list, controllers: list[str], policy,
@@ -146,7 +167,7 @@ def run_controllers_on_ray(processes: list, placements: list, robots: dict[str, 
 
         def check(batch: PolicyBatch) -> list:
             refs = []
-            for part in _parts(len(labels), CHECK_PARTS):
+            for part in _parts([_check_cost(runs) for runs in batch.runs], CHECK_PARTS):
                 own = dataclasses.replace(batch, runs=[batch.runs[i] for i in part], kept=[batch.kept[i] for i in part])
                 refs.append(checker.remote([processes[i] for i in part],
                                            [placements[i] for i in part], [labels[i] for i in part],
