@@ -37,6 +37,7 @@ from tscli.policy.payload import policy_from_payload, policy_payload
 from tscli.simulate.runner import (ControllerResult, PolicyBatch, ProgressCallback, RobotResult, SimulationResult,
                                    evaluate_policy_batch, run_controller, run_policy_batch, solve_targets)
 from tscli.simulate.setup import RobotSetup, build_setups
+from tscli.simulate.trajectory import CHECK_RESOLUTION_RAD
 
 
 def run_task(process, placements: list, labels: list[str], solutions: list, ik_times: list[float],
@@ -107,14 +108,14 @@ def _parts(costs: list[float], parts: int) -> list[list[int]]:
 
 def _check_cost(runs: list) -> float:
     """About the work of checking one robot's segment runs: the joint path's length in its
-    largest-moving joint over the checker's 0.01 rad (the edges' states) plus its rows (the
-    retiming)."""
+    largest-moving joint over the checker's `CHECK_RESOLUTION_RAD` (the edges' states) plus its
+    rows (the retiming)."""
     cost = 0.0
     for run in runs:
         rows = run.rows
         cost += float(rows.shape[0])
         if rows.shape[0] > 1:
-            cost += float((rows[1:] - rows[:-1]).abs().amax(dim=1).sum()) / 0.01
+            cost += float((rows[1:] - rows[:-1]).abs().amax(dim=1).sum()) / CHECK_RESOLUTION_RAD
     return cost
 
 

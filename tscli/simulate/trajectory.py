@@ -58,7 +58,11 @@ def edge_times(rows: torch.Tensor, velocity: torch.Tensor) -> torch.Tensor:
     return ((rows[1:] - rows[:-1]).abs() / velocity[None]).amax(dim=1)
 
 
-def check_path(setup: RobotSetup, rows: torch.Tensor, resolution_rad: float = 0.01,
+CHECK_RESOLUTION_RAD = 0.01
+"""The checker's default: an edge's states at most this far apart in any joint."""
+
+
+def check_path(setup: RobotSetup, rows: torch.Tensor, resolution_rad: float = CHECK_RESOLUTION_RAD,
                chunk: int = 4096) -> PathCheck:
     """Check the T edges of rows (T + 1, n) against the cell (see the module docstring)."""
     rows = rows.to(torch.float32)
